@@ -1,0 +1,280 @@
+"""Parse and validate a case file into a resolved, immutable `Case`.
+
+Validation is pure and deterministic, so every rank reaches the same verdict without
+communicating; the CLI prints the message once (rank 0) and every rank exits with status 2.
+"""
+import math
+import os
+import pathlib
+import tomllib
+from dataclasses import dataclass, asdict
+from typing import Optional, Tuple
+
+from parsph.case.schema import SCHEMA, REQUIRED, Key
+from parsph.errors import CaseError
+
+CASES_DIR = pathlib.Path(__file__).resolve().parents[2] / "cases"
+
+
+@dataclass(frozen=True)
+class FluidBlock:
+    lower: Tuple[float, ...]
+    upper: Tuple[float, ...]
+    velocity: object          # str name or tuple of floats
+    pressure: object          # str name or float
+    disorder: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class Case:
+    """A validated case with every default filled in. Lengths in m, times in s."""
+
+    file: str
+    name: str
+    description: str
+    dimension: int
+    lower: Tuple[float, ...]
+    upper: Tuple[float, ...]
+    periodic: Tuple[bool, ...]
+    spacing: float
+    lattice: str
+    fluid: Tuple[FluidBlock, ...]
+    rho0: float
+    c: float
+    kernel: str
+    support: float            # multiple of spacing
+    support_radius: float     # length units: support * spacing
+    dt: float
+    t_end: float
+    output_directory: str
+    output_every: int
+    progress_every: int
+
+    @property
+    def mass(self):
+        """Particle mass rho0 dx^d (kg, per unit depth in 2D)."""
+        return self.rho0 * self.spacing ** self.dimension
+
+    def to_dict(self):
+        """JSON-ready resolved case (for run.json)."""
+        d = asdict(self)
+        d["fluid"] = [asdict(b) for b in self.fluid]
+        return d
+
+    def replace(self, **changes):
+        import dataclasses
+        return dataclasses.replace(self, **changes)
+
+
+def list_cases():
+    """[(name, description)] of the cases shipped in cases/."""
+    out = []
+    for p in sorted(CASES_DIR.glob("*.toml")):
+        try:
+            out.append((p.stem, load_case(p).description))
+        except CaseError as exc:
+            out.append((p.stem, f"(invalid: {exc})"))
+    return out
+
+
+def find_case(name_or_path):
+    """Path of a case given by name (in cases/) or by path; CaseError if there is none."""
+    p = pathlib.Path(name_or_path)
+    if p.suffix == ".toml" or os.sep in str(name_or_path):
+        if not p.is_file():
+            raise CaseError(p, None, "no such case file")
+        return p
+    q = CASES_DIR / f"{name_or_path}.toml"
+    if q.is_file():
+        return q
+    if p.is_file():
+        return p
+    names = ", ".join(n for n, _ in list_cases()) or "(none)"
+    raise CaseError(None, None, f"unknown case '{name_or_path}': not a file, and cases/ has: {names}")
+
+
+def _typename(v):
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "a list", dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def _check_value(file, where, k: Key, v, dim):
+    """Type- and range-check one value; return it normalised (tuples for vectors)."""
+    def bad(msg):
+        raise CaseError(file, where, msg)
+
+    def is_num(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    def bounded(x):
+        if not math.isfinite(x):
+            bad(f"= {x}: must be finite; allowed: {k.allowed()}")
+        for op, lim, ok in (("> ", k.gt, lambda: x > k.gt), (">= ", k.ge, lambda: x >= k.ge),
+                            ("< ", k.lt, lambda: x < k.lt), ("<= ", k.le, lambda: x <= k.le)):
+            if lim is not None and not ok():
+                bad(f"= {x:g} is out of range: must be {op}{lim:g} ({k.doc.rstrip('.')})")
+        return x
+
+    def vector(x, elem_ok, elem_name):
+        if not isinstance(x, list) or not all(elem_ok(e) for e in x):
+            bad(f"is {_typename(x)}; allowed: a list of {elem_name}, one per axis")
+        if len(x) != dim:
+            bad(f"has {len(x)} components; the case has dimension = {dim}")
+        return tuple(x)
+
+    if k.kind == "float":
+        if not is_num(v):
+            bad(f"is {_typename(v)} ({v!r}); allowed: {k.allowed()}")
+        return bounded(float(v))
+    if k.kind == "int":
+        if not isinstance(v, int) or isinstance(v, bool):
+            bad(f"is {_typename(v)} ({v!r}); allowed: {k.allowed() if not k.choices else 'one of ' + ', '.join(k.choices)}")
+        if k.choices and str(v) not in k.choices:
+            bad(f"= {v} is not allowed; allowed: one of {', '.join(k.choices)}")
+        bounded(float(v))
+        return v
+    if k.kind == "bool":
+        if not isinstance(v, bool):
+            bad(f"is {_typename(v)} ({v!r}); allowed: true or false")
+        return v
+    if k.kind == "str":
+        if not isinstance(v, str):
+            bad(f"is {_typename(v)} ({v!r}); allowed: a string")
+        return v
+    if k.kind == "choice":
+        if not isinstance(v, str) or v not in k.choices:
+            bad(f"= {v!r} is not allowed; allowed: {k.allowed()}")
+        return v
+    if k.kind == "vec":
+        out = vector(v, is_num, "numbers")
+        for x in out:
+            if not math.isfinite(x):
+                bad(f"= {v}: components must be finite")
+        return tuple(float(x) for x in out)
+    if k.kind == "bvec":
+        return vector(v, lambda e: isinstance(e, bool), "true/false")
+    if k.kind == "vfield":
+        if isinstance(v, str):
+            if v not in k.choices:
+                bad(f"= {v!r} is not a known field; allowed: {k.allowed()}")
+            return v
+        return tuple(float(x) for x in vector(v, is_num, "numbers"))
+    if k.kind == "sfield":
+        if isinstance(v, str):
+            if v not in k.choices:
+                bad(f"= {v!r} is not a known field; allowed: {k.allowed()}")
+            return v
+        if not is_num(v):
+            bad(f"is {_typename(v)} ({v!r}); allowed: {k.allowed()}")
+        return float(v)
+    raise AssertionError(k.kind)
+
+
+def _section(file, sname, table, dim, index=None):
+    """Validate one table against its Section; return {key: value} with defaults."""
+    sec = SCHEMA[sname]
+    label = f"{sname}" if index is None else f"{sname}#{index + 1}"
+    if not isinstance(table, dict):
+        raise CaseError(file, label, f"must be a table, got {_typename(table)}")
+    for key in table:
+        if key not in sec.keys:
+            raise CaseError(file, f"{label}.{key}",
+                            f"unknown key '{key}'; allowed keys in [{sname}]: {', '.join(sec.keys)}")
+    out = {}
+    for kname, k in sec.keys.items():
+        where = f"{label}.{kname}"
+        if kname in table:
+            out[kname] = _check_value(file, where, k, table[kname], dim)
+        elif k.default is REQUIRED:
+            raise CaseError(file, where, f"is missing (required): {k.doc} Allowed: {k.allowed()}")
+        else:
+            out[kname] = k.default
+    return out
+
+
+def load_case(path):
+    """Read, validate and resolve a case file. Raises CaseError with one clear message."""
+    file = pathlib.Path(path)
+    try:
+        raw = tomllib.loads(file.read_text())
+    except FileNotFoundError:
+        raise CaseError(file, None, "no such case file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(file, None, f"is not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CaseError(file, None, f"cannot be read: {exc}") from None
+
+    for s in raw:
+        if s not in SCHEMA:
+            raise CaseError(file, None, f"unknown section [{s}]; allowed sections: "
+                            + ", ".join(f"[[{n}]]" if v.many else f"[{n}]" for n, v in SCHEMA.items()))
+    for s, sec in SCHEMA.items():
+        if sec.required and s not in raw:
+            raise CaseError(file, s, "section is missing (required): " + sec.doc)
+    # the dimension shapes every vector check, so it is read first
+    case_t = _section(file, "case", raw.get("case", {}), dim=0)
+    dim = case_t["dimension"]
+    sect = {s: _section(file, s, raw.get(s, {}), dim) for s, sec in SCHEMA.items()
+            if not sec.many and s != "case"}
+    blocks_raw = raw.get("fluid", [])
+    if isinstance(blocks_raw, dict):
+        raise CaseError(file, "fluid", "must be an array of tables: write [[fluid]], not [fluid]")
+    if len(blocks_raw) == 0:
+        raise CaseError(file, "fluid", "the scene is empty: add at least one [[fluid]] block")
+    blocks = [_section(file, "fluid", b, dim, i) for i, b in enumerate(blocks_raw)]
+
+    dom, par, ker, tim = sect["domain"], sect["particles"], sect["kernel"], sect["time"]
+    lower, upper = dom["lower"], dom["upper"]
+    periodic = dom["periodic"] if dom["periodic"] is not None else (False,) * dim
+    dx = par["spacing"]
+    for a in range(dim):
+        if not upper[a] > lower[a]:
+            raise CaseError(file, "domain.upper", f"component {a} ({upper[a]:g}) must be > domain.lower ({lower[a]:g})")
+    h = ker["support"] * dx
+    for a in range(dim):
+        if periodic[a]:
+            L = upper[a] - lower[a]
+            n = L / dx
+            if abs(n - round(n)) > 1e-6 * max(1.0, n):
+                raise CaseError(file, "particles.spacing",
+                                f"= {dx:g} does not tile periodic axis {a} of length {L:g}: "
+                                "the length must be a multiple of the spacing")
+            if L < 2 * h:
+                raise CaseError(file, "kernel.support",
+                                f"support radius {h:g} m is more than half the periodic length {L:g} m of axis {a}")
+    for i, b in enumerate(blocks):
+        lab = f"fluid#{i + 1}"
+        for a in range(dim):
+            if not b["upper"][a] > b["lower"][a]:
+                raise CaseError(file, f"{lab}.upper", f"component {a} ({b['upper'][a]:g}) must be > lower ({b['lower'][a]:g})")
+            tol = 1e-9 * (upper[a] - lower[a])
+            if b["lower"][a] < lower[a] - tol or b["upper"][a] > upper[a] + tol:
+                raise CaseError(file, lab, f"block [{b['lower'][a]:g}, {b['upper'][a]:g}] on axis {a} "
+                                f"puts particles outside the domain [{lower[a]:g}, {upper[a]:g}]")
+            if (b["upper"][a] - b["lower"][a]) < dx * (1 - 1e-9):
+                raise CaseError(file, lab, f"block is thinner than one spacing ({dx:g} m) on axis {a}: it holds no particle")
+        for name in ("velocity", "pressure"):
+            if b[name] in ("taylor_green", "gresho") and dim != 2:
+                raise CaseError(file, f"{lab}.{name}", f"= \"{b[name]}\" is a 2D field; the case has dimension = {dim}")
+        for j in range(i):
+            o = blocks[j]
+            overlap = all(min(b["upper"][a], o["upper"][a]) - max(b["lower"][a], o["lower"][a]) > 1e-9 * dx
+                          for a in range(dim))
+            if overlap:
+                raise CaseError(file, lab, f"overlaps fluid#{j + 1}: blocks may not overlap")
+    if tim["t_end"] < tim["dt"]:
+        raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
+
+    name = case_t["name"] or file.stem
+    out = sect["output"]
+    return Case(
+        file=str(file), name=name, description=case_t["description"], dimension=dim,
+        lower=lower, upper=upper, periodic=tuple(periodic), spacing=dx, lattice=par["lattice"],
+        fluid=tuple(FluidBlock(**b) for b in blocks),
+        rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
+        kernel=ker["name"], support=ker["support"], support_radius=h,
+        dt=tim["dt"], t_end=tim["t_end"],
+        output_directory=out["directory"] or os.path.join("out", name),
+        output_every=out["every"], progress_every=out["progress_every"],
+    )

@@ -1,0 +1,162 @@
+"""The case-file schema: every section and key, its type, unit, default and allowed values.
+
+This table is the single source of truth: the validator (parsph.case.loader) enforces it
+and docs/cases.md is generated from it (`python -m parsph.case.schema > docs/cases.md`;
+a test keeps the two in step).
+"""
+from dataclasses import dataclass, field
+from typing import Any, Callable, Optional, Tuple
+
+REQUIRED = object()  # marker: the key has no default
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of a section.
+
+    kind: "float", "int", "bool", "str", "choice", "vec" (floats, one per axis),
+    "bvec" (booleans, one per axis), "vfield" (velocity field: name or vector),
+    "sfield" (scalar field: name or number).
+    """
+
+    kind: str
+    default: Any = REQUIRED
+    doc: str = ""
+    unit: str = ""
+    choices: Tuple[str, ...] = ()
+    gt: Optional[float] = None   # value > gt
+    ge: Optional[float] = None   # value >= gt
+    lt: Optional[float] = None   # value < lt
+    le: Optional[float] = None
+
+    def allowed(self):
+        """Human text of what is allowed, used in messages and docs."""
+        if self.kind in ("choice",):
+            return "one of " + ", ".join(f'"{c}"' for c in self.choices)
+        if self.kind == "vfield":
+            return "one of " + ", ".join(f'"{c}"' for c in self.choices) + ", or a vector of numbers (one per axis)"
+        if self.kind == "sfield":
+            return "one of " + ", ".join(f'"{c}"' for c in self.choices) + ", or a number"
+        base = {"float": "a number", "int": "an integer", "bool": "true or false",
+                "str": "a string", "vec": "a list of numbers, one per axis",
+                "bvec": "a list of true/false, one per axis"}[self.kind]
+        bounds = []
+        if self.gt is not None:
+            bounds.append(f"> {self.gt:g}")
+        if self.ge is not None:
+            bounds.append(f">= {self.ge:g}")
+        if self.lt is not None:
+            bounds.append(f"< {self.lt:g}")
+        if self.le is not None:
+            bounds.append(f"<= {self.le:g}")
+        return base + (" " + " and ".join(bounds) if bounds else "")
+
+
+@dataclass(frozen=True)
+class Section:
+    keys: dict
+    doc: str = ""
+    many: bool = False        # an array of tables, [[name]]
+    required: bool = False    # must appear (at least once if many)
+
+
+KERNELS = ("wendland_c2", "wendland_c4", "wendland_c6")
+VELOCITY_FIELDS = ("zero", "taylor_green", "gresho")
+PRESSURE_FIELDS = ("zero", "taylor_green", "gresho")
+LATTICES = ("square",)
+
+SCHEMA = {
+    "case": Section(doc="What the case is.", required=True, keys={
+        "name": Key("str", None, "Name used for output files; defaults to the file name without .toml."),
+        "description": Key("str", "", "One line shown by `--list`."),
+        "dimension": Key("int", REQUIRED, "Number of space dimensions.", choices=("2", "3")),
+    }),
+    "domain": Section(doc="The box that holds the scene.", required=True, keys={
+        "lower": Key("vec", REQUIRED, "Lower corner of the box.", unit="m"),
+        "upper": Key("vec", REQUIRED, "Upper corner of the box; every component > lower.", unit="m"),
+        "periodic": Key("bvec", None, "Which axes are periodic (default: none)."),
+    }),
+    "particles": Section(doc="How fluid blocks are discretised.", required=True, keys={
+        "spacing": Key("float", REQUIRED, "Lattice spacing dx; mass m = rho0 dx^d.", unit="m", gt=0.0),
+        "lattice": Key("choice", "square", "Lattice of the blocks (cell-centred: first particle at lower + dx/2).",
+                       choices=LATTICES),
+    }),
+    "fluid": Section(doc="A block of fluid particles; repeat [[fluid]] for several blocks (they may not overlap).",
+                     many=True, required=True, keys={
+        "lower": Key("vec", REQUIRED, "Lower corner of the block.", unit="m"),
+        "upper": Key("vec", REQUIRED, "Upper corner of the block; every component > lower.", unit="m"),
+        "velocity": Key("vfield", "zero", "Initial velocity: a named field or a constant vector.", unit="m/s",
+                        choices=VELOCITY_FIELDS),
+        "pressure": Key("sfield", "zero", "Initial pressure (the closure's first warm start): named field or number.",
+                        unit="Pa", choices=PRESSURE_FIELDS),
+        "disorder": Key("float", 0.0, "Uniform random displacement of each particle, as a fraction of dx per axis.",
+                        unit="dx", ge=0.0, lt=0.5),
+        "seed": Key("int", 0, "Seed of the disorder (results do not depend on the number of ranks).", ge=0),
+    }),
+    "physics": Section(doc="Physical parameters.", required=True, keys={
+        "rho0": Key("float", 1.0, "Reference density.", unit="kg/m^d", gt=0.0),
+        "c": Key("float", REQUIRED, "The model's sound speed (plays the role of kT).", unit="m/s", gt=0.0),
+    }),
+    "kernel": Section(doc="The smoothing kernel.", keys={
+        "name": Key("choice", "wendland_c2", "Kernel function.", choices=KERNELS),
+        "support": Key("float", 3.0, "Support radius as a multiple of the spacing (W = 0 beyond).",
+                       unit="dx", gt=1.0, le=8.0),
+    }),
+    "time": Section(doc="Time stepping.", required=True, keys={
+        "dt": Key("float", REQUIRED, "Time step.", unit="s", gt=0.0),
+        "t_end": Key("float", REQUIRED, "End time.", unit="s", gt=0.0),
+    }),
+    "output": Section(doc="Output and progress.", keys={
+        "directory": Key("str", None, "Output directory (default: out/<name>, relative to the working directory)."),
+        "every": Key("int", 10, "Write an output step every this many steps (and always the first and last).",
+                     unit="steps", ge=1),
+        "progress_every": Key("int", 10, "Rank 0 prints a progress line every this many steps.",
+                              unit="steps", ge=1),
+    }),
+}
+
+
+def _default_text(k: Key):
+    if k.default is REQUIRED:
+        return "**required**"
+    if k.default is None:
+        return "(see description)"
+    if isinstance(k.default, bool):
+        return "true" if k.default else "false"
+    if isinstance(k.default, str):
+        return f'"{k.default}"'
+    return f"{k.default:g}" if isinstance(k.default, float) else str(k.default)
+
+
+def markdown():
+    """docs/cases.md, generated from SCHEMA."""
+    out = ["# Case files", "",
+           "A case is a TOML file of data (never executed): `python -m parsph CASE` takes a name from",
+           "`cases/` or a path. It is parsed once and validated before any work: an unknown section or",
+           "key, a wrong type, an out-of-range value or a missing required key stops the run with one",
+           "message naming the file, the key and what is allowed, exit status 2, and nothing written.",
+           "",
+           "This page is generated from `parsph/case/schema.py` (`python -m parsph.case.schema`).",
+           "Units: `m`, `s`, `kg`; `dx` means a multiple of `[particles] spacing`; `d` is the dimension.",
+           ""]
+    for sname, sec in SCHEMA.items():
+        head = f"[[{sname}]]" if sec.many else f"[{sname}]"
+        req = " (required)" if sec.required else " (optional)"
+        out += [f"## `{head}`{req}", "", sec.doc, "",
+                "| key | type / allowed | unit | default | meaning |", "|---|---|---|---|---|"]
+        for kname, k in sec.keys.items():
+            allowed = k.allowed() if k.kind != "int" or not k.choices else "one of " + ", ".join(k.choices)
+            out.append(f"| `{kname}` | {allowed} | {k.unit or '-'} | {_default_text(k)} | {k.doc} |")
+        out.append("")
+    out += ["## Cross-checks", "",
+            "- every vector has `dimension` components; `upper > lower` component by component;",
+            "- every fluid block lies inside the domain and holds at least one particle; blocks do not overlap;",
+            "- on a periodic axis the domain length is a multiple of the spacing (the lattice tiles it) and",
+            "  at least twice the support radius (a particle never meets two images of one neighbour);",
+            "- named fields exist in the case's dimension (`taylor_green` and `gresho` are 2D);",
+            "- `t_end >= dt`.", ""]
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    print(markdown(), end="")

@@ -1,0 +1,50 @@
+"""Initial fields by name: pure functions of position. x: (n, d) in m."""
+import numpy as np
+
+
+def taylor_green_velocity(x):
+    """u = sin 2 pi x cos 2 pi y, v = -cos 2 pi x sin 2 pi y (m/s)."""
+    X, Y = 2 * np.pi * x[:, 0], 2 * np.pi * x[:, 1]
+    return np.stack([np.sin(X) * np.cos(Y), -np.cos(X) * np.sin(Y)], axis=1)
+
+
+def taylor_green_pressure(x, rho0=1.0):
+    """p = rho0 (cos 4 pi x + cos 4 pi y) / 4 (Pa), zero mean over the periodic square."""
+    return rho0 * (np.cos(4 * np.pi * x[:, 0]) + np.cos(4 * np.pi * x[:, 1])) / 4
+
+
+def gresho_velocity(x):
+    """Gresho vortex about the origin: u_theta = 5r, 2 - 5r, 0 for r < 0.2, < 0.4, beyond."""
+    r = np.hypot(x[:, 0], x[:, 1])
+    ut = np.where(r < 0.2, 5 * r, np.where(r < 0.4, 2 - 5 * r, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(r > 0, ut / r, 0.0)
+    return np.stack([-s * x[:, 1], s * x[:, 0]], axis=1)
+
+
+def gresho_pressure(x, rho0=1.0):
+    """Exact Gresho pressure (Pa), with the constant chosen so that p = 0 for r >= 0.4."""
+    r = np.hypot(x[:, 0], x[:, 1])
+    rr = np.maximum(r, 1e-300)
+    p = np.where(r < 0.2, 5 + 12.5 * r ** 2,
+                 np.where(r < 0.4, 9 + 12.5 * r ** 2 - 20 * r + 4 * np.log(5 * rr), 3 + 4 * np.log(2)))
+    return rho0 * (p - (3 + 4 * np.log(2)))
+
+
+VELOCITY = {"zero": lambda x: np.zeros_like(x), "taylor_green": taylor_green_velocity, "gresho": gresho_velocity}
+PRESSURE = {"zero": lambda x, rho0=1.0: np.zeros(len(x)), "taylor_green": taylor_green_pressure,
+            "gresho": gresho_pressure}
+
+
+def velocity_field(spec, x):
+    """spec: a name in VELOCITY or a constant vector; returns (n, d)."""
+    if isinstance(spec, str):
+        return VELOCITY[spec](x)
+    return np.broadcast_to(np.asarray(spec, float), x.shape).copy()
+
+
+def pressure_field(spec, x, rho0):
+    """spec: a name in PRESSURE or a constant; returns (n,)."""
+    if isinstance(spec, str):
+        return PRESSURE[spec](x, rho0)
+    return np.full(len(x), float(spec))
