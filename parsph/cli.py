@@ -1,0 +1,185 @@
+"""Command line: `[mpirun -n N] python -m parsph CASE [options] [PETSc options]`.
+
+Double-dash options are parsph's; single-dash options (`-pressure_snes_monitor`,
+`-log_view`, ...) go to the PETSc options database, which is initialised here and only
+here (petsc4py.init). Bad input gives one message and exit status 2 on every rank, before
+anything is written.
+"""
+import argparse
+import os
+import sys
+
+from parsph.errors import InputError, StackError
+
+VALUE_OPTIONS = {"--out", "--steps", "--t-end", "--output-every", "--progress-every"}
+
+EPILOG = """\
+PETSc options: any single-dash option is passed to PETSc, e.g. -log_view,
+-pressure_snes_monitor, -pressure_ksp_type gmres. Put them after CASE. Options PETSc
+did not use are reported at the end of the run.
+
+examples:
+  python -m parsph --list
+  mpirun -n 2 python -m parsph taylor_green --steps 20 --out /tmp/tg
+  ./run_mpi.sh -n 2 cases/taylor_green.toml -log_view
+"""
+
+
+def _is_number(s):
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False
+
+
+def _looks_like_case(s):
+    from parsph.case.loader import CASES_DIR
+    return (CASES_DIR / f"{s}.toml").is_file() or (s.endswith(".toml") and os.path.isfile(s))
+
+
+def split_argv(argv):
+    """Split argv into (parsph arguments, PETSc options).
+
+    A single-dash token (not a number, not -h/-v) starts a PETSc option; the next token is
+    its value unless it looks like an option, or it is the case and no case was given yet.
+    """
+    ours, petsc = [], []
+    seen_positional = False
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("--"):
+            ours.append(a)
+            if a in VALUE_OPTIONS and i + 1 < len(argv):
+                ours.append(argv[i + 1])
+                i += 1
+        elif a in ("-h", "-v"):
+            ours.append(a)
+        elif a.startswith("-") and len(a) > 1 and not _is_number(a):
+            petsc.append(a)
+            if i + 1 < len(argv):
+                nxt = argv[i + 1]
+                is_value = not nxt.startswith("-") or _is_number(nxt)
+                if is_value and not (not seen_positional and _looks_like_case(nxt)):
+                    petsc.append(nxt)
+                    i += 1
+        else:
+            ours.append(a)
+            seen_positional = True
+        i += 1
+    return ours, petsc
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that prints on rank 0 only and raises InputError instead of exiting."""
+
+    def __init__(self, *a, rank=0, **kw):
+        self._rank = rank
+        super().__init__(*a, **kw)
+
+    def _print_message(self, message, file=None):
+        if self._rank == 0 and message:
+            (file or sys.stdout).write(message)
+
+    def error(self, message):
+        raise InputError(f"{message} (see `python -m parsph --help`)")
+
+
+def build_parser(rank=0):
+    p = _Parser(prog="parsph", rank=rank, description="Information-theoretic SPH on PETSc/MPI.",
+                epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("case", nargs="?", help="a case name from cases/ (see --list) or a path to a .toml file")
+    p.add_argument("--list", action="store_true", help="list the cases in cases/ and exit")
+    p.add_argument("--out", metavar="DIR", help="output directory (default: the case's, out/<name>)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--steps", type=int, metavar="N", help="run N time steps (0: write the initial state only)")
+    g.add_argument("--t-end", type=float, metavar="T", help="run to time T (s) instead of the case's t_end")
+    p.add_argument("--output-every", type=int, metavar="N", help="write an output step every N steps")
+    p.add_argument("--progress-every", type=int, metavar="N", help="print a progress line every N steps")
+    p.add_argument("-v", "--verbose", action="store_true", help="every rank reports, not only rank 0")
+    p.add_argument("--version", action="store_true", help="print the version and exit")
+    return p
+
+
+def main(argv=None):
+    """Entry point of `parsph` and `python -m parsph`; returns the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    from parsph._stack import check_stack
+    try:
+        check_stack()
+    except StackError as exc:
+        print(exc, file=sys.stderr)
+        return exc.status
+    from mpi4py import MPI
+    ours, petsc_args = split_argv(argv)
+    import petsc4py
+    # -options_left: PETSc reports, at the end, every option nothing used (a typo, say)
+    petsc4py.init([sys.argv[0] or "parsph"] + petsc_args + (["-options_left"] if petsc_args else []))
+    from parsph.parallel.failure import run_collectively
+    comm = MPI.COMM_WORLD
+    return run_collectively(comm, lambda: _main(comm, ours, petsc_args))
+
+
+def _main(comm, ours, petsc_args):
+    import parsph
+    from parsph.case import find_case, list_cases, load_case
+    from parsph.simulation import steps_for
+
+    args = build_parser(comm.rank).parse_args(ours)
+    if args.version:
+        if comm.rank == 0:
+            print(f"parsph {parsph.__version__}")
+        return 0
+    if args.list:
+        if comm.rank == 0:
+            cases = list_cases()
+            w = max((len(n) for n, _ in cases), default=4)
+            for n, d in cases:
+                print(f"{n:<{w}}  {d}")
+        return 0
+    if not args.case:
+        raise InputError("no CASE given: name a case from `python -m parsph --list` or a .toml path"
+                         " (PETSc options go after CASE)")
+    case = load_case(find_case(args.case))
+    for opt, val, lo in (("--steps", args.steps, 0), ("--output-every", args.output_every, 1),
+                         ("--progress-every", args.progress_every, 1)):
+        if val is not None and val < lo:
+            raise InputError(f"{opt} {val}: must be an integer >= {lo}")
+    if args.t_end is not None and not args.t_end > 0:
+        raise InputError(f"--t-end {args.t_end}: must be > 0")
+    changes = {}
+    if args.out:
+        changes["output_directory"] = args.out
+    if args.t_end is not None:
+        changes["t_end"] = args.t_end
+    if args.output_every:
+        changes["output_every"] = args.output_every
+    if args.progress_every:
+        changes["progress_every"] = args.progress_every
+    case = case.replace(**changes)
+    n_steps = args.steps if args.steps is not None else steps_for(case.t_end, case.dt)
+    if args.steps is not None:
+        case = case.replace(t_end=n_steps * case.dt)
+    _prepare_output_directory(comm, case.output_directory)
+    from parsph.run import run_case
+    run_case(case, comm, n_steps=n_steps, verbose=args.verbose, petsc_args=petsc_args)
+    return 0
+
+
+def _prepare_output_directory(comm, path):
+    """Create the output directory on rank 0 and check it is writable; the verdict is
+    broadcast so that every rank raises the same InputError."""
+    problem = None
+    if comm.rank == 0:
+        try:
+            os.makedirs(path, exist_ok=True)
+            probe = os.path.join(path, ".parsph-write-test")
+            with open(probe, "w") as f:
+                f.write("ok")
+            os.remove(probe)
+        except OSError as exc:
+            problem = f"output directory '{path}' is not writable: {exc.strerror or exc}"
+    problem = comm.bcast(problem, root=0)
+    if problem:
+        raise InputError(problem)

@@ -1,0 +1,97 @@
+"""Per-step HDF5 files of the owned particles, in global-id order, written in parallel.
+
+With a parallel h5py (driver "mpio") every rank writes its contiguous block of ids
+collectively; otherwise the blocks are gathered and rank 0 writes. Each file is written
+under a temporary name and renamed when complete.
+"""
+import glob
+import os
+
+import h5py
+import numpy as np
+
+import parsph
+from parsph.io.xdmf import XdmfIndex
+
+DATASETS = ("id", "kind", "mass", "position", "velocity", "acceleration", "pressure", "density", "volume")
+
+
+def parallel_hdf5_available(comm):
+    """True when h5py was built with MPI and there is more than one rank."""
+    return comm.size > 1 and bool(h5py.get_config().mpi)
+
+
+def _as3(a):
+    """(n, d) -> (n, 3) with zeros for the missing axes (ParaView wants XYZ)."""
+    if a.ndim == 2 and a.shape[1] < 3:
+        return np.concatenate([a, np.zeros((len(a), 3 - a.shape[1]))], axis=1)
+    return a
+
+
+class ParticleWriter:
+    """Writes output steps and keeps the XDMF index (an output writer of the Simulation).
+
+    directory: output dir (must exist); name: case name; comm; distributor (for the
+    id-block redistribution); n_global: number of particles (ids are 0..n_global-1).
+    """
+
+    def __init__(self, directory, name, comm, distributor, n_global, parallel=None):
+        self.directory, self.name, self.comm = str(directory), name, comm
+        self.dist, self.n_global = distributor, int(n_global)
+        self.parallel = parallel_hdf5_available(comm) if parallel is None else parallel
+        self.datadir = os.path.join(self.directory, "data")
+        self.index = XdmfIndex(self.directory, name, "data/topology.h5")
+        if comm.rank == 0:
+            os.makedirs(self.datadir, exist_ok=True)
+            for stale in glob.glob(os.path.join(self.datadir, f"{name}_*.h5")):
+                os.remove(stale)
+            self._write_topology()
+        comm.Barrier()
+        self.written = []   # steps written
+
+    def _write_topology(self):
+        path = os.path.join(self.datadir, "topology.h5")
+        with h5py.File(path + ".tmp", "w") as f:
+            f.create_dataset("connectivity", data=np.arange(self.n_global, dtype=np.int64).reshape(-1, 1))
+        os.replace(path + ".tmp", path)
+
+    def write(self, particles, step, t):
+        """Write one output step (collective). particles: Particles (owned rows used)."""
+        owned = {k: getattr(particles, k)[:particles.n_owned] for k in DATASETS}
+        rel = f"data/{self.name}_{step:08d}.h5"
+        path = os.path.join(self.directory, rel)
+        tmp = path + ".tmp"
+        if self.parallel:
+            blk = self.dist.to_id_blocks(owned, self.n_global)
+            s, e = self.dist.id_block(self.n_global)
+            with h5py.File(tmp, "w", driver="mpio", comm=self.comm) as f:
+                self._attrs(f, step, t)
+                for k in DATASETS:
+                    a = _as3(blk[k]) if k in ("position", "velocity", "acceleration") else blk[k]
+                    ds = f.create_dataset(k, shape=(self.n_global,) + a.shape[1:], dtype=a.dtype)
+                    with ds.collective:
+                        ds[s:e] = a
+        else:
+            allb = self.dist.exchange(owned, np.zeros(len(owned["id"]), dtype=np.int64))
+            if self.comm.rank == 0:
+                with h5py.File(tmp, "w") as f:
+                    self._attrs(f, step, t)
+                    for k in DATASETS:
+                        a = _as3(allb[k]) if k in ("position", "velocity", "acceleration") else allb[k]
+                        f.create_dataset(k, data=a)
+        self.comm.Barrier()
+        if self.comm.rank == 0:
+            os.replace(tmp, path)
+            dtypes = {k: np.dtype(particles_dtype(particles, k)).str[1:] for k in DATASETS}
+            self.index.add(t, rel, self.n_global, dtypes)
+        self.written.append(step)
+        return path
+
+    def _attrs(self, f, step, t):
+        f.attrs["time"] = float(t)
+        f.attrs["step"] = int(step)
+        f.attrs["parsph_version"] = parsph.__version__
+
+
+def particles_dtype(particles, k):
+    return getattr(particles, k).dtype
