@@ -113,7 +113,8 @@ def _check_value(file, where, k: Key, v, dim):
         for op, lim, ok in (("> ", k.gt, lambda: x > k.gt), (">= ", k.ge, lambda: x >= k.ge),
                             ("< ", k.lt, lambda: x < k.lt), ("<= ", k.le, lambda: x <= k.le)):
             if lim is not None and not ok():
-                bad(f"= {x:g} is out of range: must be {op}{lim:g} ({k.doc.rstrip('.')})")
+                unit = f" {k.unit}" if k.unit else ""
+                bad(f"= {x:g}{unit} is out of range; allowed: {k.allowed()}{unit}")
         return x
 
     def vector(x, elem_ok, elem_name):

@@ -106,6 +106,9 @@ def main():
     s, e = dist.id_block(N)
     assert np.array_equal(blk["id"], np.arange(s, e))
     counts = comm.allgather(n_own)
+    if not args.empty and N >= 100:
+        levels = int(np.ceil(np.log2(comm.size))) if comm.size > 1 else 0
+        assert max(counts) - min(counts) <= 2 * levels, f"load imbalance {counts}"
     if comm.rank == 0:
         print(f"OK ranks={comm.size} dim={d} empty={args.empty} owned={counts} ghosts(rank0)={halo.n_ghost}")
 

@@ -1,0 +1,185 @@
+"""Case files: each validation rule gives one message naming the file, the key and what is allowed."""
+import pathlib
+import re
+
+import pytest
+
+from parsph.case import load_case, find_case, list_cases
+from parsph.case.schema import SCHEMA, markdown
+from parsph.errors import CaseError
+from conftest import ROOT
+
+BASE = (ROOT / "cases" / "taylor_green.toml").read_text()
+
+
+def write(tmp_path, text, name="case.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def check(tmp_path, text, key, *fragments):
+    p = write(tmp_path, text)
+    with pytest.raises(CaseError) as ei:
+        load_case(p)
+    msg = str(ei.value)
+    assert str(p) in msg, msg
+    if key:
+        assert f"[{key}]" in msg, msg
+    for f in fragments:
+        assert f in msg, msg
+    return msg
+
+
+def test_shipped_cases_are_valid():
+    cases = list_cases()
+    assert cases and all("invalid" not in d for _, d in cases)
+    for name, _ in cases:
+        load_case(find_case(name))
+
+
+def test_defaults_filled_and_resolved():
+    c = load_case(find_case("taylor_green"))
+    assert c.name == "taylor_green" and c.kernel == "wendland_c2"
+    assert c.support_radius == pytest.approx(3.0 * 0.03125)
+    assert c.periodic == (True, True) and c.output_directory.endswith("taylor_green")
+    assert c.mass == pytest.approx(0.03125 ** 2)
+
+
+def test_unknown_key(tmp_path):
+    check(tmp_path, BASE.replace("rho0 = 1.0", "rho0 = 1.0\nrh0 = 2.0"), "physics.rh0",
+          "unknown key 'rh0'", "rho0, c")
+
+
+def test_unknown_section(tmp_path):
+    check(tmp_path, BASE + "\n[gravity]\ng = 9.8\n", None, "unknown section [gravity]", "[physics]")
+
+
+def test_wrong_type(tmp_path):
+    check(tmp_path, BASE.replace('c = 10.0', 'c = "fast"'), "physics.c", "a string", "a number > 0")
+
+
+def test_wrong_type_bool_vector(tmp_path):
+    check(tmp_path, BASE.replace("periodic = [true, true]", "periodic = [1, 1]"), "domain.periodic", "true/false")
+
+
+def test_out_of_range(tmp_path):
+    check(tmp_path, BASE.replace("c = 10.0", "c = -3.0"), "physics.c", "out of range", "> 0")
+
+
+def test_zero_spacing(tmp_path):
+    check(tmp_path, BASE.replace("spacing = 0.03125", "spacing = 0.0"), "particles.spacing", "out of range")
+
+
+def test_support_smaller_than_spacing(tmp_path):
+    check(tmp_path, BASE.replace("support = 3.0", "support = 0.8"), "kernel.support", "> 1")
+
+
+def test_dt_nonpositive(tmp_path):
+    check(tmp_path, BASE.replace("dt = 0.001", "dt = 0"), "time.dt", "> 0")
+
+
+def test_missing_required_key(tmp_path):
+    check(tmp_path, BASE.replace("c = 10.0", ""), "physics.c", "missing (required)")
+
+
+def test_missing_required_section(tmp_path):
+    text = re.sub(r"\[time\]\ndt = 0.001\nt_end = 3.0\n", "", BASE)
+    check(tmp_path, text, "time", "missing (required)")
+
+
+def test_unknown_choice(tmp_path):
+    check(tmp_path, BASE.replace('"wendland_c2"', '"cubic"'), "kernel.name", "wendland_c2", "wendland_c4")
+
+
+def test_unknown_field_name(tmp_path):
+    check(tmp_path, BASE.replace('velocity = "taylor_green"', 'velocity = "vortex"'), "fluid#1.velocity",
+          "not a known field", "gresho")
+
+
+def test_vector_length(tmp_path):
+    check(tmp_path, BASE.replace("lower = [-0.5, -0.5]\nupper = [0.5, 0.5]\nperiodic",
+                                 "lower = [-0.5, -0.5, 0]\nupper = [0.5, 0.5]\nperiodic"),
+          "domain.lower", "3 components", "dimension = 2")
+
+
+def test_dimension_choice(tmp_path):
+    check(tmp_path, BASE.replace("dimension = 2", "dimension = 4"), "case.dimension", "2, 3")
+
+
+def test_broken_toml(tmp_path):
+    check(tmp_path, BASE.replace("[physics]", "[physics"), None, "not valid TOML")
+
+
+def test_empty_scene(tmp_path):
+    text = re.sub(r"\[\[fluid\]\]\n(.*\n)*?\n", "", BASE)
+    check(tmp_path, text, "fluid", "empty")
+
+
+def test_block_outside_domain(tmp_path):
+    text = BASE.replace('[[fluid]]\nlower = [-0.5, -0.5]\nupper = [0.5, 0.5]',
+                        '[[fluid]]\nlower = [-0.5, -0.5]\nupper = [0.7, 0.5]')
+    check(tmp_path, text, "fluid#1", "outside the domain")
+
+
+def test_overlapping_blocks(tmp_path):
+    text = BASE.replace('[[fluid]]\nlower = [-0.5, -0.5]\nupper = [0.5, 0.5]',
+                        '[[fluid]]\nlower = [-0.5, -0.5]\nupper = [0.0, 0.5]\n\n'
+                        '[[fluid]]\nlower = [-0.25, -0.5]\nupper = [0.5, 0.5]')
+    check(tmp_path, text, "fluid#2", "overlaps fluid#1")
+
+
+def test_spacing_must_tile_periodic_axis(tmp_path):
+    check(tmp_path, BASE.replace("spacing = 0.03125", "spacing = 0.03"), "particles.spacing", "multiple")
+
+
+def test_support_beyond_half_period(tmp_path):
+    check(tmp_path, BASE.replace("spacing = 0.03125", "spacing = 0.125").replace("support = 3.0", "support = 4.5"),
+          "kernel.support", "half the periodic length")
+
+
+def test_2d_field_in_3d(tmp_path):
+    text = """
+[case]
+dimension = 3
+[domain]
+lower = [0, 0, 0]
+upper = [1, 1, 1]
+[particles]
+spacing = 0.25
+[[fluid]]
+lower = [0, 0, 0]
+upper = [1, 1, 1]
+velocity = "gresho"
+[physics]
+c = 1.0
+[time]
+dt = 0.1
+t_end = 1.0
+"""
+    check(tmp_path, text, "fluid#1.velocity", "2D field")
+
+
+def test_t_end_shorter_than_dt(tmp_path):
+    check(tmp_path, BASE.replace("t_end = 3.0", "t_end = 0.0001"), "time.t_end", "shorter than one time step")
+
+
+def test_unknown_case_name():
+    with pytest.raises(CaseError) as ei:
+        find_case("no_such_case")
+    assert "unknown case 'no_such_case'" in str(ei.value) and "taylor_green" in str(ei.value)
+
+
+def test_missing_case_file(tmp_path):
+    with pytest.raises(CaseError) as ei:
+        find_case(str(tmp_path / "absent.toml"))
+    assert "no such case file" in str(ei.value)
+
+
+def test_docs_cases_md_in_step_with_schema():
+    """docs/cases.md is generated from the schema; regenerate with python -m parsph.case.schema."""
+    doc = (ROOT / "docs" / "cases.md").read_text()
+    assert doc == markdown(), "docs/cases.md is stale: run python -m parsph.case.schema > docs/cases.md"
+    for sname, sec in SCHEMA.items():
+        for k in sec.keys:
+            assert f"`{k}`" in doc
