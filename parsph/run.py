@@ -22,7 +22,7 @@ def run_case(case, comm, n_steps, verbose=False, petsc_args=()):
     particles = generate_particles(case, comm)
     dist.partition(particles.position)
     n_global = count_particles(case)
-    model = make_model(case)
+    model = make_model(case, comm)
     writer = ParticleWriter(out, case.name, comm, dist, n_global)
     if comm.rank == 0:
         write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(),

@@ -19,6 +19,14 @@ def steps_for(t_end, dt):
     return max(1, int(math.ceil(t_end / dt - 1e-9)))
 
 
+def solver_text(model):
+    """'  newton=3 ksp=21 dV=5.1e-12' from a model's closure diagnostics ('' without a closure)."""
+    d = getattr(model, "diagnostics", None) or {}
+    if "newton_its" not in d:
+        return ""
+    return f"  newton={d['newton_its']} ksp={d['ksp_its']} dV/V={d['max_volume_error']:.2e}"
+
+
 @dataclass
 class Progress:
     """Rank 0 prints a line every `every` steps; with verbose, every rank reports its load."""
@@ -35,6 +43,8 @@ class Progress:
 
     def start(self, sim):
         self._t0 = time.perf_counter()
+        if self.comm.rank == 0 and solver_text(sim.model):
+            self._print(f"step {0:>7d}/{self.n_steps}  t=0 (initial closure){solver_text(sim.model)}")
         if self.verbose:
             p = sim.particles
             msgs = self.comm.gather(f"  rank {self.comm.rank}: {p.n_owned} owned particles", root=0)
@@ -49,7 +59,7 @@ class Progress:
         eta = wall / sim.step * (self.n_steps - sim.step) if sim.step else float("nan")
         if self.comm.rank == 0:
             self._print(f"step {sim.step:>7d}/{self.n_steps}  t={sim.t:.6g}  dt={sim.dt:.4g}  "
-                        f"wall={wall:.2f}s  {rate:.3g} particle-steps/s  ETA {eta:.1f}s")
+                        f"wall={wall:.2f}s  {rate:.3g} particle-steps/s  ETA {eta:.1f}s{solver_text(sim.model)}")
 
     def summary(self, sim):
         wall = time.perf_counter() - self._t0

@@ -112,7 +112,9 @@ def test_progress_verbose_and_steps_zero(tmp_path):
     r = parsph(2, ["taylor_green", "--steps", "4", "--progress-every", "2", "--out", str(out), "-v"])
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
-    assert sum(l.startswith("step ") for l in lines) == 2          # steps 2 and 4, rank 0 only
+    steps = [l for l in lines if l.startswith("step ")]
+    assert len(steps) == 3, steps             # initial closure, steps 2 and 4; rank 0 only
+    assert all("newton=" in l and "ksp=" in l and "dV/V=" in l for l in steps)
     assert any("rank 1:" in l for l in lines)                         # -v: every rank reports
     assert any(l.startswith("done: 4 steps") and "particle-steps/s" in l for l in lines)
     assert "ETA" in r.stdout

@@ -11,7 +11,8 @@ from parsph.case import find_case, load_case
 from parsph.fields import taylor_green_velocity
 
 STEPS, EVERY = 20, 10
-CASE = load_case(find_case("taylor_green"))
+FREE = str(ROOT / "tests" / "cases" / "free_flight.toml")
+CASE = load_case(FREE)
 
 
 @pytest.fixture(scope="module")
@@ -20,9 +21,9 @@ def runs(tmp_path_factory):
     out = {}
     for n in (1, 2, 3):
         d = tmp_path_factory.mktemp(f"tg{n}")
-        r = parsph(n, ["taylor_green", "--steps", str(STEPS), "--output-every", str(EVERY), "--out", str(d)])
+        r = parsph(n, [FREE, "--steps", str(STEPS), "--output-every", str(EVERY), "--out", str(d)])
         assert r.returncode == 0, r.stdout + r.stderr
-        assert f"ParaView file: {d}/taylor_green.xdmf" in r.stdout
+        assert f"ParaView file: {d}/free_flight.xdmf" in r.stdout
         out[n] = d
     return out
 
@@ -39,7 +40,7 @@ def test_h5_contents_and_free_flight(runs):
     x0 = lattice()
     v0 = taylor_green_velocity(x0)
     for step in (0, 10, 20):
-        with h5py.File(d / "data" / f"taylor_green_{step:08d}.h5", "r") as f:
+        with h5py.File(d / "data" / f"free_flight_{step:08d}.h5", "r") as f:
             assert set(f) == {"id", "kind", "mass", "position", "velocity", "acceleration",
                               "pressure", "density", "volume"}
             assert np.array_equal(f["id"][()], np.arange(1024))
@@ -58,7 +59,7 @@ def test_h5_contents_and_free_flight(runs):
 
 def test_equal_on_1_2_3_ranks(runs):
     for step in (0, 20):
-        name = f"data/taylor_green_{step:08d}.h5"
+        name = f"data/free_flight_{step:08d}.h5"
         with h5py.File(runs[1] / name, "r") as a:
             for n in (2, 3):
                 with h5py.File(runs[n] / name, "r") as b:
@@ -78,7 +79,7 @@ def test_run_json(runs):
 
 def test_xdmf_names_only_existing_steps(runs):
     import re
-    text = (runs[2] / "taylor_green.xdmf").read_text()
+    text = (runs[2] / "free_flight.xdmf").read_text()
     files = set(re.findall(r">(data/[^:<]+):/", text))
     assert files and all((runs[2] / f).is_file() for f in files)
     assert not list((runs[2] / "data").glob("*.tmp"))
@@ -86,7 +87,7 @@ def test_xdmf_names_only_existing_steps(runs):
 
 def test_meshio_reads_time_series(runs):
     import meshio
-    with meshio.xdmf.TimeSeriesReader(str(runs[2] / "taylor_green.xdmf")) as r:
+    with meshio.xdmf.TimeSeriesReader(str(runs[2] / "free_flight.xdmf")) as r:
         points, cells = r.read_points_cells()
         assert points.shape == (1024, 3) and cells[0].type == "vertex"
         times = []
@@ -117,7 +118,7 @@ for t in r.TimestepValues:
 def test_paraview_opens_time_series(runs, pvpython, tmp_path):
     script = tmp_path / "pv.py"
     script.write_text(PV_SCRIPT)
-    r = run([pvpython, str(script), str(runs[2] / "taylor_green.xdmf")], timeout=120)
+    r = run([pvpython, str(script), str(runs[2] / "free_flight.xdmf")], timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     steps = [l.split() for l in r.stdout.splitlines() if l.startswith("STEP")]
     assert [float(s[1]) for s in steps] == pytest.approx([0.0, 0.01, 0.02])
@@ -125,5 +126,5 @@ def test_paraview_opens_time_series(runs, pvpython, tmp_path):
         assert int(s[2]) == 1024
         assert s[3] == "acceleration,density,id,kind,mass,pressure,velocity,volume"
         assert s[4] == "3"
-    with h5py.File(runs[2] / "data" / "taylor_green_00000020.h5", "r") as f:
+    with h5py.File(runs[2] / "data" / "free_flight_00000020.h5", "r") as f:
         assert float(steps[-1][5]) == pytest.approx(f["position"][0, 0])

@@ -4,6 +4,7 @@ Validation is pure and deterministic, so every rank reaches the same verdict wit
 communicating; the CLI prints the message once (rank 0) and every rank exits with status 2.
 """
 import math
+import re
 import os
 import pathlib
 import tomllib
@@ -45,6 +46,11 @@ class Case:
     kernel: str
     support: float            # multiple of spacing
     support_radius: float     # length units: support * spacing
+    closure: str
+    background_pressure: float
+    jacobian: str
+    pc_matrix: str
+    closure_petsc: dict
     dt: float
     t_end: float
     output_directory: str
@@ -155,6 +161,17 @@ def _check_value(file, where, k: Key, v, dim):
         return tuple(float(x) for x in out)
     if k.kind == "bvec":
         return vector(v, lambda e: isinstance(e, bool), "true/false")
+    if k.kind == "options":
+        if not isinstance(v, dict):
+            bad(f"is {_typename(v)}; allowed: {k.allowed()}")
+        out = {}
+        for name, val in v.items():
+            if not re.fullmatch(r"[a-z][a-z0-9_]*", name):
+                bad(f"option name '{name}' is not a PETSc option name (lower case, digits, '_', no dash or prefix)")
+            if isinstance(val, dict) or isinstance(val, list):
+                bad(f"option '{name}' is {_typename(val)}; allowed: a string, number or boolean")
+            out[name] = val
+        return out
     if k.kind == "vfield":
         if isinstance(v, str):
             if v not in k.choices:
@@ -275,6 +292,9 @@ def load_case(path):
         fluid=tuple(FluidBlock(**b) for b in blocks),
         rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
         kernel=ker["name"], support=ker["support"], support_radius=h,
+        closure=sect["model"]["closure"], background_pressure=sect["closure"]["background_pressure"],
+        jacobian=sect["closure"]["jacobian"], pc_matrix=sect["closure"]["pc_matrix"],
+        closure_petsc=dict(sect["closure"]["petsc"] or {}),
         dt=tim["dt"], t_end=tim["t_end"],
         output_directory=out["directory"] or os.path.join("out", name),
         output_every=out["every"], progress_every=out["progress_every"],

@@ -14,7 +14,8 @@ REQUIRED = object()  # marker: the key has no default
 class Key:
     """One key of a section.
 
-    kind: "float", "int", "bool", "str", "choice", "vec" (floats, one per axis),
+    kind: "float", "int", "bool", "str", "choice", "vec" (floats, one per axis), "options"
+    (a table of PETSc option names to scalar values),
     "bvec" (booleans, one per axis), "vfield" (velocity field: name or vector),
     "sfield" (scalar field: name or number).
     """
@@ -37,7 +38,7 @@ class Key:
             return "one of " + ", ".join(f'"{c}"' for c in self.choices) + ", or a vector of numbers (one per axis)"
         if self.kind == "sfield":
             return "one of " + ", ".join(f'"{c}"' for c in self.choices) + ", or a number"
-        base = {"float": "a number", "int": "an integer", "bool": "true or false",
+        base = {"options": "a table of option = value (strings, numbers, booleans)", "float": "a number", "int": "an integer", "bool": "true or false",
                 "str": "a string", "vec": "a list of numbers, one per axis",
                 "bvec": "a list of true/false, one per axis"}[self.kind]
         bounds = []
@@ -64,6 +65,7 @@ KERNELS = ("wendland_c2", "wendland_c4", "wendland_c6")
 VELOCITY_FIELDS = ("zero", "taylor_green", "gresho")
 PRESSURE_FIELDS = ("zero", "taylor_green", "gresho")
 LATTICES = ("square",)
+CLOSURES = ("C0", "none")
 
 SCHEMA = {
     "case": Section(doc="What the case is.", required=True, keys={
@@ -101,6 +103,23 @@ SCHEMA = {
         "name": Key("choice", "wendland_c2", "Kernel function.", choices=KERNELS),
         "support": Key("float", 3.0, "Support radius as a multiple of the spacing (W = 0 beyond).",
                        unit="dx", gt=1.0, le=8.0),
+    }),
+    "model": Section(doc="Which model moves the particles.", keys={
+        "closure": Key("choice", "C0", "C0: the information-theoretic model with its volume closure; "
+                       "none: no forces (free flight, a check of the machinery).", choices=CLOSURES),
+    }),
+    "closure": Section(doc="The pressure closure V(p) = V0 (a PETSc SNES, options prefix `pressure_`; "
+                       "see docs/solvers.md).", keys={
+        "background_pressure": Key("float", 0.0, "Gauge: the volume-weighted mean pressure, sum w_i p_i "
+                                   "with w_i = V0_i / sum V0 (the closure fixes p only up to a constant).",
+                                   unit="Pa"),
+        "jacobian": Key("choice", "assembled", "Newton Jacobian: assembled MPIAIJ, or matrix_free "
+                        "(-pressure_jacobian overrides).", choices=("assembled", "matrix_free")),
+        "pc_matrix": Key("choice", "auto", "Preconditioning matrix: full (the assembled Jacobian), pairs "
+                         "(one-support approximation), auto (full if assembled, pairs if matrix_free).",
+                         choices=("auto", "full", "pairs")),
+        "petsc": Key("options", None, "PETSc options for the closure without the prefix, e.g. "
+                     "{ ksp_rtol = 1e-8, pc_hypre_boomeramg_strong_threshold = 0.5 }; the command line wins."),
     }),
     "time": Section(doc="Time stepping.", required=True, keys={
         "dt": Key("float", REQUIRED, "Time step.", unit="s", gt=0.0),

@@ -6,7 +6,7 @@ from mpi4py import MPI
 def allsum(comm, x, axis=0):
     """Sum of `x` over its `axis` and over all ranks; an empty x contributes 0."""
     x = np.asarray(x, dtype=float)
-    local = np.ascontiguousarray(x.sum(axis=axis if x.ndim else None), dtype=float)
+    local = np.array(x.sum(axis=axis if x.ndim else None), dtype=float)
     out = np.empty_like(local)
     comm.Allreduce(local, out, op=MPI.SUM)
     return out if out.ndim else float(out)
@@ -20,7 +20,7 @@ def _allext(comm, x, axis, fill, npfun, op):
         shape = list(x.shape)
         del shape[axis]
         local = np.full(shape, fill)
-    local = np.ascontiguousarray(local, dtype=float)
+    local = np.array(local, dtype=float)
     out = np.empty_like(local)
     comm.Allreduce(local, out, op=op)
     return out if out.ndim else float(out)

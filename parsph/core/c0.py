@@ -1,0 +1,100 @@
+"""The C0 information-theoretic model as pure pair sums (no communication).
+
+Notation (docs/theory.md): phi_i(r_j) is the shape function of node i at evaluation point
+j. A PairList holds directed pairs (a, b) with a owned; each pair carries two shape
+values: phi_b(r_a) ("at": node b at the owned point a, used for Z_a and smoothing at a)
+and phi_a(r_b) ("of": owned node a at point b, used for the volume V_a).
+
+Arrays indexed by particle have the owned rows first; quantities of b (rho, logZ, p,
+pbar) must hold valid ghost rows, filled by a halo update before the call. Units: p in Pa,
+rho in kg/m^d, c in m/s, m in kg, volumes in m^d, forces in N (per unit depth in 2D).
+Every exponent is formed in log space: p/(rho c^2) of several hundred cannot overflow.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class PairKernel:
+    """Kernel values on a PairList: W (P,), log W (P,), grad_a W_ab (P, d) (0 on self pairs)."""
+
+    W: np.ndarray
+    logW: np.ndarray
+    gradW: np.ndarray
+
+
+def kernel_on_pairs(pairs, kernel, h, dim):
+    W = kernel.value(pairs.r, h, dim)
+    dW = kernel.derivative(pairs.r, h, dim)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        unit = np.where(pairs.r[:, None] > 0, pairs.rab / pairs.r[:, None], 0.0)
+    return PairKernel(W, np.log(W), dW[:, None] * unit)
+
+
+def group_sum(pairs, values):
+    """Sum of per-pair values over each owned a: (P,) or (P, k) -> (n_owned,) or (n_owned, k)."""
+    if values.ndim == 1:
+        return np.bincount(pairs.a, weights=values, minlength=pairs.n_owned)
+    return np.stack([np.bincount(pairs.a, weights=values[:, k], minlength=pairs.n_owned)
+                     for k in range(values.shape[1])], axis=1)
+
+
+def density(pairs, pk, mass):
+    """rho_a = m_a sum_b W_ab for owned a (self term included): (n_owned,)."""
+    return mass[:pairs.n_owned] * group_sum(pairs, pk.W)
+
+
+def log_partition(pairs, pk, p, rho, c):
+    """log Z_a = log sum_b W_ab exp(p_b / (rho_a c^2)) for owned a, by a stable logsumexp."""
+    t = pk.logW + p[pairs.b] / (rho[pairs.a] * c * c)
+    tmax = np.maximum.reduceat(t, pairs.start[:-1])
+    s = np.bincount(pairs.a, weights=np.exp(t - tmax[pairs.a]), minlength=pairs.n_owned)
+    return tmax + np.log(s)
+
+
+def shape_at(pairs, pk, p, rho, logZ, c):
+    """phi_b(r_a) per pair: node b at owned point a. Sums to 1 over b for each a."""
+    return np.exp(pk.logW + p[pairs.b] / (rho[pairs.a] * c * c) - logZ[pairs.a])
+
+
+def shape_of(pairs, pk, p, rho, logZ, c):
+    """phi_a(r_b) per pair: owned node a at point b (needs rho, logZ of ghosts)."""
+    return np.exp(pk.logW + p[pairs.a] / (rho[pairs.b] * c * c) - logZ[pairs.b])
+
+
+def volumes(pairs, phi_of, mass, rho):
+    """V_a = sum_b (m_b / rho_b) phi_a(r_b) for owned a: (n_owned,)."""
+    return group_sum(pairs, mass[pairs.b] / rho[pairs.b] * phi_of)
+
+
+def smooth(pairs, phi_at, f):
+    """Smoothing fbar_a = sum_b phi_b(r_a) f_b at owned a; f: (n,) -> (n_owned,)."""
+    return group_sum(pairs, phi_at * f[pairs.b])
+
+
+def forces(pairs, pk, mass, rho, p, logZ, pbar, c):
+    """f = f1 + f2 + f3 on owned particles, (n_owned, d); equals -dU/dr at fixed p.
+
+    f1 + f2 is formed with expm1 so that the two large, nearly cancelling terms (they
+    cancel exactly at p = 0) keep their relative accuracy.
+    """
+    a, b = pairs.a, pairs.b
+    c2 = c * c
+    # delta = log(rho/m) - log Z: zero at p = 0, where Z = sum W = rho/m
+    delta = np.log(rho / mass) - logZ
+    ma, mb, ra, rb = mass[a], mass[b], rho[a], rho[b]
+    with np.errstate(over="ignore"):
+        e_ab = np.expm1(p[a] / (rb * c2) + delta[b])   # (m_b z_ab / Z_b) / (m_b / rho_b) - 1
+        e_ba = np.expm1(p[b] / (ra * c2) + delta[a])
+    coef = c2 * (mb * mb / rb * e_ab + ma * ma / ra * e_ba) \
+        - (mb * mb * pbar[b] / (rb * rb) + ma * ma * pbar[a] / (ra * ra))
+    return group_sum(pairs, coef[:, None] * pk.gradW)
+
+
+def potential_terms(pairs, mass, rho, logZ, c):
+    """Per owned particle c^2 m [log(rho/m^2) - log Z - 1] (J); their sum over all ranks is U
+    without the sum p V0 term (see docs/theory.md for why that is the conserved part)."""
+    n = pairs.n_owned
+    m = mass[:n]
+    return c * c * m * (np.log(rho[:n] / (m * m)) - logZ[:n] - 1.0)

@@ -1,0 +1,55 @@
+"""Pair search over owned + ghost particles.
+
+Periodic images need no special treatment here: they are ghosts, placed by the halo at
+their shifted positions. The pair list is directed and grouped by its first index, which
+is always an owned particle; it includes the self pair (a, a).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass
+class PairList:
+    """Directed pairs (a, b), a owned, b owned or ghost, |r_a - r_b| < h, self pairs included.
+
+    a, b: (P,) int64, sorted by a (then b); rab: (P, d) r_a - r_b (m); r: (P,) distance (m);
+    start: (n_owned + 1,) offsets of each a's group; self_index: (n_owned,) index of (a, a).
+    """
+
+    n_owned: int
+    n_total: int
+    a: np.ndarray
+    b: np.ndarray
+    rab: np.ndarray
+    r: np.ndarray
+    start: np.ndarray
+    self_index: np.ndarray
+
+    def __len__(self):
+        return len(self.a)
+
+
+def find_pairs(x, n_owned, h):
+    """All directed pairs within h of the owned particles. x: (n_total, d) positions (m)."""
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    if n_owned == 0:
+        z = np.zeros(0, np.int64)
+        return PairList(0, n, z, z.copy(), np.zeros((0, x.shape[1])), np.zeros(0), np.zeros(1, np.int64), z.copy())
+    und = cKDTree(x).query_pairs(h, output_type="ndarray")   # i < j, distance <= h
+    i, j = und[:, 0], und[:, 1]
+    own_i, own_j = i < n_owned, j < n_owned
+    selfs = np.arange(n_owned, dtype=np.int64)
+    a = np.concatenate([i[own_i], j[own_j], selfs])
+    b = np.concatenate([j[own_i], i[own_j], selfs])
+    rab = x[a] - x[b]
+    r = np.sqrt((rab * rab).sum(axis=1))
+    keep = r < h          # W vanishes at r = h; drop those so every pair has W > 0
+    a, b, rab, r = a[keep], b[keep], rab[keep], r[keep]
+    order = np.lexsort((b, a))
+    a, b, rab, r = a[order], b[order], rab[order], r[order]
+    start = np.searchsorted(a, np.arange(n_owned + 1))
+    self_index = np.flatnonzero(a == b)
+    return PairList(n_owned, n, a, b, rab, r, start, self_index)

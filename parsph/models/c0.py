@@ -1,0 +1,72 @@
+"""The C0 information-theoretic model: density, max-entropy shape functions, the volume
+closure for the pressures, and the forces f1 + f2 + f3 (docs/theory.md)."""
+import numpy as np
+
+from parsph.core import c0
+from parsph.core.kernels import get_kernel
+from parsph.core.neighbours import find_pairs
+from parsph.parallel import allsum
+from parsph.solvers.pressure import PressureClosure
+
+
+def target_volumes(comm, mass, rho, rho0):
+    """V0_i = (m_i / rho0) * sum_j (m_j / rho_j) / sum_j (m_j / rho0), owned (n,).
+
+    sum_i V_i = sum_j m_j / rho_j whatever the pressures, so V(p) = V0 is solvable only
+    when the targets have that total: the targets are the reference volumes m/rho0,
+    rescaled to it (docs/theory.md, "Null space and targets").
+    """
+    return mass / rho0 * (allsum(comm, mass / rho) / allsum(comm, mass / rho0))
+
+
+def c0_fields(comm, pairs, pk, mass, rho, p, halo, c):
+    """Every C0 quantity at given pressures (no solve). p, rho: (n_total,) with ghost rows
+    filled; returns a dict of owned arrays (logZ, V, pbar, force, phi sums) plus per-pair
+    phi_at / phi_of and the potential U (J, summed over ranks).
+
+    Halo updates of log Z and pbar happen here, between the passes that need them.
+    """
+    n = pairs.n_owned
+    logZ = np.zeros(pairs.n_total)
+    logZ[:n] = c0.log_partition(pairs, pk, p, rho, c)
+    halo.update(logZ)
+    phi_at = c0.shape_at(pairs, pk, p, rho, logZ, c)
+    phi_of = c0.shape_of(pairs, pk, p, rho, logZ, c)
+    V = c0.volumes(pairs, phi_of, mass, rho)
+    pbar = np.zeros(pairs.n_total)
+    pbar[:n] = c0.smooth(pairs, phi_at, p)
+    halo.update(pbar)
+    f = c0.forces(pairs, pk, mass, rho, p, logZ, pbar, c)
+    U = allsum(comm, c0.potential_terms(pairs, mass, rho, logZ, c))
+    return {"logZ": logZ, "phi_at": phi_at, "phi_of": phi_of, "V": V, "pbar": pbar, "force": f, "U": U}
+
+
+class C0Model:
+    """C0 model on owned + ghost particles; ghosts one support radius deep."""
+
+    name = "C0"
+
+    def __init__(self, case, comm):
+        self.comm = comm
+        self.kernel = get_kernel(case.kernel)
+        self.h = case.support_radius
+        self.dim, self.c, self.rho0 = case.dimension, case.c, case.rho0
+        self.ghost_width = self.h
+        self.closure = PressureClosure(comm, case.c, case.rho0, case.background_pressure,
+                                       jacobian=case.jacobian, pc_matrix=case.pc_matrix,
+                                       options=case.closure_petsc)
+        self.diagnostics = {}
+
+    def evaluate(self, particles, halo, step):
+        n, p = particles.n_owned, particles
+        pairs = find_pairs(p.position, n, self.h)
+        pk = c0.kernel_on_pairs(pairs, self.kernel, self.h, self.dim)
+        p.density[:n] = c0.density(pairs, pk, p.mass)
+        halo.update(p.density)
+        V0 = target_volumes(self.comm, p.mass[:n], p.density[:n], self.rho0)
+        p.pressure[:n], _ = self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step)
+        halo.update(p.pressure)
+        fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c)
+        p.acceleration[:n] = fl["force"] / p.mass[:n, None]
+        p.volume[:n] = fl["V"]
+        self.diagnostics = dict(self.closure.last, potential=fl["U"], pairs=len(pairs))

@@ -1,0 +1,13 @@
+"""FreeFlight: no forces; particles keep their velocity (closure = "none" in a case).
+
+Kept as a check of the machinery (migration, output) against an exact answer: x = x0 + v t.
+"""
+
+
+class FreeFlight:
+    name = "none"
+    ghost_width = 0.0
+    diagnostics = {}
+
+    def evaluate(self, particles, halo, step):
+        particles.acceleration[:particles.n_owned] = 0.0

@@ -1,0 +1,1 @@
+"""PETSc solvers. Each reads the options database under a mandatory prefix."""

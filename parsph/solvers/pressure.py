@@ -1,0 +1,285 @@
+"""The volume closure V_i(p) = V0_i as a PETSc SNES (options prefix `pressure_`).
+
+Unknowns and residual are made dimensionless with scalars (so the Jacobian stays
+symmetric): phat = p / (rho0 c^2), F_i = (V_i(p) - V0_i) / Vbar, Vbar the mean target
+volume. The Jacobian is the weighted graph Laplacian of docs/theory.md,
+
+    dF/dphat = (rho0 / Vbar) [diag(C 1) - C],   C = Q^T Q,
+    Q_ji = sqrt(m_j / rho_j^2) phi_i(r_j)  (rows: evaluation points j, columns: nodes i),
+
+whose reach is twice the support. Q has one row per owned point, so it is assembled from
+the pair list without off-process entries, and PETSc's MatTransposeMatMult forms C
+across ranks (the symbolic product is reused between Newton iterations).
+
+Jacobian modes (option -pressure_jacobian):
+  assembled   : J = the matrix above (MPIAIJ); also the preconditioning matrix.
+  matrix_free : J v = D v - Q^T (Q v), D = Q^T Q 1, as a python-type Mat (two sparse
+                passes per product); the preconditioning matrix is chosen by
+                -pressure_pc_matrix full (the assembled J) or pairs (default: the j = i
+                and j = k terms only, i.e. the reach of one support, 4x fewer entries).
+-pressure_snes_mf_operator replaces J by PETSc's finite-difference operator.
+The constant vector (p -> p + C leaves V unchanged) is attached as the null space; the
+gauge is then fixed after each solve: sum_i w_i p_i = p_background, w_i = V0_i / sum V0.
+"""
+import numpy as np
+from petsc4py import PETSc
+
+from parsph.core import c0
+from parsph.errors import ParsphError
+from parsph.parallel import allsum
+from parsph.solvers.options import apply_options, get_option
+
+PREFIX = "pressure_"
+
+DEFAULTS = {
+    "snes_type": "newtonls",
+    "snes_linesearch_type": "basic",
+    "snes_rtol": 1e-12,
+    "snes_stol": 1e-14,
+    "snes_max_it": 50,
+    "ksp_type": "cg",
+    "ksp_rtol": 1e-8,
+    "ksp_max_it": 500,
+    "pc_type": "hypre",
+    "pc_hypre_type": "boomeramg",
+    # the Jacobian is singular (constant null space): Gaussian elimination on the coarsest
+    # level, hypre's default, then returns garbage and CG stops with an indefinite PC
+    "pc_hypre_boomeramg_relax_type_coarse": "symmetric-SOR/Jacobi",
+}
+
+_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
+
+
+class ClosureError(ParsphError):
+    """The pressure Newton solve failed."""
+
+
+class _MatrixFreeJacobian:
+    """Python context of the matrix-free Jacobian: y = D x - Q^T (Q x)."""
+
+    def __init__(self, Q):
+        self.Q = Q
+        self.D = Q.createVecRight()     # set by the Jacobian callback: D = Q^T Q 1
+        self.w = Q.createVecLeft()
+        self.tmp = Q.createVecRight()
+
+    def mult(self, mat, x, y):
+        self.Q.mult(x, self.w)
+        self.Q.multTranspose(self.w, y)
+        y.scale(-1.0)
+        self.tmp.pointwiseMult(self.D, x)
+        y.axpy(1.0, self.tmp)
+
+
+class PressureClosure:
+    """Solves V(p) = V0 for the pressures of the owned particles.
+
+    comm; c: sound speed (m/s); rho0: reference density; background_pressure: the gauge
+    p_b (Pa); options: {name: value} defaults for the options database under `pressure_`
+    (the case's [closure.petsc] table); the command line overrides them.
+    """
+
+    def __init__(self, comm, c, rho0, background_pressure=0.0, jacobian="assembled", pc_matrix="auto",
+                 options=None):
+        self.comm, self.c, self.rho0, self.pb = comm, float(c), float(rho0), float(background_pressure)
+        apply_options(PREFIX, dict(DEFAULTS, **(options or {})))
+        self.jacobian = get_option(PREFIX, "jacobian", jacobian)
+        if self.jacobian not in ("assembled", "matrix_free"):
+            raise ParsphError(f"-pressure_jacobian {self.jacobian}: allowed: assembled, matrix_free")
+        pcm = get_option(PREFIX, "pc_matrix", pc_matrix)
+        if pcm == "auto":
+            pcm = "full" if self.jacobian == "assembled" else "pairs"
+        if pcm not in ("full", "pairs"):
+            raise ParsphError(f"-pressure_pc_matrix {pcm}: allowed: full, pairs")
+        self.pc_matrix = pcm
+        self.last = {}
+
+    # -- per-step set-up ---------------------------------------------------------------
+    def _setup(self, pairs, pk, mass, rho, halo, V0):
+        comm = self.comm
+        n, N = pairs.n_owned, int(comm.allreduce(pairs.n_owned))
+        self.pairs, self.pk, self.mass, self.rho, self.halo, self.V0 = pairs, pk, mass, rho, halo, V0
+        self.n, self.N = n, N
+        self.Vbar = allsum(comm, V0) / N
+        self.scale_p = self.rho0 * self.c ** 2
+        rstart = comm.exscan(n) or 0
+        gidx = np.zeros(pairs.n_total, dtype=np.int64)
+        gidx[:n] = rstart + np.arange(n)
+        halo.update(gidx)
+        # CSR of Q (row a: owned point, columns: nodes b) with sorted global columns
+        cols = gidx[pairs.b]
+        order = np.lexsort((cols, pairs.a))
+        self.order = order
+        self.indptr = pairs.start.astype(PETSc.IntType)
+        self.cols = cols[order].astype(PETSc.IntType)
+        self.sqrt_s = np.sqrt(self.rho0 / self.Vbar * mass[:n] / rho[:n] ** 2)
+        self.p_full = np.zeros(pairs.n_total)
+        self.logZ_full = np.zeros(pairs.n_total)
+        self.sizes = ((n, N), (n, N))
+        self.Q = None
+        self.C = None
+        self.P = None
+        self.pc_shift = get_option(PREFIX, "pc_shift", 1e-8, float)
+
+    def _fields(self, phat):
+        """log Z (owned + ghost) and p (owned + ghost) for the dimensionless unknowns."""
+        pairs, n = self.pairs, self.n
+        self.p_full[:n] = phat * self.scale_p
+        self.halo.update(self.p_full)
+        self.logZ_full[:n] = c0.log_partition(pairs, self.pk, self.p_full, self.rho, self.c)
+        self.halo.update(self.logZ_full)
+
+    def volumes(self, phat):
+        self._fields(phat)
+        phi_of = c0.shape_of(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
+        return c0.volumes(self.pairs, phi_of, self.mass, self.rho)
+
+    # -- SNES callbacks ----------------------------------------------------------------
+    def _residual(self, snes, X, F):
+        V = self.volumes(X.getArray(readonly=True))
+        F.setArray((V - self.V0) / self.Vbar)
+
+    def _q_values(self):
+        pairs = self.pairs
+        phi_at = c0.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
+        return phi_at, (self.sqrt_s[pairs.a] * phi_at)[self.order]
+
+    def _assemble_Q(self, vals):
+        if self.Q is None:
+            self.Q = PETSc.Mat().createAIJ(self.sizes, csr=(self.indptr, self.cols, vals), comm=self.comm)
+        else:
+            self.Q.setValuesCSR(self.indptr, self.cols, vals)
+        self.Q.assemble()
+
+    def _full_matrix(self):
+        """J = diag(C 1) - C with C = Q^T Q (the symbolic product is reused)."""
+        if self.C is None:
+            self.C = self.Q.transposeMatMult(self.Q)
+        else:
+            self.Q.transposeMatMult(self.Q, result=self.C)
+        ones = self.C.createVecRight()
+        ones.set(1.0)
+        rowsum = self.C.createVecLeft()
+        self.C.mult(ones, rowsum)
+        self.C.scale(-1.0)
+        self.C.setDiagonal(rowsum, addv=PETSc.InsertMode.ADD_VALUES)
+        self.C.setNullSpace(self.nullspace)
+        return self.C
+
+    def _pairs_values(self, phi_at):
+        """Graph Laplacian on the pair stencil (reach of one support): the j = i and j = k
+        terms of C_ik, w_ab = s_b phi_a(r_b) phi_b(r_b) + s_a phi_a(r_a) phi_b(r_a)."""
+        pairs, n = self.pairs, self.n
+        s_full = np.zeros(pairs.n_total)
+        s_full[:n] = self.sqrt_s ** 2
+        self.halo.update(s_full)
+        selfphi = np.zeros(pairs.n_total)
+        selfphi[:n] = phi_at[pairs.self_index]
+        self.halo.update(selfphi)
+        phi_of = c0.shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
+        a, b = pairs.a, pairs.b
+        w = s_full[b] * phi_of * selfphi[b] + s_full[a] * selfphi[a] * phi_at
+        w[pairs.self_index] = 0.0
+        vals = -w
+        vals[pairs.self_index] = c0.group_sum(pairs, w) * (1.0 + self.pc_shift)
+        return vals[self.order]
+
+    def _matrices(self):
+        """Rebuild Q, the assembled Jacobian (if used) and the preconditioning matrix at the
+        current fields. The preconditioning matrix has its diagonal raised by the relative
+        shift -pressure_pc_shift, so that AMG sees a definite matrix: on the singular
+        Laplacian, coarse solves amplify the constant mode and CG then breaks down."""
+        phi_at, qvals = self._q_values()
+        self._assemble_Q(qvals)
+        if self.jacobian == "assembled" or self.pc_matrix == "full":
+            J = self._full_matrix()
+        if self.pc_matrix == "full":
+            if self.P is None:
+                self.P = J.duplicate(copy=True)
+            else:
+                J.copy(self.P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            d = J.getDiagonal()
+            d.scale(self.pc_shift)
+            self.P.setDiagonal(d, addv=PETSc.InsertMode.ADD_VALUES)
+        else:
+            vals = self._pairs_values(phi_at)
+            if self.P is None:
+                self.P = PETSc.Mat().createAIJ(self.sizes, csr=(self.indptr, self.cols, vals), comm=self.comm)
+            else:
+                self.P.setValuesCSR(self.indptr, self.cols, vals)
+            self.P.assemble()
+        if self.jacobian == "matrix_free":
+            ones = self.Q.createVecRight()
+            ones.set(1.0)
+            w = self.Q.createVecLeft()
+            self.Q.mult(ones, w)
+            self.Q.multTranspose(w, self.mf_ctx.D)
+
+    def _jacobian(self, snes, X, J, P):
+        self._fields(X.getArray(readonly=True))
+        self._matrices()
+        if J.getType() == PETSc.Mat.Type.MFFD:
+            J.assemble()
+            J.setNullSpace(self.nullspace)
+
+    # -- the solve -----------------------------------------------------------------------
+    def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0):
+        """Solve for the owned pressures (Pa), (n_owned,), from the warm start p_guess."""
+        self._setup(pairs, pk, mass, rho, halo, V0)
+        comm = self.comm
+        self.nullspace = PETSc.NullSpace().create(constant=True, comm=comm)
+        snes = PETSc.SNES().create(comm=comm)
+        snes.setOptionsPrefix(PREFIX)
+        x = PETSc.Vec().createMPI(self.sizes[0], comm=comm)
+        f = x.duplicate()
+        snes.setFunction(self._residual, f)
+        # matrices exist before SNES set-up: build them at the warm start
+        x.setArray(np.asarray(p_guess[:self.n], dtype=float) / self.scale_p)
+        if self.jacobian == "matrix_free":
+            self.Q = None
+            self._fields(x.getArray(readonly=True))
+            phi_at, qvals = self._q_values()
+            self._assemble_Q(qvals)
+            self.mf_ctx = _MatrixFreeJacobian(self.Q)
+        self._fields(x.getArray(readonly=True))
+        self._matrices()
+        if self.jacobian == "matrix_free":
+            Jmat = PETSc.Mat().createPython(self.sizes, self.mf_ctx, comm=comm)
+            Jmat.setUp()
+            Jmat.setNullSpace(self.nullspace)
+        else:
+            Jmat = self.C
+        Pmat = self.P
+        snes.setJacobian(self._jacobian, Jmat, Pmat)
+        # absolute tolerance: RMS relative volume error 1e-10 unless the user set one
+        if not PETSc.Options().hasName(PREFIX + "snes_atol"):
+            snes.setTolerances(atol=1e-10 * np.sqrt(self.N))
+        snes.setFromOptions()
+        snes.solve(None, x)
+        reason = snes.getConvergedReason()
+        fnorm = snes.getFunctionNorm()
+        its, lits = snes.getIterationNumber(), snes.getLinearSolveIterations()
+        if reason <= 0:
+            raise ClosureError(f"pressure closure failed at step {step}: SNES {_REASONS.get(reason, reason)} "
+                               f"after {its} Newton iterations, |V - V0|/Vbar = {fnorm:.3e} (2-norm over "
+                               f"{self.N} particles); try -pressure_snes_monitor -pressure_ksp_converged_reason")
+        phat = x.getArray(readonly=True).copy()
+        # gauge: sum_i w_i p_i = p_background
+        w = V0 / allsum(comm, V0)
+        phat += self.pb / self.scale_p - allsum(comm, w * phat)
+        p = phat * self.scale_p
+        V = self.volumes(phat)   # leaves p_full and logZ_full at the solution, ghosts filled
+        err = np.abs(V - V0) / V0
+        self.last = {"newton_its": its, "ksp_its": lits, "reason": _REASONS.get(reason, reason),
+                     "fnorm": fnorm, "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
+                     "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}
+        for obj in (snes, x, f):
+            obj.destroy()
+        if self.jacobian == "matrix_free":
+            Jmat.destroy()
+        return p, V
+
+
+def _max():
+    from mpi4py import MPI
+    return MPI.MAX
