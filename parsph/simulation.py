@@ -97,8 +97,8 @@ class Simulation:
             owned = self.dist.add_ghosts(owned, self.halo)
         self.particles = Particles.from_dict(p.dim, owned, n_owned=n_own)
 
-    def _evaluate(self):
-        return self.model.evaluate(self.particles, self.halo, self.step)
+    def _evaluate(self, step):
+        return self.model.evaluate(self.particles, self.halo, step)
 
     def _write(self):
         for w in self.writers:
@@ -107,7 +107,7 @@ class Simulation:
     def run(self):
         """Run to n_steps; returns self."""
         self._redistribute()
-        self._evaluate()
+        self._evaluate(self.step)
         if self.progress:
             self.progress.start(self)
         self._write()
@@ -129,7 +129,7 @@ class Simulation:
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
         p.position[:n] += dt * p.velocity[:n]
         self._redistribute()
-        self._evaluate()
+        self._evaluate(self.step + 1)
         p = self.particles
         n = p.n_owned
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]

@@ -251,10 +251,15 @@ class PressureClosure:
             Jmat = self.C
         Pmat = self.P
         snes.setJacobian(self._jacobian, Jmat, Pmat)
-        # absolute tolerance: RMS relative volume error 1e-10 unless the user set one
-        if not PETSc.Options().hasName(PREFIX + "snes_atol"):
-            snes.setTolerances(atol=1e-10 * np.sqrt(self.N))
+        # absolute tolerance: RMS relative volume error 1e-10 unless the user set one; the
+        # linear solves need not go below a hundredth of it (asking for more, near a warm
+        # start, drives CG into round-off, where it reports an indefinite operator)
         snes.setFromOptions()
+        atol = get_option(PREFIX, "snes_atol", 1e-10 * np.sqrt(self.N), float)
+        snes.setTolerances(atol=atol)
+        ksp = snes.getKSP()
+        if not PETSc.Options().hasName(PREFIX + "ksp_atol"):
+            ksp.setTolerances(atol=1e-2 * atol)
         snes.solve(None, x)
         reason = snes.getConvergedReason()
         fnorm = snes.getFunctionNorm()
