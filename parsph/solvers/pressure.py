@@ -260,7 +260,9 @@ class PressureClosure:
         ksp = snes.getKSP()
         if not PETSc.Options().hasName(PREFIX + "ksp_atol"):
             ksp.setTolerances(atol=1e-2 * atol)
+        snes.setConvergenceHistory()
         snes.solve(None, x)
+        history = [float(v) for v in snes.getConvergenceHistory()[0]]
         reason = snes.getConvergedReason()
         fnorm = snes.getFunctionNorm()
         its, lits = snes.getIterationNumber(), snes.getLinearSolveIterations()
@@ -276,7 +278,7 @@ class PressureClosure:
         V = self.volumes(phat)   # leaves p_full and logZ_full at the solution, ghosts filled
         err = np.abs(V - V0) / V0
         self.last = {"newton_its": its, "ksp_its": lits, "reason": _REASONS.get(reason, reason),
-                     "fnorm": fnorm, "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
+                     "fnorm": fnorm, "history": history, "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
                      "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}
         for obj in (snes, x, f):
             obj.destroy()

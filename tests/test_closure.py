@@ -1,0 +1,149 @@
+"""The volume closure: Jacobian, Newton convergence, Jacobian modes, AMG scaling, rank invariance."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from parsph.models.c0 import target_volumes
+from parsph.solvers.pressure import PressureClosure
+from c0_setup import Setup, lattice_case
+from conftest import ROOT, mpirun
+
+SCRIPT = str(ROOT / "tests" / "mpi" / "check_closure.py")
+COMM = MPI.COMM_SELF
+
+
+def closure_at(tmp_path, jacobian="assembled", pc_matrix="auto", n=10):
+    case = lattice_case(tmp_path, n=n, disorder=0.25)
+    s = Setup(case, COMM)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    cl = PressureClosure(COMM, case.c, case.rho0, jacobian=jacobian, pc_matrix=pc_matrix)
+    cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
+    cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
+    if jacobian == "matrix_free":
+        from parsph.solvers.pressure import _MatrixFreeJacobian
+        cl._fields(np.zeros(s.n))
+        cl._assemble_Q(cl._q_values()[1])
+        cl.mf_ctx = _MatrixFreeJacobian(cl.Q)
+    return s, cl, V0
+
+
+def residual(cl, V0, phat):
+    return (cl.volumes(phat) - V0) / cl.Vbar
+
+
+@pytest.mark.parametrize("jacobian", ["assembled", "matrix_free"])
+def test_jacobian_matches_finite_differences(tmp_path, jacobian):
+    s, cl, V0 = closure_at(tmp_path, jacobian=jacobian)
+    rng = np.random.default_rng(1)
+    phat = rng.normal(0, 0.3, s.n)
+    cl._fields(phat)
+    cl._matrices()
+    if jacobian == "assembled":
+        J = cl.C
+    else:
+        J = PETSc.Mat().createPython(cl.sizes, cl.mf_ctx, comm=COMM)
+        J.setUp()
+    dense = np.zeros((s.n, s.n))
+    x, y = J.createVecRight(), J.createVecLeft()
+    for k in range(s.n):
+        e = np.zeros(s.n)
+        e[k] = 1
+        x.setArray(e)
+        J.mult(x, y)
+        dense[:, k] = y.getArray()
+    eps = 1e-6
+    fd = np.zeros_like(dense)
+    for k in range(s.n):
+        e = np.zeros(s.n)
+        e[k] = eps
+        fd[:, k] = (residual(cl, V0, phat + e) - residual(cl, V0, phat - e)) / (2 * eps)
+    assert np.abs(dense - fd).max() < 1e-7 * np.abs(fd).max()
+    assert np.abs(dense - dense.T).max() < 1e-14 * np.abs(dense).max()      # symmetric
+    assert np.abs(dense.sum(axis=1)).max() < 1e-13 * np.abs(dense).max()    # constant null space
+    ev = np.linalg.eigvalsh(dense)
+    assert ev[0] > -1e-12 * ev[-1] and ev[1] > 1e-6 * ev[-1]                # PSD, one zero mode
+
+
+def test_pairs_preconditioner_is_a_laplacian(tmp_path):
+    s, cl, V0 = closure_at(tmp_path, pc_matrix="pairs")
+    cl.pc_shift = 0.0
+    cl._fields(np.random.default_rng(2).normal(0, 0.3, s.n))
+    cl._matrices()
+    P = cl.P.convert("dense").getDenseArray()
+    assert np.abs(P - P.T).max() < 1e-14 * np.abs(P).max()
+    assert np.abs(P.sum(axis=1)).max() < 1e-13 * np.abs(P).max()
+    assert np.all(P - np.diag(np.diag(P)) <= 0)
+
+
+def test_newton_converges_quadratically(tmp_path):
+    r = mpirun(1, [SCRIPT, str(tmp_path / "c.npz"), "--n", "32", "--disorder", "0.3"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    print(r.stdout)
+    h = np.load(tmp_path / "c.npz")["history"]
+    assert len(h) >= 3 and h[-1] < 1e-9
+    # every step with a residual well above round-off: r_{k+1} <= C r_k^2
+    for a, b in zip(h[:-1], h[1:]):
+        if a > 1e-7:
+            assert b <= 2.0 * a * a, h
+
+
+def _run(tmp_path, n, name, extra=()):
+    out = tmp_path / f"{name}.npz"
+    r = mpirun(n, [SCRIPT, str(out)] + list(extra), timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    print(r.stdout.strip())
+    return np.load(out)
+
+
+def _compare(a, b, p_tol=1e-7):
+    assert np.array_equal(a["id"], b["id"])
+    pscale = np.abs(a["p"]).max()
+    assert np.abs(a["p"] - b["p"]).max() < p_tol * pscale
+    assert np.abs(a["rho"] - b["rho"]).max() < 1e-13 * a["rho"].max()
+    assert np.abs(a["V"] - b["V"]).max() < 1e-9 * a["V"].max()
+    fscale = np.abs(a["force"]).max()
+    assert np.abs(a["force"] - b["force"]).max() < 10 * p_tol * fscale
+
+
+@pytest.mark.mpi
+def test_equal_on_1_2_3_ranks(tmp_path):
+    runs = {n: _run(tmp_path, n, f"r{n}", ["--n", "24"]) for n in (1, 2, 3)}
+    for n in (2, 3):
+        _compare(runs[1], runs[n])
+    assert abs(runs[1]["p"].mean()) < 1e-9 * np.abs(runs[1]["p"]).max()   # gauge: mean p = 0
+
+
+@pytest.mark.mpi
+def test_equal_on_1_and_3_ranks_3d(tmp_path):
+    a = _run(tmp_path, 1, "a3", ["--n", "8", "--dim", "3"])
+    b = _run(tmp_path, 3, "b3", ["--n", "8", "--dim", "3"])
+    _compare(a, b)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("name,extra", [
+    ("matrix_free", ["--jacobian", "matrix_free"]),
+    ("matrix_free_full_pc", ["--jacobian", "matrix_free", "-pressure_pc_matrix", "full"]),
+    ("pairs_pc", ["-pressure_pc_matrix", "pairs"]),
+    ("fd_operator", ["-pressure_snes_mf_operator"]),
+    ("gmres", ["-pressure_ksp_type", "gmres"]),
+])
+def test_jacobian_modes_give_the_same_pressures(tmp_path, name, extra):
+    ref = _run(tmp_path, 2, "ref", ["--n", "24"])
+    other = _run(tmp_path, 2, name, ["--n", "24"] + extra)
+    _compare(ref, other, p_tol=1e-6)
+
+
+@pytest.mark.mpi
+def test_boomeramg_iterations_nearly_independent_of_size(tmp_path):
+    """KSP iterations per Newton step at 10^3, 10^4 and 10^5 particles (printed)."""
+    rows = []
+    for side in (32, 100, 316):
+        d = _run(tmp_path, 2, f"amg{side}", ["--n", str(side)])
+        rows.append((side * side, int(d["newton"]), int(d["ksp"]), float(d["solve_seconds"])))
+    print("\n  N        Newton  KSP  KSP/Newton  solve[s]")
+    for N, nw, k, t in rows:
+        print(f"  {N:<8d} {nw:^6d} {k:^4d} {k / nw:^10.1f} {t:8.2f}")
+    per = [k / nw for _, nw, k, _ in rows]
+    assert max(per) <= 1.6 * min(per) + 1, rows
