@@ -5,7 +5,7 @@ from mpi4py import MPI
 
 from parsph.models.c0 import c0_fields
 from parsph.parallel import allsum
-from c0_setup import Setup, lattice_case
+from parsph.testing import Setup, lattice_case
 
 COMM = MPI.COMM_SELF
 

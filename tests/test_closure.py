@@ -6,7 +6,7 @@ from petsc4py import PETSc
 
 from parsph.models.c0 import target_volumes
 from parsph.solvers.pressure import PressureClosure
-from c0_setup import Setup, lattice_case
+from parsph.testing import Setup, lattice_case
 from conftest import ROOT, mpirun
 
 SCRIPT = str(ROOT / "tests" / "mpi" / "check_closure.py")

@@ -6,7 +6,7 @@ import pytest
 from mpi4py import MPI
 
 from parsph.core.neighbours import find_pairs
-from c0_setup import Setup, lattice_case
+from parsph.testing import Setup, lattice_case
 
 
 def brute_pairs(X, L, periodic, h):

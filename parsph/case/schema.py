@@ -113,7 +113,8 @@ SCHEMA = {
         "background_pressure": Key("float", 0.0, "Gauge: the volume-weighted mean pressure, sum w_i p_i "
                                    "with w_i = V0_i / sum V0 (the closure fixes p only up to a constant).",
                                    unit="Pa"),
-        "jacobian": Key("choice", "assembled", "Newton Jacobian: assembled MPIAIJ, or matrix_free "
+        "jacobian": Key("choice", "matrix_free", "Newton Jacobian: matrix_free (two sparse passes per product; "
+                        "measured fastest, docs/solvers.md) or assembled MPIAIJ "
                         "(-pressure_jacobian overrides).", choices=("assembled", "matrix_free")),
         "pc_matrix": Key("choice", "auto", "Preconditioning matrix: full (the assembled Jacobian), pairs "
                          "(one-support approximation), auto (full if assembled, pairs if matrix_free).",

@@ -79,7 +79,7 @@ class PressureClosure:
     (the case's [closure.petsc] table); the command line overrides them.
     """
 
-    def __init__(self, comm, c, rho0, background_pressure=0.0, jacobian="assembled", pc_matrix="auto",
+    def __init__(self, comm, c, rho0, background_pressure=0.0, jacobian="matrix_free", pc_matrix="auto",
                  options=None):
         self.comm, self.c, self.rho0, self.pb = comm, float(c), float(rho0), float(background_pressure)
         apply_options(PREFIX, dict(DEFAULTS, **(options or {})))

@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 from mpi4py import MPI  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
-from c0_setup import Setup, lattice_case  # noqa: E402
+from parsph.testing import Setup, lattice_case  # noqa: E402
 from parsph.models.c0 import c0_fields, target_volumes  # noqa: E402
 from parsph.solvers.pressure import PressureClosure  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""Helpers for model tests: a periodic (optionally disordered) lattice on owned + ghost rows."""
+"""A periodic (optionally disordered) lattice on owned + ghost rows, for tests and benchmarks."""
 import numpy as np
 
 from parsph.case.loader import load_case
