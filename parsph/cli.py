@@ -124,7 +124,6 @@ def main(argv=None):
 def _main(comm, ours, petsc_args):
     import parsph
     from parsph.case import find_case, list_cases, load_case
-    from parsph.simulation import steps_for
 
     args = build_parser(comm.rank).parse_args(ours)
     if args.version:
@@ -158,12 +157,9 @@ def _main(comm, ours, petsc_args):
     if args.progress_every:
         changes["progress_every"] = args.progress_every
     case = case.replace(**changes)
-    n_steps = args.steps if args.steps is not None else steps_for(case.t_end, case.dt)
-    if args.steps is not None:
-        case = case.replace(t_end=n_steps * case.dt)
     _prepare_output_directory(comm, case.output_directory)
     from parsph.run import run_case
-    run_case(case, comm, n_steps=n_steps, verbose=args.verbose, petsc_args=petsc_args)
+    run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args)
     return 0
 
 

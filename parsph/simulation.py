@@ -33,7 +33,6 @@ class Progress:
 
     comm: object
     every: int
-    n_steps: int
     verbose: bool = False
     out: object = None
     _t0: float = field(default=0.0, init=False)
@@ -44,7 +43,7 @@ class Progress:
     def start(self, sim):
         self._t0 = time.perf_counter()
         if self.comm.rank == 0 and solver_text(sim.model):
-            self._print(f"step {0:>7d}/{self.n_steps}  t=0 (initial closure){solver_text(sim.model)}")
+            self._print(f"step {0:>7d}/{sim.expected_steps()}  t=0 (initial closure){solver_text(sim.model)}")
         if self.verbose:
             p = sim.particles
             msgs = self.comm.gather(f"  rank {self.comm.rank}: {p.n_owned} owned particles", root=0)
@@ -52,13 +51,14 @@ class Progress:
                 self._print("\n".join(msgs))
 
     def __call__(self, sim):
-        if sim.step % self.every and sim.step != self.n_steps:
+        if sim.step % self.every and not sim.done():
             return
         wall = time.perf_counter() - self._t0
         rate = sim.n_global * sim.step / wall if wall > 0 else float("nan")
-        eta = wall / sim.step * (self.n_steps - sim.step) if sim.step else float("nan")
+        total = sim.expected_steps()
+        eta = wall / sim.step * max(total - sim.step, 0) if sim.step else float("nan")
         if self.comm.rank == 0:
-            self._print(f"step {sim.step:>7d}/{self.n_steps}  t={sim.t:.6g}  dt={sim.dt:.4g}  "
+            self._print(f"step {sim.step:>7d}/{total}  t={sim.t:.6g}  dt={sim.dt:.4g}  "
                         f"wall={wall:.2f}s  {rate:.3g} particle-steps/s  ETA {eta:.1f}s{solver_text(sim.model)}")
 
     def summary(self, sim):
@@ -70,27 +70,71 @@ class Progress:
                         f"({rate / self.comm.size:.3g} per rank)")
 
 
-class Simulation:
-    """Advance `particles` with `model` for n_steps of dt.
+class FixedStep:
+    """dt fixed by the case (s)."""
 
-    writers: objects with write(particles, step, t), called every output_every steps and
-    at the first and last step; callbacks: callables f(sim) called after every step.
+    def __init__(self, dt):
+        self.dt = float(dt)
+
+    def __call__(self, sim):
+        return self.dt
+
+
+class CFLStep:
+    """dt = min(cfl dx / (c + |v|max), cfl_force sqrt(dx / |a|max)), collective.
+
+    dx: particle spacing (m); c: sound speed (m/s). The first bound is the acoustic CFL
+    condition, the second keeps the displacement by the acceleration within a fraction of
+    dx per step.
     """
 
-    def __init__(self, comm, distributor, particles, model, dt, n_steps, n_global,
-                 writers=(), output_every=10, callbacks=(), progress=None):
+    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25):
+        self.dx, self.c, self.cfl, self.cfl_force = float(dx), float(c), float(cfl), float(cfl_force)
+
+    def __call__(self, sim):
+        from parsph.parallel import allmax
+        p, n = sim.particles, sim.particles.n_owned
+        vmax = max(allmax(sim.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)
+        amax = allmax(sim.comm, np.sqrt((p.acceleration[:n] ** 2).sum(axis=1)))
+        dt = self.cfl * self.dx / (self.c + vmax)
+        if amax > 0:
+            dt = min(dt, self.cfl_force * np.sqrt(self.dx / amax))
+        return dt
+
+
+class Simulation:
+    """Advance `particles` with `model` to t_end (or for n_steps).
+
+    timestep: callable sim -> dt (FixedStep, CFLStep); integrator: "leapfrog"
+    (kick-drift-kick, symplectic) or "midpoint" (implicit midpoint rule, fixed-point
+    iterations to midpoint_tol); writers: objects with write(particles, step, t), called
+    every output_every steps and at the first and last step; callbacks: callables f(sim)
+    called after every step.
+    """
+
+    def __init__(self, comm, distributor, particles, model, timestep, n_global, t_end=None, n_steps=None,
+                 integrator="leapfrog", writers=(), output_every=10, callbacks=(), progress=None,
+                 on_start=(), midpoint_tol=1e-10, midpoint_max_it=30):
+        if t_end is None and n_steps is None:
+            raise ValueError("give t_end or n_steps")
         self.comm, self.dist, self.particles, self.model = comm, distributor, particles, model
-        self.dt, self.n_steps, self.n_global = float(dt), int(n_steps), int(n_global)
+        self.timestep = timestep if callable(timestep) else FixedStep(timestep)
+        self.n_global, self.t_end, self.n_steps = int(n_global), t_end, n_steps
+        self.integrator = integrator
+        if integrator not in ("leapfrog", "midpoint"):
+            raise ValueError(f"unknown integrator {integrator!r}")
+        self.midpoint_tol, self.midpoint_max_it = midpoint_tol, midpoint_max_it
         self.writers, self.output_every = list(writers), int(output_every)
-        self.callbacks, self.progress = list(callbacks), progress
-        self.step, self.t = 0, 0.0
+        self.callbacks, self.progress, self.on_start = list(callbacks), progress, list(on_start)
+        self.step, self.t, self.dt = 0, 0.0, 0.0
         self.halo = None
+        self.inner_iterations = 0
 
     # -- decomposition ----------------------------------------------------------------
-    def _redistribute(self):
-        """Migrate owned particles to their boxes and rebuild the ghosts the model needs."""
+    def _redistribute(self, migrate=True):
+        """Migrate owned particles to their boxes (optional) and rebuild the ghosts."""
         p = self.particles
-        owned = self.dist.migrate(p.owned())
+        owned = self.dist.migrate(p.owned()) if migrate else {k: v.copy() for k, v in p.owned().items()}
         n_own = len(owned["id"])
         if self.model.ghost_width > 0:
             self.halo = self.dist.build_halo(owned["position"], self.model.ghost_width)
@@ -104,28 +148,60 @@ class Simulation:
         for w in self.writers:
             w.write(self.particles, self.step, self.t)
 
+    def done(self):
+        if self.n_steps is not None:
+            return self.step >= self.n_steps
+        return self.t >= self.t_end * (1 - 1e-12)
+
+    def expected_steps(self):
+        """Steps of the whole run (an estimate when dt adapts); local, no communication."""
+        if self.n_steps is not None:
+            return self.n_steps
+        return self.step + int(math.ceil((self.t_end - self.t) / max(self.dt, 1e-300) - 1e-9))
+
     def run(self):
-        """Run to n_steps; returns self."""
+        """Run to the end; returns self."""
         self._redistribute()
         self._evaluate(self.step)
+        self.dt = self.timestep(self)       # collective: every rank, before any rank-0 branch
+        for fn in self.on_start:
+            fn(self)
         if self.progress:
             self.progress.start(self)
         self._write()
-        while self.step < self.n_steps:
-            self.advance()
+        while not self.done():
+            dt = self.timestep(self)
+            if not np.isfinite(dt) or dt <= 0:
+                from parsph.errors import ParsphError
+                raise ParsphError(f"time step collapsed to {dt} at step {self.step}, t = {self.t}")
+            if self.n_steps is None and self.t + dt > self.t_end:
+                dt = self.t_end - self.t
+            self.dt = dt
+            self.advance(dt)
             for cb in self.callbacks:
                 cb(self)
             if self.progress:
                 self.progress(self)
-            if self.step % self.output_every == 0 or self.step == self.n_steps:
+            if self.step % self.output_every == 0 or self.done():
                 self._write()
         if self.progress:
             self.progress.summary(self)
         return self
 
-    def advance(self):
-        """One kick-drift-kick leapfrog step (symplectic, second order)."""
-        p, n, dt = self.particles, self.particles.n_owned, self.dt
+    def advance(self, dt=None):
+        """One step of the integrator."""
+        dt = self.timestep(self) if dt is None else dt
+        self.dt = dt
+        if self.integrator == "leapfrog":
+            self._leapfrog(dt)
+        else:
+            self._midpoint(dt)
+        self.step += 1
+        self.t += dt
+
+    def _leapfrog(self, dt):
+        """Kick-drift-kick (velocity Verlet): symplectic, second order, one evaluation."""
+        p, n = self.particles, self.particles.n_owned
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
         p.position[:n] += dt * p.velocity[:n]
         self._redistribute()
@@ -133,8 +209,40 @@ class Simulation:
         p = self.particles
         n = p.n_owned
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
-        self.step += 1
-        self.t = self.step * dt
+
+    def _midpoint(self, dt):
+        """Implicit midpoint: v_m = v0 + dt/2 a(x0 + dt/2 v_m), x1 = x0 + dt v_m, v1 = 2 v_m - v0.
+
+        Symplectic and symmetric; the midpoint velocity is found by fixed-point iteration
+        (each iteration one evaluation, closure included), without migration: ghosts are
+        rebuilt from the moved owned particles, and particles migrate once at the end.
+        """
+        from parsph.errors import ParsphError
+        from parsph.parallel import allmax
+        p, n = self.particles, self.particles.n_owned
+        x0, v0 = p.position[:n].copy(), p.velocity[:n].copy()
+        vm = v0 + 0.5 * dt * p.acceleration[:n]
+        for it in range(1, self.midpoint_max_it + 1):
+            p = self.particles
+            p.position[:n] = x0 + 0.5 * dt * vm
+            p.velocity[:n] = vm
+            self._redistribute(migrate=False)
+            self._evaluate(self.step + 1)
+            p = self.particles
+            vm_new = v0 + 0.5 * dt * p.acceleration[:n]
+            change = allmax(self.comm, np.abs(vm_new - vm).ravel())
+            scale = allmax(self.comm, np.abs(vm_new).ravel())
+            vm = vm_new
+            if change <= self.midpoint_tol * max(scale, 1e-300):
+                break
+        else:
+            raise ParsphError(f"implicit midpoint did not converge at step {self.step + 1} in "
+                              f"{self.midpoint_max_it} iterations (change {change:.2e}); reduce dt")
+        self.inner_iterations = it
+        p.position[:n] = x0 + dt * vm
+        p.velocity[:n] = 2 * vm - v0
+        self._redistribute()
+        self._evaluate(self.step + 1)
 
     def total(self, name):
         """Sum over all ranks of an owned per-particle quantity (collective)."""

@@ -76,7 +76,7 @@ def test_support_smaller_than_spacing(tmp_path):
 
 
 def test_dt_nonpositive(tmp_path):
-    check(tmp_path, BASE.replace("dt = 0.001", "dt = 0"), "time.dt", "> 0")
+    check(tmp_path, BASE.replace("cfl = 0.25 ", "dt = 0\ncfl = 0.25 "), "time.dt", "> 0")
 
 
 def test_missing_required_key(tmp_path):
@@ -84,7 +84,7 @@ def test_missing_required_key(tmp_path):
 
 
 def test_missing_required_section(tmp_path):
-    text = re.sub(r"\[time\]\ndt = 0.001\nt_end = 3.0\n", "", BASE)
+    text = re.sub(r"\[time\]\n.*\nt_end = 3.0\n", "", BASE)
     check(tmp_path, text, "time", "missing (required)")
 
 
@@ -161,7 +161,7 @@ t_end = 1.0
 
 
 def test_t_end_shorter_than_dt(tmp_path):
-    check(tmp_path, BASE.replace("t_end = 3.0", "t_end = 0.0001"), "time.t_end", "shorter than one time step")
+    check(tmp_path, BASE.replace("t_end = 3.0", "dt = 0.001\nt_end = 0.0001"), "time.t_end", "shorter than one time step")
 
 
 def test_unknown_case_name():

@@ -51,7 +51,11 @@ class Case:
     jacobian: str
     pc_matrix: str
     closure_petsc: dict
-    dt: float
+    dt: Optional[float]      # None: CFL rule
+    cfl: float
+    cfl_force: float
+    integrator: str
+    viscosity: float
     t_end: float
     output_directory: str
     output_every: int
@@ -281,7 +285,7 @@ def load_case(path):
                           for a in range(dim))
             if overlap:
                 raise CaseError(file, lab, f"overlaps fluid#{j + 1}: blocks may not overlap")
-    if tim["t_end"] < tim["dt"]:
+    if tim["dt"] is not None and tim["t_end"] < tim["dt"]:
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
 
     name = case_t["name"] or file.stem
@@ -295,7 +299,8 @@ def load_case(path):
         closure=sect["model"]["closure"], background_pressure=sect["closure"]["background_pressure"],
         jacobian=sect["closure"]["jacobian"], pc_matrix=sect["closure"]["pc_matrix"],
         closure_petsc=dict(sect["closure"]["petsc"] or {}),
-        dt=tim["dt"], t_end=tim["t_end"],
+        dt=tim["dt"], cfl=tim["cfl"], cfl_force=tim["cfl_force"], integrator=tim["integrator"],
+        viscosity=sect["physics"]["viscosity"], t_end=tim["t_end"],
         output_directory=out["directory"] or os.path.join("out", name),
         output_every=out["every"], progress_every=out["progress_every"],
     )

@@ -66,6 +66,7 @@ VELOCITY_FIELDS = ("zero", "taylor_green", "gresho")
 PRESSURE_FIELDS = ("zero", "taylor_green", "gresho")
 LATTICES = ("square",)
 CLOSURES = ("C0", "none")
+INTEGRATORS = ("leapfrog", "midpoint")
 
 SCHEMA = {
     "case": Section(doc="What the case is.", required=True, keys={
@@ -98,6 +99,8 @@ SCHEMA = {
     "physics": Section(doc="Physical parameters.", required=True, keys={
         "rho0": Key("float", 1.0, "Reference density.", unit="kg/m^d", gt=0.0),
         "c": Key("float", REQUIRED, "The model's sound speed (plays the role of kT).", unit="m/s", gt=0.0),
+        "viscosity": Key("float", 0.0, "Kinematic viscosity nu of a Morris-type laminar term; 0: inviscid "
+                         "(the term is not computed).", unit="m^2/s", ge=0.0),
     }),
     "kernel": Section(doc="The smoothing kernel.", keys={
         "name": Key("choice", "wendland_c2", "Kernel function.", choices=KERNELS),
@@ -123,7 +126,13 @@ SCHEMA = {
                      "{ ksp_rtol = 1e-8, pc_hypre_boomeramg_strong_threshold = 0.5 }; the command line wins."),
     }),
     "time": Section(doc="Time stepping.", required=True, keys={
-        "dt": Key("float", REQUIRED, "Time step.", unit="s", gt=0.0),
+        "dt": Key("float", None, "Fixed time step; without it dt follows the CFL rule (docs/cases.md).",
+                  unit="s", gt=0.0),
+        "cfl": Key("float", 0.25, "Acoustic CFL number: dt <= cfl dx / (c + |v|max).", gt=0.0, le=2.0),
+        "cfl_force": Key("float", 0.25, "Force CFL number: dt <= cfl_force sqrt(dx / |a|max).", gt=0.0, le=2.0),
+        "integrator": Key("choice", "leapfrog", "leapfrog: kick-drift-kick velocity Verlet (one closure per "
+                          "step); midpoint: implicit midpoint rule (fixed-point iterations, one closure each).",
+                          choices=INTEGRATORS),
         "t_end": Key("float", REQUIRED, "End time.", unit="s", gt=0.0),
     }),
     "output": Section(doc="Output and progress.", keys={
@@ -174,7 +183,13 @@ def markdown():
             "- on a periodic axis the domain length is a multiple of the spacing (the lattice tiles it) and",
             "  at least twice the support radius (a particle never meets two images of one neighbour);",
             "- named fields exist in the case's dimension (`taylor_green` and `gresho` are 2D);",
-            "- `t_end >= dt`.", ""]
+            "- `t_end >= dt` when `dt` is given.",
+            "",
+            "## Time step",
+            "",
+            "With `dt` the step is fixed. Without it every step takes",
+            "dt = min(cfl dx / (c + |v|max), cfl_force sqrt(dx / |a|max)) over all particles; the last",
+            "step is shortened to end at `t_end`. `--steps N` runs N steps instead.", ""]
     return "\n".join(out)
 
 

@@ -5,6 +5,7 @@ import numpy as np
 from parsph.core import c0
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs
+from parsph.core.viscosity import morris_acceleration
 from parsph.parallel import allsum
 from parsph.solvers.pressure import PressureClosure
 
@@ -52,6 +53,7 @@ class C0Model:
         self.h = case.support_radius
         self.dim, self.c, self.rho0 = case.dimension, case.c, case.rho0
         self.ghost_width = self.h
+        self.viscosity = case.viscosity
         self.closure = PressureClosure(comm, case.c, case.rho0, case.background_pressure,
                                        jacobian=case.jacobian, pc_matrix=case.pc_matrix,
                                        options=case.closure_petsc)
@@ -68,5 +70,8 @@ class C0Model:
         halo.update(p.pressure)
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c)
         p.acceleration[:n] = fl["force"] / p.mass[:n, None]
+        if self.viscosity > 0:
+            p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, p.velocity,
+                                                      self.viscosity, self.h)
         p.volume[:n] = fl["V"]
         self.diagnostics = dict(self.closure.last, potential=fl["U"], pairs=len(pairs))

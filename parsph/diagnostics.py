@@ -1,0 +1,116 @@
+"""Per-step diagnostics: a CSV on rank 0, a figure of the histories at the end, a summary.
+
+Columns: step, t (s), dt (s), kinetic, potential, total (J; per unit depth in 2D), momentum
+components px, py[, pz] (kg m/s), angular momentum about the origin (Lz in 2D; Lx, Ly, Lz
+in 3D; kg m^2/s, not conserved across periodic boundaries), max and RMS relative volume
+error |V - V0|/V0, Newton and KSP iterations of the closure, wall time of the step (s).
+The potential is the conserved part of U (docs/theory.md, "Energy").
+"""
+import csv
+import os
+import time
+
+import numpy as np
+
+from parsph.parallel import allsum
+
+
+class Diagnostics:
+    """Callback of the Simulation; call start(sim) before the loop and finish(sim) after."""
+
+    def __init__(self, comm, directory, figure=True):
+        self.comm, self.directory, self.figure = comm, str(directory), figure
+        self.path = os.path.join(self.directory, "diagnostics.csv")
+        self.rows = []
+        self._file = None
+        self._t = None
+
+    def _row(self, sim, wall):
+        p, n, d = sim.particles, sim.particles.n_owned, sim.particles.dim
+        m, v, x = p.mass[:n], p.velocity[:n], p.position[:n]
+        K = allsum(self.comm, 0.5 * m * (v * v).sum(axis=1))
+        P = np.atleast_1d(allsum(self.comm, m[:, None] * v))
+        if d == 2:
+            L = np.atleast_1d(allsum(self.comm, m * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0])))
+        else:
+            L = np.atleast_1d(allsum(self.comm, m[:, None] * np.cross(x, v)))
+        md = getattr(sim.model, "diagnostics", {}) or {}
+        U = float(md.get("potential", 0.0))
+        row = {"step": sim.step, "t": sim.t, "dt": sim.dt, "kinetic": K, "potential": U, "total": K + U}
+        for a, name in enumerate("xyz"[:d]):
+            row[f"p{name}"] = P[a]
+        for a, name in enumerate(["Lz"] if d == 2 else ["Lx", "Ly", "Lz"]):
+            row[name] = L[a]
+        row.update(max_volume_error=md.get("max_volume_error", float("nan")),
+                   rms_volume_error=md.get("rms_volume_error", float("nan")),
+                   newton=md.get("newton_its", 0), ksp=md.get("ksp_its", 0), wall=wall)
+        return row
+
+    def start(self, sim):
+        row = self._row(sim, 0.0)
+        if self.comm.rank == 0:
+            self._file = open(self.path, "w", newline="", buffering=1)
+            self._writer = csv.DictWriter(self._file, fieldnames=list(row))
+            self._writer.writeheader()
+        self._emit(row)
+        self._t = time.perf_counter()
+
+    def _emit(self, row):
+        self.rows.append(row)
+        if self.comm.rank == 0:
+            self._writer.writerow({k: (f"{v:.16g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+    def __call__(self, sim):
+        now = time.perf_counter()
+        self._emit(self._row(sim, now - self._t))
+        self._t = time.perf_counter()
+
+    def summary(self):
+        """One line: energy and momentum conservation, closure effort."""
+        r0, r1 = self.rows[0], self.rows[-1]
+        E0 = r0["total"]
+        dE = max(abs(r["total"] - E0) for r in self.rows)
+        mom = [k for k in r0 if k in ("px", "py", "pz")]
+        dP = max(max(abs(r[k] - r0[k]) for k in mom) for r in self.rows)
+        steps = max(len(self.rows) - 1, 1)
+        newton = sum(r["newton"] for r in self.rows[1:]) / steps
+        ksp = sum(r["ksp"] for r in self.rows[1:]) / steps
+        K0 = r0["kinetic"]
+        return (f"energy: max|E - E0| = {dE:.3e} J ({dE / K0 if K0 else float('nan'):.2e} of E_k(0)), "
+                f"E_k {K0:.6g} -> {r1['kinetic']:.6g}; momentum: max|P - P0| = {dP:.2e}; "
+                f"closure: {newton:.2f} Newton, {ksp:.1f} KSP iterations per step")
+
+    def finish(self, sim):
+        """Close the CSV, draw the figure (rank 0); returns the summary line."""
+        if self.comm.rank == 0:
+            self._file.close()
+            if self.figure:
+                self._plot(os.path.join(self.directory, "diagnostics.png"))
+        return self.summary()
+
+    def _plot(self, png):
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        t = np.array([r["t"] for r in self.rows])
+        fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+        K = np.array([r["kinetic"] for r in self.rows])
+        U = np.array([r["potential"] for r in self.rows])
+        E = K + U
+        ax[0].plot(t, K, label="kinetic")
+        ax[0].set_title("kinetic energy")
+        ax[1].plot(t, E - E[0], label="E - E(0)")
+        ax[1].plot(t, K - K[0], label="K - K(0)", alpha=0.6)
+        ax[1].plot(t, U - U[0], label="U - U(0)", alpha=0.6)
+        ax[1].set_title("energy change")
+        ax[1].legend()
+        for k in ("px", "py", "pz"):
+            if k in self.rows[0]:
+                ax[2].plot(t, [r[k] - self.rows[0][k] for r in self.rows], label=k + " - " + k + "(0)")
+        ax[2].set_title("linear momentum change")
+        ax[2].legend()
+        for a in ax:
+            a.set_xlabel("t [s]")
+        fig.tight_layout()
+        fig.savefig(png, dpi=90)
+        plt.close(fig)
