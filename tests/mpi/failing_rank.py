@@ -11,10 +11,10 @@ fail_rank, fail_step, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 _advance = simulation.Simulation.advance
 
 
-def advance(self):
+def advance(self, dt=None):
     if self.comm.rank == fail_rank and self.step == fail_step:
         raise RuntimeError(f"deliberate failure on rank {fail_rank}")
-    _advance(self)   # the other ranks go on into the collectives of the step
+    _advance(self, dt)   # the other ranks go on into the collectives of the step
 
 
 simulation.Simulation.advance = advance

@@ -1,0 +1,73 @@
+"""Dynamics: momentum, energy (order 2, no drift), rank invariance with migration, rest, viscosity."""
+import numpy as np
+import pytest
+
+from conftest import ROOT, mpirun
+
+SCRIPT = str(ROOT / "tests" / "mpi" / "check_dynamics.py")
+
+
+def run(tmp_path, n_ranks, name, *args):
+    out = tmp_path / f"{name}.npz"
+    r = mpirun(n_ranks, [SCRIPT, str(out)] + [str(a) for a in args], timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    print(r.stdout.strip())
+    return np.load(out)
+
+
+def test_momentum_conserved_over_200_steps(tmp_path):
+    d = run(tmp_path, 1, "mom", "--n", 16, "--steps", 200, "--disorder", 0.1)
+    scale = np.abs(d["v"]).sum() * (1 / 16) ** 2
+    for k in ("h_px", "h_py"):
+        assert np.abs(d[k] - d[k][0]).max() < 1e-13 * scale
+
+
+def test_energy_error_is_second_order(tmp_path):
+    """Taylor-Green at 32^2 to t = 0.2: max |E - E0| at dt, dt/2, dt/4."""
+    errs = []
+    for dt, steps in ((2e-3, 100), (1e-3, 200), (5e-4, 400)):
+        d = run(tmp_path, 1, f"e{steps}", "--n", 32, "--steps", steps, "--dt", dt)
+        errs.append(np.abs(d["h_total"] - d["h_total"][0]).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    print("energy errors", errs, "orders", orders)
+    assert np.all(np.abs(orders - 2) <= 0.2), (errs, orders)
+
+
+def test_midpoint_energy_error_is_second_order(tmp_path):
+    errs = []
+    for dt, steps in ((4e-3, 25), (2e-3, 50)):
+        d = run(tmp_path, 1, f"m{steps}", "--n", 16, "--steps", steps, "--dt", dt, "--integrator", "midpoint")
+        errs.append(np.abs(d["h_total"] - d["h_total"][0]).max())
+        assert 1 <= int(d["inner_iterations"]) <= 30
+    order = np.log2(errs[0] / errs[1])
+    print("midpoint energy errors", errs, "order", order)
+    assert abs(order - 2) <= 0.3
+
+
+def test_no_energy_drift_over_2000_steps(tmp_path):
+    d = run(tmp_path, 1, "drift", "--n", 16, "--steps", 2000, "--dt", 1e-3)
+    dE = np.abs(d["h_total"] - d["h_total"][0])
+    first, second = dE[:1000].max(), dE[1000:].max()
+    print(f"max |E - E0|: first 1000 steps {first:.3e}, last 1000 {second:.3e}")
+    assert second <= 3 * first
+
+
+@pytest.mark.mpi
+def test_equal_on_1_2_3_ranks_with_migration(tmp_path):
+    runs = {n: run(tmp_path, n, f"r{n}", "--n", 24, "--steps", 50, "--dt", 1e-3) for n in (1, 2, 3)}
+    assert int(runs[3]["ranks_with_changed_ownership"]) > 0     # particles did migrate
+    for n in (2, 3):
+        a, b = runs[1], runs[n]
+        assert np.array_equal(a["id"], b["id"])
+        dx = (a["x"] - b["x"] + 0.5) % 1.0 - 0.5
+        assert np.abs(dx).max() < 1e-9
+        assert np.abs(a["v"] - b["v"]).max() < 1e-8
+        assert np.abs(a["p"] - b["p"]).max() < 1e-7 * np.abs(a["p"]).max()
+
+
+def test_uniform_lattice_at_rest_stays_at_rest(tmp_path):
+    d = run(tmp_path, 2, "rest", "--n", 16, "--steps", 20, "--field", "zero")
+    c, dx = 10.0, 1 / 16
+    scale = c * c / dx                      # acceleration scale of the model
+    assert np.abs(d["a"]).max() < 1e-12 * scale
+    assert np.abs(d["v"]).max() < 1e-12 * c
