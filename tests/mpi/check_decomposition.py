@@ -114,10 +114,5 @@ def main():
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except BaseException as exc:  # abort so that no rank hangs in a collective
-        import traceback
-        traceback.print_exc()
-        sys.stderr.flush()
-        MPI.COMM_WORLD.Abort(1)
+    from parsph.parallel.failure import run_collectively
+    sys.exit(run_collectively(MPI.COMM_WORLD, main))   # any failure aborts every rank

@@ -1,0 +1,228 @@
+"""Validation against exact solutions: each case at several resolutions, errors and orders.
+
+    mpirun -n 2 python -m parsph.validate [--cases taylor_green gresho taylor_green_re100]
+        [--resolutions 16 32 64] [--t-end taylor_green=0.5 ...] [--out out/validation]
+        [--docs docs/validation.md]
+
+Per run it records the relative velocity L2 error against the exact field at the particles,
+the pressure L2 error after removing the mean (relative to the exact field's RMS), the
+kinetic-energy change dE_k/E_k(0) (inviscid cases), and for the viscous Taylor-Green the
+error of the fitted decay rate of E_k against 16 pi^2 nu; wall time and particle-steps/s.
+Writes validation.csv, the figures, and (with --docs) the generated section of
+docs/validation.md.
+"""
+import argparse
+import csv
+import os
+import sys
+import time
+
+import numpy as np
+
+from parsph.fields import gresho_pressure, gresho_velocity, taylor_green_pressure, taylor_green_velocity
+
+BEGIN, END = "<!-- BEGIN GENERATED -->", "<!-- END GENERATED -->"
+
+
+def exact(case, x, t):
+    """Exact (velocity (n, 2), pressure (n,)) of a validation case at time t."""
+    if case.name.startswith("taylor_green"):
+        f = np.exp(-8 * np.pi ** 2 * case.viscosity * t)
+        return taylor_green_velocity(x) * f, taylor_green_pressure(x, case.rho0) * f * f
+    if case.name.startswith("gresho"):
+        return gresho_velocity(x), gresho_pressure(x, case.rho0)
+    raise KeyError(case.name)
+
+
+def errors(comm, case, particles, t):
+    from parsph.parallel import allsum
+    n = particles.n_owned
+    x, v, p, m = particles.position[:n], particles.velocity[:n], particles.pressure[:n], particles.mass[:n]
+    ve, pe = exact(case, x, t)
+    vol = m / case.rho0
+    eu = np.sqrt(allsum(comm, vol * ((v - ve) ** 2).sum(1)) / allsum(comm, vol * (ve ** 2).sum(1)))
+    V = allsum(comm, vol)
+    pm, pem = allsum(comm, vol * p) / V, allsum(comm, vol * pe) / V
+    ep = np.sqrt(allsum(comm, vol * ((p - pm) - (pe - pem)) ** 2) / allsum(comm, vol * (pe - pem) ** 2))
+    return float(eu), float(ep)
+
+
+def run_one(comm, name, n, t_end, out):
+    """One validation run; returns a dict of metrics (rank 0 meaningful)."""
+    from parsph.case import find_case, load_case
+    from parsph.diagnostics import Diagnostics
+    from parsph.models import make_model
+    from parsph.parallel import Distributor
+    from parsph.scene import count_particles, generate_particles
+    from parsph.simulation import CFLStep, FixedStep, Simulation
+
+    case = load_case(find_case(name))
+    L = case.upper[0] - case.lower[0]
+    dx = L / n
+    case = case.replace(spacing=dx, support_radius=case.support * dx, t_end=t_end or case.t_end,
+                        output_directory=os.path.join(out, f"{name}_{n}"))
+    if comm.rank == 0:
+        os.makedirs(case.output_directory, exist_ok=True)
+    comm.Barrier()
+    dist = Distributor(comm, case.lower, case.upper, case.periodic)
+    p = generate_particles(case, comm)
+    dist.partition(p.position)
+    model = make_model(case, comm)
+    diag = Diagnostics(comm, case.output_directory, figure=False)
+    timestep = FixedStep(case.dt) if case.dt else CFLStep(dx, case.c, case.cfl, case.cfl_force)
+    history = []
+
+    def track(sim):
+        if sim.step % 20 == 0 or sim.done():
+            history.append((sim.t,) + errors(comm, case, sim.particles, sim.t))
+
+    N = count_particles(case)
+    sim = Simulation(comm, dist, p, model, timestep, N, t_end=case.t_end, integrator=case.integrator,
+                     callbacks=[diag, track], on_start=[diag.start])
+    t0 = time.perf_counter()
+    sim.run()
+    wall = comm.allreduce(time.perf_counter() - t0, op=__import__("mpi4py").MPI.MAX)
+    diag.finish(sim)
+    eu, ep = errors(comm, case, sim.particles, sim.t)
+    K = np.array([r["kinetic"] for r in diag.rows])
+    t = np.array([r["t"] for r in diag.rows])
+    row = {"case": name, "n": n, "N": N, "t_end": sim.t, "steps": sim.step, "c": case.c,
+           "velocity_L2": eu, "pressure_L2": ep, "dEk_over_Ek0": (K[-1] - K[0]) / K[0],
+           "energy_drift": max(abs(r["total"] - diag.rows[0]["total"]) for r in diag.rows) / K[0],
+           "wall_s": wall, "particle_steps_per_s": N * sim.step / wall, "ranks": comm.size}
+    if case.viscosity > 0:
+        rate = -np.polyfit(t, np.log(K), 1)[0]
+        exact_rate = 16 * np.pi ** 2 * case.viscosity
+        row["decay_rate_error"] = (rate - exact_rate) / exact_rate
+    else:
+        row["decay_rate_error"] = float("nan")
+    row["history"] = history
+    row["K_history"] = (t, K)
+    return row
+
+
+def observed_orders(rows):
+    """{(case, n): order} between consecutive resolutions of the velocity error."""
+    out = {}
+    for name in sorted({r["case"] for r in rows}):
+        rs = sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"])
+        for a, b in zip(rs[:-1], rs[1:]):
+            out[(name, b["n"])] = np.log(a["velocity_L2"] / b["velocity_L2"]) / np.log(b["n"] / a["n"])
+    return out
+
+
+def figures(rows, figdir):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    os.makedirs(figdir, exist_ok=True)
+    names = sorted({r["case"] for r in rows})
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for name in names:
+        rs = sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"])
+        h = [1.0 / r["n"] for r in rs]
+        ax[0].loglog(h, [r["velocity_L2"] for r in rs], "o-", label=name)
+        ax[1].loglog(h, [r["pressure_L2"] for r in rs], "o-", label=name)
+    for a, what in zip(ax, ("velocity L2 error", "pressure L2 error (mean removed)")):
+        a.set_xlabel("dx / L")
+        a.set_title(what + " at t_end")
+        a.legend()
+        a.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(os.path.join(figdir, "errors_vs_resolution.png"), dpi=90)
+    plt.close(fig)
+    fig, ax = plt.subplots(1, len(names), figsize=(5 * len(names), 4), squeeze=False)
+    for a, name in zip(ax[0], names):
+        for r in sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"]):
+            hist = np.array(r["history"])
+            a.semilogy(hist[:, 0], hist[:, 1], label=f"{r['n']}^2")
+        a.set_title(f"{name}: velocity error vs time")
+        a.set_xlabel("t [s]")
+        a.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(figdir, "error_histories.png"), dpi=90)
+    plt.close(fig)
+    fig, ax = plt.subplots(1, len(names), figsize=(5 * len(names), 4), squeeze=False)
+    for a, name in zip(ax[0], names):
+        for r in sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"]):
+            t, K = r["K_history"]
+            a.plot(t, K / K[0], label=f"{r['n']}^2")
+        if name.endswith("re100"):
+            tt = np.linspace(0, max(r["t_end"] for r in rows if r["case"] == name), 100)
+            a.plot(tt, np.exp(-16 * np.pi ** 2 * 0.01 * tt), "k--", label="exact")
+        a.set_title(f"{name}: E_k / E_k(0)")
+        a.set_xlabel("t [s]")
+        a.legend()
+    fig.tight_layout()
+    fig.savefig(os.path.join(figdir, "energy_histories.png"), dpi=90)
+    plt.close(fig)
+
+
+COLUMNS = ["case", "n", "N", "t_end", "steps", "c", "velocity_L2", "pressure_L2", "dEk_over_Ek0",
+           "energy_drift", "decay_rate_error", "wall_s", "particle_steps_per_s", "ranks"]
+
+
+def markdown(rows, command):
+    orders = observed_orders(rows)
+    out = [BEGIN, "", f"Generated by `{command}` on {time.strftime('%Y-%m-%d')}.", "",
+           "| case | particles | t_end | steps | velocity L2 | order | pressure L2 | ΔE_k/E_k(0) | "
+           "max|E-E0|/E_k(0) | decay-rate error | wall [s] |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["case"], r["n"])):
+        o = orders.get((r["case"], r["n"]))
+        dr = "" if np.isnan(r["decay_rate_error"]) else f"{r['decay_rate_error']:+.3f}"
+        out.append(f"| {r['case']} | {r['n']}² | {r['t_end']:.3g} | {r['steps']} | {r['velocity_L2']:.3e} | "
+                   f"{'' if o is None else f'{o:.2f}'} | {r['pressure_L2']:.3e} | {r['dEk_over_Ek0']:+.3e} | "
+                   f"{r['energy_drift']:.1e} | {dr} | {r['wall_s']:.0f} |")
+    out += ["", "![errors](validation/errors_vs_resolution.png)", "",
+            "![error histories](validation/error_histories.png)", "",
+            "![energy](validation/energy_histories.png)", "", END]
+    return "\n".join(out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cases", nargs="+", default=["taylor_green", "gresho", "taylor_green_re100"])
+    ap.add_argument("--resolutions", nargs="+", type=int, default=[16, 32, 64])
+    ap.add_argument("--t-end", nargs="*", default=[], metavar="CASE=T")
+    ap.add_argument("--out", default=os.path.join("out", "validation"))
+    ap.add_argument("--docs", default=None, help="docs/validation.md to update (its generated section)")
+    args, petsc_args = ap.parse_known_args(argv)
+    import petsc4py
+    petsc4py.init([sys.argv[0]] + petsc_args)
+    from mpi4py import MPI
+    comm = MPI.COMM_WORLD
+    t_end = dict(kv.split("=") for kv in args.t_end)
+    rows = []
+    for name in args.cases:
+        for n in args.resolutions:
+            r = run_one(comm, name, n, float(t_end[name]) if name in t_end else None, args.out)
+            rows.append(r)
+            if comm.rank == 0:
+                print(f"{name:<20} {n:>4}^2  t={r['t_end']:.3g}  velocity L2 {r['velocity_L2']:.3e}  pressure L2 "
+                      f"{r['pressure_L2']:.3e}  dEk/Ek0 {r['dEk_over_Ek0']:+.3e}  decay-rate err "
+                      f"{r['decay_rate_error']:+.3f}  wall {r['wall_s']:.1f}s", flush=True)
+    if comm.rank != 0:
+        return 0
+    figdir = os.path.join(os.path.dirname(args.docs), "validation") if args.docs else args.out
+    os.makedirs(figdir, exist_ok=True)
+    with open(os.path.join(figdir, "validation.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    figures(rows, figdir)
+    command = "mpirun -n %d python -m parsph.validate " % comm.size + " ".join(argv if argv else sys.argv[1:])
+    md = markdown(rows, command.strip())
+    if args.docs:
+        text = open(args.docs).read() if os.path.exists(args.docs) else ""
+        if BEGIN in text and END in text:
+            text = text[:text.index(BEGIN)] + md + text[text.index(END) + len(END):]
+        else:
+            text = text + "\n" + md + "\n"
+        open(args.docs, "w").write(text)
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
