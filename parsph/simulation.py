@@ -178,6 +178,7 @@ class Simulation:
                 dt = self.t_end - self.t
             self.dt = dt
             self.advance(dt)
+            self.check_state()
             for cb in self.callbacks:
                 cb(self)
             if self.progress:
@@ -243,6 +244,20 @@ class Simulation:
         p.velocity[:n] = 2 * vm - v0
         self._redistribute()
         self._evaluate(self.step + 1)
+
+    def check_state(self):
+        """Stop every rank with a diagnosis if any owned particle has a non-finite position,
+        velocity, acceleration or pressure (collective; never writes NaN silently)."""
+        from parsph.errors import ParsphError
+        p, n = self.particles, self.particles.n_owned
+        bad = ~(np.isfinite(p.position[:n]).all(1) & np.isfinite(p.velocity[:n]).all(1)
+                & np.isfinite(p.acceleration[:n]).all(1) & np.isfinite(p.pressure[:n]))
+        count = int(self.comm.allreduce(int(bad.sum())))
+        if count:
+            ids = self.comm.allgather(p.id[:n][bad][:5].tolist())
+            first = sorted(i for part in ids for i in part)[:5]
+            raise ParsphError(f"blow-up at step {self.step}, t = {self.t:.6g}: {count} particle(s) with "
+                              f"non-finite state (ids {first}); reduce dt or raise the resolution")
 
     def total(self, name):
         """Sum over all ranks of an owned per-particle quantity (collective)."""

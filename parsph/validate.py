@@ -80,13 +80,18 @@ def run_one(comm, name, n, t_end, out):
     sim = Simulation(comm, dist, p, model, timestep, N, t_end=case.t_end, integrator=case.integrator,
                      callbacks=[diag, track], on_start=[diag.start])
     t0 = time.perf_counter()
-    sim.run()
+    from parsph.errors import ParsphError
+    failure = ""
+    try:
+        sim.run()
+    except ParsphError as exc:      # raised on every rank alike: a result, recorded as such
+        failure = str(exc)
     wall = comm.allreduce(time.perf_counter() - t0, op=__import__("mpi4py").MPI.MAX)
     diag.finish(sim)
     eu, ep = errors(comm, case, sim.particles, sim.t)
     K = np.array([r["kinetic"] for r in diag.rows])
     t = np.array([r["t"] for r in diag.rows])
-    row = {"case": name, "n": n, "N": N, "t_end": sim.t, "steps": sim.step, "c": case.c,
+    row = {"case": name, "n": n, "N": N, "t_end": sim.t, "steps": sim.step, "c": case.c, "failure": failure,
            "velocity_L2": eu, "pressure_L2": ep, "dEk_over_Ek0": (K[-1] - K[0]) / K[0],
            "energy_drift": max(abs(r["total"] - diag.rows[0]["total"]) for r in diag.rows) / K[0],
            "wall_s": wall, "particle_steps_per_s": N * sim.step / wall, "ranks": comm.size}
@@ -158,7 +163,7 @@ def figures(rows, figdir):
     plt.close(fig)
 
 
-COLUMNS = ["case", "n", "N", "t_end", "steps", "c", "velocity_L2", "pressure_L2", "dEk_over_Ek0",
+COLUMNS = ["case", "n", "N", "t_end", "steps", "c", "failure", "velocity_L2", "pressure_L2", "dEk_over_Ek0",
            "energy_drift", "decay_rate_error", "wall_s", "particle_steps_per_s", "ranks"]
 
 
@@ -171,7 +176,8 @@ def markdown(rows, command):
     for r in sorted(rows, key=lambda r: (r["case"], r["n"])):
         o = orders.get((r["case"], r["n"]))
         dr = "" if np.isnan(r["decay_rate_error"]) else f"{r['decay_rate_error']:+.3f}"
-        out.append(f"| {r['case']} | {r['n']}² | {r['t_end']:.3g} | {r['steps']} | {r['velocity_L2']:.3e} | "
+        stop = f" (stopped: {r['failure'].split(':')[0]})" if r["failure"] else ""
+        out.append(f"| {r['case']} | {r['n']}² | {r['t_end']:.3g}{stop} | {r['steps']} | {r['velocity_L2']:.3e} | "
                    f"{'' if o is None else f'{o:.2f}'} | {r['pressure_L2']:.3e} | {r['dEk_over_Ek0']:+.3e} | "
                    f"{r['energy_drift']:.1e} | {dr} | {r['wall_s']:.0f} |")
     out += ["", "![errors](validation/errors_vs_resolution.png)", "",
@@ -199,7 +205,7 @@ def main(argv=None):
             r = run_one(comm, name, n, float(t_end[name]) if name in t_end else None, args.out)
             rows.append(r)
             if comm.rank == 0:
-                print(f"{name:<20} {n:>4}^2  t={r['t_end']:.3g}  velocity L2 {r['velocity_L2']:.3e}  pressure L2 "
+                print(f"{name:<20} {n:>4}^2  t={r['t_end']:.3g} {r['failure']} velocity L2 {r['velocity_L2']:.3e}  pressure L2 "
                       f"{r['pressure_L2']:.3e}  dEk/Ek0 {r['dEk_over_Ek0']:+.3e}  decay-rate err "
                       f"{r['decay_rate_error']:+.3f}  wall {r['wall_s']:.1f}s", flush=True)
     if comm.rank != 0:

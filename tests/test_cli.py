@@ -122,3 +122,10 @@ def test_progress_verbose_and_steps_zero(tmp_path):
     r = parsph(2, ["taylor_green", "--steps", "0", "--out", str(out0)])
     assert r.returncode == 0, r.stderr
     assert [p.name for p in sorted((out0 / "data").glob("taylor_green_*.h5"))] == ["taylor_green_00000000.h5"]
+
+
+@pytest.mark.mpi
+def test_bad_closure_option_exits_2(tmp_path):
+    r = parsph(2, ["taylor_green", "--steps", "1", "--out", str(tmp_path / "o"), "-pressure_jacobian", "dense"])
+    assert r.returncode == 2 and "-pressure_jacobian dense: allowed: assembled, matrix_free" in r.stderr
+    assert "Traceback" not in r.stderr

@@ -58,9 +58,29 @@ class C0Model:
                                        jacobian=case.jacobian, pc_matrix=case.pc_matrix,
                                        options=case.closure_petsc)
         self.diagnostics = {}
+        # a kernel sum this far above rho0 means the particles have clumped: the pair
+        # sums (and the memory they take) would explode, so the run stops with a diagnosis
+        self.max_density_ratio = 4.0
+
+    def _check_state(self, p, step):
+        """Collective sanity check before the pair search: finite positions, and no
+        clumping (the density of the previous evaluation, carried by the particles)."""
+        from mpi4py import MPI
+        from parsph.errors import ParsphError
+        n = p.n_owned
+        local = np.array([0.0 if np.all(np.isfinite(p.position[:n])) else 1.0,
+                          (p.density[:n].max() / self.rho0) if n else 0.0])
+        flags = np.empty(2)
+        self.comm.Allreduce(local, flags, op=MPI.MAX)
+        if flags[0]:
+            raise ParsphError(f"non-finite particle positions at step {step}: the run has blown up")
+        if flags[1] > self.max_density_ratio:
+            raise ParsphError(f"particles clumped at step {step}: a kernel density {flags[1]:.1f} times rho0; "
+                              "the flow has become unstable (see docs/validation.md)")
 
     def evaluate(self, particles, halo, step):
         n, p = particles.n_owned, particles
+        self._check_state(p, step)
         pairs = find_pairs(p.position, n, self.h)
         pk = c0.kernel_on_pairs(pairs, self.kernel, self.h, self.dim)
         p.density[:n] = c0.density(pairs, pk, p.mass)

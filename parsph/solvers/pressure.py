@@ -25,7 +25,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from parsph.core import c0
-from parsph.errors import ParsphError
+from parsph.errors import InputError, ParsphError
 from parsph.parallel import allsum
 from parsph.solvers.options import apply_options, get_option
 
@@ -85,12 +85,12 @@ class PressureClosure:
         apply_options(PREFIX, dict(DEFAULTS, **(options or {})))
         self.jacobian = get_option(PREFIX, "jacobian", jacobian)
         if self.jacobian not in ("assembled", "matrix_free"):
-            raise ParsphError(f"-pressure_jacobian {self.jacobian}: allowed: assembled, matrix_free")
+            raise InputError(f"-pressure_jacobian {self.jacobian}: allowed: assembled, matrix_free")
         pcm = get_option(PREFIX, "pc_matrix", pc_matrix)
         if pcm == "auto":
             pcm = "full" if self.jacobian == "assembled" else "pairs"
         if pcm not in ("full", "pairs"):
-            raise ParsphError(f"-pressure_pc_matrix {pcm}: allowed: full, pairs")
+            raise InputError(f"-pressure_pc_matrix {pcm}: allowed: full, pairs")
         self.pc_matrix = pcm
         self.last = {}
 
