@@ -20,17 +20,19 @@ def target_volumes(comm, mass, rho, rho0):
     return mass / rho0 * (allsum(comm, mass / rho) / allsum(comm, mass / rho0))
 
 
-def c0_fields(comm, pairs, pk, mass, rho, p, halo, c):
+def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None):
     """Every C0 quantity at given pressures (no solve). p, rho: (n_total,) with ghost rows
     filled; returns a dict of owned arrays (logZ, V, pbar, force, phi sums) plus per-pair
     phi_at / phi_of and the potential U (J, summed over ranks).
 
-    Halo updates of log Z and pbar happen here, between the passes that need them.
+    Halo updates of log Z and pbar happen here, between the passes that need them; a
+    caller that already holds log Z at these pressures (ghost rows filled) passes it.
     """
     n = pairs.n_owned
-    logZ = np.zeros(pairs.n_total)
-    logZ[:n] = c0.log_partition(pairs, pk, p, rho, c)
-    halo.update(logZ)
+    if logZ is None:
+        logZ = np.zeros(pairs.n_total)
+        logZ[:n] = c0.log_partition(pairs, pk, p, rho, c)
+        halo.update(logZ)
     phi_at = c0.shape_at(pairs, pk, p, rho, logZ, c)
     phi_of = c0.shape_of(pairs, pk, p, rho, logZ, c)
     V = c0.volumes(pairs, phi_of, mass, rho)
@@ -88,7 +90,9 @@ class C0Model:
         V0 = target_volumes(self.comm, p.mass[:n], p.density[:n], self.rho0)
         p.pressure[:n], _ = self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step)
         halo.update(p.pressure)
-        fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c)
+        # the closure leaves log Z at the (gauge-fixed) solution with its ghost rows filled
+        fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
+                       logZ=self.closure.logZ_full)
         p.acceleration[:n] = fl["force"] / p.mass[:n, None]
         if self.viscosity > 0:
             p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, p.velocity,
