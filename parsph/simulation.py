@@ -14,11 +14,6 @@ from parsph.parallel import allsum
 from parsph.particles import Particles
 
 
-def steps_for(t_end, dt):
-    """Number of steps of size dt that reach t_end (the last step may end slightly past)."""
-    return max(1, int(math.ceil(t_end / dt - 1e-9)))
-
-
 def solver_text(model):
     """'  newton=3 ksp=21 dV=5.1e-12' from a model's closure diagnostics ('' without a closure)."""
     d = getattr(model, "diagnostics", None) or {}
