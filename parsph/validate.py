@@ -101,6 +101,7 @@ def run_one(comm, name, n, t_end, out):
         row["decay_rate_error"] = (rate - exact_rate) / exact_rate
     else:
         row["decay_rate_error"] = float("nan")
+    row["viscosity"] = case.viscosity
     row["history"] = history
     row["K_history"] = (t, K)
     return row
@@ -136,32 +137,27 @@ def figures(rows, figdir):
     fig.tight_layout()
     fig.savefig(os.path.join(figdir, "errors_vs_resolution.png"), dpi=90)
     plt.close(fig)
-    fig, ax = plt.subplots(1, len(names), figsize=(5 * len(names), 4), squeeze=False)
-    for a, name in zip(ax[0], names):
-        for r in sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"]):
-            hist = np.array(r["history"])
-            a.semilogy(hist[:, 0], hist[:, 1], label=f"{r['n']}^2")
-        a.set_title(f"{name}: velocity error vs time")
-        a.set_xlabel("t [s]")
-        a.legend()
-    fig.tight_layout()
-    fig.savefig(os.path.join(figdir, "error_histories.png"), dpi=90)
-    plt.close(fig)
-    fig, ax = plt.subplots(1, len(names), figsize=(5 * len(names), 4), squeeze=False)
-    for a, name in zip(ax[0], names):
-        for r in sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"]):
-            t, K = r["K_history"]
-            a.plot(t, K / K[0], label=f"{r['n']}^2")
-        if name.endswith("re100"):
-            tt = np.linspace(0, max(r["t_end"] for r in rows if r["case"] == name), 100)
-            a.plot(tt, np.exp(-16 * np.pi ** 2 * 0.01 * tt), "k--", label="exact")
-        a.set_title(f"{name}: E_k / E_k(0)")
-        a.set_xlabel("t [s]")
-        a.legend()
-    fig.tight_layout()
-    fig.savefig(os.path.join(figdir, "energy_histories.png"), dpi=90)
-    plt.close(fig)
+    def per_case(png, title, draw):
+        """One panel per case, one curve per resolution: draw(axes, row)."""
+        fig, ax = plt.subplots(1, len(names), figsize=(5 * len(names), 4), squeeze=False)
+        for a, name in zip(ax[0], names):
+            rs = sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"])
+            for r in rs:
+                draw(a, r)
+            if rs[0]["viscosity"] > 0:
+                tt = np.linspace(0, rs[-1]["t_end"], 100)
+                a.plot(tt, np.exp(-16 * np.pi ** 2 * rs[0]["viscosity"] * tt), "k--", label="exact E_k")
+            a.set_title(f"{name}: {title}")
+            a.set_xlabel("t [s]")
+            a.legend()
+        fig.tight_layout()
+        fig.savefig(os.path.join(figdir, png), dpi=90)
+        plt.close(fig)
 
+    per_case("error_histories.png", "velocity error vs time",
+             lambda a, r: a.semilogy(*np.array(r["history"])[:, :2].T, label=f"{r['n']}^2"))
+    per_case("energy_histories.png", "E_k / E_k(0)",
+             lambda a, r: a.plot(r["K_history"][0], r["K_history"][1] / r["K_history"][1][0], label=f"{r['n']}^2"))
 
 COLUMNS = ["case", "n", "N", "t_end", "steps", "c", "failure", "velocity_L2", "pressure_L2", "dEk_over_Ek0",
            "energy_drift", "decay_rate_error", "wall_s", "particle_steps_per_s", "ranks"]

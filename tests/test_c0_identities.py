@@ -4,7 +4,6 @@ import pytest
 from mpi4py import MPI
 
 from parsph.models.c0 import c0_fields
-from parsph.parallel import allsum
 from parsph.testing import Setup, lattice_case
 
 COMM = MPI.COMM_SELF

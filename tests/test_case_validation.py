@@ -1,5 +1,4 @@
 """Case files: each validation rule gives one message naming the file, the key and what is allowed."""
-import pathlib
 import re
 
 import pytest

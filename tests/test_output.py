@@ -1,13 +1,12 @@
 """Output: HDF5 + XDMF read back with h5py, meshio and ParaView; equal on 1, 2 and 3 ranks."""
 import json
-import subprocess
 
 import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph, run, mpi_env
-from parsph.case import find_case, load_case
+from conftest import ROOT, parsph, run
+from parsph.case import load_case
 from parsph.fields import taylor_green_velocity
 
 STEPS, EVERY = 20, 10

@@ -1,9 +1,7 @@
 """Set-up from the project's own files: idempotent, and a clear message when the stack is missing."""
 import os
 import subprocess
-import sys
 
-import pytest
 
 from conftest import ROOT
 

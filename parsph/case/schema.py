@@ -4,8 +4,8 @@ This table is the single source of truth: the validator (parsph.case.loader) enf
 and docs/cases.md is generated from it (`python -m parsph.case.schema > docs/cases.md`;
 a test keeps the two in step).
 """
-from dataclasses import dataclass, field
-from typing import Any, Callable, Optional, Tuple
+from dataclasses import dataclass
+from typing import Any, Optional, Tuple
 
 REQUIRED = object()  # marker: the key has no default
 

@@ -6,7 +6,6 @@ with v_ij = v_i - v_j and eta = 0.1 h, which keeps the quotient finite as r_ij -
 pair terms are antisymmetric, so linear momentum is conserved; the term dissipates kinetic
 energy. It is computed only when a case sets [physics] viscosity > 0.
 """
-import numpy as np
 
 from parsph.core.c0 import group_sum
 

@@ -88,9 +88,9 @@ class C0Model:
         p.density[:n] = c0.density(pairs, pk, p.mass)
         halo.update(p.density)
         V0 = target_volumes(self.comm, p.mass[:n], p.density[:n], self.rho0)
-        p.pressure[:n], _ = self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step)
-        halo.update(p.pressure)
-        # the closure leaves log Z at the (gauge-fixed) solution with its ghost rows filled
+        self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step)
+        # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
+        p.pressure[:] = self.closure.p_full
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
                        logZ=self.closure.logZ_full)
         p.acceleration[:n] = fl["force"] / p.mass[:n, None]

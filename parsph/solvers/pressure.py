@@ -119,7 +119,12 @@ class PressureClosure:
         self.Q = None
         self.C = None
         self.P = None
+        self.mf_ctx = None
         self.pc_shift = get_option(PREFIX, "pc_shift", 1e-8, float)
+        # m/rho^2 weights with ghost rows, for the pairs preconditioner (fixed within a step)
+        self.s_full = np.zeros(pairs.n_total)
+        self.s_full[:n] = self.sqrt_s ** 2
+        halo.update(self.s_full)
 
     def _fields(self, phat):
         """log Z (owned + ghost) and p (owned + ghost) for the dimensionless unknowns."""
@@ -169,10 +174,7 @@ class PressureClosure:
     def _pairs_values(self, phi_at):
         """Graph Laplacian on the pair stencil (reach of one support): the j = i and j = k
         terms of C_ik, w_ab = s_b phi_a(r_b) phi_b(r_b) + s_a phi_a(r_a) phi_b(r_a)."""
-        pairs, n = self.pairs, self.n
-        s_full = np.zeros(pairs.n_total)
-        s_full[:n] = self.sqrt_s ** 2
-        self.halo.update(s_full)
+        pairs, n, s_full = self.pairs, self.n, self.s_full
         selfphi = np.zeros(pairs.n_total)
         selfphi[:n] = phi_at[pairs.self_index]
         self.halo.update(selfphi)
@@ -209,6 +211,8 @@ class PressureClosure:
                 self.P.setValuesCSR(self.indptr, self.cols, vals)
             self.P.assemble()
         if self.jacobian == "matrix_free":
+            if self.mf_ctx is None:
+                self.mf_ctx = _MatrixFreeJacobian(self.Q)
             ones = self.Q.createVecRight()
             ones.set(1.0)
             w = self.Q.createVecLeft()
@@ -235,12 +239,6 @@ class PressureClosure:
         snes.setFunction(self._residual, f)
         # matrices exist before SNES set-up: build them at the warm start
         x.setArray(np.asarray(p_guess[:self.n], dtype=float) / self.scale_p)
-        if self.jacobian == "matrix_free":
-            self.Q = None
-            self._fields(x.getArray(readonly=True))
-            phi_at, qvals = self._q_values()
-            self._assemble_Q(qvals)
-            self.mf_ctx = _MatrixFreeJacobian(self.Q)
         self._fields(x.getArray(readonly=True))
         self._matrices()
         if self.jacobian == "matrix_free":
