@@ -196,9 +196,21 @@ class Simulation:
         self.t += dt
 
     def _leapfrog(self, dt):
-        """Kick-drift-kick (velocity Verlet): symplectic, second order, one evaluation."""
+        """Kick-drift-kick (velocity Verlet): symplectic, second order, one evaluation.
+
+        With particle shifting the drift adds the model's shift dr (from the previous
+        evaluation) and carries the velocity along it, v += (grad v) dr; that step is no
+        longer symplectic (docs/theory.md).
+        """
         p, n = self.particles, self.particles.n_owned
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
+        shift = getattr(self.model, "shifting", None)
+        if shift is not None:
+            from parsph.parallel import allmax
+            speed = max(allmax(self.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)   # collective
+            dr = shift.displacement(speed, dt)
+            p.velocity[:n] += np.einsum("nkl,nl->nk", shift.grad_v, dr)
+            p.position[:n] += dr
         p.position[:n] += dt * p.velocity[:n]
         self._redistribute()
         self._evaluate(self.step + 1)

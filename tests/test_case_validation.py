@@ -182,3 +182,18 @@ def test_docs_cases_md_in_step_with_schema():
     for sname, sec in SCHEMA.items():
         for k in sec.keys:
             assert f"`{k}`" in doc
+
+
+def test_shifting_needs_leapfrog_and_c0(tmp_path):
+    text = BASE.replace("t_end = 3.0", "t_end = 3.0\nintegrator = \"midpoint\"") + "\n[shifting]\ncoefficient = 2.0\n"
+    check(tmp_path, text, "shifting.coefficient", "leapfrog", "midpoint")
+    text = BASE + "\n[model]\nclosure = \"none\"\n[shifting]\ncoefficient = 2.0\n"
+    check(tmp_path, text, "shifting.coefficient", "C0")
+    check(tmp_path, BASE + "\n[shifting]\ncoefficient = -1.0\n", "shifting.coefficient", ">= 0")
+
+
+def test_shifting_off_by_default(tmp_path):
+    case = load_case(write(tmp_path, BASE))
+    assert case.shifting == 0.0
+    case = load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\ntensile = 0.2\n"))
+    assert (case.shifting, case.shifting_tensile, case.shifting_exponent) == (2.0, 0.2, 4)

@@ -65,6 +65,17 @@ def test_equal_on_1_2_3_ranks_with_migration(tmp_path):
         assert np.abs(a["p"] - b["p"]).max() < 1e-7 * np.abs(a["p"]).max()
 
 
+@pytest.mark.mpi
+def test_shifting_equal_on_1_2_3_ranks(tmp_path):
+    runs = {n: run(tmp_path, n, f"s{n}", "--n", 24, "--steps", 50, "--dt", 1e-3, "--shifting", 2) for n in (1, 2, 3)}
+    for n in (2, 3):
+        a, b = runs[1], runs[n]
+        assert np.array_equal(a["id"], b["id"])
+        dx = (a["x"] - b["x"] + 0.5) % 1.0 - 0.5
+        assert np.abs(dx).max() < 1e-9
+        assert np.abs(a["v"] - b["v"]).max() < 1e-8
+
+
 def test_uniform_lattice_at_rest_stays_at_rest(tmp_path):
     d = run(tmp_path, 2, "rest", "--n", 16, "--steps", 20, "--field", "zero")
     c, dx = 10.0, 1 / 16

@@ -56,6 +56,9 @@ class Case:
     cfl_force: float
     integrator: str
     viscosity: float
+    shifting: float           # A; 0: off
+    shifting_tensile: float   # R
+    shifting_exponent: int    # n
     t_end: float
     output_directory: str
     output_every: int
@@ -285,6 +288,12 @@ def load_case(path):
                           for a in range(dim))
             if overlap:
                 raise CaseError(file, lab, f"overlaps fluid#{j + 1}: blocks may not overlap")
+    shf = sect["shifting"]
+    if shf["coefficient"] > 0 and tim["integrator"] != "leapfrog":
+        raise CaseError(file, "shifting.coefficient", f"= {shf['coefficient']:g} needs time.integrator = \"leapfrog\" "
+                        f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
+    if shf["coefficient"] > 0 and sect["model"]["closure"] != "C0":
+        raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
     if tim["dt"] is not None and tim["t_end"] < tim["dt"]:
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
 
@@ -301,6 +310,7 @@ def load_case(path):
         closure_petsc=dict(sect["closure"]["petsc"] or {}),
         dt=tim["dt"], cfl=tim["cfl"], cfl_force=tim["cfl_force"], integrator=tim["integrator"],
         viscosity=sect["physics"]["viscosity"], t_end=tim["t_end"],
+        shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
         output_directory=out["directory"] or os.path.join("out", name),
         output_every=out["every"], progress_every=out["progress_every"],
     )

@@ -125,6 +125,15 @@ SCHEMA = {
         "petsc": Key("options", None, "PETSc options for the closure without the prefix, e.g. "
                      "{ ksp_rtol = 1e-8, pc_hypre_boomeramg_strong_threshold = 0.5 }; the command line wins."),
     }),
+    "shifting": Section(doc="Particle shifting (off unless a case sets coefficient > 0; docs/theory.md, "
+                        "\"Particle shifting\"): each drift adds dr = -A H |v|max dt sum_j (m_j/rho_j) "
+                        "[1 + R (W_ij/W(dx))^n] grad_i W_ij and corrects v by dr . grad v. Leapfrog only.", keys={
+        "coefficient": Key("float", 0.0, "A: strength of the shift; 0 switches it off (nothing is computed); "
+                           "2 is the delta+-SPH value (Sun et al. 2017) in these units.", ge=0.0, le=20.0),
+        "tensile": Key("float", 0.0, "R: weight of the anti-pairing term (W_ij/W(dx))^n; 0.2 in delta+-SPH.",
+                       ge=0.0, le=5.0),
+        "exponent": Key("int", 4, "n of the anti-pairing term.", ge=1, le=12),
+    }),
     "time": Section(doc="Time stepping.", required=True, keys={
         "dt": Key("float", None, "Fixed time step; without it dt follows the CFL rule (docs/cases.md).",
                   unit="s", gt=0.0),

@@ -2,7 +2,7 @@
 closure for the pressures, and the forces f1 + f2 + f3 (docs/theory.md)."""
 import numpy as np
 
-from parsph.core import c0
+from parsph.core import c0, shifting
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs
 from parsph.core.viscosity import morris_acceleration
@@ -44,6 +44,28 @@ def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None):
     return {"logZ": logZ, "phi_at": phi_at, "phi_of": phi_of, "V": V, "pbar": pbar, "force": f, "U": U}
 
 
+class Shifting:
+    """Particle shifting state of the last evaluation (parsph.core.shifting); the integrator
+    applies it in the next drift. Present on a model only when the case asks for it."""
+
+    def __init__(self, case, kernel):
+        self.A, self.R, self.n = case.shifting, case.shifting_tensile, case.shifting_exponent
+        self.H, self.dx = case.support_radius, case.spacing
+        self.W_dx = float(kernel.value(np.array([case.spacing]), self.H, case.dimension)[0])
+        self.cap = 0.1 * case.spacing      # at most a tenth of the spacing per step
+        self.grad_c = self.grad_v = None
+
+    def update(self, pairs, pk, p):
+        """Concentration and velocity gradients at the owned particles (ghost rows of
+        density and velocity valid)."""
+        self.grad_c = shifting.concentration_gradient(pairs, pk, p.mass, p.density, self.W_dx, self.R, self.n)
+        self.grad_v = shifting.velocity_gradient(pairs, pk, p.mass, p.density, p.velocity)
+
+    def displacement(self, speed, dt):
+        """(n_owned, d) shift for a step of dt with the largest speed `speed` (all ranks)."""
+        return shifting.displacement(self.grad_c, self.A, self.H, speed, dt, self.cap)
+
+
 class C0Model:
     """C0 model on owned + ghost particles; ghosts one support radius deep."""
 
@@ -59,6 +81,7 @@ class C0Model:
         self.closure = PressureClosure(comm, case.c, case.rho0, case.background_pressure,
                                        jacobian=case.jacobian, pc_matrix=case.pc_matrix,
                                        options=case.closure_petsc)
+        self.shifting = Shifting(case, self.kernel) if case.shifting > 0 else None
         self.diagnostics = {}
         # a kernel sum this far above rho0 means the particles have clumped: the pair
         # sums (and the memory they take) would explode, so the run stops with a diagnosis
@@ -97,5 +120,7 @@ class C0Model:
         if self.viscosity > 0:
             p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, p.velocity,
                                                       self.viscosity, self.h)
+        if self.shifting is not None:
+            self.shifting.update(pairs, pk, p)
         p.volume[:n] = fl["V"]
         self.diagnostics = dict(self.closure.last, potential=fl["U"], pairs=len(pairs))
