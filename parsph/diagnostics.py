@@ -3,7 +3,8 @@
 Columns: step, t (s), dt (s), kinetic, potential, total (J; per unit depth in 2D), momentum
 components px, py[, pz] (kg m/s), angular momentum about the origin (Lz in 2D; Lx, Ly, Lz
 in 3D; kg m^2/s, not conserved across periodic boundaries), max and RMS relative volume
-error |V - V0|/V0, Newton and KSP iterations of the closure, wall time of the step (s).
+error |V - V0|/V0, Newton and KSP iterations of the closure, number of free-surface
+particles, wall time of the step (s). Walls are left out of the energy and momenta.
 The potential is the conserved part of U (docs/theory.md, "Energy").
 """
 import csv
@@ -27,7 +28,8 @@ class Diagnostics:
 
     def _row(self, sim, wall):
         p, n, d = sim.particles, sim.particles.n_owned, sim.particles.dim
-        m, v, x = p.mass[:n], p.velocity[:n], p.position[:n]
+        fluid = p.kind[:n] == 0     # walls are boundary devices: not part of E, P, L
+        m, v, x = p.mass[:n][fluid], p.velocity[:n][fluid], p.position[:n][fluid]
         K = allsum(self.comm, 0.5 * m * (v * v).sum(axis=1))
         P = np.atleast_1d(allsum(self.comm, m[:, None] * v))
         if d == 2:
@@ -43,7 +45,8 @@ class Diagnostics:
             row[name] = L[a]
         row.update(max_volume_error=md.get("max_volume_error", float("nan")),
                    rms_volume_error=md.get("rms_volume_error", float("nan")),
-                   newton=md.get("newton_its", 0), ksp=md.get("ksp_its", 0), wall=wall)
+                   newton=md.get("newton_its", 0), ksp=md.get("ksp_its", 0),
+                   surface=md.get("surface_particles", 0), wall=wall)
         return row
 
     def start(self, sim):

@@ -43,6 +43,12 @@ def velocity_field(spec, x):
     return np.broadcast_to(np.asarray(spec, float), x.shape).copy()
 
 
+def hydrostatic_pressure(x, rho0, gravity, surface_point):
+    """p = rho0 g . (x - x_s) (Pa), clipped at 0 above the surface; x: (n, d), gravity (d,),
+    surface_point: a point of the free surface (m)."""
+    return np.maximum(rho0 * (np.asarray(x) - np.asarray(surface_point)) @ np.asarray(gravity, float), 0.0)
+
+
 def pressure_field(spec, x, rho0):
     """spec: a name in PRESSURE or a constant; returns (n,)."""
     if isinstance(spec, str):

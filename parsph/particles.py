@@ -5,15 +5,19 @@ from dataclasses import dataclass
 import numpy as np
 
 KIND_FLUID = 0
+KIND_WALL = 1
 
 
 @dataclass
 class Particles:
     """Particle state on one rank. Rows [0, n_owned) are owned, the rest are ghosts.
 
-    id: (n,) int64 persistent global id; kind: (n,) int32 (0 fluid); mass: (n,) kg;
+    id: (n,) int64 persistent global id; kind: (n,) int32 (0 fluid, 1 wall); mass: (n,) kg;
     position, velocity, acceleration: (n, d) in m, m/s, m/s^2; pressure: (n,) Pa;
-    density: (n,) kg/m^d; volume: (n,) m^d.
+    density: (n,) kg/m^d; volume: (n,) m^d; target: (n,) the closure's target volume V0
+    where it is a property of the particle (walls: set at the first evaluation), NaN
+    otherwise; surface: (n,) weight of the free-surface condition p = 0, in [0, 1]
+    (1 on the surface, 0 in the bulk).
     """
 
     dim: int
@@ -27,8 +31,11 @@ class Particles:
     pressure: np.ndarray
     density: np.ndarray
     volume: np.ndarray
+    target: np.ndarray
+    surface: np.ndarray
 
-    ARRAYS = ("id", "kind", "mass", "position", "velocity", "acceleration", "pressure", "density", "volume")
+    ARRAYS = ("id", "kind", "mass", "position", "velocity", "acceleration", "pressure", "density", "volume",
+              "target", "surface")
 
     @property
     def n(self):
@@ -49,7 +56,8 @@ class Particles:
     def empty(cls, dim):
         z = np.zeros(0)
         return cls(dim, 0, np.zeros(0, np.int64), np.zeros(0, np.int32), z.copy(), np.zeros((0, dim)),
-                   np.zeros((0, dim)), np.zeros((0, dim)), z.copy(), z.copy(), z.copy())
+                   np.zeros((0, dim)), np.zeros((0, dim)), z.copy(), z.copy(), z.copy(), z.copy(),
+                   z.copy())
 
     def replace(self, **changes):
         return dataclasses.replace(self, **changes)

@@ -25,7 +25,8 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=()):
     dist.partition(particles.position)
     n_global = count_particles(case)
     model = make_model(case, comm)
-    writer = ParticleWriter(out, case.name, comm, dist, n_global)
+    writer = ParticleWriter(out, case.name, comm, dist, n_global,
+                            extra=("surface",) if case.free_surface else ())
     if comm.rank == 0:
         write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(),
                        extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,

@@ -5,8 +5,9 @@ Every rank generates a contiguous slice of the global ids; positions follow from
 """
 import numpy as np
 
-from parsph.fields import pressure_field, velocity_field
-from parsph.particles import KIND_FLUID, Particles
+from parsph.case.loader import WallBlock
+from parsph.fields import hydrostatic_pressure, pressure_field, velocity_field
+from parsph.particles import KIND_FLUID, KIND_WALL, Particles
 
 
 def block_shape(case, block):
@@ -16,7 +17,12 @@ def block_shape(case, block):
 
 
 def count_particles(case):
-    """Total number of particles of the scene."""
+    """Total number of particles of the scene (fluid and walls)."""
+    return int(sum(np.prod(block_shape(case, b)) for b in case.fluid + case.walls))
+
+
+def count_fluid(case):
+    """Number of fluid particles (ids 0 .. count_fluid - 1; walls follow)."""
     return int(sum(np.prod(block_shape(case, b)) for b in case.fluid))
 
 
@@ -31,14 +37,29 @@ def hash_uniform(seed, ids, stream):
     return (z >> np.uint64(11)).astype(np.float64) / float(2 ** 53)
 
 
+def _hydrostatic_surface(case):
+    """The surface point of the hydrostatic initial pressure: the upper corner, along -g,
+    of the highest fluid block that asks for it (None if none does)."""
+    blocks = [b for b in case.fluid if b.pressure == "hydrostatic"]
+    if not blocks:
+        return None
+    g = np.asarray(case.gravity, float)
+    return max((np.where(g < 0, b.upper, b.lower) for b in blocks), key=lambda s: -float(np.dot(s, g)))
+
+
+def _hydrostatic(case, x):
+    return hydrostatic_pressure(x, case.rho0, case.gravity, _hydrostatic_surface(case))
+
+
 def generate_particles(case, comm):
     """This rank's slice of the scene's particles (not yet partitioned): a Particles."""
     d, dx = case.dimension, case.spacing
     n_total = count_particles(case)
     start, stop = (comm.rank * n_total) // comm.size, ((comm.rank + 1) * n_total) // comm.size
-    ids, pos, vel, prs = [], [], [], []
+    ids, pos, vel, prs, kinds = [], [], [], [], []
     offset = 0
-    for b in case.fluid:
+    for b in case.fluid + case.walls:
+        wall = isinstance(b, WallBlock)
         shape = block_shape(case, b)
         nb = int(np.prod(shape))
         lo, hi = max(start, offset), min(stop, offset + nb)
@@ -46,19 +67,29 @@ def generate_particles(case, comm):
             gid = np.arange(lo, hi, dtype=np.int64)
             idx = np.stack(np.unravel_index(gid - offset, shape), axis=1)
             x = np.asarray(b.lower) + (idx + 0.5) * dx
+            if wall:
+                ids.append(gid)
+                pos.append(x)
+                vel.append(np.tile(np.asarray(b.velocity, float), (len(x), 1)))
+                prs.append(_hydrostatic(case, x) if _hydrostatic_surface(case) is not None else np.zeros(len(x)))
+                kinds.append(np.full(len(x), KIND_WALL, np.int32))
+                offset += nb
+                continue
             if b.disorder > 0:
                 for a in range(d):
                     x[:, a] += (2 * hash_uniform(b.seed, gid, a) - 1) * b.disorder * dx
             ids.append(gid)
             pos.append(x)
             vel.append(velocity_field(b.velocity, x))
-            prs.append(pressure_field(b.pressure, x, case.rho0))
+            prs.append(_hydrostatic(case, x) if b.pressure == "hydrostatic" else pressure_field(b.pressure, x, case.rho0))
+            kinds.append(np.full(len(x), KIND_FLUID, np.int32))
         offset += nb
     if not ids:
         return Particles.empty(d)
     x = np.concatenate(pos)
     n = len(x)
-    return Particles(dim=d, n_owned=n, id=np.concatenate(ids), kind=np.full(n, KIND_FLUID, np.int32),
+    return Particles(dim=d, n_owned=n, id=np.concatenate(ids), kind=np.concatenate(kinds),
                      mass=np.full(n, case.mass), position=x, velocity=np.concatenate(vel),
                      acceleration=np.zeros((n, d)), pressure=np.concatenate(prs),
-                     density=np.full(n, case.rho0), volume=np.full(n, case.mass / case.rho0))
+                     density=np.full(n, case.rho0), volume=np.full(n, case.mass / case.rho0),
+                     target=np.full(n, np.nan), surface=np.zeros(n))

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from parsph.parallel import allsum
-from parsph.particles import Particles
+from parsph.particles import KIND_FLUID, Particles
 
 
 def solver_text(model):
@@ -95,6 +95,12 @@ class CFLStep:
         if amax > 0:
             dt = min(dt, self.cfl_force * np.sqrt(self.dx / amax))
         return dt
+
+
+def _mobile(p):
+    """(n_owned, 1) 1.0 for particles the integrator moves (fluid), 0.0 for walls, which
+    stay in place and keep their prescribed (sliding) velocity."""
+    return (p.kind[:p.n_owned] == KIND_FLUID).astype(float)[:, None]
 
 
 class Simulation:
@@ -211,7 +217,7 @@ class Simulation:
             dr = shift.displacement(speed, dt)
             p.velocity[:n] += np.einsum("nkl,nl->nk", shift.grad_v, dr)
             p.position[:n] += dr
-        p.position[:n] += dt * p.velocity[:n]
+        p.position[:n] += dt * p.velocity[:n] * _mobile(p)
         self._redistribute()
         self._evaluate(self.step + 1)
         p = self.particles
@@ -229,10 +235,11 @@ class Simulation:
         from parsph.parallel import allmax
         p, n = self.particles, self.particles.n_owned
         x0, v0 = p.position[:n].copy(), p.velocity[:n].copy()
+        mobile = _mobile(p)
         vm = v0 + 0.5 * dt * p.acceleration[:n]
         for it in range(1, self.midpoint_max_it + 1):
             p = self.particles
-            p.position[:n] = x0 + 0.5 * dt * vm
+            p.position[:n] = x0 + 0.5 * dt * vm * mobile
             p.velocity[:n] = vm
             self._redistribute(migrate=False)
             self._evaluate(self.step + 1)
@@ -247,7 +254,7 @@ class Simulation:
             raise ParsphError(f"implicit midpoint did not converge at step {self.step + 1} in "
                               f"{self.midpoint_max_it} iterations (change {change:.2e}); reduce dt")
         self.inner_iterations = it
-        p.position[:n] = x0 + dt * vm
+        p.position[:n] = x0 + dt * vm * mobile
         p.velocity[:n] = 2 * vm - v0
         self._redistribute()
         self._evaluate(self.step + 1)

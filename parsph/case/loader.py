@@ -28,6 +28,13 @@ class FluidBlock:
 
 
 @dataclass(frozen=True)
+class WallBlock:
+    lower: Tuple[float, ...]
+    upper: Tuple[float, ...]
+    velocity: Tuple[float, ...]   # prescribed, constant
+
+
+@dataclass(frozen=True)
 class Case:
     """A validated case with every default filled in. Lengths in m, times in s."""
 
@@ -41,12 +48,14 @@ class Case:
     spacing: float
     lattice: str
     fluid: Tuple[FluidBlock, ...]
+    walls: Tuple[WallBlock, ...]
     rho0: float
     c: float
     kernel: str
     support: float            # multiple of spacing
     support_radius: float     # length units: support * spacing
     closure: str
+    targets: str
     background_pressure: float
     jacobian: str
     pc_matrix: str
@@ -56,6 +65,11 @@ class Case:
     cfl_force: float
     integrator: str
     viscosity: float
+    gravity: Optional[Tuple[float, ...]]   # None: no body force
+    artificial_viscosity: float            # Monaghan alpha; 0: off
+    free_surface: bool
+    surface_threshold: float
+    surface_width: float
     shifting: float           # A; 0: off
     shifting_tensile: float   # R
     shifting_exponent: int    # n
@@ -73,6 +87,7 @@ class Case:
         """JSON-ready resolved case (for run.json)."""
         d = asdict(self)
         d["fluid"] = [asdict(b) for b in self.fluid]
+        d["walls"] = [asdict(b) for b in self.walls]
         return d
 
     def replace(self, **changes):
@@ -248,6 +263,10 @@ def load_case(path):
     if len(blocks_raw) == 0:
         raise CaseError(file, "fluid", "the scene is empty: add at least one [[fluid]] block")
     blocks = [_section(file, "fluid", b, dim, i) for i, b in enumerate(blocks_raw)]
+    walls_raw = raw.get("wall", [])
+    if isinstance(walls_raw, dict):
+        raise CaseError(file, "wall", "must be an array of tables: write [[wall]], not [wall]")
+    walls = [_section(file, "wall", b, dim, i) for i, b in enumerate(walls_raw)]
 
     dom, par, ker, tim = sect["domain"], sect["particles"], sect["kernel"], sect["time"]
     lower, upper = dom["lower"], dom["upper"]
@@ -268,8 +287,9 @@ def load_case(path):
             if L < 2 * h:
                 raise CaseError(file, "kernel.support",
                                 f"support radius {h:g} m is more than half the periodic length {L:g} m of axis {a}")
-    for i, b in enumerate(blocks):
-        lab = f"fluid#{i + 1}"
+    labelled = [(f"fluid#{i + 1}", b) for i, b in enumerate(blocks)] + \
+        [(f"wall#{i + 1}", b) for i, b in enumerate(walls)]
+    for i, (lab, b) in enumerate(labelled):
         for a in range(dim):
             if not b["upper"][a] > b["lower"][a]:
                 raise CaseError(file, f"{lab}.upper", f"component {a} ({b['upper'][a]:g}) must be > lower ({b['lower'][a]:g})")
@@ -280,14 +300,23 @@ def load_case(path):
             if (b["upper"][a] - b["lower"][a]) < dx * (1 - 1e-9):
                 raise CaseError(file, lab, f"block is thinner than one spacing ({dx:g} m) on axis {a}: it holds no particle")
         for name in ("velocity", "pressure"):
-            if b[name] in ("taylor_green", "gresho") and dim != 2:
+            if lab.startswith("fluid") and b[name] in ("taylor_green", "gresho") and dim != 2:
                 raise CaseError(file, f"{lab}.{name}", f"= \"{b[name]}\" is a 2D field; the case has dimension = {dim}")
-        for j in range(i):
-            o = blocks[j]
+        for olab, o in labelled[:i]:
             overlap = all(min(b["upper"][a], o["upper"][a]) - max(b["lower"][a], o["lower"][a]) > 1e-9 * dx
                           for a in range(dim))
             if overlap:
-                raise CaseError(file, lab, f"overlaps fluid#{j + 1}: blocks may not overlap")
+                raise CaseError(file, lab, f"overlaps {olab}: blocks may not overlap")
+    phys, fs = sect["physics"], sect["free_surface"]
+    threshold = fs["threshold"] if fs["threshold"] is not None else dim - 0.5
+    if fs["threshold"] is not None and not fs["threshold"] < dim:
+        raise CaseError(file, "free_surface.threshold", f"= {fs['threshold']:g} must be below the bulk value "
+                        f"div r = {dim} of a {dim}D lattice")
+    for i, b in enumerate(blocks):
+        if b["pressure"] == "hydrostatic" and phys["gravity"] is None:
+            raise CaseError(file, f"fluid#{i + 1}.pressure", "= \"hydrostatic\" needs [physics] gravity")
+    if (walls or fs["detect"] or phys["gravity"] is not None) and sect["model"]["closure"] != "C0":
+        raise CaseError(file, "model.closure", "walls, gravity and free-surface detection need the C0 model")
     shf = sect["shifting"]
     if shf["coefficient"] > 0 and tim["integrator"] != "leapfrog":
         raise CaseError(file, "shifting.coefficient", f"= {shf['coefficient']:g} needs time.integrator = \"leapfrog\" "
@@ -303,13 +332,19 @@ def load_case(path):
         file=str(file), name=name, description=case_t["description"], dimension=dim,
         lower=lower, upper=upper, periodic=tuple(periodic), spacing=dx, lattice=par["lattice"],
         fluid=tuple(FluidBlock(**b) for b in blocks),
+        walls=tuple(WallBlock(lower=b["lower"], upper=b["upper"],
+                              velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim)
+                    for b in walls),
         rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
         kernel=ker["name"], support=ker["support"], support_radius=h,
-        closure=sect["model"]["closure"], background_pressure=sect["closure"]["background_pressure"],
+        closure=sect["model"]["closure"], targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],
         jacobian=sect["closure"]["jacobian"], pc_matrix=sect["closure"]["pc_matrix"],
         closure_petsc=dict(sect["closure"]["petsc"] or {}),
         dt=tim["dt"], cfl=tim["cfl"], cfl_force=tim["cfl_force"], integrator=tim["integrator"],
         viscosity=sect["physics"]["viscosity"], t_end=tim["t_end"],
+        gravity=tuple(phys["gravity"]) if phys["gravity"] is not None else None,
+        artificial_viscosity=phys["artificial_viscosity"],
+        free_surface=fs["detect"], surface_threshold=threshold, surface_width=fs["width"],
         shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
         output_directory=out["directory"] or os.path.join("out", name),
         output_every=out["every"], progress_every=out["progress_every"],

@@ -63,7 +63,7 @@ class Section:
 
 KERNELS = ("wendland_c2", "wendland_c4", "wendland_c6")
 VELOCITY_FIELDS = ("zero", "taylor_green", "gresho")
-PRESSURE_FIELDS = ("zero", "taylor_green", "gresho")
+PRESSURE_FIELDS = ("zero", "taylor_green", "gresho", "hydrostatic")
 LATTICES = ("square",)
 CLOSURES = ("C0", "none")
 INTEGRATORS = ("leapfrog", "midpoint")
@@ -96,11 +96,32 @@ SCHEMA = {
                         unit="dx", ge=0.0, lt=0.5),
         "seed": Key("int", 0, "Seed of the disorder (results do not depend on the number of ranks).", ge=0),
     }),
+    "wall": Section(doc="A block of fixed (or moving) wall particles on the same lattice; repeat [[wall]] "
+                    "for several. Give it at least the support radius of thickness so that fluid next "
+                    "to it sees a full kernel (docs/theory.md, \"Walls\").", many=True, keys={
+        "lower": Key("vec", REQUIRED, "Lower corner of the block.", unit="m"),
+        "upper": Key("vec", REQUIRED, "Upper corner of the block; every component > lower.", unit="m"),
+        "velocity": Key("vec", None, "Prescribed constant velocity (a moving lid); default at rest.", unit="m/s"),
+    }),
     "physics": Section(doc="Physical parameters.", required=True, keys={
         "rho0": Key("float", 1.0, "Reference density.", unit="kg/m^d", gt=0.0),
         "c": Key("float", REQUIRED, "The model's sound speed (plays the role of kT).", unit="m/s", gt=0.0),
         "viscosity": Key("float", 0.0, "Kinematic viscosity nu of a Morris-type laminar term; 0: inviscid "
                          "(the term is not computed).", unit="m^2/s", ge=0.0),
+        "artificial_viscosity": Key("float", 0.0, "Monaghan's alpha (dissipates approaching pairs, "
+                                    "nu_eff ~ alpha c h/(4(d+2))); 0: off (not computed).", ge=0.0, le=10.0),
+        "gravity": Key("vec", None, "Body acceleration g on the fluid, e.g. [0, -9.81]; default none "
+                       "(not computed).", unit="m/s^2"),
+    }),
+    "free_surface": Section(doc="Free-surface particles: detected every evaluation and held at p = 0 "
+                            "(Dirichlet rows of the closure, blended continuously across a band; the "
+                            "closure then has no null space); off unless the case sets detect = true.", keys={
+        "detect": Key("bool", False, "Detect free-surface fluid particles by the divergence of position "
+                      "div r = -sum_j (m_j/rho_j) r_ij . grad_i W_ij (= d in the bulk) falling below threshold."),
+        "threshold": Key("float", None, "div r below which a fluid particle is on the surface; default "
+                         "d - 0.5 (1.5 in 2D, 2.5 in 3D; Lee et al. 2008).", gt=0.0),
+        "width": Key("float", 0.4, "Width in div r of the band across which the weight of p = 0 goes "
+                     "from 1 to 0 (continuous, so that no particle switches abruptly).", gt=0.0, le=2.0),
     }),
     "kernel": Section(doc="The smoothing kernel.", keys={
         "name": Key("choice", "wendland_c2", "Kernel function.", choices=KERNELS),
@@ -113,6 +134,10 @@ SCHEMA = {
     }),
     "closure": Section(doc="The pressure closure V(p) = V0 (a PETSc SNES, options prefix `pressure_`; "
                        "see docs/solvers.md).", keys={
+        "targets": Key("choice", "reference", "Target volumes V0 of the fluid: reference (m/rho0, rescaled "
+                       "to sum m/rho when the closure has a null space) or initial (each particle's own "
+                       "zero-pressure volume in the initial scene; walls always use initial).",
+                       choices=("reference", "initial")),
         "background_pressure": Key("float", 0.0, "Gauge: the volume-weighted mean pressure, sum w_i p_i "
                                    "with w_i = V0_i / sum V0 (the closure fixes p only up to a constant).",
                                    unit="Pa"),

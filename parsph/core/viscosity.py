@@ -1,4 +1,7 @@
-"""Laminar viscosity of Morris, Fox and Zhu (1997), as a pair sum (no communication).
+"""Viscosity as pair sums (no communication): the laminar term of Morris, Fox and Zhu
+(1997) and the artificial viscosity of Monaghan (1992).
+
+Laminar:
 
     a_i += sum_j m_j nu (rho_i + rho_j) / (rho_i rho_j) (r_ij . grad_i W_ij) / (r_ij^2 + eta^2) v_ij
 
@@ -6,6 +9,8 @@ with v_ij = v_i - v_j and eta = 0.1 h, which keeps the quotient finite as r_ij -
 pair terms are antisymmetric, so linear momentum is conserved; the term dissipates kinetic
 energy. It is computed only when a case sets [physics] viscosity > 0.
 """
+
+import numpy as np
 
 from parsph.core.c0 import group_sum
 
@@ -16,3 +21,21 @@ def morris_acceleration(pairs, pk, mass, rho, velocity, nu, h):
     rdotg = (pairs.rab * pk.gradW).sum(axis=1)
     coef = mass[b] * nu * (rho[a] + rho[b]) / (rho[a] * rho[b]) * rdotg / (pairs.r ** 2 + (0.1 * h) ** 2)
     return group_sum(pairs, coef[:, None] * (velocity[a] - velocity[b]))
+
+
+def monaghan_acceleration(pairs, pk, mass, rho, velocity, alpha, c, h):
+    """(n_owned, d) artificial viscosity of Monaghan (1992), alpha term only:
+
+        a_i += -sum_j m_j Pi_ij grad_i W_ij,  Pi_ij = -alpha c mu_ij / rho_bar_ij  (v_ij . r_ij < 0),
+        mu_ij = h_s v_ij . r_ij / (r_ij^2 + 0.01 h_s^2),
+
+    h_s = h/2 the smoothing length of a kernel with support h; 0 for receding pairs.
+    Antisymmetric in the pair (momentum kept); dissipates E. Its shear viscosity is about
+    alpha c h_s / (2 (d + 2)) (m^2/s), so it vanishes at first order as h -> 0.
+    """
+    a, b = pairs.a, pairs.b
+    hs = 0.5 * h
+    vr = ((velocity[a] - velocity[b]) * pairs.rab).sum(axis=1)
+    mu = np.minimum(hs * vr / (pairs.r ** 2 + 0.01 * hs * hs), 0.0)
+    pi = -alpha * c * mu / (0.5 * (rho[a] + rho[b]))
+    return group_sum(pairs, (-mass[b] * pi)[:, None] * pk.gradW)

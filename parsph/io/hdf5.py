@@ -14,6 +14,7 @@ import parsph
 from parsph.io.xdmf import XdmfIndex
 
 DATASETS = ("id", "kind", "mass", "position", "velocity", "acceleration", "pressure", "density", "volume")
+OPTIONAL = ("surface",)   # written only when the scene computes it (extra=...)
 
 
 def parallel_hdf5_available(comm):
@@ -35,8 +36,9 @@ class ParticleWriter:
     id-block redistribution); n_global: number of particles (ids are 0..n_global-1).
     """
 
-    def __init__(self, directory, name, comm, distributor, n_global, parallel=None):
+    def __init__(self, directory, name, comm, distributor, n_global, parallel=None, extra=()):
         self.directory, self.name, self.comm = str(directory), name, comm
+        self.datasets = DATASETS + tuple(k for k in extra if k in OPTIONAL)
         self.dist, self.n_global = distributor, int(n_global)
         self.parallel = parallel_hdf5_available(comm) if parallel is None else parallel
         self.datadir = os.path.join(self.directory, "data")
@@ -57,6 +59,7 @@ class ParticleWriter:
 
     def write(self, particles, step, t):
         """Write one output step (collective). particles: Particles (owned rows used)."""
+        DATASETS = self.datasets
         owned = {k: getattr(particles, k)[:particles.n_owned] for k in DATASETS}
         rel = f"data/{self.name}_{step:08d}.h5"
         path = os.path.join(self.directory, rel)

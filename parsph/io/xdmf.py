@@ -12,7 +12,7 @@ from parsph.io.runinfo import atomic_write_text
 ATTRIBUTES = {
     "id": ("Scalar", 1), "kind": ("Scalar", 1), "mass": ("Scalar", 1),
     "velocity": ("Vector", 3), "acceleration": ("Vector", 3),
-    "pressure": ("Scalar", 1), "density": ("Scalar", 1), "volume": ("Scalar", 1),
+    "pressure": ("Scalar", 1), "density": ("Scalar", 1), "volume": ("Scalar", 1), "surface": ("Scalar", 1),
 }
 _NUMBER = {"f8": ('Float', 8), "i8": ('Int', 8), "i4": ('Int', 4)}
 

@@ -5,8 +5,9 @@ import numpy as np
 from parsph.core import c0, shifting
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs
-from parsph.core.viscosity import morris_acceleration
+from parsph.core.viscosity import monaghan_acceleration, morris_acceleration
 from parsph.parallel import allsum
+from parsph.particles import KIND_FLUID
 from parsph.solvers.pressure import PressureClosure
 
 
@@ -18,6 +19,40 @@ def target_volumes(comm, mass, rho, rho0):
     rescaled to it (docs/theory.md, "Null space and targets").
     """
     return mass / rho0 * (allsum(comm, mass / rho) / allsum(comm, mass / rho0))
+
+
+def closure_targets(comm, mass, rho, fixed, reference, rescale):
+    """Targets V0 (owned, (n,)): `fixed` (NaN where the particle has none) or else the
+    `reference` volume; with `rescale`, the reference ones are scaled so that the total is
+    sum m/rho (needed when the closure has its null space)."""
+    free = np.isnan(fixed)
+    V0 = np.where(free, reference, fixed)
+    if rescale:
+        budget = allsum(comm, mass / rho) - allsum(comm, np.where(free, 0.0, fixed))
+        V0 = np.where(free, reference * budget / allsum(comm, np.where(free, reference, 0.0)), fixed)
+    return V0
+
+
+def lattice_density(kernel, h, dx, dim, mass):
+    """rho of a particle in an infinite square lattice of spacing dx: m sum_j W(|r_j|)."""
+    k = int(np.ceil(h / dx))
+    g = np.arange(-k, k + 1) * dx
+    grids = np.meshgrid(*([g] * dim), indexing="ij")
+    r = np.sqrt(sum(x.ravel() ** 2 for x in grids))
+    return mass * float(kernel.value(r[r < h], h, dim).sum())
+
+
+def surface_weight(divr, threshold, width):
+    """s = clip((threshold + width/2 - div r) / width, 0, 1): 1 well below the threshold
+    (on the surface), 0 in the bulk, linear across a band of `width` around it."""
+    return np.clip((threshold + 0.5 * width - divr) / width, 0.0, 1.0)
+
+
+def divergence_of_position(pairs, pk, mass, rho):
+    """div r_i = -sum_j (m_j/rho_j) r_ij . grad_i W_ij (owned, (n,)): d in the bulk, about
+    half that on a flat free surface (Lee et al. 2008)."""
+    vol = mass[pairs.b] / rho[pairs.b]
+    return -c0.group_sum(pairs, vol * (pairs.rab * pk.gradW).sum(axis=1))
 
 
 def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None):
@@ -78,10 +113,19 @@ class C0Model:
         self.dim, self.c, self.rho0 = case.dimension, case.c, case.rho0
         self.ghost_width = self.h
         self.viscosity = case.viscosity
+        self.alpha = case.artificial_viscosity
         self.closure = PressureClosure(comm, case.c, case.rho0, case.background_pressure,
                                        jacobian=case.jacobian, pc_matrix=case.pc_matrix,
                                        options=case.closure_petsc)
         self.shifting = Shifting(case, self.kernel) if case.shifting > 0 else None
+        self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
+        self.free_surface, self.surface_threshold = case.free_surface, case.surface_threshold
+        self.surface_width = case.surface_width
+        self.targets = case.targets
+        self.has_walls = len(case.walls) > 0
+        # the reference volume is that of a particle in the perfect lattice, so that a
+        # lattice at rest needs p = 0 also where nothing rescales the targets
+        self.rho_lattice = lattice_density(self.kernel, self.h, case.spacing, self.dim, case.mass) / case.mass
         self.diagnostics = {}
         # a kernel sum this far above rho0 means the particles have clumped: the pair
         # sums (and the memory they take) would explode, so the run stops with a diagnosis
@@ -110,17 +154,58 @@ class C0Model:
         pk = c0.kernel_on_pairs(pairs, self.kernel, self.h, self.dim)
         p.density[:n] = c0.density(pairs, pk, p.mass)
         halo.update(p.density)
-        V0 = target_volumes(self.comm, p.mass[:n], p.density[:n], self.rho0)
-        self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step)
+        fluid = p.kind[:n] == KIND_FLUID
+        if self.free_surface:
+            divr = divergence_of_position(pairs, pk, p.mass, p.density)
+            p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width), 0.0)
+        surface = p.surface[:n]
+        n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum())))
+        self._set_fixed_targets(pairs, pk, p, halo, fluid)
+        V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
+                             p.mass[:n] / (p.mass[:n] * self.rho_lattice), rescale=n_dirichlet == 0)
+        self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step,
+                           surface=surface if n_dirichlet else None)
         # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
         p.pressure[:] = self.closure.p_full
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
                        logZ=self.closure.logZ_full)
         p.acceleration[:n] = fl["force"] / p.mass[:n, None]
+        if self.gravity is not None:
+            p.acceleration[:n] += self.gravity
         if self.viscosity > 0:
             p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, p.velocity,
                                                       self.viscosity, self.h)
+        if self.alpha > 0:
+            p.acceleration[:n] += monaghan_acceleration(pairs, pk, p.mass, p.density, p.velocity,
+                                                        self.alpha, self.c, self.h)
+        if self.has_walls:
+            p.acceleration[:n][~fluid] = 0.0      # walls follow their prescription
         if self.shifting is not None:
             self.shifting.update(pairs, pk, p)
+            self.shifting.grad_c[~fluid] = 0.0
         p.volume[:n] = fl["V"]
-        self.diagnostics = dict(self.closure.last, potential=fl["U"], pairs=len(pairs))
+        U = fl["U"]
+        if n_dirichlet:
+            # no gauge cancels sum p V0 here (docs/theory.md, "Free surface")
+            U += allsum(self.comm, p.pressure[:n] * V0)
+        if self.gravity is not None:
+            U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
+        self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs),
+                                surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum()))))
+
+    def _set_fixed_targets(self, pairs, pk, p, halo, fluid):
+        """Particles whose target is a property (walls; fluid with targets = "initial")
+        get their volume in the first configuration they are seen in, at the pressures they
+        carry then (the case's initial pressure field): that state is then an exact
+        solution of the closure."""
+        n = p.n_owned
+        need = np.isnan(p.target[:n]) & (~fluid | (self.targets == "initial"))
+        if not self.comm.allreduce(int(need.any())):
+            return
+        p0 = p.pressure.copy()
+        halo.update(p0)
+        logZ = np.zeros(pairs.n_total)
+        logZ[:n] = c0.log_partition(pairs, pk, p0, p.density, self.c)
+        halo.update(logZ)
+        V = c0.volumes(pairs, c0.shape_of(pairs, pk, p0, p.density, logZ, self.c), p.mass, p.density)
+        p.target[:n] = np.where(need, V, p.target[:n])

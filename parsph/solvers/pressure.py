@@ -20,6 +20,17 @@ Jacobian modes (option -pressure_jacobian):
 -pressure_snes_mf_operator replaces J by PETSc's finite-difference operator.
 The constant vector (p -> p + C leaves V unchanged) is attached as the null space; the
 gauge is then fixed after each solve: sum_i w_i p_i = p_background, w_i = V0_i / sum V0.
+
+Free-surface rows: with a surface weight s_i in [0, 1] per particle (1 on the surface, 0 in
+the bulk, continuous in between so that nothing jumps when a particle crosses the
+detection threshold) the residual is the blend
+
+    F_i = (1 - s_i) (V_i - V0_i) / Vbar + s_i phat_i,
+
+s_i = 1 being the Dirichlet condition p_i = 0. The Jacobian rows are blended alike,
+(1 - s) J + diag(s), in the assembled, matrix-free and preconditioning matrices; the
+blend is not symmetric, so the default KSP becomes GMRES. With any s_i > 0 there is no
+null space and no gauge.
 """
 import numpy as np
 from petsc4py import PETSc
@@ -57,8 +68,9 @@ class ClosureError(ParsphError):
 class _MatrixFreeJacobian:
     """Python context of the matrix-free Jacobian: y = D x - Q^T (Q x)."""
 
-    def __init__(self, Q):
+    def __init__(self, Q, surface=None):
         self.Q = Q
+        self.s = surface          # None, or the (n_owned,) surface weights s_i
         self.D = Q.createVecRight()     # set by the Jacobian callback: D = Q^T Q 1
         self.w = Q.createVecLeft()
         self.tmp = Q.createVecRight()
@@ -69,6 +81,8 @@ class _MatrixFreeJacobian:
         y.scale(-1.0)
         self.tmp.pointwiseMult(self.D, x)
         y.axpy(1.0, self.tmp)
+        if self.s is not None:
+            y.array[:] = y.array * (1.0 - self.s) + x.array * self.s
 
 
 class PressureClosure:
@@ -95,7 +109,7 @@ class PressureClosure:
         self.last = {}
 
     # -- per-step set-up ---------------------------------------------------------------
-    def _setup(self, pairs, pk, mass, rho, halo, V0):
+    def _setup(self, pairs, pk, mass, rho, halo, V0, surface=None):
         comm = self.comm
         n, N = pairs.n_owned, int(comm.allreduce(pairs.n_owned))
         self.pairs, self.pk, self.mass, self.rho, self.halo, self.V0 = pairs, pk, mass, rho, halo, V0
@@ -125,6 +139,9 @@ class PressureClosure:
         self.s_full = np.zeros(pairs.n_total)
         self.s_full[:n] = self.sqrt_s ** 2
         halo.update(self.s_full)
+        sw = np.zeros(n) if surface is None else np.asarray(surface[:n], float)
+        self.n_dirichlet = int(comm.allreduce(int((sw > 0).sum())))
+        self.s = sw if self.n_dirichlet else None
 
     def _fields(self, phat):
         """log Z (owned + ghost) and p (owned + ghost) for the dimensionless unknowns."""
@@ -141,8 +158,12 @@ class PressureClosure:
 
     # -- SNES callbacks ----------------------------------------------------------------
     def _residual(self, snes, X, F):
-        V = self.volumes(X.getArray(readonly=True))
-        F.setArray((V - self.V0) / self.Vbar)
+        x = X.getArray(readonly=True)
+        V = self.volumes(x)
+        r = (V - self.V0) / self.Vbar
+        if self.s is not None:
+            r = (1.0 - self.s) * r + self.s * x
+        F.setArray(r)
 
     def _q_values(self):
         pairs = self.pairs
@@ -168,8 +189,19 @@ class PressureClosure:
         self.C.mult(ones, rowsum)
         self.C.scale(-1.0)
         self.C.setDiagonal(rowsum, addv=PETSc.InsertMode.ADD_VALUES)
-        self.C.setNullSpace(self.nullspace)
+        if self.s is not None:
+            self._blend(self.C)
+        else:
+            self.C.setNullSpace(self.nullspace)
         return self.C
+
+    def _blend(self, M):
+        """M <- (1 - s) M + diag(s), rows blended towards p = 0 on the surface."""
+        left = M.createVecLeft()
+        left.array[:] = 1.0 - self.s
+        M.diagonalScale(L=left)
+        left.array[:] = self.s
+        M.setDiagonal(left, addv=PETSc.InsertMode.ADD_VALUES)
 
     def _pairs_values(self, phi_at):
         """Graph Laplacian on the pair stencil (reach of one support): the j = i and j = k
@@ -210,9 +242,11 @@ class PressureClosure:
             else:
                 self.P.setValuesCSR(self.indptr, self.cols, vals)
             self.P.assemble()
+            if self.s is not None:
+                self._blend(self.P)
         if self.jacobian == "matrix_free":
             if self.mf_ctx is None:
-                self.mf_ctx = _MatrixFreeJacobian(self.Q)
+                self.mf_ctx = _MatrixFreeJacobian(self.Q, self.s)
             ones = self.Q.createVecRight()
             ones.set(1.0)
             w = self.Q.createVecLeft()
@@ -224,12 +258,14 @@ class PressureClosure:
         self._matrices()
         if J.getType() == PETSc.Mat.Type.MFFD:
             J.assemble()
-            J.setNullSpace(self.nullspace)
+            if not self.n_dirichlet:
+                J.setNullSpace(self.nullspace)
 
     # -- the solve -----------------------------------------------------------------------
-    def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0):
-        """Solve for the owned pressures (Pa), (n_owned,), from the warm start p_guess."""
-        self._setup(pairs, pk, mass, rho, halo, V0)
+    def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0, surface=None):
+        """Solve for the owned pressures (Pa), (n_owned,), from the warm start p_guess;
+        surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition."""
+        self._setup(pairs, pk, mass, rho, halo, V0, surface)
         comm = self.comm
         self.nullspace = PETSc.NullSpace().create(constant=True, comm=comm)
         snes = PETSc.SNES().create(comm=comm)
@@ -238,13 +274,17 @@ class PressureClosure:
         f = x.duplicate()
         snes.setFunction(self._residual, f)
         # matrices exist before SNES set-up: build them at the warm start
-        x.setArray(np.asarray(p_guess[:self.n], dtype=float) / self.scale_p)
+        guess = np.asarray(p_guess[:self.n], dtype=float) / self.scale_p
+        if self.s is not None:
+            guess = np.where(self.s >= 1.0, 0.0, guess)
+        x.setArray(guess)
         self._fields(x.getArray(readonly=True))
         self._matrices()
         if self.jacobian == "matrix_free":
             Jmat = PETSc.Mat().createPython(self.sizes, self.mf_ctx, comm=comm)
             Jmat.setUp()
-            Jmat.setNullSpace(self.nullspace)
+            if not self.n_dirichlet:
+                Jmat.setNullSpace(self.nullspace)
         else:
             Jmat = self.C
         Pmat = self.P
@@ -252,6 +292,8 @@ class PressureClosure:
         # absolute tolerance: RMS relative volume error 1e-10 unless the user set one; the
         # linear solves need not go below a hundredth of it (asking for more, near a warm
         # start, drives CG into round-off, where it reports an indefinite operator)
+        if self.s is not None:
+            snes.getKSP().setType("gmres")      # the blended Jacobian is not symmetric
         snes.setFromOptions()
         atol = get_option(PREFIX, "snes_atol", 1e-10 * np.sqrt(self.N), float)
         snes.setTolerances(atol=atol)
@@ -269,12 +311,15 @@ class PressureClosure:
                                f"after {its} Newton iterations, |V - V0|/Vbar = {fnorm:.3e} (2-norm over "
                                f"{self.N} particles); try -pressure_snes_monitor -pressure_ksp_converged_reason")
         phat = x.getArray(readonly=True).copy()
-        # gauge: sum_i w_i p_i = p_background
-        w = V0 / allsum(comm, V0)
-        phat += self.pb / self.scale_p - allsum(comm, w * phat)
+        if not self.n_dirichlet:
+            # gauge: sum_i w_i p_i = p_background
+            w = V0 / allsum(comm, V0)
+            phat += self.pb / self.scale_p - allsum(comm, w * phat)
         p = phat * self.scale_p
         V = self.volumes(phat)   # leaves p_full and logZ_full at the solution, ghosts filled
         err = np.abs(V - V0) / V0
+        if self.s is not None:
+            err = err * (1.0 - self.s)
         self.last = {"newton_its": its, "ksp_its": lits, "reason": _REASONS.get(reason, reason),
                      "fnorm": fnorm, "history": history, "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
                      "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}
