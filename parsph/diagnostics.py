@@ -79,7 +79,8 @@ class Diagnostics:
         newton = sum(r["newton"] for r in self.rows[1:]) / steps
         ksp = sum(r["ksp"] for r in self.rows[1:]) / steps
         K0 = r0["kinetic"]
-        return (f"energy: max|E - E0| = {dE:.3e} J ({dE / K0 if K0 else float('nan'):.2e} of E_k(0)), "
+        rel = f"{dE / K0:.2e} of E_k(0)" if K0 else f"{dE / abs(E0) if E0 else float('nan'):.2e} of |E0|"
+        return (f"energy: max|E - E0| = {dE:.3e} J ({rel}), "
                 f"E_k {K0:.6g} -> {r1['kinetic']:.6g}; momentum: max|P - P0| = {dP:.2e}; "
                 f"closure: {newton:.2f} Newton, {ksp:.1f} KSP iterations per step")
 

@@ -319,7 +319,7 @@ class PressureClosure:
         V = self.volumes(phat)   # leaves p_full and logZ_full at the solution, ghosts filled
         err = np.abs(V - V0) / V0
         if self.s is not None:
-            err = err * (1.0 - self.s)
+            err = np.where(self.s > 0, 0.0, err)    # blended rows trade V - V0 for p by design
         self.last = {"newton_its": its, "ksp_its": lits, "reason": _REASONS.get(reason, reason),
                      "fnorm": fnorm, "history": history, "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
                      "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}

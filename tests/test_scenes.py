@@ -1,0 +1,94 @@
+"""Bounded scenes: walls, gravity, free surface (the hydrostatic tank)."""
+import glob
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, parsph
+from parsph.case import find_case, load_case
+from parsph.core import c0
+from parsph.core.kernels import get_kernel
+from parsph.core.neighbours import find_pairs
+from parsph.models.c0 import divergence_of_position, surface_weight
+
+
+def last_step(out):
+    files = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)
+    with h5py.File(files[-1]) as f:
+        return {k: f[k][:] for k in f} | {"t": f.attrs["time"]}, len(files)
+
+
+def test_free_surface_detection_marks_the_outer_layer():
+    """A 20 x 20 block alone: the outer ring has div r ~ 1.4 (weight > 0.5), the corners
+    less; every particle one layer in or deeper has weight 0."""
+    n, dx = 20, 0.05
+    g = (np.arange(n) + 0.5) * dx
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    x = np.stack([X.ravel(), Y.ravel()], 1)
+    m = np.full(len(x), dx * dx)
+    pairs = find_pairs(x, len(x), 3 * dx)
+    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), 3 * dx, 2)
+    rho = c0.density(pairs, pk, m)
+    s = surface_weight(divergence_of_position(pairs, pk, m, rho), 1.5, 0.4)
+    layer = np.rint(np.minimum.reduce([X.ravel(), Y.ravel(), 1 - X.ravel(), 1 - Y.ravel()]) / dx - 0.5)
+    assert np.all(s[layer == 0] > 0.5), s[layer == 0].min()
+    assert np.all(s[layer >= 1] == 0.0)
+
+
+def _hydrostatic_error(d, rho0=1000.0, g=9.81, H=1.0):
+    fl = d["kind"] == 0
+    y, p = d["position"][fl, 1], d["pressure"][fl]
+    exact = rho0 * g * (H - y)
+    bulk = y < 0.7 * H
+    return np.sqrt(((p - exact)[bulk] ** 2).mean()) / exact[bulk].mean()
+
+
+def test_hydrostatic_tank(tmp_path):
+    """20 x 20 water column, 1 s: bulk pressure within 3 % of rho0 g (H - y) (measured
+    2.1 %), the free surface does not drift (< 0.1 dx), no particle crosses a wall or
+    leaves the tank, counts and kinds unchanged."""
+    case = load_case(find_case("hydrostatic"))
+    out = tmp_path / "hs"
+    r = parsph(2, ["hydrostatic", "--t-end", "1.0", "--out", str(out), "--output-every", "500"], timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    d, _ = last_step(out)
+    fl = d["kind"] == 0
+    assert fl.sum() == 400 and len(d["id"]) == 646
+    x = d["position"][fl]
+    dx = case.spacing
+    assert x[:, 0].min() > 0.0 and x[:, 0].max() < 1.0 and x[:, 1].min() > 0.0   # inside the walls
+    assert abs(x[:, 1].max() - (1.0 - dx / 2)) < 0.1 * dx                       # surface at rest
+    err = _hydrostatic_error(d)
+    print("hydrostatic bulk pressure error", err)
+    assert err < 0.03
+    assert np.all(d["surface"][~fl] == 0) and d["surface"][fl].max() > 0.5
+
+
+@pytest.mark.mpi
+def test_hydrostatic_equal_on_1_and_2_ranks(tmp_path):
+    runs = []
+    for n in (1, 2):
+        out = tmp_path / f"r{n}"
+        r = parsph(n, ["hydrostatic", "--steps", "60", "--out", str(out), "--output-every", "60"], timeout=600)
+        assert r.returncode == 0, r.stdout + r.stderr
+        runs.append(last_step(out)[0])
+    a, b = runs
+    assert np.array_equal(a["id"], b["id"])
+    assert np.abs(a["position"] - b["position"]).max() < 1e-10
+    assert np.abs(a["pressure"] - b["pressure"]).max() < 1e-6 * np.abs(a["pressure"]).max()
+
+
+def test_wall_case_errors(tmp_path):
+    from parsph.errors import CaseError
+    base = (ROOT / "cases" / "hydrostatic.toml").read_text()
+    bad = base.replace('[[wall]]          # floor, under the whole tank\nlower = [-0.15, -0.15]',
+                       '[[wall]]          # floor, under the whole tank\nlower = [-0.15, -0.10]').replace(
+        "upper = [1.15, 0.0]", "upper = [1.15, 0.05]")
+    p = tmp_path / "bad.toml"
+    p.write_text(bad)
+    with pytest.raises(CaseError, match="overlaps fluid#1"):
+        load_case(p)
+    p.write_text(base.replace("gravity = [0.0, -9.81]", ""))
+    with pytest.raises(CaseError, match="needs \\[physics\\] gravity"):
+        load_case(p)
