@@ -38,6 +38,8 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=()):
                      integrator=case.integrator, writers=[writer], output_every=case.output_every,
                      callbacks=[diag], progress=progress, on_start=[diag.start])
     sim.run()
+    if hasattr(model, "close"):
+        model.close()          # collective: every rank frees its PETSc objects here
     summary = diag.finish(sim)
     if comm.rank == 0:
         print(summary, flush=True)

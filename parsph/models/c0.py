@@ -193,6 +193,10 @@ class C0Model:
         self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs),
                                 surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum()))))
 
+    def close(self):
+        """Free the closure's PETSc objects (collective)."""
+        self.closure.close()
+
     def _set_fixed_targets(self, pairs, pk, p, halo, fluid):
         """Particles whose target is a property (walls; fluid with targets = "initial")
         get their volume in the first configuration they are seen in, at the pressures they

@@ -32,6 +32,9 @@ s_i = 1 being the Dirichlet condition p_i = 0. The Jacobian rows are blended ali
 blend is not symmetric, so the default KSP becomes GMRES. With any s_i > 0 there is no
 null space and no gauge.
 """
+import atexit
+import weakref
+
 import numpy as np
 from petsc4py import PETSc
 
@@ -48,7 +51,8 @@ DEFAULTS = {
     "snes_rtol": 1e-12,
     "snes_stol": 1e-14,
     "snes_max_it": 50,
-    "ksp_type": "cg",
+    # ksp_type: cg, or gmres when free-surface rows make the Jacobian non-symmetric; set
+    # in solve() before setFromOptions so that -pressure_ksp_type still wins
     "ksp_rtol": 1e-8,
     "ksp_max_it": 500,
     "pc_type": "hypre",
@@ -59,6 +63,18 @@ DEFAULTS = {
 }
 
 _REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
+
+
+_LIVE = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all():
+    """Destroy the closures' PETSc objects before PETSc and MPI finalize (registered after
+    petsc4py's and mpi4py's own exit handlers, so it runs before them): a parallel SNES
+    left to the garbage collector after MPI_Finalize crashed the process on exit."""
+    for closure in list(_LIVE):
+        closure.close()
 
 
 class ClosureError(ParsphError):
@@ -107,9 +123,33 @@ class PressureClosure:
             raise InputError(f"-pressure_pc_matrix {pcm}: allowed: full, pairs")
         self.pc_matrix = pcm
         self.last = {}
+        self.snes = None
+        _LIVE.add(self)
+
+    def close(self):
+        """Free the PETSc objects (SNES, matrices); the closure can still solve again."""
+        self._release()
+        if self.snes is not None:
+            self.snes.destroy()
+            self.snes = None
 
     # -- per-step set-up ---------------------------------------------------------------
+    def _release(self):
+        """Destroy the previous step's PETSc objects explicitly: dropping the Python
+        references alone leaked about 1 MB per solve at N = 1,024 (measured)."""
+        for name in ("Q", "C", "P", "nullspace"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.destroy()
+            setattr(self, name, None)
+        ctx = getattr(self, "mf_ctx", None)
+        if ctx is not None:
+            for v in (ctx.D, ctx.w, ctx.tmp):
+                v.destroy()
+        self.mf_ctx = None
+
     def _setup(self, pairs, pk, mass, rho, halo, V0, surface=None):
+        self._release()
         comm = self.comm
         n, N = pairs.n_owned, int(comm.allreduce(pairs.n_owned))
         self.pairs, self.pk, self.mass, self.rho, self.halo, self.V0 = pairs, pk, mass, rho, halo, V0
@@ -189,6 +229,8 @@ class PressureClosure:
         self.C.mult(ones, rowsum)
         self.C.scale(-1.0)
         self.C.setDiagonal(rowsum, addv=PETSc.InsertMode.ADD_VALUES)
+        ones.destroy()
+        rowsum.destroy()
         if self.s is not None:
             self._blend(self.C)
         else:
@@ -202,6 +244,7 @@ class PressureClosure:
         M.diagonalScale(L=left)
         left.array[:] = self.s
         M.setDiagonal(left, addv=PETSc.InsertMode.ADD_VALUES)
+        left.destroy()
 
     def _pairs_values(self, phi_at):
         """Graph Laplacian on the pair stencil (reach of one support): the j = i and j = k
@@ -252,6 +295,8 @@ class PressureClosure:
             w = self.Q.createVecLeft()
             self.Q.mult(ones, w)
             self.Q.multTranspose(w, self.mf_ctx.D)
+            ones.destroy()
+            w.destroy()
 
     def _jacobian(self, snes, X, J, P):
         self._fields(X.getArray(readonly=True))
@@ -268,8 +313,14 @@ class PressureClosure:
         self._setup(pairs, pk, mass, rho, halo, V0, surface)
         comm = self.comm
         self.nullspace = PETSc.NullSpace().create(constant=True, comm=comm)
-        snes = PETSc.SNES().create(comm=comm)
-        snes.setOptionsPrefix(PREFIX)
+        # one SNES for the run, reset between steps: a new SNES per step leaked about
+        # 0.25 MB per solve inside hypre's set-up/destroy (measured; none with jacobi)
+        if self.snes is None:
+            self.snes = PETSc.SNES().create(comm=comm)
+            self.snes.setOptionsPrefix(PREFIX)
+        else:
+            self.snes.reset()
+        snes = self.snes
         x = PETSc.Vec().createMPI(self.sizes[0], comm=comm)
         f = x.duplicate()
         snes.setFunction(self._residual, f)
@@ -292,15 +343,14 @@ class PressureClosure:
         # absolute tolerance: RMS relative volume error 1e-10 unless the user set one; the
         # linear solves need not go below a hundredth of it (asking for more, near a warm
         # start, drives CG into round-off, where it reports an indefinite operator)
-        if self.s is not None:
-            snes.getKSP().setType("gmres")      # the blended Jacobian is not symmetric
+        snes.getKSP().setType("gmres" if self.s is not None else "cg")   # blended rows: not symmetric
         snes.setFromOptions()
         atol = get_option(PREFIX, "snes_atol", 1e-10 * np.sqrt(self.N), float)
         snes.setTolerances(atol=atol)
         ksp = snes.getKSP()
         if not PETSc.Options().hasName(PREFIX + "ksp_atol"):
             ksp.setTolerances(atol=1e-2 * atol)
-        snes.setConvergenceHistory()
+        snes.setConvergenceHistory(reset=True)
         snes.solve(None, x)
         history = [float(v) for v in snes.getConvergenceHistory()[0]]
         reason = snes.getConvergedReason()
@@ -323,7 +373,7 @@ class PressureClosure:
         self.last = {"newton_its": its, "ksp_its": lits, "reason": _REASONS.get(reason, reason),
                      "fnorm": fnorm, "history": history, "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
                      "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}
-        for obj in (snes, x, f):
+        for obj in (x, f):
             obj.destroy()
         if self.jacobian == "matrix_free":
             Jmat.destroy()

@@ -1,0 +1,89 @@
+"""Dam-break validation against published experiments: the surge front.
+
+    python -m parsph.dambreak OUTPUT_DIR [--a 0.5] [--png front.png]
+
+Reads the HDF5 steps a run of `dam_break_2d` wrote, takes the front as the largest x of
+a fluid particle plus half a spacing (the particle's own extent), and compares
+Z = z_front / a against T = t sqrt(2 g / a) with Martin & Moyce (1952) and Koshizuka &
+Oka (1996) (../shared/reference-data, copied to parsph/data). Prints the table and the
+RMS difference over the data's T range.
+"""
+import argparse
+import csv
+import glob
+import json
+import os
+
+import numpy as np
+
+DATA = os.path.join(os.path.dirname(__file__), "data")
+
+
+def reference():
+    """{'Martin & Moyce 1952': (T, Z), 'Koshizuka & Oka 1996': (T, Z)} surge-front data."""
+    mm = [r for r in csv.reader(open(os.path.join(DATA, "martin_moyce_1952.csv"))) if r and r[0] == "front"]
+    ko = [r for r in csv.reader(open(os.path.join(DATA, "koshizuka_oka_1996.csv"))) if r and not r[0].startswith("#")]
+    return {"Martin & Moyce 1952": (np.array([float(r[1]) for r in mm]), np.array([float(r[2]) for r in mm])),
+            "Koshizuka & Oka 1996": (np.array([float(r[0]) for r in ko]), np.array([float(r[1]) for r in ko]))}
+
+
+def front_history(directory):
+    """(t (s), front x (m)) of a run's output steps."""
+    import h5py
+    run = json.load(open(os.path.join(directory, "run.json")))
+    dx = run["case"]["spacing"]
+    out = []
+    for f in sorted(g for g in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in g):
+        with h5py.File(f, "r") as h:
+            fluid = h["kind"][:] == 0
+            out.append((float(h.attrs["time"]), float(h["position"][:, 0][fluid].max()) + 0.5 * dx))
+    return np.array(out)
+
+
+def compare(directory, a, g=9.81):
+    """Rows (source, T, Z_data, Z_parsph) for every data point inside the run's time span."""
+    hist = front_history(directory)
+    T = hist[:, 0] * np.sqrt(2 * g / a)
+    Z = hist[:, 1] / a
+    rows = []
+    for name, (Td, Zd) in reference().items():
+        for t, z in zip(Td, Zd):
+            if T[0] <= t <= T[-1]:
+                rows.append((name, t, z, float(np.interp(t, T, Z))))
+    return rows, (T, Z)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("directory")
+    ap.add_argument("--a", type=float, default=0.5, help="initial column width (m)")
+    ap.add_argument("--png", default=None)
+    args = ap.parse_args(argv)
+    rows, (T, Z) = compare(args.directory, args.a)
+    print("| source | T | Z data | Z parsph | difference |\n|---|---|---|---|---|")
+    for name, t, zd, zp in rows:
+        print(f"| {name} | {t:.2f} | {zd:.3f} | {zp:.3f} | {zp - zd:+.3f} |")
+    for name in reference():
+        d = np.array([zp - zd for n, t, zd, zp in rows if n == name])
+        if len(d):
+            print(f"{name}: RMS difference {np.sqrt((d ** 2).mean()):.3f}, max {np.abs(d).max():.3f} over {len(d)} points")
+    if args.png:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot(T, Z, "k-", label="parsph")
+        for name, (Td, Zd) in reference().items():
+            ax.plot(Td, Zd, "o", label=name)
+        ax.set_xlabel("T = t sqrt(2g/a)")
+        ax.set_ylabel("Z = z/a")
+        ax.set_xlim(0, T[-1])
+        ax.legend()
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(args.png, dpi=90)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
