@@ -33,7 +33,6 @@ blend is not symmetric, so the default KSP becomes GMRES. With any s_i > 0 there
 null space and no gauge.
 """
 import atexit
-import weakref
 
 import numpy as np
 from petsc4py import PETSc
@@ -65,15 +64,20 @@ DEFAULTS = {
 _REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
 
 
-_LIVE = weakref.WeakSet()
+# Every closure ever made, in creation order, held strongly: their PETSc objects are then
+# destroyed only by close(), at the same point of the program on every rank, never by the
+# garbage collector at rank-dependent times (hypre frees communicators when destroyed,
+# which is collective: a destroy at different moments on different ranks deadlocks).
+_LIVE = []
 
 
 @atexit.register
 def _close_all():
     """Destroy the closures' PETSc objects before PETSc and MPI finalize (registered after
-    petsc4py's and mpi4py's own exit handlers, so it runs before them): a parallel SNES
-    left to the garbage collector after MPI_Finalize crashed the process on exit."""
-    for closure in list(_LIVE):
+    petsc4py's and mpi4py's own exit handlers, so it runs before them), in creation order
+    on every rank: a parallel SNES left to the garbage collector after MPI_Finalize
+    crashed the process on exit."""
+    for closure in _LIVE:
         closure.close()
 
 
@@ -124,7 +128,7 @@ class PressureClosure:
         self.pc_matrix = pcm
         self.last = {}
         self.snes = None
-        _LIVE.add(self)
+        _LIVE.append(self)
 
     def close(self):
         """Free the PETSc objects (SNES, matrices); the closure can still solve again."""
