@@ -123,9 +123,10 @@ class C0Model:
         self.surface_width = case.surface_width
         self.targets = case.targets
         self.has_walls = len(case.walls) > 0
-        # the reference volume is that of a particle in the perfect lattice, so that a
+        # sum_j W of the perfect lattice (1/m^d): the reference volume m/rho_lattice is its
+        # inverse. It is the volume of a particle in that lattice, so that a
         # lattice at rest needs p = 0 also where nothing rescales the targets
-        self.rho_lattice = lattice_density(self.kernel, self.h, case.spacing, self.dim, case.mass) / case.mass
+        self.n_lattice = lattice_density(self.kernel, self.h, case.spacing, self.dim, case.mass) / case.mass
         self.diagnostics = {}
         # a kernel sum this far above rho0 means the particles have clumped: the pair
         # sums (and the memory they take) would explode, so the run stops with a diagnosis
@@ -159,10 +160,10 @@ class C0Model:
             divr = divergence_of_position(pairs, pk, p.mass, p.density)
             p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width), 0.0)
         surface = p.surface[:n]
-        n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum())))
+        n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
-                             p.mass[:n] / (p.mass[:n] * self.rho_lattice), rescale=n_dirichlet == 0)
+                             np.full(n, 1.0 / self.n_lattice), rescale=n_dirichlet == 0)   # m / rho_lattice
         self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step,
                            surface=surface if n_dirichlet else None)
         # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
@@ -191,7 +192,8 @@ class C0Model:
         if self.gravity is not None:
             U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
         self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs),
-                                surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum()))))
+                                surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
+                                if self.free_surface else 0)
 
     def close(self):
         """Free the closure's PETSc objects (collective)."""
@@ -202,6 +204,8 @@ class C0Model:
         get their volume in the first configuration they are seen in, at the pressures they
         carry then (the case's initial pressure field): that state is then an exact
         solution of the closure."""
+        if not (self.has_walls or self.targets == "initial"):
+            return                  # same on every rank: the case decides
         n = p.n_owned
         need = np.isnan(p.target[:n]) & (~fluid | (self.targets == "initial"))
         if not self.comm.allreduce(int(need.any())):
