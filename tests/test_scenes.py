@@ -44,15 +44,21 @@ def _hydrostatic_error(d, rho0=1000.0, g=9.81, H=1.0):
     return np.sqrt(((p - exact)[bulk] ** 2).mean()) / exact[bulk].mean()
 
 
-def test_hydrostatic_tank(tmp_path):
-    """20 x 20 water column, 1 s: bulk pressure within 3 % of rho0 g (H - y) (measured
-    2.1 %), the free surface does not drift (< 0.1 dx), no particle crosses a wall or
-    leaves the tank, counts and kinds unchanged."""
-    case = load_case(find_case("hydrostatic"))
-    out = tmp_path / "hs"
+@pytest.fixture(scope="module")
+def tank(tmp_path_factory):
+    """The hydrostatic case run for 1 s on 2 ranks: its output directory."""
+    out = tmp_path_factory.mktemp("tank") / "hs"
     r = parsph(2, ["hydrostatic", "--t-end", "1.0", "--out", str(out), "--output-every", "500"], timeout=900)
     assert r.returncode == 0, r.stdout + r.stderr
-    d, _ = last_step(out)
+    return out
+
+
+def test_hydrostatic_tank(tank):
+    """20 x 20 water column, 1 s: bulk pressure within 3 % of rho0 g (H - y) (measured
+    2.4 %), the free surface does not drift (< 0.1 dx), no particle crosses a wall or
+    leaves the tank, counts and kinds unchanged."""
+    case = load_case(find_case("hydrostatic"))
+    d, _ = last_step(tank)
     fl = d["kind"] == 0
     assert fl.sum() == 400 and len(d["id"]) == 646
     x = d["position"][fl]
@@ -63,6 +69,21 @@ def test_hydrostatic_tank(tmp_path):
     print("hydrostatic bulk pressure error", err)
     assert err < 0.03
     assert np.all(d["surface"][~fl] == 0) and d["surface"][fl].max() > 0.5
+
+
+@pytest.mark.paraview
+def test_paraview_opens_walls_and_surface(tank, pvpython, tmp_path):
+    from conftest import run
+    from test_output import PV_SCRIPT
+    script = tmp_path / "pv.py"
+    script.write_text(PV_SCRIPT)
+    r = run([pvpython, str(script), str(tank / "hydrostatic.xdmf")], timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    steps = [line.split() for line in r.stdout.splitlines() if line.startswith("STEP")]
+    assert len(steps) >= 2
+    for st in steps:
+        assert int(st[2]) == 646
+        assert st[3] == "acceleration,density,id,kind,mass,pressure,surface,velocity,volume"
 
 
 @pytest.mark.mpi
