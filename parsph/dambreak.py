@@ -1,6 +1,6 @@
 """Dam-break validation against published experiments: the surge front.
 
-    python -m parsph.dambreak OUTPUT_DIR [--a 0.5] [--png front.png]
+    python -m parsph.dambreak OUTPUT_DIR [--a 0.5] [--png front.png] [--snapshots snap.png]
 
 Reads the HDF5 steps a run of `dam_break_2d` wrote, takes the front as the largest x of
 a fluid particle plus half a spacing (the particle's own extent), and compares
@@ -53,11 +53,38 @@ def compare(directory, a, g=9.81):
     return rows, (T, Z)
 
 
+def snapshots(directory, png):
+    """Three output steps (a quarter, half, end): fluid coloured by pressure, walls grey,
+    free-surface particles (weight >= 0.5) circled."""
+    import h5py
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    files = sorted(g for g in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in g)
+    pick = [files[len(files) // 4], files[len(files) // 2], files[-1]]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7.2), constrained_layout=True)
+    for ax, f in zip(axes, pick):
+        with h5py.File(f, "r") as h:
+            x, p, k = h["position"][:], h["pressure"][:], h["kind"][:]
+            s = h["surface"][:] if "surface" in h else np.zeros(len(k))
+            t = float(h.attrs["time"])
+        wall, fluid = k == 1, k == 0
+        ax.scatter(x[wall, 0], x[wall, 1], s=3, c="0.6")
+        sc = ax.scatter(x[fluid, 0], x[fluid, 1], s=5, c=p[fluid], cmap="viridis", vmin=0, vmax=np.percentile(p[fluid], 99))
+        top = fluid & (s >= 0.5)
+        ax.scatter(x[top, 0], x[top, 1], s=14, facecolors="none", edgecolors="r", linewidths=0.6)
+        ax.set_title(f"t = {t:.3f} s (free surface s >= 0.5 circled)", fontsize=9)
+        ax.set_aspect("equal")
+    fig.colorbar(sc, ax=axes, shrink=0.6, label="p [Pa]")
+    fig.savefig(png, dpi=70)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("directory")
     ap.add_argument("--a", type=float, default=0.5, help="initial column width (m)")
-    ap.add_argument("--png", default=None)
+    ap.add_argument("--png", default=None, help="figure of the front against the data")
+    ap.add_argument("--snapshots", default=None, help="figure of three output steps")
     args = ap.parse_args(argv)
     rows, (T, Z) = compare(args.directory, args.a)
     print("| source | T | Z data | Z parsph | difference |\n|---|---|---|---|---|")
@@ -82,6 +109,8 @@ def main(argv=None):
         ax.grid(alpha=0.3)
         fig.tight_layout()
         fig.savefig(args.png, dpi=90)
+    if args.snapshots:
+        snapshots(args.directory, args.snapshots)
     return 0
 
 
