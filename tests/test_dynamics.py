@@ -56,6 +56,18 @@ def test_no_energy_drift_over_2000_steps(tmp_path):
 def test_equal_on_1_2_3_ranks_with_migration(tmp_path):
     runs = {n: run(tmp_path, n, f"r{n}", "--n", 24, "--steps", 50, "--dt", 1e-3) for n in (1, 2, 3)}
     assert int(runs[3]["ranks_with_changed_ownership"]) > 0     # particles did migrate
+    assert_same_state(runs)
+
+
+@pytest.mark.mpi
+def test_shifting_equal_on_1_2_3_ranks(tmp_path):
+    runs = {n: run(tmp_path, n, f"s{n}", "--n", 24, "--steps", 50, "--dt", 1e-3, "--shifting", 2) for n in (1, 2, 3)}
+    assert_same_state(runs)
+
+
+def assert_same_state(runs):
+    """Positions (periodic unit box), velocities and pressures of the 2- and 3-rank runs
+    equal those of the 1-rank run to the solver tolerance."""
     for n in (2, 3):
         a, b = runs[1], runs[n]
         assert np.array_equal(a["id"], b["id"])
@@ -63,17 +75,6 @@ def test_equal_on_1_2_3_ranks_with_migration(tmp_path):
         assert np.abs(dx).max() < 1e-9
         assert np.abs(a["v"] - b["v"]).max() < 1e-8
         assert np.abs(a["p"] - b["p"]).max() < 1e-7 * np.abs(a["p"]).max()
-
-
-@pytest.mark.mpi
-def test_shifting_equal_on_1_2_3_ranks(tmp_path):
-    runs = {n: run(tmp_path, n, f"s{n}", "--n", 24, "--steps", 50, "--dt", 1e-3, "--shifting", 2) for n in (1, 2, 3)}
-    for n in (2, 3):
-        a, b = runs[1], runs[n]
-        assert np.array_equal(a["id"], b["id"])
-        dx = (a["x"] - b["x"] + 0.5) % 1.0 - 0.5
-        assert np.abs(dx).max() < 1e-9
-        assert np.abs(a["v"] - b["v"]).max() < 1e-8
 
 
 def test_uniform_lattice_at_rest_stays_at_rest(tmp_path):
