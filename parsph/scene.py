@@ -21,11 +21,6 @@ def count_particles(case):
     return int(sum(np.prod(block_shape(case, b)) for b in case.fluid + case.walls))
 
 
-def count_fluid(case):
-    """Number of fluid particles (ids 0 .. count_fluid - 1; walls follow)."""
-    return int(sum(np.prod(block_shape(case, b)) for b in case.fluid))
-
-
 def hash_uniform(seed, ids, stream):
     """Uniform [0, 1) numbers from (seed, id, stream) by splitmix64: rank-independent noise."""
     with np.errstate(over="ignore"):
@@ -68,21 +63,20 @@ def generate_particles(case, comm):
             idx = np.stack(np.unravel_index(gid - offset, shape), axis=1)
             x = np.asarray(b.lower) + (idx + 0.5) * dx
             if wall:
-                ids.append(gid)
-                pos.append(x)
-                vel.append(np.tile(np.asarray(b.velocity, float), (len(x), 1)))
-                prs.append(_hydrostatic(case, x) if _hydrostatic_surface(case) is not None else np.zeros(len(x)))
-                kinds.append(np.full(len(x), KIND_WALL, np.int32))
-                offset += nb
-                continue
-            if b.disorder > 0:
-                for a in range(d):
-                    x[:, a] += (2 * hash_uniform(b.seed, gid, a) - 1) * b.disorder * dx
+                v = np.tile(np.asarray(b.velocity, float), (len(x), 1))
+                hydro = _hydrostatic_surface(case) is not None
+                pr = _hydrostatic(case, x) if hydro else np.zeros(len(x))
+            else:
+                if b.disorder > 0:
+                    for a in range(d):
+                        x[:, a] += (2 * hash_uniform(b.seed, gid, a) - 1) * b.disorder * dx
+                v = velocity_field(b.velocity, x)
+                pr = _hydrostatic(case, x) if b.pressure == "hydrostatic" else pressure_field(b.pressure, x, case.rho0)
             ids.append(gid)
             pos.append(x)
-            vel.append(velocity_field(b.velocity, x))
-            prs.append(_hydrostatic(case, x) if b.pressure == "hydrostatic" else pressure_field(b.pressure, x, case.rho0))
-            kinds.append(np.full(len(x), KIND_FLUID, np.int32))
+            vel.append(v)
+            prs.append(pr)
+            kinds.append(np.full(len(x), KIND_WALL if wall else KIND_FLUID, np.int32))
         offset += nb
     if not ids:
         return Particles.empty(d)

@@ -59,8 +59,7 @@ class ParticleWriter:
 
     def write(self, particles, step, t):
         """Write one output step (collective). particles: Particles (owned rows used)."""
-        DATASETS = self.datasets
-        owned = {k: getattr(particles, k)[:particles.n_owned] for k in DATASETS}
+        owned = {k: getattr(particles, k)[:particles.n_owned] for k in self.datasets}
         rel = f"data/{self.name}_{step:08d}.h5"
         path = os.path.join(self.directory, rel)
         tmp = path + ".tmp"
@@ -69,7 +68,7 @@ class ParticleWriter:
             s, e = self.dist.id_block(self.n_global)
             with h5py.File(tmp, "w", driver="mpio", comm=self.comm) as f:
                 self._attrs(f, step, t)
-                for k in DATASETS:
+                for k in self.datasets:
                     a = _as3(blk[k]) if k in ("position", "velocity", "acceleration") else blk[k]
                     ds = f.create_dataset(k, shape=(self.n_global,) + a.shape[1:], dtype=a.dtype)
                     with ds.collective:
@@ -79,13 +78,13 @@ class ParticleWriter:
             if self.comm.rank == 0:
                 with h5py.File(tmp, "w") as f:
                     self._attrs(f, step, t)
-                    for k in DATASETS:
+                    for k in self.datasets:
                         a = _as3(allb[k]) if k in ("position", "velocity", "acceleration") else allb[k]
                         f.create_dataset(k, data=a)
         self.comm.Barrier()
         if self.comm.rank == 0:
             os.replace(tmp, path)
-            dtypes = {k: np.dtype(particles_dtype(particles, k)).str[1:] for k in DATASETS}
+            dtypes = {k: np.dtype(particles_dtype(particles, k)).str[1:] for k in self.datasets}
             self.index.add(t, rel, self.n_global, dtypes)
         self.written.append(step)
         return path

@@ -18,7 +18,7 @@ def target_volumes(comm, mass, rho, rho0):
     when the targets have that total: the targets are the reference volumes m/rho0,
     rescaled to it (docs/theory.md, "Null space and targets").
     """
-    return mass / rho0 * (allsum(comm, mass / rho) / allsum(comm, mass / rho0))
+    return closure_targets(comm, mass, rho, np.full(len(mass), np.nan), mass / rho0, rescale=True)
 
 
 def closure_targets(comm, mass, rho, fixed, reference, rescale):
@@ -85,7 +85,7 @@ class Shifting:
 
     def __init__(self, case, kernel):
         self.A, self.R, self.n = case.shifting, case.shifting_tensile, case.shifting_exponent
-        self.H, self.dx = case.support_radius, case.spacing
+        self.H = case.support_radius
         self.W_dx = float(kernel.value(np.array([case.spacing]), self.H, case.dimension)[0])
         self.cap = 0.1 * case.spacing      # at most a tenth of the spacing per step
         self.grad_c = self.grad_v = None
@@ -210,8 +210,7 @@ class C0Model:
         need = np.isnan(p.target[:n]) & (~fluid | (self.targets == "initial"))
         if not self.comm.allreduce(int(need.any())):
             return
-        p0 = p.pressure.copy()
-        halo.update(p0)
+        p0 = p.pressure         # ghost rows were copied from their owners by the redistribution
         logZ = np.zeros(pairs.n_total)
         logZ[:n] = c0.log_partition(pairs, pk, p0, p.density, self.c)
         halo.update(logZ)

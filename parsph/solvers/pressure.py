@@ -174,18 +174,16 @@ class PressureClosure:
         self.p_full = np.zeros(pairs.n_total)
         self.logZ_full = np.zeros(pairs.n_total)
         self.sizes = ((n, N), (n, N))
-        self.Q = None
-        self.C = None
-        self.P = None
-        self.mf_ctx = None
         self.pc_shift = get_option(PREFIX, "pc_shift", 1e-8, float)
         # m/rho^2 weights with ghost rows, for the pairs preconditioner (fixed within a step)
         self.s_full = np.zeros(pairs.n_total)
         self.s_full[:n] = self.sqrt_s ** 2
         halo.update(self.s_full)
-        sw = np.zeros(n) if surface is None else np.asarray(surface[:n], float)
-        self.n_dirichlet = int(comm.allreduce(int((sw > 0).sum())))
-        self.s = sw if self.n_dirichlet else None
+        self.n_dirichlet, self.s = 0, None      # no collective when no surface is passed
+        if surface is not None:
+            sw = np.asarray(surface[:n], float)
+            self.n_dirichlet = int(comm.allreduce(int((sw > 0).sum())))
+            self.s = sw if self.n_dirichlet else None
 
     def _fields(self, phat):
         """log Z (owned + ghost) and p (owned + ghost) for the dimensionless unknowns."""
@@ -316,7 +314,8 @@ class PressureClosure:
         surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition."""
         self._setup(pairs, pk, mass, rho, halo, V0, surface)
         comm = self.comm
-        self.nullspace = PETSc.NullSpace().create(constant=True, comm=comm)
+        if not self.n_dirichlet:
+            self.nullspace = PETSc.NullSpace().create(constant=True, comm=comm)
         # one SNES for the run, reset between steps: a new SNES per step leaked about
         # 0.25 MB per solve inside hypre's set-up/destroy (measured; none with jacobi)
         if self.snes is None:
