@@ -31,9 +31,20 @@ def gresho_pressure(x, rho0=1.0):
     return rho0 * (p - (3 + 4 * np.log(2)))
 
 
-VELOCITY = {"zero": lambda x: np.zeros_like(x), "taylor_green": taylor_green_velocity, "gresho": gresho_velocity}
+def elliptic_drop_velocity(x):
+    """Monaghan's (1994) elliptic drop: u = -A0 x, v = +A0 y (m/s), A0 = 100 1/s."""
+    return np.stack([-100.0 * x[:, 0], 100.0 * x[:, 1]], axis=1)
+
+
+def elliptic_drop_pressure(x, rho0=1.0):
+    """Its pressure at t = 0 for the unit circle: rho0 A0^2 (1 - r^2) / 2 (Pa), 0 outside."""
+    return rho0 * 5000.0 * np.maximum(1.0 - x[:, 0] ** 2 - x[:, 1] ** 2, 0.0)
+
+
+VELOCITY = {"zero": lambda x: np.zeros_like(x), "taylor_green": taylor_green_velocity, "gresho": gresho_velocity,
+            "elliptic_drop": elliptic_drop_velocity}
 PRESSURE = {"zero": lambda x, rho0=1.0: np.zeros(len(x)), "taylor_green": taylor_green_pressure,
-            "gresho": gresho_pressure}
+            "gresho": gresho_pressure, "elliptic_drop": elliptic_drop_pressure}
 
 
 def velocity_field(spec, x):

@@ -16,9 +16,26 @@ def block_shape(case, block):
     return tuple(int(np.floor((u - l) / dx + 1e-9)) for l, u in zip(block.lower, block.upper))
 
 
+def block_points(case, block):
+    """(k, d) lattice indices of a block's particles in id order, or None for a full box
+    (then the index follows from the id by unravelling, without listing the block)."""
+    if getattr(block, "shape", "box") == "box":
+        return None
+    shape = block_shape(case, block)
+    idx = np.stack(np.unravel_index(np.arange(int(np.prod(shape))), shape), axis=1)
+    # the ellipsoid inscribed in the block, tested at the lattice points (cell centres)
+    q = ((idx + 0.5) / np.asarray(shape) - 0.5) * 2.0
+    return idx[(q ** 2).sum(axis=1) <= 1.0]
+
+
+def block_count(case, block):
+    pts = block_points(case, block)
+    return int(np.prod(block_shape(case, block))) if pts is None else len(pts)
+
+
 def count_particles(case):
     """Total number of particles of the scene (fluid and walls)."""
-    return int(sum(np.prod(block_shape(case, b)) for b in case.fluid + case.walls))
+    return int(sum(block_count(case, b) for b in case.fluid + case.walls))
 
 
 def hash_uniform(seed, ids, stream):
@@ -56,11 +73,13 @@ def generate_particles(case, comm):
     for b in case.fluid + case.walls:
         wall = isinstance(b, WallBlock)
         shape = block_shape(case, b)
-        nb = int(np.prod(shape))
+        pts = block_points(case, b)
+        nb = int(np.prod(shape)) if pts is None else len(pts)
         lo, hi = max(start, offset), min(stop, offset + nb)
         if hi > lo:
             gid = np.arange(lo, hi, dtype=np.int64)
-            idx = np.stack(np.unravel_index(gid - offset, shape), axis=1)
+            idx = (np.stack(np.unravel_index(gid - offset, shape), axis=1) if pts is None
+                   else pts[gid - offset])
             x = np.asarray(b.lower) + (idx + 0.5) * dx
             if wall:
                 v = np.tile(np.asarray(b.velocity, float), (len(x), 1))

@@ -25,6 +25,7 @@ class FluidBlock:
     pressure: object          # str name or float
     disorder: float
     seed: int
+    shape: str = "box"        # box, or the ellipsoid inscribed in it
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,8 @@ class Case:
     shifting: float           # A; 0: off
     shifting_tensile: float   # R
     shifting_exponent: int    # n
+    wall_repulsion: float     # D / c^2; used only with walls
+    wall_repulsion_radius: float   # r0 / dx
     t_end: float
     output_directory: str
     output_every: int
@@ -300,7 +303,7 @@ def load_case(path):
             if (b["upper"][a] - b["lower"][a]) < dx * (1 - 1e-9):
                 raise CaseError(file, lab, f"block is thinner than one spacing ({dx:g} m) on axis {a}: it holds no particle")
         for name in ("velocity", "pressure"):
-            if lab.startswith("fluid") and b[name] in ("taylor_green", "gresho") and dim != 2:
+            if lab.startswith("fluid") and b[name] in ("taylor_green", "gresho", "elliptic_drop") and dim != 2:
                 raise CaseError(file, f"{lab}.{name}", f"= \"{b[name]}\" is a 2D field; the case has dimension = {dim}")
         for olab, o in labelled[:i]:
             overlap = all(min(b["upper"][a], o["upper"][a]) - max(b["lower"][a], o["lower"][a]) > 1e-9 * dx
@@ -346,6 +349,7 @@ def load_case(path):
         artificial_viscosity=phys["artificial_viscosity"],
         free_surface=fs["detect"], surface_threshold=threshold, surface_width=fs["width"],
         shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
+        wall_repulsion=sect["wall_repulsion"]["strength"], wall_repulsion_radius=sect["wall_repulsion"]["radius"],
         output_directory=out["directory"] or os.path.join("out", name),
         output_every=out["every"], progress_every=out["progress_every"],
     )

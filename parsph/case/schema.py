@@ -62,8 +62,9 @@ class Section:
 
 
 KERNELS = ("wendland_c2", "wendland_c4", "wendland_c6")
-VELOCITY_FIELDS = ("zero", "taylor_green", "gresho")
-PRESSURE_FIELDS = ("zero", "taylor_green", "gresho", "hydrostatic")
+VELOCITY_FIELDS = ("zero", "taylor_green", "gresho", "elliptic_drop")
+PRESSURE_FIELDS = ("zero", "taylor_green", "gresho", "hydrostatic", "elliptic_drop")
+SHAPES = ("box", "ellipsoid")
 LATTICES = ("square",)
 CLOSURES = ("C0", "none")
 INTEGRATORS = ("leapfrog", "midpoint")
@@ -88,6 +89,8 @@ SCHEMA = {
                      many=True, required=True, keys={
         "lower": Key("vec", REQUIRED, "Lower corner of the block.", unit="m"),
         "upper": Key("vec", REQUIRED, "Upper corner of the block; every component > lower.", unit="m"),
+        "shape": Key("choice", "box", "box: every lattice point of the block; ellipsoid: those inside the "
+                     "ellipse (ellipsoid in 3D) inscribed in it (a drop).", choices=SHAPES),
         "velocity": Key("vfield", "zero", "Initial velocity: a named field or a constant vector.", unit="m/s",
                         choices=VELOCITY_FIELDS),
         "pressure": Key("sfield", "zero", "Initial pressure (the closure's first warm start): named field or number.",
@@ -158,6 +161,15 @@ SCHEMA = {
         "tensile": Key("float", 0.0, "R: weight of the anti-pairing term (W_ij/W(dx))^n; 0.2 in delta+-SPH.",
                        ge=0.0, le=5.0),
         "exponent": Key("int", 4, "n of the anti-pairing term.", ge=1, le=12),
+    }),
+    "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, "
+                              "as a pair potential; docs/theory.md, \"No penetration\"). Used only in cases "
+                              "with [[wall]] blocks.", keys={
+        "strength": Key("float", 0.02, "D / c^2: the potential's depth per unit mass as a fraction of c^2; "
+                        "0 switches it off.", ge=0.0, le=10.0),
+        "radius": Key("float", 0.75, "r0: the distance below which a wall particle repels, as a multiple "
+                      "of the spacing (the rest distance of the first fluid layer is 1).", unit="dx",
+                      gt=0.0, le=1.0),
     }),
     "time": Section(doc="Time stepping.", required=True, keys={
         "dt": Key("float", None, "Fixed time step; without it dt follows the CFL rule (docs/cases.md).",

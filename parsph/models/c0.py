@@ -2,7 +2,7 @@
 closure for the pressures, and the forces f1 + f2 + f3 (docs/theory.md)."""
 import numpy as np
 
-from parsph.core import c0, shifting
+from parsph.core import boundary, c0, shifting
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration
@@ -123,6 +123,9 @@ class C0Model:
         self.surface_width = case.surface_width
         self.targets = case.targets
         self.has_walls = len(case.walls) > 0
+        # (D, r0) of the fluid-wall repulsion, or None: nothing computed without walls
+        self.repulsion = ((case.wall_repulsion * case.c ** 2, case.wall_repulsion_radius * case.spacing)
+                          if self.has_walls and case.wall_repulsion > 0 else None)
         # sum_j W of the perfect lattice (1/m^d): the reference volume m/rho_lattice is its
         # inverse. It is the volume of a particle in that lattice, so that a
         # lattice at rest needs p = 0 also where nothing rescales the targets
@@ -179,6 +182,8 @@ class C0Model:
         if self.alpha > 0:
             p.acceleration[:n] += monaghan_acceleration(pairs, pk, p.mass, p.density, p.velocity,
                                                         self.alpha, self.c, self.h)
+        if self.repulsion is not None:
+            p.acceleration[:n] += boundary.repulsion(pairs, p.kind, *self.repulsion)
         if self.has_walls:
             p.acceleration[:n][~fluid] = 0.0      # walls follow their prescription
         if self.shifting is not None:
@@ -189,6 +194,8 @@ class C0Model:
         if n_dirichlet:
             # no gauge cancels sum p V0 here (docs/theory.md, "Free surface")
             U += allsum(self.comm, p.pressure[:n] * V0)
+        if self.repulsion is not None:
+            U += allsum(self.comm, boundary.repulsion_energy(pairs, p.kind, p.mass, *self.repulsion))
         if self.gravity is not None:
             U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
         self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs),

@@ -1,0 +1,115 @@
+"""Lid-driven cavity validation against Ghia, Ghia & Shin (1982): centre-line velocities.
+
+    python -m parsph.cavity OUTPUT_DIR [--re 100] [--png centrelines.png]
+
+Reads the last HDF5 step of a `cavity` run, interpolates the velocity onto Ghia's points
+(u on the vertical centre line x = 0.5, v on the horizontal one y = 0.5) by a Shepard sum
+of the case's kernel over fluid and wall particles (walls carry their prescribed velocity,
+so the lid's u = 1 is seen at y = 1), and prints the table, the RMS and largest
+differences (in units of the lid speed), and how steady the run is (the RMS change of the
+interpolated profiles between the last two output steps).
+"""
+import argparse
+import csv
+import glob
+import json
+import os
+
+import numpy as np
+
+DATA = os.path.join(os.path.dirname(__file__), "data")
+
+
+def reference(re):
+    """{'u_vertical': (y, u), 'v_horizontal': (x, v)} of Ghia et al. at Re = 100 or 1000."""
+    col = {100: 2, 1000: 3}[int(re)]
+    rows = [r for r in csv.reader(open(os.path.join(DATA, "ghia_1982_re100_re1000.csv"))) if r and not r[0].startswith("#")]
+    out = {}
+    for line in ("u_vertical", "v_horizontal"):
+        sel = [r for r in rows if r[0] == line]
+        out[line] = (np.array([float(r[1]) for r in sel]), np.array([float(r[col]) for r in sel]))
+    return out
+
+
+def _steps(directory):
+    return sorted(g for g in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in g)
+
+
+def profiles(h5file, run, L=1.0, U=1.0):
+    """Interpolated {'u_vertical': (y, u/U), 'v_horizontal': (x, v/U)} and the step's time."""
+    import h5py
+    from scipy.spatial import cKDTree
+    from parsph.core.kernels import get_kernel
+    case = run["case"]
+    h, dim = case["support_radius"], case["dimension"]
+    W = get_kernel(case["kernel"])
+    with h5py.File(h5file, "r") as f:
+        x, v, t = f["position"][:], f["velocity"][:], float(f.attrs["time"])
+    tree = cKDTree(x)
+    out = {}
+    for line, (s, _) in reference(100).items():
+        pts = np.stack([np.full_like(s, 0.5 * L), s * L], 1) if line == "u_vertical" else np.stack([s * L, np.full_like(s, 0.5 * L)], 1)
+        comp = 0 if line == "u_vertical" else 1
+        vals = []
+        for q, nb in zip(pts, tree.query_ball_point(pts, h)):
+            nb = np.array(nb, int)
+            w = W.value(np.sqrt(((x[nb] - q) ** 2).sum(1)), h, dim)
+            vals.append((w * v[nb, comp]).sum() / w.sum() / U)
+        out[line] = (s, np.array(vals))
+    return out, t
+
+
+def compare(directory, re):
+    """Rows (line, coordinate, Ghia, parsph), the last step's time, and the RMS change of the
+    profiles since the output step before it (a measure of steadiness, units of U)."""
+    run = json.load(open(os.path.join(directory, "run.json")))
+    files = _steps(directory)
+    last, t = profiles(files[-1], run)
+    prev, _ = profiles(files[-2], run)
+    ref = reference(re)
+    rows = [(line, float(s), float(g), float(p)) for line in ref for s, g, p in zip(ref[line][0], ref[line][1], last[line][1])]
+    change = np.sqrt(np.mean(np.concatenate([(last[k][1] - prev[k][1]) ** 2 for k in last])))
+    return rows, t, float(change)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("directory")
+    ap.add_argument("--re", type=int, default=100, choices=(100, 1000))
+    ap.add_argument("--png", default=None, help="figure of both centre lines against Ghia et al.")
+    args = ap.parse_args(argv)
+    rows, t, change = compare(args.directory, args.re)
+    print(f"t = {t:g} s; RMS change since the previous output step: {change:.2e} U")
+    print("| line | coordinate | Ghia et al. | parsph | difference |\n|---|---|---|---|---|")
+    for line, s, g, p in rows:
+        print(f"| {line} | {s:.4f} | {g:+.4f} | {p:+.4f} | {p - g:+.4f} |")
+    for line in ("u_vertical", "v_horizontal"):
+        d = np.array([p - g for ln, s, g, p in rows if ln == line])
+        print(f"{line}: RMS difference {np.sqrt((d ** 2).mean()):.3f} U, max {np.abs(d).max():.3f} U over {len(d)} points")
+    if args.png:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 4))
+        for ax, line, lab in ((a1, "u_vertical", ("u/U", "y/L")), (a2, "v_horizontal", ("x/L", "v/U"))):
+            s = np.array([r[1] for r in rows if r[0] == line])
+            g = np.array([r[2] for r in rows if r[0] == line])
+            p = np.array([r[3] for r in rows if r[0] == line])
+            if line == "u_vertical":
+                ax.plot(g, s, "o", label="Ghia et al. 1982")
+                ax.plot(p, s, "k-", label="parsph")
+            else:
+                ax.plot(s, g, "o", label="Ghia et al. 1982")
+                ax.plot(s, p, "k-", label="parsph")
+            ax.set_xlabel(lab[0])
+            ax.set_ylabel(lab[1])
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"Lid-driven cavity, Re = {args.re}, t = {t:g} s", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(args.png, dpi=90)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,54 @@
+"""Short-range repulsion of fluid particles by wall particles (no communication).
+
+Monaghan's (1994) boundary force, written as a pair potential so that it enters the
+Lagrangian like every other force (docs/theory.md, "No penetration"):
+
+    Phi(r) = D [ ((r0/r)^12 - 1) / 12 - ((r0/r)^4 - 1) / 4 ]     (r < r0, else 0),
+    a_i   = -grad_i Phi = D [ (r0/r)^12 - (r0/r)^4 ] r_ij / r_ij^2,
+
+per unit mass of the fluid particle i, for every wall particle j within r0. Phi and its
+force vanish at r0, so a fluid particle at or beyond r0 from every wall particle (the rest
+state: the first fluid layer sits one spacing from the first wall layer) feels nothing.
+Walls are fixed, so only the fluid side of a pair is moved.
+"""
+import numpy as np
+
+from parsph.core.c0 import group_sum
+from parsph.particles import KIND_FLUID
+
+
+def _wall_pairs(pairs, kind, r0):
+    a, b = pairs.a, pairs.b
+    return np.flatnonzero((kind[a] == KIND_FLUID) & (kind[b] != KIND_FLUID) & (pairs.r < r0) & (pairs.r > 0))
+
+
+def repulsion(pairs, kind, D, r0):
+    """(n_owned, d) acceleration (m/s^2) of owned fluid particles away from wall particles
+    closer than r0 (m); D in m^2/s^2. kind: (n_total,) with ghost rows; 0 on walls."""
+    k = _wall_pairs(pairs, kind, r0)
+    out = np.zeros((pairs.n_owned, pairs.rab.shape[1]))
+    if len(k) == 0:
+        return out
+    r = pairs.r[k]
+    q4 = (r0 / r) ** 4
+    coef = D * (q4 ** 3 - q4) / (r * r)
+    np.add.at(out, pairs.a[k], coef[:, None] * pairs.rab[k])
+    return out
+
+
+def repulsion_energy(pairs, kind, mass, D, r0):
+    """sum over owned fluid particles of m_i sum_j Phi(r_ij) (J), this rank only."""
+    k = _wall_pairs(pairs, kind, r0)
+    if len(k) == 0:
+        return 0.0
+    q4 = (r0 / pairs.r[k]) ** 4
+    return float((mass[pairs.a[k]] * D * ((q4 ** 3 - 1) / 12 - (q4 - 1) / 4)).sum())
+
+
+def closest_wall_distance(pairs, kind):
+    """(n_owned,) distance (m) from each owned fluid particle to its nearest wall particle
+    within the support (inf where there is none, and on walls)."""
+    k = _wall_pairs(pairs, kind, np.inf)
+    out = np.full(pairs.n_owned, np.inf)
+    np.minimum.at(out, pairs.a[k], pairs.r[k])
+    return out
