@@ -29,6 +29,8 @@ def block_points(case, block):
 
 
 def block_count(case, block):
+    if getattr(block, "points", None) is not None:
+        return len(block.points)
     pts = block_points(case, block)
     return int(np.prod(block_shape(case, block))) if pts is None else len(pts)
 
@@ -72,15 +74,19 @@ def generate_particles(case, comm):
     offset = 0
     for b in case.fluid + case.walls:
         wall = isinstance(b, WallBlock)
+        meshed = wall and b.points is not None
         shape = block_shape(case, b)
-        pts = block_points(case, b)
-        nb = int(np.prod(shape)) if pts is None else len(pts)
+        pts = None if meshed else block_points(case, b)
+        nb = block_count(case, b)
         lo, hi = max(start, offset), min(stop, offset + nb)
         if hi > lo:
             gid = np.arange(lo, hi, dtype=np.int64)
-            idx = (np.stack(np.unravel_index(gid - offset, shape), axis=1) if pts is None
-                   else pts[gid - offset])
-            x = np.asarray(b.lower) + (idx + 0.5) * dx
+            if meshed:
+                x = b.points[gid - offset].copy()
+            else:
+                idx = (np.stack(np.unravel_index(gid - offset, shape), axis=1) if pts is None
+                       else pts[gid - offset])
+                x = np.asarray(b.lower) + (idx + 0.5) * dx
             if wall:
                 v = np.tile(np.asarray(b.velocity, float), (len(x), 1))
                 hydro = _hydrostatic_surface(case) is not None

@@ -118,11 +118,8 @@ def test_wall_case_errors(tmp_path):
 def test_dam_break_front_within_band_of_experiments(tmp_path):
     """10 x 20 particles to T = t sqrt(2g/a) = 1.5: the surge front within 0.25 a of
     Martin & Moyce (1952) and Koshizuka & Oka (1996) at every data point (measured max
-    0.16), counts unchanged, nobody through the floor or the far wall.
-
-    Known defect (docs/validation.md): the fluid particle at the top corner of the column
-    creeps into the left wall, by 0.27 dx here (0.45 dx at 20 x 40); the bound below
-    records it so that it cannot get worse unnoticed."""
+    0.16), counts unchanged, nobody through any wall (without the wall repulsion the top
+    corner particle crept 0.27 dx into the left wall here, 0.45 dx at 20 x 40)."""
     from parsph.dambreak import compare
     text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
     text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
@@ -142,4 +139,4 @@ def test_dam_break_front_within_band_of_experiments(tmp_path):
     x = d["position"][fl]
     assert fl.sum() == 200
     assert x[:, 0].max() < 2.5 and x[:, 1].min() > 0.0
-    assert x[:, 0].min() > -0.35 * 0.05
+    assert x[:, 0].min() > 0.0

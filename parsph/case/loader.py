@@ -8,7 +8,9 @@ import re
 import os
 import pathlib
 import tomllib
-from dataclasses import dataclass, asdict
+from dataclasses import dataclass, asdict, field
+
+import numpy as np
 from typing import Optional, Tuple
 
 from parsph.case.schema import SCHEMA, REQUIRED, Key
@@ -33,6 +35,8 @@ class WallBlock:
     lower: Tuple[float, ...]
     upper: Tuple[float, ...]
     velocity: Tuple[float, ...]   # prescribed, constant
+    mesh: Optional[str] = None    # a [[wall_mesh]]: the resolved mesh file
+    points: Optional[np.ndarray] = field(default=None, compare=False, repr=False)   # its particles (k, d), m
 
 
 @dataclass(frozen=True)
@@ -90,7 +94,8 @@ class Case:
         """JSON-ready resolved case (for run.json)."""
         d = asdict(self)
         d["fluid"] = [asdict(b) for b in self.fluid]
-        d["walls"] = [asdict(b) for b in self.walls]
+        d["walls"] = [{k: v for k, v in asdict(b).items() if k != "points"} | (
+            {"particles": len(b.points)} if b.points is not None else {}) for b in self.walls]
         return d
 
     def replace(self, **changes):
@@ -236,6 +241,32 @@ def _section(file, sname, table, dim, index=None):
     return out
 
 
+def _mesh_wall(file, i, b, dim, lower, upper, dx, h, labelled):
+    """A [[wall_mesh]] as a WallBlock holding its particle positions (same on every rank)."""
+    from parsph.geometry.mesh import MeshError, lattice_points, read_surface
+    lab = f"wall_mesh#{i + 1}"
+    path = (file.parent / b["file"]).resolve()
+    try:
+        verts, cells = read_surface(str(path), dim)
+    except MeshError as exc:
+        raise CaseError(file, f"{lab}.file", f"= \"{b['file']}\" ({path}) {exc}") from None
+    pts = lattice_points(verts, cells, np.asarray(lower, float), dx, b["thickness"] or h)
+    if len(pts) == 0:
+        raise CaseError(file, f"{lab}.file", f"= \"{b['file']}\" encloses no lattice point of spacing {dx:g} m: "
+                        "the obstacle is thinner than one spacing")
+    tol = 1e-9 * dx
+    if np.any(pts < np.asarray(lower) - tol) or np.any(pts > np.asarray(upper) + tol):
+        raise CaseError(file, f"{lab}.file", f"= \"{b['file']}\" puts particles outside the domain")
+    for olab, o in labelled:
+        hit = np.all((pts > np.asarray(o["lower"]) + tol) & (pts < np.asarray(o["upper"]) - tol), axis=1)
+        if hit.any():
+            raise CaseError(file, lab, f"mesh \"{b['file']}\" overlaps {olab} ({int(hit.sum())} of its particles "
+                            "fall inside that block): blocks may not overlap")
+    vel = tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim
+    return WallBlock(lower=tuple(pts.min(0) - 0.5 * dx), upper=tuple(pts.max(0) + 0.5 * dx), velocity=vel,
+                     mesh=str(path), points=pts)
+
+
 def load_case(path):
     """Read, validate and resolve a case file. Raises CaseError with one clear message."""
     file = pathlib.Path(path)
@@ -270,6 +301,10 @@ def load_case(path):
     if isinstance(walls_raw, dict):
         raise CaseError(file, "wall", "must be an array of tables: write [[wall]], not [wall]")
     walls = [_section(file, "wall", b, dim, i) for i, b in enumerate(walls_raw)]
+    meshes_raw = raw.get("wall_mesh", [])
+    if isinstance(meshes_raw, dict):
+        raise CaseError(file, "wall_mesh", "must be an array of tables: write [[wall_mesh]], not [wall_mesh]")
+    meshes = [_section(file, "wall_mesh", b, dim, i) for i, b in enumerate(meshes_raw)]
 
     dom, par, ker, tim = sect["domain"], sect["particles"], sect["kernel"], sect["time"]
     lower, upper = dom["lower"], dom["upper"]
@@ -310,6 +345,7 @@ def load_case(path):
                           for a in range(dim))
             if overlap:
                 raise CaseError(file, lab, f"overlaps {olab}: blocks may not overlap")
+    mesh_walls = [_mesh_wall(file, i, b, dim, lower, upper, dx, h, labelled) for i, b in enumerate(meshes)]
     phys, fs = sect["physics"], sect["free_surface"]
     threshold = fs["threshold"] if fs["threshold"] is not None else dim - 0.5
     if fs["threshold"] is not None and not fs["threshold"] < dim:
@@ -318,7 +354,7 @@ def load_case(path):
     for i, b in enumerate(blocks):
         if b["pressure"] == "hydrostatic" and phys["gravity"] is None:
             raise CaseError(file, f"fluid#{i + 1}.pressure", "= \"hydrostatic\" needs [physics] gravity")
-    if (walls or fs["detect"] or phys["gravity"] is not None) and sect["model"]["closure"] != "C0":
+    if (walls or meshes or fs["detect"] or phys["gravity"] is not None) and sect["model"]["closure"] != "C0":
         raise CaseError(file, "model.closure", "walls, gravity and free-surface detection need the C0 model")
     shf = sect["shifting"]
     if shf["coefficient"] > 0 and tim["integrator"] != "leapfrog":
@@ -337,7 +373,7 @@ def load_case(path):
         fluid=tuple(FluidBlock(**b) for b in blocks),
         walls=tuple(WallBlock(lower=b["lower"], upper=b["upper"],
                               velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim)
-                    for b in walls),
+                    for b in walls) + tuple(mesh_walls),
         rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
         kernel=ker["name"], support=ker["support"], support_radius=h,
         closure=sect["model"]["closure"], targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],

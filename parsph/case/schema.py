@@ -106,6 +106,16 @@ SCHEMA = {
         "upper": Key("vec", REQUIRED, "Upper corner of the block; every component > lower.", unit="m"),
         "velocity": Key("vec", None, "Prescribed constant velocity (a moving lid); default at rest.", unit="m/s"),
     }),
+    "wall_mesh": Section(doc="Wall particles filling a closed surface mesh read with meshio (an obstacle): "
+                         "a triangle surface (STL, OBJ, ...) in 3D, a closed polygon of line cells in the "
+                         "plane z = 0 in 2D. The points of the lattice origin + (i + 1/2) dx (origin: the "
+                         "domain's lower corner) inside the surface and within `thickness` of it; repeat "
+                         "[[wall_mesh]] for several.", many=True, keys={
+        "file": Key("str", REQUIRED, "Mesh file, relative to the case file."),
+        "thickness": Key("float", None, "Depth of the shell of wall particles inside the surface; default the "
+                         "support radius (a full kernel for the fluid outside).", unit="m", gt=0.0),
+        "velocity": Key("vec", None, "Prescribed constant velocity; default at rest.", unit="m/s"),
+    }),
     "physics": Section(doc="Physical parameters.", required=True, keys={
         "rho0": Key("float", 1.0, "Reference density.", unit="kg/m^d", gt=0.0),
         "c": Key("float", REQUIRED, "The model's sound speed (plays the role of kT).", unit="m/s", gt=0.0),

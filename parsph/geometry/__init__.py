@@ -1,0 +1,1 @@
+"""Geometry tools without physics: surface meshes and which lattice points they enclose."""
