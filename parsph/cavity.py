@@ -44,7 +44,7 @@ def profiles(h5file, run, L=1.0, U=1.0):
     h, dim = case["support_radius"], case["dimension"]
     W = get_kernel(case["kernel"])
     with h5py.File(h5file, "r") as f:
-        x, v, t = f["position"][:], f["velocity"][:], float(f.attrs["time"])
+        x, v, t = f["position"][:, :dim], f["velocity"][:, :dim], float(f.attrs["time"])
     tree = cKDTree(x)
     out = {}
     for line, (s, _) in reference(100).items():

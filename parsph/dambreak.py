@@ -62,7 +62,7 @@ def snapshots(directory, png):
     import matplotlib.pyplot as plt
     files = sorted(g for g in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in g)
     pick = [files[len(files) // 4], files[len(files) // 2], files[-1]]
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7.2), constrained_layout=True)
+    fig, axes = plt.subplots(3, 1, figsize=(5.6, 7.2), constrained_layout=True)
     for ax, f in zip(axes, pick):
         with h5py.File(f, "r") as h:
             x, p, k = h["position"][:], h["pressure"][:], h["kind"][:]

@@ -3,7 +3,8 @@
 Columns: step, t (s), dt (s), kinetic, potential, total (J; per unit depth in 2D), momentum
 components px, py[, pz] (kg m/s), angular momentum about the origin (Lz in 2D; Lx, Ly, Lz
 in 3D; kg m^2/s, not conserved across periodic boundaries), max and RMS relative volume
-error |V - V0|/V0, Newton and KSP iterations of the closure, number of free-surface
+error |V - V0|/V0, Newton and KSP iterations of the closure (summed over its solves),
+closure solves (more than 1 when dry walls change, docs/theory.md), number of free-surface
 particles, wall time of the step (s). Walls are left out of the energy and momenta.
 The potential is the conserved part of U (docs/theory.md, "Energy").
 """
@@ -46,6 +47,7 @@ class Diagnostics:
         row.update(max_volume_error=md.get("max_volume_error", float("nan")),
                    rms_volume_error=md.get("rms_volume_error", float("nan")),
                    newton=md.get("newton_its", 0), ksp=md.get("ksp_its", 0),
+                   solves=md.get("closure_solves", 0),
                    surface=md.get("surface_particles", 0), wall=wall)
         return row
 

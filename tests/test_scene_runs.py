@@ -161,3 +161,21 @@ def test_stl_obstacle_in_3d_case(tmp_path):
     out = tmp_path / "o"
     r = parsph(0, [str(p), "--steps", "3", "--out", str(out)], timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_isolated_particle_and_splash_do_not_break_the_closure(tmp_path):
+    """The coarse drop plus one particle alone far away (a splash): the closure converges
+    every step, the lone particle has p = 0, surface weight 1 and flies straight on."""
+    text = coarse_case(tmp_path, "elliptic_drop").read_text()
+    text = text.replace("[physics]", '[[fluid]]\nlower = [2.0, 2.0]\nupper = [2.1, 2.1]\nvelocity = [1.0, 0.0]\n\n[physics]')
+    p = tmp_path / "splash.toml"
+    p.write_text(text)
+    out = tmp_path / "s"
+    r = parsph(2, [str(p), "--steps", "30", "--out", str(out), "--output-every", "30"], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    last = steps(out)[-1]
+    lone = np.flatnonzero(last["id"] == last["id"].max())[0]
+    assert last["pressure"][lone] == pytest.approx(0.0, abs=1e-9)
+    assert last["surface"][lone] == 1.0
+    assert last["position"][lone, 0] == pytest.approx(2.05 + last["t"], rel=1e-12)
+    assert last["position"][lone, 1] == pytest.approx(2.05, rel=1e-12)

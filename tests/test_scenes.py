@@ -68,7 +68,11 @@ def test_hydrostatic_tank(tank):
     err = _hydrostatic_error(d)
     print("hydrostatic bulk pressure error", err)
     assert err < 0.03
-    assert np.all(d["surface"][~fl] == 0) and d["surface"][fl].max() > 0.5
+    assert d["surface"][fl].max() > 0.5
+    # walls: dry (flag 1, p = 0) only above the water, never pulling
+    wall, yw = ~fl, d["position"][:, 1]
+    assert np.all(d["surface"][wall & (yw < 0.9)] == 0)
+    assert d["pressure"][wall].min() >= -1e-2     # Pa: the active set's tolerance, 1e-8 rho0 c^2
 
 
 @pytest.mark.paraview
@@ -119,7 +123,8 @@ def test_dam_break_front_within_band_of_experiments(tmp_path):
     """10 x 20 particles to T = t sqrt(2g/a) = 1.5: the surge front within 0.25 a of
     Martin & Moyce (1952) and Koshizuka & Oka (1996) at every data point (measured max
     0.16), counts unchanged, nobody through any wall (without the wall repulsion the top
-    corner particle crept 0.27 dx into the left wall here, 0.45 dx at 20 x 40)."""
+    corner particle crept 0.27 dx into the left wall here, 0.45 dx at 20 x 40), no wall
+    pressure below 0 (dry walls)."""
     from parsph.dambreak import compare
     text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
     text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
@@ -140,3 +145,5 @@ def test_dam_break_front_within_band_of_experiments(tmp_path):
     assert fl.sum() == 200
     assert x[:, 0].max() < 2.5 and x[:, 1].min() > 0.0
     assert x[:, 0].min() > 0.0
+    # dry walls: no wall pulls (without them the left wall reached -50 kPa and held fluid)
+    assert d["pressure"][~fl].min() >= -1e-2 and d["surface"][~fl].max() == 1.0     # Pa: 1e-8 rho0 c^2

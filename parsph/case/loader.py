@@ -75,6 +75,7 @@ class Case:
     free_surface: bool
     surface_threshold: float
     surface_width: float
+    wall_tension: bool                     # walls may hold negative pressure (free-surface scenes)
     shifting: float           # A; 0: off
     shifting_tensile: float   # R
     shifting_exponent: int    # n
@@ -384,6 +385,7 @@ def load_case(path):
         gravity=tuple(phys["gravity"]) if phys["gravity"] is not None else None,
         artificial_viscosity=phys["artificial_viscosity"],
         free_surface=fs["detect"], surface_threshold=threshold, surface_width=fs["width"],
+        wall_tension=fs["wall_tension"],
         shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
         wall_repulsion=sect["wall_repulsion"]["strength"], wall_repulsion_radius=sect["wall_repulsion"]["radius"],
         output_directory=out["directory"] or os.path.join("out", name),

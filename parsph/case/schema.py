@@ -135,6 +135,9 @@ SCHEMA = {
                          "d - 0.5 (1.5 in 2D, 2.5 in 3D; Lee et al. 2008).", gt=0.0),
         "width": Key("float", 0.4, "Width in div r of the band across which the weight of p = 0 goes "
                      "from 1 to 0 (continuous, so that no particle switches abruptly).", gt=0.0, le=2.0),
+        "wall_tension": Key("bool", False, "Let walls pull on the fluid (negative wall pressures). Off: a wall's "
+                            "row is V = V0 while its pressure is positive and p = 0 where it would pull, so "
+                            "water separates from a wall instead of sticking to it (docs/theory.md, \"Dry walls\")."),
     }),
     "kernel": Section(doc="The smoothing kernel.", keys={
         "name": Key("choice", "wendland_c2", "Kernel function.", choices=KERNELS),

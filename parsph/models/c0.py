@@ -121,6 +121,10 @@ class C0Model:
         self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
         self.free_surface, self.surface_threshold = case.free_surface, case.surface_threshold
         self.surface_width = case.surface_width
+        # walls that may not pull: only where p = 0 at a free surface fixes the pressure level
+        # (in a closed box the level is a gauge and a negative wall pressure means nothing)
+        self.dry_walls = case.free_surface and len(case.walls) > 0 and not case.wall_tension
+        self.max_active_set_passes = 8
         self.targets = case.targets
         self.has_walls = len(case.walls) > 0
         # (D, r0) of the fluid-wall repulsion, or None: nothing computed without walls
@@ -161,14 +165,17 @@ class C0Model:
         fluid = p.kind[:n] == KIND_FLUID
         if self.free_surface:
             divr = divergence_of_position(pairs, pk, p.mass, p.density)
-            p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width), 0.0)
+            # walls keep their dry flag (1: p = 0 row) from the previous step: the warm start
+            # of the active set
+            p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width),
+                                     p.surface[:n] if self.dry_walls else 0.0)
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
                              np.full(n, 1.0 / self.n_lattice), rescale=n_dirichlet == 0)   # m / rho_lattice
-        self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step,
-                           surface=surface if n_dirichlet else None)
+        passes = self._solve_closure(pairs, pk, p, halo, V0, step,
+                                     surface if (n_dirichlet or self.dry_walls) else None, ~fluid)
         # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
         p.pressure[:] = self.closure.p_full
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
@@ -198,9 +205,35 @@ class C0Model:
             U += allsum(self.comm, boundary.repulsion_energy(pairs, p.kind, p.mass, *self.repulsion))
         if self.gravity is not None:
             U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
-        self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs),
+        self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs), closure_solves=passes,
+                                newton_its=self._effort[0], ksp_its=self._effort[1],
                                 surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
                                 if self.free_surface else 0)
+
+    def _solve_closure(self, pairs, pk, p, halo, V0, step, surface, wall):
+        """The closure; with dry walls, an active set on the wall rows (walls resist
+        compression, never pull): a wall whose solved pressure is negative gets the row
+        p = 0, a dry wall that would be compressed at p = 0 gets V = V0 back, until no wall
+        changes (collective decision). The map is continuous: at the switch p = 0 and V = V0
+        hold together. Returns the number of solves."""
+        n = p.n_owned
+        self._effort = [0, 0]       # Newton and KSP iterations summed over the passes
+        for k in range(1, self.max_active_set_passes + 1):
+            pw, V = self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface)
+            self._effort[0] += self.closure.last["newton_its"]
+            self._effort[1] += self.closure.last["ksp_its"]
+            if not self.dry_walls:
+                return k
+            tol = 1e-8
+            pull = wall & (surface < 1.0) & (pw < -tol * self.rho0 * self.c ** 2)
+            wet = wall & (surface >= 1.0) & (V < V0 * (1.0 - tol))
+            if not self.comm.allreduce(int(pull.any() or wet.any())) or k == self.max_active_set_passes:
+                return k
+            surface[pull] = 1.0
+            surface[wet] = 0.0
+            # the next pass starts from this one's pressures
+            p.pressure[:n] = np.where(surface >= 1.0, 0.0, pw)
+        return k
 
     def close(self):
         """Free the closure's PETSc objects (collective)."""
