@@ -35,8 +35,9 @@ def _steps(directory):
     return sorted(g for g in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in g)
 
 
-def profiles(h5file, run, L=1.0, U=1.0):
-    """Interpolated {'u_vertical': (y, u/U), 'v_horizontal': (x, v/U)} and the step's time."""
+def profiles(h5file, run, L=1.0, U=1.0, coords=None):
+    """Interpolated {'u_vertical': (y, u/U), 'v_horizontal': (x, v/U)} and the step's time;
+    at Ghia's coordinates unless `coords` ({line: (k,) coordinates / L}) is given."""
     import h5py
     from scipy.spatial import cKDTree
     from parsph.core.kernels import get_kernel
@@ -47,14 +48,19 @@ def profiles(h5file, run, L=1.0, U=1.0):
         x, v, t = f["position"][:, :dim], f["velocity"][:, :dim], float(f.attrs["time"])
     tree = cKDTree(x)
     out = {}
-    for line, (s, _) in reference(100).items():
+    where = coords or {line: s for line, (s, _) in reference(100).items()}
+    for line, s in where.items():
         pts = np.stack([np.full_like(s, 0.5 * L), s * L], 1) if line == "u_vertical" else np.stack([s * L, np.full_like(s, 0.5 * L)], 1)
         comp = 0 if line == "u_vertical" else 1
         vals = []
         for q, nb in zip(pts, tree.query_ball_point(pts, h)):
+            # moving least squares, linear: exact for a linear field, so that the steep
+            # layer under the lid is not averaged away as a Shepard sum would (0.1 U at y = 0.98)
             nb = np.array(nb, int)
             w = W.value(np.sqrt(((x[nb] - q) ** 2).sum(1)), h, dim)
-            vals.append((w * v[nb, comp]).sum() / w.sum() / U)
+            B = np.hstack([np.ones((len(nb), 1)), x[nb] - q])
+            coef = np.linalg.solve(B.T @ (w[:, None] * B), B.T @ (w * v[nb, comp]))
+            vals.append(coef[0] / U)
         out[line] = (s, np.array(vals))
     return out, t
 
@@ -79,13 +85,16 @@ def main(argv=None):
     ap.add_argument("--png", default=None, help="figure of both centre lines against Ghia et al.")
     args = ap.parse_args(argv)
     rows, t, change = compare(args.directory, args.re)
+    dense = np.linspace(0.0, 1.0, 101)
+    curve, _ = profiles(_steps(args.directory)[-1], json.load(open(os.path.join(args.directory, "run.json"))),
+                        coords={"u_vertical": dense, "v_horizontal": dense})
     print(f"t = {t:g} s; RMS change since the previous output step: {change:.2e} U")
     print("| line | coordinate | Ghia et al. | parsph | difference |\n|---|---|---|---|---|")
     for line, s, g, p in rows:
         print(f"| {line} | {s:.4f} | {g:+.4f} | {p:+.4f} | {p - g:+.4f} |")
     for line in ("u_vertical", "v_horizontal"):
-        d = np.array([p - g for ln, s, g, p in rows if ln == line])
-        print(f"{line}: RMS difference {np.sqrt((d ** 2).mean()):.3f} U, max {np.abs(d).max():.3f} U over {len(d)} points")
+        d = np.array([p - g for ln, s, g, p in rows if ln == line and 0.0 < s < 1.0])
+        print(f"{line}: RMS difference {np.sqrt((d ** 2).mean()):.3f} U, max {np.abs(d).max():.3f} U over {len(d)} interior points")
     if args.png:
         import matplotlib
         matplotlib.use("Agg")
@@ -94,13 +103,13 @@ def main(argv=None):
         for ax, line, lab in ((a1, "u_vertical", ("u/U", "y/L")), (a2, "v_horizontal", ("x/L", "v/U"))):
             s = np.array([r[1] for r in rows if r[0] == line])
             g = np.array([r[2] for r in rows if r[0] == line])
-            p = np.array([r[3] for r in rows if r[0] == line])
+            s_line, p = curve[line]
             if line == "u_vertical":
                 ax.plot(g, s, "o", label="Ghia et al. 1982")
-                ax.plot(p, s, "k-", label="parsph")
+                ax.plot(p, s_line, "k-", label="parsph")
             else:
                 ax.plot(s, g, "o", label="Ghia et al. 1982")
-                ax.plot(s, p, "k-", label="parsph")
+                ax.plot(s_line, p, "k-", label="parsph")
             ax.set_xlabel(lab[0])
             ax.set_ylabel(lab[1])
             ax.grid(alpha=0.3)

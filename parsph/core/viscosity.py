@@ -7,12 +7,30 @@ Laminar:
 
 with v_ij = v_i - v_j and eta = 0.1 h, which keeps the quotient finite as r_ij -> 0. The
 pair terms are antisymmetric, so linear momentum is conserved; the term dissipates kinetic
-energy. It is computed only when a case sets [physics] viscosity > 0.
+energy. It is computed only when a case sets [physics] viscosity > 0. Walls enter it with
+the no-slip velocity of Adami, Hu & Adams (2012) (no_slip_wall_velocity).
 """
 
 import numpy as np
 
 from parsph.core.c0 import group_sum
+
+
+def no_slip_wall_velocity(pairs, pk, kind, velocity):
+    """(n_owned, d) velocities that wall rows carry in the laminar term (Adami, Hu & Adams
+    2012): 2 v_w - sum_f v_f W_wf / sum_f W_wf over fluid neighbours f, so that the velocity
+    interpolated across the wall face is v_w there (no slip); v_w, the prescribed wall
+    velocity, is kept where a wall has no fluid neighbour. Fluid rows: their own velocity.
+    kind, velocity: (n_total,), (n_total, d) with ghost rows."""
+    n = pairs.n_owned
+    a, b = pairs.a, pairs.b
+    w = np.where(kind[b] == 0, pk.W, 0.0)
+    wsum = np.bincount(a, weights=w, minlength=n)
+    vbar = group_sum(pairs, w[:, None] * velocity[b])
+    out = velocity[:n].copy()
+    wall = (kind[:n] != 0) & (wsum > 0)
+    out[wall] = 2.0 * velocity[:n][wall] - vbar[wall] / wsum[wall, None]
+    return out
 
 
 def morris_acceleration(pairs, pk, mass, rho, velocity, nu, h):

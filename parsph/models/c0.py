@@ -5,7 +5,7 @@ import numpy as np
 from parsph.core import boundary, c0, shifting
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs
-from parsph.core.viscosity import monaghan_acceleration, morris_acceleration
+from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, no_slip_wall_velocity
 from parsph.parallel import allsum
 from parsph.particles import KIND_FLUID
 from parsph.solvers.pressure import PressureClosure
@@ -184,8 +184,13 @@ class C0Model:
         if self.gravity is not None:
             p.acceleration[:n] += self.gravity
         if self.viscosity > 0:
-            p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, p.velocity,
-                                                      self.viscosity, self.h)
+            v = p.velocity
+            if self.has_walls:
+                # walls carry the velocity that puts v_w at their face (no slip), not v_w itself
+                v = p.velocity.copy()
+                v[:n] = no_slip_wall_velocity(pairs, pk, p.kind, p.velocity)
+                halo.update(v)
+            p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, v, self.viscosity, self.h)
         if self.alpha > 0:
             p.acceleration[:n] += monaghan_acceleration(pairs, pk, p.mass, p.density, p.velocity,
                                                         self.alpha, self.c, self.h)
