@@ -68,7 +68,7 @@ def snapshots(directory, png):
             x, p, k = h["position"][:], h["pressure"][:], h["kind"][:]
             s = h["surface"][:] if "surface" in h else np.zeros(len(k))
             t = float(h.attrs["time"])
-        wall, fluid = k == 1, k == 0
+        wall, fluid = k != 0, k == 0
         ax.scatter(x[wall, 0], x[wall, 1], s=3, c="0.6")
         sc = ax.scatter(x[fluid, 0], x[fluid, 1], s=5, c=p[fluid], cmap="viridis", vmin=0, vmax=np.percentile(p[fluid], 99))
         top = fluid & (s >= 0.5)

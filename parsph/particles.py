@@ -5,14 +5,15 @@ from dataclasses import dataclass
 import numpy as np
 
 KIND_FLUID = 0
-KIND_WALL = 1
+KIND_WALL = 1          # fixed, or sliding: stays in place, its velocity is a boundary condition
+KIND_MOVING_WALL = 2   # translates with its prescribed velocity
 
 
 @dataclass
 class Particles:
     """Particle state on one rank. Rows [0, n_owned) are owned, the rest are ghosts.
 
-    id: (n,) int64 persistent global id; kind: (n,) int32 (0 fluid, 1 wall); mass: (n,) kg;
+    id: (n,) int64 persistent global id; kind: (n,) int32 (0 fluid, 1 wall, 2 moving wall); mass: (n,) kg;
     position, velocity, acceleration: (n, d) in m, m/s, m/s^2; pressure: (n,) Pa;
     density: (n,) kg/m^d; volume: (n,) m^d; target: (n,) the closure's target volume V0
     where it is a property of the particle (walls: set at the first evaluation), NaN

@@ -7,7 +7,7 @@ import numpy as np
 
 from parsph.case.loader import WallBlock
 from parsph.fields import hydrostatic_pressure, pressure_field, velocity_field
-from parsph.particles import KIND_FLUID, KIND_WALL, Particles
+from parsph.particles import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL, Particles
 
 
 def block_shape(case, block):
@@ -101,7 +101,8 @@ def generate_particles(case, comm):
             pos.append(x)
             vel.append(v)
             prs.append(pr)
-            kinds.append(np.full(len(x), KIND_WALL if wall else KIND_FLUID, np.int32))
+            kind = (KIND_MOVING_WALL if b.motion == "translate" else KIND_WALL) if wall else KIND_FLUID
+            kinds.append(np.full(len(x), kind, np.int32))
         offset += nb
     if not ids:
         return Particles.empty(d)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from parsph.parallel import allsum
-from parsph.particles import KIND_FLUID, Particles
+from parsph.particles import KIND_WALL, Particles
 
 
 def solver_text(model):
@@ -98,9 +98,9 @@ class CFLStep:
 
 
 def _mobile(p):
-    """(n_owned, 1) 1.0 for particles the integrator moves (fluid), 0.0 for walls, which
-    stay in place and keep their prescribed (sliding) velocity."""
-    return (p.kind[:p.n_owned] == KIND_FLUID).astype(float)[:, None]
+    """(n_owned, 1) 1.0 for particles the integrator moves (fluid, and moving walls, which
+    keep their prescribed velocity), 0.0 for fixed and sliding walls, which stay in place."""
+    return (p.kind[:p.n_owned] != KIND_WALL).astype(float)[:, None]
 
 
 class Simulation:

@@ -179,3 +179,35 @@ def test_isolated_particle_and_splash_do_not_break_the_closure(tmp_path):
     assert last["surface"][lone] == 1.0
     assert last["position"][lone, 0] == pytest.approx(2.05 + last["t"], rel=1e-12)
     assert last["position"][lone, 1] == pytest.approx(2.05, rel=1e-12)
+
+
+def test_piston_moving_wall(tmp_path):
+    """The coarse hydrostatic tank with its left wall translating at +0.2 m/s for 0.1 s
+    (motion = "translate"): the wall moves by exactly v t, the fluid stays out of it and in
+    the tank, the water rises at the right wall."""
+    text = (ROOT / "cases" / "hydrostatic.toml").read_text()
+    text = text.replace('''[[wall]]          # left
+lower = [-0.15, 0.0]
+upper = [0.0, 1.4]''', '''[[wall]]          # left, a piston
+lower = [-0.15, 0.0]
+upper = [0.0, 1.4]
+velocity = [0.2, 0.0]
+motion = "translate"''')
+    text = text.replace("spacing = 0.05", "spacing = 0.1").replace("-0.15", "-0.3").replace("1.15", "1.3")
+    p = tmp_path / "piston.toml"
+    p.write_text(text)
+    case = load_case(p)
+    out = tmp_path / "p"
+    r = parsph(2, [str(p), "--t-end", "0.1", "--out", str(out), "--output-every", "1000"], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    first, last = steps(out)[0], steps(out)[-1]
+    moving = last["kind"] == 2
+    assert moving.sum() == 3 * 14
+    shift = last["position"][moving, 0] - first["position"][moving, 0]
+    assert np.allclose(shift, 0.2 * last["t"], rtol=1e-12)
+    assert np.all(last["position"][~moving & (last["kind"] != 0), 0] == first["position"][~moving & (first["kind"] != 0), 0])
+    fl = last["kind"] == 0
+    x = last["position"][fl]
+    assert x[:, 0].min() > 0.2 * last["t"] and x[:, 0].max() < 1.0 and x[:, 1].min() > 0.0
+    assert x[x[:, 0] > 0.8, 1].max() > first["position"][first["kind"] == 0, 1].max()
+    assert case.walls[1].motion == "translate"

@@ -35,6 +35,7 @@ class WallBlock:
     lower: Tuple[float, ...]
     upper: Tuple[float, ...]
     velocity: Tuple[float, ...]   # prescribed, constant
+    motion: str = "slide"         # slide: stays in place; translate: moves with its velocity
     mesh: Optional[str] = None    # a [[wall_mesh]]: the resolved mesh file
     points: Optional[np.ndarray] = field(default=None, compare=False, repr=False)   # its particles (k, d), m
 
@@ -372,7 +373,7 @@ def load_case(path):
         file=str(file), name=name, description=case_t["description"], dimension=dim,
         lower=lower, upper=upper, periodic=tuple(periodic), spacing=dx, lattice=par["lattice"],
         fluid=tuple(FluidBlock(**b) for b in blocks),
-        walls=tuple(WallBlock(lower=b["lower"], upper=b["upper"],
+        walls=tuple(WallBlock(lower=b["lower"], upper=b["upper"], motion=b["motion"],
                               velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim)
                     for b in walls) + tuple(mesh_walls),
         rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],

@@ -104,7 +104,10 @@ SCHEMA = {
                     "to it sees a full kernel (docs/theory.md, \"Walls\").", many=True, keys={
         "lower": Key("vec", REQUIRED, "Lower corner of the block.", unit="m"),
         "upper": Key("vec", REQUIRED, "Upper corner of the block; every component > lower.", unit="m"),
-        "velocity": Key("vec", None, "Prescribed constant velocity (a moving lid); default at rest.", unit="m/s"),
+        "velocity": Key("vec", None, "Prescribed constant velocity; default at rest.", unit="m/s"),
+        "motion": Key("choice", "slide", "slide: the wall stays in place and its velocity is only a boundary "
+                      "condition (a lid sliding along itself); translate: the wall moves with its velocity "
+                      "(a piston, kind 2 in the output).", choices=("slide", "translate")),
     }),
     "wall_mesh": Section(doc="Wall particles filling a closed surface mesh read with meshio (an obstacle): "
                          "a triangle surface (STL, OBJ, ...) in 3D, a closed polygon of line cells in the "
