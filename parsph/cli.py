@@ -11,7 +11,8 @@ import sys
 
 from parsph.errors import InputError, StackError
 
-VALUE_OPTIONS = {"--out", "--steps", "--t-end", "--output-every", "--progress-every"}
+VALUE_OPTIONS = {"--out", "--steps", "--t-end", "--output-every", "--progress-every", "--checkpoint-every",
+                 "--checkpoint-minutes", "--checkpoint-keep"}
 
 EPILOG = """\
 PETSc options: any single-dash option is passed to PETSc, e.g. -log_view,
@@ -93,10 +94,16 @@ def build_parser(rank=0):
     p.add_argument("--list", action="store_true", help="list the cases in cases/ and exit")
     p.add_argument("--out", metavar="DIR", help="output directory (default: the case's, out/<name>)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--steps", type=int, metavar="N", help="run N time steps (0: write the initial state only)")
+    g.add_argument("--steps", type=int, metavar="N", help="run to step N (0: write the initial state only); "
+                   "with --restart N counts from the start of the original run")
     g.add_argument("--t-end", type=float, metavar="T", help="run to time T (s) instead of the case's t_end")
     p.add_argument("--output-every", type=int, metavar="N", help="write an output step every N steps")
     p.add_argument("--progress-every", type=int, metavar="N", help="print a progress line every N steps")
+    p.add_argument("--checkpoint-every", type=int, metavar="N", help="write a checkpoint every N steps")
+    p.add_argument("--checkpoint-minutes", type=float, metavar="M", help="write a checkpoint every M minutes of wall time")
+    p.add_argument("--checkpoint-keep", type=int, metavar="K", help="keep the newest K checkpoints (default 2)")
+    p.add_argument("--restart", nargs="?", const="latest", metavar="CHECKPOINT",
+                   help="continue from CHECKPOINT (default: the newest in OUT/checkpoints)")
     p.add_argument("-v", "--verbose", action="store_true", help="every rank reports, not only rank 0")
     p.add_argument("--version", action="store_true", help="print the version and exit")
     return p
@@ -142,7 +149,8 @@ def _main(comm, ours, petsc_args):
                          " (PETSc options go after CASE)")
     case = load_case(find_case(args.case))
     for opt, val, lo in (("--steps", args.steps, 0), ("--output-every", args.output_every, 1),
-                         ("--progress-every", args.progress_every, 1)):
+                         ("--progress-every", args.progress_every, 1), ("--checkpoint-every", args.checkpoint_every, 1),
+                         ("--checkpoint-keep", args.checkpoint_keep, 1)):
         if val is not None and val < lo:
             raise InputError(f"{opt} {val}: must be an integer >= {lo}")
     if args.t_end is not None and not args.t_end > 0:
@@ -156,10 +164,28 @@ def _main(comm, ours, petsc_args):
         changes["output_every"] = args.output_every
     if args.progress_every:
         changes["progress_every"] = args.progress_every
+    if args.checkpoint_minutes is not None and not args.checkpoint_minutes > 0:
+        raise InputError(f"--checkpoint-minutes {args.checkpoint_minutes}: must be > 0")
+    for key in ("checkpoint_every", "checkpoint_minutes", "checkpoint_keep"):
+        if getattr(args, key) is not None:
+            changes[key] = getattr(args, key)
     case = case.replace(**changes)
+    restart = None
+    if args.restart is not None:
+        from parsph.io.checkpoint import list_checkpoints
+        if args.restart == "latest":
+            found = list_checkpoints(case.output_directory, case.name)
+            if not found:
+                raise InputError(f"--restart: no checkpoint of case \"{case.name}\" in "
+                                 f"{os.path.join(case.output_directory, 'checkpoints')}")
+            restart = found[-1][1]
+        else:
+            restart = args.restart
+            if not os.path.isfile(restart):
+                raise InputError(f"--restart {restart}: no such checkpoint file")
     _prepare_output_directory(comm, case.output_directory)
     from parsph.run import run_case
-    run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args)
+    run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)
     return 0
 
 

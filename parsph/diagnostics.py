@@ -60,6 +60,32 @@ class Diagnostics:
         self._emit(row)
         self._t = time.perf_counter()
 
+    def resume(self, sim):
+        """After a restart: keep the CSV's rows up to the checkpoint's step (a killed run may
+        have written more) and continue appending (collective: rank 0 reads, all get the rows)."""
+        rows = None
+        if self.comm.rank == 0:
+            rows = []
+            if os.path.isfile(self.path):
+                with open(self.path, newline="") as f:
+                    for r in csv.DictReader(f):
+                        if int(r["step"]) > sim.step:
+                            break
+                        rows.append({k: (int(v) if k in ("step", "newton", "ksp", "solves", "surface") else float(v))
+                                     for k, v in r.items()})
+        rows = self.comm.bcast(rows, root=0)
+        if not rows:
+            self.start(sim)
+            return
+        self.rows = rows
+        if self.comm.rank == 0:
+            self._file = open(self.path, "w", newline="", buffering=1)
+            self._writer = csv.DictWriter(self._file, fieldnames=list(rows[0]))
+            self._writer.writeheader()
+            for r in rows:
+                self._writer.writerow({k: (f"{v:.16g}" if isinstance(v, float) else v) for k, v in r.items()})
+        self._t = time.perf_counter()
+
     def _emit(self, row):
         self.rows.append(row)
         if self.comm.rank == 0:

@@ -16,17 +16,24 @@ def petsc_options():
     return PETSc.Options().getAll()
 
 
-def run_case(case, comm, n_steps=None, verbose=False, petsc_args=()):
-    """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output_directory.
-    Returns the Simulation."""
+def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=None):
+    """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output_directory;
+    restart: a checkpoint file to continue from. Returns the Simulation."""
+    import json
+    from parsph.io.checkpoint import Checkpointer, read_checkpoint
     out = case.output_directory
     dist = Distributor(comm, case.lower, case.upper, case.periodic)
+    # the layout always comes from the initial scene, so that a restart has the same boxes
     particles = generate_particles(case, comm)
     dist.partition(particles.position)
     n_global = count_particles(case)
+    state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
+    kept = None
+    if state is not None:
+        kept = [s for s in json.loads(state[1]["output_steps"]) if s <= int(state[1]["step"])]
     writer = ParticleWriter(out, case.name, comm, dist, n_global,
-                            extra=("surface",) if case.free_surface else ())
+                            extra=("surface",) if case.free_surface else (), resume=kept)
     if comm.rank == 0:
         write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(),
                        extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
@@ -34,9 +41,20 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=()):
     progress = Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout)
     timestep = FixedStep(case.dt) if case.dt else CFLStep(case.spacing, case.c, case.cfl, case.cfl_force)
     diag = Diagnostics(comm, out)
+    callbacks = [diag]
+    ckpt = None
+    if case.checkpoint_every or case.checkpoint_minutes:
+        ckpt = Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
+                            keep=case.checkpoint_keep)
     sim = Simulation(comm, dist, particles, model, timestep, n_global, t_end=case.t_end, n_steps=n_steps,
                      integrator=case.integrator, writers=[writer], output_every=case.output_every,
-                     callbacks=[diag], progress=progress, on_start=[diag.start])
+                     callbacks=callbacks, progress=progress,
+                     on_start=[diag.resume if state is not None else diag.start])
+    if state is not None:
+        sim.restore(*state)
+        if comm.rank == 0:
+            print(f"restarted from {restart} at step {sim.step}, t = {sim.t:.6g}", flush=True)
+    sim.checkpointer = ckpt
     sim.run()
     if hasattr(model, "close"):
         model.close()          # collective: every rank frees its PETSc objects here

@@ -130,6 +130,7 @@ class Simulation:
         self.step, self.t, self.dt = 0, 0.0, 0.0
         self.halo = None
         self.inner_iterations = 0
+        self.checkpointer = None      # called after each step's output (parsph.io.checkpoint)
 
     # -- decomposition ----------------------------------------------------------------
     def _redistribute(self, migrate=True):
@@ -160,16 +161,39 @@ class Simulation:
             return self.n_steps
         return self.step + int(math.ceil((self.t_end - self.t) / max(self.dt, 1e-300) - 1e-9))
 
+    def restore(self, rows, meta, same_layout):
+        """Continue from a checkpoint (parsph.io.checkpoint.read_checkpoint): this rank's
+        owned rows, the run's time, step and dt, and the model's carried state. With the
+        same layout the rows are used as they are, in their order, and nothing is
+        re-evaluated (the accelerations and pressures are those of the interrupted run), so
+        the continuation is bitwise identical; otherwise they migrate to their owners."""
+        shift_keys = [k for k in ("shift_grad_c", "shift_grad_v") if k in rows]
+        data = {k: rows[k] for k in Particles.ARRAYS + tuple(shift_keys)}
+        if not same_layout:
+            data = self.dist.migrate(data)
+        n = len(data["id"])
+        self.particles = Particles.from_dict(self.particles.dim, data, n_owned=n)
+        shift = getattr(self.model, "shifting", None)
+        if shift is not None and shift_keys:
+            shift.grad_c, shift.grad_v = data["shift_grad_c"], data["shift_grad_v"]
+        self.step, self.t, self.dt = int(meta["step"]), float(meta["t"]), float(meta["dt"])
+        self._restored = True
+
     def run(self):
-        """Run to the end; returns self."""
-        self._redistribute()
-        self._evaluate(self.step)
-        self.dt = self.timestep(self)       # collective: every rank, before any rank-0 branch
+        """Run to the end (from a restored checkpoint if restore() was called); returns self."""
+        if getattr(self, "_restored", False):
+            # positions already wrapped: migrating again would re-round them (not bitwise)
+            self._redistribute(migrate=False)
+        else:
+            self._redistribute()
+            self._evaluate(self.step)
+            self.dt = self.timestep(self)       # collective: every rank, before any rank-0 branch
         for fn in self.on_start:
             fn(self)
         if self.progress:
             self.progress.start(self)
-        self._write()
+        if not getattr(self, "_restored", False):
+            self._write()
         while not self.done():
             dt = self.timestep(self)
             if not np.isfinite(dt) or dt <= 0:
@@ -186,6 +210,8 @@ class Simulation:
                 self.progress(self)
             if self.step % self.output_every == 0 or self.done():
                 self._write()
+            if self.checkpointer is not None:
+                self.checkpointer(self)       # after the step's output: it names it as written
         if self.progress:
             self.progress.summary(self)
         return self

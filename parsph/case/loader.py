@@ -84,6 +84,9 @@ class Case:
     wall_repulsion_radius: float   # r0 / dx
     t_end: float
     output_directory: str
+    checkpoint_every: Optional[int]
+    checkpoint_minutes: Optional[float]
+    checkpoint_keep: int
     output_every: int
     progress_every: int
 
@@ -391,4 +394,6 @@ def load_case(path):
         wall_repulsion=sect["wall_repulsion"]["strength"], wall_repulsion_radius=sect["wall_repulsion"]["radius"],
         output_directory=out["directory"] or os.path.join("out", name),
         output_every=out["every"], progress_every=out["progress_every"],
+        checkpoint_every=sect["checkpoint"]["every"], checkpoint_minutes=sect["checkpoint"]["minutes"],
+        checkpoint_keep=sect["checkpoint"]["keep"],
     )

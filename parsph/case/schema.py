@@ -197,6 +197,12 @@ SCHEMA = {
                           choices=INTEGRATORS),
         "t_end": Key("float", REQUIRED, "End time.", unit="s", gt=0.0),
     }),
+    "checkpoint": Section(doc="Checkpoints for restart (`--restart`); none unless asked for here or on the "
+                          "command line (`--checkpoint-every`, `--checkpoint-minutes`, `--checkpoint-keep`).", keys={
+        "every": Key("int", None, "Write a checkpoint every this many steps.", unit="steps", ge=1),
+        "minutes": Key("float", None, "Write a checkpoint every this many minutes of wall time.", unit="min", gt=0.0),
+        "keep": Key("int", 2, "Keep the newest this many checkpoints.", ge=1),
+    }),
     "output": Section(doc="Output and progress.", keys={
         "directory": Key("str", None, "Output directory (default: out/<name>, relative to the working directory)."),
         "every": Key("int", 10, "Write an output step every this many steps (and always the first and last).",

@@ -36,20 +36,33 @@ class ParticleWriter:
     id-block redistribution); n_global: number of particles (ids are 0..n_global-1).
     """
 
-    def __init__(self, directory, name, comm, distributor, n_global, parallel=None, extra=()):
+    def __init__(self, directory, name, comm, distributor, n_global, parallel=None, extra=(), resume=None):
         self.directory, self.name, self.comm = str(directory), name, comm
         self.datasets = DATASETS + tuple(k for k in extra if k in OPTIONAL)
         self.dist, self.n_global = distributor, int(n_global)
         self.parallel = parallel_hdf5_available(comm) if parallel is None else parallel
         self.datadir = os.path.join(self.directory, "data")
         self.index = XdmfIndex(self.directory, name, "data/topology.h5")
+        self.written = []   # steps written
         if comm.rank == 0:
             os.makedirs(self.datadir, exist_ok=True)
-            for stale in glob.glob(os.path.join(self.datadir, f"{name}_*.h5")):
+            for stale in glob.glob(os.path.join(self.datadir, f"{name}_*.h5*")):
+                step = _step_of(stale)
+                if resume is not None and step is not None and step in resume and stale.endswith(".h5"):
+                    continue       # a step the restarted run keeps
                 os.remove(stale)
             self._write_topology()
+            if resume is not None:
+                # the index names exactly the kept steps, in order: none missing, none twice
+                for step in sorted(resume):
+                    rel = f"data/{name}_{step:08d}.h5"
+                    with h5py.File(os.path.join(self.directory, rel), "r") as f:
+                        self.index.steps.append((float(f.attrs["time"]), rel, self.n_global,
+                                                 {k: f[k].dtype.str[1:] for k in self.datasets}))
+                self.index.write()
+        if resume is not None:
+            self.written = sorted(resume)
         comm.Barrier()
-        self.written = []   # steps written
 
     def _write_topology(self):
         path = os.path.join(self.datadir, "topology.h5")
@@ -93,6 +106,12 @@ class ParticleWriter:
         f.attrs["time"] = float(t)
         f.attrs["step"] = int(step)
         f.attrs["parsph_version"] = parsph.__version__
+
+
+def _step_of(path):
+    import re
+    m = re.search(r"_(\d+)\.h5(\.tmp)?$", path)
+    return int(m.group(1)) if m else None
 
 
 def particles_dtype(particles, k):

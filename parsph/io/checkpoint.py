@@ -1,0 +1,147 @@
+"""Checkpoints: everything a run cannot recompute, written atomically, and read back.
+
+A checkpoint holds every rank's owned particle rows in that rank's order (all of
+Particles.ARRAYS: ids, positions, velocities, accelerations, the pressures that are the
+Newton warm start, masses, kinds, targets, surface and dry-wall flags, densities and
+volumes) plus the model's carried state (the shifting gradients) and time, dt, step, the
+number of ranks, the resolved case and its fingerprint. Restarted on the same number of
+ranks, each rank gets back exactly its rows in its order, so the continuation repeats the
+uninterrupted run bit for bit; on another number of ranks the rows are distributed afresh
+(results then agree to the solver tolerance, as any two rank counts do).
+
+Files are `checkpoints/<name>_<step>.h5`, written by rank 0 under a temporary name,
+flushed, fsynced and renamed (a complete file or none); the oldest beyond `keep` are
+removed after a new one is complete.
+"""
+import glob
+import hashlib
+import json
+import os
+import re
+import time
+
+import h5py
+import numpy as np
+
+import parsph
+from parsph.errors import InputError
+from parsph.particles import Particles
+
+FORMAT = 1
+
+
+def case_fingerprint(case):
+    """Hash of what defines the physics of a case (not its t_end or output settings)."""
+    d = case.to_dict()
+    for k in ("t_end", "output_directory", "output_every", "progress_every", "file", "description",
+              "checkpoint_every", "checkpoint_minutes", "checkpoint_keep"):
+        d.pop(k, None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def checkpoint_dir(output_directory):
+    return os.path.join(output_directory, "checkpoints")
+
+
+def list_checkpoints(output_directory, name):
+    """Complete checkpoints of a run, oldest first: [(step, path)]."""
+    out = []
+    for f in glob.glob(os.path.join(checkpoint_dir(output_directory), f"{name}_*.h5")):
+        m = re.search(r"_(\d+)\.h5$", f)
+        if m:
+            out.append((int(m.group(1)), f))
+    return sorted(out)
+
+
+class Checkpointer:
+    """A Simulation callback: a checkpoint every `every` steps and/or `minutes` of wall
+    time (collective decision), keeping the newest `keep`. write(sim) forces one."""
+
+    def __init__(self, comm, case, every=None, minutes=None, keep=2):
+        self.comm, self.case = comm, case
+        self.every, self.minutes, self.keep = every, minutes, int(keep)
+        self.directory = checkpoint_dir(case.output_directory)
+        self._last = time.monotonic()
+        self.written = []
+        if comm.rank == 0:
+            os.makedirs(self.directory, exist_ok=True)
+
+    def __call__(self, sim):
+        due = bool(self.every) and sim.step % self.every == 0
+        if self.minutes:
+            # rank 0's clock decides for everyone: no rank-dependent branch around the write
+            late = time.monotonic() - self._last >= 60.0 * self.minutes
+            due = self.comm.bcast(due or late, root=0)
+        if due:
+            self.write(sim)
+
+    def write(self, sim, path=None, extra_attrs=None):
+        """Write a checkpoint of sim's current state (collective); returns its path."""
+        p, n = sim.particles, sim.particles.n_owned
+        rows = {k: getattr(p, k)[:n] for k in Particles.ARRAYS}
+        shift = getattr(sim.model, "shifting", None)
+        if shift is not None and shift.grad_c is not None:
+            rows["shift_grad_c"], rows["shift_grad_v"] = shift.grad_c, shift.grad_v
+        parts = self.comm.gather(rows, root=0)
+        writers = self.comm.gather([w.written for w in sim.writers], root=0)
+        if path is None:
+            path = os.path.join(self.directory, f"{self.case.name}_{sim.step:08d}.h5")
+        if self.comm.rank == 0:
+            tmp = path + ".tmp"
+            with h5py.File(tmp, "w") as f:
+                f.attrs.update(format=FORMAT, parsph_version=parsph.__version__, step=int(sim.step),
+                               t=float(sim.t), dt=float(sim.dt), n_ranks=self.comm.size, dim=p.dim,
+                               case_name=self.case.name, fingerprint=case_fingerprint(self.case),
+                               case=json.dumps(self.case.to_dict(), default=str),
+                               output_steps=json.dumps(writers[0][0] if writers[0] else []))
+                for k, v in (extra_attrs or {}).items():
+                    f.attrs[k] = v
+                f.create_dataset("rank_counts", data=np.array([len(r["id"]) for r in parts], np.int64))
+                for k in parts[0]:
+                    f.create_dataset(k, data=np.concatenate([r[k] for r in parts]))
+                f.flush()
+                os.fsync(f.id.get_vfd_handle())
+            os.replace(tmp, path)
+            if path.startswith(self.directory):
+                self.written.append(path)
+                done = list_checkpoints(self.case.output_directory, self.case.name)
+                for _, old in done[:-self.keep] if self.keep > 0 else []:
+                    os.remove(old)
+        self._last = time.monotonic()
+        self.comm.Barrier()
+        return path
+
+
+def read_checkpoint(path, case, comm):
+    """Rank-local state of a checkpoint: (rows dict of this rank's owned arrays, attrs dict,
+    same_layout). Every rank gets the same verdict; a wrong file raises InputError."""
+    meta, err = None, None
+    if comm.rank == 0:
+        try:
+            with h5py.File(path, "r") as f:
+                meta = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
+                meta["rank_counts"] = f["rank_counts"][:]
+        except (OSError, KeyError) as exc:
+            err = f"cannot be read as a parsph checkpoint ({exc})"
+        if meta is not None and err is None:
+            if meta.get("format") != FORMAT:
+                err = f"has checkpoint format {meta.get('format')}, this parsph ({parsph.__version__}) reads {FORMAT}"
+            elif meta["case_name"] != case.name or meta["fingerprint"] != case_fingerprint(case):
+                err = (f"belongs to another case or case settings (case \"{meta['case_name']}\", "
+                       f"fingerprint {meta['fingerprint']}; this case: \"{case.name}\", {case_fingerprint(case)}); "
+                       "only t_end and output settings may change on restart")
+    err = comm.bcast(err, root=0)
+    if err:
+        raise InputError(f"{path}: {err}")
+    meta = comm.bcast(meta, root=0)
+    counts = np.asarray(meta["rank_counts"])
+    same = len(counts) == comm.size
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    N = int(starts[-1])
+    if same:
+        lo, hi = int(starts[comm.rank]), int(starts[comm.rank + 1])
+    else:
+        lo, hi = (comm.rank * N) // comm.size, ((comm.rank + 1) * N) // comm.size
+    with h5py.File(path, "r") as f:     # every rank reads its slice (read-only, no MPI driver needed)
+        rows = {k: f[k][lo:hi] for k in f if k != "rank_counts"}
+    return rows, meta, same

@@ -1,0 +1,87 @@
+"""Checkpoints and restart: bitwise continuation on the same number of ranks, agreement to
+the solver tolerance on another, an XDMF index without gaps or duplicates, and refusal of a
+checkpoint from another case."""
+import glob
+import os
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, parsph
+
+DATASETS = ("id", "kind", "mass", "position", "velocity", "acceleration", "pressure", "density", "volume")
+
+
+def _last(out):
+    files = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)
+    with h5py.File(files[-1]) as f:
+        return {k: f[k][:] for k in f} | {"step": int(f.attrs["step"]), "t": float(f.attrs["time"])}, files
+
+
+def _xdmf_files(out, name):
+    import re
+    text = (out / f"{name}.xdmf").read_text()
+    return re.findall(r"(data/[\w]+_\d+\.h5):/position", text)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("ranks", [1, 2])
+@pytest.mark.parametrize("case", ["taylor_green", "dam_break_2d"])
+def test_restart_is_bitwise_identical(tmp_path, ranks, case):
+    """Run A: 30 steps. Run B: 15 steps with a checkpoint, then --restart to step 30. The
+    final HDF5 datasets are equal byte for byte; B's XDMF index names steps 0, 10, 15, 20,
+    30 once each, and every file it names exists."""
+    extra = ["--output-every", "10"]
+    if case == "dam_break_2d":     # walls, free surface, dry walls, repulsion: every carried state
+        text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
+        text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
+        (tmp_path / "db.toml").write_text(text)
+        case = str(tmp_path / "db.toml")
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = parsph(ranks, [case, "--steps", "30", "--out", str(a)] + extra, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = parsph(ranks, [case, "--steps", "15", "--checkpoint-every", "15", "--out", str(b)] + extra, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert len(glob.glob(str(b / "checkpoints" / "*.h5"))) == 1
+    r = parsph(ranks, [case, "--steps", "30", "--restart", "--out", str(b)] + extra, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "restarted from" in r.stdout and "at step 15" in r.stdout
+    da, _ = _last(a)
+    db, _ = _last(b)
+    assert da["step"] == db["step"] == 30
+    for k in DATASETS:
+        assert da[k].tobytes() == db[k].tobytes(), k
+    name = os.path.basename(case).removesuffix(".toml")
+    named = _xdmf_files(b, name)
+    assert [int(n.rsplit("_", 1)[1][:-3]) for n in named] == [0, 10, 15, 20, 30]
+    assert all((b / n).is_file() for n in named)
+
+
+@pytest.mark.mpi
+def test_restart_on_other_rank_count_agrees(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = parsph(1, ["taylor_green", "--steps", "30", "--out", str(a), "--output-every", "30"], timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = parsph(1, ["taylor_green", "--steps", "15", "--checkpoint-every", "15", "--out", str(b)], timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = parsph(2, ["taylor_green", "--steps", "30", "--restart", "--out", str(b), "--output-every", "30"], timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    da, _ = _last(a)
+    db, _ = _last(b)
+    assert np.array_equal(da["id"], db["id"])
+    assert np.abs(da["position"] - db["position"]).max() < 1e-10
+    assert np.abs(da["pressure"] - db["pressure"]).max() < 1e-6 * np.abs(da["pressure"]).max()
+
+
+def test_restart_refuses_another_case(tmp_path):
+    b = tmp_path / "b"
+    r = parsph(0, ["taylor_green", "--steps", "2", "--checkpoint-every", "2", "--out", str(b)], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    ck = glob.glob(str(b / "checkpoints" / "*.h5"))[0]
+    r = parsph(0, ["gresho", "--restart", ck, "--out", str(tmp_path / "g")], timeout=300)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "belongs to another case" in r.stderr + r.stdout
+    assert "Traceback" not in r.stderr
+    r = parsph(0, ["gresho", "--restart", "--out", str(tmp_path / "none")], timeout=300)
+    assert r.returncode == 2 and "no checkpoint of case" in r.stderr + r.stdout
