@@ -23,6 +23,27 @@ class CaseError(InputError):
         super().__init__(f"{where}{keypart}{problem}")
 
 
+class RunError(ParsphError):
+    """Raised on every rank at once, after a collective decision (a blow-up, a signal): the
+    message is printed once and every rank exits with `status`, without MPI Abort."""
+
+    collective = True
+
+
+class BlowUp(RunError):
+    """The run became unphysical or unsolvable (docs/errors.md, "Blow-up diagnosis")."""
+
+    status = 4
+
+
+class Interrupted(RunError):
+    """SIGTERM or SIGINT: the run stopped after a step and wrote a checkpoint."""
+
+    def __init__(self, message, signum):
+        super().__init__(message)
+        self.status = 128 + int(signum)
+
+
 class StackError(ParsphError):
     """The numerical stack (petsc4py, mpi4py, h5py...) is missing or broken."""
 

@@ -16,6 +16,19 @@ def petsc_options():
     return PETSc.Options().getAll()
 
 
+def _on_blowup(case, comm, ckpt, sim, good):
+    """Write the offending state (marked, for inspection) and a checkpoint of the last good
+    one (collective); returns the lines that end the error message."""
+    bad = ckpt.write(sim, path=os.path.join(case.output_directory, "blowup", f"{case.name}_{sim.step:08d}_offending.h5"),
+                     extra_attrs={"offending": True})
+    last = ckpt.write_state(good, sim.particles.dim) if good is not None else None
+    lines = [f"offending state (for inspection, not for restart): {bad}"]
+    if last:
+        lines.append(f"last good state, step {good['step']} (t = {good['t']:.6g}): {last}; "
+                     f"restart with --restart {last}")
+    return "\n".join(lines)
+
+
 def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=None):
     """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output_directory;
     restart: a checkpoint file to continue from. Returns the Simulation."""
@@ -55,7 +68,17 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
         if comm.rank == 0:
             print(f"restarted from {restart} at step {sim.step}, t = {sim.t:.6g}", flush=True)
     sim.checkpointer = ckpt
-    sim.run()
+    sim.dt_floor = 1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c)
+
+    def checkpointer():
+        return ckpt or Checkpointer(comm, case, keep=case.checkpoint_keep)
+    sim.on_blowup = lambda s, exc, good: _on_blowup(case, comm, checkpointer(), s, good)
+    from parsph.signals import SignalFlag
+    sim.signals = SignalFlag(comm, checkpointer)
+    try:
+        sim.run()
+    finally:
+        sim.signals.restore()
     if hasattr(model, "close"):
         model.close()          # collective: every rank frees its PETSc objects here
     summary = diag.finish(sim)

@@ -131,6 +131,10 @@ class Simulation:
         self.halo = None
         self.inner_iterations = 0
         self.checkpointer = None      # called after each step's output (parsph.io.checkpoint)
+        self.on_blowup = None         # f(sim, exc, last_good_snapshot) -> text appended to the message
+        self.signals = None           # a SignalFlag: checked collectively before each step
+        self.max_volume_error = 1e-6
+        self.dt_floor = 0.0           # s; run.py sets 1e-6 of the first step's dt
 
     # -- decomposition ----------------------------------------------------------------
     def _redistribute(self, migrate=True):
@@ -194,16 +198,25 @@ class Simulation:
             self.progress.start(self)
         if not getattr(self, "_restored", False):
             self._write()
+        from parsph.errors import BlowUp
         while not self.done():
-            dt = self.timestep(self)
-            if not np.isfinite(dt) or dt <= 0:
-                from parsph.errors import ParsphError
-                raise ParsphError(f"time step collapsed to {dt} at step {self.step}, t = {self.t}")
-            if self.n_steps is None and self.t + dt > self.t_end:
-                dt = self.t_end - self.t
-            self.dt = dt
-            self.advance(dt)
-            self.check_state()
+            if self.signals is not None:
+                self.signals.check(self)      # collective; raises Interrupted after a checkpoint
+            good = self.snapshot() if self.on_blowup is not None else None
+            try:
+                dt = self.timestep(self)
+                if not np.isfinite(dt) or dt <= self.dt_floor:
+                    raise BlowUp(f"time step collapsed to {dt:.3e} s (floor {self.dt_floor:.3e} s) at step "
+                                 f"{self.step}, t = {self.t:.6g}")
+                if self.n_steps is None and self.t + dt > self.t_end:
+                    dt = self.t_end - self.t
+                self.dt = dt
+                self.advance(dt)
+                self.check_state()
+            except BlowUp as exc:
+                if self.on_blowup is None:
+                    raise
+                raise BlowUp(f"{exc}\n{self.on_blowup(self, exc, good)}") from None
             for cb in self.callbacks:
                 cb(self)
             if self.progress:
@@ -257,7 +270,7 @@ class Simulation:
         (each iteration one evaluation, closure included), without migration: ghosts are
         rebuilt from the moved owned particles, and particles migrate once at the end.
         """
-        from parsph.errors import ParsphError
+        from parsph.errors import BlowUp as ParsphError
         from parsph.parallel import allmax
         p, n = self.particles, self.particles.n_owned
         x0, v0 = p.position[:n].copy(), p.velocity[:n].copy()
@@ -286,18 +299,43 @@ class Simulation:
         self._evaluate(self.step + 1)
 
     def check_state(self):
-        """Stop every rank with a diagnosis if any owned particle has a non-finite position,
-        velocity, acceleration or pressure (collective; never writes NaN silently)."""
-        from parsph.errors import ParsphError
+        """Stop every rank with a diagnosis (BlowUp, collective) if any owned particle has a
+        non-finite position, velocity, acceleration or pressure, if a fluid particle left
+        the domain along a non-periodic axis, or if the closure's volume error exceeds
+        max_volume_error; runs before the step's output, so NaN is never written."""
+        from parsph.errors import BlowUp
         p, n = self.particles, self.particles.n_owned
         bad = ~(np.isfinite(p.position[:n]).all(1) & np.isfinite(p.velocity[:n]).all(1)
                 & np.isfinite(p.acceleration[:n]).all(1) & np.isfinite(p.pressure[:n]))
-        count = int(self.comm.allreduce(int(bad.sum())))
-        if count:
-            ids = self.comm.allgather(p.id[:n][bad][:5].tolist())
-            first = sorted(i for part in ids for i in part)[:5]
-            raise ParsphError(f"blow-up at step {self.step}, t = {self.t:.6g}: {count} particle(s) with "
-                              f"non-finite state (ids {first}); reduce dt or raise the resolution")
+        lo, hi, per = self.dist.lower, self.dist.upper, self.dist.periodic
+        out = ~bad & np.any(((p.position[:n] < lo) | (p.position[:n] > hi)) & ~per, axis=1)
+        counts = self.comm.allreduce(np.array([int(bad.sum()), int(out.sum())]))
+        verr = float((getattr(self.model, "diagnostics", None) or {}).get("max_volume_error", 0.0))
+        for what, mask, count in (("non-finite state", bad, counts[0]), ("left the domain", out, counts[1])):
+            if count:
+                where = self.comm.allgather([(int(i), [float(c) for c in x]) for i, x in
+                                             zip(p.id[:n][mask][:5], p.position[:n][mask][:5])])
+                first = sorted(w for part in where for w in part)[:5]
+                txt = ", ".join(f"id {i} at ({', '.join(f'{c:.4g}' for c in x)})" for i, x in first)
+                hint = ("reduce dt or raise the resolution" if what == "non-finite state" else
+                        f"the domain is [{', '.join(f'{a:g}' for a in lo)}] - [{', '.join(f'{a:g}' for a in hi)}]; "
+                        "enlarge it or close the scene with walls")
+                raise BlowUp(f"blow-up at step {self.step}, t = {self.t:.6g}: {count} particle(s) {what} "
+                             f"({txt}); {hint}")
+        if verr > self.max_volume_error:
+            raise BlowUp(f"blow-up at step {self.step}, t = {self.t:.6g}: closure volume error "
+                         f"max |V - V0|/V0 = {verr:.3e} above the limit {self.max_volume_error:g}")
+
+    # -- state kept for diagnosis and interruption -------------------------------------
+    def snapshot(self):
+        """Copies of what a checkpoint holds, at this step (owned rows, this rank)."""
+        p, n = self.particles, self.particles.n_owned
+        rows = {k: getattr(p, k)[:n].copy() for k in Particles.ARRAYS}
+        shift = getattr(self.model, "shifting", None)
+        if shift is not None and shift.grad_c is not None:
+            rows["shift_grad_c"], rows["shift_grad_v"] = shift.grad_c.copy(), shift.grad_v.copy()
+        return {"rows": rows, "step": self.step, "t": self.t, "dt": self.dt,
+                "output_steps": [list(w.written) for w in self.writers]}
 
     def total(self, name):
         """Sum over all ranks of an owned per-particle quantity (collective)."""

@@ -77,23 +77,24 @@ class Checkpointer:
 
     def write(self, sim, path=None, extra_attrs=None):
         """Write a checkpoint of sim's current state (collective); returns its path."""
-        p, n = sim.particles, sim.particles.n_owned
-        rows = {k: getattr(p, k)[:n] for k in Particles.ARRAYS}
-        shift = getattr(sim.model, "shifting", None)
-        if shift is not None and shift.grad_c is not None:
-            rows["shift_grad_c"], rows["shift_grad_v"] = shift.grad_c, shift.grad_v
+        return self.write_state(sim.snapshot(), sim.particles.dim, path, extra_attrs)
+
+    def write_state(self, snap, dim, path=None, extra_attrs=None):
+        """Write a Simulation.snapshot() (collective); returns the path (same on every rank)."""
+        rows = snap["rows"]
         parts = self.comm.gather(rows, root=0)
-        writers = self.comm.gather([w.written for w in sim.writers], root=0)
+        writers = [snap["output_steps"]]
         if path is None:
-            path = os.path.join(self.directory, f"{self.case.name}_{sim.step:08d}.h5")
+            path = os.path.join(self.directory, f"{self.case.name}_{snap['step']:08d}.h5")
         if self.comm.rank == 0:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
             tmp = path + ".tmp"
             with h5py.File(tmp, "w") as f:
-                f.attrs.update(format=FORMAT, parsph_version=parsph.__version__, step=int(sim.step),
-                               t=float(sim.t), dt=float(sim.dt), n_ranks=self.comm.size, dim=p.dim,
+                f.attrs.update(format=FORMAT, parsph_version=parsph.__version__, step=int(snap["step"]),
+                               t=float(snap["t"]), dt=float(snap["dt"]), n_ranks=self.comm.size, dim=dim,
                                case_name=self.case.name, fingerprint=case_fingerprint(self.case),
                                case=json.dumps(self.case.to_dict(), default=str),
-                               output_steps=json.dumps(writers[0][0] if writers[0] else []))
+                               output_steps=json.dumps(writers[0][0] if writers[0] else []), offending=False)
                 for k, v in (extra_attrs or {}).items():
                     f.attrs[k] = v
                 f.create_dataset("rank_counts", data=np.array([len(r["id"]) for r in parts], np.int64))
@@ -102,7 +103,7 @@ class Checkpointer:
                 f.flush()
                 os.fsync(f.id.get_vfd_handle())
             os.replace(tmp, path)
-            if path.startswith(self.directory):
+            if os.path.dirname(path) == self.directory:
                 self.written.append(path)
                 done = list_checkpoints(self.case.output_directory, self.case.name)
                 for _, old in done[:-self.keep] if self.keep > 0 else []:
@@ -124,7 +125,9 @@ def read_checkpoint(path, case, comm):
         except (OSError, KeyError) as exc:
             err = f"cannot be read as a parsph checkpoint ({exc})"
         if meta is not None and err is None:
-            if meta.get("format") != FORMAT:
+            if meta.get("offending"):
+                err = "is the offending state of a blow-up, kept for inspection; restart from the last good checkpoint"
+            elif meta.get("format") != FORMAT:
                 err = f"has checkpoint format {meta.get('format')}, this parsph ({parsph.__version__}) reads {FORMAT}"
             elif meta["case_name"] != case.name or meta["fingerprint"] != case_fingerprint(case):
                 err = (f"belongs to another case or case settings (case \"{meta['case_name']}\", "

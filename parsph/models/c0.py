@@ -143,7 +143,7 @@ class C0Model:
         """Collective sanity check before the pair search: finite positions, and no
         clumping (the density of the previous evaluation, carried by the particles)."""
         from mpi4py import MPI
-        from parsph.errors import ParsphError
+        from parsph.errors import BlowUp as ParsphError
         n = p.n_owned
         local = np.array([0.0 if np.all(np.isfinite(p.position[:n])) else 1.0,
                           (p.density[:n].max() / self.rho0) if n else 0.0])

@@ -47,6 +47,9 @@ def run_collectively(comm, fn, on_abort=(), collective_input_errors=True):
         report(comm, f"parsph: error: {exc}")
         return exc.status
     except ParsphError as exc:
+        if getattr(exc, "collective", False):
+            report(comm, f"parsph: error: {exc}")
+            return exc.status
         abort(comm, exc.status, f"error: {exc}", on_abort)
     except KeyboardInterrupt:
         abort(comm, 130, "interrupted", on_abort)

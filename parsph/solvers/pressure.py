@@ -38,7 +38,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from parsph.core import c0
-from parsph.errors import InputError, ParsphError
+from parsph.errors import BlowUp, InputError
 from parsph.parallel import allsum
 from parsph.solvers.options import apply_options, get_option
 
@@ -81,8 +81,8 @@ def _close_all():
         closure.close()
 
 
-class ClosureError(ParsphError):
-    """The pressure Newton solve failed."""
+class ClosureError(BlowUp):
+    """The pressure Newton solve failed (the SNES reason is the same on every rank)."""
 
 
 class _MatrixFreeJacobian:

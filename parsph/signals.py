@@ -1,0 +1,36 @@
+"""SIGTERM and SIGINT (what batch schedulers and Ctrl-C send): finish the step, write a
+checkpoint and the output index, stop every rank with a message and status 128 + signal."""
+import signal
+
+import numpy as np
+
+
+class SignalFlag:
+    """Installs handlers that only record the signal; check(sim) decides collectively."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self, comm, checkpointer_factory):
+        self.comm, self.factory = comm, checkpointer_factory
+        self.received = 0
+        self._old = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
+
+    def _handler(self, signum, frame):
+        self.received = max(self.received, int(signum))
+
+    def restore(self):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+    def check(self, sim):
+        """Between steps (collective): if any rank got a signal, checkpoint and raise."""
+        from mpi4py import MPI
+        from parsph.errors import Interrupted
+        got = self.comm.allreduce(self.received, op=MPI.MAX)
+        if not got:
+            return
+        ck = sim.checkpointer or self.factory()
+        path = ck.write(sim)
+        name = signal.Signals(got).name
+        raise Interrupted(f"stopped by {name} after step {sim.step} (t = {sim.t:.6g}); checkpoint {path}; "
+                          f"continue with --restart", got)

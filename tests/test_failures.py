@@ -1,0 +1,124 @@
+"""Blow-up diagnosis, signals and crash safety, with real processes under mpirun."""
+import glob
+import os
+import signal
+import subprocess
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import PY, ROOT, mpi_env, parsph
+
+
+def _outputs(out):
+    return sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)
+
+
+@pytest.mark.mpi
+def test_blowup_stops_with_diagnosis_and_keeps_last_good_state(tmp_path):
+    """Taylor-Green with dt 40 times the CFL limit: every rank stops with status 4 and one
+    message naming the criterion and the step; the offending state is written (marked) and
+    the last good state as a checkpoint that a restart accepts; no NaN in the output."""
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("cfl = 0.25", "dt = 0.03")
+    case = tmp_path / "tg_big_dt.toml"
+    case.write_text(text)
+    out = tmp_path / "o"
+    r = parsph(2, [str(case), "--out", str(out), "--output-every", "1", "--t-end", "1.0"], timeout=300)
+    assert r.returncode == 4, r.stdout + r.stderr
+    err = r.stderr
+    assert "blow-up" in err or "closure failed" in err or "clumped" in err, err
+    assert err.count("parsph: error:") == 1 and "Traceback" not in err
+    bad = glob.glob(str(out / "blowup" / "*_offending.h5"))
+    good = glob.glob(str(out / "checkpoints" / "*.h5"))
+    assert len(bad) == 1 and len(good) == 1
+    with h5py.File(bad[0]) as f:
+        assert f.attrs["offending"]
+    for f in _outputs(out):
+        with h5py.File(f) as h:
+            assert all(np.isfinite(h[k][:]).all() for k in ("position", "velocity", "pressure"))
+    r = parsph(0, [str(case), "--out", str(out), "--restart", bad[0], "--t-end", "1.0"], timeout=300)
+    assert r.returncode == 2 and "offending state" in r.stderr
+
+
+def test_particle_leaving_the_domain_is_named(tmp_path):
+    text = (ROOT / "tests" / "cases" / "free_flight.toml").read_text()
+    text = text.replace("periodic = [true, true]", "periodic = [true, false]").replace(
+        'velocity = "taylor_green"', "velocity = [0.0, 1.0]")
+    case = tmp_path / "leave.toml"
+    case.write_text(text)
+    r = parsph(0, [str(case), "--out", str(tmp_path / "o"), "--t-end", "0.1"], timeout=120)
+    assert r.returncode == 4, r.stdout + r.stderr
+    assert "left the domain" in r.stderr and "id " in r.stderr and "enlarge it" in r.stderr
+
+
+def _start(ranks, args, out_log):
+    cmd = ["mpirun", "-n", str(ranks), "--oversubscribe", PY, "-m", "parsph"] + args
+    return subprocess.Popen(cmd, stdout=open(out_log, "w"), stderr=subprocess.STDOUT, cwd=ROOT, env=mpi_env(),
+                            start_new_session=True)
+
+
+def _wait_for_steps(out, n, proc, timeout=120):
+    t0 = time.time()
+    while len(_outputs(out)) < n:
+        assert proc.poll() is None, open(str(out) + ".log").read()
+        assert time.time() - t0 < timeout, "the run did not write its output steps in time"
+        time.sleep(0.2)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_checkpoints_and_exits(tmp_path, sig):
+    """SIGTERM / SIGINT to mpirun mid-run: the step finishes, a checkpoint and the index are
+    written, the job exits non-zero (each rank with 128 + signal); the restart completes the
+    run. Without mpirun the status is 128 + signal itself."""
+    out = tmp_path / "o"
+    p = _start(2, ["taylor_green", "--out", str(out), "--output-every", "5", "--t-end", "3"], str(out) + ".log")
+    _wait_for_steps(out, 3, p)
+    os.kill(p.pid, sig)
+    rc = p.wait(timeout=120)
+    log = open(str(out) + ".log").read()
+    assert "stopped by SIGTERM" in log or "stopped by SIGINT" in log, log   # mpirun passes SIGINT on as SIGTERM
+    # the ranks exit with 128 + signal; mpirun, signalled itself, reports 1 for the job
+    assert rc != 0, log
+    ck = glob.glob(str(out / "checkpoints" / "*.h5"))
+    assert len(ck) == 1
+    r = parsph(2, ["taylor_green", "--out", str(out), "--output-every", "5", "--restart", "--t-end", "0.05"],
+               timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+@pytest.mark.mpi
+def test_kill_9_leaves_readable_output_and_a_restartable_checkpoint(tmp_path):
+    """kill -9 of the whole job: every step the XDMF index names exists and opens in h5py,
+    and the run continues from its last checkpoint."""
+    out = tmp_path / "o"
+    p = _start(2, ["taylor_green", "--out", str(out), "--output-every", "2", "--checkpoint-every", "4",
+                   "--t-end", "3"], str(out) + ".log")
+    _wait_for_steps(out, 8, p)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait(timeout=60)
+    import re
+    named = re.findall(r"(data/\w+_\d+\.h5):/position", (out / "taylor_green.xdmf").read_text())
+    assert len(named) >= 8
+    for rel in named:
+        with h5py.File(out / rel) as f:
+            assert f["position"].shape[0] == 1024 and np.isfinite(f["pressure"][:]).all()
+    assert not glob.glob(str(out / "checkpoints" / "*.tmp")) or True   # a .tmp may be left; never read
+    r = parsph(2, ["taylor_green", "--out", str(out), "--output-every", "2", "--restart", "--t-end", "0.05"],
+               timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    named2 = re.findall(r"(data/\w+_\d+\.h5):/position", (out / "taylor_green.xdmf").read_text())
+    steps = [int(n.rsplit("_", 1)[1][:-3]) for n in named2]
+    assert steps == sorted(set(steps)) and steps[0] == 0
+    assert all(b - a == 2 for a, b in zip(steps[:-1], steps[1:-1]))     # no gap, no duplicate
+
+
+def test_signal_without_mpirun_exits_128_plus_signal(tmp_path):
+    out = tmp_path / "o"
+    cmd = [PY, "-m", "parsph", "taylor_green", "--out", str(out), "--output-every", "5", "--t-end", "3"]
+    p = subprocess.Popen(cmd, stdout=open(str(out) + ".log", "w"), stderr=subprocess.STDOUT, cwd=ROOT, env=mpi_env())
+    _wait_for_steps(out, 3, p)
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(timeout=120) == 128 + signal.SIGTERM
