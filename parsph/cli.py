@@ -26,6 +26,30 @@ examples:
 """
 
 
+# options PETSc reads without a prefix that are worth passing (logging, debugging, help)
+GLOBAL_PETSC_OPTIONS = {
+    "log_view", "log_view_memory", "log_trace", "log_all", "log_exclude", "options_left", "options_view",
+    "options_monitor", "help", "info", "malloc_debug", "malloc_dump", "malloc_test", "malloc_view",
+    "memory_view", "on_error_abort", "on_error_attach_debugger", "start_in_debugger", "no_signal_handler",
+    "fp_trap", "objects_dump", "check_pointer_intensity", "version", "history", "saws_port",
+}
+# prefixes of parsph's PETSc solvers: an option with another prefix would be silently unused
+PETSC_PREFIXES = ("pressure_",)
+
+
+def check_petsc_options(petsc_args):
+    """InputError for a PETSc option that no parsph solver and no global PETSc option reads."""
+    for a in petsc_args:
+        if not a.startswith("-") or _is_number(a):
+            continue
+        name = a.lstrip("-")
+        if name in GLOBAL_PETSC_OPTIONS or name.startswith(PETSC_PREFIXES):
+            continue
+        raise InputError(f"PETSc option {a}: no parsph solver reads it. Solver options take the prefix "
+                         f"{', '.join('-' + p for p in PETSC_PREFIXES)} (e.g. -pressure_ksp_type gmres); "
+                         f"global PETSc options allowed: {', '.join('-' + g for g in sorted(GLOBAL_PETSC_OPTIONS))}")
+
+
 def _is_number(s):
     try:
         float(s)
@@ -133,6 +157,7 @@ def _main(comm, ours, petsc_args):
     from parsph.case import find_case, list_cases, load_case
 
     args = build_parser(comm.rank).parse_args(ours)
+    check_petsc_options(petsc_args)
     if args.version:
         if comm.rank == 0:
             print(f"parsph {parsph.__version__}")
@@ -183,6 +208,11 @@ def _main(comm, ours, petsc_args):
             restart = args.restart
             if not os.path.isfile(restart):
                 raise InputError(f"--restart {restart}: no such checkpoint file")
+        from parsph.io.checkpoint import check_checkpoint
+        check_checkpoint(restart, case, comm)      # before anything is written
+    if case.closure == "C0":
+        from parsph.solvers.pressure import closure_choices
+        closure_choices(case.jacobian, case.pc_matrix)     # a bad solver option stops before any output
     _prepare_output_directory(comm, case.output_directory)
     from parsph.run import run_case
     run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)

@@ -98,12 +98,12 @@ def test_unwritable_output_directory(tmp_path):
 @pytest.mark.mpi
 def test_petsc_options_reach_the_database_and_unused_are_reported(tmp_path):
     out = tmp_path / "out"
-    r = parsph(2, ["taylor_green", "--steps", "0", "--out", str(out), "-parsph_no_such_option", "7"])
+    r = parsph(2, ["taylor_green", "--steps", "0", "--out", str(out), "-pressure_no_such_option", "7"])
     assert r.returncode == 0, r.stderr
     import json
     info = json.loads((out / "run.json").read_text())
-    assert info["petsc_options"].get("parsph_no_such_option") == "7"
-    assert "parsph_no_such_option" in r.stdout + r.stderr and "unused" in (r.stdout + r.stderr).lower()
+    assert info["petsc_options"].get("pressure_no_such_option") == "7"
+    assert "pressure_no_such_option" in r.stdout + r.stderr and "unused" in (r.stdout + r.stderr).lower()
 
 
 @pytest.mark.mpi

@@ -18,10 +18,14 @@ def read_surface(path, dim):
     import meshio
     if not os.path.isfile(path):
         raise MeshError("no such mesh file")
+    import contextlib
+    import io
     try:
-        m = meshio.read(path)
-    except Exception as exc:       # meshio raises many types for unreadable files
-        raise MeshError(f"could not be read by meshio: {exc}") from None
+        # meshio prints and calls sys.exit on some unreadable files: keep both inside
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            m = meshio.read(path)
+    except (Exception, SystemExit) as exc:       # meshio raises many types for unreadable files
+        raise MeshError(f"could not be read by meshio: {exc or type(exc).__name__}") from None
     want = "triangle" if dim == 3 else "line"
     cells = [c.data for c in m.cells if c.type == want]
     if not cells:

@@ -113,9 +113,9 @@ class Checkpointer:
         return path
 
 
-def read_checkpoint(path, case, comm):
-    """Rank-local state of a checkpoint: (rows dict of this rank's owned arrays, attrs dict,
-    same_layout). Every rank gets the same verdict; a wrong file raises InputError."""
+def check_checkpoint(path, case, comm):
+    """The checkpoint's attributes (same on every rank), or InputError: not a checkpoint,
+    another format, another case or case settings, or an offending blow-up state."""
     meta, err = None, None
     if comm.rank == 0:
         try:
@@ -135,8 +135,14 @@ def read_checkpoint(path, case, comm):
                        "only t_end and output settings may change on restart")
     err = comm.bcast(err, root=0)
     if err:
-        raise InputError(f"{path}: {err}")
-    meta = comm.bcast(meta, root=0)
+        raise InputError(f"--restart {path}: {err}")
+    return comm.bcast(meta, root=0)
+
+
+def read_checkpoint(path, case, comm):
+    """Rank-local state of a checkpoint: (rows dict of this rank's owned arrays, attrs dict,
+    same_layout). Every rank gets the same verdict; a wrong file raises InputError."""
+    meta = check_checkpoint(path, case, comm)
     counts = np.asarray(meta["rank_counts"])
     same = len(counts) == comm.size
     starts = np.concatenate([[0], np.cumsum(counts)])

@@ -81,6 +81,20 @@ def _close_all():
         closure.close()
 
 
+def closure_choices(jacobian="matrix_free", pc_matrix="auto"):
+    """(jacobian, pc_matrix) after the options database (-pressure_jacobian,
+    -pressure_pc_matrix) overrides the case's; InputError for a value not allowed."""
+    jac = get_option(PREFIX, "jacobian", jacobian)
+    if jac not in ("assembled", "matrix_free"):
+        raise InputError(f"-pressure_jacobian {jac}: allowed: assembled, matrix_free")
+    pcm = get_option(PREFIX, "pc_matrix", pc_matrix)
+    if pcm == "auto":
+        pcm = "full" if jac == "assembled" else "pairs"
+    if pcm not in ("full", "pairs"):
+        raise InputError(f"-pressure_pc_matrix {pcm}: allowed: full, pairs")
+    return jac, pcm
+
+
 class ClosureError(BlowUp):
     """The pressure Newton solve failed (the SNES reason is the same on every rank)."""
 
@@ -117,15 +131,7 @@ class PressureClosure:
                  options=None):
         self.comm, self.c, self.rho0, self.pb = comm, float(c), float(rho0), float(background_pressure)
         apply_options(PREFIX, dict(DEFAULTS, **(options or {})))
-        self.jacobian = get_option(PREFIX, "jacobian", jacobian)
-        if self.jacobian not in ("assembled", "matrix_free"):
-            raise InputError(f"-pressure_jacobian {self.jacobian}: allowed: assembled, matrix_free")
-        pcm = get_option(PREFIX, "pc_matrix", pc_matrix)
-        if pcm == "auto":
-            pcm = "full" if self.jacobian == "assembled" else "pairs"
-        if pcm not in ("full", "pairs"):
-            raise InputError(f"-pressure_pc_matrix {pcm}: allowed: full, pairs")
-        self.pc_matrix = pcm
+        self.jacobian, self.pc_matrix = closure_choices(jacobian, pc_matrix)
         self.last = {}
         self.snes = None
         _LIVE.append(self)

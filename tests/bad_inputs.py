@@ -1,0 +1,98 @@
+"""The malformed inputs of the bad-input suite (tests/test_bad_inputs.py runs each through
+the real command line, as its own process, on 1 and 2 ranks).
+
+make_inputs(work, checkpoint) writes the files the inputs need into `work` and returns
+[(name, argv, fragments)]: argv for `python -m parsph`, fragments that the one error message
+must contain. Every name is listed in docs/errors.md.
+"""
+import pathlib
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+BASE = (ROOT / "cases" / "taylor_green.toml").read_text()
+WEDGE = (ROOT / "cases" / "dam_break_wedge_2d.toml").read_text()
+MESH = ROOT / "cases" / "meshes" / "wedge_2d.vtk"
+
+
+def make_inputs(work, checkpoint):
+    work = pathlib.Path(work)
+    work.mkdir(parents=True, exist_ok=True)
+
+    def case(name, text):
+        p = work / f"{name}.toml"
+        p.write_text(text)
+        return str(p)
+
+    def wedge(name, mesh_line):
+        return case(name, WEDGE.replace('file = "meshes/wedge_2d.vtk"', mesh_line))
+
+    (work / "garbage.vtk").write_text("# vtk DataFile Version 4.2\nnonsense\n")
+    import meshio
+    import numpy as np
+    pts = np.array([[1.3, 0.0, 0.0], [1.9, 0.0, 0.0], [1.9, 0.3, 0.0]])
+    meshio.write(work / "open.vtk", meshio.Mesh(pts, [("line", np.array([[0, 1], [1, 2]]))]), binary=False)
+    (work / "not_a_checkpoint.h5").write_text("plain text")
+    (work / "not_a_dir").write_text("")
+
+    inputs = [
+        ("broken TOML", [case("broken", BASE.replace("[physics]", "[physics"))], ["is not valid TOML"]),
+        ("unknown key", [case("unknown_key", BASE.replace("rho0 = 1.0", "rho0 = 1.0\nrh0 = 2.0"))],
+         ["[physics.rh0]", "unknown key"]),
+        ("unknown section", [case("unknown_section", BASE + "\n[gravity]\ng = 9.8\n")], ["unknown section [gravity]"]),
+        ("wrong type", [case("wrong_type", BASE.replace("c = 10.0", 'c = "fast"'))], ["[physics.c]", "a number > 0"]),
+        ("negative spacing", [case("neg_spacing", BASE.replace("spacing = 0.03125", "spacing = -0.1"))],
+         ["[particles.spacing]", "> 0"]),
+        ("zero spacing", [case("zero_spacing", BASE.replace("spacing = 0.03125", "spacing = 0.0"))],
+         ["[particles.spacing]", "> 0"]),
+        ("support smaller than the spacing", [case("small_support", BASE.replace("support = 3.0", "support = 0.5"))],
+         ["[kernel.support]", "> 1"]),
+        ("c <= 0", [case("c_zero", BASE.replace("c = 10.0", "c = 0.0"))], ["[physics.c]", "> 0"]),
+        ("dt <= 0", [case("dt_zero", BASE.replace("cfl = 0.25", "dt = -0.001"))], ["[time.dt]", "> 0"]),
+        ("t_end shorter than dt", [case("t_short", BASE.replace("cfl = 0.25", "dt = 1.0").replace("t_end = 3.0", "t_end = 0.5"))],
+         ["[time.t_end]", "shorter than one time step"]),
+        ("particles outside the box", [case("outside", BASE.replace("upper = [0.5, 0.5]\nvelocity", "upper = [0.9, 0.5]\nvelocity"))],
+         ["[fluid#1]", "outside the domain"]),
+        ("overlapping fluid blocks", [case("overlap", BASE + '\n[[fluid]]\nlower = [0.0, 0.0]\nupper = [0.25, 0.25]\n')],
+         ["[fluid#2]", "overlaps fluid#1"]),
+        ("empty scene", [case("empty", BASE.replace("[[fluid]]", "[unused]").replace("[unused]", "#", 1))],
+         ["[fluid]", "empty"]),
+        ("missing required key", [case("missing_c", BASE.replace("c = 10.0", ""))], ["[physics.c]", "missing (required)"]),
+        ("unknown choice", [case("bad_kernel", BASE.replace('name = "wendland_c2"', 'name = "cubic"'))],
+         ["[kernel.name]", "wendland_c2"]),
+        ("vector of the wrong length", [case("vec_len", BASE.replace("lower = [-0.5, -0.5]\nupper = [0.5, 0.5]\nperiodic",
+                                                                     "lower = [-0.5, -0.5, 0.0]\nupper = [0.5, 0.5]\nperiodic"))],
+         ["[domain.lower]", "has 3 components", "dimension = 2"]),
+        ("spacing does not tile a periodic axis", [case("tile", BASE.replace("spacing = 0.03125", "spacing = 0.03"))],
+         ["[particles.spacing]", "does not tile periodic axis"]),
+        ("hydrostatic pressure without gravity", [case("hydro", BASE.replace('pressure = "taylor_green"', 'pressure = "hydrostatic"'))],
+         ["[fluid#1.pressure]", "needs [physics] gravity"]),
+        ("shifting with the midpoint integrator",
+         [case("shift_mid", (BASE + "\n[shifting]\ncoefficient = 2.0\n").replace("[time]", '[time]\nintegrator = "midpoint"'))],
+         ["[shifting.coefficient]", "leapfrog"]),
+        ("free-surface threshold at or above d", [case("thresh", BASE + "\n[free_surface]\ndetect = true\nthreshold = 2.5\n")],
+         ["[free_surface.threshold]", "below the bulk value"]),
+        ("mesh file that does not exist", [wedge("mesh_missing", 'file = "nowhere.stl"')],
+         ["[wall_mesh#1.file]", "no such mesh file"]),
+        ("mesh file that does not parse", [wedge("mesh_garbage", f'file = "{work / "garbage.vtk"}"')],
+         ["[wall_mesh#1.file]", "could not be read"]),
+        ("mesh that is not closed", [wedge("mesh_open", f'file = "{work / "open.vtk"}"')],
+         ["[wall_mesh#1.file]", "not a closed polygon"]),
+        ("unknown case name", ["no_such_case"], ["unknown case 'no_such_case'"]),
+        ("case file that does not exist", [str(work / "nope.toml")], ["no such case file"]),
+        ("unknown command-line option", ["taylor_green", "--frobnicate"], ["unrecognized arguments: --frobnicate"]),
+        ("conflicting CLI options", ["taylor_green", "--steps", "3", "--t-end", "1"], ["not allowed with"]),
+        ("negative --steps", ["taylor_green", "--steps", "-1"], ["--steps -1"]),
+        ("non-positive --t-end", ["taylor_green", "--t-end", "0"], ["--t-end 0.0", "> 0"]),
+        ("--output-every 0", ["taylor_green", "--output-every", "0"], ["--output-every 0"]),
+        ("--checkpoint-every 0", ["taylor_green", "--checkpoint-every", "0"], ["--checkpoint-every 0"]),
+        ("unknown PETSc option prefix", ["taylor_green", "-presure_ksp_type", "cg"], ["-presure_ksp_type", "-pressure_"]),
+        ("bad closure option value", ["taylor_green", "--steps", "1", "-pressure_jacobian", "dense"],
+         ["-pressure_jacobian dense", "allowed"]),
+        ("restart without a checkpoint", ["gresho", "--restart"], ["no checkpoint of case \"gresho\""]),
+        ("restart file that does not exist", ["gresho", "--restart", str(work / "none.h5")], ["no such checkpoint file"]),
+        ("restart file that is not a checkpoint", ["gresho", "--restart", str(work / "not_a_checkpoint.h5")],
+         ["cannot be read as a parsph checkpoint"]),
+        ("restart file from another case", ["gresho", "--restart", str(checkpoint)], ["belongs to another case"]),
+        ("unwritable output directory", ["taylor_green", "--steps", "1", "--out", str(work / "not_a_dir" / "out")],
+         ["not writable"]),
+    ]
+    return inputs

@@ -1,0 +1,51 @@
+"""The bad-input suite: every malformed input (tests/bad_inputs.py) gives one clear message
+(naming the file and key where there is one, and what is allowed), exit status 2, no
+traceback and no output, through the real command line on 1 and 2 ranks; each is listed in
+docs/errors.md."""
+import concurrent.futures
+
+import pytest
+
+from conftest import ROOT, parsph
+from bad_inputs import make_inputs
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    work = tmp_path_factory.mktemp("bad")
+    r = parsph(0, ["taylor_green", "--steps", "1", "--checkpoint-every", "1", "--out", str(work / "tg")])
+    assert r.returncode == 0, r.stdout + r.stderr
+    ckpt = next((work / "tg" / "checkpoints").glob("*.h5"))
+    return work, make_inputs(work / "files", ckpt)
+
+
+def test_at_least_25_inputs(inputs):
+    assert len(inputs[1]) >= 25
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("ranks", [0, 2])      # 0: one process without mpirun
+def test_each_bad_input_fails_cleanly(inputs, ranks):
+    work, rows = inputs
+
+    def one(k):
+        name, argv, fragments = rows[k]
+        out = work / f"out_{ranks}_{k}"
+        full = argv if "--out" in argv else argv + ["--out", str(out)]
+        r = parsph(ranks, full, timeout=60)
+        msg = r.stderr
+        ok = (r.returncode == 2 and msg.count("parsph: error:") == 1 and "Traceback" not in msg + r.stdout
+              and all(f in msg for f in fragments) and not out.exists())
+        if ok and argv[0].endswith(".toml") and name != "case file that does not exist":
+            ok = argv[0] in msg          # a case-file error names its file
+        return None if ok else (name, r.returncode, msg[-500:], out.exists())
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+        problems = [p for p in pool.map(one, range(len(rows))) if p]
+    assert not problems, problems
+
+
+def test_every_bad_input_is_listed_in_errors_md(inputs):
+    text = (ROOT / "docs" / "errors.md").read_text()
+    missing = [name for name, _, _ in inputs[1] if f"| {name} |" not in text]
+    assert not missing, missing
