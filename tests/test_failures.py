@@ -97,15 +97,27 @@ def test_kill_9_leaves_readable_output_and_a_restartable_checkpoint(tmp_path):
     p = _start(2, ["taylor_green", "--out", str(out), "--output-every", "2", "--checkpoint-every", "4",
                    "--t-end", "3"], str(out) + ".log")
     _wait_for_steps(out, 8, p)
-    os.killpg(p.pid, signal.SIGKILL)
+    # every process of the job (mpirun and the ranks, which OpenMPI puts in their own
+    # process groups) carries the output path on its command line
+    subprocess.run(["pkill", "-9", "-f", str(out)])
     p.wait(timeout=60)
+    time.sleep(0.5)
     import re
     named = re.findall(r"(data/\w+_\d+\.h5):/position", (out / "taylor_green.xdmf").read_text())
     assert len(named) >= 8
     for rel in named:
         with h5py.File(out / rel) as f:
             assert f["position"].shape[0] == 1024 and np.isfinite(f["pressure"][:]).all()
-    assert not glob.glob(str(out / "checkpoints" / "*.tmp")) or True   # a .tmp may be left; never read
+    import shutil
+    pv = shutil.which("pvpython")
+    if pv:            # ParaView opens what the killed run left, every named step
+        from conftest import run
+        from test_output import PV_SCRIPT
+        script = tmp_path / "pv.py"
+        script.write_text(PV_SCRIPT)
+        rp = run([pv, str(script), str(out / "taylor_green.xdmf")], timeout=120)
+        assert rp.returncode == 0, rp.stdout + rp.stderr
+        assert len([ln for ln in rp.stdout.splitlines() if ln.startswith("STEP")]) == len(named)
     r = parsph(2, ["taylor_green", "--out", str(out), "--output-every", "2", "--restart", "--t-end", "0.05"],
                timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
