@@ -12,6 +12,7 @@ import numpy as np
 
 from parsph.parallel import allsum
 from parsph.particles import KIND_WALL, Particles
+from parsph.profiling import phase
 
 
 def solver_text(model):
@@ -139,6 +140,10 @@ class Simulation:
     # -- decomposition ----------------------------------------------------------------
     def _redistribute(self, migrate=True):
         """Migrate owned particles to their boxes (optional) and rebuild the ghosts."""
+        with phase("redistribute"):
+            self._redistribute_now(migrate)
+
+    def _redistribute_now(self, migrate):
         p = self.particles
         owned = self.dist.migrate(p.owned()) if migrate else {k: v.copy() for k, v in p.owned().items()}
         n_own = len(owned["id"])
@@ -151,8 +156,9 @@ class Simulation:
         return self.model.evaluate(self.particles, self.halo, step)
 
     def _write(self):
-        for w in self.writers:
-            w.write(self.particles, self.step, self.t)
+        with phase("output"):
+            for w in self.writers:
+                w.write(self.particles, self.step, self.t)
 
     def done(self):
         if self.n_steps is not None:
@@ -224,7 +230,8 @@ class Simulation:
             if self.step % self.output_every == 0 or self.done():
                 self._write()
             if self.checkpointer is not None:
-                self.checkpointer(self)       # after the step's output: it names it as written
+                with phase("checkpoint"):
+                    self.checkpointer(self)   # after the step's output: it names it as written
         if self.progress:
             self.progress.summary(self)
         return self

@@ -129,3 +129,11 @@ def test_bad_closure_option_exits_2(tmp_path):
     r = parsph(2, ["taylor_green", "--steps", "1", "--out", str(tmp_path / "o"), "-pressure_jacobian", "dense"])
     assert r.returncode == 2 and "-pressure_jacobian dense: allowed: assembled, matrix_free" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_log_view_breaks_the_step_into_phases(tmp_path):
+    r = parsph(0, ["hydrostatic", "--steps", "3", "--out", str(tmp_path / "o"), "-log_view"], timeout=120)
+    assert r.returncode == 0, r.stderr
+    for ev in ("parsph:pairs", "parsph:density", "parsph:surface", "parsph:closure", "parsph:forces",
+               "parsph:redistribute", "parsph:output", "SNESSolve"):
+        assert ev in r.stdout, ev

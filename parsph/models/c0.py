@@ -8,6 +8,7 @@ from parsph.core.neighbours import find_pairs
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, no_slip_wall_velocity
 from parsph.parallel import allsum
 from parsph.particles import KIND_FLUID
+from parsph.profiling import phase
 from parsph.solvers.pressure import PressureClosure
 
 
@@ -158,24 +159,46 @@ class C0Model:
     def evaluate(self, particles, halo, step):
         n, p = particles.n_owned, particles
         self._check_state(p, step)
-        pairs = find_pairs(p.position, n, self.h)
-        pk = c0.kernel_on_pairs(pairs, self.kernel, self.h, self.dim)
-        p.density[:n] = c0.density(pairs, pk, p.mass)
-        halo.update(p.density)
+        with phase("pairs"):
+            pairs = find_pairs(p.position, n, self.h)
+            pk = c0.kernel_on_pairs(pairs, self.kernel, self.h, self.dim)
+        with phase("density"):
+            p.density[:n] = c0.density(pairs, pk, p.mass)
+            halo.update(p.density)
         fluid = p.kind[:n] == KIND_FLUID
+        with phase("surface"):
+            self._surface(pairs, pk, p, fluid)
+        self._closure_and_forces(pairs, pk, p, halo, step, fluid)
+
+    def _surface(self, pairs, pk, p, fluid):
+        n = p.n_owned
         if self.free_surface:
             divr = divergence_of_position(pairs, pk, p.mass, p.density)
             # walls keep their dry flag (1: p = 0 row) from the previous step: the warm start
             # of the active set
             p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width),
                                      p.surface[:n] if self.dry_walls else 0.0)
+
+    def _closure_and_forces(self, pairs, pk, p, halo, step, fluid):
+        n = p.n_owned
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
                              np.full(n, 1.0 / self.n_lattice), rescale=n_dirichlet == 0)   # m / rho_lattice
-        passes = self._solve_closure(pairs, pk, p, halo, V0, step,
-                                     surface if (n_dirichlet or self.dry_walls) else None, ~fluid)
+        with phase("closure"):
+            passes = self._solve_closure(pairs, pk, p, halo, V0, step,
+                                         surface if (n_dirichlet or self.dry_walls) else None, ~fluid)
+        with phase("forces"):
+            U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet)
+        self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs), closure_solves=passes,
+                                newton_its=self._effort[0], ksp_its=self._effort[1],
+                                surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
+                                if self.free_surface else 0)
+
+    def _forces(self, pairs, pk, p, halo, fluid, V0, n_dirichlet):
+        """Accelerations of the owned particles at the solved pressures; returns U (J)."""
+        n = p.n_owned
         # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
         p.pressure[:] = self.closure.p_full
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
@@ -210,10 +233,7 @@ class C0Model:
             U += allsum(self.comm, boundary.repulsion_energy(pairs, p.kind, p.mass, *self.repulsion))
         if self.gravity is not None:
             U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
-        self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs), closure_solves=passes,
-                                newton_its=self._effort[0], ksp_its=self._effort[1],
-                                surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
-                                if self.free_surface else 0)
+        return U
 
     def _solve_closure(self, pairs, pk, p, halo, V0, step, surface, wall):
         """The closure; with dry walls, an active set on the wall rows (walls resist
