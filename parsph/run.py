@@ -54,14 +54,13 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     progress = Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout)
     timestep = FixedStep(case.dt) if case.dt else CFLStep(case.spacing, case.c, case.cfl, case.cfl_force)
     diag = Diagnostics(comm, out)
-    callbacks = [diag]
     ckpt = None
     if case.checkpoint_every or case.checkpoint_minutes:
         ckpt = Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
                             keep=case.checkpoint_keep)
     sim = Simulation(comm, dist, particles, model, timestep, n_global, t_end=case.t_end, n_steps=n_steps,
                      integrator=case.integrator, writers=[writer], output_every=case.output_every,
-                     callbacks=callbacks, progress=progress,
+                     callbacks=[diag], progress=progress,
                      on_start=[diag.resume if state is not None else diag.start])
     if state is not None:
         sim.restore(*state)

@@ -135,7 +135,8 @@ class Simulation:
         self.on_blowup = None         # f(sim, exc, last_good_snapshot) -> text appended to the message
         self.signals = None           # a SignalFlag: checked collectively before each step
         self.max_volume_error = 1e-6
-        self.dt_floor = 0.0           # s; run.py sets 1e-6 of the first step's dt
+        self.dt_floor = 0.0           # s; run.py sets 1e-6 of the acoustic step cfl dx / c
+        self._restored = False        # restore() was called: run() continues, re-evaluates nothing
 
     # -- decomposition ----------------------------------------------------------------
     def _redistribute(self, migrate=True):
@@ -191,7 +192,7 @@ class Simulation:
 
     def run(self):
         """Run to the end (from a restored checkpoint if restore() was called); returns self."""
-        if getattr(self, "_restored", False):
+        if self._restored:
             # positions already wrapped: migrating again would re-round them (not bitwise)
             self._redistribute(migrate=False)
         else:
@@ -202,7 +203,7 @@ class Simulation:
             fn(self)
         if self.progress:
             self.progress.start(self)
-        if not getattr(self, "_restored", False):
+        if not self._restored:
             self._write()
         from parsph.errors import BlowUp
         while not self.done():
@@ -277,7 +278,7 @@ class Simulation:
         (each iteration one evaluation, closure included), without migration: ghosts are
         rebuilt from the moved owned particles, and particles migrate once at the end.
         """
-        from parsph.errors import BlowUp as ParsphError
+        from parsph.errors import BlowUp
         from parsph.parallel import allmax
         p, n = self.particles, self.particles.n_owned
         x0, v0 = p.position[:n].copy(), p.velocity[:n].copy()
@@ -297,7 +298,7 @@ class Simulation:
             if change <= self.midpoint_tol * max(scale, 1e-300):
                 break
         else:
-            raise ParsphError(f"implicit midpoint did not converge at step {self.step + 1} in "
+            raise BlowUp(f"implicit midpoint did not converge at step {self.step + 1} in "
                               f"{self.midpoint_max_it} iterations (change {change:.2e}); reduce dt")
         self.inner_iterations = it
         p.position[:n] = x0 + dt * vm * mobile

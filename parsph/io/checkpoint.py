@@ -62,7 +62,6 @@ class Checkpointer:
         self.every, self.minutes, self.keep = every, minutes, int(keep)
         self.directory = checkpoint_dir(case.output_directory)
         self._last = time.monotonic()
-        self.written = []
         if comm.rank == 0:
             os.makedirs(self.directory, exist_ok=True)
 
@@ -83,7 +82,7 @@ class Checkpointer:
         """Write a Simulation.snapshot() (collective); returns the path (same on every rank)."""
         rows = snap["rows"]
         parts = self.comm.gather(rows, root=0)
-        writers = [snap["output_steps"]]
+        output_steps = snap["output_steps"][0] if snap["output_steps"] else []   # the particle writer's
         if path is None:
             path = os.path.join(self.directory, f"{self.case.name}_{snap['step']:08d}.h5")
         if self.comm.rank == 0:
@@ -94,7 +93,7 @@ class Checkpointer:
                                t=float(snap["t"]), dt=float(snap["dt"]), n_ranks=self.comm.size, dim=dim,
                                case_name=self.case.name, fingerprint=case_fingerprint(self.case),
                                case=json.dumps(self.case.to_dict(), default=str),
-                               output_steps=json.dumps(writers[0][0] if writers[0] else []), offending=False)
+                               output_steps=json.dumps(output_steps), offending=False)
                 for k, v in (extra_attrs or {}).items():
                     f.attrs[k] = v
                 f.create_dataset("rank_counts", data=np.array([len(r["id"]) for r in parts], np.int64))
@@ -104,7 +103,6 @@ class Checkpointer:
                 os.fsync(f.id.get_vfd_handle())
             os.replace(tmp, path)
             if os.path.dirname(path) == self.directory:
-                self.written.append(path)
                 done = list_checkpoints(self.case.output_directory, self.case.name)
                 for _, old in done[:-self.keep] if self.keep > 0 else []:
                     os.remove(old)

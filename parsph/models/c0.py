@@ -124,10 +124,10 @@ class C0Model:
         self.surface_width = case.surface_width
         # walls that may not pull: only where p = 0 at a free surface fixes the pressure level
         # (in a closed box the level is a gauge and a negative wall pressure means nothing)
-        self.dry_walls = case.free_surface and len(case.walls) > 0 and not case.wall_tension
+        self.has_walls = len(case.walls) > 0
+        self.dry_walls = case.free_surface and self.has_walls and not case.wall_tension
         self.max_active_set_passes = 8
         self.targets = case.targets
-        self.has_walls = len(case.walls) > 0
         # (D, r0) of the fluid-wall repulsion, or None: nothing computed without walls
         self.repulsion = ((case.wall_repulsion * case.c ** 2, case.wall_repulsion_radius * case.spacing)
                           if self.has_walls and case.wall_repulsion > 0 else None)
@@ -144,16 +144,16 @@ class C0Model:
         """Collective sanity check before the pair search: finite positions, and no
         clumping (the density of the previous evaluation, carried by the particles)."""
         from mpi4py import MPI
-        from parsph.errors import BlowUp as ParsphError
+        from parsph.errors import BlowUp
         n = p.n_owned
         local = np.array([0.0 if np.all(np.isfinite(p.position[:n])) else 1.0,
                           (p.density[:n].max() / self.rho0) if n else 0.0])
         flags = np.empty(2)
         self.comm.Allreduce(local, flags, op=MPI.MAX)
         if flags[0]:
-            raise ParsphError(f"non-finite particle positions at step {step}: the run has blown up")
+            raise BlowUp(f"non-finite particle positions at step {step}: the run has blown up")
         if flags[1] > self.max_density_ratio:
-            raise ParsphError(f"particles clumped at step {step}: a kernel density {flags[1]:.1f} times rho0; "
+            raise BlowUp(f"particles clumped at step {step}: a kernel density {flags[1]:.1f} times rho0; "
                               "the flow has become unstable (see docs/validation.md)")
 
     def evaluate(self, particles, halo, step):
