@@ -13,6 +13,19 @@ def taylor_green_pressure(x, rho0=1.0):
     return rho0 * (np.cos(4 * np.pi * x[:, 0]) + np.cos(4 * np.pi * x[:, 1])) / 4
 
 
+def taylor_green_3d_velocity(x):
+    """The 3D Taylor-Green vortex (Brachet et al. 1983) on the periodic unit cube:
+    u = sin X cos Y cos Z, v = -cos X sin Y cos Z, w = 0 with X = 2 pi x... (m/s)."""
+    X, Y, Z = (2 * np.pi * x[:, k] for k in range(3))
+    return np.stack([np.sin(X) * np.cos(Y) * np.cos(Z), -np.cos(X) * np.sin(Y) * np.cos(Z), np.zeros(len(x))], axis=1)
+
+
+def taylor_green_3d_pressure(x, rho0=1.0):
+    """Its pressure at t = 0: rho0 (cos 2X + cos 2Y)(cos 2Z + 2) / 16 (Pa)."""
+    X, Y, Z = (2 * np.pi * x[:, k] for k in range(3))
+    return rho0 * (np.cos(2 * X) + np.cos(2 * Y)) * (np.cos(2 * Z) + 2) / 16
+
+
 def gresho_velocity(x):
     """Gresho vortex about the origin: u_theta = 5r, 2 - 5r, 0 for r < 0.2, < 0.4, beyond."""
     r = np.hypot(x[:, 0], x[:, 1])
@@ -42,9 +55,10 @@ def elliptic_drop_pressure(x, rho0=1.0):
 
 
 VELOCITY = {"zero": lambda x: np.zeros_like(x), "taylor_green": taylor_green_velocity, "gresho": gresho_velocity,
-            "elliptic_drop": elliptic_drop_velocity}
+            "elliptic_drop": elliptic_drop_velocity, "taylor_green_3d": taylor_green_3d_velocity}
 PRESSURE = {"zero": lambda x, rho0=1.0: np.zeros(len(x)), "taylor_green": taylor_green_pressure,
-            "gresho": gresho_pressure, "elliptic_drop": elliptic_drop_pressure}
+            "gresho": gresho_pressure, "elliptic_drop": elliptic_drop_pressure,
+            "taylor_green_3d": taylor_green_3d_pressure}
 
 
 def velocity_field(spec, x):

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from parsph.parallel import allsum
+from parsph.parallel import allmax, allsum
 from parsph.particles import KIND_WALL, Particles
 from parsph.profiling import phase
 
@@ -32,12 +32,13 @@ class Progress:
     verbose: bool = False
     out: object = None
     _t0: float = field(default=0.0, init=False)
+    _step0: int = field(default=0, init=False)     # first step of this process (a restart's)
 
     def _print(self, msg):
         print(msg, file=self.out, flush=True)
 
     def start(self, sim):
-        self._t0 = time.perf_counter()
+        self._t0, self._step0 = time.perf_counter(), sim.step
         if self.comm.rank == 0 and solver_text(sim.model):
             self._print(f"step {0:>7d}/{sim.expected_steps()}  t=0 (initial closure){solver_text(sim.model)}")
         if self.verbose:
@@ -50,20 +51,40 @@ class Progress:
         if sim.step % self.every and not sim.done():
             return
         wall = time.perf_counter() - self._t0
-        rate = sim.n_global * sim.step / wall if wall > 0 else float("nan")
+        done = sim.step - self._step0
+        rate = sim.n_global * done / wall if wall > 0 else float("nan")
         total = sim.expected_steps()
-        eta = wall / sim.step * max(total - sim.step, 0) if sim.step else float("nan")
+        eta = wall / done * max(total - sim.step, 0) if done else float("nan")
         if self.comm.rank == 0:
             self._print(f"step {sim.step:>7d}/{total}  t={sim.t:.6g}  dt={sim.dt:.4g}  "
                         f"wall={wall:.2f}s  {rate:.3g} particle-steps/s  ETA {eta:.1f}s{solver_text(sim.model)}")
 
     def summary(self, sim):
+        """The closing lines: speed, and the layout's cost (collective)."""
+        import resource
         wall = time.perf_counter() - self._t0
-        rate = sim.n_global * sim.step / wall if wall > 0 and sim.step else 0.0
+        done = sim.step - self._step0
+        rate = sim.n_global * done / wall if wall > 0 and done else 0.0
+        p = sim.particles
+        # ru_maxrss is in KiB on Linux
+        traffic = sim.halo_traffic + ((sim.halo.updates, sim.halo.bytes_sent) if sim.halo is not None else 0)
+        local = np.array([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+                          (p.n - p.n_owned) / max(p.n_owned, 1), traffic[1] / max(done, 1) / 1024.0,
+                          traffic[0] / max(done, 1)])
+        peak = np.empty(4)
+        self.comm.Allreduce(local, peak, op=_mpi_max())
         if self.comm.rank == 0:
             self._print(f"done: {sim.step} steps to t={sim.t:.6g}, {sim.n_global} particles on "
                         f"{self.comm.size} rank(s), {wall:.2f}s wall, {rate:.3g} particle-steps/s "
                         f"({rate / self.comm.size:.3g} per rank)")
+            self._print(f"layout: {sim.rebuilds} neighbour rebuilds in {done} steps, ghost/owned {peak[1]:.3f} "
+                        f"(max over ranks), peak memory {peak[0]:.0f} MB per rank (max), halo "
+                        f"{peak[3]:.1f} updates and {peak[2]:.1f} KiB sent per step per rank (max)")
+
+
+def _mpi_max():
+    from mpi4py import MPI
+    return MPI.MAX
 
 
 class FixedStep:
@@ -137,12 +158,44 @@ class Simulation:
         self.max_volume_error = 1e-6
         self.dt_floor = 0.0           # s; run.py sets 1e-6 of the acoustic step cfl dx / c
         self._restored = False        # restore() was called: run() continues, re-evaluates nothing
+        # Verlet skin: owned positions when the ghosts were last built; _rebuild forces the
+        # next redistribution to build them anew (after a checkpoint, so that a restart,
+        # which must build them, continues bitwise)
+        self._x_built, self._rebuild, self.rebuilds = None, True, 0
+        self.halo_traffic = np.zeros(2)   # halo updates and bytes sent, of the halos before this one
 
     # -- decomposition ----------------------------------------------------------------
     def _redistribute(self, migrate=True):
-        """Migrate owned particles to their boxes (optional) and rebuild the ghosts."""
+        """Migrate owned particles to their boxes (optional) and rebuild the ghosts; or,
+        while the model's Verlet skin allows it, keep the owners and the ghost list and
+        only refresh the ghost rows from their owners."""
         with phase("redistribute"):
-            self._redistribute_now(migrate)
+            if self._ghosts_still_valid():
+                self._refresh_ghosts()
+            else:
+                if self.halo is not None:
+                    self.halo_traffic += (self.halo.updates, self.halo.bytes_sent)
+                self._redistribute_now(migrate)
+                self._x_built = self.particles.position[:self.particles.n_owned].copy()
+                self._rebuild = False
+                self.rebuilds += 1
+
+    def _ghosts_still_valid(self):
+        """True (on every rank) if no particle has moved half the skin since the ghosts and
+        the model's candidate pairs were found: every pair now closer than the support was
+        then closer than support + skin. Collective unless the answer is no everywhere."""
+        skin = getattr(self.model, "skin", 0.0)
+        if skin <= 0 or self.halo is None or self._rebuild:      # the same on every rank
+            return False
+        n = self.particles.n_owned
+        moved = allmax(self.comm, np.sqrt(((self.particles.position[:n] - self._x_built) ** 2).sum(axis=1)))
+        return 2.0 * moved < skin
+
+    def _refresh_ghosts(self):
+        p = self.particles
+        for k in Particles.ARRAYS:
+            if k != "id":
+                self.halo.update(getattr(p, k), shift=(k == "position"))
 
     def _redistribute_now(self, migrate):
         p = self.particles
@@ -189,12 +242,14 @@ class Simulation:
             shift.grad_c, shift.grad_v = data["shift_grad_c"], data["shift_grad_v"]
         self.step, self.t, self.dt = int(meta["step"]), float(meta["t"]), float(meta["dt"])
         self._restored = True
+        self._rebuild = True
 
     def run(self):
         """Run to the end (from a restored checkpoint if restore() was called); returns self."""
         if self._restored:
             # positions already wrapped: migrating again would re-round them (not bitwise)
             self._redistribute(migrate=False)
+            self._rebuild = True    # as the interrupted run did after writing the checkpoint
         else:
             self._redistribute()
             self._evaluate(self.step)
@@ -232,7 +287,8 @@ class Simulation:
                 self._write()
             if self.checkpointer is not None:
                 with phase("checkpoint"):
-                    self.checkpointer(self)   # after the step's output: it names it as written
+                    # after the step's output: it names it as written
+                    self._rebuild = self.checkpointer(self) or self._rebuild
         if self.progress:
             self.progress.summary(self)
         return self

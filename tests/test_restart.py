@@ -29,9 +29,11 @@ def _xdmf_files(out, name):
 @pytest.mark.parametrize("ranks", [1, 2])
 @pytest.mark.parametrize("case", ["taylor_green", "dam_break_2d"])
 def test_restart_is_bitwise_identical(tmp_path, ranks, case):
-    """Run A: 30 steps. Run B: 15 steps with a checkpoint, then --restart to step 30. The
-    final HDF5 datasets are equal byte for byte; B's XDMF index names steps 0, 10, 15, 20,
-    30 once each, and every file it names exists."""
+    """Run A: 30 steps, writing a checkpoint at step 15 as it goes. Run B: 15 steps with
+    that checkpoint, then --restart to step 30. The final HDF5 datasets are equal byte for
+    byte; B's XDMF index names steps 0, 10, 15, 20, 30 once each, and every file it names
+    exists. (A writes the checkpoint too because a checkpoint forces a neighbour rebuild
+    and an AMG set-up at the next step, which the restart repeats.)"""
     extra = ["--output-every", "10"]
     if case == "dam_break_2d":     # walls, free surface, dry walls, repulsion: every carried state
         text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
@@ -39,7 +41,7 @@ def test_restart_is_bitwise_identical(tmp_path, ranks, case):
         (tmp_path / "db.toml").write_text(text)
         case = str(tmp_path / "db.toml")
     a, b = tmp_path / "a", tmp_path / "b"
-    r = parsph(ranks, [case, "--steps", "30", "--out", str(a)] + extra, timeout=600)
+    r = parsph(ranks, [case, "--steps", "30", "--checkpoint-every", "15", "--out", str(a)] + extra, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     r = parsph(ranks, [case, "--steps", "15", "--checkpoint-every", "15", "--out", str(b)] + extra, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -60,6 +60,7 @@ class Case:
     kernel: str
     support: float            # multiple of spacing
     support_radius: float     # length units: support * spacing
+    skin: float               # Verlet skin, length units (skin * spacing)
     closure: str
     targets: str
     background_pressure: float
@@ -345,6 +346,8 @@ def load_case(path):
         for name in ("velocity", "pressure"):
             if lab.startswith("fluid") and b[name] in ("taylor_green", "gresho", "elliptic_drop") and dim != 2:
                 raise CaseError(file, f"{lab}.{name}", f"= \"{b[name]}\" is a 2D field; the case has dimension = {dim}")
+            if lab.startswith("fluid") and b[name] == "taylor_green_3d" and dim != 3:
+                raise CaseError(file, f"{lab}.{name}", f"= \"{b[name]}\" is a 3D field; the case has dimension = {dim}")
         for olab, o in labelled[:i]:
             overlap = all(min(b["upper"][a], o["upper"][a]) - max(b["lower"][a], o["lower"][a]) > 1e-9 * dx
                           for a in range(dim))
@@ -381,6 +384,7 @@ def load_case(path):
                     for b in walls) + tuple(mesh_walls),
         rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
         kernel=ker["name"], support=ker["support"], support_radius=h,
+        skin=ker["skin"] * dx,
         closure=sect["model"]["closure"], targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],
         jacobian=sect["closure"]["jacobian"], pc_matrix=sect["closure"]["pc_matrix"],
         closure_petsc=dict(sect["closure"]["petsc"] or {}),

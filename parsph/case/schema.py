@@ -62,8 +62,8 @@ class Section:
 
 
 KERNELS = ("wendland_c2", "wendland_c4", "wendland_c6")
-VELOCITY_FIELDS = ("zero", "taylor_green", "gresho", "elliptic_drop")
-PRESSURE_FIELDS = ("zero", "taylor_green", "gresho", "hydrostatic", "elliptic_drop")
+VELOCITY_FIELDS = ("zero", "taylor_green", "gresho", "elliptic_drop", "taylor_green_3d")
+PRESSURE_FIELDS = ("zero", "taylor_green", "gresho", "hydrostatic", "elliptic_drop", "taylor_green_3d")
 SHAPES = ("box", "ellipsoid")
 LATTICES = ("square",)
 CLOSURES = ("C0", "none")
@@ -146,6 +146,9 @@ SCHEMA = {
         "name": Key("choice", "wendland_c2", "Kernel function.", choices=KERNELS),
         "support": Key("float", 3.0, "Support radius as a multiple of the spacing (W = 0 beyond).",
                        unit="dx", gt=1.0, le=8.0),
+        "skin": Key("float", 0.5, "Verlet skin: pairs and ghosts are found within support + skin and reused, "
+                    "with distances refreshed, until some particle has moved half the skin; 0 finds them "
+                    "every step (docs/performance.md has the cost of each).", unit="dx", ge=0.0, le=4.0),
     }),
     "model": Section(doc="Which model moves the particles.", keys={
         "closure": Key("choice", "C0", "C0: the information-theoretic model with its volume closure; "
@@ -250,7 +253,8 @@ def markdown():
             "- every fluid block lies inside the domain and holds at least one particle; blocks do not overlap;",
             "- on a periodic axis the domain length is a multiple of the spacing (the lattice tiles it) and",
             "  at least twice the support radius (a particle never meets two images of one neighbour);",
-            "- named fields exist in the case's dimension (`taylor_green` and `gresho` are 2D);",
+            "- named fields exist in the case's dimension (`taylor_green` and `gresho` are 2D, "
+            "`taylor_green_3d` is 3D);",
             "- `t_end >= dt` when `dt` is given.",
             "",
             "## Time step",

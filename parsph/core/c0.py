@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from parsph.core import backend
+
 
 @dataclass
 class PairKernel:
@@ -25,6 +27,9 @@ class PairKernel:
 
 
 def kernel_on_pairs(pairs, kernel, h, dim):
+    jit = backend.compiled()
+    if jit is not None and kernel.order:
+        return PairKernel(*jit.wendland(pairs.r, pairs.rab, float(h), kernel.norm[dim], kernel.order))
     W = kernel.value(pairs.r, h, dim)
     dW = kernel.derivative(pairs.r, h, dim)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -47,6 +52,9 @@ def density(pairs, pk, mass):
 
 def log_partition(pairs, pk, p, rho, c):
     """log Z_a = log sum_b W_ab exp(p_b / (rho_a c^2)) for owned a, by a stable logsumexp."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.log_partition(pairs.start, pairs.b, pk.logW, p, rho, c * c)
     t = pk.logW + p[pairs.b] / (rho[pairs.a] * c * c)
     tmax = np.maximum.reduceat(t, pairs.start[:-1])
     s = np.bincount(pairs.a, weights=np.exp(t - tmax[pairs.a]), minlength=pairs.n_owned)
@@ -55,17 +63,31 @@ def log_partition(pairs, pk, p, rho, c):
 
 def shape_at(pairs, pk, p, rho, logZ, c):
     """phi_b(r_a) per pair: node b at owned point a. Sums to 1 over b for each a."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.shape_at(pairs.start, pairs.b, pk.logW, p, rho, logZ, c * c)
     return np.exp(pk.logW + p[pairs.b] / (rho[pairs.a] * c * c) - logZ[pairs.a])
 
 
 def shape_of(pairs, pk, p, rho, logZ, c):
     """phi_a(r_b) per pair: owned node a at point b (needs rho, logZ of ghosts)."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.shape_of(pairs.start, pairs.b, pk.logW, p, rho, logZ, c * c)
     return np.exp(pk.logW + p[pairs.a] / (rho[pairs.b] * c * c) - logZ[pairs.b])
 
 
 def volumes(pairs, phi_of, mass, rho):
     """V_a = sum_b (m_b / rho_b) phi_a(r_b) for owned a: (n_owned,)."""
     return group_sum(pairs, mass[pairs.b] / rho[pairs.b] * phi_of)
+
+
+def volumes_at(pairs, pk, p, rho, logZ, mass, c):
+    """V_a at pressures p (owned, (n_owned,)): volumes(shape_of(...)) in one pass."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.volumes(pairs.start, pairs.b, pk.logW, p, rho, logZ, mass, c * c)
+    return volumes(pairs, shape_of(pairs, pk, p, rho, logZ, c), mass, rho)
 
 
 def smooth(pairs, phi_at, f):
@@ -79,6 +101,9 @@ def forces(pairs, pk, mass, rho, p, logZ, pbar, c):
     f1 + f2 is formed with expm1 so that the two large, nearly cancelling terms (they
     cancel exactly at p = 0) keep their relative accuracy.
     """
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.forces(pairs.start, pairs.b, pk.gradW, mass, rho, p, logZ, pbar, c * c)
     a, b = pairs.a, pairs.b
     c2 = c * c
     # delta = log(rho/m) - log Z: zero at p = 0, where Z = sum W = rho/m

@@ -20,6 +20,7 @@ class Kernel:
     shape: Callable
     dshape: Callable
     norm: Dict[int, float]   # sigma_d with W = sigma_d / h^d * f(q)
+    order: int = 0           # Wendland order: selects the fused compiled loop (0: none)
 
     def value(self, r, h, dim):
         q = np.asarray(r, dtype=float) / h
@@ -39,6 +40,7 @@ WENDLAND_C2 = Kernel(
     lambda q: (1 - q) ** 4 * (1 + 4 * q),
     lambda q: -20 * q * (1 - q) ** 3,
     {2: 7 / np.pi, 3: 21 / (2 * np.pi)},
+    2,
 )
 
 WENDLAND_C4 = Kernel(
@@ -46,6 +48,7 @@ WENDLAND_C4 = Kernel(
     lambda q: (1 - q) ** 6 * (1 + 6 * q + 35 / 3 * q * q),
     lambda q: -56 / 3 * q * (1 + 5 * q) * (1 - q) ** 5,
     {2: 9 / np.pi, 3: 495 / (32 * np.pi)},
+    4,
 )
 
 WENDLAND_C6 = Kernel(
@@ -53,6 +56,7 @@ WENDLAND_C6 = Kernel(
     lambda q: (1 - q) ** 8 * (1 + 8 * q + 25 * q * q + 32 * q ** 3),
     lambda q: -22 * q * (1 + 7 * q + 16 * q * q) * (1 - q) ** 7,
     {2: 78 / (7 * np.pi), 3: 1365 / (64 * np.pi)},
+    6,
 )
 
 KERNELS = {k.name: k for k in (WENDLAND_C2, WENDLAND_C4, WENDLAND_C6)}

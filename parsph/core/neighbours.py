@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from parsph.core import backend
+
 
 @dataclass
 class PairList:
@@ -38,6 +40,11 @@ def find_pairs(x, n_owned, h):
     if n_owned == 0:
         z = np.zeros(0, np.int64)
         return PairList(0, n, z, z.copy(), np.zeros((0, x.shape[1])), np.zeros(0), np.zeros(1, np.int64), z.copy())
+    jit = backend.compiled()
+    if jit is not None:
+        # cell list, rows sorted as they are filled (no global sort)
+        a, b, rab, r, start = jit.find_pairs(np.ascontiguousarray(x), int(n_owned), float(h))
+        return PairList(n_owned, n, a, b, rab, r, start, np.flatnonzero(a == b))
     und = cKDTree(x).query_pairs(h, output_type="ndarray")   # i < j, distance <= h
     i, j = und[:, 0], und[:, 1]
     own_i, own_j = i < n_owned, j < n_owned
@@ -53,3 +60,30 @@ def find_pairs(x, n_owned, h):
     start = np.searchsorted(a, np.arange(n_owned + 1))
     self_index = np.flatnonzero(a == b)
     return PairList(n_owned, n, a, b, rab, r, start, self_index)
+
+
+def within(cand, x, h):
+    """The pairs of `cand` (a PairList found with a radius above h, e.g. h + a Verlet skin)
+    closer than h at positions x (n_total, d): a PairList as find_pairs(x, n_owned, h)
+    would give, provided no particle moved more than half the skin since `cand` was found.
+    Row order and, within rows, the order of `cand` are kept."""
+    x = np.asarray(x, dtype=float)
+    jit = backend.compiled()
+    if jit is not None:
+        a, b, rab, r, start = jit.within(np.ascontiguousarray(x), cand.start, cand.b, float(h))
+    else:
+        rab = x[cand.a] - x[cand.b]
+        r = np.sqrt((rab * rab).sum(axis=1))
+        keep = r < h
+        a, b, rab, r = cand.a[keep], cand.b[keep], rab[keep], r[keep]
+        start = np.searchsorted(a, np.arange(cand.n_owned + 1))
+    return PairList(cand.n_owned, cand.n_total, a, b, rab, r, start, np.flatnonzero(a == b))
+
+
+def row_order(pairs, keys):
+    """Permutation of the pairs that sorts each owned row by keys (P,) (e.g. global column
+    numbers for a CSR matrix); rows stay in order."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.row_sort(pairs.start, np.asarray(keys, np.int64))
+    return np.lexsort((keys, pairs.a))

@@ -66,6 +66,7 @@ class Checkpointer:
             os.makedirs(self.directory, exist_ok=True)
 
     def __call__(self, sim):
+        """Write a checkpoint if one is due (collective); returns whether it wrote."""
         due = bool(self.every) and sim.step % self.every == 0
         if self.minutes:
             # rank 0's clock decides for everyone: no rank-dependent branch around the write
@@ -73,6 +74,7 @@ class Checkpointer:
             due = self.comm.bcast(due or late, root=0)
         if due:
             self.write(sim)
+        return due
 
     def write(self, sim, path=None, extra_attrs=None):
         """Write a checkpoint of sim's current state (collective); returns its path."""

@@ -1,6 +1,7 @@
 """Models that give the particles their accelerations.
 
-A model has `name`, `ghost_width` (m; 0 when it needs no neighbours), `diagnostics` (a
+A model has `name`, `ghost_width` (m; 0 when it needs no neighbours), `skin` (m: the
+part of ghost_width its pair list may be reused over, 0: rebuilt every step), `diagnostics` (a
 dict refreshed by every evaluation) and `evaluate(particles, halo, step)`, which fills
 the owned rows of acceleration (and of density, volume and pressure where it computes
 them). The Simulation migrates particles and fills ghosts before calling it; inside, halo

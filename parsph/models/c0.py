@@ -4,7 +4,7 @@ import numpy as np
 
 from parsph.core import boundary, c0, shifting
 from parsph.core.kernels import get_kernel
-from parsph.core.neighbours import find_pairs
+from parsph.core.neighbours import find_pairs, within
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, no_slip_wall_velocity
 from parsph.parallel import allsum
 from parsph.particles import KIND_FLUID
@@ -56,13 +56,14 @@ def divergence_of_position(pairs, pk, mass, rho):
     return -c0.group_sum(pairs, vol * (pairs.rab * pk.gradW).sum(axis=1))
 
 
-def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None):
+def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None, V=None):
     """Every C0 quantity at given pressures (no solve). p, rho: (n_total,) with ghost rows
-    filled; returns a dict of owned arrays (logZ, V, pbar, force, phi sums) plus per-pair
-    phi_at / phi_of and the potential U (J, summed over ranks).
+    filled; returns a dict of owned arrays (logZ, V, pbar, force) plus the per-pair
+    phi_at and the potential U (J, summed over ranks).
 
     Halo updates of log Z and pbar happen here, between the passes that need them; a
-    caller that already holds log Z at these pressures (ghost rows filled) passes it.
+    caller that already holds log Z at these pressures (ghost rows filled), or the owned
+    volumes V, passes them.
     """
     n = pairs.n_owned
     if logZ is None:
@@ -70,14 +71,14 @@ def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None):
         logZ[:n] = c0.log_partition(pairs, pk, p, rho, c)
         halo.update(logZ)
     phi_at = c0.shape_at(pairs, pk, p, rho, logZ, c)
-    phi_of = c0.shape_of(pairs, pk, p, rho, logZ, c)
-    V = c0.volumes(pairs, phi_of, mass, rho)
+    if V is None:
+        V = c0.volumes_at(pairs, pk, p, rho, logZ, mass, c)
     pbar = np.zeros(pairs.n_total)
     pbar[:n] = c0.smooth(pairs, phi_at, p)
     halo.update(pbar)
     f = c0.forces(pairs, pk, mass, rho, p, logZ, pbar, c)
     U = allsum(comm, c0.potential_terms(pairs, mass, rho, logZ, c))
-    return {"logZ": logZ, "phi_at": phi_at, "phi_of": phi_of, "V": V, "pbar": pbar, "force": f, "U": U}
+    return {"logZ": logZ, "phi_at": phi_at, "V": V, "pbar": pbar, "force": f, "U": U}
 
 
 class Shifting:
@@ -112,7 +113,9 @@ class C0Model:
         self.kernel = get_kernel(case.kernel)
         self.h = case.support_radius
         self.dim, self.c, self.rho0 = case.dimension, case.c, case.rho0
-        self.ghost_width = self.h
+        self.skin = case.skin
+        self.ghost_width = self.h + self.skin
+        self._candidates = self._candidates_halo = None    # pairs within h + skin, and their halo
         self.viscosity = case.viscosity
         self.alpha = case.artificial_viscosity
         self.closure = PressureClosure(comm, case.c, case.rho0, case.background_pressure,
@@ -160,7 +163,7 @@ class C0Model:
         n, p = particles.n_owned, particles
         self._check_state(p, step)
         with phase("pairs"):
-            pairs = find_pairs(p.position, n, self.h)
+            pairs = self._pairs(p, halo)
             pk = c0.kernel_on_pairs(pairs, self.kernel, self.h, self.dim)
         with phase("density"):
             p.density[:n] = c0.density(pairs, pk, p.mass)
@@ -169,6 +172,16 @@ class C0Model:
         with phase("surface"):
             self._surface(pairs, pk, p, fluid)
         self._closure_and_forces(pairs, pk, p, halo, step, fluid)
+
+    def _pairs(self, p, halo):
+        """Pairs within h; with a skin, from the candidates found within h + skin when the
+        Simulation last rebuilt the ghosts (a new halo object), distances refreshed."""
+        if not self.skin:
+            return find_pairs(p.position, p.n_owned, self.h)
+        if halo is not self._candidates_halo:
+            self._candidates = find_pairs(p.position, p.n_owned, self.h + self.skin)
+            self._candidates_halo = halo
+        return within(self._candidates, p.position, self.h)
 
     def _surface(self, pairs, pk, p, fluid):
         n = p.n_owned
@@ -202,7 +215,7 @@ class C0Model:
         # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
         p.pressure[:] = self.closure.p_full
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
-                       logZ=self.closure.logZ_full)
+                       logZ=self.closure.logZ_full, V=self.closure.V)
         p.acceleration[:n] = fl["force"] / p.mass[:n, None]
         if self.gravity is not None:
             p.acceleration[:n] += self.gravity
@@ -279,5 +292,5 @@ class C0Model:
         logZ = np.zeros(pairs.n_total)
         logZ[:n] = c0.log_partition(pairs, pk, p0, p.density, self.c)
         halo.update(logZ)
-        V = c0.volumes(pairs, c0.shape_of(pairs, pk, p0, p.density, logZ, self.c), p.mass, p.density)
+        V = c0.volumes_at(pairs, pk, p0, p.density, logZ, p.mass, self.c)
         p.target[:n] = np.where(need, V, p.target[:n])

@@ -7,6 +7,7 @@ Kept as a check of the machinery (migration, output) against an exact answer: x 
 class FreeFlight:
     name = "none"
     ghost_width = 0.0
+    skin = 0.0
     diagnostics = {}
 
     def evaluate(self, particles, halo, step):

@@ -33,6 +33,9 @@ class Halo:
         me = comm.rank
         self.dests = [r for r in np.flatnonzero(self.send_counts) if r != me]
         self.sources = [r for r in np.flatnonzero(self.recv_counts) if r != me]
+        # traffic of update(): rows to other ranks (periodic images of one's own are copies)
+        self.remote_rows = int(self.send_counts.sum() - self.send_counts[me])
+        self.updates, self.bytes_sent = 0, 0
 
     @property
     def n_total(self):
@@ -60,6 +63,8 @@ class Halo:
         sendbuf = np.ascontiguousarray(a[self.send_idx])
         if shift:
             sendbuf += self.send_shift
+        self.updates += 1
+        self.bytes_sent += self.remote_rows * (sendbuf.nbytes // max(len(sendbuf), 1))
         recvbuf = np.empty((self.n_ghost,) + a.shape[1:], dtype=a.dtype)
         self._exchange(sendbuf, recvbuf, self.send_off, self.recv_off, self.dests, self.sources, _TAG_FWD)
         a[self.n_owned:] = recvbuf

@@ -79,7 +79,7 @@ def build_rcb(comm, x, weights, lower, upper):
             for a in range(d):
                 np.minimum.at(lo[:, a], label, x[:, a])
                 np.maximum.at(hi[:, a], label, x[:, a])
-            np.add.at(wsum, label, weights)
+            wsum += np.bincount(label, weights=weights, minlength=m)
         comm.Allreduce(MPI.IN_PLACE, lo, op=MPI.MIN)
         comm.Allreduce(MPI.IN_PLACE, hi, op=MPI.MAX)
         comm.Allreduce(MPI.IN_PLACE, wsum, op=MPI.SUM)
@@ -104,7 +104,7 @@ def build_rcb(comm, x, weights, lower, upper):
             mid = 0.5 * (a + b)
             below = np.zeros(m)
             if len(x):
-                np.add.at(below, label, weights * (xa < mid[label]))
+                below += np.bincount(label, weights=weights * (xa < mid[label]), minlength=m)
             comm.Allreduce(MPI.IN_PLACE, below, op=MPI.SUM)
             too_many = below > target
             b = np.where(too_many, mid, b)
@@ -113,11 +113,11 @@ def build_rcb(comm, x, weights, lower, upper):
         # midway between the particles either side of it, which is robust to rounding
         wa = np.zeros(m)
         if len(x):
-            np.add.at(wa, label, weights * (xa < a[label]))
+            wa += np.bincount(label, weights=weights * (xa < a[label]), minlength=m)
         comm.Allreduce(MPI.IN_PLACE, wa, op=MPI.SUM)
         wb = np.zeros(m)
         if len(x):
-            np.add.at(wb, label, weights * (xa < b[label]))
+            wb += np.bincount(label, weights=weights * (xa < b[label]), minlength=m)
         comm.Allreduce(MPI.IN_PLACE, wb, op=MPI.SUM)
         chosen = np.where(np.abs(wb - target) < np.abs(wa - target), b, a)
         below_max = np.full(m, -np.inf)

@@ -37,7 +37,8 @@ import atexit
 import numpy as np
 from petsc4py import PETSc
 
-from parsph.core import c0
+from parsph.core import backend, c0
+from parsph.core.neighbours import row_order
 from parsph.errors import BlowUp, InputError
 from parsph.parallel import allsum
 from parsph.solvers.options import apply_options, get_option
@@ -59,6 +60,11 @@ DEFAULTS = {
     # the Jacobian is singular (constant null space): Gaussian elimination on the coarsest
     # level, hypre's default, then returns garbage and CG stops with an indefinite PC
     "pc_hypre_boomeramg_relax_type_coarse": "symmetric-SOR/Jacobi",
+    # HMIS coarsening, ext+i interpolation and one level of aggressive coarsening: the
+    # cheapest set-up and V-cycle measured, in 2D and 3D (docs/performance.md, "Knobs")
+    "pc_hypre_boomeramg_coarsen_type": "HMIS",
+    "pc_hypre_boomeramg_interp_type": "ext+i",
+    "pc_hypre_boomeramg_agg_nl": 1,
 }
 
 _REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
@@ -82,8 +88,9 @@ def _close_all():
 
 
 def closure_choices(jacobian="matrix_free", pc_matrix="auto"):
-    """(jacobian, pc_matrix) after the options database (-pressure_jacobian,
-    -pressure_pc_matrix) overrides the case's; InputError for a value not allowed."""
+    """(jacobian, pc_matrix, pc_setup_every) after the options database
+    (-pressure_jacobian, -pressure_pc_matrix, -pressure_pc_setup_every) overrides the
+    case's; InputError for a value not allowed."""
     jac = get_option(PREFIX, "jacobian", jacobian)
     if jac not in ("assembled", "matrix_free"):
         raise InputError(f"-pressure_jacobian {jac}: allowed: assembled, matrix_free")
@@ -92,7 +99,10 @@ def closure_choices(jacobian="matrix_free", pc_matrix="auto"):
         pcm = "full" if jac == "assembled" else "pairs"
     if pcm not in ("full", "pairs"):
         raise InputError(f"-pressure_pc_matrix {pcm}: allowed: full, pairs")
-    return jac, pcm
+    every = get_option(PREFIX, "pc_setup_every", "10")
+    if not str(every).isdigit() or int(every) < 1:
+        raise InputError(f"-pressure_pc_setup_every {every}: allowed: an integer >= 1 (solves between AMG set-ups)")
+    return jac, pcm, int(every)
 
 
 class ClosureError(BlowUp):
@@ -131,13 +141,19 @@ class PressureClosure:
                  options=None):
         self.comm, self.c, self.rho0, self.pb = comm, float(c), float(rho0), float(background_pressure)
         apply_options(PREFIX, dict(DEFAULTS, **(options or {})))
-        self.jacobian, self.pc_matrix = closure_choices(jacobian, pc_matrix)
+        self.jacobian, self.pc_matrix, self.pc_setup_every = closure_choices(jacobian, pc_matrix)
         self.last = {}
         self.snes = None
+        self._built_at = None     # the unknowns the matrices were built at (warm start)
+        self._fields_at = self._V = None    # the unknowns p_full, logZ_full (and V) are at
+        self._rows_of = self._surface_rows = None   # the halo (row layout) of the last solve
+        self._solves_on_rows = 0                     # solves since the rows last changed
+        self._reuse_pc = False                       # this solve keeps the previous AMG set-up
         _LIVE.append(self)
 
     def close(self):
         """Free the PETSc objects (SNES, matrices); the closure can still solve again."""
+        self._reuse_pc = False
         self._release()
         if self.snes is not None:
             self.snes.destroy()
@@ -147,7 +163,7 @@ class PressureClosure:
     def _release(self):
         """Destroy the previous step's PETSc objects explicitly: dropping the Python
         references alone leaked about 1 MB per solve at N = 1,024 (measured)."""
-        for name in ("Q", "C", "P", "nullspace"):
+        for name in ("Q", "C", "nullspace") + (() if self._reuse_pc else ("P",)):
             obj = getattr(self, name, None)
             if obj is not None:
                 obj.destroy()
@@ -163,6 +179,7 @@ class PressureClosure:
         comm = self.comm
         n, N = pairs.n_owned, int(comm.allreduce(pairs.n_owned))
         self.pairs, self.pk, self.mass, self.rho, self.halo, self.V0 = pairs, pk, mass, rho, halo, V0
+        self._fields_at = self._V = self._built_at = None
         self.n, self.N = n, N
         self.Vbar = allsum(comm, V0) / N
         self.scale_p = self.rho0 * self.c ** 2
@@ -172,7 +189,7 @@ class PressureClosure:
         halo.update(gidx)
         # CSR of Q (row a: owned point, columns: nodes b) with sorted global columns
         cols = gidx[pairs.b]
-        order = np.lexsort((cols, pairs.a))
+        order = row_order(pairs, cols)
         self.order = order
         self.indptr = pairs.start.astype(PETSc.IntType)
         self.cols = cols[order].astype(PETSc.IntType)
@@ -191,18 +208,31 @@ class PressureClosure:
             self.n_dirichlet = int(comm.allreduce(int((sw > 0).sum())))
             self.s = sw if self.n_dirichlet else None
 
+    def _same(self, x, at):
+        """True on every rank if x equals `at` on every rank (collective): the caches below
+        are used or not together, as what they skip holds halo updates."""
+        same = at is not None and len(at) == len(x) and np.array_equal(x, at)
+        return bool(self.comm.allreduce(int(same), op=_min()))
+
     def _fields(self, phat):
-        """log Z (owned + ghost) and p (owned + ghost) for the dimensionless unknowns."""
+        """log Z (owned + ghost) and p (owned + ghost) for the dimensionless unknowns; the
+        previous ones are kept when phat has not changed (the SNES evaluates the residual
+        at the warm start, where the matrices were just built)."""
+        if self._same(phat, self._fields_at):
+            return
         pairs, n = self.pairs, self.n
         self.p_full[:n] = phat * self.scale_p
         self.halo.update(self.p_full)
         self.logZ_full[:n] = c0.log_partition(pairs, self.pk, self.p_full, self.rho, self.c)
         self.halo.update(self.logZ_full)
+        self._fields_at, self._V = np.array(phat, copy=True), None
 
     def volumes(self, phat):
+        """V (owned, (n,)) at the dimensionless pressures phat (cached per phat)."""
         self._fields(phat)
-        phi_of = c0.shape_of(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
-        return c0.volumes(self.pairs, phi_of, self.mass, self.rho)
+        if self._V is None:
+            self._V = c0.volumes_at(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.mass, self.c)
+        return self._V
 
     # -- SNES callbacks ----------------------------------------------------------------
     def _residual(self, snes, X, F):
@@ -261,6 +291,10 @@ class PressureClosure:
         selfphi = np.zeros(pairs.n_total)
         selfphi[:n] = phi_at[pairs.self_index]
         self.halo.update(selfphi)
+        jit = backend.compiled()
+        if jit is not None:
+            return jit.laplacian_pairs(pairs.start, pairs.b, pairs.self_index, self.pk.logW, self.p_full, self.rho,
+                                       self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)[self.order]
         phi_of = c0.shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
         a, b = pairs.a, pairs.b
         w = s_full[b] * phi_of * selfphi[b] + s_full[a] * selfphi[a] * phi_at
@@ -278,7 +312,9 @@ class PressureClosure:
         self._assemble_Q(qvals)
         if self.jacobian == "assembled" or self.pc_matrix == "full":
             J = self._full_matrix()
-        if self.pc_matrix == "full":
+        if self._reuse_pc:
+            pass
+        elif self.pc_matrix == "full":
             if self.P is None:
                 self.P = J.duplicate(copy=True)
             else:
@@ -307,8 +343,12 @@ class PressureClosure:
             w.destroy()
 
     def _jacobian(self, snes, X, J, P):
-        self._fields(X.getArray(readonly=True))
-        self._matrices()
+        x = X.getArray(readonly=True)
+        # Newton's first Jacobian is at the warm start, where solve() built the matrices
+        if not self._same(x, self._built_at):
+            self._fields(x)
+            self._matrices()
+        self._built_at = None
         if J.getType() == PETSc.Mat.Type.MFFD:
             J.assemble()
             if not self.n_dirichlet:
@@ -317,18 +357,31 @@ class PressureClosure:
     # -- the solve -----------------------------------------------------------------------
     def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0, surface=None):
         """Solve for the owned pressures (Pa), (n_owned,), from the warm start p_guess;
-        surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition."""
+        surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition.
+
+        While `halo` is the one of the previous solve, the rows are the same particles in
+        the same order (no migration in between: a Verlet skin), so the SNES is kept and
+        its AMG set-up is reused: it is redone on the first solve after the rows change
+        and then every -pressure_pc_setup_every solves (default 10; 1: every solve). The
+        schedule depends only on the neighbour rebuilds, so a restart repeats it."""
+        same_rows = halo is self._rows_of and (surface is None) == (self._surface_rows is None)
+        solves = self._solves_on_rows + 1 if same_rows else 0
+        # an unchanged preconditioning matrix (same object, same state) makes PCSetUp keep
+        # the AMG hierarchy: the matrix is then neither rebuilt nor touched in this solve
+        self._reuse_pc = solves % self.pc_setup_every != 0 and self.P is not None
         self._setup(pairs, pk, mass, rho, halo, V0, surface)
         comm = self.comm
         if not self.n_dirichlet:
             self.nullspace = PETSc.NullSpace().create(constant=True, comm=comm)
-        # one SNES for the run, reset between steps: a new SNES per step leaked about
+        # one SNES for the run, reset when the rows change: a new SNES per step leaked about
         # 0.25 MB per solve inside hypre's set-up/destroy (measured; none with jacobi)
         if self.snes is None:
             self.snes = PETSc.SNES().create(comm=comm)
             self.snes.setOptionsPrefix(PREFIX)
-        else:
+        elif not same_rows:
             self.snes.reset()
+        self._solves_on_rows = solves
+        self._rows_of, self._surface_rows = halo, surface
         snes = self.snes
         x = PETSc.Vec().createMPI(self.sizes[0], comm=comm)
         f = x.duplicate()
@@ -340,6 +393,7 @@ class PressureClosure:
         x.setArray(guess)
         self._fields(x.getArray(readonly=True))
         self._matrices()
+        self._built_at = x.getArray(readonly=True).copy()
         if self.jacobian == "matrix_free":
             Jmat = PETSc.Mat().createPython(self.sizes, self.mf_ctx, comm=comm)
             Jmat.setUp()
@@ -370,12 +424,18 @@ class PressureClosure:
                                f"after {its} Newton iterations, |V - V0|/Vbar = {fnorm:.3e} (2-norm over "
                                f"{self.N} particles); try -pressure_snes_monitor -pressure_ksp_converged_reason")
         phat = x.getArray(readonly=True).copy()
+        V = self.volumes(phat).copy()   # p_full, logZ_full at the solution (usually cached)
         if not self.n_dirichlet:
-            # gauge: sum_i w_i p_i = p_background
+            # gauge: sum_i w_i p_i = p_background. p -> p + C leaves every phi and V as
+            # they are and adds C / (rho c^2) to log Z, ghost rows included
             w = V0 / allsum(comm, V0)
-            phat += self.pb / self.scale_p - allsum(comm, w * phat)
+            shift = self.pb / self.scale_p - allsum(comm, w * phat)
+            phat += shift
+            self.p_full += shift * self.scale_p
+            self.logZ_full += shift * self.scale_p / (self.rho * self.c ** 2)
+            self._fields_at, self._V = phat.copy(), V
         p = phat * self.scale_p
-        V = self.volumes(phat)   # leaves p_full and logZ_full at the solution, ghosts filled
+        self.V = V
         err = np.abs(V - V0) / V0
         if self.s is not None:
             err = np.where(self.s > 0, 0.0, err)    # blended rows trade V - V0 for p by design
@@ -392,3 +452,8 @@ class PressureClosure:
 def _max():
     from mpi4py import MPI
     return MPI.MAX
+
+
+def _min():
+    from mpi4py import MPI
+    return MPI.MIN

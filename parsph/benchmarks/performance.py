@@ -1,0 +1,304 @@
+"""Throughput, phase breakdown, memory, the pair-loop limit and parallel scaling of parsph,
+measured here and now (a command, not a test: it prints tables and writes CSV + figures).
+
+    python -m parsph.benchmarks.performance [--out docs/performance] [--only throughput,...]
+                                            [--steps 20] [--quick]
+
+Sections (--only picks some):
+  throughput  Taylor-Green 2D at 1e4, 1e5, 1e6 particles and the 3D Taylor-Green vortex at
+              1e5, one rank: particle-steps per second, the time of each phase per step
+              (from the PETSc events of -log_view), Newton / KSP iterations, peak memory per
+              particle;
+  pairloop    the machine's pair-loop limit: one minimal compiled pass (out_a = sum_b w_ab
+              f_b) over the same pair list, and each step's cost in such passes;
+  knobs       the reuse options at 1e5 in 2D: Verlet skin 0 / 0.5 dx, AMG set-up lagged
+              over steps, AMG coarsening, numpy instead of numba; speed, iterations and the
+              closure's volume error (their accuracy effect);
+  scaling     strong scaling at 1e5 (1 and 2 ranks; 3 and 4 ranks oversubscribed on this
+              2-core machine, labelled: they check the halo traffic, not the speed) and weak
+              scaling at 5e4 particles per rank (1 and 2 ranks).
+Every run is `python -m parsph` on a generated case file in a temporary directory; timings
+of one invocation are comparable with each other, not across machines or loads.
+"""
+import argparse
+import csv
+import os
+import pathlib
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+PHASES = ("pairs", "density", "surface", "closure", "forces", "redistribute", "output")
+PETSC_EVENTS = ("SNESSolve", "SNESFunctionEval", "KSPSolve", "PCSetUp", "PCApply", "MatMult")
+
+
+def case_text(base, spacing, extra=""):
+    """A case file from cases/<base>.toml with the spacing replaced (and lines appended to
+    its [kernel] table, e.g. a skin)."""
+    text = (ROOT / "cases" / f"{base}.toml").read_text()
+    text = re.sub(r"(?m)^spacing = .*$", f"spacing = {spacing!r}", text)
+    if extra:
+        text = text.replace("[kernel]\n", "[kernel]\n" + extra + "\n")
+    return text
+
+
+def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout=7200):
+    """Run parsph on a case text; returns a dict of what it measured (or 'error')."""
+    with tempfile.TemporaryDirectory(prefix="parsph-bench-") as tmp:
+        case = pathlib.Path(tmp) / "bench.toml"
+        case.write_text(text)
+        log = pathlib.Path(tmp) / "log_view.txt"
+        cmd = [sys.executable, "-m", "parsph", str(case), "--steps", str(steps), "--out", str(pathlib.Path(tmp) / "out"),
+               "--output-every", str(10 * steps), "--progress-every", str(10 * steps), "-log_view", f":{log}", *args]
+        if ranks > 1 or oversubscribe:
+            cmd = ["mpirun", "-n", str(ranks)] + (["--oversubscribe"] if oversubscribe else []) + cmd
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=dict(os.environ, **(env or {})))
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            return {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1:] or ["?"], "wall": wall}
+        out = proc.stdout
+        res = {"wall": wall, "steps": steps, "ranks": ranks}
+        m = re.search(r"done: .* (\d+) particles on .* ([0-9.e+]+) particle-steps/s", out)
+        res["N"], res["rate"] = int(m.group(1)), float(m.group(2))
+        m = re.search(r"layout: (\d+) neighbour rebuilds .* ghost/owned ([0-9.]+) .* peak memory (\d+) MB .* halo "
+                      r"([0-9.]+) updates and ([0-9.]+) KiB", out)
+        res.update(rebuilds=int(m.group(1)), ghost_owned=float(m.group(2)), peak_mb=float(m.group(3)),
+                   halo_updates=float(m.group(4)), halo_kib=float(m.group(5)))
+        m = re.search(r"closure: ([0-9.]+) Newton, ([0-9.]+) KSP", out)
+        if m:
+            res["newton"], res["ksp"] = float(m.group(1)), float(m.group(2))
+        res["phases"] = _events(log.read_text(), steps + 1)
+        diag = pathlib.Path(tmp) / "out" / "diagnostics.csv"
+        rows = list(csv.DictReader(open(diag)))
+        res["max_volume_error"] = max(float(r.get("max_volume_error", 0) or 0) for r in rows)
+        return res
+
+
+def _events(text, evaluations):
+    """Seconds per evaluation of the parsph phases and some PETSc events (max over ranks)."""
+    out = {}
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) > 3 and (parts[0].startswith("parsph:") or parts[0] in PETSC_EVENTS):
+            try:
+                out[parts[0].replace("parsph:", "")] = float(parts[3]) / evaluations
+            except ValueError:
+                pass
+    return out
+
+
+def _fmt_row(cells, widths):
+    return "| " + " | ".join(str(c).rjust(w) for c, w in zip(cells, widths)) + " |"
+
+
+def table(header, rows):
+    """A markdown table as a string."""
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(header)]
+    lines = [_fmt_row(header, widths), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+    lines += [_fmt_row(r, widths) for r in rows]
+    return "\n".join(lines)
+
+
+def write_csv(path, rows):
+    keys = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def flat(res, **labels):
+    """One CSV row: labels, scalar results, phases as phase_<name> (s per evaluation)."""
+    row = dict(labels)
+    row.update({k: v for k, v in res.items() if k not in ("phases", "error")})
+    if "error" in res:
+        row["error"] = " ".join(res["error"])
+    row.update({f"phase_{k}": v for k, v in res.get("phases", {}).items()})
+    return row
+
+
+# -- sections ---------------------------------------------------------------------------------
+def throughput(steps, quick):
+    sizes = [("taylor_green", 100), ("taylor_green", 316), ("taylor_green_3d", 46)]
+    if not quick:
+        sizes.insert(2, ("taylor_green", 1000))
+    rows = []
+    for base, n in sizes:
+        s = max(3, steps // 5) if n >= 1000 else steps
+        res = run(case_text(base, 1.0 / n), steps=s)
+        rows.append(flat(res, case=base, n_side=n))
+        print(f"  {base} {n}: {res.get('rate', res.get('error'))}", flush=True)
+    return rows
+
+
+def pairloop(throughput_rows):
+    """Time one minimal compiled pass over the pair list of each throughput case."""
+    from parsph.core import compiled
+    from parsph.core.neighbours import find_pairs
+    from parsph.benchmarks.decomposition import synthetic
+    rows = []
+    for tr in throughput_rows:
+        if "rate" not in tr:
+            continue
+        dim = 3 if tr["case"].endswith("3d") else 2
+        x, dx = synthetic(dim, int(tr["n_side"]), jitter=0.0)
+        # periodic images would add the ghost rows; the pass over owned rows is what counts
+        pairs = find_pairs(x, len(x), 3.0 * dx)
+        w, f = np.random.default_rng(0).random(len(pairs)), np.random.default_rng(1).random(len(x))
+        compiled.pair_pass(pairs.start, pairs.b, w, f)
+        best = min(_timed(lambda: compiled.pair_pass(pairs.start, pairs.b, w, f)) for _ in range(7))
+        step = tr["N"] / tr["rate"]
+        rows.append({"case": tr["case"], "N": tr["N"], "pairs_per_particle": len(pairs) / len(x),
+                     "pass_s": best, "ns_per_pair": best / len(pairs) * 1e9, "step_s": step,
+                     "step_in_passes": step / best})
+    return rows
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+KNOBS = [
+    ("default (numba, skin 0.5 dx)", "", [], {}),
+    ("skin 0 (search every step)", "skin = 0.0", [], {}),
+    ("skin 1.0 dx", "skin = 1.0", [], {}),
+    ("AMG set-up every step", "", ["-pressure_snes_lag_preconditioner", "1"], {}),
+    ("AMG set-up lagged 3 steps", "", ["-pressure_snes_lag_preconditioner", "3"], {}),
+    ("AMG set-up lagged 30 steps", "", ["-pressure_snes_lag_preconditioner", "30"], {}),
+    ("BoomerAMG Falgout (no HMIS / agg)", "", ["-pressure_pc_hypre_boomeramg_coarsen_type", "Falgout",
+                                              "-pressure_pc_hypre_boomeramg_interp_type", "classical",
+                                              "-pressure_pc_hypre_boomeramg_agg_nl", "0"], {}),
+    ("assembled Jacobian", "", ["-pressure_jacobian", "assembled"], {}),
+    ("numpy backend", "", [], {"PARSPH_BACKEND": "numpy"}),
+]
+
+
+def knobs(steps):
+    rows = []
+    for label, extra, args, env in KNOBS:
+        res = run(case_text("taylor_green", 1.0 / 316, extra), steps=steps, args=args, env=env)
+        rows.append(flat(res, knob=label))
+        print(f"  {label}: {res.get('rate', res.get('error'))}", flush=True)
+    return rows
+
+
+def scaling(steps):
+    rows = []
+    for ranks, over in ((1, False), (2, False), (3, True), (4, True)):
+        res = run(case_text("taylor_green", 1.0 / 316), ranks=ranks, steps=steps, oversubscribe=over)
+        rows.append(flat(res, kind="strong", label=f"{ranks} rank(s)" + (" oversubscribed" if over else "")))
+        print(f"  strong {ranks}: {res.get('rate', res.get('error'))}", flush=True)
+    for ranks, n in ((1, 224), (2, 316)):
+        res = run(case_text("taylor_green", 1.0 / n), ranks=ranks, steps=steps)
+        rows.append(flat(res, kind="weak", label=f"{ranks} rank(s), {n}^2"))
+        print(f"  weak {ranks}: {res.get('rate', res.get('error'))}", flush=True)
+    return rows
+
+
+# -- figures ----------------------------------------------------------------------------------
+def figures(out, tp, sc):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ok = [r for r in tp if "rate" in r]
+    if ok:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        labels = [f"{'3D' if r['case'].endswith('3d') else '2D'} N={r['N']:.0e}" for r in ok]
+        bottom = np.zeros(len(ok))
+        for ph in PHASES:
+            v = np.array([r.get(f"phase_{ph}", 0.0) for r in ok]) / np.array([r["N"] for r in ok]) * 1e6
+            ax.bar(labels, v, bottom=bottom, label=ph)
+            bottom += v
+        ax.set_ylabel("microseconds per particle-step")
+        ax.set_title("Phase breakdown, one rank")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / "phases.png", dpi=110)
+        plt.close(fig)
+    strong = [r for r in sc if r.get("kind") == "strong" and "rate" in r]
+    if strong:
+        fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+        P = np.array([r["ranks"] for r in strong])
+        rate = np.array([r["rate"] for r in strong])
+        ax[0].plot(P, rate / rate[0], "o-", label="measured")
+        ax[0].plot(P, np.minimum(P, 2), "k--", label="ideal on 2 cores")
+        ax[0].set_xlabel("ranks (3, 4 oversubscribed)")
+        ax[0].set_ylabel("speed-up")
+        ax[0].legend()
+        ax[1].plot(P, [r["halo_kib"] for r in strong], "s-")
+        ax[1].set_xlabel("ranks")
+        ax[1].set_ylabel("halo KiB sent per step per rank (max)")
+        fig.suptitle("Strong scaling, Taylor-Green 2D, 99,856 particles")
+        fig.tight_layout()
+        fig.savefig(out / "scaling.png", dpi=110)
+        plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=str(ROOT / "docs" / "performance"))
+    ap.add_argument("--only", default="throughput,pairloop,knobs,scaling")
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--quick", action="store_true", help="skip the 1e6 run")
+    args = ap.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    only = args.only.split(",")
+    tp = sc = []
+    if "throughput" in only or "pairloop" in only:
+        print("throughput", flush=True)
+        tp = throughput(args.steps, args.quick)
+        write_csv(out / "throughput.csv", tp)
+        ok = [r for r in tp if "rate" in r]
+        print(table(["case", "N", "particle-steps/s", "pairs", "density", "closure", "forces", "redistribute",
+                     "Newton", "KSP", "MB", "bytes/particle"],
+                    [[r["case"], r["N"], f"{r['rate']:.3g}"] + [f"{r.get('phase_' + ph, 0):.4f}" for ph in
+                     ("pairs", "density", "closure", "forces", "redistribute")] +
+                     [r.get("newton", ""), r.get("ksp", ""), int(r["peak_mb"]), int(r["peak_mb"] * 2 ** 20 / r["N"])]
+                     for r in ok]))
+    if "pairloop" in only:
+        pl = pairloop(tp)
+        write_csv(out / "pairloop.csv", pl)
+        print(table(["case", "N", "pairs/particle", "pass (s)", "ns/pair", "step (s)", "step in passes"],
+                    [[r["case"], r["N"], f"{r['pairs_per_particle']:.1f}", f"{r['pass_s']:.4f}",
+                      f"{r['ns_per_pair']:.2f}", f"{r['step_s']:.3f}", f"{r['step_in_passes']:.0f}"] for r in pl]))
+    if "knobs" in only:
+        print("knobs", flush=True)
+        kn = knobs(args.steps)
+        write_csv(out / "knobs.csv", kn)
+        print(table(["knob", "particle-steps/s", "closure s", "PCSetUp s", "Newton", "KSP", "max |V-V0|/V0"],
+                    [[r["knob"], f"{r['rate']:.3g}", f"{r.get('phase_closure', 0):.3f}",
+                      f"{r.get('phase_PCSetUp', 0):.3f}", r.get("newton", ""), r.get("ksp", ""),
+                      f"{r['max_volume_error']:.2e}"] if "rate" in r else [r["knob"], r.get("error")] + [""] * 5
+                     for r in kn]))
+    if "scaling" in only:
+        print("scaling", flush=True)
+        sc = scaling(args.steps)
+        write_csv(out / "scaling.csv", sc)
+        base = {k: next((r for r in sc if r.get("kind") == k and "rate" in r), None) for k in ("strong", "weak")}
+        rows = []
+        for r in sc:
+            if "rate" not in r:
+                rows.append([r["kind"], r["label"], r.get("error"), "", "", "", ""])
+                continue
+            b = base[r["kind"]]
+            eff = (r["rate"] / r["ranks"]) / (b["rate"] / b["ranks"])
+            rows.append([r["kind"], r["label"], r["N"], f"{r['rate']:.3g}", f"{eff:.2f}",
+                         f"{r['ghost_owned']:.3f}", f"{r['halo_kib']:.0f}"])
+        print(table(["scaling", "run", "N", "particle-steps/s", "efficiency per rank", "ghost/owned", "halo KiB/step"],
+                    rows))
+    figures(out, tp, sc)
+
+
+if __name__ == "__main__":
+    main()

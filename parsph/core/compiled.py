@@ -1,0 +1,347 @@
+"""Compiled (numba) versions of the hot pair loops; the numpy code in parsph.core is the
+reference they are tested against (tests/test_compiled.py).
+
+Why compiled: a step makes about fifteen passes over the pair list (2.8 million pairs at
+10^5 particles in 2D); in numpy each pass allocates several (P,) temporaries and gathers
+through fancy indexing, and the cell-list search with a per-row sort replaces cKDTree +
+a global lexsort. docs/performance.md has the measured gain per phase.
+Every function here is a pure function of its arrays (no communication).
+"""
+import numpy as np
+from numba import njit
+
+# cache=True: compiled once per machine into __pycache__, then loaded (about 0.5 s)
+_jit = njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+
+
+@_jit
+def _cells(x, h):
+    """Cell list of side >= h over the bounding box of x (n, d): returns
+    (cell coordinates (n, d), grid shape (d,), particles sorted by cell, cell offsets)."""
+    n, d = x.shape
+    lo = np.empty(d)
+    hi = np.empty(d)
+    for k in range(d):
+        lo[k] = x[:, k].min() if n else 0.0
+        hi[k] = x[:, k].max() if n else 0.0
+    shape = np.empty(d, np.int64)
+    for k in range(d):
+        shape[k] = max(1, int((hi[k] - lo[k]) / h) + 1)
+    coord = np.empty((n, d), np.int64)
+    lin = np.empty(n, np.int64)
+    for i in range(n):
+        c = 0
+        for k in range(d):
+            ck = min(int((x[i, k] - lo[k]) / h), shape[k] - 1)
+            coord[i, k] = ck
+            c = c * shape[k] + ck
+        lin[i] = c
+    ncell = 1
+    for k in range(d):
+        ncell *= shape[k]
+    offs = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        offs[lin[i] + 1] += 1
+    for c in range(ncell):
+        offs[c + 1] += offs[c]
+    fill = offs[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        order[fill[lin[i]]] = i
+        fill[lin[i]] += 1
+    return coord, shape, order, offs
+
+
+@_jit
+def _stencil(d):
+    """The 3^d cell offsets (3^d, d) in {-1, 0, 1}^d."""
+    m = 3 ** d
+    out = np.empty((m, d), np.int64)
+    for s in range(m):
+        t = s
+        for k in range(d - 1, -1, -1):
+            out[s, k] = t % 3 - 1
+            t //= 3
+    return out
+
+
+@_jit
+def _scan(x, n_owned, h, coord, shape, order, offs, stencil, start, b_out, fill):
+    """Count (fill=False) or write (fill=True) the neighbours b of each owned a with
+    |x_a - x_b| < h, each row's b ascending."""
+    d = x.shape[1]
+    h2 = h * h
+    for a in range(n_owned):
+        cnt = 0
+        base = start[a]
+        for s in range(stencil.shape[0]):
+            lin = 0
+            ok = True
+            for k in range(d):
+                ck = coord[a, k] + stencil[s, k]
+                if ck < 0 or ck >= shape[k]:
+                    ok = False
+                    break
+                lin = lin * shape[k] + ck
+            if not ok:
+                continue
+            for q in range(offs[lin], offs[lin + 1]):
+                b = order[q]
+                r2 = 0.0
+                for k in range(d):
+                    t = x[a, k] - x[b, k]
+                    r2 += t * t
+                if r2 < h2:
+                    if fill:
+                        # insertion into the sorted row
+                        j = base + cnt
+                        while j > base and b_out[j - 1] > b:
+                            b_out[j] = b_out[j - 1]
+                            j -= 1
+                        b_out[j] = b
+                    cnt += 1
+        if not fill:
+            start[a + 1] = cnt
+
+
+@_jit
+def find_pairs(x, n_owned, h):
+    """Directed pairs (a owned, b any) with |x_a - x_b| < h, sorted by a then b; self
+    pairs included. Returns (a, b, rab (P, d), r (P,), start (n_owned + 1,))."""
+    n, d = x.shape
+    coord, shape, order, offs = _cells(x, h)
+    stencil = _stencil(d)
+    start = np.zeros(n_owned + 1, np.int64)
+    _scan(x, n_owned, h, coord, shape, order, offs, stencil, start, start, False)
+    for i in range(n_owned):
+        start[i + 1] += start[i]
+    P = start[n_owned]
+    b = np.empty(P, np.int64)
+    _scan(x, n_owned, h, coord, shape, order, offs, stencil, start, b, True)
+    a = np.empty(P, np.int64)
+    rab = np.empty((P, d))
+    r = np.empty(P)
+    for i in range(n_owned):
+        for q in range(start[i], start[i + 1]):
+            a[q] = i
+            s = 0.0
+            for k in range(d):
+                t = x[i, k] - x[b[q], k]
+                rab[q, k] = t
+                s += t * t
+            r[q] = np.sqrt(s)
+    return a, b, rab, r, start
+
+
+@_jit
+def within(x, start, b, h):
+    """The pairs of a candidate list (rows start, columns b, found with a radius above h)
+    closer than h at positions x: (a, b, rab, r, start), rows and their order kept."""
+    n, d = len(start) - 1, x.shape[1]
+    h2 = h * h
+    keep = np.zeros(len(b), np.bool_)
+    new_start = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        cnt = 0
+        for q in range(start[i], start[i + 1]):
+            s = 0.0
+            for k in range(d):
+                t = x[i, k] - x[b[q], k]
+                s += t * t
+            if s < h2:
+                keep[q] = True
+                cnt += 1
+        new_start[i + 1] = new_start[i] + cnt
+    P = new_start[n]
+    a_out = np.empty(P, np.int64)
+    b_out = np.empty(P, np.int64)
+    rab = np.empty((P, d))
+    r = np.empty(P)
+    j = 0
+    for i in range(n):
+        for q in range(start[i], start[i + 1]):
+            if keep[q]:
+                a_out[j] = i
+                b_out[j] = b[q]
+                s = 0.0
+                for k in range(d):
+                    t = x[i, k] - x[b[q], k]
+                    rab[j, k] = t
+                    s += t * t
+                r[j] = np.sqrt(s)
+                j += 1
+    return a_out, b_out, rab, r, new_start
+
+
+@_jit
+def wendland(r, rab, h, sigma, order):
+    """W, log W, grad_a W of the Wendland kernel of the given order (2, 4, 6) on pairs:
+    the same formulas as parsph.core.kernels, fused. W = 0 (log W = -inf) at r >= h."""
+    P, d = rab.shape
+    W = np.empty(P)
+    logW = np.empty(P)
+    grad = np.zeros((P, d))
+    s0 = sigma / h ** d
+    s1 = sigma / h ** (d + 1)
+    for q in range(P):
+        u = r[q] / h
+        if u >= 1.0:
+            W[q] = 0.0
+            logW[q] = -np.inf
+            continue
+        v = 1.0 - u
+        if order == 2:
+            f = v ** 4 * (1 + 4 * u)
+            df = -20 * u * v ** 3
+        elif order == 4:
+            f = v ** 6 * (1 + 6 * u + 35.0 / 3.0 * u * u)
+            df = -56.0 / 3.0 * u * (1 + 5 * u) * v ** 5
+        else:
+            f = v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3)
+            df = -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
+        W[q] = s0 * f
+        logW[q] = np.log(s0 * f)
+        if r[q] > 0:
+            g = s1 * df / r[q]
+            for k in range(d):
+                grad[q, k] = g * rab[q, k]
+    return W, logW, grad
+
+
+@_jit
+def log_partition(start, b, logW, p, rho, c2):
+    """log Z_a = log sum_b W_ab exp(p_b / (rho_a c^2)), a stable logsumexp per row."""
+    n = len(start) - 1
+    out = np.empty(n)
+    for a in range(n):
+        inv = 1.0 / (rho[a] * c2)
+        m = -np.inf
+        for q in range(start[a], start[a + 1]):
+            t = logW[q] + p[b[q]] * inv
+            if t > m:
+                m = t
+        s = 0.0
+        for q in range(start[a], start[a + 1]):
+            s += np.exp(logW[q] + p[b[q]] * inv - m)
+        out[a] = m + np.log(s)
+    return out
+
+
+@_jit
+def shape_at(start, b, logW, p, rho, logZ, c2):
+    """phi_b(r_a) per pair."""
+    out = np.empty(len(b))
+    for a in range(len(start) - 1):
+        inv = 1.0 / (rho[a] * c2)
+        for q in range(start[a], start[a + 1]):
+            out[q] = np.exp(logW[q] + p[b[q]] * inv - logZ[a])
+    return out
+
+
+@_jit
+def shape_of(start, b, logW, p, rho, logZ, c2):
+    """phi_a(r_b) per pair."""
+    out = np.empty(len(b))
+    for a in range(len(start) - 1):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            out[q] = np.exp(logW[q] + p[a] / (rho[j] * c2) - logZ[j])
+    return out
+
+
+@_jit
+def volumes(start, b, logW, p, rho, logZ, mass, c2):
+    """V_a = sum_b (m_b / rho_b) phi_a(r_b), without forming phi."""
+    n = len(start) - 1
+    out = np.empty(n)
+    for a in range(n):
+        s = 0.0
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            s += mass[j] / rho[j] * np.exp(logW[q] + p[a] / (rho[j] * c2) - logZ[j])
+        out[a] = s
+    return out
+
+
+@_jit
+def forces(start, b, grad, mass, rho, p, logZ, pbar, c2):
+    """f1 + f2 + f3 on the owned particles (n_owned, d), as parsph.core.c0.forces."""
+    n = len(start) - 1
+    d = grad.shape[1]
+    # per-particle factors once, not per pair
+    nt = len(rho)
+    delta = np.empty(nt)
+    inv = np.empty(nt)
+    m2r = np.empty(nt)
+    m2p = np.empty(nt)
+    for j in range(nt):
+        delta[j] = np.log(rho[j] / mass[j]) - logZ[j]
+        inv[j] = 1.0 / (rho[j] * c2)
+        m2r[j] = c2 * mass[j] * mass[j] / rho[j]
+        m2p[j] = mass[j] * mass[j] * pbar[j] / (rho[j] * rho[j])
+    out = np.zeros((n, d))
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            if j == a:
+                continue
+            e_ab = np.expm1(p[a] * inv[j] + delta[j])
+            e_ba = np.expm1(p[j] * inv[a] + delta[a])
+            coef = m2r[j] * e_ab + m2r[a] * e_ba - (m2p[j] + m2p[a])
+            for k in range(d):
+                out[a, k] += coef * grad[q, k]
+    return out
+
+
+@_jit
+def laplacian_pairs(start, b, self_index, logW, p, rho, logZ, s_full, selfphi, c2, shift):
+    """Values (P,) of the graph Laplacian on the pair stencil (parsph.solvers.pressure,
+    _pairs_values), in pair order: -w_ab off the diagonal, (1 + shift) sum_b w_ab on it,
+    w_ab = s_b phi_a(r_b) phi_b(r_b) + s_a phi_a(r_a) phi_b(r_a)."""
+    out = np.empty(len(b))
+    for a in range(len(start) - 1):
+        inv_a = 1.0 / (rho[a] * c2)
+        tot = 0.0
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            if j == a:
+                continue
+            phi_of = np.exp(logW[q] + p[a] / (rho[j] * c2) - logZ[j])
+            phi_at = np.exp(logW[q] + p[j] * inv_a - logZ[a])
+            w = s_full[j] * phi_of * selfphi[j] + s_full[a] * selfphi[a] * phi_at
+            out[q] = -w
+            tot += w
+        out[self_index[a]] = tot * (1.0 + shift)
+    return out
+
+
+@_jit
+def row_sort(start, keys):
+    """Permutation that sorts each row start[a]:start[a+1] by keys (insertion sort: rows
+    are short and, for owned columns, already sorted)."""
+    perm = np.arange(len(keys))
+    for a in range(len(start) - 1):
+        lo, hi = start[a], start[a + 1]
+        for q in range(lo + 1, hi):
+            v = perm[q]
+            kv = keys[v]
+            j = q
+            while j > lo and keys[perm[j - 1]] > kv:
+                perm[j] = perm[j - 1]
+                j -= 1
+            perm[j] = v
+    return perm
+
+
+@_jit
+def pair_pass(start, b, w, f):
+    """The minimal pair loop, out_a = sum_b w_ab f_b: the machine's pair-loop limit
+    (one gather, one multiply-add per pair) that docs/performance.md measures steps in."""
+    n = len(start) - 1
+    out = np.empty(n)
+    for a in range(n):
+        s = 0.0
+        for q in range(start[a], start[a + 1]):
+            s += w[q] * f[b[q]]
+        out[a] = s
+    return out

@@ -1,0 +1,97 @@
+"""The compiled pair loops (parsph.core.compiled) against the numpy reference, and the
+Verlet-skin pair list against a fresh search."""
+import numpy as np
+import pytest
+
+from parsph.core import backend, c0
+from parsph.core.kernels import get_kernel
+from parsph.core.neighbours import find_pairs, row_order, within
+
+pytestmark = pytest.mark.skipif(not backend.available(), reason="numba not installed")
+
+
+@pytest.fixture
+def both():
+    """Run f under each backend; returns (numba result, numpy result)."""
+    def run(f):
+        out = []
+        for name in ("numba", "numpy"):
+            backend.use(name)
+            try:
+                out.append(f())
+            finally:
+                backend.use("numba")
+        return out
+    return run
+
+
+def cloud(n=400, dim=2, seed=1):
+    rng = np.random.default_rng(seed)
+    return rng.random((n, dim)), 0.12
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_pairs_same_set_and_order(both, dim):
+    x, h = cloud(dim=dim, n=300 if dim == 2 else 600)
+    n_owned = 250
+    jit, ref = both(lambda: find_pairs(x, n_owned, h))
+    assert np.array_equal(jit.a, ref.a) and np.array_equal(jit.b, ref.b)
+    assert np.array_equal(jit.start, ref.start) and np.array_equal(jit.self_index, ref.self_index)
+    assert np.abs(jit.r - ref.r).max() < 1e-15 and np.abs(jit.rab - ref.rab).max() < 1e-15
+
+
+def test_skin_list_equals_fresh_search(both):
+    """Pairs kept from a list found within h + skin equal a fresh search at h after every
+    particle moved less than skin / 2."""
+    x, h = cloud()
+    skin = 0.05
+    cand = find_pairs(x, 350, h + skin)
+    rng = np.random.default_rng(2)
+    step = rng.normal(size=x.shape)
+    moved = x + 0.49 * skin * step / np.linalg.norm(step, axis=1, keepdims=True)
+    jit, ref = both(lambda: within(cand, moved, h))
+    fresh = find_pairs(moved, 350, h)
+    for got in (jit, ref):
+        assert np.array_equal(got.a, fresh.a) and np.array_equal(got.b, fresh.b)
+        assert np.array_equal(got.self_index, fresh.self_index)
+        assert np.abs(got.r - fresh.r).max() < 1e-15
+
+
+def test_row_order(both):
+    x, h = cloud()
+    pairs = find_pairs(x, 300, h)
+    keys = np.random.default_rng(3).permutation(len(x))[pairs.b]
+    jit, ref = both(lambda: row_order(pairs, keys))
+    assert np.array_equal(jit, ref)
+
+
+@pytest.mark.parametrize("kernel", ["wendland_c2", "wendland_c4", "wendland_c6"])
+def test_pair_sums(both, kernel):
+    """Kernel values, log Z, shape functions, volumes and forces at pressures with
+    |p / (rho c^2)| up to 50 (the log-space forms must hold there too)."""
+    x, h = cloud(n=500)
+    n = 400
+    rng = np.random.default_rng(4)
+    pairs = find_pairs(x, n, h)
+    mass = np.full(len(x), 1.0 / len(x)) * (1 + 0.1 * rng.random(len(x)))
+    c = 3.0
+    ker = get_kernel(kernel)
+
+    def sums():
+        pk = c0.kernel_on_pairs(pairs, ker, h, 2)
+        rho = np.zeros(len(x))
+        rho[:n] = c0.density(pairs, pk, mass)
+        rho[n:] = rho[:len(x) - n]
+        p = 50 * rho * c * c * np.random.default_rng(5).standard_normal(len(x))
+        logZ = np.zeros(len(x))
+        logZ[:n] = c0.log_partition(pairs, pk, p, rho, c)
+        logZ[n:] = logZ[:len(x) - n]
+        pbar = np.zeros(len(x))
+        pbar[:n] = c0.smooth(pairs, c0.shape_at(pairs, pk, p, rho, logZ, c), p)
+        return (pk.W, pk.gradW, logZ, c0.shape_at(pairs, pk, p, rho, logZ, c), c0.shape_of(pairs, pk, p, rho, logZ, c),
+                c0.volumes_at(pairs, pk, p, rho, logZ, mass, c), c0.forces(pairs, pk, mass, rho, p, logZ, pbar, c))
+
+    jit, ref = both(sums)
+    for name, u, v in zip(("W", "gradW", "logZ", "phi_at", "phi_of", "V", "force"), jit, ref):
+        scale = max(np.abs(v).max(), 1e-300)
+        assert np.abs(u - v).max() <= 1e-12 * scale, name
