@@ -128,6 +128,8 @@ def build_parser(rank=0):
     p.add_argument("--checkpoint-keep", type=int, metavar="K", help="keep the newest K checkpoints (default 2)")
     p.add_argument("--restart", nargs="?", const="latest", metavar="CHECKPOINT",
                    help="continue from CHECKPOINT (default: the newest in OUT/checkpoints)")
+    p.add_argument("--backend", choices=("numba", "numpy"), default=None,
+                   help="pair loops compiled with numba (the default when installed) or numpy's (the reference)")
     p.add_argument("-v", "--verbose", action="store_true", help="every rank reports, not only rank 0")
     p.add_argument("--version", action="store_true", help="print the version and exit")
     return p
@@ -173,6 +175,12 @@ def _main(comm, ours, petsc_args):
         raise InputError("no CASE given: name a case from `python -m parsph --list` or a .toml path"
                          " (PETSc options go after CASE)")
     case = load_case(find_case(args.case))
+    if args.backend:
+        from parsph.core import backend
+        try:
+            backend.use(args.backend)
+        except ImportError as exc:
+            raise InputError(f"--backend {args.backend}: {exc}") from None
     for opt, val, lo in (("--steps", args.steps, 0), ("--output-every", args.output_every, 1),
                          ("--progress-every", args.progress_every, 1), ("--checkpoint-every", args.checkpoint_every, 1),
                          ("--checkpoint-keep", args.checkpoint_keep, 1)):

@@ -67,13 +67,19 @@ else
     fi
     _venv="$_parsph_root/.venv"
     _stamp="$_venv/.parsph-stamp"
-    _want_stamp="$(sha256sum "$_parsph_root/pyproject.toml" | cut -c1-16)"
+    _want_stamp="$(cat "$_parsph_root/pyproject.toml" "$_parsph_root/tools/requirements-pypi.txt" | sha256sum | cut -c1-16)"
     if [ ! -x "$_venv/bin/python" ] || [ "$(cat "$_stamp" 2>/dev/null)" != "$_want_stamp" ]; then
         echo "parsph: creating $_venv (system site packages + editable parsph)" >&2
         /usr/bin/python3 -m venv --system-site-packages "$_venv" || { return 3 2>/dev/null || exit 3; }
         # --no-deps: the stack is Debian's, and petsc4py has no dist-info pip could see.
         "$_venv/bin/python" -m pip install -q --no-deps --no-build-isolation -e "$_parsph_root" \
             || { echo "parsph: pip install of parsph failed" >&2; return 3 2>/dev/null || exit 3; }
+        # what Debian does not package: numba for the compiled pair loops (parsph runs
+        # without it, on its numpy loops, several times slower: docs/performance.md)
+        "$_venv/bin/python" -m pip install -q -r "$_parsph_root/tools/requirements-pypi.txt" 2>&1 | grep -v "^WARNING: Location" >&2 \
+            || true
+        "$_venv/bin/python" -c "import numba" 2>/dev/null \
+            || echo "parsph: numba did not install; the pair loops run on numpy (slower)" >&2
         echo "$_want_stamp" > "$_stamp"
     fi
     PARSPH_PY="$_venv/bin/python"

@@ -1,0 +1,66 @@
+"""What the speed knobs may change and what they may not (issue 7): the Verlet skin, the
+reuse of the AMG set-up and the numpy / numba backends give the same trajectory to
+round-off or to the solver tolerance, on 1 and 2 ranks; the skin really skips rebuilds."""
+import glob
+import re
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, parsph
+
+
+def _run(tmp_path, tag, ranks, extra_case="", args=()):
+    text = (ROOT / "cases" / "taylor_green.toml").read_text()
+    if extra_case:
+        text = text.replace("[kernel]\n", "[kernel]\n" + extra_case + "\n")
+    case = tmp_path / f"{tag}.toml"
+    case.write_text(text)
+    out = tmp_path / tag
+    r = parsph(ranks, [str(case), "--steps", "40", "--out", str(out), "--output-every", "40", *args], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
+    with h5py.File(last) as f:
+        state = {k: f[k][:] for k in ("position", "velocity", "pressure")}
+    rebuilds = int(re.search(r"layout: (\d+) neighbour rebuilds", r.stdout).group(1))
+    return state, rebuilds, r.stdout
+
+
+def _close(a, b, pos, vel, pres):
+    assert np.abs(a["position"] - b["position"]).max() < pos
+    assert np.abs(a["velocity"] - b["velocity"]).max() < vel
+    assert np.abs(a["pressure"] - b["pressure"]).max() < pres
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_skin_changes_rebuilds_not_results(tmp_path, ranks):
+    """skin 0: a search every step; skin 0.5 dx: far fewer; the same trajectory to
+    round-off (the same pairs, summed in another order)."""
+    a, ra, _ = _run(tmp_path, "s0", ranks, "skin = 0.0", ["-pressure_pc_setup_every", "1"])
+    b, rb, _ = _run(tmp_path, "s5", ranks, "skin = 0.5", ["-pressure_pc_setup_every", "1"])
+    assert ra == 41                       # the initial one and one per step
+    assert rb <= 8
+    _close(a, b, 1e-11, 1e-9, 1e-7)
+
+
+@pytest.mark.mpi
+def test_amg_reuse_changes_iterations_not_solution(tmp_path):
+    """AMG set up every solve or every 10: the closure converges to the same tolerance,
+    so the trajectories agree to that tolerance (RMS volume error 1e-10)."""
+    a, _, _ = _run(tmp_path, "every1", 2, args=["-pressure_pc_setup_every", "1"])
+    b, _, _ = _run(tmp_path, "every10", 2, args=["-pressure_pc_setup_every", "10"])
+    _close(a, b, 1e-10, 1e-8, 1e-5)
+
+
+def test_numpy_and_numba_backends_agree(tmp_path):
+    a, _, out_a = _run(tmp_path, "numba", 0, args=["--backend", "numba"])
+    b, _, _ = _run(tmp_path, "numpy", 0, args=["--backend", "numpy"])
+    _close(a, b, 1e-11, 1e-9, 1e-7)
+
+
+def test_bad_pc_setup_every(tmp_path):
+    r = parsph(0, ["taylor_green", "--steps", "1", "--out", str(tmp_path / "o"), "-pressure_pc_setup_every", "0"])
+    assert r.returncode == 2 and "-pressure_pc_setup_every 0" in r.stderr + r.stdout
+    assert not (tmp_path / "o").exists()
