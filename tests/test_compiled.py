@@ -95,3 +95,23 @@ def test_pair_sums(both, kernel):
     for name, u, v in zip(("W", "gradW", "logZ", "phi_at", "phi_of", "V", "force"), jit, ref):
         scale = max(np.abs(v).max(), 1e-300)
         assert np.abs(u - v).max() <= 1e-12 * scale, name
+
+
+def test_viscosity_and_shifting_sums(both):
+    from parsph.core import shifting, viscosity
+    x, h = cloud(n=500)
+    n = 400
+    rng = np.random.default_rng(6)
+    pairs = find_pairs(x, n, h)
+    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 2)
+    mass = np.full(len(x), 1.0 / len(x))
+    rho = 1 + 0.1 * rng.random(len(x))
+    vel = rng.standard_normal((len(x), 2))
+
+    def sums():
+        return (viscosity.morris_acceleration(pairs, pk, mass, rho, vel, 0.01, h),
+                shifting.concentration_gradient(pairs, pk, mass, rho, 3.0, 0.2, 4),
+                shifting.velocity_gradient(pairs, pk, mass, rho, vel))
+
+    for u, v in zip(*both(sums)):
+        assert np.abs(u - v).max() <= 1e-12 * np.abs(v).max()

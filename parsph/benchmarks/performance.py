@@ -169,12 +169,12 @@ def _timed(fn):
 
 
 KNOBS = [
-    ("default (numba, skin 0.5 dx)", "", [], {}),
+    ("default (numba, skin 0.5 dx, AMG every 10 solves, HMIS)", "", [], {}),
     ("skin 0 (search every step)", "skin = 0.0", [], {}),
     ("skin 1.0 dx", "skin = 1.0", [], {}),
-    ("AMG set-up every step", "", ["-pressure_snes_lag_preconditioner", "1"], {}),
-    ("AMG set-up lagged 3 steps", "", ["-pressure_snes_lag_preconditioner", "3"], {}),
-    ("AMG set-up lagged 30 steps", "", ["-pressure_snes_lag_preconditioner", "30"], {}),
+    ("AMG set-up every solve", "", ["-pressure_pc_setup_every", "1"], {}),
+    ("AMG set-up every 3 solves", "", ["-pressure_pc_setup_every", "3"], {}),
+    ("AMG set-up every 30 solves (skin 1.0 dx)", "skin = 1.0", ["-pressure_pc_setup_every", "30"], {}),
     ("BoomerAMG Falgout (no HMIS / agg)", "", ["-pressure_pc_hypre_boomeramg_coarsen_type", "Falgout",
                                               "-pressure_pc_hypre_boomeramg_interp_type", "classical",
                                               "-pressure_pc_hypre_boomeramg_agg_nl", "0"], {}),

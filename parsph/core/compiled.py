@@ -345,3 +345,54 @@ def pair_pass(start, b, w, f):
             s += w[q] * f[b[q]]
         out[a] = s
     return out
+
+
+@_jit
+def morris(start, b, rab, r, grad, mass, rho, vel, nu, eta2):
+    """The laminar viscous acceleration of parsph.core.viscosity.morris_acceleration."""
+    n, d = len(start) - 1, vel.shape[1]
+    out = np.zeros((n, d))
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            if j == a:
+                continue
+            rdotg = 0.0
+            for k in range(d):
+                rdotg += rab[q, k] * grad[q, k]
+            coef = mass[j] * nu * (rho[a] + rho[j]) / (rho[a] * rho[j]) * rdotg / (r[q] * r[q] + eta2)
+            for k in range(d):
+                out[a, k] += coef * (vel[a, k] - vel[j, k])
+    return out
+
+
+@_jit
+def concentration_gradient(start, b, W, grad, mass, rho, W_dx, tensile, exponent):
+    """parsph.core.shifting.concentration_gradient."""
+    n, d = len(start) - 1, grad.shape[1]
+    out = np.zeros((n, d))
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            vol = mass[j] / rho[j]
+            if tensile > 0:
+                vol *= 1.0 + tensile * (W[q] / W_dx) ** exponent
+            for k in range(d):
+                out[a, k] += vol * grad[q, k]
+    return out
+
+
+@_jit
+def velocity_gradient(start, b, grad, mass, rho, vel):
+    """parsph.core.shifting.velocity_gradient: (n_owned, d, d)."""
+    n, d = len(start) - 1, vel.shape[1]
+    out = np.zeros((n, d, d))
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            vol = mass[j] / rho[j]
+            for k in range(d):
+                dv = vol * (vel[j, k] - vel[a, k])
+                for m in range(d):
+                    out[a, k, m] += dv * grad[q, m]
+    return out

@@ -11,11 +11,16 @@ Quantities of b (rho, velocity) must hold valid ghost rows.
 """
 import numpy as np
 
+from parsph.core import backend
 from parsph.core.c0 import group_sum
 
 
 def concentration_gradient(pairs, pk, mass, rho, W_dx, tensile=0.0, exponent=4):
     """sum_j (m_j/rho_j) [1 + R (W_ij/W_dx)^n] grad_i W_ij for owned i: (n_owned, d), 1/m."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.concentration_gradient(pairs.start, pairs.b, pk.W, pk.gradW, mass, rho, float(W_dx),
+                                          float(tensile), int(exponent))
     vol = mass[pairs.b] / rho[pairs.b]
     if tensile > 0:
         vol = vol * (1.0 + tensile * (pk.W / W_dx) ** exponent)
@@ -24,6 +29,9 @@ def concentration_gradient(pairs, pk, mass, rho, W_dx, tensile=0.0, exponent=4):
 
 def velocity_gradient(pairs, pk, mass, rho, velocity):
     """(grad v)_i[k, l] = d v_k / d x_l at owned i: (n_owned, d, d), 1/s."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.velocity_gradient(pairs.start, pairs.b, pk.gradW, mass, rho, np.ascontiguousarray(velocity))
     vol = mass[pairs.b] / rho[pairs.b]
     dv = velocity[pairs.b] - velocity[pairs.a]
     d = dv.shape[1]

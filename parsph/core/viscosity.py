@@ -13,6 +13,7 @@ the no-slip velocity of Adami, Hu & Adams (2012) (no_slip_wall_velocity).
 
 import numpy as np
 
+from parsph.core import backend
 from parsph.core.c0 import group_sum
 
 
@@ -35,6 +36,10 @@ def no_slip_wall_velocity(pairs, pk, kind, velocity):
 
 def morris_acceleration(pairs, pk, mass, rho, velocity, nu, h):
     """(n_owned, d) viscous acceleration (m/s^2); velocity must hold valid ghost rows."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.morris(pairs.start, pairs.b, pairs.rab, pairs.r, pk.gradW, mass, rho,
+                          np.ascontiguousarray(velocity), float(nu), (0.1 * h) ** 2)
     a, b = pairs.a, pairs.b
     rdotg = (pairs.rab * pk.gradW).sum(axis=1)
     coef = mass[b] * nu * (rho[a] + rho[b]) / (rho[a] * rho[b]) * rdotg / (pairs.r ** 2 + (0.1 * h) ** 2)
