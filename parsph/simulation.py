@@ -61,14 +61,12 @@ class Progress:
 
     def summary(self, sim):
         """The closing lines: speed, and the layout's cost (collective)."""
-        import resource
         wall = time.perf_counter() - self._t0
         done = sim.step - self._step0
         rate = sim.n_global * done / wall if wall > 0 and done else 0.0
         p = sim.particles
-        # ru_maxrss is in KiB on Linux
         traffic = sim.halo_traffic + ((sim.halo.updates, sim.halo.bytes_sent) if sim.halo is not None else 0)
-        local = np.array([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        local = np.array([peak_memory_mb(),
                           (p.n - p.n_owned) / max(p.n_owned, 1), traffic[1] / max(done, 1) / 1024.0,
                           traffic[0] / max(done, 1)])
         peak = np.empty(4)
@@ -80,6 +78,20 @@ class Progress:
             self._print(f"layout: {sim.rebuilds} neighbour rebuilds in {done} steps, ghost/owned {peak[1]:.3f} "
                         f"(max over ranks), peak memory {peak[0]:.0f} MB per rank (max), halo "
                         f"{peak[3]:.1f} updates and {peak[2]:.1f} KiB sent per step per rank (max)")
+
+
+def peak_memory_mb():
+    """Peak resident memory of this process (MB): VmHWM, which starts afresh at exec
+    (ru_maxrss would also count the parent a subprocess was forked from)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def _mpi_max():
@@ -184,7 +196,7 @@ class Simulation:
         """True (on every rank) if no particle has moved half the skin since the ghosts and
         the model's candidate pairs were found: every pair now closer than the support was
         then closer than support + skin. Collective unless the answer is no everywhere."""
-        skin = getattr(self.model, "skin", 0.0)
+        skin = self.model.skin
         if skin <= 0 or self.halo is None or self._rebuild:      # the same on every rank
             return False
         n = self.particles.n_owned
@@ -192,6 +204,8 @@ class Simulation:
         return 2.0 * moved < skin
 
     def _refresh_ghosts(self):
+        """Every ghost row from its owner, as a rebuild's add_ghosts would give it (ids
+        never change)."""
         p = self.particles
         for k in Particles.ARRAYS:
             if k != "id":
@@ -242,7 +256,6 @@ class Simulation:
             shift.grad_c, shift.grad_v = data["shift_grad_c"], data["shift_grad_v"]
         self.step, self.t, self.dt = int(meta["step"]), float(meta["t"]), float(meta["dt"])
         self._restored = True
-        self._rebuild = True
 
     def run(self):
         """Run to the end (from a restored checkpoint if restore() was called); returns self."""

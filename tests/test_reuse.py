@@ -64,3 +64,17 @@ def test_bad_pc_setup_every(tmp_path):
     r = parsph(0, ["taylor_green", "--steps", "1", "--out", str(tmp_path / "o"), "-pressure_pc_setup_every", "0"])
     assert r.returncode == 2 and "-pressure_pc_setup_every 0" in r.stderr + r.stdout
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.mpi
+def test_taylor_green_3d_workload_runs(tmp_path):
+    """The 3D benchmark case, coarsened to 12^3: runs on 2 ranks, keeps its momentum (zero)
+    and its energy to the leapfrog's error."""
+    text = (ROOT / "cases" / "taylor_green_3d.toml").read_text()
+    text = re.sub(r"(?m)^spacing = .*$", f"spacing = {1 / 12!r}", text)
+    case = tmp_path / "tg3d.toml"
+    case.write_text(text)
+    r = parsph(2, [str(case), "--steps", "10", "--out", str(tmp_path / "o")], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    m = re.search(r"max\|E - E0\| = \S+ J \(([0-9.e+-]+) of E_k\(0\)\).*max\|P - P0\| = (\S+);", r.stdout)
+    assert float(m.group(1)) < 1e-4 and float(m.group(2)) < 1e-12

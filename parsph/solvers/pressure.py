@@ -146,7 +146,7 @@ class PressureClosure:
         self.snes = None
         self._built_at = None     # the unknowns the matrices were built at (warm start)
         self._fields_at = self._V = None    # the unknowns p_full, logZ_full (and V) are at
-        self._rows_of = self._surface_rows = None   # the halo (row layout) of the last solve
+        self._rows = None                            # (halo, no surface rows) of the last solve
         self._solves_on_rows = 0                     # solves since the rows last changed
         self._reuse_pc = False                       # this solve keeps the previous AMG set-up
         _LIVE.append(self)
@@ -303,18 +303,10 @@ class PressureClosure:
         vals[pairs.self_index] = c0.group_sum(pairs, w) * (1.0 + self.pc_shift)
         return vals[self.order]
 
-    def _matrices(self):
-        """Rebuild Q, the assembled Jacobian (if used) and the preconditioning matrix at the
-        current fields. The preconditioning matrix has its diagonal raised by the relative
-        shift -pressure_pc_shift, so that AMG sees a definite matrix: on the singular
-        Laplacian, coarse solves amplify the constant mode and CG then breaks down."""
-        phi_at, qvals = self._q_values()
-        self._assemble_Q(qvals)
-        if self.jacobian == "assembled" or self.pc_matrix == "full":
-            J = self._full_matrix()
-        if self._reuse_pc:
-            pass
-        elif self.pc_matrix == "full":
+    def _preconditioning_matrix(self, J, phi_at):
+        """P: the assembled Jacobian J with its diagonal shifted, or (J None) the
+        pair-stencil Laplacian; blended on surface rows."""
+        if J is not None:
             if self.P is None:
                 self.P = J.duplicate(copy=True)
             else:
@@ -331,6 +323,18 @@ class PressureClosure:
             self.P.assemble()
             if self.s is not None:
                 self._blend(self.P)
+
+    def _matrices(self):
+        """Rebuild Q, the assembled Jacobian (if used) and the preconditioning matrix at the
+        current fields. The preconditioning matrix has its diagonal raised by the relative
+        shift -pressure_pc_shift, so that AMG sees a definite matrix: on the singular
+        Laplacian, coarse solves amplify the constant mode and CG then breaks down."""
+        phi_at, qvals = self._q_values()
+        self._assemble_Q(qvals)
+        if self.jacobian == "assembled" or self.pc_matrix == "full":
+            J = self._full_matrix()
+        if not self._reuse_pc:
+            self._preconditioning_matrix(J if self.pc_matrix == "full" else None, phi_at)
         if self.jacobian == "matrix_free":
             if self.mf_ctx is None:
                 self.mf_ctx = _MatrixFreeJacobian(self.Q, self.s)
@@ -364,7 +368,8 @@ class PressureClosure:
         its AMG set-up is reused: it is redone on the first solve after the rows change
         and then every -pressure_pc_setup_every solves (default 10; 1: every solve). The
         schedule depends only on the neighbour rebuilds, so a restart repeats it."""
-        same_rows = halo is self._rows_of and (surface is None) == (self._surface_rows is None)
+        rows = (halo, surface is None)      # the row layout, and whether rows are blended
+        same_rows = self._rows is not None and rows[0] is self._rows[0] and rows[1] == self._rows[1]
         solves = self._solves_on_rows + 1 if same_rows else 0
         # an unchanged preconditioning matrix (same object, same state) makes PCSetUp keep
         # the AMG hierarchy: the matrix is then neither rebuilt nor touched in this solve
@@ -381,7 +386,7 @@ class PressureClosure:
         elif not same_rows:
             self.snes.reset()
         self._solves_on_rows = solves
-        self._rows_of, self._surface_rows = halo, surface
+        self._rows = rows
         snes = self.snes
         x = PETSc.Vec().createMPI(self.sizes[0], comm=comm)
         f = x.duplicate()
