@@ -8,7 +8,8 @@ session: wall time and the L1 velocity error each reaches.
 PySPH is not a dependency of parsph: install it in a separate environment
 (`python3 -m venv /tmp/pysph && /tmp/pysph/bin/pip install pysph`). Its run is
 `pysph run taylor_green --nx NX --scheme edac` (its default time step, 0.25 h / (c + U)
-with h = dx; quintic spline); its error is the one its post-processing writes to
+with h = dx; quintic spline); its wall time is its own "Run took" (without the
+first-use compilation of its kernels); its error is the one its post-processing writes to
 results.npz: L1 = mean |(|v| - |v_exact|)| / mean |v_exact|. parsph's error is the same
 formula on its last output step (parsph.validate.exact gives the decaying exact field).
 The two runs go one after the other, each on one core.
@@ -59,7 +60,7 @@ def run_parsph(nx, t_end, c, cfl, shift, ranks=1):
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             return {"code": "parsph", "error": (proc.stdout + proc.stderr).strip().splitlines()[-1], "wall_s": wall}
-        last = sorted(glob.glob(str(out / "data" / "*.h5")))[-1]
+        last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if not f.endswith("topology.h5"))[-1]
         with h5py.File(last) as f:
             t = float(f.attrs["time"]) if "time" in f.attrs else t_end
             x, v = f["position"][...], f["velocity"][...]
@@ -80,6 +81,10 @@ def run_pysph(pysph, nx, scheme="edac"):
         if not os.path.exists(res):
             return {"code": "PySPH", "error": (proc.stdout + proc.stderr).strip().splitlines()[-1], "wall_s": wall}
         d = np.load(res)
+        log = pathlib.Path(tmp) / "taylor_green.log"
+        took = re.search(r"Run took: ([0-9.]+)", log.read_text() if log.exists() else proc.stdout)
+        if took:
+            wall = float(took.group(1))     # the time stepping alone, without the kernels' compilation
         m = re.search(r"nfluid = (\d+), dt = ([0-9.e-]+)", proc.stdout)
         N, dt = int(m.group(1)), float(m.group(2))
         steps = int(round(2.0 / dt))
