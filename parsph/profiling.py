@@ -1,7 +1,8 @@
 """PETSc log events around the phases of a step, so that `-log_view` breaks a step down
 (events `parsph:pairs`, `parsph:density`, `parsph:surface`, `parsph:closure`,
-`parsph:forces`, `parsph:redistribute`, `parsph:output`, `parsph:checkpoint`; the closure's
-own SNES/KSP/PC events nest inside `parsph:closure`)."""
+`parsph:forces`, `parsph:redistribute`, `parsph:integrate`, `parsph:output`,
+`parsph:checkpoint`; nested in them `parsph:halo` (every ghost update), `parsph:jacobian`
+(Q and the preconditioning matrix) and the closure's own SNES/KSP/PC events)."""
 import contextlib
 
 _EVENTS = {}

@@ -121,7 +121,6 @@ class CFLStep:
         self.dx, self.c, self.cfl, self.cfl_force = float(dx), float(c), float(cfl), float(cfl_force)
 
     def __call__(self, sim):
-        from parsph.parallel import allmax
         p, n = sim.particles, sim.particles.n_owned
         vmax = max(allmax(sim.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)
         amax = allmax(sim.comm, np.sqrt((p.acceleration[:n] ** 2).sum(axis=1)))
@@ -325,20 +324,21 @@ class Simulation:
         longer symplectic (docs/theory.md).
         """
         p, n = self.particles, self.particles.n_owned
-        p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
-        shift = getattr(self.model, "shifting", None)
-        if shift is not None:
-            from parsph.parallel import allmax
-            speed = max(allmax(self.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)   # collective
-            dr = shift.displacement(speed, dt)
-            p.velocity[:n] += np.einsum("nkl,nl->nk", shift.grad_v, dr)
-            p.position[:n] += dr
-        p.position[:n] += dt * p.velocity[:n] * _mobile(p)
+        with phase("integrate"):
+            p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
+            shift = getattr(self.model, "shifting", None)
+            if shift is not None:
+                speed = max(allmax(self.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)   # collective
+                dr = shift.displacement(speed, dt)
+                p.velocity[:n] += np.einsum("nkl,nl->nk", shift.grad_v, dr)
+                p.position[:n] += dr
+            p.position[:n] += dt * p.velocity[:n] * _mobile(p)
         self._redistribute()
         self._evaluate(self.step + 1)
         p = self.particles
         n = p.n_owned
-        p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
+        with phase("integrate"):
+            p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
 
     def _midpoint(self, dt):
         """Implicit midpoint: v_m = v0 + dt/2 a(x0 + dt/2 v_m), x1 = x0 + dt v_m, v1 = 2 v_m - v0.
@@ -348,7 +348,6 @@ class Simulation:
         rebuilt from the moved owned particles, and particles migrate once at the end.
         """
         from parsph.errors import BlowUp
-        from parsph.parallel import allmax
         p, n = self.particles, self.particles.n_owned
         x0, v0 = p.position[:n].copy(), p.velocity[:n].copy()
         mobile = _mobile(p)

@@ -135,5 +135,6 @@ def test_log_view_breaks_the_step_into_phases(tmp_path):
     r = parsph(0, ["hydrostatic", "--steps", "3", "--out", str(tmp_path / "o"), "-log_view"], timeout=120)
     assert r.returncode == 0, r.stderr
     for ev in ("parsph:pairs", "parsph:density", "parsph:surface", "parsph:closure", "parsph:forces",
-               "parsph:redistribute", "parsph:output", "SNESSolve"):
+               "parsph:redistribute", "parsph:output", "parsph:halo", "parsph:jacobian", "parsph:integrate",
+               "SNESSolve"):
         assert ev in r.stdout, ev

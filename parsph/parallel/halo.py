@@ -7,6 +7,8 @@ point-to-point to the neighbour ranks only, as numpy buffers (no pickling).
 import numpy as np
 from mpi4py import MPI
 
+from parsph.profiling import phase
+
 _TAG_FWD = 7101
 _TAG_REV = 7102
 
@@ -60,6 +62,10 @@ class Halo:
         a: (n_owned + n_ghost, ...) array; shift=True adds the periodic image shift
         (for positions, (n, d)).
         """
+        with phase("halo"):
+            return self._update(a, shift)
+
+    def _update(self, a, shift):
         sendbuf = np.ascontiguousarray(a[self.send_idx])
         if shift:
             sendbuf += self.send_shift

@@ -40,6 +40,7 @@ from petsc4py import PETSc
 from parsph.core import backend, c0
 from parsph.core.neighbours import row_order
 from parsph.errors import BlowUp, InputError
+from parsph.profiling import phase
 from parsph.parallel import allsum
 from parsph.solvers.options import apply_options, get_option
 
@@ -326,9 +327,14 @@ class PressureClosure:
 
     def _matrices(self):
         """Rebuild Q, the assembled Jacobian (if used) and the preconditioning matrix at the
-        current fields. The preconditioning matrix has its diagonal raised by the relative
-        shift -pressure_pc_shift, so that AMG sees a definite matrix: on the singular
-        Laplacian, coarse solves amplify the constant mode and CG then breaks down."""
+        current fields (PETSc event parsph:jacobian). The preconditioning matrix has its
+        diagonal raised by the relative shift -pressure_pc_shift, so that AMG sees a
+        definite matrix: on the singular Laplacian, coarse solves amplify the constant mode
+        and CG then breaks down."""
+        with phase("jacobian"):
+            self._matrices_now()
+
+    def _matrices_now(self):
         phi_at, qvals = self._q_values()
         self._assemble_Q(qvals)
         if self.jacobian == "assembled" or self.pc_matrix == "full":
