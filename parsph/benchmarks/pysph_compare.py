@@ -63,7 +63,7 @@ def run_parsph(nx, t_end, c, cfl, shift, ranks=1):
         last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if not f.endswith("topology.h5"))[-1]
         with h5py.File(last) as f:
             t = float(f.attrs["time"]) if "time" in f.attrs else t_end
-            x, v = f["position"][...], f["velocity"][...]
+            x, v = f["position"][:, :2], f["velocity"][:, :2]     # written with 3 components
         steps = int(re.search(r"done: (\d+) steps", proc.stdout).group(1))
         dt = t_end / steps
         return {"code": "parsph", "scheme": f"C0, shifting A={shift:g}" if shift else "C0", "N": len(x),

@@ -1,0 +1,250 @@
+"""The speed <-> accuracy study: run a case over a grid of knobs and record, per run, its
+errors against the exact solution, wall time, particle-steps per second, Newton / KSP
+iterations and peak memory, to CSV; failures are rows too, with their diagnosis.
+
+    python -m parsph.study CASE --sweep resolution=16,32 --sweep cfl=0.25,0.5 \\
+        [--sweep snes_atol=1e-8,1e-10] [--t-end T] [--ranks N] [--csv FILE] [--pareto PNG]
+
+Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
+  resolution   particles per side: spacing = (upper - lower)[0] / n
+  support, skin                 [kernel] support, skin (multiples of dx)
+  c, viscosity                  [physics]
+  cfl, dt, integrator           [time]
+  shifting                      [shifting] coefficient
+  jacobian, pc_matrix           [closure]
+  snes_atol, snes_rtol, ksp_rtol, ksp_type, pc_type, pc_setup_every
+                                -pressure_<knob> on the command line
+  petsc.NAME                    any -pressure_NAME
+  backend                       --backend numba|numpy
+Every run is `python -m parsph` (under mpirun with --ranks > 1) on a generated case file;
+the errors are computed from its last output step: for taylor_green* and gresho the
+volume-weighted relative L2 errors of velocity and pressure (as parsph.validate) and
+PySPH's L1 of the speed; for every case the energy drift max |E - E0| / E_k(0).
+"""
+import argparse
+import csv
+import glob
+import itertools
+import json
+import os
+import pathlib
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+
+import numpy as np
+
+CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c": ("physics", "c"),
+              "viscosity": ("physics", "viscosity"), "cfl": ("time", "cfl"), "dt": ("time", "dt"),
+              "integrator": ("time", "integrator"), "shifting": ("shifting", "coefficient"),
+              "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix")}
+PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
+
+
+def toml_value(v):
+    """A TOML literal for a str, bool, number, list or dict (inline table)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"no TOML form for {v!r}")
+
+
+def toml_dump(doc):
+    """A case-file document (tables, arrays of tables) as TOML text."""
+    out = []
+    for name, table in doc.items():
+        if isinstance(table, list):
+            for t in table:
+                out.append(f"[[{name}]]")
+                out += [f"{k} = {toml_value(v)}" for k, v in t.items()]
+                out.append("")
+        else:
+            out.append(f"[{name}]")
+            out += [f"{k} = {toml_value(v)}" for k, v in table.items()]
+            out.append("")
+    return "\n".join(out)
+
+
+def parse_value(text):
+    """'0.5' -> 0.5, '16' -> 16, 'true' -> True, else the string."""
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text, text)
+
+
+def apply_knobs(doc, knobs):
+    """(case document, PETSc/CLI arguments) for one point of the grid."""
+    doc = json.loads(json.dumps(doc))
+    args = []
+    for k, v in knobs.items():
+        if k == "resolution":
+            L = doc["domain"]["upper"][0] - doc["domain"]["lower"][0]
+            doc["particles"]["spacing"] = L / int(v)
+        elif k in CASE_KNOBS:
+            sec, key = CASE_KNOBS[k]
+            doc.setdefault(sec, {})[key] = v
+        elif k in PETSC_KNOBS or k.startswith("petsc."):
+            args += [f"-pressure_{k.removeprefix('petsc.')}", str(v)]
+        elif k == "backend":
+            args += ["--backend", str(v)]
+        else:
+            raise SystemExit(f"parsph.study: unknown knob {k!r}: allowed: resolution, "
+                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend")
+    return doc, args
+
+
+def errors_of(case_file, out):
+    """Error metrics from the last output step and diagnostics.csv of a finished run."""
+    from parsph.case import load_case
+    from parsph.benchmarks.pysph_compare import speed_l1
+    case = load_case(case_file)
+    res = {}
+    files = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if not f.endswith("topology.h5"))
+    import h5py
+    with h5py.File(files[-1]) as f:
+        t = float(f.attrs["time"])
+        x, v, p, m = (f[k][...] for k in ("position", "velocity", "pressure", "mass"))
+    x, v = x[:, :case.dimension], v[:, :case.dimension]    # written with 3 components for ParaView
+    res["t"] = t
+    if case.name.startswith(("taylor_green", "gresho")) and case.dimension == 2:
+        from parsph.validate import exact
+        ve, pe = exact(case, x, t)
+        vol = m / case.rho0
+        res["velocity_L2"] = float(np.sqrt((vol * ((v - ve) ** 2).sum(1)).sum() / (vol * (ve ** 2).sum(1)).sum()))
+        dp, dpe = p - (vol * p).sum() / vol.sum(), pe - (vol * pe).sum() / vol.sum()
+        res["pressure_L2"] = float(np.sqrt((vol * (dp - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
+        if case.name.startswith("taylor_green"):
+            res["speed_L1"] = speed_l1(x, v, t, case.viscosity)
+    rows = list(csv.DictReader(open(out / "diagnostics.csv")))
+    E0, K0 = float(rows[0]["total"]), float(rows[0]["kinetic"])
+    res["energy_drift"] = max(abs(float(r["total"]) - E0) for r in rows) / max(K0, 1e-300)
+    return res
+
+
+def run_point(base_doc, name, knobs, ranks, t_end, steps):
+    """One run of the grid; a dict of its knobs and measurements (or its failure)."""
+    doc, args = apply_knobs(base_doc, knobs)
+    row = dict(knobs)
+    with tempfile.TemporaryDirectory(prefix="parsph-study-") as tmp:
+        case_file = pathlib.Path(tmp) / f"{name}.toml"
+        case_file.write_text(toml_dump(doc))
+        out = pathlib.Path(tmp) / "out"
+        cmd = [sys.executable, "-m", "parsph", str(case_file), "--out", str(out), "--output-every", "1000000",
+               "--progress-every", "1000000"]
+        cmd += ["--t-end", str(t_end)] if t_end else []
+        cmd += ["--steps", str(steps)] if steps else []
+        cmd += args
+        if ranks > 1:
+            cmd = ["mpirun", "-n", str(ranks), "--oversubscribe"] + cmd
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        row["wall_s"] = time.perf_counter() - t0
+        row["status"] = proc.returncode
+        if proc.returncode != 0:
+            text = (proc.stderr + proc.stdout).strip().splitlines()
+            row["failure"] = ([l for l in text if l.startswith("parsph")] or text or ["?"])[-1]
+            return row
+        so = proc.stdout
+        m = re.search(r"done: (\d+) steps .* (\d+) particles on .* ([0-9.e+]+) particle-steps/s", so)
+        row.update(steps=int(m.group(1)), N=int(m.group(2)), particle_steps_per_s=float(m.group(3)))
+        m = re.search(r"peak memory (\d+) MB", so)
+        row["peak_mb"] = float(m.group(1)) if m else float("nan")
+        m = re.search(r"closure: ([0-9.]+) Newton, ([0-9.]+) KSP", so)
+        if m:
+            row["newton"], row["ksp"] = float(m.group(1)), float(m.group(2))
+        row.update(errors_of(case_file, out))
+    return row
+
+
+def pareto(rows, x, y):
+    """Indices of the non-dominated rows (smaller x and smaller y are better)."""
+    ok = [i for i, r in enumerate(rows) if isinstance(r.get(x), float) and isinstance(r.get(y), float)]
+    return [i for i in ok if not any(rows[j][x] <= rows[i][x] and rows[j][y] <= rows[i][y]
+                                     and (rows[j][x], rows[j][y]) != (rows[i][x], rows[i][y]) for j in ok)]
+
+
+def pareto_figure(rows, png, title, error="velocity_L2"):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for a, x, label in ((ax[0], "wall_s", "wall time [s]"), (ax[1], "peak_mb", "peak memory per rank [MB]")):
+        good = [r for r in rows if isinstance(r.get(error), float)]
+        front = set(pareto(good, x, error))
+        a.scatter([r[x] for r in good], [r[error] for r in good], c="0.6", label="runs")
+        fr = sorted((good[i] for i in front), key=lambda r: r[x])
+        a.plot([r[x] for r in fr], [r[error] for r in fr], "o-", c="C3", label="non-dominated")
+        for i in front:
+            a.annotate(_label(good[i]), (good[i][x], good[i][error]), fontsize=6)
+        a.set_xlabel(label)
+        a.set_ylabel(error)
+        if x == "wall_s":
+            a.set_xscale("log")
+        a.set_yscale("log")
+        a.legend(fontsize=7)
+    failed = sum(1 for r in rows if r.get("status"))
+    fig.suptitle(f"{title} ({len(rows)} runs, {failed} failed)")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+KNOB_COLUMNS = ["resolution", *CASE_KNOBS, *PETSC_KNOBS, "backend"]
+
+
+def _label(r):
+    return ",".join(f"{k}={r[k]}" for k in r if k in KNOB_COLUMNS or k.startswith("petsc."))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("case", help="a case name from cases/ or a .toml path")
+    ap.add_argument("--sweep", action="append", default=[], metavar="KNOB=v1,v2,...")
+    ap.add_argument("--t-end", type=float, default=None)
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--ranks", type=int, default=1)
+    ap.add_argument("--csv", default=None, help="write the rows here (default: print only)")
+    ap.add_argument("--pareto", default=None, metavar="PNG", help="error against wall time and memory")
+    args = ap.parse_args(argv)
+    from parsph.case import find_case
+    path = find_case(args.case)
+    base = tomllib.loads(pathlib.Path(path).read_text())
+    name = pathlib.Path(path).stem
+    grid = []
+    for spec in args.sweep:
+        k, _, vals = spec.partition("=")
+        grid.append([(k, parse_value(v)) for v in vals.split(",")])
+    rows = []
+    for point in itertools.product(*grid):
+        knobs = dict(point)
+        row = run_point(base, name, knobs, args.ranks, args.t_end, args.steps)
+        rows.append(row)
+        print(json.dumps({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}), flush=True)
+    if args.csv:
+        keys = []
+        for r in rows:
+            keys += [k for k in r if k not in keys]
+        with open(args.csv, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+    if args.pareto:
+        pareto_figure(rows, args.pareto, name)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,33 @@
+"""The study command (issue 8, first part): a grid of knobs, one CSV row per run, failures
+recorded with their diagnosis, errors against the exact solution."""
+import csv
+import subprocess
+import sys
+
+from conftest import ROOT, mpi_env
+
+
+def test_study_records_runs_and_failures(tmp_path):
+    out = tmp_path / "study.csv"
+    png = tmp_path / "pareto.png"
+    r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--sweep", "resolution=12,16",
+                        "--sweep", "cfl=0.5,3.0", "--steps", "5", "--csv", str(out), "--pareto", str(png)],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env=mpi_env())
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = list(csv.DictReader(open(out)))
+    assert len(rows) == 4
+    ok = [row for row in rows if row["status"] == "0"]
+    bad = [row for row in rows if row["status"] != "0"]
+    assert len(ok) == 2 and len(bad) == 2
+    assert all("time.cfl" in row["failure"] and "<= 2" in row["failure"] for row in bad)
+    for row in ok:
+        assert int(row["N"]) == int(row["resolution"]) ** 2 and int(row["steps"]) == 5
+        assert 0 < float(row["velocity_L2"]) < 0.15 and float(row["energy_drift"]) < 1e-3
+        assert float(row["particle_steps_per_s"]) > 0 and float(row["peak_mb"]) > 0
+    assert png.stat().st_size > 10_000
+
+
+def test_unknown_knob_is_refused(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--sweep", "speed=1,2", "--steps", "1"],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT, env=mpi_env())
+    assert r.returncode != 0 and "unknown knob 'speed'" in r.stderr
