@@ -43,6 +43,8 @@ def test_skin_changes_rebuilds_not_results(tmp_path, ranks):
     assert ra == 41                       # the initial one and one per step
     assert rb <= 8
     _close(a, b, 1e-11, 1e-9, 1e-7)
+    # positions are not wrapped between rebuilds, but the output always is
+    assert np.all(b["position"][:, :2] >= -0.5) and np.all(b["position"][:, :2] < 0.5)
 
 
 @pytest.mark.mpi

@@ -73,6 +73,9 @@ class ParticleWriter:
     def write(self, particles, step, t):
         """Write one output step (collective). particles: Particles (owned rows used)."""
         owned = {k: getattr(particles, k)[:particles.n_owned] for k in self.datasets}
+        # between neighbour rebuilds positions are not wrapped (a Verlet skin); the file
+        # always holds them inside the periodic box
+        owned["position"] = self.dist.wrap(owned["position"])
         rel = f"data/{self.name}_{step:08d}.h5"
         path = os.path.join(self.directory, rel)
         tmp = path + ".tmp"
