@@ -118,10 +118,19 @@ def find_pairs(x, n_owned, h):
     P = start[n_owned]
     b = np.empty(P, np.int64)
     _scan(x, n_owned, h, coord, shape, order, offs, stencil, start, b, True)
+    a, rab, r = _geometry(x, start, b)
+    return a, b, rab, r, start
+
+
+@_jit
+def _geometry(x, start, b):
+    """Row index a (P,), r_a - r_b (P, d) and |r_a - r_b| (P,) of the rows start, columns b."""
+    n, d = len(start) - 1, x.shape[1]
+    P = len(b)
     a = np.empty(P, np.int64)
     rab = np.empty((P, d))
     r = np.empty(P)
-    for i in range(n_owned):
+    for i in range(n):
         for q in range(start[i], start[i + 1]):
             a[q] = i
             s = 0.0
@@ -130,7 +139,7 @@ def find_pairs(x, n_owned, h):
                 rab[q, k] = t
                 s += t * t
             r[q] = np.sqrt(s)
-    return a, b, rab, r, start
+    return a, rab, r
 
 
 @_jit
@@ -152,24 +161,8 @@ def within(x, start, b, h):
                 keep[q] = True
                 cnt += 1
         new_start[i + 1] = new_start[i] + cnt
-    P = new_start[n]
-    a_out = np.empty(P, np.int64)
-    b_out = np.empty(P, np.int64)
-    rab = np.empty((P, d))
-    r = np.empty(P)
-    j = 0
-    for i in range(n):
-        for q in range(start[i], start[i + 1]):
-            if keep[q]:
-                a_out[j] = i
-                b_out[j] = b[q]
-                s = 0.0
-                for k in range(d):
-                    t = x[i, k] - x[b[q], k]
-                    rab[j, k] = t
-                    s += t * t
-                r[j] = np.sqrt(s)
-                j += 1
+    b_out = b[keep]
+    a_out, rab, r = _geometry(x, new_start, b_out)
     return a_out, b_out, rab, r, new_start
 
 
