@@ -150,6 +150,7 @@ class PressureClosure:
         self._rows = None                            # (halo, no surface rows) of the last solve
         self._solves_on_rows = 0                     # solves since the rows last changed
         self._reuse_pc = False                       # this solve keeps the previous AMG set-up
+        self._gidx = None                            # (halo, global numbers of its rows)
         _LIVE.append(self)
 
     def close(self):
@@ -184,12 +185,15 @@ class PressureClosure:
         self.n, self.N = n, N
         self.Vbar = allsum(comm, V0) / N
         self.scale_p = self.rho0 * self.c ** 2
-        rstart = comm.exscan(n) or 0
-        gidx = np.zeros(pairs.n_total, dtype=np.int64)
-        gidx[:n] = rstart + np.arange(n)
-        halo.update(gidx)
+        if self._gidx is None or self._gidx[0] is not halo:
+            # global row numbers, owned and ghost: fixed while the halo is (every rank
+            # rebuilds its halo at the same step, so the branch is the same everywhere)
+            rstart = comm.exscan(n) or 0
+            gidx = np.zeros(pairs.n_total, dtype=np.int64)
+            gidx[:n] = rstart + np.arange(n)
+            self._gidx = (halo, halo.update(gidx))
         # CSR of Q (row a: owned point, columns: nodes b) with sorted global columns
-        cols = gidx[pairs.b]
+        cols = self._gidx[1][pairs.b]
         order = row_order(pairs, cols)
         self.order = order
         self.indptr = pairs.start.astype(PETSc.IntType)
