@@ -17,9 +17,11 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   petsc.NAME                    any -pressure_NAME
   backend                       --backend numba|numpy
 Every run is `python -m parsph` (under mpirun with --ranks > 1) on a generated case file;
-the errors are computed from its last output step: for taylor_green* and gresho the
-volume-weighted relative L2 errors of velocity and pressure (as parsph.validate) and
-PySPH's L1 of the speed; for every case the energy drift max |E - E0| / E_k(0).
+the errors are computed from its output: for taylor_green* and gresho the volume-weighted
+relative L2 errors of velocity and pressure at the last step (as parsph.validate) and
+PySPH's L1 of the speed; for dam_break* (2D) the RMS of the surge front Z(T) against
+Martin & Moyce and against Koshizuka & Oka (parsph.dambreak, every 10th step written);
+for every case the energy drift max |E - E0| / E_k(0) (/ max E_k for a flow from rest).
 """
 import argparse
 import csv
@@ -128,9 +130,18 @@ def errors_of(case_file, out):
         res["pressure_L2"] = float(np.sqrt((vol * (dp - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
         if case.name.startswith("taylor_green"):
             res["speed_L1"] = speed_l1(x, v, t, case.viscosity)
+    if case.name.startswith("dam_break") and case.dimension == 2:
+        from parsph.dambreak import compare
+        a = case.fluid[0].upper[0] - case.fluid[0].lower[0]        # the column's width
+        cmp, _ = compare(str(out), a)
+        for src, key in (("Martin & Moyce 1952", "front_rms_MM"), ("Koshizuka & Oka 1996", "front_rms_KO")):
+            d = np.array([zp - zd for n, t, zd, zp in cmp if n == src])
+            res[key] = float(np.sqrt((d ** 2).mean())) if len(d) else float("nan")
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
-    E0, K0 = float(rows[0]["total"]), float(rows[0]["kinetic"])
-    res["energy_drift"] = max(abs(float(r["total"]) - E0) for r in rows) / max(K0, 1e-300)
+    E0, K = float(rows[0]["total"]), [float(r["kinetic"]) for r in rows]
+    # relative to E_k(0), or, for a flow starting at rest (a dam break), to the largest E_k
+    scale = K[0] if K[0] > 0 else max(max(K), 1e-300)
+    res["energy_drift"] = max(abs(float(r["total"]) - E0) for r in rows) / scale
     return res
 
 
@@ -142,7 +153,9 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
         case_file = pathlib.Path(tmp) / f"{name}.toml"
         case_file.write_text(toml_dump(doc))
         out = pathlib.Path(tmp) / "out"
-        cmd = [sys.executable, "-m", "parsph", str(case_file), "--out", str(out), "--output-every", "1000000",
+        # the dam-break front is read off every output step; the exact-solution cases need the last
+        every = 10 if name.startswith("dam_break") else 1000000
+        cmd = [sys.executable, "-m", "parsph", str(case_file), "--out", str(out), "--output-every", str(every),
                "--progress-every", "1000000"]
         cmd += ["--t-end", str(t_end)] if t_end else []
         cmd += ["--steps", str(steps)] if steps else []
@@ -176,10 +189,11 @@ def pareto(rows, x, y):
                                      and (rows[j][x], rows[j][y]) != (rows[i][x], rows[i][y]) for j in ok)]
 
 
-def pareto_figure(rows, png, title, error="velocity_L2"):
+def pareto_figure(rows, png, title, error=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    error = error or next((k for k in ("velocity_L2", "front_rms_MM") if any(k in r for r in rows)), "energy_drift")
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     for a, x, label in ((ax[0], "wall_s", "wall time [s]"), (ax[1], "peak_mb", "peak memory per rank [MB]")):
         good = [r for r in rows if isinstance(r.get(error), float)]
