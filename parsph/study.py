@@ -184,7 +184,8 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
 
 def pareto(rows, x, y):
     """Indices of the non-dominated rows (smaller x and smaller y are better)."""
-    ok = [i for i, r in enumerate(rows) if isinstance(r.get(x), float) and isinstance(r.get(y), float)]
+    ok = [i for i, r in enumerate(rows) if isinstance(r.get(x), float) and isinstance(r.get(y), float)
+          and np.isfinite(r[x]) and np.isfinite(r[y])]
     return [i for i in ok if not any(rows[j][x] <= rows[i][x] and rows[j][y] <= rows[i][y]
                                      and (rows[j][x], rows[j][y]) != (rows[i][x], rows[i][y]) for j in ok)]
 
@@ -196,7 +197,7 @@ def pareto_figure(rows, png, title, error=None):
     error = error or next((k for k in ("velocity_L2", "front_rms_MM") if any(k in r for r in rows)), "energy_drift")
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     for a, x, label in ((ax[0], "wall_s", "wall time [s]"), (ax[1], "peak_mb", "peak memory per rank [MB]")):
-        good = [r for r in rows if isinstance(r.get(error), float)]
+        good = [r for r in rows if isinstance(r.get(error), float) and np.isfinite(r[error])]
         front = set(pareto(good, x, error))
         a.scatter([r[x] for r in good], [r[error] for r in good], c="0.6", label="runs")
         fr = sorted((good[i] for i in front), key=lambda r: r[x])

@@ -31,3 +31,11 @@ def test_unknown_knob_is_refused(tmp_path):
     r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--sweep", "speed=1,2", "--steps", "1"],
                        capture_output=True, text=True, timeout=120, cwd=ROOT, env=mpi_env())
     assert r.returncode != 0 and "unknown knob 'speed'" in r.stderr
+
+
+def test_pareto_front():
+    """Non-dominated runs: smaller is better on both axes; runs without a number are left out."""
+    from parsph.study import pareto
+    rows = [{"t": 1.0, "e": 2.0}, {"t": 2.0, "e": 1.0}, {"t": 3.0, "e": 3.0}, {"t": 1.5, "e": float("nan")},
+            {"t": 2.0, "e": 2.5}, {"status": 2, "failure": "parsph: error: ..."}]
+    assert pareto(rows, "t", "e") == [0, 1]
