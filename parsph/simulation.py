@@ -202,13 +202,15 @@ class Simulation:
         moved = allmax(self.comm, np.sqrt(((self.particles.position[:n] - self._x_built) ** 2).sum(axis=1)))
         return 2.0 * moved < skin
 
+    # the ghost rows a step reads before the model recomputes them: id, kind and mass never
+    # change; density is recomputed and sent by the model; acceleration, volume, target and
+    # surface are only ever read on owned rows
+    GHOST_REFRESH = ("position", "velocity", "pressure")
+
     def _refresh_ghosts(self):
-        """Every ghost row from its owner, as a rebuild's add_ghosts would give it (ids
-        never change)."""
-        p = self.particles
-        for k in Particles.ARRAYS:
-            if k != "id":
-                self.halo.update(getattr(p, k), shift=(k == "position"))
+        """The ghost rows that change between rebuilds, from their owners."""
+        for k in self.GHOST_REFRESH:
+            self.halo.update(getattr(self.particles, k), shift=(k == "position"))
 
     def _redistribute_now(self, migrate):
         p = self.particles
