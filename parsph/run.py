@@ -3,6 +3,7 @@ import os
 import sys
 
 from parsph.diagnostics import Diagnostics
+from parsph.guards import EnergyGuard
 from parsph.io import ParticleWriter, write_run_info
 from parsph.models import make_model
 from parsph.parallel import Distributor
@@ -58,10 +59,13 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     if case.checkpoint_every or case.checkpoint_minutes:
         ckpt = Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
                             keep=case.checkpoint_keep)
+    guard = EnergyGuard(diag, case.max_energy_growth, case.c, case.gravity, case.lower, case.upper)
     sim = Simulation(comm, dist, particles, model, timestep, n_global, t_end=case.t_end, n_steps=n_steps,
                      integrator=case.integrator, writers=[writer], output_every=case.output_every,
                      callbacks=[diag], progress=progress,
-                     on_start=[diag.resume if state is not None else diag.start])
+                     on_start=[diag.resume if state is not None else diag.start, guard.start])
+    sim.guards.append(guard)
+    sim.max_volume_error = case.max_volume_error
     if state is not None:
         sim.restore(*state)
         if comm.rank == 0:

@@ -167,6 +167,7 @@ class Simulation:
         self.on_blowup = None         # f(sim, exc, last_good_snapshot) -> text appended to the message
         self.signals = None           # a SignalFlag: checked collectively before each step
         self.max_volume_error = 1e-6
+        self.guards = []              # callables guard(sim), collective, may raise BlowUp (parsph.guards)
         self.dt_floor = 0.0           # s; run.py sets 1e-6 of the acoustic step cfl dx / c
         self._restored = False        # restore() was called: run() continues, re-evaluates nothing
         # Verlet skin: owned positions when the ghosts were last built; _rebuild forces the
@@ -402,7 +403,9 @@ class Simulation:
                              f"({txt}); {hint}")
         if verr > self.max_volume_error:
             raise BlowUp(f"blow-up at step {self.step}, t = {self.t:.6g}: closure volume error "
-                         f"max |V - V0|/V0 = {verr:.3e} above the limit {self.max_volume_error:g}")
+                         f"max |V - V0|/V0 = {verr:.3e} above [checks] max_volume_error = {self.max_volume_error:g}")
+        for guard in self.guards:
+            guard(self)
 
     # -- state kept for diagnosis and interruption -------------------------------------
     def snapshot(self):

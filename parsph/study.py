@@ -7,6 +7,8 @@ iterations and peak memory, to CSV; failures are rows too, with their diagnosis.
 
 Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   resolution   particles per side: spacing = (upper - lower)[0] / n
+  disorder     [[fluid]] disorder of every block (fraction of dx)
+  background_pressure           [closure] background_pressure (Pa)
   support, skin                 [kernel] support, skin (multiples of dx)
   c, viscosity                  [physics]
   cfl, dt, integrator           [time]
@@ -95,6 +97,11 @@ def apply_knobs(doc, knobs):
         if k == "resolution":
             L = doc["domain"]["upper"][0] - doc["domain"]["lower"][0]
             doc["particles"]["spacing"] = L / int(v)
+        elif k == "disorder":
+            for block in doc["fluid"]:
+                block["disorder"] = v
+        elif k == "background_pressure":
+            doc.setdefault("closure", {})["background_pressure"] = v
         elif k in CASE_KNOBS:
             sec, key = CASE_KNOBS[k]
             doc.setdefault(sec, {})[key] = v
@@ -103,7 +110,7 @@ def apply_knobs(doc, knobs):
         elif k == "backend":
             args += ["--backend", str(v)]
         else:
-            raise SystemExit(f"parsph.study: unknown knob {k!r}: allowed: resolution, "
+            raise SystemExit(f"parsph.study: unknown knob {k!r}: allowed: resolution, disorder, background_pressure, "
                              f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend")
     return doc, args
 
@@ -217,7 +224,7 @@ def pareto_figure(rows, png, title, error=None):
     plt.close(fig)
 
 
-KNOB_COLUMNS = ["resolution", *CASE_KNOBS, *PETSC_KNOBS, "backend"]
+KNOB_COLUMNS = ["resolution", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend"]
 
 
 def _label(r):

@@ -90,6 +90,8 @@ class Case:
     checkpoint_keep: int
     output_every: int
     progress_every: int
+    max_energy_growth: float  # multiple of the energy scale; 0: off
+    max_volume_error: float
 
     @property
     def mass(self):
@@ -400,4 +402,5 @@ def load_case(path):
         output_every=out["every"], progress_every=out["progress_every"],
         checkpoint_every=sect["checkpoint"]["every"], checkpoint_minutes=sect["checkpoint"]["minutes"],
         checkpoint_keep=sect["checkpoint"]["keep"],
+        max_energy_growth=sect["checks"]["max_energy_growth"], max_volume_error=sect["checks"]["max_volume_error"],
     )

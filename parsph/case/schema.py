@@ -96,7 +96,7 @@ SCHEMA = {
         "pressure": Key("sfield", "zero", "Initial pressure (the closure's first warm start): named field or number.",
                         unit="Pa", choices=PRESSURE_FIELDS),
         "disorder": Key("float", 0.0, "Uniform random displacement of each particle, as a fraction of dx per axis.",
-                        unit="dx", ge=0.0, lt=0.5),
+                        unit="dx", ge=0.0, le=0.5),
         "seed": Key("int", 0, "Seed of the disorder (results do not depend on the number of ranks).", ge=0),
     }),
     "wall": Section(doc="A block of fixed (or moving) wall particles on the same lattice; repeat [[wall]] "
@@ -199,6 +199,17 @@ SCHEMA = {
                           "step); midpoint: implicit midpoint rule (fixed-point iterations, one closure each).",
                           choices=INTEGRATORS),
         "t_end": Key("float", REQUIRED, "End time.", unit="s", gt=0.0),
+    }),
+    "checks": Section(doc="Stability checks run after every step, before its output (each stops every rank "
+                      "with a diagnosis, exit status 4; docs/stability.md). Non-finite states, particles "
+                      "leaving the domain, clumping and closure failures are always checked.", keys={
+        "max_energy_growth": Key("float", 1.0, "Stop when the total energy E = E_k + U has grown above its "
+                                 "initial value by this many times the run's energy scale: the largest of "
+                                 "E_k(0), M U_wall^2 / 2 (moving walls), M |g| L (gravity across the domain) "
+                                 "and M (c/30)^2 / 2 (M: fluid mass). Nothing physical in parsph supplies more; "
+                                 "0 switches the check off.", ge=0.0),
+        "max_volume_error": Key("float", 1e-6, "Stop when the closure leaves some particle's max |V - V0|/V0 "
+                                "above this.", gt=0.0, lt=1.0),
     }),
     "checkpoint": Section(doc="Checkpoints for restart (`--restart`); none unless asked for here or on the "
                           "command line (`--checkpoint-every`, `--checkpoint-minutes`, `--checkpoint-keep`).", keys={

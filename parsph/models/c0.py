@@ -6,10 +6,10 @@ from parsph.core import boundary, c0, shifting
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs, within
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, no_slip_wall_velocity
-from parsph.parallel import allsum
+from parsph.parallel import allmax, allmin, allsum
 from parsph.particles import KIND_FLUID
 from parsph.profiling import phase
-from parsph.solvers.pressure import PressureClosure
+from parsph.solvers.pressure import ClosureError, PressureClosure
 
 
 def target_volumes(comm, mass, rho, rho0):
@@ -112,6 +112,7 @@ class C0Model:
         self.comm = comm
         self.kernel = get_kernel(case.kernel)
         self.h = case.support_radius
+        self.spacing = case.spacing
         self.dim, self.c, self.rho0 = case.dimension, case.c, case.rho0
         self.skin = case.skin
         self.ghost_width = self.h + self.skin
@@ -171,7 +172,51 @@ class C0Model:
         fluid = p.kind[:n] == KIND_FLUID
         with phase("surface"):
             self._surface(pairs, pk, p, fluid)
-        self._closure_and_forces(pairs, pk, p, halo, step, fluid)
+        neighbours = self._check_pairs(pairs, p, fluid, step)
+        try:
+            self._closure_and_forces(pairs, pk, p, halo, step, fluid)
+        except ClosureError as exc:
+            raise ClosureError(f"{exc}\n{self._closure_hint(p, neighbours)}") from None
+
+    def _closure_hint(self, p, neighbours):
+        """The likeliest cause of a failed closure, from what the model can see (collective)."""
+        lo, mean = neighbours
+        ratio = allmax(self.comm, np.abs(p.pressure[:p.n_owned])) / (self.rho0 * self.c ** 2)
+        text = (f"(fluid particles have {mean:.1f} neighbours on average, fewest {lo:g}, within the support "
+                f"{self.h / self.spacing:g} dx; pressures of the last solve up to {max(ratio, 0.0):.3g} rho0 c^2)")
+        if mean < 10:
+            return text + ": with fewer than ~10 neighbours the closure is often singular; use a larger [kernel] support"
+        if ratio > 10:
+            return text + (": at |p| >> rho0 c^2 the volumes depend on p exponentially and Newton fails; c is too "
+                           "small for this flow (measured: a hydrostatic column runs at max p = rho0 c^2 and fails at 100 rho0 c^2; docs/stability.md)")
+        return text + ": a smaller dt, [shifting], or -pressure_snes_monitor -pressure_ksp_converged_reason to see more"
+
+    def _check_pairs(self, pairs, p, fluid, step):
+        """Collective: BlowUp if two particles coincide (r < 1e-9 h: the discretisation
+        has collapsed) or a fluid particle has no neighbour within the support and no
+        free-surface row holds it at p = 0 (its volume does not depend on any pressure: the
+        closure's row is singular). Returns (fewest, mean) neighbours of a fluid particle."""
+        from parsph.errors import BlowUp
+        n = p.n_owned
+        count = np.diff(pairs.start) - 1          # the self pair excluded
+        lone = fluid & (count == 0)
+        if self.free_surface:
+            lone &= p.surface[:n] < 1.0
+        same = (pairs.r < 1e-9 * self.h) & (pairs.a != pairs.b)
+        nf = int(fluid.sum())
+        stats = self.comm.allreduce(np.array([int(lone.sum()), int(same.sum()), nf, float(count[fluid].sum())]))
+        fewest = allmin(self.comm, count[fluid].astype(float))
+        for what, total, ids in (("have no neighbour within the support", stats[0], p.id[:n][lone]),
+                                 ("coincide with another particle", stats[1], p.id[:n][pairs.a[same]])):
+            if total:
+                found = self.comm.allgather([int(i) for i in ids[:5]])
+                first = sorted({i for part in found for i in part})[:5]
+                hint = ("nothing holds their volume: switch on [free_surface] detect (an isolated particle "
+                        "then flies at p = 0) or keep the fluid together" if what.startswith("have") else
+                        "the particle distribution has collapsed: check the scene or restart file, or reduce dt")
+                raise BlowUp(f"at step {step}: {int(total)} particle(s) {what} (ids {', '.join(map(str, first))}); "
+                             f"{hint}")
+        return fewest, stats[3] / max(stats[2], 1)
 
     def _pairs(self, p, halo):
         """Pairs within h; with a skin, from the candidates found within h + skin when the

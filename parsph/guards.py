@@ -1,0 +1,67 @@
+"""Stability guards beyond the state checks of the Simulation: stop an unstable run that
+stays finite (docs/stability.md).
+
+An SPH instability need not produce NaN: the inviscid Taylor-Green vortex without shifting
+at CFL 1 grows its energy to 9-15 times E_k(0) and keeps running (docs/accuracy.md). The
+energy guard turns that into a stop with a diagnosis.
+"""
+import numpy as np
+
+from parsph.parallel import allmax, allsum
+from parsph.particles import KIND_FLUID
+
+MACH_FLOOR = 1.0 / 30.0      # the scale never drops below the energy of a flow at Mach 1/30
+
+
+class EnergyGuard:
+    """BlowUp when E - E0 > growth * scale (collective; call as guard(sim) after each step).
+
+    E = fluid kinetic energy + the model's conserved potential (J, per unit depth in 2D);
+    E0 its value at step 0 (from the Diagnostics' first row, so a restart keeps it); scale
+    = max(E_k(0), M U_w^2 / 2, M |g| L, M (c / 30)^2 / 2) with M the fluid mass, U_w the
+    largest prescribed wall speed, L the domain's extent along g: no source in parsph can
+    supply more than a few of these (walls do work bounded by their speed, gravity by the
+    drop). Dissipation only lowers E, so only growth is checked.
+    """
+
+    def __init__(self, diagnostics, growth, c, gravity=None, lower=None, upper=None):
+        self.diagnostics, self.growth, self.c = diagnostics, float(growth), float(c)
+        self.gravity = None if gravity is None else np.asarray(gravity, float)
+        self.lower, self.upper = lower, upper
+        self.scale = None
+        self.E0 = None
+        self.why = ""
+
+    def start(self, sim):
+        """Energy scale and E0 (collective; after the Diagnostics' start or resume)."""
+        p, n = sim.particles, sim.particles.n_owned
+        fluid = p.kind[:n] == KIND_FLUID
+        M = allsum(sim.comm, p.mass[:n][fluid])
+        uw = max(allmax(sim.comm, np.sqrt((p.velocity[:n][~fluid] ** 2).sum(axis=1))), 0.0)
+        row0 = self.diagnostics.rows[0]
+        terms = {"E_k(0)": float(row0["kinetic"]), "M U_wall^2/2": 0.5 * M * uw ** 2,
+                 "M (c/30)^2/2": 0.5 * M * (MACH_FLOOR * self.c) ** 2}
+        if self.gravity is not None:
+            g = float(np.linalg.norm(self.gravity))
+            if g > 0:
+                ext = np.asarray(self.upper, float) - np.asarray(self.lower, float)
+                terms["M |g| L"] = M * g * float(np.abs(ext @ (self.gravity / g)))
+        self.why = max(terms, key=terms.get)
+        self.scale = terms[self.why]
+        self.E0 = float(row0["total"])
+
+    def __call__(self, sim):
+        from parsph.errors import BlowUp
+        if self.growth <= 0 or self.scale is None:
+            return
+        p, n = sim.particles, sim.particles.n_owned
+        fluid = p.kind[:n] == KIND_FLUID
+        K = allsum(sim.comm, 0.5 * p.mass[:n][fluid] * (p.velocity[:n][fluid] ** 2).sum(axis=1))
+        U = float((getattr(sim.model, "diagnostics", None) or {}).get("potential", 0.0))
+        dE = K + U - self.E0
+        if dE > self.growth * self.scale:
+            raise BlowUp(f"blow-up at step {sim.step}, t = {sim.t:.6g}: the energy grew by {dE:.4g} J, "
+                         f"{dE / self.scale:.3g} times the run's energy scale {self.scale:.4g} J ({self.why}), "
+                         f"above [checks] max_energy_growth = {self.growth:g}: nothing in the model supplies "
+                         "that, the integration is unstable; reduce cfl or dt, or switch on [shifting] "
+                         "(docs/stability.md)")
