@@ -4,6 +4,7 @@ iterations and peak memory, to CSV; failures are rows too, with their diagnosis.
 
     python -m parsph.study CASE --sweep resolution=16,32 --sweep cfl=0.25,0.5 \\
         [--sweep snes_atol=1e-8,1e-10] [--t-end T] [--ranks N] [--csv FILE] [--pareto PNG]
+        [--map X,Y PNG]            (stability map of two swept knobs)
 
 Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   resolution   particles per side: spacing = (upper - lower)[0] / n
@@ -197,6 +198,53 @@ def pareto(rows, x, y):
                                      and (rows[j][x], rows[j][y]) != (rows[i][x], rows[i][y]) for j in ok)]
 
 
+OUTCOMES = (("energy grew", "stop: energy growth"), ("closure failed", "stop: closure failed"),
+            ("no neighbour", "stop: isolated particle"), ("coincide", "stop: coincident particles"),
+            ("clumped", "stop: clumped"), ("non-finite", "stop: non-finite state"),
+            ("left the domain", "stop: left the domain"), ("time step collapsed", "stop: dt collapsed"),
+            ("implicit midpoint", "stop: midpoint diverged"))
+
+
+def outcome(row):
+    """'stable', 'stop: <criterion>' (exit status 4 with a diagnosis) or 'FAILED' (anything else)."""
+    if row.get("status") == 0:
+        return "stable"
+    if row.get("status") == 4:
+        text = row.get("failure", "")
+        return next((label for key, label in OUTCOMES if key in text), "stop: other")
+    return "FAILED"
+
+
+def stability_map(rows, png, kx, ky, title):
+    """Outcome of every run on the (kx, ky) plane of two knobs, log axes where numeric."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    labels = sorted({outcome(r) for r in rows}, key=lambda o: (o != "stable", o == "FAILED", o))
+    style = {"stable": ("o", "C2")} | {o: (m, c) for o, m, c in zip(
+        [o for o in labels if o != "stable"], "xsD^v<>P*", ["C1", "C3", "C4", "C5", "C6", "C7", "C8", "C9", "k"])}
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    for o in labels:
+        sel = [r for r in rows if outcome(r) == o]
+        m, c = style[o]
+        ax.scatter([r[kx] for r in sel], [r[ky] for r in sel], marker=m, c=c, s=70, label=f"{o} ({len(sel)})")
+    for r in rows:
+        if outcome(r) == "stable" and isinstance(r.get("energy_drift"), float):
+            ax.annotate(f"{r['energy_drift']:.0e}", (r[kx], r[ky]), fontsize=6, xytext=(4, 4),
+                        textcoords="offset points")
+    for k, set_scale in ((kx, ax.set_xscale), (ky, ax.set_yscale)):
+        vals = [r[k] for r in rows if isinstance(r.get(k), (int, float))]
+        if vals and min(vals) > 0 and max(vals) / min(vals) > 20:
+            set_scale("log")
+    ax.set_xlabel(kx)
+    ax.set_ylabel(ky)
+    ax.set_title(f"{title}: outcome of {len(rows)} runs (numbers: max |E - E0| / E_k(0))", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
 def pareto_figure(rows, png, title, error=None):
     import matplotlib
     matplotlib.use("Agg")
@@ -240,6 +288,8 @@ def main(argv=None):
     ap.add_argument("--ranks", type=int, default=1)
     ap.add_argument("--csv", default=None, help="write the rows here (default: print only)")
     ap.add_argument("--pareto", default=None, metavar="PNG", help="error against wall time and memory")
+    ap.add_argument("--map", nargs=2, default=None, metavar=("KNOBS", "PNG"),
+                    help="stability map: KNOBS = X,Y (two swept knobs), outcome of every run on their plane")
     args = ap.parse_args(argv)
     from parsph.case import find_case
     path = find_case(args.case)
@@ -253,6 +303,7 @@ def main(argv=None):
     for point in itertools.product(*grid):
         knobs = dict(point)
         row = run_point(base, name, knobs, args.ranks, args.t_end, args.steps)
+        row["outcome"] = outcome(row)
         rows.append(row)
         print(json.dumps({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}), flush=True)
     if args.csv:
@@ -265,6 +316,9 @@ def main(argv=None):
             w.writerows(rows)
     if args.pareto:
         pareto_figure(rows, args.pareto, name)
+    if args.map:
+        kx, _, ky = args.map[0].partition(",")
+        stability_map(rows, args.map[1], kx, ky, name)
     return 0
 
 

@@ -88,7 +88,7 @@ class ParticleWriter:
                     a = _as3(blk[k]) if k in ("position", "velocity", "acceleration") else blk[k]
                     ds = f.create_dataset(k, shape=(self.n_global,) + a.shape[1:], dtype=a.dtype)
                     with ds.collective:
-                        ds[s:e] = a
+                        _write_rows(ds, s, e, a)
         else:
             allb = self.dist.exchange(owned, np.zeros(len(owned["id"]), dtype=np.int64))
             if self.comm.rank == 0:
@@ -109,6 +109,21 @@ class ParticleWriter:
         f.attrs["time"] = float(t)
         f.attrs["step"] = int(step)
         f.attrs["parsph_version"] = parsph.__version__
+
+
+def _write_rows(ds, s, e, a):
+    """ds[s:e] = a inside `with ds.collective`, also for an empty block: h5py returns early on
+    an empty selection and skips the collective H5Dwrite every other rank waits in (a rank
+    that owns no particle would hang the job), so that rank writes an empty selection."""
+    if e > s:
+        ds[s:e] = a
+        return
+    fspace = ds.id.get_space()
+    fspace.select_none()
+    shape = (1,) + tuple(a.shape[1:])
+    mspace = h5py.h5s.create_simple(shape)
+    mspace.select_none()
+    ds.id.write(mspace, fspace, np.zeros(shape, dtype=a.dtype), dxpl=ds._dxpl)
 
 
 def _step_of(path):
