@@ -128,6 +128,9 @@ def build_parser(rank=0):
     p.add_argument("--checkpoint-keep", type=int, metavar="K", help="keep the newest K checkpoints (default 2)")
     p.add_argument("--restart", nargs="?", const="latest", metavar="CHECKPOINT",
                    help="continue from CHECKPOINT (default: the newest in OUT/checkpoints)")
+    p.add_argument("--fidelity", choices=("fast", "balanced", "accurate"), default=None,
+                   help="set the numerical knobs together (time step, closure tolerances, AMG reuse) as measured "
+                        "in docs/accuracy.md; keys the case file sets and PETSc options on the command line win")
     p.add_argument("--backend", choices=("numba", "numpy"), default=None,
                    help="pair loops compiled with numba (the default when installed) or numpy's (the reference)")
     p.add_argument("-v", "--verbose", action="store_true", help="every rank reports, not only rank 0")
@@ -174,7 +177,7 @@ def _main(comm, ours, petsc_args):
     if not args.case:
         raise InputError("no CASE given: name a case from `python -m parsph --list` or a .toml path"
                          " (PETSc options go after CASE)")
-    case = load_case(find_case(args.case))
+    case = load_case(find_case(args.case), fidelity=args.fidelity)
     if args.backend:
         from parsph.core import backend
         try:

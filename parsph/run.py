@@ -51,7 +51,11 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     if comm.rank == 0:
         write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(),
                        extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
-                              "petsc_command_line": list(petsc_args)})
+                              "petsc_command_line": list(petsc_args), "fidelity": case.fidelity,
+                              "fidelity_set": list(case.preset)})
+        if case.fidelity:
+            print(f"fidelity \"{case.fidelity}\": " + (", ".join(case.preset) if case.preset else
+                  "nothing set (the case file sets every knob of the preset)"), flush=True)
     progress = Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout)
     timestep = FixedStep(case.dt) if case.dt else CFLStep(case.spacing, case.c, case.cfl, case.cfl_force)
     diag = Diagnostics(comm, out)

@@ -18,7 +18,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   snes_atol, snes_rtol, ksp_rtol, ksp_type, pc_type, pc_setup_every
                                 -pressure_<knob> on the command line
   petsc.NAME                    any -pressure_NAME
-  backend                       --backend numba|numpy
+  backend, fidelity             --backend numba|numpy, --fidelity fast|balanced|accurate
 Every run is `python -m parsph` (under mpirun with --ranks > 1) on a generated case file;
 the errors are computed from its output: for taylor_green* and gresho the volume-weighted
 relative L2 errors of velocity and pressure at the last step (as parsph.validate) and
@@ -108,11 +108,11 @@ def apply_knobs(doc, knobs):
             doc.setdefault(sec, {})[key] = v
         elif k in PETSC_KNOBS or k.startswith("petsc."):
             args += [f"-pressure_{k.removeprefix('petsc.')}", str(v)]
-        elif k == "backend":
-            args += ["--backend", str(v)]
+        elif k in ("backend", "fidelity"):
+            args += [f"--{k}", str(v)]
         else:
             raise SystemExit(f"parsph.study: unknown knob {k!r}: allowed: resolution, disorder, background_pressure, "
-                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend")
+                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, fidelity")
     return doc, args
 
 
@@ -202,7 +202,7 @@ OUTCOMES = (("energy grew", "stop: energy growth"), ("closure failed", "stop: cl
             ("no neighbour", "stop: isolated particle"), ("coincide", "stop: coincident particles"),
             ("clumped", "stop: clumped"), ("non-finite", "stop: non-finite state"),
             ("left the domain", "stop: left the domain"), ("time step collapsed", "stop: dt collapsed"),
-            ("implicit midpoint", "stop: midpoint diverged"))
+            ("implicit midpoint", "stop: midpoint diverged"), ("volume error", "stop: volume error"))
 
 
 def outcome(row):
@@ -272,7 +272,7 @@ def pareto_figure(rows, png, title, error=None):
     plt.close(fig)
 
 
-KNOB_COLUMNS = ["resolution", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend"]
+KNOB_COLUMNS = ["resolution", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "fidelity"]
 
 
 def _label(r):
@@ -283,6 +283,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("case", help="a case name from cases/ or a .toml path")
     ap.add_argument("--sweep", action="append", default=[], metavar="KNOB=v1,v2,...")
+    ap.add_argument("--set", action="append", default=[], metavar="KNOB=v",
+                    help="a knob fixed for every run")
+    ap.add_argument("--one-at-a-time", action="store_true",
+                    help="vary each swept knob alone (the others at the case's values) instead of the product")
     ap.add_argument("--t-end", type=float, default=None)
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--ranks", type=int, default=1)
@@ -299,13 +303,18 @@ def main(argv=None):
     for spec in args.sweep:
         k, _, vals = spec.partition("=")
         grid.append([(k, parse_value(v)) for v in vals.split(",")])
+    fixed = {}
+    for spec in args.set:
+        k, _, v = spec.partition("=")
+        fixed[k] = parse_value(v)
+    points = ([[kv] for axis in grid for kv in axis] if args.one_at_a_time else itertools.product(*grid))
     rows = []
-    for point in itertools.product(*grid):
-        knobs = dict(point)
+    for point in points:
+        knobs = fixed | dict(point)
         row = run_point(base, name, knobs, args.ranks, args.t_end, args.steps)
         row["outcome"] = outcome(row)
         rows.append(row)
-        print(json.dumps({k: (round(v, 6) if isinstance(v, float) else v) for k, v in row.items()}), flush=True)
+        print(json.dumps({k: (float(f"{v:.6g}") if isinstance(v, float) else v) for k, v in row.items()}), flush=True)
     if args.csv:
         keys = []
         for r in rows:

@@ -75,7 +75,7 @@ def test_support_smaller_than_spacing(tmp_path):
 
 
 def test_dt_nonpositive(tmp_path):
-    check(tmp_path, BASE.replace("cfl = 0.25 ", "dt = 0\ncfl = 0.25 "), "time.dt", "> 0")
+    check(tmp_path, BASE.replace("[time]", "[time]\ndt = 0"), "time.dt", "> 0")
 
 
 def test_missing_required_key(tmp_path):

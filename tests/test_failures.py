@@ -21,7 +21,7 @@ def test_blowup_stops_with_diagnosis_and_keeps_last_good_state(tmp_path):
     """Taylor-Green with dt 40 times the CFL limit: every rank stops with status 4 and one
     message naming the criterion and the step; the offending state is written (marked) and
     the last good state as a checkpoint that a restart accepts; no NaN in the output."""
-    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("cfl = 0.25", "dt = 0.03")
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("[time]", "[time]\ndt = 0.03")
     case = tmp_path / "tg_big_dt.toml"
     case.write_text(text)
     out = tmp_path / "o"

@@ -43,7 +43,7 @@ def run_parsph(nx, t_end, c, cfl, shift, ranks=1):
     text = (ROOT / "cases" / "taylor_green_re100.toml").read_text()
     text = re.sub(r"(?m)^spacing = .*$", f"spacing = {1.0 / nx!r}", text)
     text = re.sub(r"(?m)^c = .*$", f"c = {c!r}", text)
-    text = re.sub(r"(?m)^cfl = .*$", f"cfl = {cfl!r}", text)
+    text = re.sub(r"(?m)^\[time\]$", f"[time]\ncfl = {cfl!r}", text)
     text = re.sub(r"(?m)^t_end = .*$", f"t_end = {t_end!r}", text)
     if shift:
         text += f"\n[shifting]\ncoefficient = {shift!r}\n"

@@ -13,6 +13,7 @@ from dataclasses import dataclass, asdict, field
 import numpy as np
 from typing import Optional, Tuple
 
+from parsph.case.fidelity import apply_preset
 from parsph.case.schema import SCHEMA, REQUIRED, Key
 from parsph.errors import CaseError
 
@@ -92,6 +93,8 @@ class Case:
     progress_every: int
     max_energy_growth: float  # multiple of the energy scale; 0: off
     max_volume_error: float
+    fidelity: Optional[str] = None          # the --fidelity preset, if any
+    preset: Tuple[str, ...] = ()            # "section.key = value" the preset set (the case did not)
 
     @property
     def mass(self):
@@ -275,8 +278,10 @@ def _mesh_wall(file, i, b, dim, lower, upper, dx, h, labelled):
                      mesh=str(path), points=pts)
 
 
-def load_case(path):
-    """Read, validate and resolve a case file. Raises CaseError with one clear message."""
+def load_case(path, fidelity=None):
+    """Read, validate and resolve a case file. Raises CaseError with one clear message.
+
+    fidelity: a preset of parsph.case.fidelity; it fills the keys the file does not set."""
     file = pathlib.Path(path)
     try:
         raw = tomllib.loads(file.read_text())
@@ -287,6 +292,7 @@ def load_case(path):
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseError(file, None, f"cannot be read: {exc}") from None
 
+    raw, preset = apply_preset(raw, fidelity)
     for s in raw:
         if s not in SCHEMA:
             raise CaseError(file, None, f"unknown section [{s}]; allowed sections: "
@@ -403,4 +409,5 @@ def load_case(path):
         checkpoint_every=sect["checkpoint"]["every"], checkpoint_minutes=sect["checkpoint"]["minutes"],
         checkpoint_keep=sect["checkpoint"]["keep"],
         max_energy_growth=sect["checks"]["max_energy_growth"], max_volume_error=sect["checks"]["max_volume_error"],
+        fidelity=fidelity, preset=tuple(preset),
     )

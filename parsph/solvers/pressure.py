@@ -423,7 +423,9 @@ class PressureClosure:
         # start, drives CG into round-off, where it reports an indefinite operator)
         snes.getKSP().setType("gmres" if self.s is not None else "cg")   # blended rows: not symmetric
         snes.setFromOptions()
-        atol = get_option(PREFIX, "snes_atol", 1e-10 * np.sqrt(self.N), float)
+        # -pressure_volume_tol: the RMS of (V - V0)/Vbar Newton stops at (parsph's option;
+        # an explicit -pressure_snes_atol wins)
+        atol = get_option(PREFIX, "snes_atol", get_option(PREFIX, "volume_tol", 1e-10, float) * np.sqrt(self.N), float)
         snes.setTolerances(atol=atol)
         ksp = snes.getKSP()
         if not PETSc.Options().hasName(PREFIX + "ksp_atol"):

@@ -1,0 +1,48 @@
+"""Fidelity presets: `--fidelity fast|balanced|accurate` sets the numerical knobs together.
+
+Each preset is read off the measured speed/accuracy fronts (docs/accuracy.md, "Fidelity
+presets"). A preset fills only keys the case file does not set, and PETSc options the case
+and the command line do not set (precedence: command line > case file > preset > schema
+default). Presets change the numerics only, never the model: resolution, kernel support,
+c, viscosity and particle shifting stay the case's, because they are where the error comes
+from (docs/accuracy.md) and they change what is being simulated.
+"""
+PRESETS = {
+    # the time step at CFL 1 and a looser, cheaper closure: the temporal and solver errors
+    # stay below the spatial error on every case measured
+    "fast": {("time", "cfl"): 1.0,
+             ("closure", "petsc"): {"ksp_rtol": 1e-4, "pc_setup_every": 30}},
+    # CFL 0.5 and the default closure: within 1-3 % of the accurate preset's errors
+    "balanced": {("time", "cfl"): 0.5},
+    # the schema's CFL 0.25, a closure solved to round-off, and an AMG set-up every solve
+    "accurate": {("time", "cfl"): 0.25,
+                 ("closure", "petsc"): {"ksp_rtol": 1e-12, "pc_setup_every": 1}},
+}
+
+
+def apply_preset(raw, name):
+    """(raw with the preset's values where raw has none, ["section.key = value", ...] set).
+
+    raw: the parsed case-file document (not modified). name: a preset or None."""
+    if name is None:
+        return raw, []
+    if name not in PRESETS:
+        from parsph.errors import InputError
+        raise InputError(f"--fidelity {name}: allowed: {', '.join(PRESETS)}")
+    raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}
+    applied = []
+    for (sec, key), value in PRESETS[name].items():
+        table = raw.setdefault(sec, {})
+        if not isinstance(table, dict):
+            continue       # the validator reports the malformed section
+        if isinstance(value, dict):
+            given = dict(table.get(key) or {})
+            for k, v in value.items():
+                if k not in given:
+                    given[k] = v
+                    applied.append(f"{sec}.{key}.{k} = {v}")
+            table[key] = given
+        elif key not in table:
+            table[key] = value
+            applied.append(f"{sec}.{key} = {value}")
+    return raw, applied
