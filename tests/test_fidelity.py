@@ -1,0 +1,53 @@
+"""Fidelity presets: --fidelity sets the numerical knobs together; the case file and the
+command line override each (docs/accuracy.md, "Fidelity presets")."""
+import csv
+import json
+
+import pytest
+
+from conftest import ROOT, parsph
+from parsph.case import load_case
+from parsph.case.fidelity import PRESETS
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_preset_fills_the_keys_the_case_does_not_set(name):
+    plain = load_case(ROOT / "cases" / "taylor_green.toml")
+    case = load_case(ROOT / "cases" / "taylor_green.toml", fidelity=name)
+    assert plain.cfl == 0.25 and plain.fidelity is None and plain.preset == ()
+    assert case.cfl == PRESETS[name][("time", "cfl")]
+    assert case.closure_petsc == PRESETS[name].get(("closure", "petsc"), {})
+    assert case.fidelity == name and f"time.cfl = {case.cfl}" in case.preset
+
+
+def test_case_file_keys_win_over_the_preset(tmp_path):
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace(
+        "[time]", "[time]\ncfl = 0.3").replace("[kernel]", "[closure]\npetsc = { ksp_rtol = 1e-9 }\n\n[kernel]")
+    path = tmp_path / "tg.toml"
+    path.write_text(text)
+    case = load_case(path, fidelity="fast")
+    assert case.cfl == 0.3
+    assert case.closure_petsc == {"ksp_rtol": 1e-9, "pc_setup_every": 30}
+    assert case.preset == ("closure.petsc.pc_setup_every = 30",)
+
+
+def test_fidelity_on_the_command_line_and_petsc_options_win(tmp_path):
+    """fast: CFL 1 sets dt = dx / (c + |v|max); -pressure_ksp_rtol on the command line wins
+    over the preset's; run.json records what the preset set."""
+    out = tmp_path / "o"
+    r = parsph(0, ["taylor_green", "--fidelity", "fast", "--steps", "3", "--out", str(out),
+                   "-pressure_ksp_rtol", "1e-6"])
+    assert r.returncode == 0, r.stderr
+    assert 'fidelity "fast": time.cfl = 1.0' in r.stdout
+    info = json.loads((out / "run.json").read_text())
+    assert info["fidelity"] == "fast" and "time.cfl = 1.0" in info["fidelity_set"]
+    assert info["petsc_options"]["pressure_ksp_rtol"] == "1e-6"
+    assert info["petsc_options"]["pressure_pc_setup_every"] == "30"
+    dt = float(next(csv.DictReader(open(out / "diagnostics.csv")))["dt"])
+    assert dt == pytest.approx(1.0 * (1 / 32) / (10.0 + 1.0), rel=2e-2)
+
+
+def test_unknown_preset_is_refused(tmp_path):
+    r = parsph(0, ["taylor_green", "--fidelity", "fastest", "--out", str(tmp_path / "o")])
+    assert r.returncode == 2 and "--fidelity" in r.stderr and "accurate" in r.stderr
+    assert not (tmp_path / "o").exists()
