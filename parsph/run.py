@@ -2,6 +2,8 @@
 import os
 import sys
 
+import numpy as np
+
 from parsph.diagnostics import Diagnostics
 from parsph.guards import EnergyGuard
 from parsph.io import ParticleWriter, write_run_info
@@ -30,6 +32,18 @@ def _on_blowup(case, comm, ckpt, sim, good):
     return "\n".join(lines)
 
 
+def _warn_low_c(case, comm, particles):
+    """A warning on rank 0 when c is under 3 times the initial peak speed (collective): the
+    run is stable there but its error grows as c/U falls (docs/stability.md)."""
+    from parsph.parallel import allmax
+    vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
+    if case.closure == "C0" and vmax > case.c / 3 and comm.rank == 0:
+        print(f"warning: c = {case.c:g} m/s is {case.c / vmax:.2g} times the initial peak speed {vmax:.3g} m/s; "
+              "below ~3 the error grows (Taylor-Green at 16^2, t = 0.5: velocity error 0.53 at c = 10 U, "
+              "0.82 at c = U, 1.28 at c = U/2; docs/stability.md)",
+              file=sys.stderr, flush=True)
+
+
 def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=None):
     """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output_directory;
     restart: a checkpoint file to continue from. Returns the Simulation."""
@@ -41,6 +55,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     particles = generate_particles(case, comm)
     dist.partition(particles.position)
     n_global = count_particles(case)
+    _warn_low_c(case, comm, particles)
     state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
     kept = None

@@ -157,6 +157,7 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
     """One run of the grid; a dict of its knobs and measurements (or its failure)."""
     doc, args = apply_knobs(base_doc, knobs)
     row = dict(knobs)
+    row["dx"] = float(doc["particles"]["spacing"])
     with tempfile.TemporaryDirectory(prefix="parsph-study-") as tmp:
         case_file = pathlib.Path(tmp) / f"{name}.toml"
         case_file.write_text(toml_dump(doc))
@@ -223,7 +224,7 @@ def stability_map(rows, png, kx, ky, title):
     labels = sorted({outcome(r) for r in rows}, key=lambda o: (o != "stable", o == "FAILED", o))
     style = {"stable": ("o", "C2")} | {o: (m, c) for o, m, c in zip(
         [o for o in labels if o != "stable"], "xsD^v<>P*", ["C1", "C3", "C4", "C5", "C6", "C7", "C8", "C9", "k"])}
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    fig, ax = plt.subplots(figsize=(8.4, 4.6))
     for o in labels:
         sel = [r for r in rows if outcome(r) == o]
         m, c = style[o]
@@ -232,6 +233,10 @@ def stability_map(rows, png, kx, ky, title):
         if outcome(r) == "stable" and isinstance(r.get("energy_drift"), float):
             ax.annotate(f"{r['energy_drift']:.0e}", (r[kx], r[ky]), fontsize=6, xytext=(4, 4),
                         textcoords="offset points")
+        if {kx, ky} == {"dt", "c"} and isinstance(r.get("dx"), float):
+            # the acoustic Courant number of a fixed step: where the leapfrog's limit is
+            ax.annotate(f"dt c/dx {r['dt'] * r['c'] / r['dx']:.2g}", (r[kx], r[ky]), fontsize=6,
+                        xytext=(4, -9), textcoords="offset points", color="0.35")
     for k, set_scale in ((kx, ax.set_xscale), (ky, ax.set_yscale)):
         vals = [r[k] for r in rows if isinstance(r.get(k), (int, float))]
         if vals and min(vals) > 0 and max(vals) / min(vals) > 20:
@@ -239,7 +244,7 @@ def stability_map(rows, png, kx, ky, title):
     ax.set_xlabel(kx)
     ax.set_ylabel(ky)
     ax.set_title(f"{title}: outcome of {len(rows)} runs (numbers: max |E - E0| / E_k(0))", fontsize=9)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.tight_layout()
     fig.savefig(png, dpi=110)
     plt.close(fig)
@@ -282,6 +287,8 @@ def _label(r):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("case", help="a case name from cases/ or a .toml path")
+    ap.add_argument("--replot", metavar="CSV", help="no runs: read the rows of an earlier --csv and draw "
+                    "--pareto / --map from them")
     ap.add_argument("--sweep", action="append", default=[], metavar="KNOB=v1,v2,...")
     ap.add_argument("--set", action="append", default=[], metavar="KNOB=v",
                     help="a knob fixed for every run")
@@ -303,6 +310,14 @@ def main(argv=None):
     for spec in args.sweep:
         k, _, vals = spec.partition("=")
         grid.append([(k, parse_value(v)) for v in vals.split(",")])
+    if args.replot:
+        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot))]
+        for r in rows:
+            for k in ("wall_s", "peak_mb", "dx", "energy_drift", "velocity_L2", "front_rms_MM"):
+                if k in r:
+                    r[k] = float(r[k])
+        _figures(args, rows, name)
+        return 0
     fixed = {}
     for spec in args.set:
         k, _, v = spec.partition("=")
@@ -323,12 +338,16 @@ def main(argv=None):
             w = csv.DictWriter(f, fieldnames=keys)
             w.writeheader()
             w.writerows(rows)
+    _figures(args, rows, name)
+    return 0
+
+
+def _figures(args, rows, name):
     if args.pareto:
         pareto_figure(rows, args.pareto, name)
     if args.map:
         kx, _, ky = args.map[0].partition(",")
         stability_map(rows, args.map[1], kx, ky, name)
-    return 0
 
 
 if __name__ == "__main__":

@@ -188,7 +188,7 @@ class C0Model:
             return text + ": with fewer than ~10 neighbours the closure is often singular; use a larger [kernel] support"
         if ratio > 10:
             return text + (": at |p| >> rho0 c^2 the volumes depend on p exponentially and Newton fails; c is too "
-                           "small for this flow (measured: a hydrostatic column runs at max p = rho0 c^2 and fails at 100 rho0 c^2; docs/stability.md)")
+                           "small for this flow (measured: a hydrostatic column runs at max p = 10 rho0 c^2 and stops at 30; docs/stability.md)")
         return text + ": a smaller dt, [shifting], or -pressure_snes_monitor -pressure_ksp_converged_reason to see more"
 
     def _check_pairs(self, pairs, p, fluid, step):
