@@ -221,6 +221,7 @@ def stability_map(rows, png, kx, ky, title):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    rows = [r for r in rows if kx in r and ky in r]       # one-at-a-time grids: runs on the plane only
     labels = sorted({outcome(r) for r in rows}, key=lambda o: (o != "stable", o == "FAILED", o))
     style = {"stable": ("o", "C2")} | {o: (m, c) for o, m, c in zip(
         [o for o in labels if o != "stable"], "xsD^v<>P*", ["C1", "C3", "C4", "C5", "C6", "C7", "C8", "C9", "k"])}

@@ -27,8 +27,8 @@ def test_case_file_keys_win_over_the_preset(tmp_path):
     path.write_text(text)
     case = load_case(path, fidelity="fast")
     assert case.cfl == 0.3
-    assert case.closure_petsc == {"ksp_rtol": 1e-9, "pc_setup_every": 30}
-    assert case.preset == ("closure.petsc.pc_setup_every = 30",)
+    assert case.closure_petsc == {"ksp_rtol": 1e-9, "volume_tol": 1e-8, "pc_setup_every": 30}
+    assert case.preset == ("closure.petsc.volume_tol = 1e-08", "closure.petsc.pc_setup_every = 30")
 
 
 def test_fidelity_on_the_command_line_and_petsc_options_win(tmp_path):

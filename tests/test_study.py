@@ -39,3 +39,34 @@ def test_pareto_front():
     rows = [{"t": 1.0, "e": 2.0}, {"t": 2.0, "e": 1.0}, {"t": 3.0, "e": 3.0}, {"t": 1.5, "e": float("nan")},
             {"t": 2.0, "e": 2.5}, {"status": 2, "failure": "parsph: error: ..."}]
     assert pareto(rows, "t", "e") == [0, 1]
+
+
+def test_one_at_a_time_map_and_replot(tmp_path):
+    """--set fixes a knob for every run, --one-at-a-time varies each swept knob alone, every row
+    gets an outcome (stable, or the stop criterion), --map draws them and --replot redraws
+    from the CSV without running."""
+    out, png, png2 = tmp_path / "s.csv", tmp_path / "map.png", tmp_path / "map2.png"
+    r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--set", "resolution=12",
+                        "--one-at-a-time", "--sweep", "dt=0.001,0.05", "--sweep", "c=10", "--steps", "5",
+                        "--csv", str(out), "--map", "resolution,dt", str(png)],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env=mpi_env())
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = list(csv.DictReader(open(out)))
+    assert [(row["resolution"], row["dt"], row["c"]) for row in rows] == [("12", "0.001", ""), ("12", "0.05", ""),
+                                                                       ("12", "", "10")]
+    assert [row["outcome"] for row in rows] == ["stable", "stop: energy growth", "stable"]
+    assert png.stat().st_size > 10_000
+    r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--replot", str(out),
+                        "--map", "resolution,resolution", str(png2)],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT, env=mpi_env())
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert png2.stat().st_size > 10_000
+
+
+def test_outcome_labels():
+    from parsph.study import outcome
+    assert outcome({"status": 0}) == "stable"
+    assert outcome({"status": 4, "failure": "parsph: error: at step 0: 1 particle(s) have no neighbour"}) == \
+        "stop: isolated particle"
+    assert outcome({"status": 4, "failure": "parsph: error: pressure closure failed at step 3"}) == "stop: closure failed"
+    assert outcome({"status": 2, "failure": "parsph: error: bad key"}) == "FAILED"

@@ -8,15 +8,16 @@ c, viscosity and particle shifting stay the case's, because they are where the e
 from (docs/accuracy.md) and they change what is being simulated.
 """
 PRESETS = {
-    # the time step at CFL 1 and a looser, cheaper closure: the temporal and solver errors
-    # stay below the spatial error on every case measured
+    # CFL 1 and a closure solved to 1e-8 (RMS volume error) with inexact linear solves and
+    # the AMG set-up kept for 30 solves: the temporal and solver errors stay far below the
+    # spatial error on every case measured
     "fast": {("time", "cfl"): 1.0,
-             ("closure", "petsc"): {"ksp_rtol": 1e-4, "pc_setup_every": 30}},
-    # CFL 0.5 and the default closure: within 1-3 % of the accurate preset's errors
+             ("closure", "petsc"): {"volume_tol": 1e-8, "ksp_rtol": 1e-4, "pc_setup_every": 30}},
+    # CFL 0.5 and the default closure (volume_tol 1e-10, ksp_rtol 1e-8, AMG set-up every 10)
     "balanced": {("time", "cfl"): 0.5},
-    # the schema's CFL 0.25, a closure solved to round-off, and an AMG set-up every solve
+    # the schema's CFL 0.25, the closure to 1e-12 with tight linear solves, AMG every solve
     "accurate": {("time", "cfl"): 0.25,
-                 ("closure", "petsc"): {"ksp_rtol": 1e-12, "pc_setup_every": 1}},
+                 ("closure", "petsc"): {"volume_tol": 1e-12, "ksp_rtol": 1e-10, "pc_setup_every": 1}},
 }
 
 
