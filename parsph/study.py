@@ -8,6 +8,8 @@ iterations and peak memory, to CSV; failures are rows too, with their diagnosis.
 
 Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   resolution   particles per side: spacing = (upper - lower)[0] / n
+  spacing      [particles] spacing (m): for walled scenes, whose blocks are absolute boxes
+               (walls must stay at least a support radius thick: refine, don't coarsen)
   disorder     [[fluid]] disorder of every block (fraction of dx)
   background_pressure           [closure] background_pressure (Pa)
   support, skin                 [kernel] support, skin (multiples of dx)
@@ -98,6 +100,8 @@ def apply_knobs(doc, knobs):
         if k == "resolution":
             L = doc["domain"]["upper"][0] - doc["domain"]["lower"][0]
             doc["particles"]["spacing"] = L / int(v)
+        elif k == "spacing":
+            doc["particles"]["spacing"] = float(v)
         elif k == "disorder":
             for block in doc["fluid"]:
                 block["disorder"] = v
@@ -111,7 +115,7 @@ def apply_knobs(doc, knobs):
         elif k in ("backend", "fidelity"):
             args += [f"--{k}", str(v)]
         else:
-            raise SystemExit(f"parsph.study: unknown knob {k!r}: allowed: resolution, disorder, background_pressure, "
+            raise SystemExit(f"parsph.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
                              f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, fidelity")
     return doc, args
 
@@ -153,6 +157,21 @@ def errors_of(case_file, out):
     return res
 
 
+def diagnosis(text):
+    """parsph's error message in a run's output, its continuation lines joined (the hint),
+    without the paths of the offending and last good states."""
+    lines = text.strip().splitlines()
+    first = max((i for i, l in enumerate(lines) if l.startswith("parsph")), default=None)
+    if first is None:
+        return lines[-1] if lines else "?"
+    out = [lines[first]]
+    for l in lines[first + 1:]:
+        if l.startswith(("offending state", "last good state", "parsph", "---", "Primary job", "mpirun")) or not l.strip():
+            break
+        out.append(l.strip())
+    return " ".join(out)
+
+
 def run_point(base_doc, name, knobs, ranks, t_end, steps):
     """One run of the grid; a dict of its knobs and measurements (or its failure)."""
     doc, args = apply_knobs(base_doc, knobs)
@@ -176,8 +195,7 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
         row["wall_s"] = time.perf_counter() - t0
         row["status"] = proc.returncode
         if proc.returncode != 0:
-            text = (proc.stderr + proc.stdout).strip().splitlines()
-            row["failure"] = ([l for l in text if l.startswith("parsph")] or text or ["?"])[-1]
+            row["failure"] = diagnosis(proc.stderr + proc.stdout)
             return row
         so = proc.stdout
         m = re.search(r"done: (\d+) steps .* (\d+) particles on .* ([0-9.e+]+) particle-steps/s", so)
@@ -278,7 +296,7 @@ def pareto_figure(rows, png, title, error=None):
     plt.close(fig)
 
 
-KNOB_COLUMNS = ["resolution", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "fidelity"]
+KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "fidelity"]
 
 
 def _label(r):
