@@ -104,6 +104,9 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     if hasattr(model, "close"):
         model.close()          # collective: every rank frees its PETSc objects here
     summary = diag.finish(sim)
+    retries = getattr(getattr(model, "closure", None), "pc_retries", 0)
+    if retries:
+        summary += f"; {retries} closure solve(s) redone with a fresh AMG set-up"
     if comm.rank == 0:
         print(summary, flush=True)
         print(f"diagnostics: {os.path.abspath(diag.path)} and diagnostics.png", flush=True)

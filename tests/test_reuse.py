@@ -80,3 +80,34 @@ def test_taylor_green_3d_workload_runs(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     m = re.search(r"max\|E - E0\| = \S+ J \(([0-9.e+-]+) of E_k\(0\)\).*max\|P - P0\| = (\S+);", r.stdout)
     assert float(m.group(1)) < 1e-4 and float(m.group(2)) < 1e-12
+
+
+def test_a_failed_solve_with_a_reused_amg_setup_is_redone_with_a_fresh_one(tmp_path, monkeypatch):
+    """A kept AMG set-up can go stale (a dam break at 0.0125 m with the fast preset failed
+    its linear solve at step 116): the solve is redone once with a fresh set-up, and only
+    then would the run stop."""
+    from mpi4py import MPI
+    from parsph.models.c0 import C0Model
+    from parsph.solvers.pressure import ClosureError
+    from parsph.testing import Setup, lattice_case
+    case = lattice_case(tmp_path, n=16, disorder=0.2)
+    s = Setup(case, MPI.COMM_SELF)
+    model = C0Model(case, MPI.COMM_SELF)
+    model.evaluate(s.p, s.halo, 0)                   # the first solve sets AMG up
+    closure, real = model.closure, model.closure._solve
+    attempts = []
+
+    def stale_once(*a, fresh_pc=False, **k):
+        out = real(*a, fresh_pc=fresh_pc, **k)
+        attempts.append((closure._reuse_pc, fresh_pc))
+        if closure._reuse_pc and not fresh_pc:
+            raise ClosureError("linear solve failed with the kept set-up")
+        return out
+    monkeypatch.setattr(closure, "_solve", stale_once)
+    model.evaluate(s.p, s.halo, 1)                   # same rows: the set-up is reused, fails, is redone
+    assert attempts == [(True, False), (False, True)] and closure.pc_retries == 1
+    assert closure.last["max_volume_error"] < 1e-8
+    with pytest.raises(ClosureError):                # a fresh set-up that fails is final
+        monkeypatch.setattr(closure, "_solve", lambda *a, **k: (_ for _ in ()).throw(ClosureError("x")))
+        closure._reuse_pc = False
+        model.evaluate(s.p, s.halo, 2)

@@ -9,11 +9,13 @@ from (docs/accuracy.md) and they change what is being simulated.
 """
 PRESETS = {
     # CFL 1 and a closure solved to 1e-8 (RMS volume error) with inexact linear solves and
-    # the AMG set-up kept for 30 solves: the temporal and solver errors stay far below the
-    # spatial error on every case measured
+    # the AMG set-up kept for 30 solves: 3.5-5.4x cheaper than accurate for -7..+17 % in
+    # velocity error (Taylor-Green) and +5 % in the dam-break front; the pressure error
+    # grows at CFL 1 (4x at 32^2)
     "fast": {("time", "cfl"): 1.0,
              ("closure", "petsc"): {"volume_tol": 1e-8, "ksp_rtol": 1e-4, "pc_setup_every": 30}},
-    # CFL 0.5 and the default closure (volume_tol 1e-10, ksp_rtol 1e-8, AMG set-up every 10)
+    # CFL 0.5 and the default closure (volume_tol 1e-10, ksp_rtol 1e-8, AMG set-up every 10):
+    # within 9 % of accurate's velocity error and 2 % of its front error at 2.3-2.6x less cost
     "balanced": {("time", "cfl"): 0.5},
     # the schema's CFL 0.25, the closure to 1e-12 with tight linear solves, AMG every solve
     "accurate": {("time", "cfl"): 0.25,

@@ -151,6 +151,7 @@ class PressureClosure:
         self._solves_on_rows = 0                     # solves since the rows last changed
         self._reuse_pc = False                       # this solve keeps the previous AMG set-up
         self._gidx = None                            # (halo, global numbers of its rows)
+        self.pc_retries = 0                          # solves redone with a fresh AMG set-up
         _LIVE.append(self)
 
     def close(self):
@@ -377,10 +378,23 @@ class PressureClosure:
         the same order (no migration in between: a Verlet skin), so the SNES is kept and
         its AMG set-up is reused: it is redone on the first solve after the rows change
         and then every -pressure_pc_setup_every solves (default 10; 1: every solve). The
-        schedule depends only on the neighbour rebuilds, so a restart repeats it."""
+        schedule depends only on the neighbour rebuilds, so a restart repeats it. A solve
+        that fails with a reused set-up is redone once with a fresh one (pc_retries)."""
+        try:
+            return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface)
+        except ClosureError:
+            if not self._reuse_pc:
+                raise
+            # the kept AMG set-up may have gone stale (e.g. dry walls switching rows): the
+            # same solve once more with a fresh set-up before giving up (collective: the
+            # SNES reason is the same on every rank)
+            self.pc_retries += 1
+            return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=True)
+
+    def _solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=False):
         rows = (halo, surface is None)      # the row layout, and whether rows are blended
         same_rows = self._rows is not None and rows[0] is self._rows[0] and rows[1] == self._rows[1]
-        solves = self._solves_on_rows + 1 if same_rows else 0
+        solves = 0 if fresh_pc else (self._solves_on_rows + 1 if same_rows else 0)
         # an unchanged preconditioning matrix (same object, same state) makes PCSetUp keep
         # the AMG hierarchy: the matrix is then neither rebuilt nor touched in this solve
         self._reuse_pc = solves % self.pc_setup_every != 0 and self.P is not None
