@@ -32,19 +32,19 @@ def test_case_file_keys_win_over_the_preset(tmp_path):
 
 
 def test_fidelity_on_the_command_line_and_petsc_options_win(tmp_path):
-    """fast: CFL 1 sets dt = dx / (c + |v|max); -pressure_ksp_rtol on the command line wins
+    """fast: CFL 0.75 sets dt = 0.75 dx / (c + |v|max); -pressure_ksp_rtol on the command line wins
     over the preset's; run.json records what the preset set."""
     out = tmp_path / "o"
     r = parsph(0, ["taylor_green", "--fidelity", "fast", "--steps", "3", "--out", str(out),
                    "-pressure_ksp_rtol", "1e-6"])
     assert r.returncode == 0, r.stderr
-    assert 'fidelity "fast": time.cfl = 1.0' in r.stdout
+    assert 'fidelity "fast": time.cfl = 0.75' in r.stdout
     info = json.loads((out / "run.json").read_text())
-    assert info["fidelity"] == "fast" and "time.cfl = 1.0" in info["fidelity_set"]
+    assert info["fidelity"] == "fast" and "time.cfl = 0.75" in info["fidelity_set"]
     assert info["petsc_options"]["pressure_ksp_rtol"] == "1e-6"
     assert info["petsc_options"]["pressure_pc_setup_every"] == "30"
     dt = float(next(csv.DictReader(open(out / "diagnostics.csv")))["dt"])
-    assert dt == pytest.approx(1.0 * (1 / 32) / (10.0 + 1.0), rel=2e-2)
+    assert dt == pytest.approx(0.75 * (1 / 32) / (10.0 + 1.0), rel=2e-2)
 
 
 def test_unknown_preset_is_refused(tmp_path):

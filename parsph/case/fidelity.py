@@ -8,11 +8,11 @@ c, viscosity and particle shifting stay the case's, because they are where the e
 from (docs/accuracy.md) and they change what is being simulated.
 """
 PRESETS = {
-    # CFL 1 and a closure solved to 1e-8 (RMS volume error) with inexact linear solves and
-    # the AMG set-up kept for 30 solves: 3.5-5.4x cheaper than accurate for -7..+17 % in
-    # velocity error (Taylor-Green) and +5 % in the dam-break front; the pressure error
-    # grows at CFL 1 (4x at 32^2)
-    "fast": {("time", "cfl"): 1.0,
+    # CFL 0.75 and a closure solved to 1e-8 (RMS volume error) with inexact linear solves
+    # and the AMG set-up kept for 30 solves: 1.4-1.7x cheaper than balanced for -5..+26 % in
+    # the velocity and front errors and up to +76 % in Taylor-Green's pressure. Not CFL 1: it doubled the dam-break front error at 0.0125 m
+    # and quadrupled Taylor-Green's pressure error at 32^2 (docs/accuracy.md)
+    "fast": {("time", "cfl"): 0.75,
              ("closure", "petsc"): {"volume_tol": 1e-8, "ksp_rtol": 1e-4, "pc_setup_every": 30}},
     # CFL 0.5 and the default closure (volume_tol 1e-10, ksp_rtol 1e-8, AMG set-up every 10):
     # within 9 % of accurate's velocity error and 2 % of its front error at 2.3-2.6x less cost

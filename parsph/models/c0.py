@@ -202,12 +202,15 @@ class C0Model:
         lone = fluid & (count == 0)
         if self.free_surface:
             lone &= p.surface[:n] < 1.0
-        same = (pairs.r < 1e-9 * self.h) & (pairs.a != pairs.b)
+        close = pairs.r < 1e-9 * self.h
+        # every self pair is at r = 0: only more close pairs than rows means a coincidence
+        n_same = int(np.count_nonzero(close)) - n
+        same = (close & (pairs.a != pairs.b)) if n_same else np.zeros(0, bool)
         nf = int(fluid.sum())
-        stats = self.comm.allreduce(np.array([int(lone.sum()), int(same.sum()), nf, float(count[fluid].sum())]))
+        stats = self.comm.allreduce(np.array([int(lone.sum()), n_same, nf, float(count[fluid].sum())]))
         fewest = allmin(self.comm, count[fluid].astype(float))
         for what, total, ids in (("have no neighbour within the support", stats[0], p.id[:n][lone]),
-                                 ("coincide with another particle", stats[1], p.id[:n][pairs.a[same]])):
+                                 ("coincide with another particle", stats[1], p.id[:n][pairs.a[same]] if n_same else p.id[:0])):
             if total:
                 found = self.comm.allgather([int(i) for i in ids[:5]])
                 first = sorted({i for part in found for i in part})[:5]
