@@ -1,8 +1,10 @@
-"""The study command (issue 8, first part): a grid of knobs, one CSV row per run, failures
-recorded with their diagnosis, errors against the exact solution."""
+"""The study command (issue 8): a grid of knobs, one CSV row per run, failures recorded
+with their diagnosis and outcome, errors against the exact solution, figures."""
 import csv
 import subprocess
 import sys
+
+import pytest
 
 from conftest import ROOT, mpi_env
 
@@ -70,3 +72,20 @@ def test_outcome_labels():
         "stop: isolated particle"
     assert outcome({"status": 4, "failure": "parsph: error: pressure closure failed at step 3"}) == "stop: closure failed"
     assert outcome({"status": 2, "failure": "parsph: error: bad key"}) == "FAILED"
+
+
+@pytest.mark.mpi
+def test_study_under_mpirun(tmp_path):
+    """--ranks 2: every run goes under mpirun; the errors are those of one rank to the
+    solver tolerance (the same physics decomposed)."""
+    res = {}
+    for ranks in (1, 2):
+        out = tmp_path / f"r{ranks}.csv"
+        r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--sweep", "resolution=16",
+                            "--steps", "10", "--ranks", str(ranks), "--csv", str(out)],
+                           capture_output=True, text=True, timeout=300, cwd=ROOT, env=mpi_env())
+        assert r.returncode == 0, r.stdout + r.stderr
+        (row,) = list(csv.DictReader(open(out)))
+        assert row["outcome"] == "stable"
+        res[ranks] = float(row["velocity_L2"])
+    assert abs(res[1] - res[2]) < 1e-8
