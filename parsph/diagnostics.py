@@ -17,6 +17,17 @@ import numpy as np
 from parsph.parallel import allsum
 
 
+def energies(comm, sim):
+    """(kinetic energy of the fluid, the model's conserved potential U) in J (per unit depth
+    in 2D), summed over all ranks (collective). Walls are left out."""
+    p, n = sim.particles, sim.particles.n_owned
+    fluid = p.kind[:n] == 0
+    m, v = p.mass[:n][fluid], p.velocity[:n][fluid]
+    K = allsum(comm, 0.5 * m * (v * v).sum(axis=1))
+    U = float((getattr(sim.model, "diagnostics", None) or {}).get("potential", 0.0))
+    return K, U
+
+
 class Diagnostics:
     """Callback of the Simulation; call start(sim) before the loop and finish(sim) after."""
 
@@ -31,14 +42,13 @@ class Diagnostics:
         p, n, d = sim.particles, sim.particles.n_owned, sim.particles.dim
         fluid = p.kind[:n] == 0     # walls are boundary devices: not part of E, P, L
         m, v, x = p.mass[:n][fluid], p.velocity[:n][fluid], p.position[:n][fluid]
-        K = allsum(self.comm, 0.5 * m * (v * v).sum(axis=1))
+        K, U = energies(self.comm, sim)
         P = np.atleast_1d(allsum(self.comm, m[:, None] * v))
         if d == 2:
             L = np.atleast_1d(allsum(self.comm, m * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0])))
         else:
             L = np.atleast_1d(allsum(self.comm, m[:, None] * np.cross(x, v)))
         md = getattr(sim.model, "diagnostics", {}) or {}
-        U = float(md.get("potential", 0.0))
         row = {"step": sim.step, "t": sim.t, "dt": sim.dt, "kinetic": K, "potential": U, "total": K + U}
         for a, name in enumerate("xyz"[:d]):
             row[f"p{name}"] = P[a]

@@ -7,6 +7,7 @@ energy guard turns that into a stop with a diagnosis.
 """
 import numpy as np
 
+from parsph.diagnostics import energies
 from parsph.parallel import allmax, allsum
 from parsph.particles import KIND_FLUID
 
@@ -54,10 +55,7 @@ class EnergyGuard:
         from parsph.errors import BlowUp
         if self.growth <= 0 or self.scale is None:
             return
-        p, n = sim.particles, sim.particles.n_owned
-        fluid = p.kind[:n] == KIND_FLUID
-        K = allsum(sim.comm, 0.5 * p.mass[:n][fluid] * (p.velocity[:n][fluid] ** 2).sum(axis=1))
-        U = float((getattr(sim.model, "diagnostics", None) or {}).get("potential", 0.0))
+        K, U = energies(sim.comm, sim)
         dE = K + U - self.E0
         if dE > self.growth * self.scale:
             raise BlowUp(f"blow-up at step {sim.step}, t = {sim.t:.6g}: the energy grew by {dE:.4g} J, "
