@@ -1,0 +1,122 @@
+"""The C1 (first-order consistent) max-ent shape functions as pure pair sums (no
+communication); docs/theory.md, "C1 extension".
+
+At each evaluation point a (owned) the shape functions of its nodes b are
+
+    phi_b(r_a) = W_ab exp(p_b / (rho_a c^2) + lam_a . (r_b - r_a)) / Z_a,
+
+with the multiplier lam_a (1/m, (d,)) minimising the convex log Z_a. At the minimum
+grad log Z_a = sum_b phi_b(r_a) (r_b - r_a) = 0: the shape functions reproduce linear
+fields. Near a boundary (a point on the hull of its neighbours) the minimum recedes to
+infinity; lam is then capped at |lam| h = lam_max and the point flagged (`bounded`),
+which is also the C1 boundary detection.
+
+Conventions as parsph.core.c0: pairs (a, b), a owned, rab = r_a - r_b; arrays of b need
+valid ghost rows (p, rho, lam, logZ), filled by a halo update before the call.
+"""
+import numpy as np
+
+from parsph.core.c0 import group_sum
+
+LAM_MAX = 50.0        # cap of |lam| h: beyond it the point is on a boundary (exp(-50) ~ 2e-22)
+
+
+def _exponent(pairs, pk, p, rho, c, lam):
+    """t_ab = log W_ab + p_b/(rho_a c^2) + lam_a . (r_b - r_a) per pair, (P,)."""
+    return pk.logW + p[pairs.b] / (rho[pairs.a] * c * c) - np.einsum("pk,pk->p", lam[pairs.a], pairs.rab)
+
+
+def _logsumexp(pairs, t):
+    tmax = np.maximum.reduceat(t, pairs.start[:-1])
+    s = np.bincount(pairs.a, weights=np.exp(t - tmax[pairs.a]), minlength=pairs.n_owned)
+    return tmax + np.log(s)
+
+
+def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_max=LAM_MAX):
+    """Multipliers lam (n_owned, d) (1/m) and log Z (n_owned,) at the owned points.
+
+    Newton on the convex log Z_a(lam_a), every point at once (d x d Hessians = covariance of
+    r_b - r_a under phi), each step halved until log Z decreases (safeguard), |lam| h capped
+    at lam_max. Stops a point when |grad log Z| <= tol h. Returns (lam, logZ, bounded, its):
+    bounded (n_owned,) bool marks the points whose minimum lies beyond the cap or that did
+    not converge in max_it (the per-point failure policy: keep the capped lam, flag it).
+    lam0: warm start (owned rows), e.g. the previous step's."""
+    n, d = pairs.n_owned, pairs.rab.shape[1]
+    lam = np.zeros((pairs.n_total, d)) if lam0 is None else np.array(lam0, dtype=float)
+    if lam.shape[0] < pairs.n_total:
+        lam = np.vstack([lam, np.zeros((pairs.n_total - lam.shape[0], d))])
+    lam[n:] = 0.0        # only lam of the point a enters phi_b(r_a): ghost rows are not used here
+    off = -pairs.rab     # r_b - r_a, (P, d)
+    active = np.ones(n, bool)
+    t = _exponent(pairs, pk, p, rho, c, lam)
+    logZ = _logsumexp(pairs, t)
+    its = 0
+    for its in range(1, max_it + 1):
+        phi = np.exp(t - logZ[pairs.a])
+        g = group_sum(pairs, phi[:, None] * off)                      # (n, d)
+        active &= np.sqrt((g * g).sum(1)) > tol * h
+        if not active.any():
+            break
+        H = group_sum(pairs, phi[:, None] * (off[:, :, None] * off[:, None, :]).reshape(-1, d * d))
+        H = H.reshape(n, d, d) - g[:, :, None] * g[:, None, :]
+        # a singular covariance (all neighbours on a line or plane) gets a tiny ridge
+        H += (1e-14 * np.trace(H, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(d)
+        step = np.zeros((n, d))
+        step[active] = -np.linalg.solve(H[active], g[active][:, :, None])[:, :, 0]
+        scale = np.ones(n)
+        for _ in range(40):                       # backtracking: log Z must not increase
+            trial = lam.copy()
+            trial[:n] = _cap(lam[:n] + scale[:, None] * step, lam_max / h)
+            tt = _exponent(pairs, pk, p, rho, c, trial)
+            lz = _logsumexp(pairs, tt)
+            worse = active & (lz > logZ + 1e-15 * np.abs(logZ))
+            if not worse.any():
+                break
+            scale[worse] *= 0.5
+        lam, t, logZ = trial, tt, lz
+    phi = np.exp(t - logZ[pairs.a])
+    g = group_sum(pairs, phi[:, None] * off)
+    bounded = (np.sqrt((g * g).sum(1)) > np.sqrt(tol) * h) | (np.sqrt((lam[:n] ** 2).sum(1)) * h >= lam_max * (1 - 1e-9))
+    return lam[:n], logZ, bounded, its
+
+
+def _cap(lam, lmax):
+    norm = np.sqrt((lam * lam).sum(1))
+    return lam * np.minimum(1.0, lmax / np.maximum(norm, 1e-300))[:, None]
+
+
+def shape_at(pairs, pk, p, rho, logZ, c, lam):
+    """phi_b(r_a) per pair: node b at owned point a (lam of the owned points)."""
+    return np.exp(_exponent(pairs, pk, p, rho, c, lam) - logZ[pairs.a])
+
+
+def shape_of(pairs, pk, p, rho, logZ, c, lam):
+    """phi_a(r_b) per pair: owned node a at point b (needs rho, logZ, lam of ghosts):
+    log W_ab + p_a/(rho_b c^2) + lam_b . (r_a - r_b) - log Z_b."""
+    return np.exp(pk.logW + p[pairs.a] / (rho[pairs.b] * c * c)
+                  + np.einsum("pk,pk->p", lam[pairs.b], pairs.rab) - logZ[pairs.b])
+
+
+def forces(pairs, pk, mass, rho, p, logZ, pbar, c, lam):
+    """f = f1 + f2 + f3 + f4 on the owned particles, (n_owned, d) (N); equals -dU/dr at
+    fixed p with lam at its optimum (envelope theorem: dlogZ/dlam = 0 there).
+
+    f1, f3 as in C0 (pbar with the C1 phi), f2 with phi/W in place of z/Z, and the
+    spring-like f4_k = c^2 [sum_j m_j phi_k(r_j) lam_j - m_k lam_k] (sum over k is zero)."""
+    a, b = pairs.a, pairs.b
+    c2 = c * c
+    delta = np.log(rho / mass) - logZ
+    ma, mb, ra, rb = mass[a], mass[b], rho[a], rho[b]
+    lam_dot_ab = np.einsum("pk,pk->p", lam[b], pairs.rab)       # lam_b . (r_a - r_b)
+    lam_dot_ba = -np.einsum("pk,pk->p", lam[a], pairs.rab)      # lam_a . (r_b - r_a)
+    with np.errstate(over="ignore"):
+        # (m_b phi_a(r_b) / W_ab) / (m_b / rho_b) - 1 and its mirror: f1 + f2 without cancellation
+        e_ab = np.expm1(p[a] / (rb * c2) + lam_dot_ab + delta[b])
+        e_ba = np.expm1(p[b] / (ra * c2) + lam_dot_ba + delta[a])
+    coef = c2 * (mb * mb / rb * e_ab + ma * ma / ra * e_ba) \
+        - (mb * mb * pbar[b] / (rb * rb) + ma * ma * pbar[a] / (ra * ra))
+    f = group_sum(pairs, coef[:, None] * pk.gradW)
+    phi_of = np.exp(pk.logW + p[a] / (rb * c2) + lam_dot_ab - logZ[b])
+    n = pairs.n_owned
+    f += c2 * (group_sum(pairs, (mb * phi_of)[:, None] * lam[b]) - mass[:n, None] * lam[:n])
+    return f

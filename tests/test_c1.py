@@ -1,0 +1,151 @@
+"""The C1 shape functions and forces (issue 9) on a disordered periodic lattice with random
+pressures, and their boundary detection on a free block."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from parsph.core import c0, c1
+from parsph.testing import Setup, lattice_case
+
+COMM = MPI.COMM_SELF
+
+
+def c1_fields(s, p_owned):
+    """Every C1 quantity at given owned pressures, ghost rows filled as a model would."""
+    n, pairs, d = s.n, s.pairs, s.case.dimension
+    p = np.zeros(s.p.n)
+    p[:n] = p_owned
+    s.halo.update(p)
+    lam_o, logZ_o, bounded, its = c1.solve_lambda(pairs, s.pk, p, s.p.density, s.case.c, s.case.support_radius)
+    lam, logZ = np.zeros((s.p.n, d)), np.zeros(s.p.n)
+    lam[:n], logZ[:n] = lam_o, logZ_o
+    s.halo.update(lam)
+    s.halo.update(logZ)
+    phi_at = c1.shape_at(pairs, s.pk, p, s.p.density, logZ, s.case.c, lam)
+    pbar = np.zeros(s.p.n)
+    pbar[:n] = c0.smooth(pairs, phi_at, p)
+    s.halo.update(pbar)
+    f = c1.forces(pairs, s.pk, s.p.mass, s.p.density, p, logZ, pbar, s.case.c, lam)
+    U = c0.potential_terms(pairs, s.p.mass, s.p.density, logZ, s.case.c)
+    return dict(p=p, lam=lam, logZ=logZ, bounded=bounded, its=its, phi_at=phi_at, force=f, U=U)
+
+
+@pytest.fixture(params=[("wendland_c2", 2), ("wendland_c4", 2), ("wendland_c2", 3)], ids=lambda v: f"{v[0]}-{v[1]}d")
+def setup(request, tmp_path):
+    kernel, dim = request.param
+    case = lattice_case(tmp_path, n=12 if dim == 2 else 6, dim=dim, disorder=0.25, kernel=kernel,
+                        support=3.0 if dim == 2 else 2.6)
+    s = Setup(case, COMM)
+    p = np.random.default_rng(3).normal(0, 0.2, s.n) * case.rho0 * case.c ** 2
+    return s, p
+
+
+def test_first_moment_and_partition_of_unity(setup):
+    """sum_i phi_i(r_j) r_i = r_j to 1e-10 h and sum_i phi_i(r_j) = 1 at every bulk point."""
+    s, p = setup
+    F = c1_fields(s, p)
+    assert not F["bounded"].any() and F["its"] < 20
+    x = s.p.position
+    moment = np.stack([np.bincount(s.pairs.a, weights=F["phi_at"] * x[s.pairs.b, k], minlength=s.n)
+                       for k in range(s.case.dimension)], axis=1)
+    assert np.abs(moment - x[:s.n]).max() < 1e-10 * s.case.support_radius
+    assert np.abs(np.bincount(s.pairs.a, weights=F["phi_at"], minlength=s.n) - 1).max() < 1e-13
+
+
+def test_linear_fields_are_reproduced_exactly(setup):
+    s, p = setup
+    F = c1_fields(s, p)
+    x = s.p.position
+    f = 3.0 + x @ np.array([2.0, -5.0, 0.5][:s.case.dimension])
+    assert np.abs(c0.smooth(s.pairs, F["phi_at"], f) - f[:s.n]).max() < 1e-10 * np.abs(f).max()
+    # C0 does not: the same field smoothed with the C0 shape functions is off by O(h) somewhere
+    logZ = np.zeros(s.p.n)
+    logZ[:s.n] = c0.log_partition(s.pairs, s.pk, F["p"], s.p.density, s.case.c)
+    s.halo.update(logZ)
+    phi0 = c0.shape_at(s.pairs, s.pk, F["p"], s.p.density, logZ, s.case.c)
+    assert np.abs(c0.smooth(s.pairs, phi0, f) - f[:s.n]).max() > 1e-3 * np.abs(f).max()
+
+
+def test_forces_are_minus_gradient_of_potential(setup):
+    """Central differences of U at fixed p, lam re-optimised at every perturbed position (the
+    envelope theorem makes that the derivative at fixed lam); U summed per particle."""
+    s, p = setup
+    F = c1_fields(s, p)
+    x0 = s.owned["position"].copy()
+
+    def U(x):
+        s.rebuild(x)
+        return c1_fields(s, p)["U"]
+
+    eps = 1e-4 * s.case.spacing
+    scale = np.abs(F["force"]).max()
+    worst = 0.0
+    for k in (0, 7, s.n // 2):
+        for a in range(s.case.dimension):
+            xp, xm = x0.copy(), x0.copy()
+            xp[k, a] += eps
+            xm[k, a] -= eps
+            fd = -(U(xp) - U(xm)).sum() / (2 * eps)
+            worst = max(worst, abs(fd - F["force"][k, a]) / scale)
+    s.rebuild(x0)
+    assert worst <= 1e-6, worst
+
+
+def test_momentum_is_conserved_and_the_spring_term_sums_to_zero(setup):
+    s, p = setup
+    F = c1_fields(s, p)
+    f = F["force"]
+    assert np.abs(f.sum(0)).max() < 1e-11 * np.abs(f).sum()
+    n, c2 = s.n, s.case.c ** 2
+    lam, logZ = F["lam"], F["logZ"]
+    phi_of = c1.shape_of(s.pairs, s.pk, F["p"], s.p.density, logZ, s.case.c, lam)
+    mb = s.p.mass[s.pairs.b]
+    f4 = c2 * (c0.group_sum(s.pairs, (mb * phi_of)[:, None] * lam[s.pairs.b]) - s.p.mass[:n, None] * lam[:n])
+    assert np.abs(f4).max() > 0 and np.abs(f4.sum(0)).max() < 1e-11 * np.abs(f4).sum()
+
+
+def test_forces_do_not_vanish_at_zero_pressure_where_lambda_does_not(setup):
+    """The open question of issue 9: with rho_j = m_j sum_i W_ij, p = 0 leaves forces where the
+    lattice is disordered (lam != 0); C0's vanish there identically."""
+    s, _ = setup
+    F = c1_fields(s, np.zeros(s.n))
+    assert np.abs(F["lam"][:s.n]).max() * s.case.support_radius > 1e-3
+    scale = s.case.c ** 2 * s.p.mass[0] ** 2 / s.p.density[0] / s.case.support_radius
+    assert np.abs(F["force"]).max() > 1e-3 * scale
+
+
+BLOCK = """
+[case]
+dimension = 2
+[domain]
+lower = [0.0, 0.0]
+upper = [3.0, 3.0]
+[particles]
+spacing = 0.1
+[[fluid]]
+lower = [1.0, 1.0]
+upper = [2.0, 2.0]
+[physics]
+c = 10.0
+[time]
+dt = 0.001
+t_end = 0.01
+"""
+
+
+def test_boundary_detection_by_lambda(tmp_path):
+    """On a free 10 x 10 block, the points whose minimum of log Z recedes past the cap are
+    exactly those on the outer ring (corners and edges); the bulk converges. The normal
+    estimate lam/|lam| points outwards (lam concentrates phi on the point itself, away from
+    its inner neighbours)."""
+    from parsph.case.loader import load_case
+    path = tmp_path / "block.toml"
+    path.write_text(BLOCK)
+    s = Setup(load_case(path), COMM)
+    F = c1_fields(s, np.zeros(s.n))
+    x = s.owned["position"]
+    ring = (np.abs(x - 1.5) > 0.4).any(axis=1)
+    assert np.array_equal(F["bounded"], ring)
+    lam = F["lam"][:s.n]
+    outward = (x - 1.5)[ring]
+    assert np.all((lam[ring] * outward).sum(1) > 0)
