@@ -221,7 +221,7 @@ def _main(comm, ours, petsc_args):
                 raise InputError(f"--restart {restart}: no such checkpoint file")
         from parsph.io.checkpoint import check_checkpoint
         check_checkpoint(restart, case, comm)      # before anything is written
-    if case.closure == "C0":
+    if case.closure in ("C0", "C1"):
         from parsph.solvers.pressure import closure_choices
         closure_choices(case.jacobian, case.pc_matrix)     # a bad solver option stops before any output
     _prepare_output_directory(comm, case.output_directory)

@@ -37,7 +37,7 @@ def _warn_low_c(case, comm, particles):
     run is stable there but its error grows as c/U falls (docs/stability.md)."""
     from parsph.parallel import allmax
     vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
-    if case.closure == "C0" and vmax > case.c / 3 and comm.rank == 0:
+    if case.closure != "none" and vmax > case.c / 3 and comm.rank == 0:
         print(f"warning: c = {case.c:g} m/s is {case.c / vmax:.2g} times the initial peak speed {vmax:.3g} m/s; "
               "below ~3 the error grows (Taylor-Green at 16^2, t = 0.5: velocity error 0.53 at c = 10 U, "
               "0.82 at c = U, 1.28 at c = U/2; docs/stability.md)",

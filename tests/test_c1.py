@@ -149,3 +149,38 @@ def test_boundary_detection_by_lambda(tmp_path):
     lam = F["lam"][:s.n]
     outward = (x - 1.5)[ring]
     assert np.all((lam[ring] * outward).sum(1) > 0)
+
+
+def _c1_run(tmp_path, ranks, steps=10):
+    import glob
+    import h5py
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
+    case = tmp_path / "taylor_green_c1.toml"
+    case.write_text(text + '\n[model]\nclosure = "C1"\n')
+    out = tmp_path / f"r{ranks}"
+    r = parsph(ranks, [str(case), "--out", str(out), "--steps", str(steps), "--output-every", str(steps)], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
+    with h5py.File(last) as f:
+        state = {k: f[k][...] for k in ("position", "velocity", "pressure")}
+    import csv
+    rows = list(csv.DictReader(open(out / "diagnostics.csv")))
+    return state, rows
+
+
+@pytest.mark.mpi
+def test_c1_model_runs_conserves_momentum_and_is_rank_invariant(tmp_path):
+    """Taylor-Green 16^2 with the C1 closure: the closure converges every step, momentum is
+    kept to round-off, the energy error stays small, and 1, 2 and 3 ranks agree to the
+    closure tolerance."""
+    a, rows = _c1_run(tmp_path, 1)
+    P = np.array([[float(r["px"]), float(r["py"])] for r in rows])
+    E = np.array([float(r["total"]) for r in rows])
+    assert np.abs(P - P[0]).max() < 1e-12
+    assert np.abs(E - E[0]).max() < 1e-4 * float(rows[0]["kinetic"])
+    for ranks in (2, 3):
+        b, _ = _c1_run(tmp_path, ranks)
+        assert np.abs(a["position"] - b["position"]).max() < 1e-10
+        assert np.abs(a["velocity"] - b["velocity"]).max() < 1e-7
+        assert np.abs(a["pressure"] - b["pressure"]).max() < 1e-5 * 100.0     # rho c^2 = 100 Pa

@@ -370,13 +370,13 @@ def load_case(path, fidelity=None):
     for i, b in enumerate(blocks):
         if b["pressure"] == "hydrostatic" and phys["gravity"] is None:
             raise CaseError(file, f"fluid#{i + 1}.pressure", "= \"hydrostatic\" needs [physics] gravity")
-    if (walls or meshes or fs["detect"] or phys["gravity"] is not None) and sect["model"]["closure"] != "C0":
+    if (walls or meshes or fs["detect"] or phys["gravity"] is not None) and sect["model"]["closure"] == "none":
         raise CaseError(file, "model.closure", "walls, gravity and free-surface detection need the C0 model")
     shf = sect["shifting"]
     if shf["coefficient"] > 0 and tim["integrator"] != "leapfrog":
         raise CaseError(file, "shifting.coefficient", f"= {shf['coefficient']:g} needs time.integrator = \"leapfrog\" "
                         f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
-    if shf["coefficient"] > 0 and sect["model"]["closure"] != "C0":
+    if shf["coefficient"] > 0 and sect["model"]["closure"] == "none":
         raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
     if tim["dt"] is not None and tim["t_end"] < tim["dt"]:
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")

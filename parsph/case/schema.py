@@ -66,7 +66,7 @@ VELOCITY_FIELDS = ("zero", "taylor_green", "gresho", "elliptic_drop", "taylor_gr
 PRESSURE_FIELDS = ("zero", "taylor_green", "gresho", "hydrostatic", "elliptic_drop", "taylor_green_3d")
 SHAPES = ("box", "ellipsoid")
 LATTICES = ("square",)
-CLOSURES = ("C0", "none")
+CLOSURES = ("C0", "C1", "none")
 INTEGRATORS = ("leapfrog", "midpoint")
 
 SCHEMA = {
@@ -152,7 +152,9 @@ SCHEMA = {
     }),
     "model": Section(doc="Which model moves the particles.", keys={
         "closure": Key("choice", "C0", "C0: the information-theoretic model with its volume closure; "
-                       "none: no forces (free flight, a check of the machinery).", choices=CLOSURES),
+                       "C1: the same with first-order consistent shape functions (docs/theory.md, \"C1 "
+                       "extension\"; in development, issue 9); none: no forces (free flight, a check of the "
+                       "machinery).", choices=CLOSURES),
     }),
     "closure": Section(doc="The pressure closure V(p) = V0 (a PETSc SNES, options prefix `pressure_`; "
                        "see docs/solvers.md).", keys={

@@ -15,4 +15,7 @@ def make_model(case, comm):
     """The model the case asks for ([model] closure)."""
     if case.closure == "none":
         return FreeFlight()
+    if case.closure == "C1":
+        from parsph.models.c1 import C1Model
+        return C1Model(case, comm)
     return C0Model(case, comm)

@@ -119,9 +119,7 @@ class C0Model:
         self._candidates = self._candidates_halo = None    # pairs within h + skin, and their halo
         self.viscosity = case.viscosity
         self.alpha = case.artificial_viscosity
-        self.closure = PressureClosure(comm, case.c, case.rho0, case.background_pressure,
-                                       jacobian=case.jacobian, pc_matrix=case.pc_matrix,
-                                       options=case.closure_petsc)
+        self.closure = self._make_closure(case, comm)
         self.shifting = Shifting(case, self.kernel) if case.shifting > 0 else None
         self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
         self.free_surface, self.surface_threshold = case.free_surface, case.surface_threshold
@@ -143,6 +141,16 @@ class C0Model:
         # a kernel sum this far above rho0 means the particles have clumped: the pair
         # sums (and the memory they take) would explode, so the run stops with a diagnosis
         self.max_density_ratio = 4.0
+
+    def _make_closure(self, case, comm):
+        return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
+                               pc_matrix=case.pc_matrix, options=case.closure_petsc)
+
+    def _fields_at_solution(self, pairs, pk, p, halo):
+        """The model's fields at the closure's solved pressures (p.pressure, ghost rows
+        filled): dict with force, V, U (see c0_fields)."""
+        return c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
+                         logZ=self.closure.logZ_full, V=self.closure.V)
 
     def _check_state(self, p, step):
         """Collective sanity check before the pair search: finite positions, and no
@@ -262,8 +270,7 @@ class C0Model:
         n = p.n_owned
         # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
         p.pressure[:] = self.closure.p_full
-        fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
-                       logZ=self.closure.logZ_full, V=self.closure.V)
+        fl = self._fields_at_solution(pairs, pk, p, halo)
         p.acceleration[:n] = fl["force"] / p.mass[:n, None]
         if self.gravity is not None:
             p.acceleration[:n] += self.gravity

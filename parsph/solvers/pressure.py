@@ -139,8 +139,11 @@ class PressureClosure:
     """
 
     def __init__(self, comm, c, rho0, background_pressure=0.0, jacobian="matrix_free", pc_matrix="auto",
-                 options=None):
+                 options=None, shapes=None):
         self.comm, self.c, self.rho0, self.pb = comm, float(c), float(rho0), float(background_pressure)
+        # shapes: None for the C0 shape functions, or an object giving other ones (the C1
+        # closure, parsph.models.c1): fields(closure), shape_at(closure), shape_of(closure)
+        self.shapes = shapes
         apply_options(PREFIX, dict(DEFAULTS, **(options or {})))
         self.jacobian, self.pc_matrix, self.pc_setup_every = closure_choices(jacobian, pc_matrix)
         self.last = {}
@@ -229,14 +232,19 @@ class PressureClosure:
         pairs, n = self.pairs, self.n
         self.p_full[:n] = phat * self.scale_p
         self.halo.update(self.p_full)
-        self.logZ_full[:n] = c0.log_partition(pairs, self.pk, self.p_full, self.rho, self.c)
-        self.halo.update(self.logZ_full)
+        if self.shapes is not None:
+            self.shapes.fields(self)           # log Z (and its own state) with ghost rows
+        else:
+            self.logZ_full[:n] = c0.log_partition(pairs, self.pk, self.p_full, self.rho, self.c)
+            self.halo.update(self.logZ_full)
         self._fields_at, self._V = np.array(phat, copy=True), None
 
     def volumes(self, phat):
         """V (owned, (n,)) at the dimensionless pressures phat (cached per phat)."""
         self._fields(phat)
-        if self._V is None:
+        if self._V is None and self.shapes is not None:
+            self._V = c0.volumes(self.pairs, self.shapes.shape_of(self), self.mass, self.rho)
+        elif self._V is None:
             self._V = c0.volumes_at(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.mass, self.c)
         return self._V
 
@@ -251,7 +259,10 @@ class PressureClosure:
 
     def _q_values(self):
         pairs = self.pairs
-        phi_at = c0.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
+        if self.shapes is not None:
+            phi_at = self.shapes.shape_at(self)
+        else:
+            phi_at = c0.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
         return phi_at, (self.sqrt_s[pairs.a] * phi_at)[self.order]
 
     def _assemble_Q(self, vals):
@@ -297,11 +308,12 @@ class PressureClosure:
         selfphi = np.zeros(pairs.n_total)
         selfphi[:n] = phi_at[pairs.self_index]
         self.halo.update(selfphi)
-        jit = backend.compiled()
+        jit = backend.compiled() if self.shapes is None else None
         if jit is not None:
             return jit.laplacian_pairs(pairs.start, pairs.b, pairs.self_index, self.pk.logW, self.p_full, self.rho,
                                        self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)[self.order]
-        phi_of = c0.shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
+        phi_of = (self.shapes.shape_of(self) if self.shapes is not None else
+                  c0.shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c))
         a, b = pairs.a, pairs.b
         w = s_full[b] * phi_of * selfphi[b] + s_full[a] * selfphi[a] * phi_at
         w[pairs.self_index] = 0.0
@@ -423,7 +435,12 @@ class PressureClosure:
         self._fields(x.getArray(readonly=True))
         self._matrices()
         self._built_at = x.getArray(readonly=True).copy()
-        if self.jacobian == "matrix_free":
+        if self.shapes is not None:
+            # other shape functions: the operator is PETSc's finite-difference action of the
+            # residual (-pressure_snes_mf_operator, set by the model); a matrix of our own
+            # passed here would replace it from the second solve of a kept SNES on
+            Jmat = None
+        elif self.jacobian == "matrix_free":
             Jmat = PETSc.Mat().createPython(self.sizes, self.mf_ctx, comm=comm)
             Jmat.setUp()
             if not self.n_dirichlet:
@@ -475,7 +492,7 @@ class PressureClosure:
                      "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}
         for obj in (x, f):
             obj.destroy()
-        if self.jacobian == "matrix_free":
+        if Jmat is not None and self.jacobian == "matrix_free":
             Jmat.destroy()
         return p, V
 

@@ -1,0 +1,69 @@
+"""The C1 model: C0's Lagrangian with first-order consistent shape functions (issue 9;
+docs/theory.md, "C1 extension"). Everything not listed here is C0's (parsph.models.c0).
+
+- shape functions phi_b(r_a) = W exp(p_b/(rho_a c^2) + lam_a.(r_b - r_a)) / Z_a with lam_a
+  solved per point (parsph.core.c1.solve_lambda), warm-started from the last solve;
+- the closure V(p) = V0 with lam depending on p: Newton with PETSc's finite-difference
+  Jacobian action (-pressure_snes_mf_operator, the case or command line may override) and
+  the preconditioner built from the C1 shape functions in the C0 form (dlam/dp left out);
+- forces f1-f4 (core/c1.forces), U as C0's with the C1 log Z;
+- `boundary` (n_owned,) bool: the points whose lam reached the cap (C1 boundary detection);
+  `normal` (n_owned, d): lam / |lam| there.
+"""
+import numpy as np
+
+from parsph.core import c0, c1
+from parsph.models.c0 import C0Model
+from parsph.parallel import allsum
+from parsph.solvers.pressure import PressureClosure
+
+
+class C1Shapes:
+    """The closure's C1 shape functions: lam (owned + ghost rows) at its current pressures."""
+
+    def __init__(self, h, dim):
+        self.h, self.dim = float(h), int(dim)
+        self.lam_full, self._halo = None, None
+        self.bounded = None
+
+    def fields(self, cl):
+        pairs, n = cl.pairs, cl.n
+        warm = None
+        if self.lam_full is not None and cl.halo is self._halo and len(self.lam_full) == pairs.n_total:
+            warm = self.lam_full[:n]      # same rows as the last solve (no rebuild in between)
+        lam, logZ, self.bounded, _ = c1.solve_lambda(pairs, cl.pk, cl.p_full, cl.rho, cl.c, self.h, lam0=warm)
+        self.lam_full = np.zeros((pairs.n_total, self.dim))
+        self.lam_full[:n] = lam
+        cl.halo.update(self.lam_full)
+        self._halo = cl.halo
+        cl.logZ_full[:n] = logZ
+        cl.halo.update(cl.logZ_full)
+
+    def shape_at(self, cl):
+        return c1.shape_at(cl.pairs, cl.pk, cl.p_full, cl.rho, cl.logZ_full, cl.c, self.lam_full)
+
+    def shape_of(self, cl):
+        return c1.shape_of(cl.pairs, cl.pk, cl.p_full, cl.rho, cl.logZ_full, cl.c, self.lam_full)
+
+
+class C1Model(C0Model):
+    name = "C1"
+
+    def _make_closure(self, case, comm):
+        self.shapes = C1Shapes(case.support_radius, case.dimension)
+        options = {"snes_mf_operator": True, **(case.closure_petsc or {})}
+        return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
+                               pc_matrix=case.pc_matrix, options=options, shapes=self.shapes)
+
+    def _fields_at_solution(self, pairs, pk, p, halo):
+        n, lam, logZ = pairs.n_owned, self.shapes.lam_full, self.closure.logZ_full
+        phi_at = c1.shape_at(pairs, pk, p.pressure, p.density, logZ, self.c, lam)
+        pbar = np.zeros(pairs.n_total)
+        pbar[:n] = c0.smooth(pairs, phi_at, p.pressure)
+        halo.update(pbar)
+        f = c1.forces(pairs, pk, p.mass, p.density, p.pressure, logZ, pbar, self.c, lam)
+        U = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, logZ, self.c))
+        self.boundary = self.shapes.bounded.copy()
+        norm = np.sqrt((lam[:n] ** 2).sum(1))[:, None]
+        self.normal = np.where(self.boundary[:, None], lam[:n] / np.maximum(norm, 1e-300), 0.0)
+        return {"V": self.closure.V, "force": f, "U": U, "pbar": pbar}
