@@ -17,6 +17,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   cfl, dt, integrator           [time]
   shifting                      [shifting] coefficient
   jacobian, pc_matrix           [closure]
+  closure                       [model] closure: C0, C1
   snes_atol, snes_rtol, ksp_rtol, ksp_type, pc_type, pc_setup_every
                                 -pressure_<knob> on the command line
   petsc.NAME                    any -pressure_NAME
@@ -47,7 +48,8 @@ import numpy as np
 CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c": ("physics", "c"),
               "viscosity": ("physics", "viscosity"), "cfl": ("time", "cfl"), "dt": ("time", "dt"),
               "integrator": ("time", "integrator"), "shifting": ("shifting", "coefficient"),
-              "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix")}
+              "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
+              "closure": ("model", "closure")}
 PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
 
 

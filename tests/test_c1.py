@@ -184,3 +184,50 @@ def test_c1_model_runs_conserves_momentum_and_is_rank_invariant(tmp_path):
         assert np.abs(a["position"] - b["position"]).max() < 1e-10
         assert np.abs(a["velocity"] - b["velocity"]).max() < 1e-7
         assert np.abs(a["pressure"] - b["pressure"]).max() < 1e-5 * 100.0     # rho c^2 = 100 Pa
+
+
+def test_exact_c1_jacobian_matches_finite_differences(tmp_path):
+    """J = D - Q^T Q - R^T R (matrix-free) equals central differences of the C1 residual
+    (V(p) - V0)/Vbar with lam re-solved at every p; symmetric, zero row sums. C0's form
+    alone (R left out) misses by the dlam/dp term."""
+    from petsc4py import PETSc
+    from parsph.models.c0 import target_volumes
+    from parsph.models.c1 import C1Shapes
+    from parsph.solvers.pressure import PressureClosure
+    case = lattice_case(tmp_path, n=10, disorder=0.25)
+    s = Setup(case, COMM)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    shapes = C1Shapes(case.support_radius, case.dimension, exact_jacobian=True)
+    cl = PressureClosure(COMM, case.c, case.rho0, jacobian="matrix_free", shapes=shapes)
+    cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
+    cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
+    phat = np.random.default_rng(1).normal(0, 0.3, s.n)
+    cl._fields(phat)
+    cl._matrices()
+    J = PETSc.Mat().createPython(cl.sizes, cl.mf_ctx, comm=COMM)
+    J.setUp()
+
+    def dense_of(mat):
+        out = np.zeros((s.n, s.n))
+        x, y = mat.createVecRight(), mat.createVecLeft()
+        for k in range(s.n):
+            e = np.zeros(s.n)
+            e[k] = 1
+            x.setArray(e)
+            mat.mult(x, y)
+            out[:, k] = y.getArray()
+        return out
+    dense = dense_of(J)
+    eps = 1e-6
+    fd = np.zeros_like(dense)
+    for k in range(s.n):
+        e = np.zeros(s.n)
+        e[k] = eps
+        fd[:, k] = ((cl.volumes(phat + e) - V0) - (cl.volumes(phat - e) - V0)) / (2 * eps * cl.Vbar)
+    assert np.abs(dense - fd).max() < 1e-6 * np.abs(fd).max()
+    assert np.abs(dense - dense.T).max() < 1e-13 * np.abs(dense).max()
+    assert np.abs(dense.sum(axis=1)).max() < 1e-12 * np.abs(dense).max()
+    cl._fields(phat)
+    cl._matrices()
+    cl.mf_ctx.R = None                                   # C0's form with the C1 shape functions
+    assert np.abs(dense_of(J) - fd).max() > 1e-2 * np.abs(fd).max()

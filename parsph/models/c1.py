@@ -3,9 +3,10 @@ docs/theory.md, "C1 extension"). Everything not listed here is C0's (parsph.mode
 
 - shape functions phi_b(r_a) = W exp(p_b/(rho_a c^2) + lam_a.(r_b - r_a)) / Z_a with lam_a
   solved per point (parsph.core.c1.solve_lambda), warm-started from the last solve;
-- the closure V(p) = V0 with lam depending on p: Newton with PETSc's finite-difference
-  Jacobian action (-pressure_snes_mf_operator, the case or command line may override) and
-  the preconditioner built from the C1 shape functions in the C0 form (dlam/dp left out);
+- the closure V(p) = V0 with lam depending on p: Newton with the exact Jacobian
+  D - Q^T Q - R^T R matrix-free (-pressure_c1_jacobian exact, default) or PETSc's
+  finite-difference action (fd); the preconditioner is C0's form built from the C1 shape
+  functions (dlam/dp left out);
 - forces f1-f4 (core/c1.forces), U as C0's with the C1 log Z;
 - `boundary` (n_owned,) bool: the points whose lam reached the cap (C1 boundary detection);
   `normal` (n_owned, d): lam / |lam| there.
@@ -21,10 +22,26 @@ from parsph.solvers.pressure import PressureClosure
 class C1Shapes:
     """The closure's C1 shape functions: lam (owned + ghost rows) at its current pressures."""
 
-    def __init__(self, h, dim):
+    def __init__(self, h, dim, exact_jacobian=True):
         self.h, self.dim = float(h), int(dim)
         self.lam_full, self._halo = None, None
         self.bounded = None
+        self.exact_jacobian = exact_jacobian
+
+    def r_values(self, cl, phi_at):
+        """Values of R, (P, d) in the closure's CSR order: sqrt(s_a) phi_b(r_a) C_a^-1 (r_b - r_a)
+        with H_a = C_a C_a^T the covariance of the offsets (docs/theory.md, C1 Jacobian);
+        zero at bounded points, whose lam sits at the cap and does not follow p."""
+        pairs, n, d = cl.pairs, cl.n, self.dim
+        off = -pairs.rab
+        g = c0.group_sum(pairs, phi_at[:, None] * off)
+        H = c0.group_sum(pairs, phi_at[:, None] * (off[:, :, None] * off[:, None, :]).reshape(-1, d * d))
+        H = H.reshape(n, d, d) - g[:, :, None] * g[:, None, :]
+        H += (1e-12 * np.trace(H, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(d)
+        Cinv = np.linalg.inv(np.linalg.cholesky(H))
+        Cinv[self.bounded] = 0.0
+        y = np.einsum("pij,pj->pi", Cinv[pairs.a], off)
+        return ((cl.sqrt_s[pairs.a] * phi_at)[:, None] * y)[cl.order]
 
     def fields(self, cl):
         pairs, n = cl.pairs, cl.n
@@ -50,8 +67,16 @@ class C1Model(C0Model):
     name = "C1"
 
     def _make_closure(self, case, comm):
-        self.shapes = C1Shapes(case.support_radius, case.dimension)
-        options = {"snes_mf_operator": True, **(case.closure_petsc or {})}
+        from parsph.errors import InputError
+        from parsph.solvers.options import get_option
+        from parsph.solvers.pressure import PREFIX
+        given = dict(case.closure_petsc or {})
+        mode = get_option(PREFIX, "c1_jacobian", str(given.get("c1_jacobian", "exact")))
+        if mode not in ("exact", "fd"):
+            raise InputError(f"-pressure_c1_jacobian {mode}: allowed: exact (D - Q^T Q - R^T R, matrix-free), "
+                             "fd (PETSc's finite-difference operator)")
+        self.shapes = C1Shapes(case.support_radius, case.dimension, exact_jacobian=mode == "exact")
+        options = ({"snes_mf_operator": True} if mode == "fd" else {}) | given
         return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
                                pc_matrix=case.pc_matrix, options=options, shapes=self.shapes)
 

@@ -111,10 +111,12 @@ class ClosureError(BlowUp):
 
 
 class _MatrixFreeJacobian:
-    """Python context of the matrix-free Jacobian: y = D x - Q^T (Q x)."""
+    """Python context of the matrix-free Jacobian: y = D x - Q^T (Q x) [- R^T (R x)], the
+    last term for shape functions with multipliers (C1; R set by the Jacobian callback)."""
 
     def __init__(self, Q, surface=None):
         self.Q = Q
+        self.R, self.wR = None, None
         self.s = surface          # None, or the (n_owned,) surface weights s_i
         self.D = Q.createVecRight()     # set by the Jacobian callback: D = Q^T Q 1
         self.w = Q.createVecLeft()
@@ -123,6 +125,11 @@ class _MatrixFreeJacobian:
     def mult(self, mat, x, y):
         self.Q.mult(x, self.w)
         self.Q.multTranspose(self.w, y)
+        if self.R is not None:
+            if self.wR is None:
+                self.wR = self.R.createVecLeft()
+            self.R.mult(x, self.wR)
+            self.R.multTransposeAdd(self.wR, y, y)
         y.scale(-1.0)
         self.tmp.pointwiseMult(self.D, x)
         y.axpy(1.0, self.tmp)
@@ -169,15 +176,16 @@ class PressureClosure:
     def _release(self):
         """Destroy the previous step's PETSc objects explicitly: dropping the Python
         references alone leaked about 1 MB per solve at N = 1,024 (measured)."""
-        for name in ("Q", "C", "nullspace") + (() if self._reuse_pc else ("P",)):
+        for name in ("Q", "R", "C", "nullspace") + (() if self._reuse_pc else ("P",)):
             obj = getattr(self, name, None)
             if obj is not None:
                 obj.destroy()
             setattr(self, name, None)
         ctx = getattr(self, "mf_ctx", None)
         if ctx is not None:
-            for v in (ctx.D, ctx.w, ctx.tmp):
-                v.destroy()
+            for v in (ctx.D, ctx.w, ctx.tmp, ctx.wR):
+                if v is not None:
+                    v.destroy()
         self.mf_ctx = None
 
     def _setup(self, pairs, pk, mass, rho, halo, V0, surface=None):
@@ -185,6 +193,7 @@ class PressureClosure:
         comm = self.comm
         n, N = pairs.n_owned, int(comm.allreduce(pairs.n_owned))
         self.pairs, self.pk, self.mass, self.rho, self.halo, self.V0 = pairs, pk, mass, rho, halo, V0
+        self.R = None
         self._fields_at = self._V = self._built_at = None
         self.n, self.N = n, N
         self.Vbar = allsum(comm, V0) / N
@@ -271,6 +280,27 @@ class PressureClosure:
         else:
             self.Q.setValuesCSR(self.indptr, self.cols, vals)
         self.Q.assemble()
+
+    def _assemble_R(self, vals):
+        """R (d rows per owned point, CSR: each point's row pattern of Q repeated d times)."""
+        d = self.pairs.rab.shape[1]
+        if getattr(self, "R", None) is None:
+            n, start = self.n, self.pairs.start
+            counts = np.diff(start)
+            self.R_indptr = np.concatenate([[0], np.cumsum(np.repeat(counts, d))]).astype(PETSc.IntType)
+            row = np.repeat(np.arange(n), counts)
+            q = np.arange(len(self.cols))
+            self.R_pos = np.stack([d * start[row] + k * counts[row] + (q - start[row]) for k in range(d)], axis=1)
+            self.R_cols = np.empty(d * len(self.cols), dtype=PETSc.IntType)
+            self.R_cols[self.R_pos.ravel()] = np.repeat(self.cols, d)
+        flat = np.empty(d * len(self.cols))
+        flat[self.R_pos.ravel()] = vals.ravel()
+        if getattr(self, "R", None) is None:
+            sizes = ((d * self.n, d * self.N), self.sizes[1])
+            self.R = PETSc.Mat().createAIJ(sizes, csr=(self.R_indptr, self.R_cols, flat), comm=self.comm)
+        else:
+            self.R.setValuesCSR(self.R_indptr, self.R_cols, flat)
+        self.R.assemble()
 
     def _full_matrix(self):
         """J = diag(C 1) - C with C = Q^T Q (the symbolic product is reused)."""
@@ -361,6 +391,9 @@ class PressureClosure:
         if self.jacobian == "matrix_free":
             if self.mf_ctx is None:
                 self.mf_ctx = _MatrixFreeJacobian(self.Q, self.s)
+            if self.shapes is not None and self.shapes.exact_jacobian:
+                self._assemble_R(self.shapes.r_values(self, phi_at))
+                self.mf_ctx.R = self.R
             ones = self.Q.createVecRight()
             ones.set(1.0)
             w = self.Q.createVecLeft()
@@ -435,7 +468,7 @@ class PressureClosure:
         self._fields(x.getArray(readonly=True))
         self._matrices()
         self._built_at = x.getArray(readonly=True).copy()
-        if self.shapes is not None:
+        if self.shapes is not None and not self.shapes.exact_jacobian:
             # other shape functions: the operator is PETSc's finite-difference action of the
             # residual (-pressure_snes_mf_operator, set by the model); a matrix of our own
             # passed here would replace it from the second solve of a kept SNES on
