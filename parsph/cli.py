@@ -224,6 +224,9 @@ def _main(comm, ours, petsc_args):
     if case.closure in ("C0", "C1"):
         from parsph.solvers.pressure import closure_choices
         closure_choices(case.jacobian, case.pc_matrix)     # a bad solver option stops before any output
+    if case.closure == "C1":
+        from parsph.models.c1 import c1_jacobian_mode
+        c1_jacobian_mode(case)
     _prepare_output_directory(comm, case.output_directory)
     from parsph.run import run_case
     run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)

@@ -231,3 +231,13 @@ def test_exact_c1_jacobian_matches_finite_differences(tmp_path):
     cl._matrices()
     cl.mf_ctx.R = None                                   # C0's form with the C1 shape functions
     assert np.abs(dense_of(J) - fd).max() > 1e-2 * np.abs(fd).max()
+
+
+def test_bad_c1_jacobian_option_stops_before_any_output(tmp_path):
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green.toml").read_text() + '\n[model]\nclosure = "C1"\n'
+    case = tmp_path / "c1.toml"
+    case.write_text(text)
+    r = parsph(0, [str(case), "--out", str(tmp_path / "o"), "--steps", "1", "-pressure_c1_jacobian", "newton"])
+    assert r.returncode == 2 and "-pressure_c1_jacobian newton: allowed: exact" in r.stderr
+    assert not (tmp_path / "o").exists()

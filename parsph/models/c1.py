@@ -19,6 +19,19 @@ from parsph.parallel import allsum
 from parsph.solvers.pressure import PressureClosure
 
 
+def c1_jacobian_mode(case):
+    """'exact' or 'fd' from -pressure_c1_jacobian (command line, then the case's [closure]
+    petsc table; default exact); InputError for anything else (checked before any output)."""
+    from parsph.errors import InputError
+    from parsph.solvers.options import get_option
+    from parsph.solvers.pressure import PREFIX
+    mode = get_option(PREFIX, "c1_jacobian", str((case.closure_petsc or {}).get("c1_jacobian", "exact")))
+    if mode not in ("exact", "fd"):
+        raise InputError(f"-pressure_c1_jacobian {mode}: allowed: exact (D - Q^T Q - R^T R, matrix-free), "
+                         "fd (PETSc's finite-difference operator)")
+    return mode
+
+
 class C1Shapes:
     """The closure's C1 shape functions: lam (owned + ghost rows) at its current pressures."""
 
@@ -67,14 +80,8 @@ class C1Model(C0Model):
     name = "C1"
 
     def _make_closure(self, case, comm):
-        from parsph.errors import InputError
-        from parsph.solvers.options import get_option
-        from parsph.solvers.pressure import PREFIX
         given = dict(case.closure_petsc or {})
-        mode = get_option(PREFIX, "c1_jacobian", str(given.get("c1_jacobian", "exact")))
-        if mode not in ("exact", "fd"):
-            raise InputError(f"-pressure_c1_jacobian {mode}: allowed: exact (D - Q^T Q - R^T R, matrix-free), "
-                             "fd (PETSc's finite-difference operator)")
+        mode = c1_jacobian_mode(case)
         self.shapes = C1Shapes(case.support_radius, case.dimension, exact_jacobian=mode == "exact")
         options = ({"snes_mf_operator": True} if mode == "fd" else {}) | given
         return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
