@@ -241,3 +241,27 @@ def test_bad_c1_jacobian_option_stops_before_any_output(tmp_path):
     r = parsph(0, [str(case), "--out", str(tmp_path / "o"), "--steps", "1", "-pressure_c1_jacobian", "newton"])
     assert r.returncode == 2 and "-pressure_c1_jacobian newton: allowed: exact" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_c1_boundary_detection_beats_c0_on_initial_scenes():
+    """Against the outer layer of the initial drop and dam-break column: |lam| h >= 2 flags it
+    exactly; C0's div r criterion misses part of it (measured, parsph.benchmarks.boundary)."""
+    from parsph.benchmarks.boundary import measure
+    for name in ("elliptic_drop", "dam_break_2d"):
+        rows = {r["method"]: r for r in measure(name, thresholds=(2.0,))}
+        c1row, c0row = rows["C1 |lam| h >= 2"], next(r for k, r in rows.items() if k.startswith("C0"))
+        assert c1row["precision"] == 1.0 and c1row["recall"] == 1.0
+        assert c0row["precision"] == 1.0 and c0row["recall"] < 1.0
+
+
+def test_lambda_threshold_flags_the_outer_ring_of_a_block(tmp_path):
+    from parsph.case.loader import load_case
+    path = tmp_path / "block.toml"
+    path.write_text(BLOCK)
+    s = Setup(load_case(path), COMM)
+    F = c1_fields(s, np.zeros(s.n))
+    flag, normal = c1.boundary(F["lam"][:s.n], s.case.support_radius)
+    x = s.owned["position"]
+    ring = (np.abs(x - 1.5) > 0.4).any(axis=1)
+    assert np.array_equal(flag, ring)
+    assert np.allclose(np.linalg.norm(normal[ring], axis=1), 1.0) and np.all((normal[ring] * (x - 1.5)[ring]).sum(1) > 0)

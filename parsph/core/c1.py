@@ -18,7 +18,19 @@ import numpy as np
 
 from parsph.core.c0 import group_sum
 
-LAM_MAX = 50.0        # cap of |lam| h: beyond it the point is on a boundary (exp(-50) ~ 2e-22)
+LAM_MAX = 50.0        # cap of |lam| h: the minimum lies beyond it (exp(-50) ~ 2e-22)
+# |lam| h at and above which a point is on the boundary: on the initial drop and dam-break
+# columns it flags exactly the outer layer (precision = recall = 1), where the cap flags only
+# the hull's vertices (recall 0.64 / 0.93) and C0's div r < d - 0.5 misses some (0.79 /
+# 0.97); python -m parsph.benchmarks.boundary, docs/theory.md
+BOUNDARY_LAM_H = 2.0
+
+
+def boundary(lam, h, threshold=BOUNDARY_LAM_H):
+    """(n,) bool: points with |lam| h >= threshold, and (n, d) outward normals lam/|lam| there (0 elsewhere)."""
+    norm = np.sqrt((lam * lam).sum(1))
+    flag = norm * h >= threshold
+    return flag, np.where(flag[:, None], lam / np.maximum(norm, 1e-300)[:, None], 0.0)
 
 
 def _exponent(pairs, pk, p, rho, c, lam):

@@ -8,8 +8,8 @@ docs/theory.md, "C1 extension"). Everything not listed here is C0's (parsph.mode
   finite-difference action (fd); the preconditioner is C0's form built from the C1 shape
   functions (dlam/dp left out);
 - forces f1-f4 (core/c1.forces), U as C0's with the C1 log Z;
-- `boundary` (n_owned,) bool: the points whose lam reached the cap (C1 boundary detection);
-  `normal` (n_owned, d): lam / |lam| there.
+- `boundary` (n_owned,) bool: the points with |lam| h >= 2 (C1 boundary detection,
+  core/c1.BOUNDARY_LAM_H); `normal` (n_owned, d): lam / |lam| there (outward).
 """
 import numpy as np
 
@@ -95,7 +95,5 @@ class C1Model(C0Model):
         halo.update(pbar)
         f = c1.forces(pairs, pk, p.mass, p.density, p.pressure, logZ, pbar, self.c, lam)
         U = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, logZ, self.c))
-        self.boundary = self.shapes.bounded.copy()
-        norm = np.sqrt((lam[:n] ** 2).sum(1))[:, None]
-        self.normal = np.where(self.boundary[:, None], lam[:n] / np.maximum(norm, 1e-300), 0.0)
+        self.boundary, self.normal = c1.boundary(lam[:n], self.shapes.h)
         return {"V": self.closure.V, "force": f, "U": U, "pbar": pbar}
