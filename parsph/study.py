@@ -34,7 +34,6 @@ import csv
 import glob
 import itertools
 import json
-import os
 import pathlib
 import re
 import subprocess

@@ -55,7 +55,11 @@ def log_partition(pairs, pk, p, rho, c):
     jit = backend.compiled()
     if jit is not None:
         return jit.log_partition(pairs.start, pairs.b, pk.logW, p, rho, c * c)
-    t = pk.logW + p[pairs.b] / (rho[pairs.a] * c * c)
+    return segment_logsumexp(pairs, pk.logW + p[pairs.b] / (rho[pairs.a] * c * c))
+
+
+def segment_logsumexp(pairs, t):
+    """log sum_b exp(t_ab) over the pairs of each owned a, (P,) -> (n_owned,), without overflow."""
     tmax = np.maximum.reduceat(t, pairs.start[:-1])
     s = np.bincount(pairs.a, weights=np.exp(t - tmax[pairs.a]), minlength=pairs.n_owned)
     return tmax + np.log(s)
@@ -95,14 +99,16 @@ def smooth(pairs, phi_at, f):
     return group_sum(pairs, phi_at * f[pairs.b])
 
 
-def forces(pairs, pk, mass, rho, p, logZ, pbar, c):
+def forces(pairs, pk, mass, rho, p, logZ, pbar, c, extra_ab=0.0, extra_ba=0.0):
     """f = f1 + f2 + f3 on owned particles, (n_owned, d); equals -dU/dr at fixed p.
 
     f1 + f2 is formed with expm1 so that the two large, nearly cancelling terms (they
-    cancel exactly at p = 0) keep their relative accuracy.
+    cancel exactly at p = 0) keep their relative accuracy. extra_ab, extra_ba: (P,) terms
+    added to the exponents of phi_a(r_b) / W_ab and phi_b(r_a) / W_ab (the C1 multipliers,
+    parsph.core.c1); with them the numpy loop runs.
     """
     jit = backend.compiled()
-    if jit is not None:
+    if jit is not None and np.isscalar(extra_ab) and np.isscalar(extra_ba) and extra_ab == extra_ba == 0.0:
         return jit.forces(pairs.start, pairs.b, pk.gradW, mass, rho, p, logZ, pbar, c * c)
     a, b = pairs.a, pairs.b
     c2 = c * c
@@ -110,8 +116,8 @@ def forces(pairs, pk, mass, rho, p, logZ, pbar, c):
     delta = np.log(rho / mass) - logZ
     ma, mb, ra, rb = mass[a], mass[b], rho[a], rho[b]
     with np.errstate(over="ignore"):
-        e_ab = np.expm1(p[a] / (rb * c2) + delta[b])   # (m_b z_ab / Z_b) / (m_b / rho_b) - 1
-        e_ba = np.expm1(p[b] / (ra * c2) + delta[a])
+        e_ab = np.expm1(p[a] / (rb * c2) + extra_ab + delta[b])   # (m_b phi_a(r_b)/W_ab) / (m_b/rho_b) - 1
+        e_ba = np.expm1(p[b] / (ra * c2) + extra_ba + delta[a])
     coef = c2 * (mb * mb / rb * e_ab + ma * ma / ra * e_ba) \
         - (mb * mb * pbar[b] / (rb * rb) + ma * ma * pbar[a] / (ra * ra))
     return group_sum(pairs, coef[:, None] * pk.gradW)

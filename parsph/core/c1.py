@@ -16,7 +16,7 @@ valid ghost rows (p, rho, lam, logZ), filled by a halo update before the call.
 """
 import numpy as np
 
-from parsph.core.c0 import group_sum
+from parsph.core.c0 import forces as c0_forces, group_sum, segment_logsumexp
 
 LAM_MAX = 50.0        # cap of |lam| h: the minimum lies beyond it (exp(-50) ~ 2e-22)
 # |lam| h at and above which a point is on the boundary: on the initial drop and dam-break
@@ -38,12 +38,6 @@ def _exponent(pairs, pk, p, rho, c, lam):
     return pk.logW + p[pairs.b] / (rho[pairs.a] * c * c) - np.einsum("pk,pk->p", lam[pairs.a], pairs.rab)
 
 
-def _logsumexp(pairs, t):
-    tmax = np.maximum.reduceat(t, pairs.start[:-1])
-    s = np.bincount(pairs.a, weights=np.exp(t - tmax[pairs.a]), minlength=pairs.n_owned)
-    return tmax + np.log(s)
-
-
 def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_max=LAM_MAX):
     """Multipliers lam (n_owned, d) (1/m) and log Z (n_owned,) at the owned points.
 
@@ -61,7 +55,7 @@ def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_m
     off = -pairs.rab     # r_b - r_a, (P, d)
     active = np.ones(n, bool)
     t = _exponent(pairs, pk, p, rho, c, lam)
-    logZ = _logsumexp(pairs, t)
+    logZ = segment_logsumexp(pairs, t)
     its = 0
     for its in range(1, max_it + 1):
         phi = np.exp(t - logZ[pairs.a])
@@ -80,7 +74,7 @@ def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_m
             trial = lam.copy()
             trial[:n] = _cap(lam[:n] + scale[:, None] * step, lam_max / h)
             tt = _exponent(pairs, pk, p, rho, c, trial)
-            lz = _logsumexp(pairs, tt)
+            lz = segment_logsumexp(pairs, tt)
             worse = active & (lz > logZ + 1e-15 * np.abs(logZ))
             if not worse.any():
                 break
@@ -115,20 +109,10 @@ def forces(pairs, pk, mass, rho, p, logZ, pbar, c, lam):
 
     f1, f3 as in C0 (pbar with the C1 phi), f2 with phi/W in place of z/Z, and the
     spring-like f4_k = c^2 [sum_j m_j phi_k(r_j) lam_j - m_k lam_k] (sum over k is zero)."""
-    a, b = pairs.a, pairs.b
-    c2 = c * c
-    delta = np.log(rho / mass) - logZ
-    ma, mb, ra, rb = mass[a], mass[b], rho[a], rho[b]
+    a, b, n = pairs.a, pairs.b, pairs.n_owned
     lam_dot_ab = np.einsum("pk,pk->p", lam[b], pairs.rab)       # lam_b . (r_a - r_b)
-    lam_dot_ba = -np.einsum("pk,pk->p", lam[a], pairs.rab)      # lam_a . (r_b - r_a)
-    with np.errstate(over="ignore"):
-        # (m_b phi_a(r_b) / W_ab) / (m_b / rho_b) - 1 and its mirror: f1 + f2 without cancellation
-        e_ab = np.expm1(p[a] / (rb * c2) + lam_dot_ab + delta[b])
-        e_ba = np.expm1(p[b] / (ra * c2) + lam_dot_ba + delta[a])
-    coef = c2 * (mb * mb / rb * e_ab + ma * ma / ra * e_ba) \
-        - (mb * mb * pbar[b] / (rb * rb) + ma * ma * pbar[a] / (ra * ra))
-    f = group_sum(pairs, coef[:, None] * pk.gradW)
-    phi_of = np.exp(pk.logW + p[a] / (rb * c2) + lam_dot_ab - logZ[b])
-    n = pairs.n_owned
-    f += c2 * (group_sum(pairs, (mb * phi_of)[:, None] * lam[b]) - mass[:n, None] * lam[:n])
+    f = c0_forces(pairs, pk, mass, rho, p, logZ, pbar, c, extra_ab=lam_dot_ab,
+                  extra_ba=-np.einsum("pk,pk->p", lam[a], pairs.rab))      # lam_a . (r_b - r_a)
+    phi_of = shape_of(pairs, pk, p, rho, logZ, c, lam)
+    f += c * c * (group_sum(pairs, (mass[b] * phi_of)[:, None] * lam[b]) - mass[:n, None] * lam[:n])
     return f
