@@ -10,24 +10,40 @@ from parsph.testing import Setup, lattice_case
 COMM = MPI.COMM_SELF
 
 
-def c1_fields(s, p_owned):
-    """Every C1 quantity at given owned pressures, ghost rows filled as a model would."""
-    n, pairs, d = s.n, s.pairs, s.case.dimension
+def c1_fields(s, p_owned, density="kernel"):
+    """Every C1 quantity at given owned pressures, ghost rows filled as a model would;
+    density: a [model] c1_density choice."""
+    n, pairs, d, c = s.n, s.pairs, s.case.dimension, s.case.c
     p = np.zeros(s.p.n)
     p[:n] = p_owned
     s.halo.update(p)
-    lam_o, logZ_o, bounded, its = c1.solve_lambda(pairs, s.pk, p, s.p.density, s.case.c, s.case.support_radius)
-    lam, logZ = np.zeros((s.p.n, d)), np.zeros(s.p.n)
-    lam[:n], logZ[:n] = lam_o, logZ_o
-    s.halo.update(lam)
-    s.halo.update(logZ)
-    phi_at = c1.shape_at(pairs, s.pk, p, s.p.density, logZ, s.case.c, lam)
-    pbar = np.zeros(s.p.n)
-    pbar[:n] = c0.smooth(pairs, phi_at, p)
-    s.halo.update(pbar)
-    f = c1.forces(pairs, s.pk, s.p.mass, s.p.density, p, logZ, pbar, s.case.c, lam)
-    U = c0.potential_terms(pairs, s.p.mass, s.p.density, logZ, s.case.c)
-    return dict(p=p, lam=lam, logZ=logZ, bounded=bounded, its=its, phi_at=phi_at, force=f, U=U)
+
+    def full(owned, *shape):
+        x = np.zeros((s.p.n,) + shape)
+        x[:n] = owned
+        s.halo.update(x)
+        return x
+
+    rho = s.p.density
+    if density != "kernel":
+        lam0, logZ0, _ = c1.zero_pressure(pairs, s.pk, s.case.support_radius)
+        lam0, logZ0 = full(lam0, d), full(logZ0)
+        if density == "partition":
+            rho = full(s.p.mass[:n] * np.exp(logZ0[:n]))
+    lam_o, logZ_o, bounded, its = c1.solve_lambda(pairs, s.pk, p, rho, c, s.case.support_radius)
+    lam, logZ = full(lam_o, d), full(logZ_o)
+    phi_at = c1.shape_at(pairs, s.pk, p, rho, logZ, c, lam)
+    pbar = full(c0.smooth(pairs, phi_at, p))
+    U = c0.potential_terms(pairs, s.p.mass, rho, logZ, c)
+    if density == "partition":
+        f = c1.forces_partition(pairs, s.pk, s.p.mass, rho, p, logZ, pbar, c, lam, logZ0, lam0)
+    else:
+        f = c1.forces(pairs, s.pk, s.p.mass, rho, p, logZ, pbar, c, lam)
+    if density == "offset":
+        zero = np.zeros(s.p.n)
+        f = f - c1.forces(pairs, s.pk, s.p.mass, rho, zero, logZ0, zero, c, lam0)
+        U = U - c0.potential_terms(pairs, s.p.mass, rho, logZ0, c)
+    return dict(p=p, lam=lam, logZ=logZ, bounded=bounded, its=its, phi_at=phi_at, force=f, U=U, rho=rho)
 
 
 @pytest.fixture(params=[("wendland_c2", 2), ("wendland_c4", 2), ("wendland_c2", 3)], ids=lambda v: f"{v[0]}-{v[1]}d")
@@ -66,16 +82,18 @@ def test_linear_fields_are_reproduced_exactly(setup):
     assert np.abs(c0.smooth(s.pairs, phi0, f) - f[:s.n]).max() > 1e-3 * np.abs(f).max()
 
 
-def test_forces_are_minus_gradient_of_potential(setup):
-    """Central differences of U at fixed p, lam re-optimised at every perturbed position (the
-    envelope theorem makes that the derivative at fixed lam); U summed per particle."""
+@pytest.mark.parametrize("density", ["kernel", "partition", "offset"])
+def test_forces_are_minus_gradient_of_potential(setup, density):
+    """Central differences of U at fixed p, lam (and lam0) re-optimised at every perturbed
+    position (the envelope theorem makes that the derivative at fixed lam); U summed per
+    particle; for every density choice."""
     s, p = setup
-    F = c1_fields(s, p)
+    F = c1_fields(s, p, density)
     x0 = s.owned["position"].copy()
 
     def U(x):
         s.rebuild(x)
-        return c1_fields(s, p)["U"]
+        return c1_fields(s, p, density)["U"]
 
     eps = 1e-4 * s.case.spacing
     scale = np.abs(F["force"]).max()
@@ -93,6 +111,9 @@ def test_forces_are_minus_gradient_of_potential(setup):
 
 def test_momentum_is_conserved_and_the_spring_term_sums_to_zero(setup):
     s, p = setup
+    for density in ("partition", "offset"):
+        f = c1_fields(s, p, density)["force"]
+        assert np.abs(f.sum(0)).max() < 1e-11 * np.abs(f).sum()
     F = c1_fields(s, p)
     f = F["force"]
     assert np.abs(f.sum(0)).max() < 1e-11 * np.abs(f).sum()
@@ -112,6 +133,9 @@ def test_forces_do_not_vanish_at_zero_pressure_where_lambda_does_not(setup):
     assert np.abs(F["lam"][:s.n]).max() * s.case.support_radius > 1e-3
     scale = s.case.c ** 2 * s.p.mass[0] ** 2 / s.p.density[0] / s.case.support_radius
     assert np.abs(F["force"]).max() > 1e-3 * scale
+    # the partition density (rho = m Z0) and the offset potential remove them: to round-off
+    for density in ("partition", "offset"):
+        assert np.abs(c1_fields(s, np.zeros(s.n), density)["force"]).max() < 1e-12 * scale, density
 
 
 BLOCK = """

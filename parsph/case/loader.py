@@ -63,6 +63,7 @@ class Case:
     support_radius: float     # length units: support * spacing
     skin: float               # Verlet skin, length units (skin * spacing)
     closure: str
+    c1_density: str
     targets: str
     background_pressure: float
     jacobian: str
@@ -372,6 +373,8 @@ def load_case(path, fidelity=None):
             raise CaseError(file, f"fluid#{i + 1}.pressure", "= \"hydrostatic\" needs [physics] gravity")
     if (walls or meshes or fs["detect"] or phys["gravity"] is not None) and sect["model"]["closure"] == "none":
         raise CaseError(file, "model.closure", "walls, gravity and free-surface detection need the C0 model")
+    if sect["model"]["c1_density"] != "kernel" and sect["model"]["closure"] != "C1":
+        raise CaseError(file, "model.c1_density", f"= \"{sect['model']['c1_density']}\" needs model.closure = \"C1\"")
     shf = sect["shifting"]
     if shf["coefficient"] > 0 and tim["integrator"] != "leapfrog":
         raise CaseError(file, "shifting.coefficient", f"= {shf['coefficient']:g} needs time.integrator = \"leapfrog\" "
@@ -393,7 +396,7 @@ def load_case(path, fidelity=None):
         rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
         kernel=ker["name"], support=ker["support"], support_radius=h,
         skin=ker["skin"] * dx,
-        closure=sect["model"]["closure"], targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],
+        closure=sect["model"]["closure"], c1_density=sect["model"]["c1_density"], targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],
         jacobian=sect["closure"]["jacobian"], pc_matrix=sect["closure"]["pc_matrix"],
         closure_petsc=dict(sect["closure"]["petsc"] or {}),
         dt=tim["dt"], cfl=tim["cfl"], cfl_force=tim["cfl_force"], integrator=tim["integrator"],

@@ -103,6 +103,48 @@ def shape_of(pairs, pk, p, rho, logZ, c, lam):
                   + np.einsum("pk,pk->p", lam[pairs.b], pairs.rab) - logZ[pairs.b])
 
 
+def zero_pressure(pairs, pk, h, lam0=None):
+    """lam0 (n_owned, d), log Z0 (n_owned,), bounded: the C1 multipliers and partition
+    function at p = 0 (a function of the positions only), for the C1 density choices."""
+    zero = np.zeros(pairs.n_total)
+    lam, logZ, bounded, _ = solve_lambda(pairs, pk, zero, zero + 1.0, 1.0, h, lam0=lam0)
+    return lam, logZ, bounded
+
+
+def _shape_spring(pairs, pk, w, q_ab, q_ba, lam):
+    """sum_b (w_b q_ab + w_a q_ba) grad_a W_ab + sum_b w_b W_ab q_ab lam_b - w_a lam_a, (n_owned, d):
+    the form of f2 + f4 / c^2 (w = m, q_ab = phi_a(r_b)/W_ab, q_ba = phi_b(r_a)/W_ab) and of
+    -dsum_j A_j log Z_j/dr for weights A = w (envelope theorem at lam's optimum)."""
+    a, b, n = pairs.a, pairs.b, pairs.n_owned
+    f = group_sum(pairs, (w[b] * q_ab + w[a] * q_ba)[:, None] * pk.gradW)
+    return f + group_sum(pairs, (w[b] * pk.W * q_ab)[:, None] * lam[b]) - w[:n, None] * lam[:n]
+
+
+def _q(pairs, pk, p, rho, logZ, c, lam):
+    """phi_a(r_b)/W_ab and phi_b(r_a)/W_ab per pair (P,) each, without forming W/W."""
+    a, b = pairs.a, pairs.b
+    rab = pairs.rab
+    q_ab = np.exp(p[a] / (rho[b] * c * c) + np.einsum("pk,pk->p", lam[b], rab) - logZ[b])
+    q_ba = np.exp(p[b] / (rho[a] * c * c) - np.einsum("pk,pk->p", lam[a], rab) - logZ[a])
+    return q_ab, q_ba
+
+
+def forces_partition(pairs, pk, mass, rho, p, logZ, pbar, c, lam, logZ0, lam0):
+    """Forces (n_owned, d) (N) with the C1 partition density rho_j = m_j Z0_j (Z0 = C1 Z at
+    p = 0, multipliers lam0): -dU/dr of U = c^2 sum m [log(rho/m^2) - log Z - 1] + sum p V0.
+
+        f = c^2 S(m; phi, lam) - S(B; phi0, lam0),   B_j = m_j (c^2 + pbar_j / rho_j),
+
+    S the form of _shape_spring (docs/theory.md, "The C1 density"). At p = 0, phi = phi0 and
+    lam = lam0: f = 0. rho, logZ0, lam0, pbar: valid ghost rows."""
+    c2 = c * c
+    zero = np.zeros_like(p)
+    q_ab, q_ba = _q(pairs, pk, p, rho, logZ, c, lam)
+    q0_ab, q0_ba = _q(pairs, pk, zero, rho, logZ0, c, lam0)
+    B = mass * (c2 + pbar / rho)
+    return c2 * _shape_spring(pairs, pk, mass, q_ab, q_ba, lam) - _shape_spring(pairs, pk, B, q0_ab, q0_ba, lam0)
+
+
 def forces(pairs, pk, mass, rho, p, logZ, pbar, c, lam):
     """f = f1 + f2 + f3 + f4 on the owned particles, (n_owned, d) (N); equals -dU/dr at
     fixed p with lam at its optimum (envelope theorem: dlogZ/dlam = 0 there).

@@ -146,6 +146,10 @@ class C0Model:
         return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
                                pc_matrix=case.pc_matrix, options=case.closure_petsc)
 
+    def _density(self, pairs, pk, p, halo):
+        """The model's density of the owned particles, (n_owned,) (kg/m^d): m sum W."""
+        return c0.density(pairs, pk, p.mass)
+
     def _fields_at_solution(self, pairs, pk, p, halo):
         """The model's fields at the closure's solved pressures (p.pressure, ghost rows
         filled): dict with force, V, U (see c0_fields)."""
@@ -175,7 +179,7 @@ class C0Model:
             pairs = self._pairs(p, halo)
             pk = c0.kernel_on_pairs(pairs, self.kernel, self.h, self.dim)
         with phase("density"):
-            p.density[:n] = c0.density(pairs, pk, p.mass)
+            p.density[:n] = self._density(pairs, pk, p, halo)
             halo.update(p.density)
         fluid = p.kind[:n] == KIND_FLUID
         with phase("surface"):

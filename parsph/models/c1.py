@@ -8,6 +8,10 @@ docs/theory.md, "C1 extension"). Everything not listed here is C0's (parsph.mode
   finite-difference action (fd); the preconditioner is C0's form built from the C1 shape
   functions (dlam/dp left out);
 - forces f1-f4 (core/c1.forces), U as C0's with the C1 log Z;
+- the density ([model] c1_density): kernel (m sum W, C0's), partition (m Z0, Z0 the C1
+  partition function at p = 0, so that the forces vanish at p = 0) or offset (m sum W with
+  U measured from U(r, 0)); lam0, log Z0 at p = 0 solved once per evaluation for the latter
+  two (docs/theory.md, "The C1 density");
 - `boundary` (n_owned,) bool: the points with |lam| h >= 2 (C1 boundary detection,
   core/c1.BOUNDARY_LAM_H); `normal` (n_owned, d): lam / |lam| there (outward).
 """
@@ -79,6 +83,28 @@ class C1Shapes:
 class C1Model(C0Model):
     name = "C1"
 
+    def __init__(self, case, comm):
+        self.c1_density = case.c1_density
+        self.lam0_full = self.logZ0_full = self._zero_halo = None
+        super().__init__(case, comm)
+
+    def _density(self, pairs, pk, p, halo):
+        if self.c1_density == "kernel":
+            return super()._density(pairs, pk, p, halo)
+        n, d = pairs.n_owned, self.dim
+        warm = None
+        if self.lam0_full is not None and halo is self._zero_halo and len(self.lam0_full) == pairs.n_total:
+            warm = self.lam0_full[:n]
+        lam0, logZ0, _ = c1.zero_pressure(pairs, pk, self.h, lam0=warm)
+        self.lam0_full, self.logZ0_full = np.zeros((pairs.n_total, d)), np.zeros(pairs.n_total)
+        self.lam0_full[:n], self.logZ0_full[:n] = lam0, logZ0
+        halo.update(self.lam0_full)
+        halo.update(self.logZ0_full)
+        self._zero_halo = halo
+        if self.c1_density == "partition":
+            return p.mass[:n] * np.exp(logZ0)
+        return super()._density(pairs, pk, p, halo)
+
     def _make_closure(self, case, comm):
         given = dict(case.closure_petsc or {})
         mode = c1_jacobian_mode(case)
@@ -93,7 +119,16 @@ class C1Model(C0Model):
         pbar = np.zeros(pairs.n_total)
         pbar[:n] = c0.smooth(pairs, phi_at, p.pressure)
         halo.update(pbar)
-        f = c1.forces(pairs, pk, p.mass, p.density, p.pressure, logZ, pbar, self.c, lam)
-        U = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, logZ, self.c))
+        U = c0.potential_terms(pairs, p.mass, p.density, logZ, self.c)
+        if self.c1_density == "partition":
+            f = c1.forces_partition(pairs, pk, p.mass, p.density, p.pressure, logZ, pbar, self.c, lam,
+                                    self.logZ0_full, self.lam0_full)
+        else:
+            f = c1.forces(pairs, pk, p.mass, p.density, p.pressure, logZ, pbar, self.c, lam)
+        if self.c1_density == "offset":
+            zero = np.zeros(pairs.n_total)
+            f -= c1.forces(pairs, pk, p.mass, p.density, zero, self.logZ0_full, zero, self.c, self.lam0_full)
+            U -= c0.potential_terms(pairs, p.mass, p.density, self.logZ0_full, self.c)
+        U = allsum(self.comm, U)
         self.boundary, self.normal = c1.boundary(lam[:n], self.shapes.h)
         return {"V": self.closure.V, "force": f, "U": U, "pbar": pbar}
