@@ -18,6 +18,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   shifting                      [shifting] coefficient
   jacobian, pc_matrix           [closure]
   closure                       [model] closure: C0, C1
+  c1_density                    [model] c1_density: kernel, partition, offset
   snes_atol, snes_rtol, ksp_rtol, ksp_type, pc_type, pc_setup_every
                                 -pressure_<knob> on the command line
   petsc.NAME                    any -pressure_NAME
@@ -48,7 +49,7 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "viscosity": ("physics", "viscosity"), "cfl": ("time", "cfl"), "dt": ("time", "dt"),
               "integrator": ("time", "integrator"), "shifting": ("shifting", "coefficient"),
               "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
-              "closure": ("model", "closure")}
+              "closure": ("model", "closure"), "c1_density": ("model", "c1_density")}
 PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
 
 

@@ -175,14 +175,14 @@ def test_boundary_detection_by_lambda(tmp_path):
     assert np.all((lam[ring] * outward).sum(1) > 0)
 
 
-def _c1_run(tmp_path, ranks, steps=10):
+def _c1_run(tmp_path, ranks, steps=10, density="kernel"):
     import glob
     import h5py
     from conftest import ROOT, parsph
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     case = tmp_path / "taylor_green_c1.toml"
-    case.write_text(text + '\n[model]\nclosure = "C1"\n')
-    out = tmp_path / f"r{ranks}"
+    case.write_text(text + f'\n[model]\nclosure = "C1"\nc1_density = "{density}"\n')
+    out = tmp_path / f"{density}{ranks}"
     r = parsph(ranks, [str(case), "--out", str(out), "--steps", str(steps), "--output-every", str(steps)], timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
@@ -208,6 +208,19 @@ def test_c1_model_runs_conserves_momentum_and_is_rank_invariant(tmp_path):
         assert np.abs(a["position"] - b["position"]).max() < 1e-10
         assert np.abs(a["velocity"] - b["velocity"]).max() < 1e-7
         assert np.abs(a["pressure"] - b["pressure"]).max() < 1e-5 * 100.0     # rho c^2 = 100 Pa
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("density", ["partition", "offset"])
+def test_c1_density_choices_run_conserve_and_are_rank_invariant(tmp_path, density):
+    a, rows = _c1_run(tmp_path, 1, density=density)
+    P = np.array([[float(r["px"]), float(r["py"])] for r in rows])
+    E = np.array([float(r["total"]) for r in rows])
+    assert np.abs(P - P[0]).max() < 1e-12
+    assert np.abs(E - E[0]).max() < 1e-4 * float(rows[0]["kinetic"])
+    b, _ = _c1_run(tmp_path, 2, density=density)
+    assert np.abs(a["position"] - b["position"]).max() < 1e-10
+    assert np.abs(a["pressure"] - b["pressure"]).max() < 1e-5 * 100.0
 
 
 def test_exact_c1_jacobian_matches_finite_differences(tmp_path):
