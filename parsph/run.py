@@ -44,6 +44,28 @@ def _warn_low_c(case, comm, particles):
               file=sys.stderr, flush=True)
 
 
+def case_timestep(case):
+    """The case's time-step rule: its fixed dt, or the CFL rule (with C1's long-wave bound)."""
+    if case.dt:
+        return FixedStep(case.dt)
+    return CFLStep(case.spacing, case.c, case.cfl, case.cfl_force,
+                   long_wave_h=case.support_radius if case.closure == "C1" else None)
+
+
+def _warn_c1_dt(case, comm, particles):
+    """A warning on rank 0 when a fixed dt exceeds the C1 closure's measured leapfrog limit
+    0.6 h^2 / (c L) (collective; docs/theory.md, "Stiffness of the C1 closure")."""
+    from parsph.simulation import extent
+    if case.closure != "C1" or not case.dt:
+        return
+    L = extent(comm, particles.position, case.spacing)
+    limit = 0.6 * case.support_radius ** 2 / (case.c * L)
+    if case.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.dt:g} s is above the C1 closure's stability limit ~0.6 h^2/(c L) = {limit:.3g} s "
+              f"(h = {case.support_radius:g} m, L = {L:g} m: its long waves are stiff); expect an energy stop, "
+              "or leave dt out to use the CFL rule (docs/theory.md)", file=sys.stderr, flush=True)
+
+
 def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=None):
     """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output_directory;
     restart: a checkpoint file to continue from. Returns the Simulation."""
@@ -56,6 +78,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     dist.partition(particles.position)
     n_global = count_particles(case)
     _warn_low_c(case, comm, particles)
+    _warn_c1_dt(case, comm, particles)
     state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
     kept = None
@@ -72,7 +95,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
             print(f"fidelity \"{case.fidelity}\": " + (", ".join(case.preset) if case.preset else
                   "nothing set (the case file sets every knob of the preset)"), flush=True)
     progress = Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout)
-    timestep = FixedStep(case.dt) if case.dt else CFLStep(case.spacing, case.c, case.cfl, case.cfl_force)
+    timestep = case_timestep(case)
     diag = Diagnostics(comm, out)
     ckpt = None
     if case.checkpoint_every or case.checkpoint_minutes:

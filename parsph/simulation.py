@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from parsph.parallel import allmax, allsum
+from parsph.parallel import allmax, allmin, allsum
 from parsph.particles import KIND_WALL, Particles
 from parsph.profiling import phase
 
@@ -110,24 +110,34 @@ class FixedStep:
 
 
 class CFLStep:
-    """dt = min(cfl dx / (c + |v|max), cfl_force sqrt(dx / |a|max)), collective.
+    """dt = min(cfl dx / (c + |v|max) x min(1, h / L), cfl_force sqrt(dx / |a|max)), collective.
 
     dx: particle spacing (m); c: sound speed (m/s). The first bound is the acoustic CFL
     condition, the second keeps the displacement by the acceleration within a fraction of
-    dx per step.
+    dx per step. long_wave_h: the support radius h (m) of the C1 closure, whose long waves
+    are stiffer than C0's by L/h (L: the particles' largest extent, m; its closure Jacobian
+    goes as k^4, not k^2: docs/theory.md, "Stiffness of the C1 closure"); None for C0.
     """
 
-    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25):
+    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None):
         self.dx, self.c, self.cfl, self.cfl_force = float(dx), float(c), float(cfl), float(cfl_force)
+        self.long_wave_h = long_wave_h
 
     def __call__(self, sim):
         p, n = sim.particles, sim.particles.n_owned
         vmax = max(allmax(sim.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)
         amax = allmax(sim.comm, np.sqrt((p.acceleration[:n] ** 2).sum(axis=1)))
         dt = self.cfl * self.dx / (self.c + vmax)
+        if self.long_wave_h:
+            dt *= min(1.0, self.long_wave_h / extent(sim.comm, p.position[:n], self.dx))
         if amax > 0:
             dt = min(dt, self.cfl_force * np.sqrt(self.dx / amax))
         return dt
+
+
+def extent(comm, x, dx):
+    """Largest extent of the particles x (n, d) over all ranks along any axis, plus dx (m)."""
+    return float(np.max(allmax(comm, x, axis=0) - allmin(comm, x, axis=0))) + dx
 
 
 def _mobile(p):

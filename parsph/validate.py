@@ -57,7 +57,8 @@ def run_one(comm, name, n, t_end, out, shifting=None):
     from parsph.models import make_model
     from parsph.parallel import Distributor
     from parsph.scene import count_particles, generate_particles
-    from parsph.simulation import CFLStep, FixedStep, Simulation
+    from parsph.run import case_timestep
+    from parsph.simulation import Simulation
 
     case = load_case(find_case(name))
     L = case.upper[0] - case.lower[0]
@@ -74,7 +75,7 @@ def run_one(comm, name, n, t_end, out, shifting=None):
     dist.partition(p.position)
     model = make_model(case, comm)
     diag = Diagnostics(comm, case.output_directory, figure=False)
-    timestep = FixedStep(case.dt) if case.dt else CFLStep(dx, case.c, case.cfl, case.cfl_force)
+    timestep = case_timestep(case)
     history = []
 
     def track(sim):

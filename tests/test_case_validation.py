@@ -192,6 +192,11 @@ def test_shifting_needs_leapfrog_and_c0(tmp_path):
     check(tmp_path, BASE + "\n[shifting]\ncoefficient = -1.0\n", "shifting.coefficient", ">= 0")
 
 
+def test_c1_refuses_free_surfaces_and_walls(tmp_path):
+    text = BASE + '\n[model]\nclosure = "C1"\n[free_surface]\ndetect = true\n'
+    check(tmp_path, text, "free_surface.detect", "C1", "C0")
+
+
 def test_c1_density_needs_the_c1_closure(tmp_path):
     check(tmp_path, BASE + '\n[model]\nc1_density = "partition"\n', "model.c1_density", "C1")
     check(tmp_path, BASE + '\n[model]\nclosure = "C1"\nc1_density = "sph"\n', "model.c1_density",

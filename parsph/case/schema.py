@@ -154,7 +154,7 @@ SCHEMA = {
     "model": Section(doc="Which model moves the particles.", keys={
         "closure": Key("choice", "C0", "C0: the information-theoretic model with its volume closure; "
                        "C1: the same with first-order consistent shape functions (docs/theory.md, \"C1 "
-                       "extension\"; in development, issue 9); none: no forces (free flight, a check of the "
+                       "extension\"; periodic scenes only: no walls or free surface); none: no forces (free flight, a check of the "
                        "machinery).", choices=CLOSURES),
         "c1_density": Key("choice", "kernel", "With closure = \"C1\": kernel: rho = m sum W (C0's; the C1 forces do "
                           "not vanish at p = 0 where lambda != 0); partition: rho = m Z0, Z0 the C1 partition "

@@ -66,9 +66,13 @@ def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_m
         H = group_sum(pairs, phi[:, None] * (off[:, :, None] * off[:, None, :]).reshape(-1, d * d))
         H = H.reshape(n, d, d) - g[:, :, None] * g[:, None, :]
         # a singular covariance (all neighbours on a line or plane) gets a tiny ridge
-        H += (1e-14 * np.trace(H, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(d)
+        # (1e-10 relative: a smaller one is lost to rounding in a rank-1 H), and one where phi sits on the point alone (H = 0) a floor of 1e-30 h^2
+        H += (1e-10 * np.trace(H, axis1=1, axis2=2) + 1e-30 * h * h)[:, None, None] * np.eye(d)
         step = np.zeros((n, d))
         step[active] = -np.linalg.solve(H[active], g[active][:, :, None])[:, :, 0]
+        # trust region: a point on the hull has a nearly singular H and a huge step; no step
+        # needs to be longer than the cap (and a longer one overflows lam . d)
+        step = np.nan_to_num(_cap(step, 2.0 * lam_max / h), nan=0.0)
         scale = np.ones(n)
         for _ in range(40):                       # backtracking: log Z must not increase
             trial = lam.copy()
@@ -87,7 +91,8 @@ def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_m
 
 
 def _cap(lam, lmax):
-    norm = np.sqrt((lam * lam).sum(1))
+    with np.errstate(over="ignore"):      # an infinite norm caps to 0 * inf = nan: the caller zeroes it
+        norm = np.sqrt((lam * lam).sum(1))
     return lam * np.minimum(1.0, lmax / np.maximum(norm, 1e-300))[:, None]
 
 

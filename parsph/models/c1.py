@@ -55,8 +55,11 @@ class C1Shapes:
         H = c0.group_sum(pairs, phi_at[:, None] * (off[:, :, None] * off[:, None, :]).reshape(-1, d * d))
         H = H.reshape(n, d, d) - g[:, :, None] * g[:, None, :]
         H += (1e-12 * np.trace(H, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(d)
-        Cinv = np.linalg.inv(np.linalg.cholesky(H))
-        Cinv[self.bounded] = 0.0
+        # bounded points (lam at the cap, phi concentrated on the point itself) have a
+        # vanishing covariance: their lam does not follow p, and they get no R rows
+        Cinv = np.zeros((n, d, d))
+        ok = ~self.bounded
+        Cinv[ok] = np.linalg.inv(np.linalg.cholesky(H[ok]))
         y = np.einsum("pij,pj->pi", Cinv[pairs.a], off)
         return ((cl.sqrt_s[pairs.a] * phi_at)[:, None] * y)[cl.order]
 
