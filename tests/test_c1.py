@@ -175,16 +175,20 @@ def test_boundary_detection_by_lambda(tmp_path):
     assert np.all((lam[ring] * outward).sum(1) > 0)
 
 
-def _c1_run(tmp_path, ranks, steps=10, density="kernel"):
+def _c1_run(tmp_path, ranks, steps=10, density="kernel", extra="", stderr=False):
+    """Taylor-Green 16^2 with the C1 closure; extra: lines for [time]. Returns the last
+    state and the diagnostics rows (or, with stderr, the run's stderr)."""
     import glob
     import h5py
     from conftest import ROOT, parsph
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     case = tmp_path / "taylor_green_c1.toml"
-    case.write_text(text + f'\n[model]\nclosure = "C1"\nc1_density = "{density}"\n')
+    case.write_text(text.replace("[time]", "[time]\n" + extra) + f'\n[model]\nclosure = "C1"\nc1_density = "{density}"\n')
     out = tmp_path / f"{density}{ranks}"
     r = parsph(ranks, [str(case), "--out", str(out), "--steps", str(steps), "--output-every", str(steps)], timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
+    if stderr:
+        return r.stderr
     last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
     with h5py.File(last) as f:
         state = {k: f[k][...] for k in ("position", "velocity", "pressure")}
@@ -221,6 +225,39 @@ def test_c1_density_choices_run_conserve_and_are_rank_invariant(tmp_path, densit
     b, _ = _c1_run(tmp_path, 2, density=density)
     assert np.abs(a["position"] - b["position"]).max() < 1e-10
     assert np.abs(a["pressure"] - b["pressure"]).max() < 1e-5 * 100.0
+
+
+def test_c1_closure_is_a_bilaplacian_for_long_waves():
+    """C0's Jacobian goes as k^2 for long waves, C1's as k^4 (lam cancels linear pressure
+    tilts): the source of C1's long-wave stiffness (docs/theory.md)."""
+    from parsph.benchmarks.stiffness import long_wave_response
+    J = long_wave_response(32, 3.0, ks=(1, 2))
+    assert 3.5 < J["C0"][1] / J["C0"][0] < 4.5
+    assert 13.0 < J["C1"][1] / J["C1"][0] < 17.0
+
+
+def test_c1_cfl_rule_keeps_32x32_stable_where_the_plain_rule_blew_up(tmp_path):
+    """Taylor-Green 32^2 at CFL 0.5 stopped at step 4 (energy) before the h/L factor; with it,
+    dt = 0.5 dx/(c + |v|) h/L and the energy error stays small over 30 steps."""
+    import csv
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green.toml").read_text()
+    case = tmp_path / "tg32_c1.toml"
+    case.write_text(text.replace("[time]", "[time]\ncfl = 0.5") + '\n[model]\nclosure = "C1"\n')
+    out = tmp_path / "out"
+    r = parsph(1, [str(case), "--out", str(out), "--steps", "30", "--output-every", "30"], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = list(csv.DictReader(open(out / "diagnostics.csv")))
+    dx, c, h, L = 1 / 32, 10.0, 3 / 32, 1.0
+    dt = float(rows[1]["dt"])
+    assert 0.5 * dx / (c + 1.0) * h / L * 0.99 < dt < 0.5 * dx / c * h / L * 1.0001
+    E = np.array([float(r["total"]) for r in rows])
+    assert np.abs(E - E[0]).max() < 1e-5 * float(rows[0]["kinetic"])
+
+
+def test_fixed_dt_above_the_c1_limit_is_warned(tmp_path):
+    err = _c1_run(tmp_path, 1, steps=1, extra="dt = 0.004", stderr=True)
+    assert "C1 closure's stability limit" in err and "0.6 h^2/(c L)" in err
 
 
 def test_exact_c1_jacobian_matches_finite_differences(tmp_path):
