@@ -280,7 +280,11 @@ def pareto_figure(rows, png, title, error=None):
     for a, x, label in ((ax[0], "wall_s", "wall time [s]"), (ax[1], "peak_mb", "peak memory per rank [MB]")):
         good = [r for r in rows if isinstance(r.get(error), float) and np.isfinite(r[error])]
         front = set(pareto(good, x, error))
-        a.scatter([r[x] for r in good], [r[error] for r in good], c="0.6", label="runs")
+        groups = sorted({str(r.get("closure", "")) for r in good})
+        for g, (m, col) in zip(groups, zip("os^D", ("0.6", "C0", "C2", "C4"))):
+            sel = [r for r in good if str(r.get("closure", "")) == g]
+            a.scatter([r[x] for r in sel], [r[error] for r in sel], c=col, marker=m,
+                      label=f"runs, closure {g}" if len(groups) > 1 else "runs")
         fr = sorted((good[i] for i in front), key=lambda r: r[x])
         a.plot([r[x] for r in fr], [r[error] for r in fr], "o-", c="C3", label="non-dominated")
         for i in front:
