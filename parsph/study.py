@@ -119,6 +119,9 @@ def apply_knobs(doc, knobs):
         else:
             raise SystemExit(f"parsph.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
                              f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, fidelity")
+    if doc.get("model", {}).get("closure", "C0") != "C1":
+        # a grid over closure = C0, C1 with c1_density fixed: the C0 runs have no C1 density
+        doc.get("model", {}).pop("c1_density", None)
     return doc, args
 
 

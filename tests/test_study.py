@@ -89,3 +89,13 @@ def test_study_under_mpirun(tmp_path):
         assert row["outcome"] == "stable"
         res[ranks] = float(row["velocity_L2"])
     assert abs(res[1] - res[2]) < 1e-8
+
+
+def test_c1_density_is_set_only_on_the_c1_runs_of_a_grid():
+    """--sweep closure=C0,C1 --set c1_density=partition: the C0 case files carry no C1 key
+    (the loader refuses it there)."""
+    from parsph.study import apply_knobs
+    doc = {"model": {}}
+    c0, _ = apply_knobs(doc, {"closure": "C0", "c1_density": "partition"})
+    c1, _ = apply_knobs(doc, {"closure": "C1", "c1_density": "partition"})
+    assert "c1_density" not in c0["model"] and c1["model"]["c1_density"] == "partition"
