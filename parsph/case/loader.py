@@ -63,7 +63,7 @@ class Case:
     support_radius: float     # length units: support * spacing
     skin: float               # Verlet skin, length units (skin * spacing)
     closure: str
-    c1_density: str
+    c1_density: Optional[str]      # C1 only: partition (default), kernel, offset
     targets: str
     background_pressure: float
     jacobian: str
@@ -378,7 +378,7 @@ def load_case(path, fidelity=None):
         raise CaseError(file, key, "is not available with model.closure = \"C1\": at a boundary lambda goes to its cap, "
                         "phi collapses onto the point and the closure diverges (measured on the elliptic drop); "
                         "C1 runs periodic scenes; use closure = \"C0\" (docs/theory.md, \"C1 extension\")")
-    if sect["model"]["c1_density"] != "kernel" and sect["model"]["closure"] != "C1":
+    if sect["model"]["c1_density"] is not None and sect["model"]["closure"] != "C1":
         raise CaseError(file, "model.c1_density", f"= \"{sect['model']['c1_density']}\" needs model.closure = \"C1\"")
     shf = sect["shifting"]
     if shf["coefficient"] > 0 and tim["integrator"] != "leapfrog":
@@ -401,7 +401,8 @@ def load_case(path, fidelity=None):
         rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
         kernel=ker["name"], support=ker["support"], support_radius=h,
         skin=ker["skin"] * dx,
-        closure=sect["model"]["closure"], c1_density=sect["model"]["c1_density"], targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],
+        closure=sect["model"]["closure"], c1_density=(sect["model"]["c1_density"] or "partition") if sect["model"]["closure"] == "C1" else None,
+        targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],
         jacobian=sect["closure"]["jacobian"], pc_matrix=sect["closure"]["pc_matrix"],
         closure_petsc=dict(sect["closure"]["petsc"] or {}),
         dt=tim["dt"], cfl=tim["cfl"], cfl_force=tim["cfl_force"], integrator=tim["integrator"],

@@ -156,10 +156,11 @@ SCHEMA = {
                        "C1: the same with first-order consistent shape functions (docs/theory.md, \"C1 "
                        "extension\"; periodic scenes only: no walls or free surface); none: no forces (free flight, a check of the "
                        "machinery).", choices=CLOSURES),
-        "c1_density": Key("choice", "kernel", "With closure = \"C1\": kernel: rho = m sum W (C0's; the C1 forces do "
-                          "not vanish at p = 0 where lambda != 0); partition: rho = m Z0, Z0 the C1 partition "
-                          "function at p = 0; offset: rho = m sum W with U measured from U(r, p = 0) (docs/theory.md, "
-                          "\"The C1 density\"; measured in docs/accuracy.md).", choices=C1_DENSITIES),
+        "c1_density": Key("choice", None, "Only with closure = \"C1\" (then partition unless set): partition: rho = "
+                          "m Z0, Z0 the C1 partition function at p = 0, so that the forces vanish at p = 0; kernel: rho "
+                          "= m sum W (C0's; the C1 forces do not vanish at p = 0 where lambda != 0); offset: rho = m "
+                          "sum W with U measured from U(r, p = 0) (docs/theory.md, \"The C1 density\"; the choice "
+                          "measured in docs/accuracy.md).", choices=C1_DENSITIES),
     }),
     "closure": Section(doc="The pressure closure V(p) = V0 (a PETSc SNES, options prefix `pressure_`; "
                        "see docs/solvers.md).", keys={
