@@ -339,3 +339,26 @@ def test_lambda_threshold_flags_the_outer_ring_of_a_block(tmp_path):
     ring = (np.abs(x - 1.5) > 0.4).any(axis=1)
     assert np.array_equal(flag, ring)
     assert np.allclose(np.linalg.norm(normal[ring], axis=1), 1.0) and np.all((normal[ring] * (x - 1.5)[ring]).sum(1) > 0)
+
+
+@pytest.mark.mpi
+def test_c1_3d_equal_on_1_and_3_ranks(tmp_path):
+    """Taylor-Green 3D, 10^3 particles, C1 (partition density), 3 steps: 3 ranks agree with 1."""
+    import glob
+    import h5py
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green_3d.toml").read_text()
+    case = tmp_path / "tg3d_c1.toml"
+    case.write_text(text.replace("spacing = 0.021739130434782608", "spacing = 0.1") + '\n[model]\nclosure = "C1"\n')
+    state = []
+    for ranks in (1, 3):
+        out = tmp_path / f"r{ranks}"
+        r = parsph(ranks, [str(case), "--out", str(out), "--steps", "3", "--output-every", "3"], timeout=300)
+        assert r.returncode == 0, r.stdout + r.stderr
+        last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
+        with h5py.File(last) as f:
+            order = np.argsort(f["id"][...])
+            state.append({k: f[k][...][order] for k in ("position", "velocity", "pressure")})
+    assert np.abs(state[0]["position"] - state[1]["position"]).max() < 1e-12
+    assert np.abs(state[0]["velocity"] - state[1]["velocity"]).max() < 1e-8
+    assert np.abs(state[0]["pressure"] - state[1]["pressure"]).max() < 1e-6 * 100.0
