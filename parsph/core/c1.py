@@ -38,6 +38,20 @@ def _exponent(pairs, pk, p, rho, c, lam):
     return pk.logW + p[pairs.b] / (rho[pairs.a] * c * c) - np.einsum("pk,pk->p", lam[pairs.a], pairs.rab)
 
 
+def moments(pairs, phi, h):
+    """g = sum_b phi_b(r_a) (r_b - r_a), (n_owned, d), and H = its covariance under phi,
+    (n_owned, d, d), with a ridge: 1e-10 trace(H) (a singular H, all neighbours on a line,
+    is rank-deficient; a smaller ridge is lost to rounding in a rank-1 H) plus 1e-30 h^2
+    (H = 0 where phi sits on the point alone)."""
+    d = pairs.rab.shape[1]
+    off = -pairs.rab
+    g = group_sum(pairs, phi[:, None] * off)
+    H = group_sum(pairs, phi[:, None] * (off[:, :, None] * off[:, None, :]).reshape(-1, d * d))
+    H = H.reshape(-1, d, d) - g[:, :, None] * g[:, None, :]
+    H += (1e-10 * np.trace(H, axis1=1, axis2=2) + 1e-30 * h * h)[:, None, None] * np.eye(d)
+    return g, H
+
+
 def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_max=LAM_MAX):
     """Multipliers lam (n_owned, d) (1/m) and log Z (n_owned,) at the owned points.
 
@@ -52,22 +66,16 @@ def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_m
     if lam.shape[0] < pairs.n_total:
         lam = np.vstack([lam, np.zeros((pairs.n_total - lam.shape[0], d))])
     lam[n:] = 0.0        # only lam of the point a enters phi_b(r_a): ghost rows are not used here
-    off = -pairs.rab     # r_b - r_a, (P, d)
     active = np.ones(n, bool)
     t = _exponent(pairs, pk, p, rho, c, lam)
     logZ = segment_logsumexp(pairs, t)
     its = 0
     for its in range(1, max_it + 1):
         phi = np.exp(t - logZ[pairs.a])
-        g = group_sum(pairs, phi[:, None] * off)                      # (n, d)
+        g, H = moments(pairs, phi, h)
         active &= np.sqrt((g * g).sum(1)) > tol * h
         if not active.any():
             break
-        H = group_sum(pairs, phi[:, None] * (off[:, :, None] * off[:, None, :]).reshape(-1, d * d))
-        H = H.reshape(n, d, d) - g[:, :, None] * g[:, None, :]
-        # a singular covariance (all neighbours on a line or plane) gets a tiny ridge
-        # (1e-10 relative: a smaller one is lost to rounding in a rank-1 H), and one where phi sits on the point alone (H = 0) a floor of 1e-30 h^2
-        H += (1e-10 * np.trace(H, axis1=1, axis2=2) + 1e-30 * h * h)[:, None, None] * np.eye(d)
         step = np.zeros((n, d))
         step[active] = -np.linalg.solve(H[active], g[active][:, :, None])[:, :, 0]
         # trust region: a point on the hull has a nearly singular H and a huge step; no step
@@ -85,7 +93,7 @@ def solve_lambda(pairs, pk, p, rho, c, h, lam0=None, tol=1e-12, max_it=60, lam_m
             scale[worse] *= 0.5
         lam, t, logZ = trial, tt, lz
     phi = np.exp(t - logZ[pairs.a])
-    g = group_sum(pairs, phi[:, None] * off)
+    g = group_sum(pairs, phi[:, None] * -pairs.rab)
     bounded = (np.sqrt((g * g).sum(1)) > np.sqrt(tol) * h) | (np.sqrt((lam[:n] ** 2).sum(1)) * h >= lam_max * (1 - 1e-9))
     return lam[:n], logZ, bounded, its
 

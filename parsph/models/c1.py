@@ -50,17 +50,13 @@ class C1Shapes:
         with H_a = C_a C_a^T the covariance of the offsets (docs/theory.md, C1 Jacobian);
         zero at bounded points, whose lam sits at the cap and does not follow p."""
         pairs, n, d = cl.pairs, cl.n, self.dim
-        off = -pairs.rab
-        g = c0.group_sum(pairs, phi_at[:, None] * off)
-        H = c0.group_sum(pairs, phi_at[:, None] * (off[:, :, None] * off[:, None, :]).reshape(-1, d * d))
-        H = H.reshape(n, d, d) - g[:, :, None] * g[:, None, :]
-        H += (1e-12 * np.trace(H, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(d)
+        _, H = c1.moments(pairs, phi_at, self.h)
         # bounded points (lam at the cap, phi concentrated on the point itself) have a
         # vanishing covariance: their lam does not follow p, and they get no R rows
         Cinv = np.zeros((n, d, d))
         ok = ~self.bounded
         Cinv[ok] = np.linalg.inv(np.linalg.cholesky(H[ok]))
-        y = np.einsum("pij,pj->pi", Cinv[pairs.a], off)
+        y = np.einsum("pij,pj->pi", Cinv[pairs.a], -pairs.rab)
         return ((cl.sqrt_s[pairs.a] * phi_at)[:, None] * y)[cl.order]
 
     def fields(self, cl):
