@@ -181,6 +181,8 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
     """One run of the grid; a dict of its knobs and measurements (or its failure)."""
     doc, args = apply_knobs(base_doc, knobs)
     row = dict(knobs)
+    if "c1_density" in row and doc.get("model", {}).get("closure") != "C1":
+        row["c1_density"] = ""          # apply_knobs left it out of the C0 case
     row["dx"] = float(doc["particles"]["spacing"])
     with tempfile.TemporaryDirectory(prefix="parsph-study-") as tmp:
         case_file = pathlib.Path(tmp) / f"{name}.toml"
@@ -309,7 +311,7 @@ KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CAS
 
 
 def _label(r):
-    return ",".join(f"{k}={r[k]}" for k in r if k in KNOB_COLUMNS or k.startswith("petsc."))
+    return ",".join(f"{k}={r[k]}" for k in r if (k in KNOB_COLUMNS or k.startswith("petsc.")) and r[k] != "")
 
 
 def main(argv=None):
