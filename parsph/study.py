@@ -282,6 +282,7 @@ def pareto_figure(rows, png, title, error=None):
     import matplotlib.pyplot as plt
     error = error or next((k for k in ("velocity_L2", "front_rms_MM") if any(k in r for r in rows)), "energy_drift")
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    varying = {k for k in (rows[0] if rows else {}) if len({str(r.get(k)) for r in rows}) > 1}
     for a, x, label in ((ax[0], "wall_s", "wall time [s]"), (ax[1], "peak_mb", "peak memory per rank [MB]")):
         good = [r for r in rows if isinstance(r.get(error), float) and np.isfinite(r[error])]
         front = set(pareto(good, x, error))
@@ -293,7 +294,7 @@ def pareto_figure(rows, png, title, error=None):
         fr = sorted((good[i] for i in front), key=lambda r: r[x])
         a.plot([r[x] for r in fr], [r[error] for r in fr], "o-", c="C3", label="non-dominated")
         for i in front:
-            a.annotate(_label(good[i]), (good[i][x], good[i][error]), fontsize=6)
+            a.annotate(_label(good[i], varying), (good[i][x], good[i][error]), fontsize=6)
         a.set_xlabel(label)
         a.set_ylabel(error)
         if x == "wall_s":
@@ -310,8 +311,10 @@ def pareto_figure(rows, png, title, error=None):
 KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "fidelity"]
 
 
-def _label(r):
-    return ",".join(f"{k}={r[k]}" for k in r if (k in KNOB_COLUMNS or k.startswith("petsc.")) and r[k] != "")
+def _label(r, varying=None):
+    """The knobs of a row as k=v,... (only those in varying, if given: the swept ones)."""
+    return ",".join(f"{k}={r[k]}" for k in r if (k in KNOB_COLUMNS or k.startswith("petsc.")) and r[k] != ""
+                    and (varying is None or k in varying))
 
 
 def main(argv=None):
