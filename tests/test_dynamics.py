@@ -83,3 +83,23 @@ def test_uniform_lattice_at_rest_stays_at_rest(tmp_path):
     scale = c * c / dx                      # acceleration scale of the model
     assert np.abs(d["a"]).max() < 1e-12 * scale
     assert np.abs(d["v"]).max() < 1e-12 * c
+
+
+@pytest.mark.parametrize("closure", ["C0", "C1"])
+def test_initial_targets_in_a_periodic_scene(tmp_path, closure):
+    """[closure] targets = "initial" with every particle's target fixed in a periodic box:
+    the targets are scaled to sum m/rho each step (the closure's solvability; before, step 1
+    failed with an inconsistent system), the initial state is an exact solution of the
+    model's own closure (C1 targets from C1 volumes: 0 Newton iterations at step 0), and the
+    energy is conserved."""
+    import csv
+    from conftest import parsph
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
+    case = tmp_path / "tg_initial.toml"
+    case.write_text(text + f'\n[model]\nclosure = "{closure}"\n[closure]\ntargets = "initial"\n')
+    r = parsph(1, [str(case), "--out", str(tmp_path / "out"), "--steps", "30"], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "(initial closure)  newton=0" in r.stdout
+    rows = list(csv.DictReader(open(tmp_path / "out" / "diagnostics.csv")))
+    E = np.array([float(row["total"]) for row in rows])
+    assert np.abs(E - E[0]).max() < 1e-4 * float(rows[0]["kinetic"])

@@ -29,7 +29,12 @@ def closure_targets(comm, mass, rho, fixed, reference, rescale):
     free = np.isnan(fixed)
     V0 = np.where(free, reference, fixed)
     if rescale:
-        budget = allsum(comm, mass / rho) - allsum(comm, np.where(free, 0.0, fixed))
+        total = allsum(comm, mass / rho)
+        if allsum(comm, free.astype(float)) == 0:
+            # every target fixed (targets = "initial" in a periodic scene): the total must
+            # still be sum m/rho, so the fixed ones are scaled together
+            return fixed * (total / allsum(comm, fixed))
+        budget = total - allsum(comm, np.where(free, 0.0, fixed))
         V0 = np.where(free, reference * budget / allsum(comm, np.where(free, reference, 0.0)), fixed)
     return V0
 
@@ -347,9 +352,13 @@ class C0Model:
         need = np.isnan(p.target[:n]) & (~fluid | (self.targets == "initial"))
         if not self.comm.allreduce(int(need.any())):
             return
-        p0 = p.pressure         # ghost rows were copied from their owners by the redistribution
-        logZ = np.zeros(pairs.n_total)
-        logZ[:n] = c0.log_partition(pairs, pk, p0, p.density, self.c)
-        halo.update(logZ)
-        V = c0.volumes_at(pairs, pk, p0, p.density, logZ, p.mass, self.c)
+        # ghost rows of p were copied from their owners by the redistribution
+        V = self._volumes_at(pairs, pk, p.pressure, p.density, p.mass, halo)
         p.target[:n] = np.where(need, V, p.target[:n])
+
+    def _volumes_at(self, pairs, pk, pressure, rho, mass, halo):
+        """The model's volumes V (n_owned,) at given pressures (ghost rows valid)."""
+        logZ = np.zeros(pairs.n_total)
+        logZ[:pairs.n_owned] = c0.log_partition(pairs, pk, pressure, rho, self.c)
+        halo.update(logZ)
+        return c0.volumes_at(pairs, pk, pressure, rho, logZ, mass, self.c)

@@ -104,6 +104,15 @@ class C1Model(C0Model):
             return p.mass[:n] * np.exp(logZ0)
         return super()._density(pairs, pk, p, halo)
 
+    def _volumes_at(self, pairs, pk, pressure, rho, mass, halo):
+        n = pairs.n_owned
+        lam, logZ_o, _, _ = c1.solve_lambda(pairs, pk, pressure, rho, self.c, self.h)
+        lam_full, logZ = np.zeros((pairs.n_total, self.dim)), np.zeros(pairs.n_total)
+        lam_full[:n], logZ[:n] = lam, logZ_o
+        halo.update(lam_full)
+        halo.update(logZ)
+        return c0.volumes(pairs, c1.shape_of(pairs, pk, pressure, rho, logZ, self.c, lam_full), mass, rho)
+
     def _make_closure(self, case, comm):
         given = dict(case.closure_petsc or {})
         mode = c1_jacobian_mode(case)
