@@ -375,8 +375,8 @@ def load_case(path, fidelity=None):
         raise CaseError(file, "model.closure", "walls, gravity and free-surface detection need the C0 model")
     if sect["model"]["closure"] == "C1" and (walls or meshes or fs["detect"]):
         key = "free_surface.detect" if fs["detect"] else ("wall" if walls else "wall_mesh")
-        raise CaseError(file, key, "is not available with model.closure = \"C1\": at a boundary lambda goes to its cap, "
-                        "phi collapses onto the point and the closure diverges (measured on the elliptic drop); "
+        raise CaseError(file, key, "is not available with model.closure = \"C1\": at a boundary lambda reaches its cap and "
+                        "the closure's Newton stalls (elliptic drop: a factor 0.46 per iteration, stuck at 1e-8); "
                         "C1 runs periodic scenes; use closure = \"C0\" (docs/theory.md, \"C1 extension\")")
     if sect["model"]["c1_density"] is not None and sect["model"]["closure"] != "C1":
         raise CaseError(file, "model.c1_density", f"= \"{sect['model']['c1_density']}\" needs model.closure = \"C1\"")
