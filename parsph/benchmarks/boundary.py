@@ -15,7 +15,6 @@ dx, but that flags 612 of the 1264 particles of the stretched drop, whose partic
 apart along its axis; 2 dx misses the lattice's staircase corners).
 """
 import argparse
-import csv
 import sys
 
 import numpy as np
@@ -115,10 +114,8 @@ def main(argv=None):
     for r in rows:
         print(f"{r['case']:<36} {r['method']:<30} {r['boundary']:>8} {r['flagged']:>8} {r['precision']:>9.3f} {r['recall']:>7.3f}")
     if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        from parsph.benchmarks.performance import write_csv
+        write_csv(args.csv, rows)
     return 0
 
 

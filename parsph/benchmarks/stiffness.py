@@ -12,7 +12,6 @@ the perfect lattice at p = 0: C0's goes as k^2 at small k, C1's as k^4
 (docs/theory.md, "Stiffness of the C1 closure"). One rank.
 """
 import argparse
-import csv
 import pathlib
 import sys
 import tempfile
@@ -118,10 +117,8 @@ def main(argv=None):
                   + ", ".join(f"{v:.3g}" for v in J["C0"]) + " | " + ", ".join(f"{v:.3g}" for v in J["C1"]) + " |",
                   flush=True)
     if a.csv:
-        with open(a.csv, "w", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-            wr.writeheader()
-            wr.writerows(rows)
+        from parsph.benchmarks.performance import write_csv
+        write_csv(a.csv, rows)
     return 0
 
 
