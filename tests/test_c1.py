@@ -362,3 +362,25 @@ def test_c1_3d_equal_on_1_and_3_ranks(tmp_path):
     assert np.abs(state[0]["position"] - state[1]["position"]).max() < 1e-12
     assert np.abs(state[0]["velocity"] - state[1]["velocity"]).max() < 1e-8
     assert np.abs(state[0]["pressure"] - state[1]["pressure"]).max() < 1e-6 * 100.0
+
+
+def test_assembled_c1_jacobian_is_exact(tmp_path):
+    """-pressure_jacobian assembled with C1: D - Q^T Q - R^T R assembled (R^T R was missing,
+    and Newton then converged linearly, by 0.83 per iteration); quadratic now: the same
+    pressures as matrix-free, within 4 Newton iterations per step (-pressure_snes_max_it 4)."""
+    import h5py
+    import glob
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
+    case = tmp_path / "tg_c1.toml"
+    case.write_text(text + '\n[model]\nclosure = "C1"\n')
+    p = []
+    for mode in ("matrix_free", "assembled"):
+        out = tmp_path / mode
+        r = parsph(1, [str(case), "--out", str(out), "--steps", "5", "--output-every", "5",
+                       "-pressure_jacobian", mode, "-pressure_snes_max_it", "4"], timeout=300)
+        assert r.returncode == 0, r.stdout + r.stderr
+        last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
+        with h5py.File(last) as f:
+            p.append(f["pressure"][...])
+    assert np.abs(p[0] - p[1]).max() < 1e-6 * 100.0

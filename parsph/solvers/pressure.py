@@ -303,11 +303,16 @@ class PressureClosure:
         self.R.assemble()
 
     def _full_matrix(self):
-        """J = diag(C 1) - C with C = Q^T Q (the symbolic product is reused)."""
+        """J = diag(C 1) - C with C = Q^T Q (the symbolic product is reused), plus R^T R
+        when the C1 shapes give R (its rows sum to zero: D is unchanged)."""
         if self.C is None:
             self.C = self.Q.transposeMatMult(self.Q)
         else:
             self.Q.transposeMatMult(self.Q, result=self.C)
+        if self._with_R():
+            RR = self.R.transposeMatMult(self.R)
+            self.C.axpy(1.0, RR, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            RR.destroy()
         ones = self.C.createVecRight()
         ones.set(1.0)
         rowsum = self.C.createVecLeft()
@@ -381,9 +386,14 @@ class PressureClosure:
         with phase("jacobian"):
             self._matrices_now()
 
+    def _with_R(self):
+        return self.shapes is not None and self.shapes.exact_jacobian
+
     def _matrices_now(self):
         phi_at, qvals = self._q_values()
         self._assemble_Q(qvals)
+        if self._with_R():
+            self._assemble_R(self.shapes.r_values(self, phi_at))
         if self.jacobian == "assembled" or self.pc_matrix == "full":
             J = self._full_matrix()
         if not self._reuse_pc:
@@ -391,8 +401,7 @@ class PressureClosure:
         if self.jacobian == "matrix_free":
             if self.mf_ctx is None:
                 self.mf_ctx = _MatrixFreeJacobian(self.Q, self.s)
-            if self.shapes is not None and self.shapes.exact_jacobian:
-                self._assemble_R(self.shapes.r_values(self, phi_at))
+            if self._with_R():
                 self.mf_ctx.R = self.R
             ones = self.Q.createVecRight()
             ones.set(1.0)
