@@ -222,11 +222,10 @@ def _main(comm, ours, petsc_args):
         from parsph.io.checkpoint import check_checkpoint
         check_checkpoint(restart, case, comm)      # before anything is written
     if case.closure in ("C0", "C1"):
+        from parsph.models.c1 import c1_jacobian_mode
         from parsph.solvers.pressure import closure_choices
         closure_choices(case.jacobian, case.pc_matrix)     # a bad solver option stops before any output
-    if case.closure == "C1":
-        from parsph.models.c1 import c1_jacobian_mode
-        c1_jacobian_mode(case)
+        c1_jacobian_mode(case)                             # checked with C0 too: a typo is an error anywhere
     _prepare_output_directory(comm, case.output_directory)
     from parsph.run import run_case
     run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)

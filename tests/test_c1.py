@@ -384,3 +384,17 @@ def test_assembled_c1_jacobian_is_exact(tmp_path):
         with h5py.File(last) as f:
             p.append(f["pressure"][...])
     assert np.abs(p[0] - p[1]).max() < 1e-6 * 100.0
+
+
+def test_c1_closure_failure_names_the_points_lambda_sees_as_boundaries(tmp_path):
+    """Disorder 0.5 dx with a 2 dx support: the C1 closure fails at step 0, and the
+    diagnosis says how many particles lambda treats as boundary points and what to do."""
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
+    text = text.replace("support = 3.0", "support = 2.0").replace("[[fluid]]", "[[fluid]]\ndisorder = 0.5")
+    case = tmp_path / "tg_c1_disordered.toml"
+    case.write_text(text + '\n[model]\nclosure = "C1"\n')
+    r = parsph(1, [str(case), "--out", str(tmp_path / "out"), "--steps", "5"], timeout=300)
+    assert r.returncode != 0
+    assert "pressure closure failed at step 0" in r.stderr
+    assert "|lambda| h >= 2" in r.stderr and "use a larger [kernel] support" in r.stderr

@@ -104,6 +104,21 @@ class C1Model(C0Model):
             return p.mass[:n] * np.exp(logZ0)
         return super()._density(pairs, pk, p, halo)
 
+    def _closure_hint(self, p, neighbours):
+        """C0's hint, led by the count of points the C1 shape functions see as boundary
+        points (|lam| h >= 2) in this scene without boundaries (collective)."""
+        text = super()._closure_hint(p, neighbours)
+        lam = self.shapes.lam_full
+        n = p.n_owned
+        local = 0 if lam is None or len(lam) < n else int(c1.boundary(lam[:n], self.h)[0].sum())
+        inner = int(allsum(self.comm, float(local)))
+        if inner == 0:
+            return text
+        total = int(allsum(self.comm, float(n)))
+        return (f"C1: at the last Newton iterate {inner} of {total} particles have |lambda| h >= {c1.BOUNDARY_LAM_H:g}, "
+                "i.e. their neighbours within the support do not surround them (disorder, or too small a support): "
+                f"use a larger [kernel] support (measured at disorder 0.5: 2 dx fails, 2.5 dx runs)\n{text}")
+
     def _volumes_at(self, pairs, pk, pressure, rho, mass, halo):
         n = pairs.n_owned
         lam, logZ_o, _, _ = c1.solve_lambda(pairs, pk, pressure, rho, self.c, self.h)
