@@ -398,3 +398,30 @@ def test_c1_closure_failure_names_the_points_lambda_sees_as_boundaries(tmp_path)
     assert r.returncode != 0
     assert "pressure closure failed at step 0" in r.stderr
     assert "|lambda| h >= 2" in r.stderr and "use a larger [kernel] support" in r.stderr
+
+
+def test_c1_restart_is_bitwise(tmp_path):
+    """A C1 run restarted from its step-10 checkpoint ends bitwise where the uninterrupted
+    run does (the lam warm starts are not checkpointed: every lam is solved to tolerance
+    from the same state)."""
+    import glob
+    import shutil
+    import h5py
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
+    case = tmp_path / "tg_c1.toml"
+    case.write_text(text + '\n[model]\nclosure = "C1"\n')
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = parsph(1, [str(case), "--out", str(a), "--steps", "20", "--checkpoint-every", "10", "--output-every", "20"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    shutil.copytree(a, b)
+    ckpt = next(p for p in (b / "checkpoints").glob("*.h5") if p.name.endswith("00000010.h5"))
+    r = parsph(1, [str(case), "--out", str(b), "--steps", "20", "--restart", str(ckpt), "--output-every", "20"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    states = []
+    for d in (a, b):
+        last = sorted(f for f in glob.glob(str(d / "data" / "*.h5")) if "topology" not in f)[-1]
+        with h5py.File(last) as f:
+            states.append({k: f[k][...] for k in ("position", "velocity", "pressure")})
+    for k in states[0]:
+        assert np.array_equal(states[0][k], states[1][k]), k
