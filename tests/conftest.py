@@ -39,6 +39,17 @@ def parsph(n, args, timeout=120, cwd=None):
     return mpirun(n, ["-m", "parsph"] + list(args), timeout=timeout, cwd=cwd)
 
 
+def last_state(out, keys=("position", "velocity", "pressure")):
+    """{key: array} of the last output step of a run written to `out`, rows in id order."""
+    import glob
+    import h5py
+    import numpy as np
+    last = sorted(f for f in glob.glob(str(pathlib.Path(out) / "data" / "*.h5")) if "topology" not in f)[-1]
+    with h5py.File(last) as f:
+        order = np.argsort(f["id"][...])
+        return {k: f[k][...][order] for k in keys}
+
+
 @pytest.fixture
 def pvpython():
     exe = shutil.which("pvpython")

@@ -178,9 +178,7 @@ def test_boundary_detection_by_lambda(tmp_path):
 def _c1_run(tmp_path, ranks, steps=10, density="kernel", extra="", stderr=False):
     """Taylor-Green 16^2 with the C1 closure; extra: lines for [time]. Returns the last
     state and the diagnostics rows (or, with stderr, the run's stderr)."""
-    import glob
-    import h5py
-    from conftest import ROOT, parsph
+    from conftest import ROOT, last_state, parsph
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     case = tmp_path / "taylor_green_c1.toml"
     case.write_text(text.replace("[time]", "[time]\n" + extra) + f'\n[model]\nclosure = "C1"\nc1_density = "{density}"\n')
@@ -189,12 +187,9 @@ def _c1_run(tmp_path, ranks, steps=10, density="kernel", extra="", stderr=False)
     assert r.returncode == 0, r.stdout + r.stderr
     if stderr:
         return r.stderr
-    last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
-    with h5py.File(last) as f:
-        state = {k: f[k][...] for k in ("position", "velocity", "pressure")}
     import csv
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
-    return state, rows
+    return last_state(out), rows
 
 
 @pytest.mark.mpi
@@ -344,9 +339,7 @@ def test_lambda_threshold_flags_the_outer_ring_of_a_block(tmp_path):
 @pytest.mark.mpi
 def test_c1_3d_equal_on_1_and_3_ranks(tmp_path):
     """Taylor-Green 3D, 10^3 particles, C1 (partition density), 3 steps: 3 ranks agree with 1."""
-    import glob
-    import h5py
-    from conftest import ROOT, parsph
+    from conftest import ROOT, last_state, parsph
     text = (ROOT / "cases" / "taylor_green_3d.toml").read_text()
     case = tmp_path / "tg3d_c1.toml"
     case.write_text(text.replace("spacing = 0.021739130434782608", "spacing = 0.1") + '\n[model]\nclosure = "C1"\n')
@@ -355,10 +348,7 @@ def test_c1_3d_equal_on_1_and_3_ranks(tmp_path):
         out = tmp_path / f"r{ranks}"
         r = parsph(ranks, [str(case), "--out", str(out), "--steps", "3", "--output-every", "3"], timeout=300)
         assert r.returncode == 0, r.stdout + r.stderr
-        last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
-        with h5py.File(last) as f:
-            order = np.argsort(f["id"][...])
-            state.append({k: f[k][...][order] for k in ("position", "velocity", "pressure")})
+        state.append(last_state(out))
     assert np.abs(state[0]["position"] - state[1]["position"]).max() < 1e-12
     assert np.abs(state[0]["velocity"] - state[1]["velocity"]).max() < 1e-8
     assert np.abs(state[0]["pressure"] - state[1]["pressure"]).max() < 1e-6 * 100.0
@@ -368,9 +358,7 @@ def test_assembled_c1_jacobian_is_exact(tmp_path):
     """-pressure_jacobian assembled with C1: D - Q^T Q - R^T R assembled (R^T R was missing,
     and Newton then converged linearly, by 0.83 per iteration); quadratic now: the same
     pressures as matrix-free, within 4 Newton iterations per step (-pressure_snes_max_it 4)."""
-    import h5py
-    import glob
-    from conftest import ROOT, parsph
+    from conftest import ROOT, last_state, parsph
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     case = tmp_path / "tg_c1.toml"
     case.write_text(text + '\n[model]\nclosure = "C1"\n')
@@ -380,9 +368,7 @@ def test_assembled_c1_jacobian_is_exact(tmp_path):
         r = parsph(1, [str(case), "--out", str(out), "--steps", "5", "--output-every", "5",
                        "-pressure_jacobian", mode, "-pressure_snes_max_it", "4"], timeout=300)
         assert r.returncode == 0, r.stdout + r.stderr
-        last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)[-1]
-        with h5py.File(last) as f:
-            p.append(f["pressure"][...])
+        p.append(last_state(out, ("pressure",))["pressure"])
     assert np.abs(p[0] - p[1]).max() < 1e-6 * 100.0
 
 
@@ -404,10 +390,8 @@ def test_c1_restart_is_bitwise(tmp_path):
     """A C1 run restarted from its step-10 checkpoint ends bitwise where the uninterrupted
     run does (the lam warm starts are not checkpointed: every lam is solved to tolerance
     from the same state)."""
-    import glob
     import shutil
-    import h5py
-    from conftest import ROOT, parsph
+    from conftest import ROOT, last_state, parsph
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     case = tmp_path / "tg_c1.toml"
     case.write_text(text + '\n[model]\nclosure = "C1"\n')
@@ -418,10 +402,6 @@ def test_c1_restart_is_bitwise(tmp_path):
     ckpt = next(p for p in (b / "checkpoints").glob("*.h5") if p.name.endswith("00000010.h5"))
     r = parsph(1, [str(case), "--out", str(b), "--steps", "20", "--restart", str(ckpt), "--output-every", "20"])
     assert r.returncode == 0, r.stdout + r.stderr
-    states = []
-    for d in (a, b):
-        last = sorted(f for f in glob.glob(str(d / "data" / "*.h5")) if "topology" not in f)[-1]
-        with h5py.File(last) as f:
-            states.append({k: f[k][...] for k in ("position", "velocity", "pressure")})
+    states = [last_state(a), last_state(b)]
     for k in states[0]:
         assert np.array_equal(states[0][k], states[1][k]), k
