@@ -13,25 +13,21 @@ COMM = MPI.COMM_SELF
 def c1_fields(s, p_owned, density="kernel"):
     """Every C1 quantity at given owned pressures, ghost rows filled as a model would;
     density: a [model] c1_density choice."""
-    n, pairs, d, c = s.n, s.pairs, s.case.dimension, s.case.c
+    n, pairs, c = s.n, s.pairs, s.case.c
     p = np.zeros(s.p.n)
     p[:n] = p_owned
     s.halo.update(p)
 
-    def full(owned, *shape):
-        x = np.zeros((s.p.n,) + shape)
-        x[:n] = owned
-        s.halo.update(x)
-        return x
+    full = s.halo.extend       # owned rows -> owned + ghost rows
 
     rho = s.p.density
     if density != "kernel":
         lam0, logZ0, _ = c1.zero_pressure(pairs, s.pk, s.case.support_radius)
-        lam0, logZ0 = full(lam0, d), full(logZ0)
+        lam0, logZ0 = full(lam0), full(logZ0)
         if density == "partition":
             rho = full(s.p.mass[:n] * np.exp(logZ0[:n]))
     lam_o, logZ_o, bounded, its = c1.solve_lambda(pairs, s.pk, p, rho, c, s.case.support_radius)
-    lam, logZ = full(lam_o, d), full(logZ_o)
+    lam, logZ = full(lam_o), full(logZ_o)
     phi_at = c1.shape_at(pairs, s.pk, p, rho, logZ, c, lam)
     pbar = full(c0.smooth(pairs, phi_at, p))
     U = c0.potential_terms(pairs, s.p.mass, rho, logZ, c)

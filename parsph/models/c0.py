@@ -358,7 +358,5 @@ class C0Model:
 
     def _volumes_at(self, pairs, pk, pressure, rho, mass, halo):
         """The model's volumes V (n_owned,) at given pressures (ghost rows valid)."""
-        logZ = np.zeros(pairs.n_total)
-        logZ[:pairs.n_owned] = c0.log_partition(pairs, pk, pressure, rho, self.c)
-        halo.update(logZ)
+        logZ = halo.extend(c0.log_partition(pairs, pk, pressure, rho, self.c))
         return c0.volumes_at(pairs, pk, pressure, rho, logZ, mass, self.c)

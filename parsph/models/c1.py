@@ -65,9 +65,7 @@ class C1Shapes:
         if self.lam_full is not None and cl.halo is self._halo and len(self.lam_full) == pairs.n_total:
             warm = self.lam_full[:n]      # same rows as the last solve (no rebuild in between)
         lam, logZ, self.bounded, _ = c1.solve_lambda(pairs, cl.pk, cl.p_full, cl.rho, cl.c, self.h, lam0=warm)
-        self.lam_full = np.zeros((pairs.n_total, self.dim))
-        self.lam_full[:n] = lam
-        cl.halo.update(self.lam_full)
+        self.lam_full = cl.halo.extend(lam)
         self._halo = cl.halo
         cl.logZ_full[:n] = logZ
         cl.halo.update(cl.logZ_full)
@@ -90,18 +88,14 @@ class C1Model(C0Model):
     def _density(self, pairs, pk, p, halo):
         if self.c1_density == "kernel":
             return super()._density(pairs, pk, p, halo)
-        n, d = pairs.n_owned, self.dim
         warm = None
         if self.lam0_full is not None and halo is self._zero_halo and len(self.lam0_full) == pairs.n_total:
-            warm = self.lam0_full[:n]
+            warm = self.lam0_full[:pairs.n_owned]
         lam0, logZ0, _ = c1.zero_pressure(pairs, pk, self.h, lam0=warm)
-        self.lam0_full, self.logZ0_full = np.zeros((pairs.n_total, d)), np.zeros(pairs.n_total)
-        self.lam0_full[:n], self.logZ0_full[:n] = lam0, logZ0
-        halo.update(self.lam0_full)
-        halo.update(self.logZ0_full)
+        self.lam0_full, self.logZ0_full = halo.extend(lam0), halo.extend(logZ0)
         self._zero_halo = halo
         if self.c1_density == "partition":
-            return p.mass[:n] * np.exp(logZ0)
+            return p.mass[:pairs.n_owned] * np.exp(logZ0)
         return super()._density(pairs, pk, p, halo)
 
     def _closure_hint(self, p, neighbours):
@@ -120,13 +114,9 @@ class C1Model(C0Model):
                 f"use a larger [kernel] support (measured at disorder 0.5: 2 dx fails, 2.5 dx runs)\n{text}")
 
     def _volumes_at(self, pairs, pk, pressure, rho, mass, halo):
-        n = pairs.n_owned
-        lam, logZ_o, _, _ = c1.solve_lambda(pairs, pk, pressure, rho, self.c, self.h)
-        lam_full, logZ = np.zeros((pairs.n_total, self.dim)), np.zeros(pairs.n_total)
-        lam_full[:n], logZ[:n] = lam, logZ_o
-        halo.update(lam_full)
-        halo.update(logZ)
-        return c0.volumes(pairs, c1.shape_of(pairs, pk, pressure, rho, logZ, self.c, lam_full), mass, rho)
+        lam, logZ, _, _ = c1.solve_lambda(pairs, pk, pressure, rho, self.c, self.h)
+        phi_of = c1.shape_of(pairs, pk, pressure, rho, halo.extend(logZ), self.c, halo.extend(lam))
+        return c0.volumes(pairs, phi_of, mass, rho)
 
     def _make_closure(self, case, comm):
         given = dict(case.closure_petsc or {})
@@ -139,9 +129,7 @@ class C1Model(C0Model):
     def _fields_at_solution(self, pairs, pk, p, halo):
         n, lam, logZ = pairs.n_owned, self.shapes.lam_full, self.closure.logZ_full
         phi_at = c1.shape_at(pairs, pk, p.pressure, p.density, logZ, self.c, lam)
-        pbar = np.zeros(pairs.n_total)
-        pbar[:n] = c0.smooth(pairs, phi_at, p.pressure)
-        halo.update(pbar)
+        pbar = halo.extend(c0.smooth(pairs, phi_at, p.pressure))
         U = c0.potential_terms(pairs, p.mass, p.density, logZ, self.c)
         if self.c1_density == "partition":
             f = c1.forces_partition(pairs, pk, p.mass, p.density, p.pressure, logZ, pbar, self.c, lam,

@@ -176,7 +176,7 @@ class PressureClosure:
     def _release(self):
         """Destroy the previous step's PETSc objects explicitly: dropping the Python
         references alone leaked about 1 MB per solve at N = 1,024 (measured)."""
-        for name in ("Q", "R", "C", "nullspace") + (() if self._reuse_pc else ("P",)):
+        for name in ("Q", "R", "RR", "C", "nullspace") + (() if self._reuse_pc else ("P",)):
             obj = getattr(self, name, None)
             if obj is not None:
                 obj.destroy()
@@ -310,9 +310,12 @@ class PressureClosure:
         else:
             self.Q.transposeMatMult(self.Q, result=self.C)
         if self._with_R():
-            RR = self.R.transposeMatMult(self.R)
-            self.C.axpy(1.0, RR, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
-            RR.destroy()
+            # R's row pattern per point is Q's repeated d times: R^T R's pattern lies in Q^T Q's
+            if getattr(self, "RR", None) is None:
+                self.RR = self.R.transposeMatMult(self.R)
+            else:
+                self.R.transposeMatMult(self.R, result=self.RR)
+            self.C.axpy(1.0, self.RR, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         ones = self.C.createVecRight()
         ones.set(1.0)
         rowsum = self.C.createVecLeft()
