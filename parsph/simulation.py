@@ -257,15 +257,18 @@ class Simulation:
         same layout the rows are used as they are, in their order, and nothing is
         re-evaluated (the accelerations and pressures are those of the interrupted run), so
         the continuation is bitwise identical; otherwise they migrate to their owners."""
-        shift_keys = [k for k in ("shift_grad_c", "shift_grad_v") if k in rows]
+        shift_keys = [k for k in ("shift_grad_c", "shift_grad_v", "transport_a_b") if k in rows]
         data = {k: rows[k] for k in Particles.ARRAYS + tuple(shift_keys)}
         if not same_layout:
             data = self.dist.migrate(data)
         n = len(data["id"])
         self.particles = Particles.from_dict(self.particles.dim, data, n_owned=n)
         shift = getattr(self.model, "shifting", None)
-        if shift is not None and shift_keys:
+        if shift is not None and "shift_grad_c" in data:
             shift.grad_c, shift.grad_v = data["shift_grad_c"], data["shift_grad_v"]
+        tv = getattr(self.model, "transport", None)
+        if tv is not None and "transport_a_b" in data:
+            tv.a_b, tv.dt = data["transport_a_b"], float(meta["dt"])
         self.step, self.t, self.dt = int(meta["step"]), float(meta["t"]), float(meta["dt"])
         self._restored = True
 
@@ -333,8 +336,9 @@ class Simulation:
         """Kick-drift-kick (velocity Verlet): symplectic, second order, one evaluation.
 
         With particle shifting the drift adds the model's shift dr (from the previous
-        evaluation) and carries the velocity along it, v += (grad v) dr; that step is no
-        longer symplectic (docs/theory.md).
+        evaluation) and carries the velocity along it, v += (grad v) dr; with the transport
+        velocity it moves by dt (v + dt/2 a_b) and leaves v alone; either step is no longer
+        symplectic (docs/theory.md).
         """
         p, n = self.particles, self.particles.n_owned
         with phase("integrate"):
@@ -345,6 +349,10 @@ class Simulation:
                 dr = shift.displacement(speed, dt)
                 p.velocity[:n] += np.einsum("nkl,nl->nk", shift.grad_v, dr)
                 p.position[:n] += dr
+            tv = getattr(self.model, "transport", None)
+            if tv is not None:
+                # transport velocity: the drift moves by dt (v + dv), v itself is kept
+                p.position[:n] += dt * tv.drift_velocity(dt) * _mobile(p)
             p.position[:n] += dt * p.velocity[:n] * _mobile(p)
         self._redistribute()
         self._evaluate(self.step + 1)
@@ -425,6 +433,9 @@ class Simulation:
         shift = getattr(self.model, "shifting", None)
         if shift is not None and shift.grad_c is not None:
             rows["shift_grad_c"], rows["shift_grad_v"] = shift.grad_c.copy(), shift.grad_v.copy()
+        tv = getattr(self.model, "transport", None)
+        if tv is not None and tv.a_b is not None:
+            rows["transport_a_b"] = tv.a_b.copy()
         return {"rows": rows, "step": self.step, "t": self.t, "dt": self.dt,
                 "output_steps": [list(w.written) for w in self.writers]}
 

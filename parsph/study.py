@@ -15,7 +15,11 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   support, skin                 [kernel] support, skin (multiples of dx)
   c, viscosity                  [physics]
   cfl, dt, integrator           [time]
-  shifting                      [shifting] coefficient
+  shifting, tensile             [shifting] coefficient, tensile
+  kernel                        [kernel] name
+  transport, transport_stress   [transport] background, stress
+  filter                        [closure] filter
+  viscosity_form, viscosity_eta [physics] viscosity_form, viscosity_eta
   jacobian, pc_matrix           [closure]
   closure                       [model] closure: C0, C1
   c1_density                    [model] c1_density: kernel, partition, offset
@@ -49,7 +53,11 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "viscosity": ("physics", "viscosity"), "cfl": ("time", "cfl"), "dt": ("time", "dt"),
               "integrator": ("time", "integrator"), "shifting": ("shifting", "coefficient"),
               "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
-              "closure": ("model", "closure"), "c1_density": ("model", "c1_density")}
+              "closure": ("model", "closure"), "c1_density": ("model", "c1_density"),
+              "kernel": ("kernel", "name"), "tensile": ("shifting", "tensile"),
+              "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
+              "filter": ("closure", "filter"), "viscosity_form": ("physics", "viscosity_form"),
+              "viscosity_eta": ("physics", "viscosity_eta")}
 PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
 
 
@@ -147,6 +155,8 @@ def errors_of(case_file, out):
         res["pressure_L2"] = float(np.sqrt((vol * (dp - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
         if case.name.startswith("taylor_green"):
             res["speed_L1"] = speed_l1(x, v, t, case.viscosity)
+        # the decay, two-sided: > 1 when the flow keeps too much energy, < 1 when it loses it
+        res["ke_ratio"] = float((m * (v ** 2).sum(1)).sum() / (m * (ve ** 2).sum(1)).sum())
     if case.name.startswith("dam_break") and case.dimension == 2:
         from parsph.dambreak import compare
         a = case.fluid[0].upper[0] - case.fluid[0].lower[0]        # the column's width
@@ -159,6 +169,9 @@ def errors_of(case_file, out):
     # relative to E_k(0), or, for a flow starting at rest (a dam break), to the largest E_k
     scale = K[0] if K[0] > 0 else max(max(K), 1e-300)
     res["energy_drift"] = max(abs(float(r["total"]) - E0) for r in rows) / scale
+    # linear momentum against the fluid's mass times its largest initial speed
+    P = max(np.sqrt(sum(float(r[k]) ** 2 for k in ("px", "py", "pz") if k in r)) for r in rows)
+    res["momentum_error"] = float(P / max(m.sum() * np.sqrt(2 * K[0] / m.sum()) if K[0] > 0 else 1.0, 1e-300))
     return res
 
 

@@ -110,6 +110,7 @@ def test_viscosity_and_shifting_sums(both):
 
     def sums():
         return (viscosity.morris_acceleration(pairs, pk, mass, rho, vel, 0.01, h),
+                viscosity.morris_acceleration(pairs, pk, mass, rho, vel, 0.01, h, scale=1 + 0.1 * rho, eta=0.1),
                 shifting.concentration_gradient(pairs, pk, mass, rho, 3.0, 0.2, 4),
                 shifting.velocity_gradient(pairs, pk, mass, rho, vel))
 

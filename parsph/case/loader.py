@@ -76,6 +76,9 @@ class Case:
     viscosity: float
     gravity: Optional[Tuple[float, ...]]   # None: no body force
     artificial_viscosity: float            # Monaghan alpha; 0: off
+    viscosity_form: str                    # "normalised" or "morris"
+    viscosity_eta: float                   # eta / h of the laminar term
+    closure_filter: int                    # Shepard passes of the filtered targets; 0: off
     free_surface: bool
     surface_threshold: float
     surface_width: float
@@ -83,6 +86,8 @@ class Case:
     shifting: float           # A; 0: off
     shifting_tensile: float   # R
     shifting_exponent: int    # n
+    transport: float          # p_b / (rho0 c^2) of the transport velocity; 0: off
+    transport_stress: bool    # the artificial stress term of the transport velocity
     wall_repulsion: float     # D / c^2; used only with walls
     wall_repulsion_radius: float   # r0 / dx
     t_end: float
@@ -386,6 +391,17 @@ def load_case(path, fidelity=None):
                         f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
     if shf["coefficient"] > 0 and sect["model"]["closure"] == "none":
         raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
+    if sect["closure"]["filter"] and fs["detect"]:
+        raise CaseError(file, "closure.filter", f"= {sect['closure']['filter']} needs a scene without free-surface "
+                        "detection (at p = 0 rows the volumes are not held, so there is nothing to filter)")
+    tvf = sect["transport"]
+    if tvf["background"] > 0:
+        for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dv enters the drift); "
+                                                           f"the case has \"{tim['integrator']}\""),
+                         (sect["model"]["closure"] != "C0", "needs model.closure = \"C0\""),
+                         (shf["coefficient"] > 0, "and shifting.coefficient > 0 both regularise the particles: use one")):
+            if bad:
+                raise CaseError(file, "transport.background", f"= {tvf['background']:g} {why}")
     if tim["dt"] is not None and tim["t_end"] < tim["dt"]:
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
 
@@ -407,11 +423,14 @@ def load_case(path, fidelity=None):
         closure_petsc=dict(sect["closure"]["petsc"] or {}),
         dt=tim["dt"], cfl=tim["cfl"], cfl_force=tim["cfl_force"], integrator=tim["integrator"],
         viscosity=sect["physics"]["viscosity"], t_end=tim["t_end"],
+        viscosity_form=sect["physics"]["viscosity_form"], viscosity_eta=sect["physics"]["viscosity_eta"],
+        closure_filter=sect["closure"]["filter"],
         gravity=tuple(phys["gravity"]) if phys["gravity"] is not None else None,
         artificial_viscosity=phys["artificial_viscosity"],
         free_surface=fs["detect"], surface_threshold=threshold, surface_width=fs["width"],
         wall_tension=fs["wall_tension"],
         shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
+        transport=tvf["background"], transport_stress=tvf["stress"],
         wall_repulsion=sect["wall_repulsion"]["strength"], wall_repulsion_radius=sect["wall_repulsion"]["radius"],
         output_directory=out["directory"] or os.path.join("out", name),
         output_every=out["every"], progress_every=out["progress_every"],

@@ -125,6 +125,15 @@ SCHEMA = {
         "c": Key("float", REQUIRED, "The model's sound speed (plays the role of kT).", unit="m/s", gt=0.0),
         "viscosity": Key("float", 0.0, "Kinematic viscosity nu of a Morris-type laminar term; 0: inviscid "
                          "(the term is not computed).", unit="m^2/s", ge=0.0),
+        "viscosity_eta": Key("float", 0.01, "eta / h of the laminar term's r^2 + eta^2 (h: the support radius); "
+                             "it only keeps coincident pairs finite. 0.1 (the default before 2026-12-16) lowers the "
+                             "decay rate by 5.5 % at every resolution (docs/theory.md, \"Viscosity\").",
+                             gt=0.0, le=0.2),
+        "viscosity_form": Key("choice", "normalised", "The laminar term: normalised (each pair scaled by the "
+                              "trace of its second moment, (s_i + s_j)/2 with s = d / div r: exact for quadratic "
+                              "velocity on strained and disordered arrangements; one more pair pass) or morris "
+                              "(the plain Morris et al. 1997 sum). docs/theory.md, \"Viscosity\"; measured in "
+                              "docs/accuracy.md.", choices=("normalised", "morris")),
         "artificial_viscosity": Key("float", 0.0, "Monaghan's alpha (dissipates approaching pairs, "
                                     "nu_eff ~ alpha c h/(4(d+2))); 0: off (not computed).", ge=0.0, le=10.0),
         "gravity": Key("vec", None, "Body acceleration g on the fluid, e.g. [0, -9.81]; default none "
@@ -171,6 +180,10 @@ SCHEMA = {
         "background_pressure": Key("float", 0.0, "Gauge: the volume-weighted mean pressure, sum w_i p_i "
                                    "with w_i = V0_i / sum V0 (the closure fixes p only up to a constant).",
                                    unit="Pa"),
+        "filter": Key("int", 0, "Filtered targets: the closure holds V = V(0) - S^k[V(0) - V0], S the Shepard "
+                      "smoothing over the support applied k times, so that only the smooth part of the volume "
+                      "error makes pressure (docs/theory.md, \"Filtered targets\"); 0: V = V0. Scenes without a "
+                      "free surface.", ge=0, le=8),
         "jacobian": Key("choice", "matrix_free", "Newton Jacobian: matrix_free (two sparse passes per product; "
                         "measured fastest, docs/solvers.md) or assembled MPIAIJ "
                         "(-pressure_jacobian overrides).", choices=("assembled", "matrix_free")),
@@ -188,6 +201,16 @@ SCHEMA = {
         "tensile": Key("float", 0.0, "R: weight of the anti-pairing term (W_ij/W(dx))^n; 0.2 in delta+-SPH.",
                        ge=0.0, le=5.0),
         "exponent": Key("int", 4, "n of the anti-pairing term.", ge=1, le=12),
+    }),
+    "transport": Section(doc="Transport-velocity formulation (Adami, Hu & Adams 2013; off unless a case sets "
+                         "background > 0; docs/theory.md, \"Transport velocity\"): particles drift with v + dv, "
+                         "dv = (dt/2) a_b, a_b = -(p_b/m_i) sum_j (V_i^2 + V_j^2) grad_i W_ij the acceleration of a "
+                         "background pressure p_b (the closure's gauge force), kept out of the momentum. C0 and "
+                         "leapfrog only; not with [shifting].", keys={
+        "background": Key("float", 0.0, "p_b / (rho0 c^2); 0 switches it off (nothing is computed); 1 is the "
+                          "value of Adami, Hu & Adams.", ge=0.0, le=20.0),
+        "stress": Key("bool", True, "Add the divergence of the stress rho v (x) dv to the momentum (the "
+                      "formulation's correction for the velocity difference)."),
     }),
     "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, "
                               "as a pair potential; docs/theory.md, \"No penetration\"). Used only in cases "

@@ -341,10 +341,12 @@ def pair_pass(start, b, w, f):
 
 
 @_jit
-def morris(start, b, rab, r, grad, mass, rho, vel, nu, eta2):
-    """The laminar viscous acceleration of parsph.core.viscosity.morris_acceleration."""
+def morris(start, b, rab, r, grad, mass, rho, vel, nu, eta2, scale):
+    """The laminar viscous acceleration of parsph.core.viscosity.morris_acceleration
+    (scale: (n_total,) pair factors (s_a + s_b)/2, or empty for none)."""
     n, d = len(start) - 1, vel.shape[1]
     out = np.zeros((n, d))
+    scaled = len(scale) > 0
     for a in range(n):
         for q in range(start[a], start[a + 1]):
             j = b[q]
@@ -354,6 +356,8 @@ def morris(start, b, rab, r, grad, mass, rho, vel, nu, eta2):
             for k in range(d):
                 rdotg += rab[q, k] * grad[q, k]
             coef = mass[j] * nu * (rho[a] + rho[j]) / (rho[a] * rho[j]) * rdotg / (r[q] * r[q] + eta2)
+            if scaled:
+                coef *= 0.5 * (scale[a] + scale[j])
             for k in range(d):
                 out[a, k] += coef * (vel[a, k] - vel[j, k])
     return out

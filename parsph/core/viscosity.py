@@ -5,16 +5,24 @@ Laminar:
 
     a_i += sum_j m_j nu (rho_i + rho_j) / (rho_i rho_j) (r_ij . grad_i W_ij) / (r_ij^2 + eta^2) v_ij
 
-with v_ij = v_i - v_j and eta = 0.1 h, which keeps the quotient finite as r_ij -> 0. The
-pair terms are antisymmetric, so linear momentum is conserved; the term dissipates kinetic
-energy. It is computed only when a case sets [physics] viscosity > 0. Walls enter it with
-the no-slip velocity of Adami, Hu & Adams (2012) (no_slip_wall_velocity).
+with v_ij = v_i - v_j and eta = ETA h (h the support radius), which keeps the quotient
+finite as r_ij -> 0. eta was 0.1 h until the TG error floor was traced to it: it lowers the
+weight of the nearest neighbours by r^2 / (r^2 + eta^2), i.e. the decay rate by 5.5 % at
+every resolution (`python -m parsph.benchmarks.viscous_symbol`; docs/theory.md, "Viscosity").
+With `scale` (s_i = d / (div r)_i, the trace of the operator's second moment) each pair
+carries (s_i + s_j) / 2: the operator is then exact for quadratic fields on any locally
+uniform arrangement (a strained lattice too), not only on an isotropic one. The pair terms
+are antisymmetric, so linear momentum is conserved; the term dissipates kinetic energy.
+It is computed only when a case sets [physics] viscosity > 0. Walls enter it with the
+no-slip velocity of Adami, Hu & Adams (2012) (no_slip_wall_velocity).
 """
 
 import numpy as np
 
 from parsph.core import backend
 from parsph.core.c0 import group_sum
+
+ETA = 0.01      # eta / h by default ([physics] viscosity_eta): only keeps coincident pairs finite
 
 
 def no_slip_wall_velocity(pairs, pk, kind, velocity):
@@ -34,16 +42,30 @@ def no_slip_wall_velocity(pairs, pk, kind, velocity):
     return out
 
 
-def morris_acceleration(pairs, pk, mass, rho, velocity, nu, h):
-    """(n_owned, d) viscous acceleration (m/s^2); velocity must hold valid ghost rows."""
+def morris_acceleration(pairs, pk, mass, rho, velocity, nu, h, scale=None, eta=ETA):
+    """(n_owned, d) viscous acceleration (m/s^2); velocity (and scale, (n_total,) or None)
+    must hold valid ghost rows; eta: eta / h."""
+    eta2 = (eta * h) ** 2
     jit = backend.compiled()
     if jit is not None:
         return jit.morris(pairs.start, pairs.b, pairs.rab, pairs.r, pk.gradW, mass, rho,
-                          np.ascontiguousarray(velocity), float(nu), (0.1 * h) ** 2)
+                          np.ascontiguousarray(velocity), float(nu), eta2,
+                          np.ones(0) if scale is None else np.ascontiguousarray(scale))
     a, b = pairs.a, pairs.b
     rdotg = (pairs.rab * pk.gradW).sum(axis=1)
-    coef = mass[b] * nu * (rho[a] + rho[b]) / (rho[a] * rho[b]) * rdotg / (pairs.r ** 2 + (0.1 * h) ** 2)
+    coef = mass[b] * nu * (rho[a] + rho[b]) / (rho[a] * rho[b]) * rdotg / (pairs.r ** 2 + eta2)
+    if scale is not None:
+        coef = coef * 0.5 * (scale[a] + scale[b])
     return group_sum(pairs, coef[:, None] * (velocity[a] - velocity[b]))
+
+
+def trace_scale(pairs, pk, mass, rho, dim):
+    """s_i = d / (div r)_i (owned, (n_owned,)): the factor that makes the laminar term's
+    second moment have the trace of the continuum's where the arrangement is strained or
+    disordered (1 - 3e-3 on the perfect lattice of Wendland C2, support 3 dx)."""
+    vol = mass[pairs.b] / rho[pairs.b]
+    divr = -group_sum(pairs, vol * (pairs.rab * pk.gradW).sum(axis=1))
+    return dim / divr
 
 
 def monaghan_acceleration(pairs, pk, mass, rho, velocity, alpha, c, h):

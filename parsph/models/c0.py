@@ -2,10 +2,10 @@
 closure for the pressures, and the forces f1 + f2 + f3 (docs/theory.md)."""
 import numpy as np
 
-from parsph.core import boundary, c0, shifting
+from parsph.core import boundary, c0, shifting, transport
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs, within
-from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, no_slip_wall_velocity
+from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, no_slip_wall_velocity, trace_scale
 from parsph.parallel import allmax, allmin, allsum
 from parsph.particles import KIND_FLUID
 from parsph.profiling import phase
@@ -108,6 +108,35 @@ class Shifting:
         return shifting.displacement(self.grad_c, self.A, self.H, speed, dt, self.cap)
 
 
+class Transport:
+    """Transport-velocity state of the last evaluation (parsph.core.transport): the
+    background acceleration a_b (n_owned, d) that the integrator's next drift adds as
+    dv = dt/2 a_b, and the time step it was last used with (for the stress term, which
+    needs dv at the evaluation). Present on a model only when the case asks for it."""
+
+    def __init__(self, case):
+        self.pb = case.transport * case.rho0 * case.c ** 2       # Pa
+        self.stress = case.transport_stress
+        self.a_b = None
+        self.dt = 0.0          # s: set by the integrator before each drift
+
+    def update(self, pairs, pk, p, halo, fluid):
+        """a_b at the owned particles (0 on walls); with the stress term, its acceleration
+        (n_owned, d) from dv = dt/2 a_b (ghost rows of dv filled here), else None."""
+        n = p.n_owned
+        self.a_b = transport.background_acceleration(pairs, pk, p.mass, p.density, self.pb)
+        self.a_b[~fluid] = 0.0
+        if not self.stress:
+            return None
+        dv = halo.extend(0.5 * self.dt * self.a_b)
+        return transport.stress_acceleration(pairs, pk, p.mass, p.density, p.velocity, dv)[:n]
+
+    def drift_velocity(self, dt):
+        """(n_owned, d) dv = dt/2 a_b added to v in the drift (m/s)."""
+        self.dt = dt
+        return 0.5 * dt * self.a_b
+
+
 class C0Model:
     """C0 model on owned + ghost particles; ghosts one support radius deep."""
 
@@ -126,6 +155,9 @@ class C0Model:
         self.alpha = case.artificial_viscosity
         self.closure = self._make_closure(case, comm)
         self.shifting = Shifting(case, self.kernel) if case.shifting > 0 else None
+        self.transport = Transport(case) if case.transport > 0 else None
+        self.viscosity_form, self.viscosity_eta = case.viscosity_form, case.viscosity_eta
+        self.filter_targets = case.closure_filter
         self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
         self.free_surface, self.surface_threshold = case.free_surface, case.surface_threshold
         self.surface_width = case.surface_width
@@ -264,6 +296,8 @@ class C0Model:
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
                              np.full(n, 1.0 / self.n_lattice), rescale=n_dirichlet == 0)   # m / rho_lattice
+        if self.filter_targets:
+            V0 = self._filtered_targets(pairs, pk, p, halo, V0, n_dirichlet == 0)
         with phase("closure"):
             passes = self._solve_closure(pairs, pk, p, halo, V0, step,
                                          surface if (n_dirichlet or self.dry_walls) else None, ~fluid)
@@ -290,10 +324,18 @@ class C0Model:
                 v = p.velocity.copy()
                 v[:n] = no_slip_wall_velocity(pairs, pk, p.kind, p.velocity)
                 halo.update(v)
-            p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, v, self.viscosity, self.h)
+            scale = None
+            if self.viscosity_form == "normalised":
+                scale = halo.extend(trace_scale(pairs, pk, p.mass, p.density, self.dim))
+            p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, v, self.viscosity, self.h, scale,
+                                                      self.viscosity_eta)
         if self.alpha > 0:
             p.acceleration[:n] += monaghan_acceleration(pairs, pk, p.mass, p.density, p.velocity,
                                                         self.alpha, self.c, self.h)
+        if self.transport is not None:
+            stress = self.transport.update(pairs, pk, p, halo, fluid)
+            if stress is not None:
+                p.acceleration[:n] += stress
         if self.repulsion is not None:
             p.acceleration[:n] += boundary.repulsion(pairs, p.kind, *self.repulsion)
         if self.has_walls:
@@ -336,6 +378,24 @@ class C0Model:
             # the next pass starts from this one's pressures
             p.pressure[:n] = np.where(surface >= 1.0, 0.0, pw)
         return k
+
+    def _filtered_targets(self, pairs, pk, p, halo, V0, rescale):
+        """Targets that leave the particle-scale part of the volume error to the particles:
+        T = V(0) - S[V(0) - V0], S the Shepard smoothing over the support, so that only the
+        smooth part of V(0) - V0 drives the pressure (docs/theory.md, "Filtered targets")."""
+        n = p.n_owned
+        m, rho = p.mass, p.density
+        V_nat = c0.group_sum(pairs, m[pairs.b] ** 2 * pk.W / rho[pairs.b] ** 2)      # V(p = 0)
+        err = halo.extend(V_nat - V0)
+        w = m[pairs.b] / rho[pairs.b] * pk.W
+        smooth = c0.group_sum(pairs, w * err[pairs.b]) / c0.group_sum(pairs, w)
+        for _ in range(self.filter_targets - 1):
+            err = halo.extend(smooth)
+            smooth = c0.group_sum(pairs, w * err[pairs.b]) / c0.group_sum(pairs, w)
+        T = V_nat - smooth
+        if rescale:
+            T *= allsum(self.comm, m[:n] / rho[:n]) / allsum(self.comm, T)
+        return T
 
     def close(self):
         """Free the closure's PETSc objects (collective)."""

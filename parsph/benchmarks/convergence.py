@@ -1,0 +1,180 @@
+"""Does the error fall when a user pays for resolution? The candidate formulations of issue 17
+side by side on one case over a list of resolutions, each run through parsph.study (same
+machine, one after another, one rank): PySPH's L1 of the speed, the velocity and pressure
+L2, the kinetic energy against the exact one (two-sided: > 1 keeps too much, < 1 loses),
+the energy drift, the linear-momentum error, wall time.
+
+    python -m parsph.benchmarks.convergence [--case taylor_green_re100] [--resolutions 25 50 100]
+        [--candidates shipped,before,...] [--t-end 2] [--csv FILE] [--png FILE] [--markdown FILE]
+        [--replot CSV]
+
+Each candidate is a set of study knobs applied to the case as shipped (CANDIDATES below);
+`--only-at N=cand1,cand2` restricts resolution N to some candidates (the finest runs cost
+minutes each). --markdown writes the table between the GENERATED markers of that file.
+"""
+import argparse
+import csv
+import datetime
+import pathlib
+import re
+import tomllib
+
+import numpy as np
+
+# the shipped taylor_green_re100 is: support 4 dx, shifting A = 2, disorder 0.01 dx, normalised
+# viscosity with eta = 0.01 h; each candidate states what it changes and so what it measures
+CANDIDATES = {
+    "before": ("the best configuration before issue 17 (docs/performance.md): support 3 dx, shifting A = 2, "
+               "plain Morris with eta = 0.1 h, no disorder, CFL 1",
+               {"support": 3.0, "viscosity_eta": 0.1, "viscosity_form": "morris", "disorder": 0.0, "cfl": 1.0}),
+    "eta": ("before, with eta = 0.01 h", {"support": 3.0, "viscosity_form": "morris", "disorder": 0.0, "cfl": 1.0}),
+    "normalised": ("eta, with the normalised laminar term", {"support": 3.0, "disorder": 0.0, "cfl": 1.0}),
+    "support4": ("normalised, with support 4 dx", {"disorder": 0.0, "cfl": 1.0}),
+    "shipped": ("the case as shipped, at CFL 1 (support 4 dx, shifting A = 2, disorder 0.01 dx)", {"cfl": 1.0}),
+    "shipped_cfl05": ("the case as shipped, at CFL 0.5 (the balanced preset)", {"cfl": 0.5}),
+    "c4": ("shipped, with Wendland C4", {"kernel": "wendland_c4", "cfl": 1.0}),
+    "tensile": ("shipped, with delta+-SPH's anti-pairing term R = 0.2", {"tensile": 0.2, "cfl": 1.0}),
+    "filter": ("shipped, with filtered targets (2 Shepard passes)", {"filter": 2, "cfl": 1.0}),
+    "transport": ("transport velocity p_b = rho0 c^2 with its stress term instead of shifting, CFL 0.5",
+                  {"shifting": 0.0, "transport": 1.0, "cfl": 0.5}),
+    "transport_nostress": ("transport without the stress term, CFL 0.5",
+                           {"shifting": 0.0, "transport": 1.0, "transport_stress": False, "cfl": 0.5}),
+    "none": ("no regularisation (support 4 dx, normalised viscosity), CFL 0.5", {"shifting": 0.0, "cfl": 0.5}),
+}
+
+COLUMNS = ("speed_L1", "velocity_L2", "pressure_L2", "ke_ratio", "energy_drift", "momentum_error", "wall_s")
+
+
+def run(case, resolutions, candidates, t_end, only_at):
+    from parsph.case import find_case
+    from parsph.study import outcome, run_point
+    path = find_case(case)
+    base = tomllib.loads(pathlib.Path(path).read_text())
+    name = pathlib.Path(path).stem
+    rows = []
+    for n in resolutions:
+        for cand in candidates:
+            if n in only_at and cand not in only_at[n]:
+                continue
+            knobs = dict(CANDIDATES[cand][1], resolution=n)
+            row = run_point(base, name, knobs, 1, t_end, None)
+            row["outcome"] = outcome(row)
+            row["candidate"] = cand
+            rows.append(row)
+            print({k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in row.items()
+                   if k in ("candidate", "resolution", "outcome", *COLUMNS)}, flush=True)
+    return rows
+
+
+def orders(rows, cand, key="speed_L1"):
+    """Observed orders log2(e(n)/e(2n))-style between successive resolutions of a candidate."""
+    pts = sorted((r["resolution"], r[key]) for r in rows if r["candidate"] == cand and isinstance(r.get(key), float))
+    return [np.log(e0 / e1) / np.log(n1 / n0) for (n0, e0), (n1, e1) in zip(pts, pts[1:])]
+
+
+def table(rows, candidates, resolutions):
+    head = ["candidate", "what it is"] + [f"L1 {n}²" for n in resolutions] + ["orders"] + \
+        [f"E_k/E_k,exact {n}²" for n in resolutions] + ["pressure L2 (finest)", "momentum error (max)", "wall [s] (finest)"]
+    out = []
+    for cand in candidates:
+        sel = {r["resolution"]: r for r in rows if r["candidate"] == cand}
+        if not sel:
+            continue
+        finest = sel[max(sel)]
+
+        def cell(n, k, fmt):
+            r = sel.get(n)
+            if r is None:
+                return "–"
+            return fmt.format(r[k]) if isinstance(r.get(k), float) else r.get("outcome", "?")
+        out.append([cand, CANDIDATES[cand][0]] + [cell(n, "speed_L1", "{:.4f}") for n in resolutions]
+                   + [", ".join(f"{o:+.2f}" for o in orders(rows, cand)) or "–"]
+                   + [cell(n, "ke_ratio", "{:.3f}") for n in resolutions]
+                   + [f"{finest['pressure_L2']:.3g}" if isinstance(finest.get("pressure_L2"), float) else "–",
+                      f"{max(r.get('momentum_error', 0.0) for r in sel.values() if isinstance(r.get('momentum_error'), float)):.1e}"
+                      if any(isinstance(r.get("momentum_error"), float) for r in sel.values()) else "–",
+                      f"{finest['wall_s']:.0f}"])
+    from parsph.benchmarks.performance import table as md
+    return md(head, out)
+
+
+def figure(rows, candidates, png, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for cand in candidates:
+        pts = sorted((r["resolution"], r.get("speed_L1"), r.get("ke_ratio")) for r in rows if r["candidate"] == cand
+                     and isinstance(r.get("speed_L1"), float))
+        if not pts:
+            continue
+        n, e, k = zip(*pts)
+        style = "o-" if cand in ("shipped", "before") else ".--"
+        ax[0].plot(n, e, style, label=cand)
+        ax[1].plot(n, k, style, label=cand)
+    ref = [r for r in rows if r["candidate"] == "PySPH EDAC" and isinstance(r.get("speed_L1"), float)]
+    if ref:
+        ax[0].plot([r["resolution"] for r in ref], [r["speed_L1"] for r in ref], "k^-", label="PySPH EDAC")
+    for a in ax:
+        a.set_xscale("log")
+        a.set_xlabel("particles per side")
+    ax[0].set_yscale("log")
+    ax[0].set_ylabel("PySPH's L1 of |v| at t_end")
+    ax[1].axhline(1.0, c="0.5", lw=0.8)
+    ax[1].set_ylabel("E_k / E_k,exact at t_end")
+    ax[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def write_markdown(path, text, command):
+    doc = pathlib.Path(path).read_text()
+    begin, end = "<!-- BEGIN CONVERGENCE -->", "<!-- END CONVERGENCE -->"
+    block = f"{begin}\n\nGenerated by `{command}` on {datetime.date.today()}.\n\n{text}\n\n{end}"
+    doc = re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda _: block, doc, flags=re.S)
+    pathlib.Path(path).write_text(doc)
+
+
+def main(argv=None):
+    import sys
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--case", default="taylor_green_re100")
+    ap.add_argument("--resolutions", type=int, nargs="+", default=[25, 50, 100])
+    ap.add_argument("--candidates", default=",".join(CANDIDATES))
+    ap.add_argument("--only-at", action="append", default=[], metavar="N=cand1,cand2")
+    ap.add_argument("--t-end", type=float, default=2.0)
+    ap.add_argument("--csv", default=None)
+    ap.add_argument("--png", default=None)
+    ap.add_argument("--markdown", default=None)
+    ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: table and figure from an earlier --csv")
+    args = ap.parse_args(argv)
+    cands = args.candidates.split(",")
+    bad = [c for c in cands if c not in CANDIDATES]
+    if bad:
+        raise SystemExit(f"unknown candidate(s) {', '.join(bad)}: allowed {', '.join(CANDIDATES)}")
+    if args.replot:
+        from parsph.study import parse_value
+        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot))]
+        for r in rows:
+            for k in COLUMNS:
+                if k in r:
+                    r[k] = float(r[k])
+    else:
+        only = {int(k): v.split(",") for k, _, v in (s.partition("=") for s in args.only_at)}
+        rows = run(args.case, args.resolutions, cands, args.t_end, only)
+        if args.csv:
+            from parsph.benchmarks.performance import write_csv
+            write_csv(args.csv, rows)
+    text = table(rows, cands, args.resolutions)
+    print(text)
+    if args.png:
+        figure(rows, cands, args.png, f"{args.case} to t = {args.t_end:g}: error and decay against resolution")
+    if args.markdown:
+        write_markdown(args.markdown, text, "python -m parsph.benchmarks.convergence " + " ".join(argv or sys.argv[1:]))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
