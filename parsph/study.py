@@ -169,8 +169,9 @@ def errors_of(case_file, out):
     # relative to E_k(0), or, for a flow starting at rest (a dam break), to the largest E_k
     scale = K[0] if K[0] > 0 else max(max(K), 1e-300)
     res["energy_drift"] = max(abs(float(r["total"]) - E0) for r in rows) / scale
-    # linear momentum against the fluid's mass times its largest initial speed
-    P = max(np.sqrt(sum(float(r[k]) ** 2 for k in ("px", "py", "pz") if k in r)) for r in rows)
+    # the change of linear momentum against the fluid's mass times its rms initial speed
+    axes = [k for k in ("px", "py", "pz") if k in rows[0]]
+    P = max(np.sqrt(sum((float(r[k]) - float(rows[0][k])) ** 2 for k in axes)) for r in rows)
     res["momentum_error"] = float(P / max(m.sum() * np.sqrt(2 * K[0] / m.sum()) if K[0] > 0 else 1.0, 1e-300))
     return res
 
@@ -220,6 +221,8 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
         so = proc.stdout
         m = re.search(r"done: (\d+) steps .* (\d+) particles on .* ([0-9.e+]+) particle-steps/s", so)
         row.update(steps=int(m.group(1)), N=int(m.group(2)), particle_steps_per_s=float(m.group(3)))
+        m = re.search(r"rank\(s\), ([0-9.]+)s wall", so)
+        row["loop_s"] = float(m.group(1)) if m else float("nan")     # the time loop, without start-up
         m = re.search(r"peak memory (\d+) MB", so)
         row["peak_mb"] = float(m.group(1)) if m else float("nan")
         m = re.search(r"closure: ([0-9.]+) Newton, ([0-9.]+) KSP", so)

@@ -1,33 +1,32 @@
 """parsph side by side with PySPH on PySPH's Taylor-Green example (Re = 100, U = 1, L = 1,
-c = 10 U, periodic unit square, to t = 2), same particle count, same final time, same
-session: wall time and the L1 velocity error each reaches.
+c = 10 U, periodic unit square, to t = 2): the same particle count, final time and error
+measure, in one invocation on this machine, every run on one core, one after another.
 
-    python -m parsph.benchmarks.pysph_compare --pysph /path/to/venv/bin/pysph [--nx 100]
-           [--variants "c=10,cfl=0.25,shift=2;c=10,cfl=0.5,shift=2"] [--csv FILE]
+    python -m parsph.benchmarks.pysph_compare --pysph /path/to/venv/bin/pysph [--nx 25 50 100]
+           [--schemes edac,sisph] [--variants shipped,shipped_cfl05] [--csv FILE] [--png FILE]
+           [--markdown FILE]
 
 PySPH is not a dependency of parsph: install it in a separate environment
-(`python3 -m venv /tmp/pysph && /tmp/pysph/bin/pip install pysph`). Its run is
-`pysph run taylor_green --nx NX --scheme edac` (its default time step, 0.25 h / (c + U)
-with h = dx; quintic spline); its wall time is its own "Run took" (without the
-first-use compilation of its kernels); its error is the one its post-processing writes to
-results.npz: L1 = mean |(|v| - |v_exact|)| / mean |v_exact|. parsph's error is the same
-formula on its last output step (parsph.validate.exact gives the decaying exact field).
-The two runs go one after the other, each on one core.
+(`python3 -m venv pysph-env && pysph-env/bin/pip install pysph==1.0b2 matplotlib`). Its runs
+are `pysph run taylor_green --nx NX --scheme S --tf 2` (its default time step: EDAC
+0.25 h / (c + U), SISPH 0.25 h / U, h = dx; quintic spline); its time is its own "Run took"
+(the time stepping, without the first-use compilation of its kernels) and its error the L1
+its post-processing writes to results.npz: mean | |v| - |v_exact| | / mean |v_exact|.
+parsph's runs are cases/taylor_green_re100.toml at spacing 1/NX through parsph.study with
+the knobs of parsph.benchmarks.convergence's CANDIDATES (`--variants`); its time is the time
+loop's ("done: ... s wall", without the ~2 s start-up), its error the same formula
+(parsph.study.errors_of, speed_L1). The last output step of each is what is compared.
 """
 import argparse
-import glob
+import datetime
 import os
 import pathlib
 import re
 import subprocess
-import sys
 import tempfile
 import time
 
-import h5py
 import numpy as np
-
-from parsph.benchmarks.performance import ROOT, table, write_csv
 
 
 def speed_l1(x, v, t, nu):
@@ -39,85 +38,117 @@ def speed_l1(x, v, t, nu):
     return float(np.mean(np.abs(s - se)) / np.mean(se))
 
 
-def run_parsph(nx, t_end, c, cfl, shift, ranks=1):
-    text = (ROOT / "cases" / "taylor_green_re100.toml").read_text()
-    text = re.sub(r"(?m)^spacing = .*$", f"spacing = {1.0 / nx!r}", text)
-    text = re.sub(r"(?m)^c = .*$", f"c = {c!r}", text)
-    text = re.sub(r"(?m)^\[time\]$", f"[time]\ncfl = {cfl!r}", text)
-    text = re.sub(r"(?m)^t_end = .*$", f"t_end = {t_end!r}", text)
-    if shift:
-        text += f"\n[shifting]\ncoefficient = {shift!r}\n"
-    with tempfile.TemporaryDirectory(prefix="parsph-vs-pysph-") as tmp:
-        case = pathlib.Path(tmp) / "tg.toml"
-        case.write_text(text)
-        out = pathlib.Path(tmp) / "out"
-        cmd = [sys.executable, "-m", "parsph", str(case), "--out", str(out), "--output-every", "1000000",
-               "--progress-every", "1000"]
-        if ranks > 1:
-            cmd = ["mpirun", "-n", str(ranks)] + cmd
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        wall = time.perf_counter() - t0
-        if proc.returncode != 0:
-            return {"code": "parsph", "error": (proc.stdout + proc.stderr).strip().splitlines()[-1], "wall_s": wall}
-        last = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if not f.endswith("topology.h5"))[-1]
-        with h5py.File(last) as f:
-            t = float(f.attrs["time"]) if "time" in f.attrs else t_end
-            x, v = f["position"][:, :2], f["velocity"][:, :2]     # written with 3 components
-        steps = int(re.search(r"done: (\d+) steps", proc.stdout).group(1))
-        dt = t_end / steps
-        return {"code": "parsph", "scheme": f"C0, shifting A={shift:g}" if shift else "C0", "N": len(x),
-                "c": c, "dt": dt, "steps": steps, "t": t, "wall_s": wall, "L1": speed_l1(x, v, t, 0.01),
-                "particle_steps_per_s": len(x) * steps / wall}
-
-
-def run_pysph(pysph, nx, scheme="edac"):
+def run_pysph(pysph, nx, scheme="edac", t_end=2.0):
+    """One PySPH run: a dict with code, scheme, N, dt, steps, wall_s, speed_L1."""
     with tempfile.TemporaryDirectory(prefix="pysph-tg-") as tmp:
-        cmd = [pysph, "run", "taylor_green", "--nx", str(nx), "--scheme", scheme, "-d", tmp, "--pfreq", "100000"]
+        cmd = [pysph, "run", "taylor_green", "--nx", str(nx), "--scheme", scheme, "--tf", str(t_end),
+               "-d", tmp, "--pfreq", "100000"]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
         wall = time.perf_counter() - t0
         res = os.path.join(tmp, "results.npz")
+        row = {"code": "PySPH", "scheme": scheme.upper(), "resolution": nx}
         if not os.path.exists(res):
-            return {"code": "PySPH", "error": (proc.stdout + proc.stderr).strip().splitlines()[-1], "wall_s": wall}
+            return row | {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1], "wall_s": wall}
         d = np.load(res)
         log = pathlib.Path(tmp) / "taylor_green.log"
         took = re.search(r"Run took: ([0-9.]+)", log.read_text() if log.exists() else proc.stdout)
-        if took:
-            wall = float(took.group(1))     # the time stepping alone, without the kernels' compilation
         m = re.search(r"nfluid = (\d+), dt = ([0-9.e-]+)", proc.stdout)
         N, dt = int(m.group(1)), float(m.group(2))
-        steps = int(round(2.0 / dt))
-        return {"code": "PySPH", "scheme": scheme.upper(), "N": N, "c": 10.0, "dt": dt, "steps": steps,
-                "t": float(d["t"][-1]), "wall_s": wall, "L1": float(d["l1"][-1]),
-                "particle_steps_per_s": N * steps / wall}
+        return row | {"N": N, "dt": dt, "steps": int(round(t_end / dt)), "t": float(d["t"][-1]),
+                      "wall_s": float(took.group(1)) if took else wall, "speed_L1": float(d["l1"][-1]),
+                      "ke_ratio": float(d["ke"][-1] / d["ke_ex"][-1])}
+
+
+def run_parsph(nx, variant, t_end=2.0):
+    import tomllib
+    from parsph.benchmarks.convergence import CANDIDATES
+    from parsph.case import find_case
+    from parsph.study import run_point
+    base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
+    r = run_point(base, "taylor_green_re100", dict(CANDIDATES[variant][1], resolution=nx), 1, t_end, None)
+    row = {"code": "parsph", "scheme": variant, "resolution": nx}
+    if r.get("status"):
+        return row | {"error": r.get("failure", "?"), "wall_s": r["wall_s"]}
+    return row | {"N": r["N"], "dt": t_end / r["steps"], "steps": r["steps"], "t": r["t"], "wall_s": r["loop_s"],
+                  "speed_L1": r["speed_L1"], "ke_ratio": r["ke_ratio"], "pressure_L2": r["pressure_L2"]}
+
+
+def markdown(rows):
+    from parsph.benchmarks.performance import table
+    return table(["code", "scheme", "n", "N", "dt [s]", "steps", "wall [s]", "L1 |v| error", "E_k/E_k,exact"],
+                 [[r["code"], r["scheme"], f"{r['resolution']}²", r.get("N", ""),
+                   f"{r['dt']:.3g}" if "dt" in r else "", r.get("steps", ""), f"{r['wall_s']:.1f}",
+                   f"{r['speed_L1']:.4f}" if "speed_L1" in r else r.get("error", "")[:80],
+                   f"{r['ke_ratio']:.3f}" if "ke_ratio" in r else ""] for r in rows])
+
+
+def figure(rows, png):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for key in sorted({(r["code"], r["scheme"]) for r in rows}):
+        sel = sorted((r for r in rows if (r["code"], r["scheme"]) == key and "speed_L1" in r),
+                     key=lambda r: r["resolution"])
+        if not sel:
+            continue
+        style = "k^-" if key[0] == "PySPH" and key[1] == "EDAC" else ("ks--" if key[0] == "PySPH" else "o-")
+        lab = f"{key[0]} {key[1]}"
+        ax[0].plot([r["resolution"] for r in sel], [r["speed_L1"] for r in sel], style, label=lab)
+        ax[1].plot([r["wall_s"] for r in sel], [r["speed_L1"] for r in sel], style, label=lab)
+        for r in sel:
+            ax[1].annotate(f"{r['resolution']}²", (r["wall_s"], r["speed_L1"]), fontsize=6)
+    ax[0].set_xscale("log")
+    ax[0].set_xlabel("particles per side")
+    ax[1].set_xscale("log")
+    ax[1].set_xlabel("wall time of the time loop, one core [s]")
+    for a in ax:
+        a.set_yscale("log")
+        a.set_ylabel("L1 of |v| at t = 2 (PySPH's measure)")
+        a.legend(fontsize=7)
+    fig.suptitle("Taylor-Green, Re = 100, to t = 2: parsph and PySPH 1.0b2 in one session", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
 
 
 def main(argv=None):
+    import sys
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pysph", default=None, help="the pysph command of a PySPH install (skip PySPH without)")
-    ap.add_argument("--nx", type=int, default=100)
+    ap.add_argument("--nx", type=int, nargs="+", default=[25, 50, 100])
+    ap.add_argument("--schemes", default="edac,sisph")
     ap.add_argument("--t-end", type=float, default=2.0)
-    ap.add_argument("--variants", default="c=10,cfl=0.25,shift=2",
-                    help="parsph runs: ';'-separated lists of c=..,cfl=..,shift=..")
+    ap.add_argument("--variants", default="shipped,shipped_cfl05",
+                    help="parsph runs: names of parsph.benchmarks.convergence.CANDIDATES")
     ap.add_argument("--csv", default=None)
+    ap.add_argument("--png", default=None)
+    ap.add_argument("--markdown", default=None, help="write the table between the PYSPH markers of this file")
     args = ap.parse_args(argv)
     rows = []
-    if args.pysph:
-        rows.append(run_pysph(args.pysph, args.nx))
-        print(rows[-1], flush=True)
-    for spec in args.variants.split(";"):
-        kv = dict(item.split("=") for item in spec.split(","))
-        rows.append(run_parsph(args.nx, args.t_end, float(kv.get("c", 10)), float(kv.get("cfl", 0.25)),
-                               float(kv.get("shift", 0))))
-        print(rows[-1], flush=True)
-    print(table(["code", "scheme", "N", "c", "dt", "steps", "t", "wall [s]", "particle-steps/s", "L1 |v| error"],
-                [[r["code"], r.get("scheme", ""), r.get("N", ""), r.get("c", ""), f"{r['dt']:.3g}" if "dt" in r else "",
-                  r.get("steps", ""), r.get("t", ""), f"{r['wall_s']:.0f}",
-                  f"{r['particle_steps_per_s']:.3g}" if "particle_steps_per_s" in r else "",
-                  f"{r['L1']:.4f}" if "L1" in r else r.get("error", "")] for r in rows]))
+    for nx in args.nx:
+        if args.pysph:
+            for scheme in args.schemes.split(","):
+                rows.append(run_pysph(args.pysph, nx, scheme, args.t_end))
+                print(rows[-1], flush=True)
+        for variant in args.variants.split(","):
+            rows.append(run_parsph(nx, variant, args.t_end))
+            print(rows[-1], flush=True)
+    text = markdown(rows)
+    print(text)
     if args.csv:
+        from parsph.benchmarks.performance import write_csv
         write_csv(args.csv, rows)
+    if args.png:
+        figure(rows, args.png)
+    if args.markdown:
+        doc = pathlib.Path(args.markdown).read_text()
+        begin, end = "<!-- BEGIN PYSPH -->", "<!-- END PYSPH -->"
+        cmd = "python -m parsph.benchmarks.pysph_compare " + " ".join(argv or sys.argv[1:])
+        block = f"{begin}\n\nGenerated by `{cmd}` on {datetime.date.today()}.\n\n{text}\n\n{end}"
+        pathlib.Path(args.markdown).write_text(re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda _: block,
+                                                      doc, flags=re.S))
     return rows
 
 
