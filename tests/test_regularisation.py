@@ -103,3 +103,32 @@ def test_transport_background_is_the_gauge_force_and_vanishes_on_a_lattice():
     dv = 1e-3 * np.random.default_rng(3).standard_normal((n, 2))
     st = transport.stress_acceleration(pairs, pk, mass, rho, vel, dv)
     assert np.abs((mass[:, None] * st).sum(0)).max() < 1e-12 * np.abs(mass[:, None] * st).sum()
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("variant", ["shipped", "transport", "filter"])
+def test_regularised_runs_equal_on_1_2_3_ranks(tmp_path, variant):
+    """taylor_green_re100 as shipped (shifting, normalised viscosity, disorder), with the
+    transport velocity instead of shifting, and with filtered targets: 30 steps at 16^2 give
+    the same state on 1, 2 and 3 ranks (to the solver's tolerance)."""
+    from conftest import ROOT, last_state, parsph
+    text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
+    if variant == "transport":
+        text = text.replace("[shifting]", "[transport]\nbackground = 1.0\n\n[unused_shifting]").replace(
+            "[unused_shifting]\ncoefficient", "# coefficient")
+    if variant == "filter":
+        text += "\n[closure]\nfilter = 2\n"
+    case = tmp_path / f"{variant}.toml"
+    case.write_text(text)
+    states = {}
+    for n in (1, 2, 3):
+        out = tmp_path / f"r{n}"
+        r = parsph(n, [str(case), "--steps", "30", "--out", str(out), "--output-every", "30"], timeout=300)
+        assert r.returncode == 0, r.stdout + r.stderr
+        states[n] = last_state(out)
+    for n in (2, 3):
+        a, b = states[1], states[n]
+        dx = (a["position"] - b["position"] + 0.5) % 1.0 - 0.5
+        assert np.abs(dx).max() < 1e-9
+        assert np.abs(a["velocity"] - b["velocity"]).max() < 1e-8
+        assert np.abs(a["pressure"] - b["pressure"]).max() < 1e-7 * np.abs(a["pressure"]).max()

@@ -27,7 +27,7 @@ def _xdmf_files(out, name):
 
 @pytest.mark.mpi
 @pytest.mark.parametrize("ranks", [1, 2])
-@pytest.mark.parametrize("case", ["taylor_green", "dam_break_2d"])
+@pytest.mark.parametrize("case", ["taylor_green", "dam_break_2d", "transport"])
 def test_restart_is_bitwise_identical(tmp_path, ranks, case):
     """Run A: 30 steps, writing a checkpoint at step 15 as it goes. Run B: 15 steps with
     that checkpoint, then --restart to step 30. The final HDF5 datasets are equal byte for
@@ -40,6 +40,10 @@ def test_restart_is_bitwise_identical(tmp_path, ranks, case):
         text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
         (tmp_path / "db.toml").write_text(text)
         case = str(tmp_path / "db.toml")
+    if case == "transport":        # the transport velocity's carried a_b, viscous with its stress term
+        text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("[shifting]\ncoefficient = 2.0", "")
+        (tmp_path / "tvf.toml").write_text(text + "\n[transport]\nbackground = 1.0\n")
+        case = str(tmp_path / "tvf.toml")
     a, b = tmp_path / "a", tmp_path / "b"
     r = parsph(ranks, [case, "--steps", "30", "--checkpoint-every", "15", "--out", str(a)] + extra, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -40,6 +40,8 @@ def speed_l1(x, v, t, nu):
 
 def run_pysph(pysph, nx, scheme="edac", t_end=2.0):
     """One PySPH run: a dict with code, scheme, N, dt, steps, wall_s, speed_L1."""
+    import shutil
+    pysph = os.path.abspath(shutil.which(pysph) or pysph)      # it runs in a temporary directory
     with tempfile.TemporaryDirectory(prefix="pysph-tg-") as tmp:
         cmd = [pysph, "run", "taylor_green", "--nx", str(nx), "--scheme", scheme, "--tf", str(t_end),
                "-d", tmp, "--pfreq", "100000"]
