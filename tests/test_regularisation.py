@@ -21,6 +21,15 @@ def lattice(n, aspect=1.0, jitter=0.0, seed=0):
     return x, dx
 
 
+def sums_on(x, dx, support):
+    """(pairs, kernel values, mass, kernel density) of the isolated set x, support in dx."""
+    h = support * dx
+    pairs = find_pairs(x, len(x), h)
+    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 2)
+    mass = np.full(len(x), dx * dx)
+    return pairs, pk, mass, c0.density(pairs, pk, mass), h
+
+
 def interior(x, margin):
     """Points further than `margin` from the set's bounding box (no truncated support)."""
     lo, hi = x.min(0), x.max(0)
@@ -45,12 +54,8 @@ def test_normalised_viscosity_keeps_the_laplacian_of_isotropic_quadratics(aspect
     # normalised one stays within 1 %; on a jittered set both scatter pointwise (by ~ the
     # jitter) but the normalised mean stays within 1 %
     x, dx = lattice(40, aspect, jitter)
-    h = 4 * dx
     n = len(x)
-    pairs = find_pairs(x, n, h)
-    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 2)
-    mass = np.full(n, dx * dx)
-    rho = c0.density(pairs, pk, mass)
+    pairs, pk, mass, rho, h = sums_on(x, dx, 4)
     v = np.stack([(x ** 2).sum(1), np.zeros(n)], axis=1)
     nu = 1.0
     inner = interior(x, 1.1 * h)
@@ -64,12 +69,8 @@ def test_normalised_viscosity_keeps_the_laplacian_of_isotropic_quadratics(aspect
 
 def test_normalised_viscosity_conserves_momentum_and_dissipates():
     x, dx = lattice(24, 1.0, 0.3, seed=3)
-    h = 3 * dx
     n = len(x)
-    pairs = find_pairs(x, n, h)
-    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 2)
-    mass = np.full(n, dx * dx)
-    rho = c0.density(pairs, pk, mass)
+    pairs, pk, mass, rho, h = sums_on(x, dx, 3)
     v = np.random.default_rng(1).standard_normal((n, 2))
     s = viscosity.trace_scale(pairs, pk, mass, rho, 2)
     a = viscosity.morris_acceleration(pairs, pk, mass, rho, v, 0.01, h, scale=s)
@@ -79,19 +80,13 @@ def test_normalised_viscosity_conserves_momentum_and_dissipates():
 
 def test_transport_background_is_the_gauge_force_and_vanishes_on_a_lattice():
     x, dx = lattice(20)
-    h = 3 * dx
     n = len(x)
-    pairs = find_pairs(x, n, h)
-    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 2)
-    mass = np.full(n, dx * dx)
-    rho = c0.density(pairs, pk, mass)
+    pairs, pk, mass, rho, h = sums_on(x, dx, 3)
     inner = interior(x, 1.1 * h)
     assert np.abs(transport.background_acceleration(pairs, pk, mass, rho, 100.0)[inner]).max() < 1e-9
     # on a jittered set, a_b is exactly the model's force f3 at the uniform pressure p_b
     x, dx = lattice(20, jitter=0.2)
-    pairs = find_pairs(x, n, h)
-    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 2)
-    rho = c0.density(pairs, pk, mass)
+    pairs, pk, mass, rho, h = sums_on(x, dx, 3)
     pb = 100.0
     zero = np.zeros(n)
     f = c0.forces(pairs, pk, mass, rho, zero, np.log(rho / mass), np.full(n, pb), 10.0)
