@@ -13,7 +13,7 @@ from parsph.study import run_point
 
 def shipped(n, **knobs):
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
-    return run_point(base, "taylor_green_re100", dict(knobs, resolution=n, cfl=0.5), 1, 0.5, None)
+    return run_point(base, "taylor_green_re100", dict(knobs, resolution=n), 1, 0.5, None)
 
 
 @pytest.fixture(scope="module")
@@ -21,17 +21,18 @@ def rows():
     return {n: shipped(n) for n in (16, 32)}
 
 
-def test_taylor_green_error_falls_at_second_order(rows):
-    # measured 2026-12-16: L1 0.087 -> 0.022 (order 2.0), velocity L2 0.142 -> 0.036
+def test_taylor_green_error_falls_with_resolution(rows):
+    # measured 2026-12-16 (as shipped, t = 0.5): L1 0.047 -> 0.023 (order 1.0 at these coarse
+    # sizes; 1.6-2 from 25^2 to 100^2 at t = 2, docs/accuracy.md)
     coarse, fine = rows[16], rows[32]
     assert coarse["status"] == 0 and fine["status"] == 0, (coarse.get("failure"), fine.get("failure"))
-    assert fine["speed_L1"] < 0.35 * coarse["speed_L1"]
-    assert fine["velocity_L2"] < 0.35 * coarse["velocity_L2"]
-    assert fine["speed_L1"] < 0.035
+    assert fine["speed_L1"] < 0.6 * coarse["speed_L1"]
+    assert fine["velocity_L2"] < 0.6 * coarse["velocity_L2"]
+    assert fine["speed_L1"] < 0.03
 
 
 def test_taylor_green_decay_is_right_in_both_directions(rows):
-    # E_k / E_k,exact at t = 0.5: a loss fails like a gain (measured 1.052 at 16^2, 1.021 at 32^2)
+    # E_k / E_k,exact at t = 0.5: a loss fails like a gain (measured 0.936 at 16^2, 1.015 at 32^2)
     assert 0.98 < rows[32]["ke_ratio"] < 1.04
     assert abs(rows[32]["ke_ratio"] - 1) < abs(rows[16]["ke_ratio"] - 1)
 

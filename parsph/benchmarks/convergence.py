@@ -19,30 +19,35 @@ import tomllib
 
 import numpy as np
 
-# the shipped taylor_green_re100 is: support 4 dx, shifting A = 2, disorder 0.01 dx, normalised
-# viscosity with eta = 0.01 h; each candidate states what it changes and so what it measures
+# Every candidate sets its knobs explicitly (so that it does not change with the case file):
+# the regularisation, support, c, disorder and time step; the rest (eta, the laminar term's form,
+# kernel) is the schema default unless set. `fast` is cases/taylor_green_re100.toml as shipped,
+# run with --fidelity fast.
+_C10 = {"c": 10.0, "shifting": 2.0, "cfl": 1.0}
 CANDIDATES = {
     "before": ("the best configuration before issue 17 (docs/performance.md): support 3 dx, shifting A = 2, "
-               "plain Morris with eta = 0.1 h, no disorder, CFL 1",
-               {"support": 3.0, "viscosity_eta": 0.1, "viscosity_form": "morris", "disorder": 0.0, "cfl": 1.0}),
-    "eta": ("before, with eta = 0.01 h", {"support": 3.0, "viscosity_form": "morris", "disorder": 0.0, "cfl": 1.0}),
-    "normalised": ("eta, with the normalised laminar term", {"support": 3.0, "disorder": 0.0, "cfl": 1.0}),
-    "support4": ("normalised, with support 4 dx", {"disorder": 0.0, "cfl": 1.0}),
-    "shipped": ("the case as shipped, at CFL 1 (support 4 dx, shifting A = 2, disorder 0.01 dx)", {"cfl": 1.0}),
-    "shipped_cfl05": ("the case as shipped, at CFL 0.5 (the balanced preset)", {"cfl": 0.5}),
-    "fast": ("shipped at the lowest cost measured to reach it: c = 3.5 (3.5 times the peak speed), support "
-             "3.5 dx, CFL 1, the fast closure (--fidelity fast)",
-             {"c": 3.5, "support": 3.5, "cfl": 1.0, "fidelity": "fast"}),
+               "plain Morris with eta = 0.1 h, no disorder, c = 10, CFL 1",
+               dict(_C10, support=3.0, viscosity_eta=0.1, viscosity_form="morris", disorder=0.0)),
+    "eta": ("before, with eta = 0.01 h", dict(_C10, support=3.0, viscosity_form="morris", disorder=0.0)),
+    "normalised": ("eta, with the normalised laminar term", dict(_C10, support=3.0, disorder=0.0)),
+    "support4": ("normalised, with support 4 dx", dict(_C10, support=4.0, disorder=0.0)),
+    "disorder": ("support4, with a disorder of 0.01 dx", dict(_C10, support=4.0, disorder=0.01)),
+    "disorder_cfl05": ("disorder, at CFL 0.5", dict(_C10, support=4.0, disorder=0.01, cfl=0.5)),
+    "fast": ("the case as shipped (disorder, with c = 3.5, i.e. 3.5 times the peak speed, and support 3.5 dx) "
+             "run with --fidelity fast (the closure to 1e-8)",
+             dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast")),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
                     {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0}),
-    "c4": ("shipped, with Wendland C4", {"kernel": "wendland_c4", "cfl": 1.0}),
-    "tensile": ("shipped, with delta+-SPH's anti-pairing term R = 0.2", {"tensile": 0.2, "cfl": 1.0}),
-    "filter": ("shipped, with filtered targets (2 Shepard passes)", {"filter": 2, "cfl": 1.0}),
-    "transport": ("transport velocity p_b = rho0 c^2 with its stress term instead of shifting, CFL 0.5",
-                  {"shifting": 0.0, "transport": 1.0, "cfl": 0.5}),
-    "transport_nostress": ("transport without the stress term, CFL 0.5",
-                           {"shifting": 0.0, "transport": 1.0, "transport_stress": False, "cfl": 0.5}),
-    "none": ("no regularisation (support 4 dx, normalised viscosity), CFL 0.5", {"shifting": 0.0, "cfl": 0.5}),
+    "c4": ("disorder, with Wendland C4", dict(_C10, support=4.0, disorder=0.01, kernel="wendland_c4")),
+    "tensile": ("disorder, with delta+-SPH's anti-pairing term R = 0.2",
+                dict(_C10, support=4.0, disorder=0.01, tensile=0.2)),
+    "filter": ("disorder, with filtered targets (2 Shepard passes)", dict(_C10, support=4.0, disorder=0.01, filter=2)),
+    "transport": ("disorder, with the transport velocity p_b = rho0 c^2 and its stress term instead of shifting, "
+                  "CFL 0.5", dict(_C10, support=4.0, disorder=0.01, shifting=0.0, transport=1.0, cfl=0.5)),
+    "transport_nostress": ("transport without the stress term",
+                           dict(_C10, support=4.0, disorder=0.01, shifting=0.0, transport=1.0,
+                                transport_stress=False, cfl=0.5)),
+    "none": ("disorder, without regularisation, CFL 0.5", dict(_C10, support=4.0, disorder=0.01, shifting=0.0, cfl=0.5)),
 }
 
 COLUMNS = ("speed_L1", "velocity_L2", "pressure_L2", "ke_ratio", "energy_drift", "momentum_error", "wall_s")
@@ -113,7 +118,7 @@ def figure(rows, candidates, png, title, key="speed_L1"):
         if not pts:
             continue
         n, e, k = zip(*pts)
-        style = "o-" if cand in ("shipped", "before") else ".--"
+        style = "o-" if cand in ("fast", "before") else ".--"
         ax[0].plot(n, e, style, label=cand)
         ax[1].plot(n, k, style, label=cand)
     for a in ax:

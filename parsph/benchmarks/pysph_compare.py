@@ -121,14 +121,23 @@ def main(argv=None):
     ap.add_argument("--nx", type=int, nargs="+", default=[25, 50, 100])
     ap.add_argument("--schemes", default="edac,sisph")
     ap.add_argument("--t-end", type=float, default=2.0)
-    ap.add_argument("--variants", default="shipped,shipped_cfl05",
+    ap.add_argument("--variants", default="fast,disorder",
                     help="parsph runs: names of parsph.benchmarks.convergence.CANDIDATES")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--png", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the PYSPH markers of this file")
+    ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: table and figure from an earlier --csv")
     args = ap.parse_args(argv)
     rows = []
-    for nx in args.nx:
+    if args.replot:
+        import csv
+        from parsph.study import parse_value
+        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot))]
+        for r in rows:
+            for k in ("dt", "wall_s", "speed_L1", "ke_ratio"):
+                if k in r:
+                    r[k] = float(r[k])
+    for nx in [] if args.replot else args.nx:
         if args.pysph:
             for scheme in args.schemes.split(","):
                 rows.append(run_pysph(args.pysph, nx, scheme, args.t_end))
