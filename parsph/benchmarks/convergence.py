@@ -38,6 +38,7 @@ CANDIDATES = {
              dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast")),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
                     {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0}),
+    "regularised_cfl05": ("regularised at CFL 0.5", {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 0.5}),
     "c4": ("disorder, with Wendland C4", dict(_C10, support=4.0, disorder=0.01, kernel="wendland_c4")),
     "tensile": ("disorder, with delta+-SPH's anti-pairing term R = 0.2",
                 dict(_C10, support=4.0, disorder=0.01, tensile=0.2)),
