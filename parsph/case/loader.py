@@ -399,7 +399,10 @@ def load_case(path, fidelity=None):
         for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dv enters the drift); "
                                                            f"the case has \"{tim['integrator']}\""),
                          (sect["model"]["closure"] != "C0", "needs model.closure = \"C0\""),
-                         (shf["coefficient"] > 0, "and shifting.coefficient > 0 both regularise the particles: use one")):
+                         (shf["coefficient"] > 0, "and shifting.coefficient > 0 both regularise the particles: use one"),
+                         (fs["detect"], "is not available with free-surface detection (the background pressure "
+                                        "acts on the truncated kernels at the surface; the formulation is measured "
+                                        "on periodic scenes only)")):
             if bad:
                 raise CaseError(file, "transport.background", f"= {tvf['background']:g} {why}")
     if tim["dt"] is not None and tim["t_end"] < tim["dt"]:

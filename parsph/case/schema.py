@@ -206,7 +206,7 @@ SCHEMA = {
                          "background > 0; docs/theory.md, \"Transport velocity\"): particles drift with v + dv, "
                          "dv = (dt/2) a_b, a_b = -(p_b/m_i) sum_j (V_i^2 + V_j^2) grad_i W_ij the acceleration of a "
                          "background pressure p_b (the closure's gauge force), kept out of the momentum. C0 and "
-                         "leapfrog only; not with [shifting].", keys={
+                         "leapfrog only; not with [shifting] or a free surface.", keys={
         "background": Key("float", 0.0, "p_b / (rho0 c^2); 0 switches it off (nothing is computed); 1 is the "
                           "value of Adami, Hu & Adams.", ge=0.0, le=20.0),
         "stress": Key("bool", True, "Add the divergence of the stress rho v (x) dv to the momentum (the "
