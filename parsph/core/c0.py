@@ -50,6 +50,13 @@ def density(pairs, pk, mass):
     return mass[:pairs.n_owned] * group_sum(pairs, pk.W)
 
 
+def divergence_of_position(pairs, pk, mass, rho):
+    """div r_i = -sum_j (m_j/rho_j) r_ij . grad_i W_ij (owned, (n_owned,)): d in the bulk,
+    about half that on a flat free surface (Lee et al. 2008)."""
+    vol = mass[pairs.b] / rho[pairs.b]
+    return -group_sum(pairs, vol * (pairs.rab * pk.gradW).sum(axis=1))
+
+
 def log_partition(pairs, pk, p, rho, c):
     """log Z_a = log sum_b W_ab exp(p_b / (rho_a c^2)) for owned a, by a stable logsumexp."""
     jit = backend.compiled()

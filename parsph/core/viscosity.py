@@ -20,7 +20,7 @@ no-slip velocity of Adami, Hu & Adams (2012) (no_slip_wall_velocity).
 import numpy as np
 
 from parsph.core import backend
-from parsph.core.c0 import group_sum
+from parsph.core.c0 import divergence_of_position, group_sum
 
 ETA = 0.01      # eta / h by default ([physics] viscosity_eta): only keeps coincident pairs finite
 
@@ -63,9 +63,7 @@ def trace_scale(pairs, pk, mass, rho, dim):
     """s_i = d / (div r)_i (owned, (n_owned,)): the factor that makes the laminar term's
     second moment have the trace of the continuum's where the arrangement is strained or
     disordered (1 - 3e-3 on the perfect lattice of Wendland C2, support 3 dx)."""
-    vol = mass[pairs.b] / rho[pairs.b]
-    divr = -group_sum(pairs, vol * (pairs.rab * pk.gradW).sum(axis=1))
-    return dim / divr
+    return dim / divergence_of_position(pairs, pk, mass, rho)
 
 
 def monaghan_acceleration(pairs, pk, mass, rho, velocity, alpha, c, h):

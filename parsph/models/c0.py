@@ -54,11 +54,7 @@ def surface_weight(divr, threshold, width):
     return np.clip((threshold + 0.5 * width - divr) / width, 0.0, 1.0)
 
 
-def divergence_of_position(pairs, pk, mass, rho):
-    """div r_i = -sum_j (m_j/rho_j) r_ij . grad_i W_ij (owned, (n,)): d in the bulk, about
-    half that on a flat free surface (Lee et al. 2008)."""
-    vol = mass[pairs.b] / rho[pairs.b]
-    return -c0.group_sum(pairs, vol * (pairs.rab * pk.gradW).sum(axis=1))
+divergence_of_position = c0.divergence_of_position     # the free-surface criterion (kept here for callers)
 
 
 def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None, V=None):
