@@ -377,17 +377,18 @@ class C0Model:
 
     def _filtered_targets(self, pairs, pk, p, halo, V0, rescale):
         """Targets that leave the particle-scale part of the volume error to the particles:
-        T = V(0) - S[V(0) - V0], S the Shepard smoothing over the support, so that only the
+        T = V(0) - S^k[V(0) - V0], S the Shepard smoothing over the support, so that only the
         smooth part of V(0) - V0 drives the pressure (docs/theory.md, "Filtered targets")."""
         n = p.n_owned
         m, rho = p.mass, p.density
         V_nat = c0.group_sum(pairs, m[pairs.b] ** 2 * pk.W / rho[pairs.b] ** 2)      # V(p = 0)
         err = halo.extend(V_nat - V0)
         w = m[pairs.b] / rho[pairs.b] * pk.W
-        smooth = c0.group_sum(pairs, w * err[pairs.b]) / c0.group_sum(pairs, w)
+        norm = c0.group_sum(pairs, w)          # the Shepard denominator, the same for every pass
+        smooth = c0.group_sum(pairs, w * err[pairs.b]) / norm
         for _ in range(self.filter_targets - 1):
             err = halo.extend(smooth)
-            smooth = c0.group_sum(pairs, w * err[pairs.b]) / c0.group_sum(pairs, w)
+            smooth = c0.group_sum(pairs, w * err[pairs.b]) / norm
         T = V_nat - smooth
         if rescale:
             T *= allsum(self.comm, m[:n] / rho[:n]) / allsum(self.comm, T)
