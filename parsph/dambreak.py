@@ -53,6 +53,43 @@ def compare(directory, a, g=9.81):
     return rows, (T, Z)
 
 
+def pressure_history(directory, height, g=9.81, far_wall=None):
+    """Per output step of a run: (t (s), particle-scale pressure noise, max wall pressure,
+    front x (m)), the pressures / (rho0 g height).
+
+    The noise is the RMS over fluid particles of p_i minus the Shepard average of p over
+    fluid neighbours within the support, sum_j V_j p_j W_ij / sum_j V_j W_ij (j != i): what a
+    user colouring particles by pressure sees as speckle, not as a field. The wall maximum is
+    over wall particles (their closure pressures)."""
+    import h5py
+    from parsph.core import c0
+    from parsph.core.kernels import get_kernel
+    from parsph.core.neighbours import find_pairs
+    run = json.load(open(os.path.join(directory, "run.json")))
+    case = run["case"]
+    h, rho0, dim = case["support_radius"], case["rho0"], case["dimension"]
+    kernel = get_kernel(case["kernel"])
+    scale = rho0 * g * height
+    out = []
+    for f in sorted(q for q in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in q):
+        with h5py.File(f, "r") as d:
+            kind, x, p, V = d["kind"][:], d["position"][:, :dim], d["pressure"][:], d["volume"][:]
+            t = float(d.attrs["time"])
+        fl = np.flatnonzero(kind == 0)
+        xf, pf, Vf = x[fl], p[fl], V[fl]
+        pairs = find_pairs(np.ascontiguousarray(xf), len(xf), h)
+        other = pairs.a != pairs.b
+        a, b = pairs.a[other], pairs.b[other]
+        w = Vf[b] * kernel.value(pairs.r[other], h, dim)
+        den = np.bincount(a, weights=w, minlength=len(xf))
+        num = np.bincount(a, weights=w * pf[b], minlength=len(xf))
+        ok = den > 0
+        noise = float(np.sqrt(np.mean((pf[ok] - num[ok] / den[ok]) ** 2))) / scale if ok.any() else 0.0
+        wall = kind != 0
+        out.append((t, noise, float(p[wall].max()) / scale if wall.any() else 0.0, float(xf[:, 0].max())))
+    return np.array(out)
+
+
 def snapshots(directory, png):
     """Three output steps (a quarter, half, end): fluid coloured by pressure, walls grey,
     free-surface particles (weight >= 0.5) circled."""
@@ -85,15 +122,34 @@ def main(argv=None):
     ap.add_argument("--a", type=float, default=0.5, help="initial column width (m)")
     ap.add_argument("--png", default=None, help="figure of the front against the data")
     ap.add_argument("--snapshots", default=None, help="figure of three output steps")
+    ap.add_argument("--markdown", default=None, help="write the tables between the DAMBREAK markers of this file")
     args = ap.parse_args(argv)
     rows, (T, Z) = compare(args.directory, args.a)
-    print("| source | T | Z data | Z parsph | difference |\n|---|---|---|---|---|")
+    lines = ["| source | T | Z data | Z parsph | difference |", "|---|---|---|---|---|"]
     for name, t, zd, zp in rows:
-        print(f"| {name} | {t:.2f} | {zd:.3f} | {zp:.3f} | {zp - zd:+.3f} |")
+        lines.append(f"| {name} | {t:.2f} | {zd:.3f} | {zp:.3f} | {zp - zd:+.3f} |")
+    lines += ["", "| data | front RMS difference | max | points |", "|---|---|---|---|"]
     for name in reference():
         d = np.array([zp - zd for n, t, zd, zp in rows if n == name])
         if len(d):
-            print(f"{name}: RMS difference {np.sqrt((d ** 2).mean()):.3f}, max {np.abs(d).max():.3f} over {len(d)} points")
+            lines.append(f"| {name} | {np.sqrt((d ** 2).mean()):.3f} | {np.abs(d).max():.3f} | {len(d)} |")
+    # pressures in units of rho0 g (column height 2a), to T = 3
+    hist = pressure_history(args.directory, 2 * args.a)
+    Th = hist[:, 0] * np.sqrt(2 * 9.81 / args.a)
+    upto = Th <= 3.0 + 1e-9
+    reach = hist[:, 3] >= 5 * args.a - 0.05 * args.a       # the surge at the far wall (5a)
+    before = upto & ~reach
+    lines += ["", "| pressure / (ρ₀ g 2a), to T = 3 | value | at T |", "|---|---|---|",
+              f"| particle-scale noise at T = 0 | {hist[0, 1]:.3f} | 0 |",
+              f"| particle-scale noise, max | {hist[upto, 1].max():.3f} | {Th[upto][hist[upto, 1].argmax()]:.2f} |",
+              f"| wall pressure, max before the surge reaches the far wall | {hist[before, 2].max():.2f} | "
+              f"{Th[before][hist[before, 2].argmax()]:.2f} |"]
+    text = "\n".join(lines)
+    print(text)
+    if args.markdown:
+        import sys
+        from parsph.benchmarks.performance import write_generated
+        write_generated(args.markdown, "DAMBREAK", text, "python -m parsph.dambreak " + " ".join(argv or sys.argv[1:]))
     if args.png:
         import matplotlib
         matplotlib.use("Agg")

@@ -101,11 +101,21 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     if case.checkpoint_every or case.checkpoint_minutes:
         ckpt = Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
                             keep=case.checkpoint_keep)
+    callbacks = [diag]
+    on_start = [diag.resume if state is not None else diag.start]
+    probes = None
+    if case.probes:
+        from parsph.core.kernels import get_kernel
+        from parsph.io.probes import Probes
+        probes = Probes(comm, out, [q.name for q in case.probes], [q.position for q in case.probes],
+                        get_kernel(case.kernel), case.support_radius, case.lower, case.upper, case.periodic,
+                        every=case.probe_every, walls=[q.walls for q in case.probes])
+        callbacks.append(probes)
+        on_start.append(probes.resume if state is not None else probes.start)
     guard = EnergyGuard(diag, case.max_energy_growth, case.c, case.gravity, case.lower, case.upper)
     sim = Simulation(comm, dist, particles, model, timestep, n_global, t_end=case.t_end, n_steps=n_steps,
                      integrator=case.integrator, writers=[writer], output_every=case.output_every,
-                     callbacks=[diag], progress=progress,
-                     on_start=[diag.resume if state is not None else diag.start, guard.start])
+                     callbacks=callbacks, progress=progress, on_start=on_start + [guard.start])
     sim.guards.append(guard)
     sim.max_volume_error = case.max_volume_error
     if state is not None:
@@ -127,12 +137,16 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     if hasattr(model, "close"):
         model.close()          # collective: every rank frees its PETSc objects here
     summary = diag.finish(sim)
+    if probes is not None:
+        probes.finish()
     retries = getattr(getattr(model, "closure", None), "pc_retries", 0)
     if retries:
         summary += f"; {retries} closure solve(s) redone with a fresh AMG set-up"
     if comm.rank == 0:
         print(summary, flush=True)
         print(f"diagnostics: {os.path.abspath(diag.path)} and diagnostics.png", flush=True)
+        if probes is not None:
+            print(f"probes: {os.path.abspath(probes.path)}", flush=True)
         print(f"ParaView file: {os.path.abspath(writer.index.path)}  "
               f"({len(writer.written)} output steps, open it with File > Open)", flush=True)
     return sim

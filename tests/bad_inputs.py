@@ -80,6 +80,13 @@ def make_inputs(work, checkpoint):
         ("filtered targets with a free surface",
          [case("filter_fs", BASE + "\n[closure]\nfilter = 2\n[free_surface]\ndetect = true\n")],
          ["[closure.filter]", "free-surface"]),
+        ("probe outside the domain", [case("probe_out", BASE + "\n[[probe]]\nposition = [2.0, 0.5]\n")],
+         ["[probe#1.position]", "outside the domain"]),
+        ("two probes of one name", [case("probe_dup", BASE + '\n[[probe]]\nname = "a"\nposition = [0.1, 0.1]\n'
+                                         '\n[[probe]]\nname = "a"\nposition = [0.2, 0.5]\n')],
+         ["[probe#2.name]", "names probe#1 already"]),
+        ("probe name that is not a plain name", [case("probe_name", BASE + '\n[[probe]]\nname = "../x"\nposition = [0.1, 0.1]\n')],
+         ["[probe#1.name]", "letters, digits"]),
         ("free-surface threshold at or above d", [case("thresh", BASE + "\n[free_surface]\ndetect = true\nthreshold = 2.5\n")],
          ["[free_surface.threshold]", "below the bulk value"]),
         ("mesh file that does not exist", [wedge("mesh_missing", 'file = "nowhere.stl"')],

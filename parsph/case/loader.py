@@ -42,6 +42,13 @@ class WallBlock:
 
 
 @dataclass(frozen=True)
+class Probe:
+    name: str
+    position: Tuple[float, ...]   # m
+    walls: bool = False           # wall particles' pressures in the sum
+
+
+@dataclass(frozen=True)
 class Case:
     """A validated case with every default filled in. Lengths in m, times in s."""
 
@@ -99,6 +106,8 @@ class Case:
     progress_every: int
     max_energy_growth: float  # multiple of the energy scale; 0: off
     max_volume_error: float
+    probes: Tuple[Probe, ...] = ()
+    probe_every: int = 1
     fidelity: Optional[str] = None          # the --fidelity preset, if any
     preset: Tuple[str, ...] = ()            # "section.key = value" the preset set (the case did not)
 
@@ -325,6 +334,10 @@ def load_case(path, fidelity=None):
     if isinstance(meshes_raw, dict):
         raise CaseError(file, "wall_mesh", "must be an array of tables: write [[wall_mesh]], not [wall_mesh]")
     meshes = [_section(file, "wall_mesh", b, dim, i) for i, b in enumerate(meshes_raw)]
+    probes_raw = raw.get("probe", [])
+    if isinstance(probes_raw, dict):
+        raise CaseError(file, "probe", "must be an array of tables: write [[probe]], not [probe]")
+    probes = [_section(file, "probe", b, dim, i) for i, b in enumerate(probes_raw)]
 
     dom, par, ker, tim = sect["domain"], sect["particles"], sect["kernel"], sect["time"]
     lower, upper = dom["lower"], dom["upper"]
@@ -367,6 +380,18 @@ def load_case(path, fidelity=None):
                           for a in range(dim))
             if overlap:
                 raise CaseError(file, lab, f"overlaps {olab}: blocks may not overlap")
+    probe_names = []
+    for i, b in enumerate(probes):
+        nm = b["name"] if b["name"] is not None else f"p{i + 1}"
+        if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", nm):
+            raise CaseError(file, f"probe#{i + 1}.name", f"= {nm!r}: a probe name is 1-64 letters, digits, _ or -")
+        if nm in probe_names:
+            raise CaseError(file, f"probe#{i + 1}.name", f"= \"{nm}\" names probe#{probe_names.index(nm) + 1} already")
+        probe_names.append(nm)
+        for a in range(dim):
+            if not lower[a] <= b["position"][a] <= upper[a]:
+                raise CaseError(file, f"probe#{i + 1}.position", f"component {a} ({b['position'][a]:g}) lies outside "
+                                f"the domain [{lower[a]:g}, {upper[a]:g}]")
     mesh_walls = [_mesh_wall(file, i, b, dim, lower, upper, dx, h, labelled) for i, b in enumerate(meshes)]
     phys, fs = sect["physics"], sect["free_surface"]
     threshold = fs["threshold"] if fs["threshold"] is not None else dim - 0.5
@@ -440,5 +465,7 @@ def load_case(path, fidelity=None):
         checkpoint_every=sect["checkpoint"]["every"], checkpoint_minutes=sect["checkpoint"]["minutes"],
         checkpoint_keep=sect["checkpoint"]["keep"],
         max_energy_growth=sect["checks"]["max_energy_growth"], max_volume_error=sect["checks"]["max_volume_error"],
+        probes=tuple(Probe(name=nm, position=tuple(b["position"]), walls=b["walls"]) for nm, b in zip(probe_names, probes)),
+        probe_every=out["probe_every"],
         fidelity=fidelity, preset=tuple(preset),
     )

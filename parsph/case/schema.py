@@ -120,6 +120,18 @@ SCHEMA = {
                          "support radius (a full kernel for the fluid outside).", unit="m", gt=0.0),
         "velocity": Key("vec", None, "Prescribed constant velocity; default at rest.", unit="m/s"),
     }),
+    "probe": Section(doc="A point probe: the pressure (walls included), the fluid velocity and the wet share "
+                     "interpolated at a fixed point by the kernel (Shepard), written to `probes.csv` in the "
+                     "output directory every `[output] probe_every` steps (parsph/io/probes.py); repeat "
+                     "[[probe]] for several. A wall-mounted pressure sensor is a probe on the wall's face.",
+                     many=True, keys={
+        "name": Key("str", None, "Column prefix in probes.csv: letters, digits, _ and -; default p1, p2, ... "
+                    "in the order given."),
+        "position": Key("vec", REQUIRED, "The point, inside the domain.", unit="m"),
+        "walls": Key("bool", False, "Add the wall particles' pressures to the probe's pressure. Off: the "
+                     "fluid's pressure beside the point (a wall particle's pressure holds the fluid off but is no "
+                     "fluid pressure: a dry wall carries the level of the wet wall it is joined to)."),
+    }),
     "physics": Section(doc="Physical parameters.", required=True, keys={
         "rho0": Key("float", 1.0, "Reference density.", unit="kg/m^d", gt=0.0),
         "c": Key("float", REQUIRED, "The model's sound speed (plays the role of kT).", unit="m/s", gt=0.0),
@@ -254,6 +266,8 @@ SCHEMA = {
                      unit="steps", ge=1),
         "progress_every": Key("int", 10, "Rank 0 prints a progress line every this many steps.",
                               unit="steps", ge=1),
+        "probe_every": Key("int", 1, "Sample the [[probe]] points every this many steps (and at the first and "
+                           "last step); used only with probes.", unit="steps", ge=1),
     }),
 }
 

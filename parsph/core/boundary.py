@@ -52,3 +52,11 @@ def closest_wall_distance(pairs, kind):
     out = np.full(pairs.n_owned, np.inf)
     np.minimum.at(out, pairs.a[k], pairs.r[k])
     return out
+
+
+def neighbour_flagged(pairs, flag):
+    """(n_owned,) bool: some particle within the support of owned particle a has flag set.
+    flag: (n_total,) bool with ghost rows. Two calls, the first's answer extended to the
+    ghosts in between, give "within two supports" (the dry-wall reach of models/c0.py)."""
+    return np.bincount(pairs.a, weights=flag[pairs.b].astype(float), minlength=pairs.n_owned) > 0
+

@@ -34,7 +34,7 @@ def case_fingerprint(case):
     """Hash of what defines the physics of a case (not its t_end or output settings)."""
     d = case.to_dict()
     for k in ("t_end", "output_directory", "output_every", "progress_every", "file", "description",
-              "checkpoint_every", "checkpoint_minutes", "checkpoint_keep"):
+              "checkpoint_every", "checkpoint_minutes", "checkpoint_keep", "probes", "probe_every"):
         d.pop(k, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 

@@ -289,6 +289,8 @@ class C0Model:
         n = p.n_owned
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
+        if self.dry_walls:
+            self._near_fluid = self._within_two_supports_of_fluid(pairs, p, halo)
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
                              np.full(n, 1.0 / self.n_lattice), rescale=n_dirichlet == 0)   # m / rho_lattice
@@ -358,6 +360,14 @@ class C0Model:
         hold together. Returns the number of solves."""
         n = p.n_owned
         self._effort = [0, 0]       # Newton and KSP iterations summed over the passes
+        far = np.zeros(n, bool)
+        if self.dry_walls:
+            # a wall with no fluid within two supports touches the fluid only through the
+            # volume rows of other walls: held at V = V0 it would only carry a pressure level
+            # along the wall (a near-null mode), so it is dry, p = 0 (docs/theory.md, "Dry walls")
+            far = wall & ~self._near_fluid
+            surface[far] = 1.0
+            p.pressure[:n][far] = 0.0
         for k in range(1, self.max_active_set_passes + 1):
             pw, V = self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface)
             self._effort[0] += self.closure.last["newton_its"]
@@ -366,7 +376,7 @@ class C0Model:
                 return k
             tol = 1e-8
             pull = wall & (surface < 1.0) & (pw < -tol * self.rho0 * self.c ** 2)
-            wet = wall & (surface >= 1.0) & (V < V0 * (1.0 - tol))
+            wet = wall & ~far & (surface >= 1.0) & (V < V0 * (1.0 - tol))
             if not self.comm.allreduce(int(pull.any() or wet.any())) or k == self.max_active_set_passes:
                 return k
             surface[pull] = 1.0
@@ -410,8 +420,25 @@ class C0Model:
         if not self.comm.allreduce(int(need.any())):
             return
         # ghost rows of p were copied from their owners by the redistribution
+        if self.dry_walls:
+            # walls with no fluid within two supports are dry rows (p = 0) from the first solve:
+            # the others' targets are their volumes with those at 0
+            p.pressure[:n][~fluid & ~self._near_fluid] = 0.0
+            halo.update(p.pressure)
         V = self._volumes_at(pairs, pk, p.pressure, p.density, p.mass, halo)
+        if self.dry_walls:
+            # a wall first seen dry gets the volume it has under water, the lattice's, not its
+            # exposed one: with the exposed volume as its target a wetted wall pushes to win it
+            # back (the floor ahead of a dam break rose to 9 rho0 g H under the surge, lifting
+            # it; docs/theory.md, "Dry walls"). It then resists compression only, p = 0 otherwise.
+            V = np.where(~fluid & ~self._near_fluid, 1.0 / self.n_lattice, V)
         p.target[:n] = np.where(need, V, p.target[:n])
+
+    def _within_two_supports_of_fluid(self, pairs, p, halo):
+        """(n_owned,) bool: some fluid particle lies within two supports (one halo exchange)."""
+        fluid_all = p.kind == KIND_FLUID
+        near = boundary.neighbour_flagged(pairs, fluid_all)
+        return boundary.neighbour_flagged(pairs, fluid_all | halo.extend(near))
 
     def _volumes_at(self, pairs, pk, pressure, rho, mass, halo):
         """The model's volumes V (n_owned,) at given pressures (ghost rows valid)."""

@@ -1,0 +1,225 @@
+"""Wall pressure against experiment: the 2D dam break of Buchner (2002), probe P1 on the far
+wall at 0.2 H, parsph (cases/dam_break_buchner.toml) and PySPH's `db_2d_buchner` example at
+the same spacings, in one invocation, one core each, one after another.
+
+    python -m parsph.benchmarks.buchner [--dx 0.04 0.02] [--pysph PATH/bin/pysph]
+           [--pysph-scheme wcsph] [--csv FILE] [--series FILE] [--png FILE] [--markdown FILE]
+           [--replot CSV SERIES]
+
+Measures per run: the impact time T_i, the first time p/(rho g H) at P1 reaches 0.25
+(linearly interpolated; the experiment's points sorted by T, whose pre-impact sensor noise
+stays below 0.17), its difference from the experiment's, and the RMS difference from the
+experiment over T = 2-7 (the run's P1 series interpolated at the experiment's points); for
+parsph also the time its surge reaches the far wall (a fluid particle within dx of it), the
+largest wall-particle pressure before that, and the largest particle-scale pressure noise
+(parsph.dambreak.pressure_history, every 100th step). T =
+t sqrt(g / H): the axis PySPH's example plots the data on and Marrone et al. (2011) use (the
+header of ../reference-data/buchner_2002_p1.csv says sqrt(2 g / H), which would put the
+impact before Ritter's front, 2 sqrt(g H), could reach the wall: 3.366 H / 2 sqrt(gH) = 1.68
+in t sqrt(g/H), 2.38 in t sqrt(2g/H)).
+
+parsph's P1 is the probe of the case (parsph/io/probes.py: the fluid's pressure beside the
+wall's face, sampled every step); PySPH's is its own post-processing (results.npz: Shepard
+interpolation over fluid and boundary particles of every output file, written every
+`--pysph-pfreq` steps; its boundary pressures are extrapolated from the fluid).
+"""
+import argparse
+import os
+import pathlib
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+H, G, RHO0 = 1.0, 9.81, 1000.0
+CASE = "dam_break_buchner"
+T_SCALE = np.sqrt(G / H)       # T = t sqrt(g / H)
+T_END = 7.0
+IMPACT_LEVEL = 0.25            # p / (rho g H) that marks the impact
+
+
+def experiment():
+    """(T, p / (rho g H)) of Buchner's P1, sorted by T."""
+    from parsph.dambreak import DATA
+    data = np.loadtxt(os.path.join(DATA, "buchner_2002_p1.csv"), delimiter=",", comments=("#", "T"))
+    order = np.argsort(data[:, 0], kind="stable")
+    return data[order, 0], data[order, 1]
+
+
+def impact_time(T, p, level=IMPACT_LEVEL):
+    """First T at which p crosses `level` upwards (linear between samples); NaN if never."""
+    T, p = np.asarray(T), np.asarray(p)
+    above = np.nonzero(p >= level)[0]
+    if len(above) == 0:
+        return float("nan")
+    i = above[0]
+    if i == 0:
+        return float(T[0])
+    return float(T[i - 1] + (level - p[i - 1]) * (T[i] - T[i - 1]) / (p[i] - p[i - 1]))
+
+
+def scores(T, p):
+    """Impact time, its relative difference from the experiment's, RMS difference over T = 2-7."""
+    Te, pe = experiment()
+    Ti, Ti_e = impact_time(T, p), impact_time(Te, pe)
+    sel = (Te >= 2.0) & (Te <= min(T_END, float(np.max(T))))
+    rms = float(np.sqrt(np.mean((np.interp(Te[sel], T, p) - pe[sel]) ** 2))) if sel.any() else float("nan")
+    return {"impact_T": Ti, "impact_T_exp": Ti_e, "impact_rel": (Ti - Ti_e) / Ti_e, "rms_2_7": rms}
+
+
+def run_parsph(dx, ranks=1):
+    """cases/dam_break_buchner.toml at spacing dx: (row, T, p / (rho g H))."""
+    import tomllib
+    from parsph.case import find_case
+    from parsph.study import apply_knobs, toml_dump
+    doc = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
+    doc["output"] = dict(doc.get("output", {}), every=100, progress_every=100000)
+    with tempfile.TemporaryDirectory(prefix="parsph-buchner-") as tmp:
+        case = os.path.join(tmp, CASE + ".toml")
+        pathlib.Path(case).write_text(toml_dump(doc))
+        cmd = [sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "out")]
+        if ranks > 1:
+            cmd = ["mpirun", "-n", str(ranks), "--oversubscribe"] + cmd
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        row = {"code": "parsph", "scheme": "C0", "dx": dx}
+        if proc.returncode != 0:
+            return row | {"error": (proc.stderr or proc.stdout).strip().splitlines()[-1], "wall_s": wall}, None, None
+        from parsph.dambreak import pressure_history
+        from parsph.io.probes import read_probes
+        d = read_probes(os.path.join(tmp, "out", "probes.csv"))
+        m = re.search(r"done: (\d+) steps .*?, (\d+) particles on \d+ rank\(s\), ([0-9.]+)s wall", proc.stdout)
+        row |= {"N": int(m.group(2)), "steps": int(m.group(1)), "wall_s": float(m.group(3))}
+        hist = pressure_history(os.path.join(tmp, "out"), H)
+        before = hist[:, 3] < 5.366 - dx          # the surge has not reached the far wall
+        row |= {"wall_p_max_before": float(hist[before, 2].max()), "noise_max": float(hist[:, 1].max()),
+                "front_arrival_T": float(hist[~before, 0][0] * T_SCALE) if (~before).any() else float("nan")}
+        return row, d["t"] * T_SCALE, d["P1_p"] / (RHO0 * G * H)
+
+
+def run_pysph(pysph, dx, scheme="wcsph", pfreq=20):
+    """PySPH's db_2d_buchner at spacing dx to the same end time: (row, T, p / (rho g H))."""
+    pysph = os.path.abspath(shutil.which(pysph) or pysph)
+    with tempfile.TemporaryDirectory(prefix="pysph-buchner-") as tmp:
+        cmd = [pysph, "run", "dam_break.db_2d_buchner", "--dx", str(dx), "--scheme", scheme,
+               "--tf", f"{T_END / T_SCALE:.6g}", "-d", tmp, "--pfreq", str(pfreq)]
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
+        wall = time.perf_counter() - t0
+        row = {"code": "PySPH", "scheme": scheme.upper(), "dx": dx}
+        res = os.path.join(tmp, "results.npz")
+        if not os.path.exists(res):
+            return row | {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1], "wall_s": wall}, None, None
+        d = np.load(res)
+        logs = list(pathlib.Path(tmp).glob("*.log"))
+        took = re.search(r"Run took: ([0-9.]+)", logs[0].read_text() if logs else proc.stdout)
+        m = re.search(r"dt = ([0-9.e-]+)", proc.stdout)
+        nf = int(round(2.0 * H / dx)) * int(round(H / dx))
+        row |= {"N": nf, "steps": int(round(T_END / T_SCALE / float(m.group(1)))) if m else "",
+                "wall_s": float(took.group(1)) if took else wall}
+        # its time axis is t sqrt(g/H) (factor_x in its post_process) and p is / (rho g H)
+        return row, np.asarray(d["t"], float), np.asarray(d["p0"], float).ravel()
+
+
+def markdown(rows):
+    from parsph.benchmarks.performance import table
+    def f(r, k, fmt):
+        return fmt.format(r[k]) if k in r and r[k] == r[k] else ""
+    return table(["code", "scheme", "dx / H", "fluid N", "steps", "wall [s]", "impact T_i", "T_i vs experiment",
+                  "RMS p/(ρgH), T = 2-7", "surge at far wall, T", "max wall p/(ρgH) before", "max noise p/(ρgH)"],
+                 [[r["code"], r["scheme"], f"{r['dx']:g}", r.get("N", ""), r.get("steps", ""), f"{r['wall_s']:.0f}",
+                   f(r, "impact_T", "{:.3f}") or r.get("error", "")[:60], f(r, "impact_rel", "{:+.1%}"),
+                   f(r, "rms_2_7", "{:.3f}"), f(r, "front_arrival_T", "{:.2f}"), f(r, "wall_p_max_before", "{:.2f}"),
+                   f(r, "noise_max", "{:.3f}")] for r in rows])
+
+
+def figure(series, png):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    Te, pe = experiment()
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    ax.plot(Te, pe, "ko", ms=3, label="experiment (Buchner 2002)")
+    for label, (T, p) in series.items():
+        ax.plot(T, p, "--" if label.startswith("PySPH") else "-", lw=1, label=label)
+    ax.set_xlim(0, T_END)
+    ax.set_xlabel("T = t sqrt(g/H)")
+    ax.set_ylabel("p / (ρ g H) at P1 (far wall, 0.2 H)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def _write_series(path, series):
+    import csv
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run", "T", "p_over_rho_g_H"])
+        for label, (T, p) in series.items():
+            for a, b in zip(T, p):
+                w.writerow([label, f"{a:.6g}", f"{b:.6g}"])
+
+
+def _read_series(path):
+    import csv
+    out = {}
+    for r in csv.DictReader(open(path)):
+        out.setdefault(r["run"], ([], []))
+        out[r["run"]][0].append(float(r["T"]))
+        out[r["run"]][1].append(float(r["p_over_rho_g_H"]))
+    return {k: (np.array(a), np.array(b)) for k, (a, b) in out.items()}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, nargs="+", default=[0.04, 0.02], help="spacings in units of H (= 1 m)")
+    ap.add_argument("--pysph", default=None, help="the pysph command of a PySPH install (skip PySPH without)")
+    ap.add_argument("--pysph-scheme", default="wcsph")
+    ap.add_argument("--pysph-pfreq", type=int, default=20, help="PySPH output every this many steps")
+    ap.add_argument("--ranks", type=int, default=1, help="parsph's ranks")
+    ap.add_argument("--csv", default=None)
+    ap.add_argument("--series", default=None, help="CSV of every run's P1 series (for --replot)")
+    ap.add_argument("--png", default=None)
+    ap.add_argument("--markdown", default=None, help="write the table between the BUCHNER markers of this file")
+    ap.add_argument("--replot", nargs=2, default=None, metavar=("CSV", "SERIES"))
+    args = ap.parse_args(argv)
+    rows, series = [], {}
+    if args.replot:
+        import csv
+        from parsph.study import parse_value
+        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot[0]))]
+        series = _read_series(args.replot[1])
+    for dx in [] if args.replot else args.dx:
+        runs = [("parsph", lambda: run_parsph(dx, args.ranks))]
+        if args.pysph:
+            runs.append(("PySPH", lambda: run_pysph(args.pysph, dx, args.pysph_scheme, args.pysph_pfreq)))
+        for _, fn in runs:
+            row, T, p = fn()
+            if T is not None:
+                row |= scores(T, p)
+                series[f"{row['code']} {row['scheme']} dx = {dx:g} H"] = (T, p)
+            rows.append(row)
+            print(row, flush=True)
+    text = markdown(rows)
+    print(text)
+    if args.csv:
+        from parsph.benchmarks.performance import write_csv
+        write_csv(args.csv, rows)
+    if args.series:
+        _write_series(args.series, series)
+    if args.png:
+        figure(series, args.png)
+    if args.markdown:
+        from parsph.benchmarks.performance import write_generated
+        write_generated(args.markdown, "BUCHNER", text, "python -m parsph.benchmarks.buchner " + " ".join(argv or sys.argv[1:]))
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""The hydrostatic tank at rest over a long time: bulk pressure error against rho0 g (H - y)
+with each target rule, to t = 10 s by default.
+
+    python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference]
+           [--csv FILE] [--markdown FILE]
+
+Runs cases/hydrostatic.toml (20 x 20, a free surface, three wall layers) with `[closure]
+targets` set to each value and reports, at every output step (every 2000 steps), the
+relative RMS error of the fluid pressure below 0.7 H (the bulk), the largest |v| (m/s)
+and the free surface's height change (m): the issue-17 target is <= 1 % at t = 10 s with
+targets = "reference" (each particle's target the lattice volume, not its initial one).
+"""
+import argparse
+import glob
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+
+def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
+    """(t, relative RMS pressure error below 0.7 H, max |v|, top fluid y) of one output file."""
+    import h5py
+    with h5py.File(path, "r") as d:
+        fl = d["kind"][:] == 0
+        y, p = d["position"][:][fl, 1], d["pressure"][:][fl]
+        v = np.sqrt((d["velocity"][:][fl] ** 2).sum(axis=1))
+        t = float(d.attrs["time"])
+    exact = rho0 * g * (H - y)
+    bulk = y < 0.7 * H
+    return t, float(np.sqrt(((p - exact)[bulk] ** 2).mean()) / exact[bulk].mean()), float(v.max()), float(y.max())
+
+
+def run(targets, t_end, every=2000):
+    import tomllib
+    from parsph.case import find_case
+    from parsph.study import toml_dump
+    doc = tomllib.loads(pathlib.Path(find_case("hydrostatic")).read_text())
+    doc["closure"] = dict(doc.get("closure", {}), targets=targets)
+    doc["time"]["t_end"] = t_end
+    doc["output"] = dict(doc.get("output", {}), every=every, progress_every=100000)
+    with tempfile.TemporaryDirectory(prefix="parsph-hydrostatic-") as tmp:
+        case = os.path.join(tmp, "hydrostatic.toml")
+        pathlib.Path(case).write_text(toml_dump(doc))
+        proc = subprocess.run([sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "o")],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            return [{"targets": targets, "error": (proc.stderr or proc.stdout).strip().splitlines()[-1]}]
+        files = sorted(f for f in glob.glob(os.path.join(tmp, "o", "data", "*.h5")) if "topology" not in f)
+        rows = []
+        y0 = None
+        for f in files:
+            t, err, vmax, top = bulk_error(f)
+            y0 = top if y0 is None else y0
+            rows.append({"targets": targets, "t": t, "bulk_error": err, "v_max": vmax, "surface_change": top - y0})
+        return rows
+
+
+def markdown(rows):
+    from parsph.benchmarks.performance import table
+    out = []
+    for r in rows:
+        if "error" in r:
+            out.append([r["targets"], "", r["error"][:80], "", ""])
+        else:
+            out.append([r["targets"], f"{r['t']:.2f}", f"{100 * r['bulk_error']:.2f} %", f"{r['v_max']:.2e}",
+                        f"{r['surface_change']:+.1e}"])
+    return table(["targets", "t [s]", "bulk pressure error", "max |v| [m/s]", "surface height change [m]"], out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--t-end", type=float, default=10.0)
+    ap.add_argument("--targets", nargs="+", default=["initial", "reference"])
+    ap.add_argument("--every", type=int, default=2000, help="output every this many steps")
+    ap.add_argument("--csv", default=None)
+    ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
+    args = ap.parse_args(argv)
+    rows = [r for tg in args.targets for r in run(tg, args.t_end, args.every)]
+    text = markdown(rows)
+    print(text)
+    if args.csv:
+        from parsph.benchmarks.performance import write_csv
+        write_csv(args.csv, rows)
+    if args.markdown:
+        from parsph.benchmarks.performance import write_generated
+        write_generated(args.markdown, "HYDROSTATIC", text,
+                        "python -m parsph.benchmarks.hydrostatic " + " ".join(argv or sys.argv[1:]))
+    return rows
+
+
+if __name__ == "__main__":
+    main()

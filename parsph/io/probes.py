@@ -1,0 +1,136 @@
+"""Point probes: fields interpolated at fixed points every few steps, into `probes.csv` (rank 0).
+
+A probe at x reads the Shepard interpolant of the particles around it,
+
+    f(x) = sum_j V_j f_j W(|x - x_j|, h) / sum_j V_j W(|x - x_j|, h),
+
+over the owned particles of every rank (the sums are reduced, so ghosts are never counted
+twice). The pressure and the velocity are the fluid's: a wall particle's pressure is the
+multiplier of its own volume row, which holds the fluid off but inside a wall block means no
+fluid pressure (a dry wall connected through the wall to wet ones carries their level: 6.5 kPa
+on the dry far wall of the Buchner case at t = 0). A wall-mounted sensor is therefore a probe
+on the wall's face reading the fluid beside it; `walls = true` adds the wall particles'
+pressures to the sum (PySPH's `Interpolator` does, over boundary pressures extrapolated from
+the fluid). `wet` is the fluid share of the kernel sum (0: no fluid within the support, the
+probe is dry and reads p = 0, the gauge pressure of the air, and v = 0; about 0.5 on a flat
+wall's face under water).
+
+Columns: step, t (s), then per probe `<name>_p` (Pa), `<name>_wet` (1), `<name>_u`, `<name>_v`
+[, `<name>_w`] (m/s).
+"""
+import csv
+import os
+
+import numpy as np
+
+from parsph.particles import KIND_FLUID
+
+
+class Probes:
+    """Callback of the Simulation (collective); start(sim)/resume(sim) before the loop, finish() after.
+
+    names: probe names; points: (k, d) positions in m; kernel: a parsph.core.kernels.Kernel;
+    h: support radius (m); lower, upper, periodic: the domain (minimum image on periodic axes);
+    every: sample every this many steps (and at the first step); walls: (k,) bool, include
+    the wall particles' pressures in probe k's pressure.
+    """
+
+    def __init__(self, comm, directory, names, points, kernel, h, lower, upper, periodic, every=1, walls=None):
+        self.comm, self.names = comm, list(names)
+        self.points = np.asarray(points, dtype=float).reshape(len(self.names), -1)
+        self.kernel, self.h, self.every = kernel, float(h), int(every)
+        self.length = np.asarray(upper, float) - np.asarray(lower, float)
+        self.periodic = np.asarray(periodic, bool)
+        self.walls = np.zeros(len(self.names), bool) if walls is None else np.asarray(walls, bool)
+        self.path = os.path.join(str(directory), "probes.csv")
+        self._file = self._writer = None
+
+    def sample(self, particles):
+        """(k, 2 + d) per probe: p (Pa), wet share, velocity (m/s); collective."""
+        p, n, d = particles, particles.n_owned, particles.dim
+        k = len(self.names)
+        # per probe: sum V W, sum V W p (over the particles its pressure reads), sum_fluid V W,
+        # sum_fluid V W v (d components), sum_fluid V W again (the wet share's numerator)
+        local = np.zeros((k, 4 + d))
+        x, V = p.position[:n], p.volume[:n]
+        fluid = p.kind[:n] == KIND_FLUID
+        for i in range(k):      # a handful of probes; each is one vectorised pass over the rank's rows
+            r = x - self.points[i]
+            if self.periodic.any():
+                L = self.length[self.periodic]
+                r[:, self.periodic] -= L * np.round(r[:, self.periodic] / L)
+            dist = np.sqrt((r * r).sum(axis=1))
+            near = dist < self.h
+            if not near.any():
+                continue
+            w = V[near] * self.kernel.value(dist[near], self.h, d)
+            wf = np.where(fluid[near], w, 0.0)
+            wp = w if self.walls[i] else wf
+            local[i, 0] = wp.sum()
+            local[i, 1] = (wp * p.pressure[:n][near]).sum()
+            local[i, 2] = wf.sum()
+            local[i, 3:3 + d] = (wf[:, None] * p.velocity[:n][near]).sum(axis=0)
+            local[i, 3 + d] = w.sum()
+        tot = np.empty_like(local)
+        self.comm.Allreduce(local, tot)
+        out = np.zeros((k, 2 + d))          # dry: p = 0, v = 0
+        some, wet = tot[:, 0] > 0, tot[:, 2] > 0
+        out[some, 0] = tot[some, 1] / tot[some, 0]
+        near = tot[:, 3 + d] > 0
+        out[near, 1] = tot[near, 2] / tot[near, 3 + d]
+        out[wet, 2:] = tot[wet, 3:3 + d] / tot[wet, 2][:, None]
+        return out
+
+    def fieldnames(self, d):
+        cols = ["step", "t"]
+        for nm in self.names:
+            cols += [f"{nm}_p", f"{nm}_wet"] + [f"{nm}_{a}" for a in "uvw"[:d]]
+        return cols
+
+    def _open(self, d, rows=()):
+        if self.comm.rank == 0:
+            self._file = open(self.path, "w", newline="", buffering=1)
+            self._writer = csv.writer(self._file)
+            self._writer.writerow(self.fieldnames(d))
+            for r in rows:
+                self._writer.writerow(r)
+
+    def _emit(self, sim):
+        vals = self.sample(sim.particles)
+        if self.comm.rank == 0:
+            self._writer.writerow([sim.step, f"{sim.t:.16g}"] + [f"{v:.10g}" for v in vals.ravel()])
+
+    def start(self, sim):
+        self._open(sim.particles.dim)
+        self._emit(sim)
+
+    def resume(self, sim):
+        """After a restart: keep the rows up to the checkpoint's step and append (collective)."""
+        rows = []
+        if self.comm.rank == 0 and os.path.isfile(self.path):
+            with open(self.path, newline="") as f:
+                reader = csv.reader(f)
+                head = next(reader, None)
+                if head == self.fieldnames(sim.particles.dim):
+                    rows = [r for r in reader if r and int(r[0]) <= sim.step]
+        self._open(sim.particles.dim, rows)
+        if not rows:
+            self._emit(sim)
+
+    def __call__(self, sim):
+        if sim.step % self.every == 0 or sim.done():
+            self._emit(sim)
+
+    def finish(self):
+        if self.comm.rank == 0 and self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def read_probes(path):
+    """probes.csv as {column: (n,) array}."""
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        head = next(reader)
+        data = np.array([[float(v) for v in r] for r in reader if r]).reshape(-1, len(head))
+    return {k: data[:, i] for i, k in enumerate(head)}

@@ -1,0 +1,114 @@
+"""[[probe]] points (parsph/io/probes.py) and the dry-wall rules of models/c0.py that make a
+wall's pressure a fluid pressure: kernel interpolation exact where it must be, dry probes,
+equal on 1 and 2 ranks, restart continuity, the wall targets."""
+import csv
+import pathlib
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, parsph
+
+BUCHNER = ROOT / "cases" / "dam_break_buchner.toml"
+
+
+class _Comm:
+    rank, size = 0, 1
+
+    def Allreduce(self, a, b):
+        b[...] = a
+
+
+def _lattice(n=12, dx=0.1, p=lambda x: 3.0 + 2.0 * x[:, 0] - x[:, 1], wall_below=0):
+    from parsph.particles import Particles
+    g = (np.stack(np.meshgrid(np.arange(n), np.arange(-wall_below, n), indexing="ij"), -1).reshape(-1, 2) + 0.5) * dx
+    k = len(g)
+    kind = (g[:, 1] < 0).astype(np.int32)
+    return Particles(dim=2, n_owned=k, id=np.arange(k), kind=kind, mass=np.full(k, dx * dx),
+                     position=g, velocity=np.tile([1.5, -0.5], (k, 1)), acceleration=np.zeros((k, 2)),
+                     pressure=p(g), density=np.ones(k), volume=np.full(k, dx * dx),
+                     target=np.full(k, np.nan), surface=np.zeros(k))
+
+
+def _probes(points, walls=None, h=0.3):
+    from parsph.core.kernels import get_kernel
+    from parsph.io.probes import Probes
+    return Probes(_Comm(), "/nonexistent", [f"q{i}" for i in range(len(points))], points,
+                  get_kernel("wendland_c2"), h, (0.0, -1.0), (1.2, 1.2), (False, False), walls=walls)
+
+
+def test_probe_reproduces_a_linear_field_in_the_bulk_and_reads_dry_as_zero():
+    p = _lattice()
+    pts = [[0.6, 0.6], [0.55, 0.62], [5.0, 5.0]]
+    out = _probes(pts).sample(p)
+    exact = 3.0 + 2.0 * np.array([0.6, 0.55]) - np.array([0.6, 0.62])
+    # Shepard on a symmetric neighbourhood is exact for a linear field at the lattice site
+    assert out[0, 0] == pytest.approx(exact[0], rel=1e-12)
+    assert out[1, 0] == pytest.approx(exact[1], rel=2e-3)
+    assert out[0, 1] == pytest.approx(1.0) and np.allclose(out[0, 2:], [1.5, -0.5])
+    assert out[2].tolist() == [0.0, 0.0, 0.0, 0.0]        # dry: no particle within the support
+
+
+def test_probe_on_a_wall_face_reads_the_fluid_unless_walls_are_asked_for():
+    # wall particles at a pressure that is no fluid pressure (a level the wall carries)
+    p = _lattice(wall_below=3, p=lambda x: np.where(x[:, 1] < 0, 100.0, 1.0))
+    fluid_only, with_walls = _probes([[0.6, 0.0], [0.6, 0.0]], walls=[False, True]).sample(p)
+    assert fluid_only[0] == pytest.approx(1.0)
+    assert 0.4 < fluid_only[1] < 0.6                       # half the support is wall
+    assert with_walls[0] > 40.0
+
+
+def _buchner_case(tmp_path, steps_text=""):
+    text = BUCHNER.read_text().replace("[[probe]]", '[[probe]]\nwalls = false', 1)
+    text += '\n[[probe]]\nname = "floor"\nposition = [1.0, 0.0]\n' + steps_text
+    f = tmp_path / "buchner.toml"
+    f.write_text(text)
+    return f
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.reader(f))
+
+
+def test_probes_equal_on_1_and_2_ranks_and_continue_bitwise_after_restart(tmp_path):
+    case = _buchner_case(tmp_path)
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = parsph(0, [str(case), "--out", str(a), "--steps", "30", "--checkpoint-every", "15"], timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = _rows(a / "probes.csv")
+    assert rows[0] == ["step", "t", "P1_p", "P1_wet", "P1_u", "P1_v", "floor_p", "floor_wet", "floor_u", "floor_v"]
+    assert [int(x[0]) for x in rows[1:]] == list(range(31))
+    floor = np.array([float(x[6]) for x in rows[1:]])
+    # the floor under the released column: below rho0 g H (H = 1 m), the free face at x = 2 m
+    # already unloads it (0.88 rho0 g H at the left wall, 0.48 at x = 1.6 m)
+    assert 0.6 * 9810 < floor[0] < 0.9 * 9810
+    assert all(float(x[2]) == 0.0 and float(x[3]) == 0.0 for x in rows[1:])     # P1 is dry
+    r = parsph(2, [str(case), "--out", str(b), "--steps", "30"], timeout=300)
+    assert r.returncode == 0, r.stderr
+    two = np.array([[float(v) for v in x] for x in _rows(b / "probes.csv")[1:]])
+    one = np.array([[float(v) for v in x] for x in rows[1:]])
+    assert np.allclose(two, one, rtol=1e-9, atol=1e-6)
+    ck = sorted((a / "checkpoints").glob("*.h5"))[0]
+    r = parsph(0, [str(case), "--out", str(a), "--steps", "30", "--restart", str(ck)], timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert _rows(a / "probes.csv") == rows
+
+
+@pytest.mark.validation
+def test_buchner_walls_stay_below_two_rho_g_h_before_the_surge_reaches_the_far_wall(tmp_path):
+    """The issue-17 wall-pressure target, on the shipped case to T = 2.2."""
+    import glob
+    import h5py
+    out = tmp_path / "o"
+    text = BUCHNER.read_text().replace("t_end = 2.235", "t_end = 0.70").replace("every = 200", "every = 100")
+    case = tmp_path / "b.toml"
+    case.write_text(text)
+    r = parsph(0, [str(case), "--out", str(out)], timeout=1200)
+    assert r.returncode == 0, r.stderr
+    worst = 0.0
+    for f in sorted(g for g in glob.glob(str(out / "data" / "*.h5")) if "topology" not in g):
+        with h5py.File(f) as d:
+            wall = d["kind"][:] == 1
+            worst = max(worst, float(d["pressure"][:][wall].max()) / 9810.0)
+    assert worst < 2.0, worst
