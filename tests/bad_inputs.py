@@ -77,9 +77,6 @@ def make_inputs(work, checkpoint):
         ("transport velocity with a free surface",
          [case("tvf_fs", BASE + "\n[transport]\nbackground = 1.0\n[free_surface]\ndetect = true\n")],
          ["[transport.background]", "free-surface"]),
-        ("filtered targets with a free surface",
-         [case("filter_fs", BASE + "\n[closure]\nfilter = 2\n[free_surface]\ndetect = true\n")],
-         ["[closure.filter]", "free-surface"]),
         ("probe outside the domain", [case("probe_out", BASE + "\n[[probe]]\nposition = [2.0, 0.5]\n")],
          ["[probe#1.position]", "outside the domain"]),
         ("two probes of one name", [case("probe_dup", BASE + '\n[[probe]]\nname = "a"\nposition = [0.1, 0.1]\n'

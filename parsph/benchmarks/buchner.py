@@ -76,7 +76,13 @@ def run_parsph(dx, ranks=1):
     import tomllib
     from parsph.case import find_case
     from parsph.study import apply_knobs, toml_dump
-    doc = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
+    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
+    # walls (and the domain's margin) a support radius thick at every spacing: 3 layers
+    t = doc["kernel"]["support"] * dx if "kernel" in doc else 3.0 * dx
+    thick = {-0.12: -t, 5.486: 5.366 + t}
+    for block in [doc["domain"]] + doc["wall"]:
+        for k in ("lower", "upper"):
+            block[k] = [thick.get(round(v, 6), v) for v in block[k]]
     doc["output"] = dict(doc.get("output", {}), every=100, progress_every=100000)
     with tempfile.TemporaryDirectory(prefix="parsph-buchner-") as tmp:
         case = os.path.join(tmp, CASE + ".toml")

@@ -2,7 +2,7 @@
 with each target rule, to t = 10 s by default.
 
     python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference]
-           [--csv FILE] [--markdown FILE]
+           [--csv FILE] [--markdown FILE] [--replot CSV]
 
 Runs cases/hydrostatic.toml (20 x 20, a free surface, three wall layers) with `[closure]
 targets` set to each value and reports, at every output step (every 2000 steps), the
@@ -78,8 +78,16 @@ def main(argv=None):
     ap.add_argument("--every", type=int, default=2000, help="output every this many steps")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
+    ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: the table from an earlier --csv")
     args = ap.parse_args(argv)
-    rows = [r for tg in args.targets for r in run(tg, args.t_end, args.every)]
+    if args.replot:
+        import csv
+        from parsph.study import parse_value
+        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot))]
+        for r in rows:
+            r["targets"] = str(r["targets"])
+    else:
+        rows = [r for tg in args.targets for r in run(tg, args.t_end, args.every)]
     text = markdown(rows)
     print(text)
     if args.csv:

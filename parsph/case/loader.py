@@ -416,9 +416,6 @@ def load_case(path, fidelity=None):
                         f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
     if shf["coefficient"] > 0 and sect["model"]["closure"] == "none":
         raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
-    if sect["closure"]["filter"] and fs["detect"]:
-        raise CaseError(file, "closure.filter", f"= {sect['closure']['filter']} needs a scene without free-surface "
-                        "detection (at p = 0 rows the volumes are not held, so there is nothing to filter)")
     tvf = sect["transport"]
     if tvf["background"] > 0:
         for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dv enters the drift); "

@@ -194,8 +194,8 @@ SCHEMA = {
                                    unit="Pa"),
         "filter": Key("int", 0, "Filtered targets: the closure holds V = V(0) - S^k[V(0) - V0], S the Shepard "
                       "smoothing over the support applied k times, so that only the smooth part of the volume "
-                      "error makes pressure (docs/theory.md, \"Filtered targets\"); 0: V = V0. Scenes without a "
-                      "free surface.", ge=0, le=8),
+                      "error makes pressure (docs/theory.md, \"Filtered targets\"); 0: V = V0. With walls, only fluid "
+                      "rows are filtered, over fluid neighbours.", ge=0, le=8),
         "jacobian": Key("choice", "matrix_free", "Newton Jacobian: matrix_free (two sparse passes per product; "
                         "measured fastest, docs/solvers.md) or assembled MPIAIJ "
                         "(-pressure_jacobian overrides).", choices=("assembled", "matrix_free")),

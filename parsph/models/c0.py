@@ -394,12 +394,19 @@ class C0Model:
         V_nat = c0.group_sum(pairs, m[pairs.b] ** 2 * pk.W / rho[pairs.b] ** 2)      # V(p = 0)
         err = halo.extend(V_nat - V0)
         w = m[pairs.b] / rho[pairs.b] * pk.W
+        if self.has_walls:
+            # walls keep their own targets and do not enter the fluid's smoothing: their volume
+            # errors are exposure, not particle-scale disorder
+            w = w * (p.kind[pairs.b] == KIND_FLUID)
         norm = c0.group_sum(pairs, w)          # the Shepard denominator, the same for every pass
+        norm = np.where(norm > 0, norm, 1.0)   # walls with no fluid around (their T is V0)
         smooth = c0.group_sum(pairs, w * err[pairs.b]) / norm
         for _ in range(self.filter_targets - 1):
             err = halo.extend(smooth)
             smooth = c0.group_sum(pairs, w * err[pairs.b]) / norm
         T = V_nat - smooth
+        if self.has_walls:
+            T = np.where(p.kind[:n] == KIND_FLUID, T, V0)
         if rescale:
             T *= allsum(self.comm, m[:n] / rho[:n]) / allsum(self.comm, T)
         return T
