@@ -1,6 +1,7 @@
 """Dam-break validation against published experiments: the surge front.
 
-    python -m parsph.dambreak OUTPUT_DIR [--a 0.5] [--png front.png] [--snapshots snap.png]
+    python -m parsph.dambreak OUTPUT_DIR [--a 0.5] [--png front.png] [--snapshots snap.png] [--markdown FILE]
+    python -m parsph.dambreak --study-csv CSV [--markdown FILE]
 
 Reads the HDF5 steps a run of `dam_break_2d` wrote, takes the front as the largest x of
 a fluid particle plus half a spacing (the particle's own extent), and compares
@@ -118,12 +119,32 @@ def snapshots(directory, png):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("directory")
+    ap.add_argument("directory", nargs="?", default=None)
+    ap.add_argument("--study-csv", default=None, metavar="CSV",
+                    help="instead of a run: the spacing table of a `parsph.study dam_break_2d --sweep spacing=...` "
+                         "CSV (DAMBREAK_SPACING markers with --markdown)")
     ap.add_argument("--a", type=float, default=0.5, help="initial column width (m)")
     ap.add_argument("--png", default=None, help="figure of the front against the data")
     ap.add_argument("--snapshots", default=None, help="figure of three output steps")
     ap.add_argument("--markdown", default=None, help="write the tables between the DAMBREAK markers of this file")
     args = ap.parse_args(argv)
+    if args.study_csv:
+        import sys
+        from parsph.benchmarks.performance import table, write_generated
+        rows = list(csv.DictReader(open(args.study_csv)))
+        knobs = [k for k in ("filter",) if k in rows[0] and any(r[k] != "" for r in rows)]
+        text = table(["dx [m]"] + knobs + ["fluid + wall particles", "steps", "front RMS vs Martin & Moyce",
+                                           "vs Koshizuka & Oka", "Newton / KSP per step", "time loop [s]"],
+                     [[r["dx"]] + [r[k] for k in knobs] + [r["N"], r["steps"], f"{float(r['front_rms_MM']):.3f}",
+                       f"{float(r['front_rms_KO']):.3f}", f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}",
+                       f"{float(r['loop_s']):.1f}"] for r in rows])
+        print(text)
+        if args.markdown:
+            write_generated(args.markdown, "DAMBREAK_FILTER" if knobs else "DAMBREAK_SPACING", text,
+                            "python -m parsph.dambreak " + " ".join(argv or sys.argv[1:]))
+        return 0
+    if args.directory is None:
+        ap.error("give the output directory of a run (or --study-csv)")
     rows, (T, Z) = compare(args.directory, args.a)
     lines = ["| source | T | Z data | Z parsph | difference |", "|---|---|---|---|---|"]
     for name, t, zd, zp in rows:
