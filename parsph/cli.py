@@ -6,6 +6,7 @@ here (petsc4py.init). Bad input gives one message and exit status 2 on every ran
 anything is written.
 """
 import argparse
+import math
 import os
 import sys
 
@@ -189,8 +190,11 @@ def _main(comm, ours, petsc_args):
                          ("--checkpoint-keep", args.checkpoint_keep, 1)):
         if val is not None and val < lo:
             raise InputError(f"{opt} {val}: must be an integer >= {lo}")
-    if args.t_end is not None and not args.t_end > 0:
-        raise InputError(f"--t-end {args.t_end}: must be > 0")
+    for opt, val in (("--t-end", args.t_end), ("--checkpoint-minutes", args.checkpoint_minutes)):
+        if val is not None and not (math.isfinite(val) and val > 0):
+            raise InputError(f"{opt} {val}: must be a finite number > 0")
+    if args.out is not None and not args.out.strip():
+        raise InputError("--out '': give a directory (leave --out out to use the case's, out/<name>)")
     changes = {}
     if args.out:
         changes["output_directory"] = args.out
@@ -200,8 +204,6 @@ def _main(comm, ours, petsc_args):
         changes["output_every"] = args.output_every
     if args.progress_every:
         changes["progress_every"] = args.progress_every
-    if args.checkpoint_minutes is not None and not args.checkpoint_minutes > 0:
-        raise InputError(f"--checkpoint-minutes {args.checkpoint_minutes}: must be > 0")
     for key in ("checkpoint_every", "checkpoint_minutes", "checkpoint_keep"):
         if getattr(args, key) is not None:
             changes[key] = getattr(args, key)
@@ -220,7 +222,11 @@ def _main(comm, ours, petsc_args):
             if not os.path.isfile(restart):
                 raise InputError(f"--restart {restart}: no such checkpoint file")
         from parsph.io.checkpoint import check_checkpoint
-        check_checkpoint(restart, case, comm)      # before anything is written
+        meta = check_checkpoint(restart, case, comm)      # before anything is written
+        if args.steps is not None and args.steps < int(meta["step"]):
+            raise InputError(f"--steps {args.steps} with --restart {restart}: the checkpoint is at step {meta['step']}; "
+                             "--steps counts from the start of the original run, so give a larger N (or leave it out "
+                             "to run to t_end)")
     if case.closure in ("C0", "C1"):
         from parsph.models.c1 import c1_jacobian_mode
         from parsph.solvers.pressure import closure_choices

@@ -233,7 +233,10 @@ def _check_value(file, where, k: Key, v, dim):
             if v not in k.choices:
                 bad(f"= {v!r} is not a known field; allowed: {k.allowed()}")
             return v
-        return tuple(float(x) for x in vector(v, is_num, "numbers"))
+        out = tuple(float(x) for x in vector(v, is_num, "numbers"))
+        if not all(math.isfinite(x) for x in out):
+            bad(f"= {v}: components must be finite")
+        return out
     if k.kind == "sfield":
         if isinstance(v, str):
             if v not in k.choices:
@@ -241,6 +244,8 @@ def _check_value(file, where, k: Key, v, dim):
             return v
         if not is_num(v):
             bad(f"is {_typename(v)} ({v!r}); allowed: {k.allowed()}")
+        if not math.isfinite(v):
+            bad(f"= {v}: must be finite; allowed: {k.allowed()}")
         return float(v)
     raise AssertionError(k.kind)
 
@@ -431,6 +436,20 @@ def load_case(path, fidelity=None):
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
 
     name = case_t["name"] or file.stem
+    if case_t["name"] is not None and (not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,127}", name) or ".." in name):
+        raise CaseError(file, "case.name", f"= {name!r}: a case name is a plain file name (letters, digits, _, - and ., "
+                        "no / or .., at most 128 characters); the output goes to --out or out/<name>")
+    c, rho0 = sect["physics"]["c"], sect["physics"]["rho0"]
+    for i, b in enumerate(blocks):
+        if not isinstance(b["velocity"], str) and math.hypot(*b["velocity"]) >= c:
+            raise CaseError(file, f"fluid#{i + 1}.velocity", f"= {list(b['velocity'])}: a speed of "
+                            f"{math.hypot(*b['velocity']):g} m/s is not below physics.c = {c:g} m/s: the model holds "
+                            "volumes with c as its sound speed and needs flows well below it (c at least 3 times the "
+                            "speed, docs/stability.md)")
+        if not isinstance(b["pressure"], str) and abs(b["pressure"]) > 30 * rho0 * c * c:
+            raise CaseError(file, f"fluid#{i + 1}.pressure", f"= {b['pressure']:g} Pa is above 30 rho0 c^2 = "
+                            f"{30 * rho0 * c * c:g} Pa in size, where the closure's volumes depend on p exponentially "
+                            "and Newton fails (docs/stability.md)")
     out = sect["output"]
     return Case(
         file=str(file), name=name, description=case_t["description"], dimension=dim,
