@@ -219,6 +219,9 @@ def _main(comm, ours, petsc_args):
             restart = found[-1][1]
         else:
             restart = args.restart
+            if os.path.isdir(restart):
+                raise InputError(f"--restart {restart}: is a directory; give a checkpoint file (OUT/checkpoints/"
+                                 "<case>_<step>.h5), or --restart alone for the newest in --out")
             if not os.path.isfile(restart):
                 raise InputError(f"--restart {restart}: no such checkpoint file")
         from parsph.io.checkpoint import check_checkpoint
@@ -243,6 +246,12 @@ def _prepare_output_directory(comm, path):
     broadcast so that every rank raises the same InputError."""
     problem = None
     if comm.rank == 0:
+        if os.path.islink(path) and not os.path.exists(path):
+            problem = (f"output directory '{path}' is a symbolic link to '{os.readlink(path)}', which does not "
+                       "exist: create its target or give another --out")
+        elif os.path.exists(path) and not os.path.isdir(path):
+            problem = f"output directory '{path}' exists and is not a directory: give another --out"
+    if comm.rank == 0 and problem is None:
         try:
             os.makedirs(path, exist_ok=True)
             probe = os.path.join(path, ".parsph-write-test")

@@ -32,6 +32,11 @@ def make_inputs(work, checkpoint):
     meshio.write(work / "open.vtk", meshio.Mesh(pts, [("line", np.array([[0, 1], [1, 2]]))]), binary=False)
     (work / "not_a_checkpoint.h5").write_text("plain text")
     (work / "not_a_dir").write_text("")
+    (work / "empty.vtk").write_text("")
+    (work / "a_directory").mkdir(exist_ok=True)
+    dangling = work / "dangling_out"
+    if not dangling.is_symlink():
+        dangling.symlink_to(work / "nowhere")
 
     inputs = [
         ("broken TOML", [case("broken", BASE.replace("[physics]", "[physics"))], ["is not valid TOML"]),
@@ -90,6 +95,8 @@ def make_inputs(work, checkpoint):
          ["[wall_mesh#1.file]", "no such mesh file"]),
         ("mesh file that does not parse", [wedge("mesh_garbage", f'file = "{work / "garbage.vtk"}"')],
          ["[wall_mesh#1.file]", "could not be read"]),
+        ("empty mesh file", [wedge("mesh_empty", f'file = "{work / "empty.vtk"}"')],
+         ["[wall_mesh#1.file]", "empty file"]),
         ("mesh that is not closed", [wedge("mesh_open", f'file = "{work / "open.vtk"}"')],
          ["[wall_mesh#1.file]", "not a closed polygon"]),
         ("unknown case name", ["no_such_case"], ["unknown case 'no_such_case'"]),
@@ -133,6 +140,11 @@ def make_inputs(work, checkpoint):
         ("restart file from another case", ["gresho", "--restart", str(checkpoint)], ["belongs to another case"]),
         ("restart with --steps below the checkpoint's step", ["taylor_green", "--restart", str(checkpoint), "--steps", "0"],
          ["--steps 0", "checkpoint is at step 1"]),
+        ("a directory given as the case", [str(work / "a_directory")], ["is a directory, not a case file"]),
+        ("a directory given to --restart", ["gresho", "--restart", str(work / "a_directory")],
+         ["--restart", "is a directory"]),
+        ("--out a dangling symbolic link", ["taylor_green", "--steps", "1", "--out", str(dangling)],
+         ["symbolic link", "does not exist"]),
         ("unwritable output directory", ["taylor_green", "--steps", "1", "--out", str(work / "not_a_dir" / "out")],
          ["not writable"]),
     ]

@@ -144,6 +144,8 @@ def find_case(name_or_path):
     """Path of a case given by name (in cases/) or by path; CaseError if there is none."""
     p = pathlib.Path(name_or_path)
     if p.suffix == ".toml" or os.sep in str(name_or_path):
+        if p.is_dir():
+            raise CaseError(p, None, "is a directory, not a case file: give a .toml file (or a name from --list)")
         if not p.is_file():
             raise CaseError(p, None, "no such case file")
         return p

@@ -16,8 +16,12 @@ def read_surface(path, dim):
     """(vertices (nv, dim), cells (nc, dim) int): the closed surface of a mesh file."""
     import os
     import meshio
+    if os.path.isdir(path):
+        raise MeshError("is a directory, not a mesh file")
     if not os.path.isfile(path):
         raise MeshError("no such mesh file")
+    if os.path.getsize(path) == 0:
+        raise MeshError("is an empty file (0 bytes): no mesh to read")
     import contextlib
     import io
     try:
@@ -25,7 +29,10 @@ def read_surface(path, dim):
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             m = meshio.read(path)
     except (Exception, SystemExit) as exc:       # meshio raises many types for unreadable files
-        raise MeshError(f"could not be read by meshio: {exc or type(exc).__name__}") from None
+        # a SystemExit carries only an exit code: say what meshio could not do instead
+        why = (f"{type(exc).__name__}: {exc}" if not isinstance(exc, SystemExit) and str(exc) else
+               "it found no mesh (an unknown format, or a truncated or malformed file)")
+        raise MeshError(f"could not be read by meshio: {why}") from None
     want = "triangle" if dim == 3 else "line"
     cells = [c.data for c in m.cells if c.type == want]
     if not cells:
