@@ -313,9 +313,17 @@ def pareto_figure(rows, png, title, error=None):
             a.annotate(_label(good[i], varying), (good[i][x], good[i][error]), fontsize=6)
         a.set_xlabel(label)
         a.set_ylabel(error)
-        if x == "wall_s":
+        if not good:
+            # every run failed (or has no error): a figure that says so, with each failure's diagnosis
+            a.text(0.5, 0.5, "no run to draw: every run failed\n" + "\n".join(
+                f"{_label(r, varying)}: {str(r.get('failure', r.get('outcome', '?')))[:60]}" for r in rows[:8]),
+                ha="center", va="center", fontsize=7, transform=a.transAxes)
+            continue
+        positive = all(r[error] > 0 for r in good) and all(r[x] > 0 for r in good)
+        if x == "wall_s" and positive:
             a.set_xscale("log")
-        a.set_yscale("log")
+        if positive:
+            a.set_yscale("log")
         a.legend(fontsize=7)
     failed = sum(1 for r in rows if r.get("status"))
     fig.suptitle(f"{title} ({len(rows)} runs, {failed} failed)")

@@ -99,3 +99,14 @@ def test_c1_density_is_set_only_on_the_c1_runs_of_a_grid():
     c0, _ = apply_knobs(doc, {"closure": "C0", "c1_density": "partition"})
     c1, _ = apply_knobs(doc, {"closure": "C1", "c1_density": "partition"})
     assert "c1_density" not in c0["model"] and c1["model"]["c1_density"] == "partition"
+
+
+def test_pareto_figure_of_failed_runs_only(tmp_path):
+    """Every run failed: the figure says so (no log-scale traceback), and a run with a zero
+    error is drawn on linear axes."""
+    from parsph.study import pareto_figure
+    png = tmp_path / "failed.png"
+    pareto_figure([{"status": 2, "failure": "parsph: error: time.cfl = 3 out of range", "cfl": 3.0},
+                   {"status": 4, "failure": "parsph: error: energy grew", "cfl": 2.5}], str(png), "all failed")
+    assert png.stat().st_size > 5_000
+    pareto_figure([{"status": 0, "wall_s": 1.0, "peak_mb": 10.0, "velocity_L2": 0.0}], str(tmp_path / "zero.png"), "zero")
