@@ -138,3 +138,16 @@ def test_log_view_breaks_the_step_into_phases(tmp_path):
                "parsph:redistribute", "parsph:output", "parsph:halo", "parsph:jacobian", "parsph:integrate",
                "SNESSolve"):
         assert ev in r.stdout, ev
+
+
+def test_venv_python_runs_without_petsc_dir(tmp_path):
+    """The README's `.venv/bin/python -m parsph ...` in a shell that never sourced
+    tools/setup_env.sh: the venv carries PETSC_DIR (a .pth of its own), so petsc4py imports."""
+    import os
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if k not in ("PETSC_DIR", "OMPI_MCA_btl_vader_single_copy_mechanism")}
+    r = subprocess.run([sys.executable, "-m", "parsph", "taylor_green", "--steps", "1", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "petsc4py" not in r.stderr

@@ -89,6 +89,15 @@ else
             [ -d "$_d" ] && { export PETSC_DIR="$_d"; break; }
         done
     fi
+    # Debian's petsc4py.pth reads PETSC_DIR when the interpreter starts, before any parsph
+    # code runs: the venv carries it in a .pth of its own, read first (the venv's
+    # site-packages precede the system's), so that `.venv/bin/python -m parsph ...` works in
+    # a shell that never sourced this file. setdefault: an exported PETSC_DIR still wins.
+    if [ -n "${PETSC_DIR:-}" ]; then
+        _site="$("$PARSPH_PY" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])' 2>/dev/null)"
+        [ -n "$_site" ] && [ -d "$_site" ] && printf "import os; os.environ.setdefault('PETSC_DIR', '%s'); os.environ.setdefault('OMPI_MCA_btl_vader_single_copy_mechanism', 'none')\n" \
+            "$PETSC_DIR" > "$_site/00-parsph-petsc.pth"
+    fi
 fi
 export PARSPH_PY
 if [ "$(id -u)" = 0 ]; then
@@ -97,4 +106,4 @@ fi
 # Containers often forbid the cross-memory-attach single-copy path; without this OpenMPI
 # prints a warning per rank and falls back anyway.
 export OMPI_MCA_btl_vader_single_copy_mechanism="${OMPI_MCA_btl_vader_single_copy_mechanism:-none}"
-unset _want _missing _venv _stamp _want_stamp _d
+unset _want _missing _venv _stamp _want_stamp _d _site
