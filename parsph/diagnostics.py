@@ -70,14 +70,17 @@ class Diagnostics:
         self._emit(row)
         self._t = time.perf_counter()
 
-    def resume(self, sim):
+    def resume(self, sim, source=None):
         """After a restart: keep the CSV's rows up to the checkpoint's step (a killed run may
-        have written more) and continue appending (collective: rank 0 reads, all get the rows)."""
+        have written more) and continue appending (collective: rank 0 reads, all get the rows).
+        source: the CSV to read them from when this directory has none (the checkpoint's run,
+        restarted into another directory); the energy check needs the run's first row."""
         rows = None
         if self.comm.rank == 0:
             rows = []
-            if os.path.isfile(self.path):
-                with open(self.path, newline="") as f:
+            src = self.path if os.path.isfile(self.path) or source is None else source
+            if os.path.isfile(src):
+                with open(src, newline="") as f:
                     for r in csv.DictReader(f):
                         if int(r["step"]) > sim.step:
                             break

@@ -84,6 +84,17 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     kept = None
     if state is not None:
         kept = [s for s in json.loads(state[1]["output_steps"]) if s <= int(state[1]["step"])]
+        # restarted into another --out: continue there with the output steps it holds (none:
+        # a fresh index from the checkpoint's step on), not with files that are elsewhere
+        present = None
+        if comm.rank == 0:
+            present = [s for s in kept if os.path.isfile(os.path.join(out, "data", f"{case.name}_{s:08d}.h5"))]
+            if len(present) < len(kept):
+                print(f"note: {out} holds {len(present)} of the {len(kept)} output steps the checkpoint's run wrote "
+                      f"up to step {int(state[1]['step'])}; its index continues from "
+                      f"{'those' if present else 'the checkpoint'} (the others stay where they were written)",
+                      flush=True)
+        kept = comm.bcast(present, root=0)
     writer = ParticleWriter(out, case.name, comm, dist, n_global,
                             extra=("surface",) if case.free_surface else (), resume=kept)
     if comm.rank == 0:
@@ -102,7 +113,12 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
         ckpt = Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
                             keep=case.checkpoint_keep)
     callbacks = [diag]
-    on_start = [diag.resume if state is not None else diag.start]
+    if state is not None:
+        # restarted into another directory: the diagnostics of the checkpoint's own run
+        source = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(restart))), "diagnostics.csv")
+        on_start = [lambda sim: diag.resume(sim, source=source)]
+    else:
+        on_start = [diag.start]
     probes = None
     if case.probes:
         from parsph.core.kernels import get_kernel

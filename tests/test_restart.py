@@ -91,3 +91,20 @@ def test_restart_refuses_another_case(tmp_path):
     assert "Traceback" not in r.stderr
     r = parsph(0, ["gresho", "--restart", "--out", str(tmp_path / "none")], timeout=300)
     assert r.returncode == 2 and "no checkpoint of case" in r.stderr + r.stdout
+
+
+def test_restart_into_another_directory_continues_there(tmp_path):
+    """--restart CHECKPOINT --out NEW (NEW does not hold the original run): the run continues
+    in NEW with a fresh index from the checkpoint on, its diagnostics carried over from the
+    checkpoint's own run (the energy check needs the first row), exit 0."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = parsph(0, ["taylor_green", "--steps", "20", "--checkpoint-every", "10", "--output-every", "5", "--out", str(a)])
+    assert r.returncode == 0, r.stderr
+    ck = a / "checkpoints" / "taylor_green_00000010.h5"
+    r = parsph(0, ["taylor_green", "--steps", "20", "--output-every", "5", "--restart", str(ck), "--out", str(b)])
+    assert r.returncode == 0, r.stderr
+    assert "holds 0 of the" in r.stdout
+    assert _xdmf_files(b, "taylor_green") == ["data/taylor_green_00000015.h5", "data/taylor_green_00000020.h5"]
+    import csv
+    rows = list(csv.DictReader(open(b / "diagnostics.csv")))
+    assert [int(x["step"]) for x in rows] == list(range(21))
