@@ -235,6 +235,18 @@ def _main(comm, ours, petsc_args):
         from parsph.solvers.pressure import closure_choices
         closure_choices(case.jacobian, case.pc_matrix)     # a bad solver option stops before any output
         c1_jacobian_mode(case)                             # checked with C0 too: a typo is an error anywhere
+        from parsph.solvers.options import apply_options, check_options
+        from parsph.solvers.pressure import DEFAULTS, PREFIX
+        # what the closure will read (it applies the same), the command line winning
+        apply_options(PREFIX, dict(DEFAULTS, **case.closure_petsc))
+        given = set(case.closure_petsc) | {a.lstrip("-")[len(PREFIX):] for a in petsc_args
+                                            if a.lstrip("-").startswith(PREFIX)}
+        problem = check_options(PREFIX, given)
+        if problem:
+            from petsc4py import PETSc
+            PETSc.Options().delValue("options_left")       # the one message is ours
+            where = [k for k in case.closure_petsc if problem.startswith(f"-{PREFIX}{k} ")]
+            raise InputError(f"{problem}" + (f" (from [closure] petsc in {case.file})" if where else ""))
     _prepare_output_directory(comm, case.output_directory)
     from parsph.run import run_case
     run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)

@@ -32,3 +32,62 @@ def get_option(prefix, name, default, kind=str):
         return default
     getter = {str: db.getString, int: db.getInt, float: db.getReal, bool: db.getBool}[kind]
     return getter(full, default)
+
+
+# options whose values PETSc parses as numbers, by the end of their name (ksp_rtol,
+# snes_max_it, pc_hypre_boomeramg_strong_threshold, ...): checked before any solver exists
+_INT_SUFFIXES = ("_max_it", "_max_funcs", "_restart", "_max_levels", "_agg_nl", "_max_iter", "_lag_jacobian",
+                 "_lag_preconditioner", "_setup_every", "_grid_sweeps_all")
+_REAL_SUFFIXES = ("_rtol", "_atol", "_stol", "_divtol", "_strong_threshold", "_tol", "_damping", "_trunc_factor")
+_TYPES = {"ksp_type": "KSP", "pc_type": "PC", "snes_type": "SNES", "snes_linesearch_type": None}
+
+
+def check_options(prefix, given=None):
+    """A message (str) naming the first option under `prefix` in the options database that
+    PETSc would reject, or None: an unknown solver type, a value that is not a number where
+    one is read, a negative iteration count, an option given without its value. Then a
+    throw-away SNES reads the options (setFromOptions, PETSc's own errors silenced) to catch
+    what these rules do not know; local, no communication (every rank has the same
+    database). `-<prefix>jacobian` and the other parsph settings are checked by the solver.
+    given: the option names (without the prefix) the user set, listed in the message."""
+    db = PETSc.Options()
+    own = {k[len(prefix):]: v for k, v in db.getAll().items() if k.startswith(prefix)}
+    for name, value in own.items():
+        opt = f"-{prefix}{name}"
+        numeric = name.endswith(_INT_SUFFIXES) or name.endswith(_REAL_SUFFIXES)
+        if name in _TYPES or numeric:
+            if value is None or value == "":
+                return f"{opt} is given without its value"
+        if name in _TYPES and _TYPES[name] is not None:
+            known = {v for k, v in vars(getattr(PETSc, _TYPES[name]).Type).items() if not k.startswith("_")}
+            if value not in known:
+                return (f"{opt} {value}: not a {_TYPES[name]} type PETSc knows; e.g. "
+                        f"{', '.join(sorted(known)[:12])}, ...")
+        if numeric:
+            try:
+                x = float(value)
+            except ValueError:
+                return f"{opt} {value}: not a number"
+            if name.endswith(_INT_SUFFIXES) and (x != int(x) or x < 0):
+                return f"{opt} {value}: must be a non-negative integer"
+    snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
+    try:
+        snes.setOptionsPrefix(prefix)
+        snes.getKSP().setType("gmres")
+        PETSc.Sys.pushErrorHandler("ignore")
+        try:
+            snes.setFromOptions()
+        except PETSc.Error as exc:
+            shown = {k: v for k, v in own.items() if given is None or k in given}
+            return (f"PETSc rejected the options under -{prefix} ({_ERR.get(exc.ierr, f'PETSc error {exc.ierr}')}); "
+                    "the options set: " + (", ".join(f"-{prefix}{k} {v if v is not None else ''}".strip()
+                                                      for k, v in shown.items()) or "none but parsph's defaults"))
+        finally:
+            PETSc.Sys.popErrorHandler()
+    finally:
+        snes.destroy()
+    return None
+
+
+_ERR = {56: "no support for this operation", 62: "a value that does not parse", 63: "a value out of range",
+        75: "a wrong argument type", 83: "a value it does not accept (not one of its choices)", 86: "an unknown type"}
