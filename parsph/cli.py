@@ -208,6 +208,7 @@ def _main(comm, ours, petsc_args):
         if getattr(args, key) is not None:
             changes[key] = getattr(args, key)
     case = case.replace(**changes)
+    _refuse_what_cannot_run(comm, case, args.steps)
     restart = None
     if args.restart is not None:
         from parsph.io.checkpoint import list_checkpoints
@@ -251,6 +252,56 @@ def _main(comm, ours, petsc_args):
     from parsph.run import run_case
     run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)
     return 0
+
+
+# peak resident bytes per particle measured by parsph.benchmarks.performance at 10^5-10^6
+# particles (docs/performance.md), and per rank before any particle (Python, PETSc, numba)
+BYTES_PER_PARTICLE = {2: 9_000, 3: 42_000}
+BYTES_PER_RANK = 300e6
+MAX_STEPS = 1e9
+
+
+def _available_memory():
+    """Bytes of memory available on this node (Linux MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def _refuse_what_cannot_run(comm, case, n_steps):
+    """InputError (the same on every rank) for a scene that cannot fit in this node's memory
+    or a run whose step count no machine could finish; collective."""
+    from mpi4py import MPI
+    from parsph.scene import estimate_particles
+    n = estimate_particles(case)
+    node = comm.Split_type(MPI.COMM_TYPE_SHARED)
+    local, avail = node.size, None
+    if node.rank == 0:
+        avail = _available_memory()
+    avail = node.bcast(avail, root=0)
+    node.Free()
+    problem = None
+    bpp = BYTES_PER_PARTICLE[case.dimension]
+    need = local * BYTES_PER_RANK + n * local / comm.size * bpp
+    if avail is not None and need > avail:
+        problem = (f"the scene has {n:.3g} particles ({n / comm.size:.3g} per rank); at about {bpp:,} bytes per "
+                   f"particle in {case.dimension}D (docs/performance.md) the {local} rank(s) on this node need "
+                   f"{need / 1e9:.3g} GB and it has {avail / 1e9:.3g} GB available: use a larger spacing, or more "
+                   "nodes (docs/performance.md projects the ranks a size needs)")
+    if problem is None and n_steps is None:
+        steps = case.t_end / case.dt if case.dt else case.t_end * case.c / (case.cfl * case.spacing)
+        if not steps < MAX_STEPS:
+            problem = (f"the run would take {steps:.3g} steps (t_end = {case.t_end:g} s with "
+                       + (f"dt = {case.dt:g} s" if case.dt else f"dt about cfl dx / c = {case.cfl * case.spacing / case.c:.3g} s")
+                       + f"), more than {MAX_STEPS:.0e}: no run finishes that; check dt, t_end and the spacing, or give --steps")
+    problem = comm.bcast(problem, root=0)
+    if problem:
+        raise InputError(f"{case.file}: {problem}")
 
 
 def _prepare_output_directory(comm, path):

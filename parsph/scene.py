@@ -113,3 +113,20 @@ def generate_particles(case, comm):
                      acceleration=np.zeros((n, d)), pressure=np.concatenate(prs),
                      density=np.full(n, case.rho0), volume=np.full(n, case.mass / case.rho0),
                      target=np.full(n, np.nan), surface=np.zeros(n))
+
+
+def estimate_particles(case):
+    """The scene's particle count without generating any point (a box block: the product of
+    its lattice shape; an ellipsoid: the box times its volume fraction): the count a memory
+    check can afford before the scene is built."""
+    import math
+    n = 0.0
+    for b in case.fluid + case.walls:
+        if getattr(b, "points", None) is not None:
+            n += len(b.points)
+            continue
+        box = float(np.prod([max(int(round((hi - lo) / case.spacing)), 1) for lo, hi in zip(b.lower, b.upper)]))
+        if getattr(b, "shape", "box") == "ellipsoid":
+            box *= math.pi / 4 if case.dimension == 2 else math.pi / 6
+        n += box
+    return n

@@ -120,7 +120,8 @@ def run_pysph(pysph, dx, scheme="wcsph", pfreq=20):
         row = {"code": "PySPH", "scheme": scheme.upper(), "dx": dx}
         res = os.path.join(tmp, "results.npz")
         if not os.path.exists(res):
-            return row | {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1], "wall_s": wall}, None, None
+            last = (proc.stdout + proc.stderr).strip().splitlines()[-1:] or [""]
+            return row | {"error": f"exit {proc.returncode}: {last[0]}", "wall_s": wall}, None, None
         d = np.load(res)
         logs = list(pathlib.Path(tmp).glob("*.log"))
         took = re.search(r"Run took: ([0-9.]+)", logs[0].read_text() if logs else proc.stdout)
