@@ -125,7 +125,7 @@ def make_inputs(work, checkpoint):
         ("initial velocity above c", [case("v_big", BASE.replace('velocity = "taylor_green"', "velocity = [1e308, 0.0]"))],
          ["[fluid#1.velocity]", "not below physics.c"]),
         ("absurd initial pressure", [case("p_big", BASE.replace('pressure = "taylor_green"', "pressure = 1e30"))],
-         ["[fluid#1.pressure]", "30 rho0 c^2"]),
+         ["[fluid#1.pressure]", "1e4 rho0 c^2"]),
         ("--output-every 0", ["taylor_green", "--output-every", "0"], ["--output-every 0"]),
         ("--checkpoint-every 0", ["taylor_green", "--checkpoint-every", "0"], ["--checkpoint-every 0"]),
         ("unknown PETSc option prefix", ["taylor_green", "-presure_ksp_type", "cg"], ["-presure_ksp_type", "-pressure_"]),

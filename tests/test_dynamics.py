@@ -45,11 +45,18 @@ def test_midpoint_energy_error_is_second_order(tmp_path):
 
 
 def test_no_energy_drift_over_2000_steps(tmp_path):
+    """The energy error of the symplectic step oscillates: bounded (a loss fails like a gain)
+    and without a trend. The trend is the least-squares slope of E - E0 over the steps times
+    their number: a linear drift makes it equal to max |E - E0| (ratio 1), in either
+    direction; measured 0.19 here (a slow loss of 2e-5 J over 2000 steps against an
+    oscillation of 1.0e-4 J, E_k(0) = 0.25 J)."""
     d = run(tmp_path, 1, "drift", "--n", 16, "--steps", 2000, "--dt", 1e-3)
-    dE = np.abs(d["h_total"] - d["h_total"][0])
-    first, second = dE[:1000].max(), dE[1000:].max()
-    print(f"max |E - E0|: first 1000 steps {first:.3e}, last 1000 {second:.3e}")
-    assert second <= 3 * first
+    dE = d["h_total"] - d["h_total"][0]
+    n = np.arange(len(dE))
+    trend = np.polyfit(n, dE, 1)[0] * len(dE)
+    print(f"max |E - E0| {np.abs(dE).max():.3e} J, fitted trend over the run {trend:+.3e} J")
+    assert np.abs(dE).max() < 1e-3 * d["h_kinetic"][0]
+    assert abs(trend) < 0.5 * np.abs(dE).max()
 
 
 @pytest.mark.mpi

@@ -448,10 +448,10 @@ def load_case(path, fidelity=None):
                             f"{math.hypot(*b['velocity']):g} m/s is not below physics.c = {c:g} m/s: the model holds "
                             "volumes with c as its sound speed and needs flows well below it (c at least 3 times the "
                             "speed, docs/stability.md)")
-        if not isinstance(b["pressure"], str) and abs(b["pressure"]) > 30 * rho0 * c * c:
-            raise CaseError(file, f"fluid#{i + 1}.pressure", f"= {b['pressure']:g} Pa is above 30 rho0 c^2 = "
-                            f"{30 * rho0 * c * c:g} Pa in size, where the closure's volumes depend on p exponentially "
-                            "and Newton fails (docs/stability.md)")
+        if not isinstance(b["pressure"], str) and abs(b["pressure"]) > 1e4 * rho0 * c * c:
+            raise CaseError(file, f"fluid#{i + 1}.pressure", f"= {b['pressure']:g} Pa is above 1e4 rho0 c^2 = "
+                            f"{1e4 * rho0 * c * c:g} Pa in size: no flow of this c has it (the initial pressure is the "
+                            "closure's warm start; 300 rho0 c^2 is recovered from, docs/stability.md)")
     out = sect["output"]
     return Case(
         file=str(file), name=name, description=case_t["description"], dimension=dim,
