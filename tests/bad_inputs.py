@@ -38,6 +38,32 @@ def make_inputs(work, checkpoint):
     if not dangling.is_symlink():
         dangling.symlink_to(work / "nowhere")
 
+    import shutil
+    import h5py
+
+    def corrupt(name, edit):
+        path = work / f"{name}.h5"
+        shutil.copy(checkpoint, path)
+        with h5py.File(path, "r+") as f:
+            edit(f)
+        return str(path)
+
+    def set_row(key, row, value):
+        def edit(f):
+            a = f[key][...]
+            a[row] = value
+            f[key][...] = a
+        return edit
+
+    bad_ckpts = [
+        ("checkpoint with a position far outside the domain", corrupt("ck_far", set_row("position", 3, [-3e307, 0.0])),
+         ["far outside the domain"]),
+        ("checkpoint with a duplicated id", corrupt("ck_dup", set_row("id", 5, 4)), ["not unique", "id 4"]),
+        ("checkpoint with an unknown kind", corrupt("ck_kind", set_row("kind", 0, 7)), ["kind 7"]),
+        ("checkpoint whose rank counts do not add up", corrupt("ck_counts", set_row("rank_counts", 0, 5)),
+         ["rank counts", "do not add up"]),
+        ("checkpoint with a NaN mass", corrupt("ck_mass", set_row("mass", 2, float("nan"))), ["'mass' is not finite"]),
+    ]
     inputs = [
         ("broken TOML", [case("broken", BASE.replace("[physics]", "[physics"))], ["is not valid TOML"]),
         ("unknown key", [case("unknown_key", BASE.replace("rho0 = 1.0", "rho0 = 1.0\nrh0 = 2.0"))],
@@ -155,6 +181,7 @@ def make_inputs(work, checkpoint):
         ("restart file that is not a checkpoint", ["gresho", "--restart", str(work / "not_a_checkpoint.h5")],
          ["cannot be read as a parsph checkpoint"]),
         ("restart file from another case", ["gresho", "--restart", str(checkpoint)], ["belongs to another case"]),
+        *[(name, ["taylor_green", "--restart", path], frags) for name, path, frags in bad_ckpts],
         ("restart with --steps below the checkpoint's step", ["taylor_green", "--restart", str(checkpoint), "--steps", "0"],
          ["--steps 0", "checkpoint is at step 1"]),
         ("a directory given as the case", [str(work / "a_directory")], ["is a directory, not a case file"]),

@@ -133,10 +133,66 @@ def check_checkpoint(path, case, comm):
                 err = (f"belongs to another case or case settings (case \"{meta['case_name']}\", "
                        f"fingerprint {meta['fingerprint']}; this case: \"{case.name}\", {case_fingerprint(case)}); "
                        "only t_end and output settings may change on restart")
+        if meta is not None and err is None:
+            err = _defect(path, meta, case)
     err = comm.bcast(err, root=0)
     if err:
         raise InputError(f"--restart {path}: {err}")
     return comm.bcast(meta, root=0)
+
+
+# what a restart reads and must be finite (target may be NaN: a fluid particle without a fixed target)
+_FINITE = ("position", "velocity", "acceleration", "pressure", "density", "volume", "mass", "surface")
+
+
+def _defect(path, meta, case):
+    """The first thing wrong with a checkpoint's contents (rank 0), or None: counts that do not
+    add up, ids not unique and complete, unknown kinds, non-finite values, positions far
+    outside the domain, non-positive masses."""
+    from parsph.particles import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL
+    try:
+        with h5py.File(path, "r") as f:
+            missing = [k for k in ("id", "kind") + _FINITE if k not in f]
+            if missing:
+                return f"has no dataset {missing[0]!r}"
+            n = len(f["id"])
+            counts = np.asarray(meta["rank_counts"])
+            if len(counts) != int(meta.get("n_ranks", len(counts))) or (counts < 0).any() or counts.sum() != n:
+                return (f"its rank counts {counts.tolist()} do not add up to its {n} rows "
+                        f"(or do not match n_ranks = {meta.get('n_ranks')})")
+            for k in f:
+                if k != "rank_counts" and len(f[k]) != n:
+                    return f"dataset {k!r} has {len(f[k])} rows, 'id' has {n}"
+            ids = f["id"][:]
+            if not np.array_equal(np.sort(ids), np.arange(n)):
+                u, c = np.unique(ids, return_counts=True)
+                dup = u[c > 1]
+                return (f"its particle ids are not unique (id {int(dup[0])} appears {int(c[c > 1][0])} times)" if len(dup)
+                        else f"its particle ids are not 0..{n - 1}")
+            kinds = np.unique(f["kind"][:])
+            bad = [int(k) for k in kinds if k not in (KIND_FLUID, KIND_WALL, KIND_MOVING_WALL)]
+            if bad:
+                return f"holds particles of kind {bad[0]}; known kinds are 0 (fluid), 1 (wall), 2 (moving wall)"
+            for k in _FINITE:
+                a = f[k][:]
+                if not np.isfinite(a).all():
+                    i = int(np.flatnonzero(~np.isfinite(a.reshape(len(a), -1)).any(axis=1))[0])
+                    return f"dataset {k!r} is not finite (id {int(ids[i])}: {a[i]})"
+            if (f["mass"][:] <= 0).any():
+                return "holds a particle of non-positive mass"
+            x = f["position"][:]
+            lo, hi = np.asarray(case.lower), np.asarray(case.upper)
+            L = hi - lo
+            out = ((x < lo - L) | (x > hi + L)).any(axis=1)
+            if out.any():
+                i = int(np.flatnonzero(out)[0])
+                return f"particle id {int(ids[i])} is at {x[i].tolist()}, far outside the domain {lo.tolist()}-{hi.tolist()}"
+        if not (np.isfinite(float(meta["t"])) and np.isfinite(float(meta["dt"])) and float(meta["dt"]) > 0
+                and int(meta["step"]) >= 0):
+            return f"its time, step or dt is not valid (t = {meta['t']}, step = {meta['step']}, dt = {meta['dt']})"
+    except (OSError, KeyError, ValueError) as exc:
+        return f"cannot be read as a parsph checkpoint ({exc})"
+    return None
 
 
 def read_checkpoint(path, case, comm):
