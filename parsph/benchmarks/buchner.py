@@ -198,9 +198,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows, series = [], {}
     if args.replot:
-        import csv
-        from parsph.study import parse_value
-        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot[0]))]
+        from parsph.benchmarks.performance import read_csv
+        rows = read_csv(args.replot[0])
         series = _read_series(args.replot[1])
     for dx in [] if args.replot else args.dx:
         runs = [("parsph", lambda: run_parsph(dx, args.ranks))]
@@ -213,18 +212,12 @@ def main(argv=None):
                 series[f"{row['code']} {row['scheme']} dx = {dx:g} H"] = (T, p)
             rows.append(row)
             print(row, flush=True)
-    text = markdown(rows)
-    print(text)
-    if args.csv:
-        from parsph.benchmarks.performance import write_csv
-        write_csv(args.csv, rows)
+    from parsph.benchmarks.performance import publish
+    publish(markdown(rows), rows, args.csv, args.markdown, "BUCHNER", "parsph.benchmarks.buchner", argv)
     if args.series:
         _write_series(args.series, series)
     if args.png:
         figure(series, args.png)
-    if args.markdown:
-        from parsph.benchmarks.performance import write_generated
-        write_generated(args.markdown, "BUCHNER", text, "python -m parsph.benchmarks.buchner " + " ".join(argv or sys.argv[1:]))
     return rows
 
 

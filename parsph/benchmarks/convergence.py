@@ -156,12 +156,8 @@ def main(argv=None):
     if bad:
         raise SystemExit(f"unknown candidate(s) {', '.join(bad)}: allowed {', '.join(CANDIDATES)}")
     if args.replot:
-        from parsph.study import parse_value
-        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot))]
-        for r in rows:
-            for k in COLUMNS:
-                if k in r:
-                    r[k] = float(r[k])
+        from parsph.benchmarks.performance import read_csv
+        rows = read_csv(args.replot, floats=COLUMNS)
     else:
         only = {int(k): v.split(",") for k, _, v in (s.partition("=") for s in args.only_at)}
         rows = run(args.case, args.resolutions, cands, args.t_end, only)

@@ -80,23 +80,12 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: the table from an earlier --csv")
     args = ap.parse_args(argv)
+    from parsph.benchmarks.performance import publish, read_csv
     if args.replot:
-        import csv
-        from parsph.study import parse_value
-        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot))]
-        for r in rows:
-            r["targets"] = str(r["targets"])
+        rows = read_csv(args.replot)
     else:
         rows = [r for tg in args.targets for r in run(tg, args.t_end, args.every)]
-    text = markdown(rows)
-    print(text)
-    if args.csv:
-        from parsph.benchmarks.performance import write_csv
-        write_csv(args.csv, rows)
-    if args.markdown:
-        from parsph.benchmarks.performance import write_generated
-        write_generated(args.markdown, "HYDROSTATIC", text,
-                        "python -m parsph.benchmarks.hydrostatic " + " ".join(argv or sys.argv[1:]))
+    publish(markdown(rows), rows, args.csv, args.markdown, "HYDROSTATIC", "parsph.benchmarks.hydrostatic", argv)
     return rows
 
 

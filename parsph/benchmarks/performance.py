@@ -126,6 +126,31 @@ def write_csv(path, rows):
         w.writerows(rows)
 
 
+def read_csv(path, floats=()):
+    """The rows of a CSV that write_csv wrote (for --replot): values parsed back
+    (parsph.study.parse_value), empty cells left out, the `floats` columns as floats."""
+    from parsph.study import parse_value
+    with open(path, newline="") as f:
+        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(f)]
+    for r in rows:
+        for k in floats:
+            if k in r:
+                r[k] = float(r[k])
+    return rows
+
+
+def publish(text, rows, csv_path, markdown_path, marker, module, argv):
+    """What every benchmark ends with: print the table, write the rows to csv_path and the table
+    between the `marker` markers of markdown_path (either may be None), headed by the command
+    `python -m module argv`."""
+    import sys
+    print(text)
+    if csv_path:
+        write_csv(csv_path, rows)
+    if markdown_path:
+        write_generated(markdown_path, marker, text, f"python -m {module} " + " ".join(argv or sys.argv[1:]))
+
+
 def flat(res, **labels):
     """One CSV row: labels, scalar results, phases as phase_<name> (s per evaluation)."""
     row = dict(labels)

@@ -130,13 +130,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows = []
     if args.replot:
-        import csv
-        from parsph.study import parse_value
-        rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot))]
-        for r in rows:
-            for k in ("dt", "wall_s", "speed_L1", "ke_ratio"):
-                if k in r:
-                    r[k] = float(r[k])
+        from parsph.benchmarks.performance import read_csv
+        rows = read_csv(args.replot, floats=("dt", "wall_s", "speed_L1", "ke_ratio"))
     for nx in [] if args.replot else args.nx:
         if args.pysph:
             for scheme in args.schemes.split(","):
@@ -145,16 +140,10 @@ def main(argv=None):
         for variant in args.variants.split(","):
             rows.append(run_parsph(nx, variant, args.t_end))
             print(rows[-1], flush=True)
-    text = markdown(rows)
-    print(text)
-    if args.csv:
-        from parsph.benchmarks.performance import write_csv
-        write_csv(args.csv, rows)
+    from parsph.benchmarks.performance import publish
+    publish(markdown(rows), rows, args.csv, args.markdown, "PYSPH", "parsph.benchmarks.pysph_compare", argv)
     if args.png:
         figure(rows, args.png)
-    if args.markdown:
-        from parsph.benchmarks.performance import write_generated
-        write_generated(args.markdown, "PYSPH", text, "python -m parsph.benchmarks.pysph_compare " + " ".join(argv or sys.argv[1:]))
     return rows
 
 
