@@ -138,6 +138,11 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
         sim.restore(*state)
         if comm.rank == 0:
             print(f"restarted from {restart} at step {sim.step}, t = {sim.t:.6g}", flush=True)
+            if not state[1].get("resumable", False) or not state[2]:
+                print("note: this checkpoint was written " + ("on another number of ranks" if not state[2] else
+                      "at the end of a run, where the closure's next solve would have kept its AMG set-up")
+                      + ": the continuation agrees with an uninterrupted run to the solver tolerance, not bitwise",
+                      flush=True)
     sim.checkpointer = ckpt
     sim.dt_floor = 1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c)
 

@@ -27,7 +27,9 @@ class SignalFlag:
         from mpi4py import MPI
         from parsph.errors import Interrupted
         got = self.comm.allreduce(self.received, op=MPI.MAX)
-        if not got:
+        if not got or not sim.model.resumable(sim.step + 1):
+            # not yet resumable: the checkpoint waits for the step from which a restart repeats
+            # the run bitwise (at most -pressure_pc_setup_every - 1 steps; the same on every rank)
             return
         ck = sim.checkpointer or self.factory()
         path = ck.write(sim)

@@ -180,10 +180,11 @@ class Simulation:
         self.guards = []              # callables guard(sim), collective, may raise BlowUp (parsph.guards)
         self.dt_floor = 0.0           # s; run.py sets 1e-6 of the acoustic step cfl dx / c
         self._restored = False        # restore() was called: run() continues, re-evaluates nothing
-        # Verlet skin: owned positions when the ghosts were last built; _rebuild forces the
-        # next redistribution to build them anew (after a checkpoint, so that a restart,
-        # which must build them, continues bitwise)
+        # Verlet skin: owned positions when the ghosts were last built (a checkpoint carries
+        # them, so that a restart rebuilds the same ghosts); _rebuild forces the next
+        # redistribution to build them anew
         self._x_built, self._rebuild, self.rebuilds = None, True, 0
+        self._x_restored, self._carried = None, {}
         self.halo_traffic = np.zeros(2)   # halo updates and bytes sent, of the halos before this one
 
     # -- decomposition ----------------------------------------------------------------
@@ -198,6 +199,7 @@ class Simulation:
                 if self.halo is not None:
                     self.halo_traffic += (self.halo.updates, self.halo.bytes_sent)
                 self._redistribute_now(migrate)
+                self.model.rebuilt(self.particles, self.halo)
                 self._x_built = self.particles.position[:self.particles.n_owned].copy()
                 self._rebuild = False
                 self.rebuilds += 1
@@ -255,29 +257,48 @@ class Simulation:
         """Continue from a checkpoint (parsph.io.checkpoint.read_checkpoint): this rank's
         owned rows, the run's time, step and dt, and the model's carried state. With the
         same layout the rows are used as they are, in their order, and nothing is
-        re-evaluated (the accelerations and pressures are those of the interrupted run), so
-        the continuation is bitwise identical; otherwise they migrate to their owners."""
-        shift_keys = [k for k in ("shift_grad_c", "shift_grad_v", "transport_a_b") if k in rows]
-        data = {k: rows[k] for k in Particles.ARRAYS + tuple(shift_keys)}
+        re-evaluated (the accelerations and pressures are those of the interrupted run); the
+        ghosts and the candidate pairs are rebuilt from the positions at the interrupted
+        run's last rebuild (`x_built`), so the continuation is bitwise identical to a run
+        that was never interrupted. Otherwise the rows migrate to their owners."""
+        extra = [k for k in rows if k not in Particles.ARRAYS and k != "x_built"]
+        data = {k: rows[k] for k in Particles.ARRAYS + tuple(extra)}
         if not same_layout:
             data = self.dist.migrate(data)
         n = len(data["id"])
         self.particles = Particles.from_dict(self.particles.dim, data, n_owned=n)
-        shift = getattr(self.model, "shifting", None)
-        if shift is not None and "shift_grad_c" in data:
-            shift.grad_c, shift.grad_v = data["shift_grad_c"], data["shift_grad_v"]
-        tv = getattr(self.model, "transport", None)
-        if tv is not None and "transport_a_b" in data:
-            tv.a_b, tv.dt = data["transport_a_b"], float(meta["dt"])
+        self._carried = {k: data[k] for k in extra}
+        self._x_restored = np.array(rows["x_built"]) if same_layout and "x_built" in rows else None
         self.step, self.t, self.dt = int(meta["step"]), float(meta["t"]), float(meta["dt"])
         self._restored = True
+
+    def _rebuild_as_interrupted(self):
+        """After restore(): the ghosts and candidate pairs exactly as the interrupted run
+        had them (built from the positions of its last rebuild), then refreshed to now; or,
+        without those positions (another layout), built anew at the next step."""
+        p, n = self.particles, self.particles.n_owned
+        if self._x_restored is None:
+            # positions already wrapped: migrating again would re-round them (not bitwise)
+            self._redistribute(migrate=False)
+            self._rebuild = True
+            self.model.restore_carried_state(self._carried, self.dt)
+            return
+        x_now = p.position[:n].copy()
+        p.position[:n] = self._x_restored
+        with phase("redistribute"):
+            self._redistribute_now(migrate=False)
+            self.model.rebuilt(self.particles, self.halo)
+            self.particles.position[:n] = x_now
+            if self.halo is not None:
+                self._refresh_ghosts()
+        self._x_built, self._rebuild = self._x_restored.copy(), False
+        self.rebuilds += 1
+        self.model.restore_carried_state(self._carried, self.dt, self.halo)
 
     def run(self):
         """Run to the end (from a restored checkpoint if restore() was called); returns self."""
         if self._restored:
-            # positions already wrapped: migrating again would re-round them (not bitwise)
-            self._redistribute(migrate=False)
-            self._rebuild = True    # as the interrupted run did after writing the checkpoint
+            self._rebuild_as_interrupted()
         else:
             self._redistribute()
             self._evaluate(self.step)
@@ -315,8 +336,7 @@ class Simulation:
                 self._write()
             if self.checkpointer is not None:
                 with phase("checkpoint"):
-                    # after the step's output: it names it as written
-                    self._rebuild = self.checkpointer(self) or self._rebuild
+                    self.checkpointer(self)       # after the step's output: it names it as written
         if self.progress:
             self.progress.summary(self)
         return self
@@ -427,16 +447,16 @@ class Simulation:
 
     # -- state kept for diagnosis and interruption -------------------------------------
     def snapshot(self):
-        """Copies of what a checkpoint holds, at this step (owned rows, this rank)."""
+        """Copies of what a checkpoint holds, at this step (owned rows, this rank): the
+        particle arrays, the model's carried state, the owned positions at the last
+        neighbour rebuild (what the Verlet skin and the ghost list were built from) and
+        whether the model's next evaluation depends on nothing else (`resumable`)."""
         p, n = self.particles, self.particles.n_owned
         rows = {k: getattr(p, k)[:n].copy() for k in Particles.ARRAYS}
-        shift = getattr(self.model, "shifting", None)
-        if shift is not None and shift.grad_c is not None:
-            rows["shift_grad_c"], rows["shift_grad_v"] = shift.grad_c.copy(), shift.grad_v.copy()
-        tv = getattr(self.model, "transport", None)
-        if tv is not None and tv.a_b is not None:
-            rows["transport_a_b"] = tv.a_b.copy()
-        return {"rows": rows, "step": self.step, "t": self.t, "dt": self.dt,
+        rows.update(self.model.carried_state(n))
+        if self._x_built is not None and len(self._x_built) == n:
+            rows["x_built"] = self._x_built.copy()
+        return {"rows": rows, "step": self.step, "t": self.t, "dt": self.dt, "resumable": bool(self.model.resumable(self.step + 1)),
                 "output_steps": [list(w.written) for w in self.writers]}
 
     def total(self, name):

@@ -87,6 +87,15 @@ def test_signal_checkpoints_and_exits(tmp_path, sig):
     r = parsph(2, ["taylor_green", "--out", str(out), "--output-every", "5", "--restart", "--t-end", "0.05"],
                timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
+    # the continuation is the uninterrupted run's, byte for byte (whenever the signal came)
+    ref = tmp_path / "ref"
+    r = parsph(2, ["taylor_green", "--out", str(ref), "--output-every", "5", "--t-end", "0.05"], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    last = [sorted(f for f in glob.glob(str(d / "data" / "*.h5")) if "topology" not in f)[-1] for d in (out, ref)]
+    with h5py.File(last[0]) as f, h5py.File(last[1]) as g:
+        assert f.attrs["step"] == g.attrs["step"]
+        for k in ("position", "velocity", "acceleration", "pressure", "density", "volume"):
+            assert f[k][:].tobytes() == g[k][:].tobytes(), k
 
 
 @pytest.mark.mpi

@@ -1,6 +1,7 @@
-"""Checkpoints and restart: bitwise continuation on the same number of ranks, agreement to
-the solver tolerance on another, an XDMF index without gaps or duplicates, and refusal of a
-checkpoint from another case."""
+"""Checkpoints and restart: writing checkpoints leaves the trajectory bitwise unchanged and a
+restart continues it bitwise on the same number of ranks, agreement to the solver tolerance
+on another, an XDMF index without gaps or duplicates, and refusal of a checkpoint from
+another case."""
 import glob
 import os
 
@@ -27,13 +28,13 @@ def _xdmf_files(out, name):
 
 @pytest.mark.mpi
 @pytest.mark.parametrize("ranks", [1, 2])
-@pytest.mark.parametrize("case", ["taylor_green", "dam_break_2d", "transport"])
-def test_restart_is_bitwise_identical(tmp_path, ranks, case):
-    """Run A: 30 steps, writing a checkpoint at step 15 as it goes. Run B: 15 steps with
-    that checkpoint, then --restart to step 30. The final HDF5 datasets are equal byte for
-    byte; B's XDMF index names steps 0, 10, 15, 20, 30 once each, and every file it names
-    exists. (A writes the checkpoint too because a checkpoint forces a neighbour rebuild
-    and an AMG set-up at the next step, which the restart repeats.)"""
+@pytest.mark.parametrize("case", ["taylor_green", "dam_break_2d", "transport", "c1"])
+def test_checkpoints_and_restart_leave_the_trajectory_bitwise_unchanged(tmp_path, ranks, case):
+    """Run A: 30 steps, no checkpoint. Run B: the same with checkpoints falling due every 7
+    steps: its final state is A's byte for byte (writing a checkpoint changes nothing).
+    Run C: B restarted from its first checkpoint: A's byte for byte again, and its XDMF
+    index names steps 0, 10, 20, 30 once each. Each checkpoint was written at the first
+    resumable step (the closure's next solve sets AMG up afresh) at or after the one due."""
     extra = ["--output-every", "10"]
     if case == "dam_break_2d":     # walls, free surface, dry walls, repulsion: every carried state
         text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
@@ -44,24 +45,48 @@ def test_restart_is_bitwise_identical(tmp_path, ranks, case):
         text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("[shifting]\ncoefficient = 2.0", "")
         (tmp_path / "tvf.toml").write_text(text + "\n[transport]\nbackground = 1.0\n")
         case = str(tmp_path / "tvf.toml")
+    if case == "c1":               # the C1 shape functions' warm starts of lam and lam0
+        text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
+        (tmp_path / "c1.toml").write_text(text + '\n[model]\nclosure = "C1"\nc1_density = "partition"\n')
+        case = str(tmp_path / "c1.toml")
     a, b = tmp_path / "a", tmp_path / "b"
-    r = parsph(ranks, [case, "--steps", "30", "--checkpoint-every", "15", "--out", str(a)] + extra, timeout=600)
+    r = parsph(ranks, [case, "--steps", "30", "--out", str(a)] + extra, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
-    r = parsph(ranks, [case, "--steps", "15", "--checkpoint-every", "15", "--out", str(b)] + extra, timeout=600)
+    r = parsph(ranks, [case, "--steps", "30", "--checkpoint-every", "7", "--checkpoint-keep", "10", "--out", str(b)]
+               + extra, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert len(glob.glob(str(b / "checkpoints" / "*.h5"))) == 1
-    r = parsph(ranks, [case, "--steps", "30", "--restart", "--out", str(b)] + extra, timeout=600)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert "restarted from" in r.stdout and "at step 15" in r.stdout
+    written = sorted(int(f.rsplit("_", 1)[1][:-3]) for f in glob.glob(str(b / "checkpoints" / "*.h5")))
+    # due at 7, 14, 21, 28; resumable at multiples of pc_setup_every (10): AMG is set up
+    # afresh at steps 1, 11, 21, ...
+    assert written == [10, 20, 30], written
     da, _ = _last(a)
     db, _ = _last(b)
-    assert da["step"] == db["step"] == 30
     for k in DATASETS:
         assert da[k].tobytes() == db[k].tobytes(), k
+    first = b / "checkpoints" / f"{os.path.basename(case).removesuffix('.toml')}_00000010.h5"
+    r = parsph(ranks, [case, "--steps", "30", "--restart", str(first), "--out", str(b)] + extra, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "restarted from" in r.stdout and "at step 10" in r.stdout and "not bitwise" not in r.stdout
+    dc, _ = _last(b)
+    assert da["step"] == dc["step"] == 30
+    for k in DATASETS:
+        assert da[k].tobytes() == dc[k].tobytes(), k
     name = os.path.basename(case).removesuffix(".toml")
     named = _xdmf_files(b, name)
-    assert [int(n.rsplit("_", 1)[1][:-3]) for n in named] == [0, 10, 15, 20, 30]
+    assert [int(n.rsplit("_", 1)[1][:-3]) for n in named] == [0, 10, 20, 30]
     assert all((b / n).is_file() for n in named)
+
+
+@pytest.mark.mpi
+def test_a_restart_from_the_end_of_a_shorter_run_says_it_is_not_bitwise(tmp_path):
+    """A run of 15 steps writes its due checkpoint at its last step, where the closure would
+    next have kept its AMG set-up: the continuation says it agrees to the solver tolerance."""
+    b = tmp_path / "b"
+    r = parsph(1, ["taylor_green", "--steps", "15", "--checkpoint-every", "15", "--out", str(b)], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert len(glob.glob(str(b / "checkpoints" / "*_00000015.h5"))) == 1
+    r = parsph(1, ["taylor_green", "--steps", "20", "--restart", "--out", str(b)], timeout=300)
+    assert r.returncode == 0 and "not bitwise" in r.stdout, r.stdout + r.stderr
 
 
 @pytest.mark.mpi

@@ -104,10 +104,10 @@ def test_a_failed_solve_with_a_reused_amg_setup_is_redone_with_a_fresh_one(tmp_p
             raise ClosureError("linear solve failed with the kept set-up")
         return out
     monkeypatch.setattr(closure, "_solve", stale_once)
-    model.evaluate(s.p, s.halo, 1)                   # same rows: the set-up is reused, fails, is redone
+    model.evaluate(s.p, s.halo, 2)                   # same rows: the set-up is reused, fails, is redone
     assert attempts == [(True, False), (False, True)] and closure.pc_retries == 1
     assert closure.last["max_volume_error"] < 1e-8
     with pytest.raises(ClosureError):                # a fresh set-up that fails is final
         monkeypatch.setattr(closure, "_solve", lambda *a, **k: (_ for _ in ()).throw(ClosureError("x")))
         closure._reuse_pc = False
-        model.evaluate(s.p, s.halo, 2)
+        model.evaluate(s.p, s.halo, 3)

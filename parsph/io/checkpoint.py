@@ -55,26 +55,36 @@ def list_checkpoints(output_directory, name):
 
 class Checkpointer:
     """A Simulation callback: a checkpoint every `every` steps and/or `minutes` of wall
-    time (collective decision), keeping the newest `keep`. write(sim) forces one."""
+    time (collective decision), keeping the newest `keep`. write(sim) forces one.
+
+    A checkpoint that falls due is written at the first step from then on at which the
+    model is resumable (its next evaluation depends on nothing the checkpoint lacks: with
+    the C0/C1 closure, its next solve sets the AMG preconditioner up afresh, at most
+    -pressure_pc_setup_every - 1 steps later), or at the run's last step; so writing
+    checkpoints never changes the trajectory, and a restart continues it bitwise."""
 
     def __init__(self, comm, case, every=None, minutes=None, keep=2):
         self.comm, self.case = comm, case
         self.every, self.minutes, self.keep = every, minutes, int(keep)
         self.directory = checkpoint_dir(case.output_directory)
         self._last = time.monotonic()
+        self.pending = False
         if comm.rank == 0:
             os.makedirs(self.directory, exist_ok=True)
 
     def __call__(self, sim):
-        """Write a checkpoint if one is due (collective); returns whether it wrote."""
+        """Write a checkpoint if one is due and the run is resumable here (collective);
+        returns whether it wrote."""
         due = bool(self.every) and sim.step % self.every == 0
         if self.minutes:
             # rank 0's clock decides for everyone: no rank-dependent branch around the write
             late = time.monotonic() - self._last >= 60.0 * self.minutes
             due = self.comm.bcast(due or late, root=0)
-        if due:
+        self.pending = self.pending or due
+        if self.pending and (sim.model.resumable(sim.step + 1) or sim.done()):
             self.write(sim)
-        return due
+            return True
+        return False
 
     def write(self, sim, path=None, extra_attrs=None):
         """Write a checkpoint of sim's current state (collective); returns its path."""
@@ -95,7 +105,8 @@ class Checkpointer:
                                t=float(snap["t"]), dt=float(snap["dt"]), n_ranks=self.comm.size, dim=dim,
                                case_name=self.case.name, fingerprint=case_fingerprint(self.case),
                                case=json.dumps(self.case.to_dict(), default=str),
-                               output_steps=json.dumps(output_steps), offending=False)
+                               output_steps=json.dumps(output_steps), offending=False,
+                               resumable=bool(snap.get("resumable", False)))
                 for k, v in (extra_attrs or {}).items():
                     f.attrs[k] = v
                 f.create_dataset("rank_counts", data=np.array([len(r["id"]) for r in parts], np.int64))
@@ -109,6 +120,7 @@ class Checkpointer:
                 for _, old in done[:-self.keep] if self.keep > 0 else []:
                     os.remove(old)
         self._last = time.monotonic()
+        self.pending = False
         self.comm.Barrier()
         return path
 
@@ -180,6 +192,8 @@ def _defect(path, meta, case):
                     return f"dataset {k!r} is not finite (id {int(ids[i])}: {a[i]})"
             if (f["mass"][:] <= 0).any():
                 return "holds a particle of non-positive mass"
+            if "x_built" in f and (f["x_built"].shape != f["position"].shape or not np.isfinite(f["x_built"][:]).all()):
+                return "dataset 'x_built' (positions at the last neighbour rebuild) is not finite or not shaped as 'position'"
             x = f["position"][:]
             lo, hi = np.asarray(case.lower), np.asarray(case.upper)
             L = hi - lo

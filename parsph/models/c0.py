@@ -415,6 +415,39 @@ class C0Model:
         """Free the closure's PETSc objects (collective)."""
         self.closure.close()
 
+    # -- what a checkpoint carries (parsph.simulation, parsph.io.checkpoint) -----------------
+    def resumable(self, step):
+        """True if the evaluation at `step` (the next one) depends only on the particles and
+        carried_state(): a checkpoint written before it continues bitwise. The same on every
+        rank."""
+        return self.closure.next_solve_fresh(step)
+
+    def carried_state(self, n_owned):
+        """{name: (n_owned, ...) array} of the model's state between steps beyond the particle
+        arrays (owned rows in their order): the shift's gradients, the transport velocity's a_b."""
+        out = {}
+        if self.shifting is not None and self.shifting.grad_c is not None:
+            out["shift_grad_c"], out["shift_grad_v"] = self.shifting.grad_c.copy(), self.shifting.grad_v.copy()
+        if self.transport is not None and self.transport.a_b is not None:
+            out["transport_a_b"] = self.transport.a_b.copy()
+        return out
+
+    def restore_carried_state(self, data, dt, halo=None):
+        """Take back what carried_state() gave (owned rows of this rank, after any migration);
+        halo: the ghosts rebuilt exactly as the interrupted run had them (same layout), which
+        warm starts kept per halo may then reuse; None otherwise."""
+        if self.shifting is not None and "shift_grad_c" in data:
+            self.shifting.grad_c, self.shifting.grad_v = data["shift_grad_c"], data["shift_grad_v"]
+        if self.transport is not None and "transport_a_b" in data:
+            self.transport.a_b, self.transport.dt = data["transport_a_b"], float(dt)
+
+    def rebuilt(self, particles, halo):
+        """The ghosts were just rebuilt (a new halo): find the candidate pairs within h + skin
+        at these positions, as the first evaluation on this halo would."""
+        if self.skin:
+            self._candidates = find_pairs(particles.position, particles.n_owned, self.h + self.skin)
+            self._candidates_halo = halo
+
     def _set_fixed_targets(self, pairs, pk, p, halo, fluid):
         """Particles whose target is a property (walls; fluid with targets = "initial")
         get their volume in the first configuration they are seen in, at the pressures they

@@ -85,6 +85,25 @@ class C1Model(C0Model):
         self.lam0_full = self.logZ0_full = self._zero_halo = None
         super().__init__(case, comm)
 
+    def carried_state(self, n_owned):
+        """C0's, and the warm starts of lam (and of lam0) of the last solve: the next solve on
+        the same rows starts from them."""
+        out = super().carried_state(n_owned)
+        if self.shapes.lam_full is not None:
+            out["c1_lam"] = self.shapes.lam_full[:n_owned].copy()
+        if self.lam0_full is not None:
+            out["c1_lam0"] = self.lam0_full[:n_owned].copy()
+        return out
+
+    def restore_carried_state(self, data, dt, halo=None):
+        super().restore_carried_state(data, dt, halo)
+        if halo is None:
+            return
+        if "c1_lam" in data:
+            self.shapes.lam_full, self.shapes._halo = halo.extend(data["c1_lam"]), halo
+        if "c1_lam0" in data:
+            self.lam0_full, self._zero_halo = halo.extend(data["c1_lam0"]), halo
+
     def _density(self, pairs, pk, p, halo):
         if self.c1_density == "kernel":
             return super()._density(pairs, pk, p, halo)

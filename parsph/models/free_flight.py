@@ -12,3 +12,15 @@ class FreeFlight:
 
     def evaluate(self, particles, halo, step):
         particles.acceleration[:particles.n_owned] = 0.0
+
+    def resumable(self, step):
+        return True
+
+    def carried_state(self, n_owned):
+        return {}
+
+    def restore_carried_state(self, data, dt, halo=None):
+        pass
+
+    def rebuilt(self, particles, halo):
+        pass

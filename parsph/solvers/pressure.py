@@ -158,11 +158,19 @@ class PressureClosure:
         self._built_at = None     # the unknowns the matrices were built at (warm start)
         self._fields_at = self._V = None    # the unknowns p_full, logZ_full (and V) are at
         self._rows = None                            # (halo, no surface rows) of the last solve
-        self._solves_on_rows = 0                     # solves since the rows last changed
+        self._solves_on_rows = 0                     # solves since the last fresh AMG set-up
+        self._last_step = None                       # the step of the last solve
         self._reuse_pc = False                       # this solve keeps the previous AMG set-up
         self._gidx = None                            # (halo, global numbers of its rows)
         self.pc_retries = 0                          # solves redone with a fresh AMG set-up
         _LIVE.append(self)
+
+    def next_solve_fresh(self, step):
+        """True if the first solve of `step` sets its AMG preconditioner up afresh whatever
+        the rows: the closure then carries nothing into it that a checkpoint lacks (its warm
+        start is the particles' pressure), so a restart from the step before repeats the run
+        bitwise."""
+        return getattr(self, "P", None) is None or (step != self._last_step and (step - 1) % self.pc_setup_every == 0)
 
     def close(self):
         """Free the PETSc objects (SNES, matrices); the closure can still solve again."""
@@ -434,8 +442,9 @@ class PressureClosure:
         While `halo` is the one of the previous solve, the rows are the same particles in
         the same order (no migration in between: a Verlet skin), so the SNES is kept and
         its AMG set-up is reused: it is redone on the first solve after the rows change
-        and then every -pressure_pc_setup_every solves (default 10; 1: every solve). The
-        schedule depends only on the neighbour rebuilds, so a restart repeats it. A solve
+        and on the first solve of steps 1, 1 + k, 1 + 2k, ... (k = -pressure_pc_setup_every,
+        default 10; 1: every step). The schedule depends only on the step numbers and the
+        neighbour rebuilds, so a restart repeats it. A solve
         that fails with a reused set-up is redone once with a fresh one (pc_retries)."""
         try:
             return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface)
@@ -451,10 +460,16 @@ class PressureClosure:
     def _solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=False):
         rows = (halo, surface is None)      # the row layout, and whether rows are blended
         same_rows = self._rows is not None and rows[0] is self._rows[0] and rows[1] == self._rows[1]
-        solves = 0 if fresh_pc else (self._solves_on_rows + 1 if same_rows else 0)
+        # a fresh set-up when the rows change and on the first solve of steps 1, 1 + k, 1 + 2k,
+        # ... (k = pc_setup_every): a schedule fixed by the step numbers and the rebuilds, so
+        # a checkpoint written at a multiple of k carries everything (next_solve_fresh)
+        fresh = (fresh_pc or not same_rows or self.P is None
+                 or (step != self._last_step and (step - 1) % self.pc_setup_every == 0))
+        solves = 0 if fresh else self._solves_on_rows + 1
+        self._last_step = step
         # an unchanged preconditioning matrix (same object, same state) makes PCSetUp keep
         # the AMG hierarchy: the matrix is then neither rebuilt nor touched in this solve
-        self._reuse_pc = solves % self.pc_setup_every != 0 and self.P is not None
+        self._reuse_pc = not fresh
         self._setup(pairs, pk, mass, rho, halo, V0, surface)
         comm = self.comm
         if not self.n_dirichlet:
