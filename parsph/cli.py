@@ -299,9 +299,43 @@ def _refuse_what_cannot_run(comm, case, n_steps):
             problem = (f"the run would take {steps:.3g} steps (t_end = {case.t_end:g} s with "
                        + (f"dt = {case.dt:g} s" if case.dt else f"dt about cfl dx / c = {case.cfl * case.spacing / case.c:.3g} s")
                        + f"), more than {MAX_STEPS:.0e}: no run finishes that; check dt, t_end and the spacing, or give --steps")
+    if problem is None:
+        problem = _disk_problem(case, n, n_steps)
     problem = comm.bcast(problem, root=0)
     if problem:
         raise InputError(f"{case.file}: {problem}")
+
+
+# bytes per particle of an output step (measured 126-131: id, kind, mass, position, velocity, acceleration,
+# pressure, density, volume, surface) and of a checkpoint (those, target, carried state,
+# x_built), with HDF5's metadata per file
+OUTPUT_BYTES = 130
+CHECKPOINT_BYTES = 180
+FILE_BYTES = 16 * 1024
+
+
+def _disk_problem(case, n, n_steps):
+    """A message if the output the run would write (its output steps and the checkpoints it
+    keeps) cannot fit in the free space of the output directory's file system; None if it
+    fits or the free space cannot be told. Rank 0's view (the caller broadcasts)."""
+    from parsph.io.space import free_bytes
+    where = os.path.abspath(case.output_directory)
+    while not os.path.exists(where) and os.path.dirname(where) != where:
+        where = os.path.dirname(where)
+    try:
+        free = free_bytes(where)
+    except OSError:
+        return None
+    steps = n_steps if n_steps is not None else (
+        case.t_end / case.dt if case.dt else case.t_end * case.c / (case.cfl * case.spacing))
+    outputs = int(steps // max(case.output_every, 1)) + 1
+    keep = case.checkpoint_keep if (case.checkpoint_every or case.checkpoint_minutes) else 0
+    need = outputs * (n * OUTPUT_BYTES + FILE_BYTES) + (keep + 1) * (n * CHECKPOINT_BYTES + FILE_BYTES)
+    if need <= free:
+        return None
+    return (f"the run would write about {need / 1e6:.3g} MB ({outputs} output steps of {n:.3g} particles, "
+            f"{keep} checkpoint(s) kept) and {where} has {free / 1e6:.3g} MB free: write less often "
+            "(--output-every), keep fewer checkpoints, or give another --out")
 
 
 def _prepare_output_directory(comm, path):

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from parsph.io.space import on_rank0
 from parsph.parallel import allsum
 
 
@@ -61,12 +62,20 @@ class Diagnostics:
                    surface=md.get("surface_particles", 0), wall=wall)
         return row
 
+    def _open(self, fields, rows=()):
+        """Rank 0 starts the CSV with its header and `rows` (collective: a failed write is one
+        OutputError on every rank)."""
+        def write():
+            self._file = open(self.path, "w", newline="", buffering=1)
+            self._writer = csv.DictWriter(self._file, fieldnames=fields)
+            self._writer.writeheader()
+            for r in rows:
+                self._writer.writerow({k: (f"{v:.16g}" if isinstance(v, float) else v) for k, v in r.items()})
+        on_rank0(self.comm, write, "diagnostics.csv", self.directory)
+
     def start(self, sim):
         row = self._row(sim, 0.0)
-        if self.comm.rank == 0:
-            self._file = open(self.path, "w", newline="", buffering=1)
-            self._writer = csv.DictWriter(self._file, fieldnames=list(row))
-            self._writer.writeheader()
+        self._open(list(row))
         self._emit(row)
         self._t = time.perf_counter()
 
@@ -91,18 +100,14 @@ class Diagnostics:
             self.start(sim)
             return
         self.rows = rows
-        if self.comm.rank == 0:
-            self._file = open(self.path, "w", newline="", buffering=1)
-            self._writer = csv.DictWriter(self._file, fieldnames=list(rows[0]))
-            self._writer.writeheader()
-            for r in rows:
-                self._writer.writerow({k: (f"{v:.16g}" if isinstance(v, float) else v) for k, v in r.items()})
+        self._open(list(rows[0]), rows)
         self._t = time.perf_counter()
 
     def _emit(self, row):
         self.rows.append(row)
-        if self.comm.rank == 0:
-            self._writer.writerow({k: (f"{v:.16g}" if isinstance(v, float) else v) for k, v in row.items()})
+        on_rank0(self.comm, lambda: self._writer.writerow({k: (f"{v:.16g}" if isinstance(v, float) else v)
+                                                           for k, v in row.items()}),
+                 f"diagnostics.csv at step {row['step']}", self.directory)
 
     def __call__(self, sim):
         now = time.perf_counter()
@@ -127,10 +132,11 @@ class Diagnostics:
 
     def finish(self, sim):
         """Close the CSV, draw the figure (rank 0); returns the summary line."""
-        if self.comm.rank == 0:
+        def close():
             self._file.close()
             if self.figure:
                 self._plot(os.path.join(self.directory, "diagnostics.png"))
+        on_rank0(self.comm, close, "diagnostics.csv and diagnostics.png", self.directory)
         return self.summary()
 
     def _plot(self, png):

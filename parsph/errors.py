@@ -48,3 +48,10 @@ class StackError(ParsphError):
     """The numerical stack (petsc4py, mpi4py, h5py...) is missing or broken."""
 
     status = 3
+
+
+class OutputError(RunError):
+    """An output, index, diagnostics or checkpoint write cannot be done (the disk is full or
+    not writable): decided on every rank at once, nothing half-written left; exit status 5."""
+
+    status = 5

@@ -97,11 +97,13 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
         kept = comm.bcast(present, root=0)
     writer = ParticleWriter(out, case.name, comm, dist, n_global,
                             extra=("surface",) if case.free_surface else (), resume=kept)
+    from parsph.io.space import on_rank0
+    on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(),
+                                          extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
+                                                 "petsc_command_line": list(petsc_args), "fidelity": case.fidelity,
+                                                 "fidelity_set": list(case.preset)}),
+             "run.json", out)
     if comm.rank == 0:
-        write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(),
-                       extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
-                              "petsc_command_line": list(petsc_args), "fidelity": case.fidelity,
-                              "fidelity_set": list(case.preset)})
         if case.fidelity:
             print(f"fidelity \"{case.fidelity}\": " + (", ".join(case.preset) if case.preset else
                   "nothing set (the case file sets every knob of the preset)"), flush=True)

@@ -135,6 +135,8 @@ def make_inputs(work, checkpoint):
          ["particles", "GB available"]),
         ("a step count no run could finish", [case("tiny_dt", BASE.replace("[time]", "[time]\ndt = 1e-300"))],
          ["would take 3e+300 steps", "no run finishes"]),
+        ("output that cannot fit on the disk", ["taylor_green", "--steps", "100000000", "--output-every", "1"],
+         ["would write about", "MB free", "--output-every"]),
         ("non-finite --t-end", ["taylor_green", "--t-end", "inf"], ["--t-end inf", "finite"]),
         ("overflowing --t-end", ["taylor_green", "--t-end", "1e400"], ["--t-end inf", "finite"]),
         ("non-finite --checkpoint-minutes", ["taylor_green", "--checkpoint-minutes", "nan"],

@@ -143,3 +143,73 @@ def test_signal_without_mpirun_exits_128_plus_signal(tmp_path):
     _wait_for_steps(out, 3, p)
     p.send_signal(signal.SIGTERM)
     assert p.wait(timeout=120) == 128 + signal.SIGTERM
+
+
+def test_a_write_that_fails_is_one_output_error_and_leaves_no_tmp(tmp_path, monkeypatch):
+    """A disk that fills between the free-space check and the write (h5py raises): every rank
+    gets one OutputError (exit status 5) naming the directory and the step, the half-written
+    .tmp is removed, and the steps written before stay indexed."""
+    from mpi4py import MPI
+    from parsph.errors import OutputError
+    from parsph.io import hdf5
+    from parsph.testing import Setup, lattice_case
+    case = lattice_case(tmp_path, n=8)
+    s = Setup(case, MPI.COMM_SELF)
+    (tmp_path / "o").mkdir()
+    w = hdf5.ParticleWriter(tmp_path / "o", "lat", MPI.COMM_SELF, s.dist, s.p.n_owned, parallel=False)
+    w.write(s.p, 0, 0.0)
+    real = hdf5.h5py.File
+
+    def full(path, mode="r", **kw):
+        f = real(path, mode, **kw)
+        if mode == "w":
+            f.close()            # the file exists, half-written, when the disk fills
+            raise OSError(28, "Can't write data (file write failed: errno = 28, error message = 'No space left on device')")
+        return f
+    monkeypatch.setattr(hdf5.h5py, "File", full)
+    with pytest.raises(OutputError) as exc:
+        w.write(s.p, 1, 0.1)
+    assert exc.value.status == 5 and "output step 1" in str(exc.value) and "no space left" in str(exc.value)
+    assert str(tmp_path / "o") in str(exc.value)
+    assert not glob.glob(str(tmp_path / "o" / "data" / "*.tmp"))
+    assert "lat_00000000.h5" in (tmp_path / "o" / "lat.xdmf").read_text()
+
+
+@pytest.mark.mpi
+def test_a_disk_that_fills_during_a_run_stops_every_rank_with_one_message(tmp_path):
+    """A 4 MiB tmpfs filled after the first output steps (the issue's full disk): every rank
+    stops with status 5 and one message naming the directory and the write, no .tmp file is
+    left, every step the index names opens, and the run continues from its checkpoint once
+    there is space. Needs permission to mount a tmpfs (root); skipped otherwise."""
+    import re
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        out = mnt / "o"
+        p = _start(2, ["taylor_green", "--out", str(out), "--steps", "600", "--output-every", "50",
+                       "--checkpoint-every", "50", "--checkpoint-keep", "1"], str(tmp_path / "run.log"))
+        t0 = time.time()
+        while not (out / "checkpoints" / "taylor_green_00000050.h5").exists():
+            assert p.poll() is None and time.time() - t0 < 120, open(tmp_path / "run.log").read()
+            time.sleep(0.1)
+        with open(mnt / "filler", "wb") as f:       # leave ~0.5 MB: the next steps do not fit
+            f.write(b"\0" * int(3.2 * 2 ** 20))
+        p.wait(timeout=300)
+        log = open(tmp_path / "run.log").read()
+        errors = [ln for ln in log.splitlines() if ln.startswith("parsph: error:")]
+        assert len(errors) == 1 and str(out) in errors[0] and "no space left for" in errors[0], log
+        assert "Traceback" not in log and "Exit code:    5" in log, log
+        assert not [f for f in glob.glob(str(out / "**" / "*"), recursive=True) if f.endswith(".tmp")]
+        named = re.findall(r"(data/\w+_\d+\.h5):/position", (out / "taylor_green.xdmf").read_text())
+        assert len(named) >= 2
+        for rel in named:
+            with h5py.File(out / rel) as f:
+                assert f["position"].shape[0] == 1024
+        os.remove(mnt / "filler")
+        r = parsph(2, ["taylor_green", "--out", str(out), "--steps", "200", "--output-every", "50", "--restart"],
+                   timeout=300)
+        assert r.returncode == 0, r.stdout + r.stderr
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)

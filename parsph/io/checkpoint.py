@@ -24,6 +24,7 @@ import h5py
 import numpy as np
 
 import parsph
+from parsph.io.space import FILE_OVERHEAD, HINT, ensure_space, on_rank0, rows_bytes
 from parsph.errors import InputError
 from parsph.particles import Particles
 
@@ -97,15 +98,19 @@ class Checkpointer:
         output_steps = snap["output_steps"][0] if snap["output_steps"] else []   # the particle writer's
         if path is None:
             path = os.path.join(self.directory, f"{self.case.name}_{snap['step']:08d}.h5")
-        if self.comm.rank == 0:
+        n_all = self.comm.allreduce(len(rows["id"]))
+        text = json.dumps(self.case.to_dict(), default=str)
+        ensure_space(self.comm, self.case.output_directory,
+                     rows_bytes(n_all, rows) + len(text) + FILE_OVERHEAD, f"the checkpoint at step {snap['step']}", HINT)
+        tmp = path + ".tmp"
+
+        def write():
             os.makedirs(os.path.dirname(path), exist_ok=True)
-            tmp = path + ".tmp"
             with h5py.File(tmp, "w") as f:
                 f.attrs.update(format=FORMAT, parsph_version=parsph.__version__, step=int(snap["step"]),
                                t=float(snap["t"]), dt=float(snap["dt"]), n_ranks=self.comm.size, dim=dim,
                                case_name=self.case.name, fingerprint=case_fingerprint(self.case),
-                               case=json.dumps(self.case.to_dict(), default=str),
-                               output_steps=json.dumps(output_steps), offending=False,
+                               case=text, output_steps=json.dumps(output_steps), offending=False,
                                resumable=bool(snap.get("resumable", False)))
                 for k, v in (extra_attrs or {}).items():
                     f.attrs[k] = v
@@ -119,6 +124,7 @@ class Checkpointer:
                 done = list_checkpoints(self.case.output_directory, self.case.name)
                 for _, old in done[:-self.keep] if self.keep > 0 else []:
                     os.remove(old)
+        on_rank0(self.comm, write, f"the checkpoint {path}", os.path.dirname(path), tmp)
         self._last = time.monotonic()
         self.pending = False
         self.comm.Barrier()

@@ -11,6 +11,7 @@ import h5py
 import numpy as np
 
 import parsph
+from parsph.io.space import FILE_OVERHEAD, HINT, agree, ensure_space, on_rank0
 from parsph.io.xdmf import XdmfIndex
 
 DATASETS = ("id", "kind", "mass", "position", "velocity", "acceleration", "pressure", "density", "volume")
@@ -44,31 +45,39 @@ class ParticleWriter:
         self.datadir = os.path.join(self.directory, "data")
         self.index = XdmfIndex(self.directory, name, "data/topology.h5")
         self.written = []   # steps written
-        if comm.rank == 0:
-            os.makedirs(self.datadir, exist_ok=True)
-            for stale in glob.glob(os.path.join(self.datadir, f"{name}_*.h5*")):
-                step = _step_of(stale)
-                if resume is not None and step is not None and step in resume and stale.endswith(".h5"):
-                    continue       # a step the restarted run keeps
-                os.remove(stale)
-            self._write_topology()
-            if resume is not None:
-                # the index names exactly the kept steps, in order: none missing, none twice
-                for step in sorted(resume):
-                    rel = f"data/{name}_{step:08d}.h5"
-                    with h5py.File(os.path.join(self.directory, rel), "r") as f:
-                        self.index.steps.append((float(f.attrs["time"]), rel, self.n_global,
-                                                 {k: f[k].dtype.str[1:] for k in self.datasets}))
-                self.index.write()
+        on_rank0(comm, lambda: self._start(resume), "data/topology.h5 and the XDMF index", self.directory)
         if resume is not None:
             self.written = sorted(resume)
-        comm.Barrier()
+
+    def _start(self, resume):
+        """Rank 0: the data directory without stale steps, the topology, the index of kept steps."""
+        name = self.name
+        os.makedirs(self.datadir, exist_ok=True)
+        for stale in glob.glob(os.path.join(self.datadir, f"{name}_*.h5*")):
+            step = _step_of(stale)
+            if resume is not None and step is not None and step in resume and stale.endswith(".h5"):
+                continue       # a step the restarted run keeps
+            os.remove(stale)
+        self._write_topology()
+        if resume is not None:
+            # the index names exactly the kept steps, in order: none missing, none twice
+            for step in sorted(resume):
+                rel = f"data/{name}_{step:08d}.h5"
+                with h5py.File(os.path.join(self.directory, rel), "r") as f:
+                    self.index.steps.append((float(f.attrs["time"]), rel, self.n_global,
+                                             {k: f[k].dtype.str[1:] for k in self.datasets}))
+            self.index.write()
 
     def _write_topology(self):
         path = os.path.join(self.datadir, "topology.h5")
-        with h5py.File(path + ".tmp", "w") as f:
-            f.create_dataset("connectivity", data=np.arange(self.n_global, dtype=np.int64).reshape(-1, 1))
-        os.replace(path + ".tmp", path)
+        try:
+            with h5py.File(path + ".tmp", "w") as f:
+                f.create_dataset("connectivity", data=np.arange(self.n_global, dtype=np.int64).reshape(-1, 1))
+            os.replace(path + ".tmp", path)
+        except BaseException:
+            if os.path.exists(path + ".tmp"):
+                os.remove(path + ".tmp")
+            raise
 
     def write(self, particles, step, t):
         """Write one output step (collective). particles: Particles (owned rows used)."""
@@ -79,29 +88,38 @@ class ParticleWriter:
         rel = f"data/{self.name}_{step:08d}.h5"
         path = os.path.join(self.directory, rel)
         tmp = path + ".tmp"
-        if self.parallel:
-            blk = self.dist.to_id_blocks(owned, self.n_global)
-            s, e = self.dist.id_block(self.n_global)
-            with h5py.File(tmp, "w", driver="mpio", comm=self.comm) as f:
-                self._attrs(f, step, t)
-                for k in self.datasets:
-                    a = _as3(blk[k]) if k in ("position", "velocity", "acceleration") else blk[k]
-                    ds = f.create_dataset(k, shape=(self.n_global,) + a.shape[1:], dtype=a.dtype)
-                    with ds.collective:
-                        _write_rows(ds, s, e, a)
-        else:
-            allb = self.dist.exchange(owned, np.zeros(len(owned["id"]), dtype=np.int64))
-            if self.comm.rank == 0:
-                with h5py.File(tmp, "w") as f:
+        row = sum(np.dtype(particles_dtype(particles, k)).itemsize
+                  * (3 if k in ("position", "velocity", "acceleration") else 1) for k in self.datasets)
+        ensure_space(self.comm, self.datadir, self.n_global * row + FILE_OVERHEAD, f"output step {step}", HINT)
+        err = None
+        try:
+            if self.parallel:
+                blk = self.dist.to_id_blocks(owned, self.n_global)
+                s, e = self.dist.id_block(self.n_global)
+                with h5py.File(tmp, "w", driver="mpio", comm=self.comm) as f:
                     self._attrs(f, step, t)
                     for k in self.datasets:
-                        a = _as3(allb[k]) if k in ("position", "velocity", "acceleration") else allb[k]
-                        f.create_dataset(k, data=a)
-        self.comm.Barrier()
-        if self.comm.rank == 0:
+                        a = _as3(blk[k]) if k in ("position", "velocity", "acceleration") else blk[k]
+                        ds = f.create_dataset(k, shape=(self.n_global,) + a.shape[1:], dtype=a.dtype)
+                        with ds.collective:
+                            _write_rows(ds, s, e, a)
+            else:
+                allb = self.dist.exchange(owned, np.zeros(len(owned["id"]), dtype=np.int64))
+                if self.comm.rank == 0:
+                    with h5py.File(tmp, "w") as f:
+                        self._attrs(f, step, t)
+                        for k in self.datasets:
+                            a = _as3(allb[k]) if k in ("position", "velocity", "acceleration") else allb[k]
+                            f.create_dataset(k, data=a)
+        except Exception as exc:      # OSError, h5py's RuntimeError: the disk filled meanwhile
+            err = exc
+        agree(self.comm, err, f"output step {step} ({rel})", self.directory, tmp, HINT)
+        dtypes = {k: np.dtype(particles_dtype(particles, k)).str[1:] for k in self.datasets}
+
+        def publish():
             os.replace(tmp, path)
-            dtypes = {k: np.dtype(particles_dtype(particles, k)).str[1:] for k in self.datasets}
             self.index.add(t, rel, self.n_global, dtypes)
+        on_rank0(self.comm, publish, f"the XDMF index ({self.name}.xdmf) after step {step}", self.directory)
         self.written.append(step)
         return path
 

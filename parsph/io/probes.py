@@ -23,6 +23,7 @@ import os
 
 import numpy as np
 
+from parsph.io.space import on_rank0
 from parsph.particles import KIND_FLUID
 
 
@@ -88,17 +89,18 @@ class Probes:
         return cols
 
     def _open(self, d, rows=()):
-        if self.comm.rank == 0:
+        def write():
             self._file = open(self.path, "w", newline="", buffering=1)
             self._writer = csv.writer(self._file)
             self._writer.writerow(self.fieldnames(d))
             for r in rows:
                 self._writer.writerow(r)
+        on_rank0(self.comm, write, "probes.csv", os.path.dirname(self.path))
 
     def _emit(self, sim):
         vals = self.sample(sim.particles)
-        if self.comm.rank == 0:
-            self._writer.writerow([sim.step, f"{sim.t:.16g}"] + [f"{v:.10g}" for v in vals.ravel()])
+        on_rank0(self.comm, lambda: self._writer.writerow([sim.step, f"{sim.t:.16g}"] + [f"{v:.10g}" for v in vals.ravel()]),
+                 f"probes.csv at step {sim.step}", os.path.dirname(self.path))
 
     def start(self, sim):
         self._open(sim.particles.dim)

@@ -12,11 +12,16 @@ def atomic_write_text(path, text):
     """Write a whole file or nothing: write a temporary file, flush, fsync, rename."""
     path = pathlib.Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if tmp.exists():          # a full disk: no half-written file left behind
+            tmp.unlink()
+        raise
 
 
 def git_commit():
