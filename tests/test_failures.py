@@ -84,12 +84,15 @@ def test_signal_checkpoints_and_exits(tmp_path, sig):
     assert rc != 0, log
     ck = glob.glob(str(out / "checkpoints" / "*.h5"))
     assert len(ck) == 1
-    r = parsph(2, ["taylor_green", "--out", str(out), "--output-every", "5", "--restart", "--t-end", "0.05"],
+    # the restart completes the run, and its continuation is the uninterrupted run's, byte for
+    # byte (whenever the signal came)
+    step = int(ck[0].rsplit("_", 1)[1][:-3])
+    n = str(step + 12)
+    r = parsph(2, ["taylor_green", "--out", str(out), "--output-every", "5", "--restart", ck[0], "--steps", n],
                timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    # the continuation is the uninterrupted run's, byte for byte (whenever the signal came)
     ref = tmp_path / "ref"
-    r = parsph(2, ["taylor_green", "--out", str(ref), "--output-every", "5", "--t-end", "0.05"], timeout=300)
+    r = parsph(2, ["taylor_green", "--out", str(ref), "--output-every", "5", "--steps", n], timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     last = [sorted(f for f in glob.glob(str(d / "data" / "*.h5")) if "topology" not in f)[-1] for d in (out, ref)]
     with h5py.File(last[0]) as f, h5py.File(last[1]) as g:

@@ -1,34 +1,63 @@
 """Cost of the pressure closure's solver choices, on a disordered periodic lattice.
 
-    mpirun -n 2 python -m parsph.benchmarks.closure --n 128 [--disorder 0.2] [--repeat 3]
+    mpirun -n 2 python -m parsph.benchmarks.closure --n 256 [--dim 2] [--disorder 0.2] [--repeat 2]
+           [--csv FILE (rows appended)]
+    python -m parsph.benchmarks.closure --replot CSV [--markdown FILE]
 
 For each variant (Jacobian mode, preconditioning matrix, AMG settings) it solves the
 closure from p = 0 and prints Newton and KSP iterations and the wall time of the solve
-(best of --repeat), with the set-up of the matrices included. Variants are PETSc options;
-each run starts from a clean options database.
+(best of --repeat), with the set-up of the matrices included. Variants are PETSc options
+on top of the closure's defaults; each run starts from a clean options database. Rows are
+appended to --csv, so runs on 1 and 2 ranks and in 2D and 3D make one CSV, and --replot
+draws the table (CLOSURE markers of --markdown) with a column pair per (dim, ranks).
 """
 import argparse
+import os
 import sys
 import tempfile
 import pathlib
 import time
 
 VARIANTS = [
+    ("matrix-free, pairs PC (default: BoomerAMG HMIS, ext+i, agg_nl 1)", []),
     ("assembled, full PC", ["-pressure_jacobian", "assembled"]),
     ("assembled, pairs PC", ["-pressure_jacobian", "assembled", "-pressure_pc_matrix", "pairs"]),
-    ("matrix-free, pairs PC (default)", ["-pressure_jacobian", "matrix_free"]),
     ("matrix-free, full PC", ["-pressure_jacobian", "matrix_free", "-pressure_pc_matrix", "full"]),
     ("FD operator (snes_mf_operator), full PC", ["-pressure_jacobian", "assembled", "-pressure_snes_mf_operator"]),
     ("FD operator, pairs PC", ["-pressure_jacobian", "assembled", "-pressure_pc_matrix", "pairs",
                                "-pressure_snes_mf_operator"]),
-    ("assembled, full PC, HMIS + ext+i", ["-pressure_jacobian", "assembled",
-                                          "-pressure_pc_hypre_boomeramg_coarsen_type", "HMIS",
-                                          "-pressure_pc_hypre_boomeramg_interp_type", "ext+i"]),
-    ("matrix-free, pairs PC, HMIS + ext+i", ["-pressure_pc_hypre_boomeramg_coarsen_type", "HMIS",
-                                             "-pressure_pc_hypre_boomeramg_interp_type", "ext+i"]),
+    ("matrix-free, pairs PC, BoomerAMG Falgout + classical, no aggressive",
+     ["-pressure_pc_hypre_boomeramg_coarsen_type", "Falgout", "-pressure_pc_hypre_boomeramg_interp_type", "classical",
+      "-pressure_pc_hypre_boomeramg_agg_nl", "0"]),
     ("matrix-free, pairs PC, GAMG", ["-pressure_pc_type", "gamg"]),
     ("matrix-free, pairs PC, Jacobi", ["-pressure_pc_type", "jacobi"]),
 ]
+
+
+def markdown(rows):
+    """One row per variant, KSP iterations and seconds per (dim, N, ranks) configuration."""
+    from parsph.benchmarks.performance import table
+    configs = []
+    for r in rows:
+        c = (int(r["dim"]), int(r["N"]), int(r["ranks"]))
+        if c not in configs:
+            configs.append(c)
+    header = ["variant"] + [h for d, N, P in configs for h in (f"{d}D N = {N:,}, {P} rank(s): KSP", "[s]")]
+    body = []
+    for name, _ in VARIANTS:
+        line = [name]
+        for c in configs:
+            r = next((r for r in rows if r["variant"] == name and (int(r["dim"]), int(r["N"]), int(r["ranks"])) == c), None)
+            if r is None:
+                line += ["", ""]
+            elif r.get("error"):
+                line += ["fails", str(r["error"])[:40]]
+            else:
+                line += [str(int(r["ksp"])), f"{float(r['seconds']):.2f}"]
+        body.append(line)
+    pairs = ", ".join(f"{d}D {float(next(r['pairs_per_particle'] for r in rows if int(r['dim']) == d)):.1f}"
+                      for d in sorted({c[0] for c in configs}))
+    return table(header, body) + f"\n\nPairs per particle: {pairs}."
 
 
 def main(argv=None):
@@ -37,7 +66,15 @@ def main(argv=None):
     ap.add_argument("--dim", type=int, default=2)
     ap.add_argument("--disorder", type=float, default=0.2)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--csv", default=None, help="append the rows to this CSV")
+    ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: the table of an earlier --csv")
+    ap.add_argument("--markdown", default=None, help="with --replot: write the table between the CLOSURE markers")
     args = ap.parse_args(argv)
+    if args.replot:
+        from parsph.benchmarks.performance import publish, read_csv
+        rows = read_csv(args.replot)
+        publish(markdown(rows), rows, None, args.markdown, "CLOSURE", "parsph.benchmarks.closure", argv)
+        return rows
     import petsc4py
     petsc4py.init([sys.argv[0]])
     import numpy as np
@@ -59,6 +96,7 @@ def main(argv=None):
               f"{case.kernel}, support {case.support} dx), {comm.size} rank(s), pairs/particle "
               f"{n_pairs / N:.1f}")
         print(f"{'variant':<42} {'Newton':>6} {'KSP':>5} {'solve [s]':>10} {'max dV/V':>10}")
+    rows = []
     for name, opts in VARIANTS:
         db = PETSc.Options()
         for k in list(db.getAll()):
@@ -76,14 +114,27 @@ def main(argv=None):
                 cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
                 ok = True
             except Exception as exc:   # a failing variant is a result, not a crash
-                ok, err = False, str(exc).split(":")[1][:40]
+                ok, err = False, str(exc).split(":")[-1].strip()[:60]
             best = min(best, comm.allreduce(time.perf_counter() - t0, op=MPI.MAX))
+            cl.close()
+        row = {"dim": args.dim, "N": N, "ranks": comm.size, "pairs_per_particle": n_pairs / N, "variant": name}
+        if ok:
+            d = cl.last
+            row |= {"newton": d["newton_its"], "ksp": d["ksp_its"], "seconds": best,
+                    "max_volume_error": d["max_volume_error"]}
+        else:
+            row["error"] = err
+        rows.append(row)
         if comm.rank == 0:
             if ok:
-                d = cl.last
                 print(f"{name:<42} {d['newton_its']:>6} {d['ksp_its']:>5} {best:>10.3f} {d['max_volume_error']:>10.1e}")
             else:
                 print(f"{name:<42} {'failed':>6} {err}")
+    if args.csv and comm.rank == 0:
+        from parsph.benchmarks.performance import read_csv, write_csv
+        old = read_csv(args.csv) if os.path.exists(args.csv) else []
+        write_csv(args.csv, old + rows)
+    return rows
 
 
 if __name__ == "__main__":

@@ -38,6 +38,10 @@ CANDIDATES = {
              dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast")),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
                     {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0}),
+    "plain": ("the model without regularisation (support 3 dx, no disorder, CFL 0.25: cases/taylor_green.toml's "
+              "Lagrangian model)", {"shifting": 0.0, "support": 3.0, "disorder": 0.0, "cfl": 0.25}),
+    "shifted_3dx": ("plain with shifting A = 2 (the first regularised configuration, 2026-12-13)",
+                    {"shifting": 2.0, "support": 3.0, "disorder": 0.0, "cfl": 0.25}),
     "regularised_cfl05": ("regularised at CFL 0.5", {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 0.5}),
     "c4": ("disorder, with Wendland C4", dict(_C10, support=4.0, disorder=0.01, kernel="wendland_c4")),
     "tensile": ("disorder, with delta+-SPH's anti-pairing term R = 0.2",
