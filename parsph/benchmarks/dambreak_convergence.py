@@ -3,8 +3,8 @@
 example at the same spacing relative to the column, in one invocation, one run after another.
 
     python -m parsph.benchmarks.dambreak_convergence [--n 20 40 80] [--pysph PATH/bin/pysph]
-           [--pysph-scheme wcsph] [--csv FILE] [--series FILE] [--png FILE] [--markdown FILE]
-           [--replot CSV SERIES]
+           [--pysph-scheme wcsph,edac] [--no-parsph] [--csv FILE] [--series FILE] [--png FILE]
+           [--markdown FILE] [--replot CSV SERIES [CSV SERIES ...]]
 
 n is the number of particles across the column (a / dx; the shipped case is n = 20 with
 a = 0.5 m; PySPH's example has a = 1 m, so its dx is 1 / n). Per run, to T = t sqrt(2g/a) = 3:
@@ -236,25 +236,31 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, nargs="+", default=[20, 40, 80], help="particles across the column (a / dx)")
     ap.add_argument("--pysph", default=None, help="the pysph command of a PySPH install (skip PySPH without)")
-    ap.add_argument("--pysph-scheme", default="wcsph")
+    ap.add_argument("--pysph-scheme", default="wcsph", help="PySPH's scheme(s), comma-separated (wcsph, edac, ...)")
+    ap.add_argument("--no-parsph", action="store_true", help="PySPH's runs only (merge with --replot)")
     ap.add_argument("--ranks", type=int, default=1, help="parsph's ranks")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None, help="CSV of every run's front and height (for --replot)")
     ap.add_argument("--png", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the DAMBREAK_CONVERGENCE markers")
-    ap.add_argument("--replot", nargs=2, default=None, metavar=("CSV", "SERIES"))
+    ap.add_argument("--replot", nargs="+", default=None, metavar="CSV SERIES",
+                    help="no runs: the rows and series of earlier runs (pairs of files, merged in order)")
     args = ap.parse_args(argv)
     from parsph.benchmarks.performance import publish, read_csv, write_csv
     rows, series = [], {}
     if args.replot:
-        rows = read_csv(args.replot[0])
+        if len(args.replot) % 2:
+            ap.error("--replot takes pairs of files: CSV SERIES [CSV SERIES ...]")
+        for c, sr in zip(args.replot[::2], args.replot[1::2]):
+            rows += read_csv(c)
+            series |= _read_series(sr)
         for r in rows:
             r["n"] = int(float(r["n"]))
-        series = _read_series(args.replot[1])
+        rows.sort(key=lambda r: (r["n"], r["code"] != "parsph", r["scheme"]))
     for n in [] if args.replot else args.n:
-        runs = [lambda: run_parsph(n, args.ranks)]
-        if args.pysph:
-            runs.append(lambda: run_pysph(args.pysph, n, args.pysph_scheme))
+        runs = [] if args.no_parsph else [lambda: run_parsph(n, args.ranks)]
+        for scheme in (args.pysph_scheme.split(",") if args.pysph else []):
+            runs.append(lambda scheme=scheme: run_pysph(args.pysph, n, scheme))
         for fn in runs:
             row, s = fn()
             if s is not None:
