@@ -142,7 +142,8 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
             print(f"restarted from {restart} at step {sim.step}, t = {sim.t:.6g}", flush=True)
             if not state[1].get("resumable", False) or not state[2]:
                 print("note: this checkpoint was written " + ("on another number of ranks" if not state[2] else
-                      "at the end of a run, where the closure's next solve would have kept its AMG set-up")
+                      "where the closure's next solve would have kept its AMG set-up (a run's last step, or "
+                      "a checkpoint that waited its longest)")
                       + ": the continuation agrees with an uninterrupted run to the solver tolerance, not bitwise",
                       flush=True)
     sim.checkpointer = ckpt

@@ -9,10 +9,12 @@ class SignalFlag:
     """Installs handlers that only record the signal; check(sim) decides collectively."""
 
     SIGNALS = (signal.SIGTERM, signal.SIGINT)
+    MAX_WAIT = 50
 
     def __init__(self, comm, checkpointer_factory):
         self.comm, self.factory = comm, checkpointer_factory
         self.received = 0
+        self.waited = 0           # steps since the signal, waiting for a resumable one
         self._old = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
 
     def _handler(self, signum, frame):
@@ -27,9 +29,13 @@ class SignalFlag:
         from mpi4py import MPI
         from parsph.errors import Interrupted
         got = self.comm.allreduce(self.received, op=MPI.MAX)
-        if not got or not sim.model.resumable(sim.step + 1):
+        if not got:
+            return
+        self.waited += 1
+        if not sim.model.resumable(sim.step + 1) and self.waited <= self.MAX_WAIT:
             # not yet resumable: the checkpoint waits for the step from which a restart repeats
-            # the run bitwise (at most -pressure_pc_setup_every - 1 steps; the same on every rank)
+            # the run bitwise (at most -pressure_pc_setup_every - 1 steps, and never more than
+            # MAX_WAIT: a scheduler's notice is short; the same on every rank)
             return
         ck = sim.checkpointer or self.factory()
         path = ck.write(sim)

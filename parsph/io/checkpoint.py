@@ -61,15 +61,18 @@ class Checkpointer:
     A checkpoint that falls due is written at the first step from then on at which the
     model is resumable (its next evaluation depends on nothing the checkpoint lacks: with
     the C0/C1 closure, its next solve sets the AMG preconditioner up afresh, at most
-    -pressure_pc_setup_every - 1 steps later), or at the run's last step; so writing
-    checkpoints never changes the trajectory, and a restart continues it bitwise."""
+    -pressure_pc_setup_every - 1 steps later, never more than MAX_DEFER), or at the run's
+    last step; so writing checkpoints never changes the trajectory, and a restart continues
+    it bitwise (from a checkpoint written without waiting, to the solver tolerance)."""
+
+    MAX_DEFER = 100       # steps a due checkpoint waits at most for a resumable step
 
     def __init__(self, comm, case, every=None, minutes=None, keep=2):
         self.comm, self.case = comm, case
         self.every, self.minutes, self.keep = every, minutes, int(keep)
         self.directory = checkpoint_dir(case.output_directory)
         self._last = time.monotonic()
-        self.pending = False
+        self.pending, self._due_at = False, 0
         if comm.rank == 0:
             os.makedirs(self.directory, exist_ok=True)
 
@@ -81,8 +84,10 @@ class Checkpointer:
             # rank 0's clock decides for everyone: no rank-dependent branch around the write
             late = time.monotonic() - self._last >= 60.0 * self.minutes
             due = self.comm.bcast(due or late, root=0)
-        self.pending = self.pending or due
-        if self.pending and (sim.model.resumable(sim.step + 1) or sim.done()):
+        if due and not self.pending:
+            self.pending, self._due_at = True, sim.step
+        if self.pending and (sim.model.resumable(sim.step + 1) or sim.done()
+                             or sim.step - self._due_at >= self.MAX_DEFER):
             self.write(sim)
             return True
         return False
