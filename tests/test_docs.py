@@ -10,8 +10,6 @@ from conftest import ROOT
 # (file, first cell of the header row) of the hand-typed numeric tables left, each to be
 # replaced by a command that writes it; remove an entry when its table is generated
 LEGACY = {
-    ("accuracy.md", "preset"), ("accuracy.md", "knob"), ("accuracy.md", "n"), ("accuracy.md", "CFL"),
-    ("accuracy.md", "case"),
     ("performance.md", "target"), ("performance.md", "case"), ("performance.md", "change"),
     ("performance.md", "knob"), ("performance.md", "scaling"), ("performance.md", "BoomerAMG / KSP variant"),
     ("performance.md", "dim"),
@@ -22,8 +20,10 @@ LEGACY = {
 }
 # tables of settings and references, not of measurements: defaults and allowed values
 # (checked against the schema by test_case_validation), error messages (each row run by
-# test_bad_inputs), solver options, the stability checks and the identities with their tests
-REFERENCE = {("cases.md", "key"), ("errors.md", "input"), ("solvers.md", "option"), ("stability.md", "check"),
+# test_bad_inputs), solver options and presets, the stability checks and the identities
+# with their tests
+REFERENCE = {("accuracy.md", "preset"),       # the presets' settings (parsph/case/fidelity.py)
+             ("cases.md", "key"), ("errors.md", "input"), ("solvers.md", "option"), ("stability.md", "check"),
              ("theory.md", "identity")}
 NUMBER = re.compile(r"(?<![\w.])[-+−–]?\d+\.\d+(?:e[-+]?\d+)?|(?<![\w.])\d+e[-+]?\d+")
 
