@@ -8,7 +8,8 @@ regenerated from its measurement instead of typed.
 integers as they are, other numbers to 4 significant digits). Special columns: `@knob` and
 `@value` (the first of --knobs that the row sets, and its value; "baseline" where it sets
 none: a `parsph.study --one-at-a-time` CSV), `@ratio:column` (the row's value over the mean
-of that column), `@base:column` (over its mean on the baseline rows), `outcome` (`stable`, or the stop's text, shortened). --where keeps the rows
+of that column), `@base:column` (over its mean on the baseline rows), `@per:A/B*F` (column A
+over column B times the number F, as an integer), `outcome` (`stable`, or the stop's text, shortened). --where keeps the rows
 whose column equals the value (as text). The table goes between `<!-- BEGIN NAME -->` and
 `<!-- END NAME -->` of --markdown, headed by this command.
 """
@@ -52,7 +53,7 @@ def build(rows, columns, knobs=()):
         knob = next((k for k in knobs if r.get(k, "") != ""), None)
         line = []
         for s in specs:
-            col, _, fmt = s.partition(":") if not s.startswith(("@ratio:", "@base:")) else (s, "", "")
+            col, _, fmt = s.partition(":") if not s.startswith(("@ratio:", "@base:", "@per:")) else (s, "", "")
             if col == "@knob":
                 line.append(f"`{knob}`" if knob else "baseline")
             elif col == "@value":
@@ -60,6 +61,11 @@ def build(rows, columns, knobs=()):
             elif col.startswith(("@ratio:", "@base:")):
                 x = _num(r.get(col.split(":", 1)[1]))
                 line.append(f"{x / means[col]:.2f}" if x is not None and means[col] else "")
+            elif col.startswith("@per:"):
+                num, _, rest = col[5:].partition("/")
+                den, _, fac = rest.partition("*")
+                a, b = _num(r.get(num)), _num(r.get(den))
+                line.append(f"{a / b * float(fac or 1):,.0f}" if a is not None and b else "")
             elif col == "outcome":
                 o = r.get("outcome", "")
                 line.append(o if o in ("", "stable") else o[:90].replace("|", "\\|"))
