@@ -13,7 +13,6 @@ LEGACY = {
     ("performance.md", "target"), ("performance.md", "change"), ("performance.md", "scaling"),
     ("performance.md", "BoomerAMG / KSP variant"),
     ("stability.md", "extreme"),
-    ("theory.md", "scene"), ("theory.md", "evolved scene"),
     ("validation.md", "fluid particles"), ("validation.md", "T"), ("validation.md", "particles across"),
     ("validation.md", "case"),
 }

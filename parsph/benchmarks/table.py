@@ -4,13 +4,16 @@ regenerated from its measurement instead of typed.
     python -m parsph.benchmarks.table CSV [CSV ...] --columns "n=resolution,CFL=cfl,KSP=ksp:.1f,..."
            [--where KEY=VALUE ...] [--knobs k1,k2,...] --markdown FILE --marker NAME
 
---columns: comma-separated `Header=column[:format]` (format a Python format spec; default:
+--columns: comma-separated (with --pivot: semicolon-separated) `Header=column[:format]` (format a Python format spec; default:
 integers as they are, other numbers to 4 significant digits). Special columns: `@knob` and
 `@value` (the first of --knobs that the row sets, and its value; "baseline" where it sets
 none: a `parsph.study --one-at-a-time` CSV), `@ratio:column` (the row's value over the mean
 of that column), `@base:column` (over its mean on the baseline rows), `@per:A/B*F` (column A
 over column B times the number F, as an integer), `outcome` (`stable`, or the stop's text, shortened). --where keeps the rows
-whose column equals the value (as text). The table goes between `<!-- BEGIN NAME -->` and
+whose column equals the value (as text; KEY~TEXT: contains it, KEY!~TEXT: does not). --pivot ROW,COL with --cell FORMAT makes one line
+per value of column ROW and, for each `Header=>VALUE` of --columns, the cell FORMAT (a
+str.format of the row where COL is VALUE, e.g. "{precision:.3f} / {recall:.3f}"; `@row` is the
+ROW value). The table goes between `<!-- BEGIN NAME -->` and
 `<!-- END NAME -->` of --markdown, headed by this command.
 """
 import argparse
@@ -75,27 +78,60 @@ def build(rows, columns, knobs=()):
     return header, body
 
 
+def pivot(rows, key, col, cell, columns):
+    """(header, body) of a pivot: a line per value of `key`, a cell per `Header=>VALUE` of `col`."""
+    header = [c.split("=>", 1)[0] for c in columns]
+    specs = [c.split("=>", 1)[1] for c in columns]
+    keys = list(dict.fromkeys(r[key] for r in rows))
+    body = []
+    for k in keys:
+        line = []
+        for sp in specs:
+            if sp == "@row":
+                line.append(k)
+                continue
+            r = next((r for r in rows if r[key] == k and r[col] == sp), None)
+            line.append(cell.format(**{a: (_num(v) if _num(v) is not None else v) for a, v in r.items()})
+                        if r else "")
+        body.append(line)
+    return header, body
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", nargs="+", help="rows of these CSVs, in order")
     ap.add_argument("--columns", required=True)
-    ap.add_argument("--where", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--where", action="append", default=[], metavar="KEY=VALUE|KEY~TEXT|KEY!~TEXT")
     ap.add_argument("--knobs", default="", help="the columns @knob and @value look at, in order")
+    ap.add_argument("--pivot", default=None, metavar="ROW,COL")
+    ap.add_argument("--cell", default=None, help="with --pivot: the cell's str.format")
     ap.add_argument("--markdown", default=None)
     ap.add_argument("--marker", default=None)
     args = ap.parse_args(argv)
     from parsph.benchmarks.performance import table, write_generated
     rows = [r for path in args.csv for r in csv.DictReader(open(path, newline=""))]
     for w in args.where:
-        k, _, v = w.partition("=")
-        rows = [r for r in rows if r.get(k, "") == v]
-    header, body = build(rows, [c.strip() for c in args.columns.split(",")], [k for k in args.knobs.split(",") if k])
+        if "!~" in w:
+            k, _, v = w.partition("!~")
+            rows = [r for r in rows if v not in r.get(k, "")]
+        elif "~" in w:
+            k, _, v = w.partition("~")
+            rows = [r for r in rows if v in r.get(k, "")]
+        else:
+            k, _, v = w.partition("=")
+            rows = [r for r in rows if r.get(k, "") == v]
+    columns = [c.strip() for c in args.columns.split(";" if args.pivot else ",")]
+    if args.pivot:
+        key, col = args.pivot.split(",")
+        header, body = pivot(rows, key, col, args.cell, columns)
+    else:
+        header, body = build(rows, columns, [k for k in args.knobs.split(",") if k])
     text = table(header, body)
     if args.markdown:
         if not args.marker:
             ap.error("--markdown needs --marker")
         write_generated(args.markdown, args.marker, text,
-                        "python -m parsph.benchmarks.table " + " ".join(f"'{a}'" if " " in a or "|" in a else a
+                        "python -m parsph.benchmarks.table " + " ".join(f"'{a}'" if set(a) & set(" |!<>~;()") else a
                                                                         for a in (argv or sys.argv[1:])))
     print(text)
     return 0
