@@ -9,7 +9,8 @@ integers as they are, other numbers to 4 significant digits). Special columns: `
 `@value` (the first of --knobs that the row sets, and its value; "baseline" where it sets
 none: a `parsph.study --one-at-a-time` CSV), `@ratio:column` (the row's value over the mean
 of that column), `@base:column` (over its mean on the baseline rows), `@per:A/B*F` (column A
-over column B times the number F, as an integer), `outcome` (`stable`, or the stop's text, shortened). --where keeps the rows
+over column B times the number F, as an integer), `@efficiency:RATE/RANKS@GROUP` ((RATE /
+RANKS) over the RATE of the 1-rank row with the same GROUP value), `outcome` (`stable`, or the stop's text, shortened). --where keeps the rows
 whose column equals the value (as text; KEY~TEXT: contains it, KEY!~TEXT: does not). --pivot ROW,COL with --cell FORMAT makes one line
 per value of column ROW and, for each `Header=>VALUE` of --columns, the cell FORMAT (a
 str.format of the row where COL is VALUE, e.g. "{precision:.3f} / {recall:.3f}"; `@row` is the
@@ -56,7 +57,7 @@ def build(rows, columns, knobs=()):
         knob = next((k for k in knobs if r.get(k, "") != ""), None)
         line = []
         for s in specs:
-            col, _, fmt = s.partition(":") if not s.startswith(("@ratio:", "@base:", "@per:")) else (s, "", "")
+            col, _, fmt = s.partition(":") if not s.startswith(("@ratio:", "@base:", "@per:", "@efficiency:")) else (s, "", "")
             if col == "@knob":
                 line.append(f"`{knob}`" if knob else "baseline")
             elif col == "@value":
@@ -69,6 +70,12 @@ def build(rows, columns, knobs=()):
                 den, _, fac = rest.partition("*")
                 a, b = _num(r.get(num)), _num(r.get(den))
                 line.append(f"{a / b * float(fac or 1):,.0f}" if a is not None and b else "")
+            elif col.startswith("@efficiency:"):
+                rate, _, rest = col[12:].partition("/")
+                ranks, _, group = rest.partition("@")
+                one = next((q for q in rows if q.get(group) == r.get(group) and _num(q.get(ranks)) == 1), None)
+                x, p = _num(r.get(rate)), _num(r.get(ranks))
+                line.append(f"{x / p / _num(one[rate]):.2f}" if one and x is not None and p else "")
             elif col == "outcome":
                 o = r.get("outcome", "")
                 line.append(o if o in ("", "stable") else o[:90].replace("|", "\\|"))
