@@ -177,13 +177,25 @@ def label(row):
 def markdown(rows):
     from parsph.benchmarks.performance import table
 
+    def failed(r):
+        import re as _re
+        import signal as _signal
+        e = str(r.get("error", ""))
+        m = _re.match(r"exit (-\d+)", e)
+        if m:
+            try:
+                return f"crashed ({_signal.Signals(-int(m.group(1))).name})"
+            except ValueError:
+                pass
+        return e[:60]
+
     def f(r, k, fmt="{:.3f}"):
         v = r.get(k, "")
         return fmt.format(float(v)) if v not in ("", None) and float(v) == float(v) else ""
     return table(["code", "scheme", "dx / a", "N (parsph: fluid + wall; PySPH: fluid)", "steps", "wall [s]", "front RMS vs M&M",
                   "vs K&O", "column height RMS vs M&M", "front change from coarser", "height change from coarser"],
                  [[r["code"], r["scheme"], f"1/{r['n']}", r.get("N", ""), r.get("steps", ""), f(r, "wall_s", "{:.0f}"),
-                   f(r, "front_rms_MM") or str(r.get("error", ""))[:60], f(r, "front_rms_KO"), f(r, "height_rms_MM"),
+                   f(r, "front_rms_MM") or failed(r), f(r, "front_rms_KO"), f(r, "height_rms_MM"),
                    f(r, "front_change"), f(r, "height_change")] for r in rows])
 
 
