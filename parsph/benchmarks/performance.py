@@ -280,14 +280,35 @@ def figures(out, tp, sc):
         plt.close(fig)
 
 
+def targets(out):
+    """The issue-7 targets against the throughput and scaling CSVs in `out` (markdown)."""
+    tp = read_csv(out / "throughput.csv")
+    sc = read_csv(out / "scaling.csv")
+    r = min((r for r in tp if r.get("case") == "taylor_green" and "rate" in r), key=lambda r: abs(r["N"] - 1e5))
+    one = next(q for q in sc if q.get("kind") == "strong" and q.get("ranks") == 1)
+    two = next(q for q in sc if q.get("kind") == "strong" and q.get("ranks") == 2)
+    eff = two["rate"] / 2 / one["rate"]
+    return table(["target", "measured", "met?"],
+                 [["full C0 step at 10⁵ particles in 2D (pairs, closure with warm start, forces, integration) "
+                   "≥ 100,000 particle-steps/s per core", f"**{r['rate']:.3g}** (Taylor–Green, N = {r['N']:,}, one rank)",
+                   "yes" if r["rate"] >= 1e5 else "no"],
+                  ["2-rank strong-scaling efficiency ≥ 90 %",
+                   f"**{eff:.2f}** ({one['rate']:.3g} → {two['rate']:.3g} particle-steps/s)", "yes" if eff >= 0.9 else "no"]])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--targets", default=None, metavar="MARKDOWN",
+                    help="no runs: the targets table from the CSVs in --out, between the TARGETS markers of this file")
     ap.add_argument("--out", default=str(ROOT / "docs" / "performance"))
     ap.add_argument("--only", default="throughput,pairloop,knobs,scaling")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="skip the 1e6 run")
     args = ap.parse_args(argv)
     out = pathlib.Path(args.out)
+    if args.targets:
+        publish(targets(out), [], None, args.targets, "TARGETS", "parsph.benchmarks.performance", argv)
+        return
     out.mkdir(parents=True, exist_ok=True)
     only = args.only.split(",")
     tp = sc = []
