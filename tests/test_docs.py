@@ -10,7 +10,7 @@ from conftest import ROOT
 # (file, first cell of the header row) of the hand-typed numeric tables left, each to be
 # replaced by a command that writes it; remove an entry when its table is generated
 LEGACY = {
-    ("performance.md", "change"), ("performance.md", "BoomerAMG / KSP variant"),
+    ("performance.md", "change"),
     ("stability.md", "extreme"),
     ("validation.md", "fluid particles"), ("validation.md", "T"), ("validation.md", "particles across"),
     ("validation.md", "case"),

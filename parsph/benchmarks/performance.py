@@ -3,6 +3,7 @@ measured here and now (a command, not a test: it prints tables and writes CSV + 
 
     python -m parsph.benchmarks.performance [--out docs/performance] [--only throughput,...]
                                             [--steps 20] [--quick]
+    python -m parsph.benchmarks.performance --targets docs/performance.md   (tables from the CSVs)
 
 Sections (--only picks some):
   throughput  Taylor-Green 2D at 1e4, 1e5, 1e6 particles and the 3D Taylor-Green vortex at
@@ -14,6 +15,8 @@ Sections (--only picks some):
   knobs       the reuse options at 1e5 in 2D: Verlet skin 0 / 0.5 dx, AMG set-up lagged
               over steps, AMG coarsening, numpy instead of numba; speed, iterations and the
               closure's volume error (their accuracy effect);
+  amg         the AMG smoother and KSP tolerance variants at 1e5 in 2D on 1 and 2 ranks (the
+              2-rank efficiency's levers; not in the default --only);
   scaling     strong scaling at 1e5 (1 and 2 ranks; 3 and 4 ranks oversubscribed on this
               2-core machine, labelled: they check the halo traffic, not the speed) and weak
               scaling at 5e4 particles per rank (1 and 2 ranks).
@@ -241,6 +244,40 @@ def scaling(steps):
     return rows
 
 
+# the levers of the 2-rank efficiency named in docs/performance.md: the AMG smoother and the
+# KSP's absolute tolerance (PETSc options on top of the closure's defaults)
+AMG_VARIANTS = [
+    ("default (HMIS, ext+i, agg_nl 1, hybrid SGS smoother)", []),
+    ("-pressure_pc_hypre_boomeramg_relax_type_all l1scaled-SOR/Jacobi",
+     ["-pressure_pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi"]),
+    ("-pressure_pc_hypre_boomeramg_relax_type_all Chebyshev", ["-pressure_pc_hypre_boomeramg_relax_type_all", "Chebyshev"]),
+    ("-pressure_ksp_atol 1e-8 (0.3 x the Newton tolerance)", ["-pressure_ksp_atol", "1e-8"]),
+]
+
+
+def amg(steps):
+    """Each AMG_VARIANTS entry on 1 and 2 ranks at 10^5 in 2D."""
+    rows = []
+    for label, args in AMG_VARIANTS:
+        for ranks in (1, 2):
+            res = run(case_text("taylor_green", 1.0 / 316), ranks=ranks, steps=steps, args=args)
+            rows.append(flat(res, variant=label, ranks=ranks))
+            print(f"  {label}, {ranks} rank(s): {res.get('rate', res.get('error'))}", flush=True)
+    return rows
+
+
+def amg_table(rows):
+    """Variant, rate (KSP) on 1 and 2 ranks, 2-rank efficiency."""
+    body = []
+    for label, _ in AMG_VARIANTS:
+        one = next((r for r in rows if r.get("variant") == label and r.get("ranks") == 1 and "rate" in r), None)
+        two = next((r for r in rows if r.get("variant") == label and r.get("ranks") == 2 and "rate" in r), None)
+        body.append([label, f"{one['rate']:.3g} ({one['ksp']:g} its)" if one else "failed",
+                     f"{two['rate']:.3g} ({two['ksp']:g} its)" if two else "failed",
+                     f"{two['rate'] / 2 / one['rate']:.2f}" if one and two else ""])
+    return table(["BoomerAMG / KSP variant", "1 rank", "2 ranks", "efficiency"], body)
+
+
 # -- figures ----------------------------------------------------------------------------------
 def figures(out, tp, sc):
     import matplotlib
@@ -308,6 +345,9 @@ def main(argv=None):
     out = pathlib.Path(args.out)
     if args.targets:
         publish(targets(out), [], None, args.targets, "TARGETS", "parsph.benchmarks.performance", argv)
+        if (out / "amg.csv").exists():
+            publish(amg_table(read_csv(out / "amg.csv")), [], None, args.targets, "AMG_VARIANTS",
+                    "parsph.benchmarks.performance", argv)
         return
     out.mkdir(parents=True, exist_ok=True)
     only = args.only.split(",")
@@ -354,6 +394,11 @@ def main(argv=None):
                          f"{r['ghost_owned']:.3f}", f"{r['halo_kib']:.0f}"])
         print(table(["scaling", "run", "N", "particle-steps/s", "efficiency per rank", "ghost/owned", "halo KiB/step"],
                     rows))
+    if "amg" in only:
+        print("amg", flush=True)
+        am = amg(args.steps)
+        write_csv(out / "amg.csv", am)
+        print(amg_table(am))
     figures(out, tp, sc)
 
 
