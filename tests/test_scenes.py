@@ -147,3 +147,20 @@ def test_dam_break_front_within_band_of_experiments(tmp_path):
     assert x[:, 0].min() > 0.0
     # dry walls: no wall pulls (without them the left wall reached -50 kPa and held fluid)
     assert d["pressure"][~fl].min() >= -1e-2 and d["surface"][~fl].max() == 1.0     # Pa: 1e-8 rho0 c^2
+
+
+@pytest.mark.validation          # 100 s: outside the default suite
+@pytest.mark.xfail(strict=True, reason="known (docs/validation.md, Hydrostatic tank): wall layers between one and "
+                                       "two supports from the water hold no pressure level under the dry-wall rule")
+def test_refined_hydrostatic_tank_with_thick_walls_holds(tmp_path):
+    """cases/hydrostatic.toml at dx = 0.025 m keeps its 0.15 m walls (six layers): the bulk
+    pressure error must stay below 3 % over 0.2 s, as it does with three layers (1.1-1.8 %)."""
+    from parsph.benchmarks.hydrostatic import bulk_error
+    text = (ROOT / "cases" / "hydrostatic.toml").read_text().replace("spacing = 0.05", "spacing = 0.025")
+    case = tmp_path / "hydrostatic.toml"
+    case.write_text(text)
+    out = tmp_path / "o"
+    r = parsph(0, [str(case), "--out", str(out), "--t-end", "0.2", "--output-every", "400"], timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    files = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)
+    assert max(bulk_error(f)[1] for f in files) < 0.03

@@ -1,8 +1,8 @@
 """The hydrostatic tank at rest over a long time: bulk pressure error against rho0 g (H - y)
 with each target rule, to t = 10 s by default.
 
-    python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference]
-           [--csv FILE] [--markdown FILE] [--replot CSV]
+    python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference] [--spacing DX]
+           [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
 
 Runs cases/hydrostatic.toml (20 x 20, a free surface, three wall layers) with `[closure]
 targets` set to each value and reports, at every output step (every 2000 steps), the
@@ -34,13 +34,22 @@ def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
     return t, float(np.sqrt(((p - exact)[bulk] ** 2).mean()) / exact[bulk].mean()), float(v.max()), float(y.max())
 
 
-def run(targets, t_end, every=2000):
+def run(targets, t_end, every=2000, spacing=None, wall_layers=None):
     import tomllib
     from parsph.case import find_case
     from parsph.study import toml_dump
     doc = tomllib.loads(pathlib.Path(find_case("hydrostatic")).read_text())
     doc["closure"] = dict(doc.get("closure", {}), targets=targets)
     doc["time"]["t_end"] = t_end
+    if spacing:
+        doc["particles"]["spacing"] = spacing
+    if wall_layers:
+        # walls (and the domain's margin) this many spacings thick instead of the case's 0.15 m
+        t = wall_layers * doc["particles"]["spacing"]
+        thick = {-0.15: -t, 1.15: 1.0 + t}
+        for block in [doc["domain"]] + doc["wall"]:
+            for k in ("lower", "upper"):
+                block[k] = [thick.get(round(v, 6), v) for v in block[k]]
     doc["output"] = dict(doc.get("output", {}), every=every, progress_every=100000)
     with tempfile.TemporaryDirectory(prefix="parsph-hydrostatic-") as tmp:
         case = os.path.join(tmp, "hydrostatic.toml")
@@ -55,7 +64,9 @@ def run(targets, t_end, every=2000):
         for f in files:
             t, err, vmax, top = bulk_error(f)
             y0 = top if y0 is None else y0
-            rows.append({"targets": targets, "t": t, "bulk_error": err, "v_max": vmax, "surface_change": top - y0})
+            rows.append({"targets": targets, "spacing": doc["particles"]["spacing"],
+                         "wall_layers": wall_layers or round(0.15 / doc["particles"]["spacing"]), "t": t, "bulk_error": err,
+                         "v_max": vmax, "surface_change": top - y0})
         return rows
 
 
@@ -64,11 +75,12 @@ def markdown(rows):
     out = []
     for r in rows:
         if "error" in r:
-            out.append([r["targets"], "", r["error"][:80], "", ""])
+            out.append([r["targets"], r.get("spacing", ""), r.get("wall_layers", ""), "", r["error"][:80], "", ""])
         else:
-            out.append([r["targets"], f"{r['t']:.2f}", f"{100 * r['bulk_error']:.2f} %", f"{r['v_max']:.2e}",
+            out.append([r["targets"], f"{r.get('spacing', 0.05):g}", r.get("wall_layers", round(0.15 / r.get("spacing", 0.05))),
+                        f"{r['t']:.2f}", f"{100 * r['bulk_error']:.2f} %", f"{r['v_max']:.2e}",
                         f"{r['surface_change']:+.1e}"])
-    return table(["targets", "t [s]", "bulk pressure error", "max |v| [m/s]", "surface height change [m]"], out)
+    return table(["targets", "dx [m]", "wall layers", "t [s]", "bulk pressure error", "max \\|v\\| [m/s]", "surface height change [m]"], out)
 
 
 def main(argv=None):
@@ -76,16 +88,19 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=10.0)
     ap.add_argument("--targets", nargs="+", default=["initial", "reference"])
     ap.add_argument("--every", type=int, default=2000, help="output every this many steps")
+    ap.add_argument("--spacing", type=float, default=None, help="the particle spacing (m; the case's 0.05: 20 x 20)")
+    ap.add_argument("--wall-layers", type=int, default=None, help="walls this many spacings thick (the case: 0.15 m)")
+    ap.add_argument("--marker", default="HYDROSTATIC", help="the markers of --markdown to write between")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
-    ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: the table from an earlier --csv")
+    ap.add_argument("--replot", nargs="+", default=None, metavar="CSV", help="no runs: the table from earlier --csv files")
     args = ap.parse_args(argv)
     from parsph.benchmarks.performance import publish, read_csv
     if args.replot:
-        rows = read_csv(args.replot)
+        rows = [r for path in args.replot for r in read_csv(path)]
     else:
-        rows = [r for tg in args.targets for r in run(tg, args.t_end, args.every)]
-    publish(markdown(rows), rows, args.csv, args.markdown, "HYDROSTATIC", "parsph.benchmarks.hydrostatic", argv)
+        rows = [r for tg in args.targets for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers)]
+    publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.hydrostatic", argv)
     return rows
 
 
