@@ -12,7 +12,7 @@ from conftest import ROOT
 LEGACY = {
     ("performance.md", "change"),
     ("stability.md", "extreme"),
-    ("validation.md", "T"), ("validation.md", "particles across"),
+    ("validation.md", "T"),
     ("validation.md", "case"),
 }
 # tables of settings and references, not of measurements: defaults and allowed values
