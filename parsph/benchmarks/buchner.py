@@ -163,24 +163,7 @@ def figure(series, png):
     plt.close(fig)
 
 
-def _write_series(path, series):
-    import csv
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["run", "T", "p_over_rho_g_H"])
-        for label, (T, p) in series.items():
-            for a, b in zip(T, p):
-                w.writerow([label, f"{a:.6g}", f"{b:.6g}"])
-
-
-def _read_series(path):
-    import csv
-    out = {}
-    for r in csv.DictReader(open(path)):
-        out.setdefault(r["run"], ([], []))
-        out[r["run"]][0].append(float(r["T"]))
-        out[r["run"]][1].append(float(r["p_over_rho_g_H"]))
-    return {k: (np.array(a), np.array(b)) for k, (a, b) in out.items()}
+SERIES_COLUMNS = ("T", "p_over_rho_g_H")
 
 
 def main(argv=None):
@@ -200,7 +183,8 @@ def main(argv=None):
     if args.replot:
         from parsph.benchmarks.performance import read_csv
         rows = read_csv(args.replot[0])
-        series = _read_series(args.replot[1])
+        from parsph.benchmarks.performance import read_series
+        series = read_series(args.replot[1], SERIES_COLUMNS)
     for dx in [] if args.replot else args.dx:
         runs = [("parsph", lambda: run_parsph(dx, args.ranks))]
         if args.pysph:
@@ -215,7 +199,8 @@ def main(argv=None):
     from parsph.benchmarks.performance import publish
     publish(markdown(rows), rows, args.csv, args.markdown, "BUCHNER", "parsph.benchmarks.buchner", argv)
     if args.series:
-        _write_series(args.series, series)
+        from parsph.benchmarks.performance import write_series
+        write_series(args.series, series, SERIES_COLUMNS)
     if args.png:
         figure(series, args.png)
     return rows

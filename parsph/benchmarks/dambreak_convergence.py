@@ -224,24 +224,7 @@ def figure(series, png):
     plt.close(fig)
 
 
-def _write_series(path, series):
-    import csv
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["run", "T", "Z", "tau", "H"])
-        for lab, cols in series.items():
-            for vals in zip(*cols):
-                w.writerow([lab] + [f"{v:.6g}" for v in vals])
-
-
-def _read_series(path):
-    import csv
-    out = {}
-    for r in csv.DictReader(open(path)):
-        out.setdefault(r["run"], ([], [], [], []))
-        for lst, k in zip(out[r["run"]], ("T", "Z", "tau", "H")):
-            lst.append(float(r[k]))
-    return {k: tuple(np.array(c) for c in v) for k, v in out.items()}
+SERIES_COLUMNS = ("T", "Z", "tau", "H")
 
 
 def main(argv=None):
@@ -258,14 +241,14 @@ def main(argv=None):
     ap.add_argument("--replot", nargs="+", default=None, metavar="CSV SERIES",
                     help="no runs: the rows and series of earlier runs (pairs of files, merged in order)")
     args = ap.parse_args(argv)
-    from parsph.benchmarks.performance import publish, read_csv, write_csv
+    from parsph.benchmarks.performance import publish, read_csv, read_series, write_csv, write_series
     rows, series = [], {}
     if args.replot:
         if len(args.replot) % 2:
             ap.error("--replot takes pairs of files: CSV SERIES [CSV SERIES ...]")
         for c, sr in zip(args.replot[::2], args.replot[1::2]):
             rows += read_csv(c)
-            series |= _read_series(sr)
+            series |= read_series(sr, SERIES_COLUMNS)
         for r in rows:
             r["n"] = int(float(r["n"]))
         rows.sort(key=lambda r: (r["n"], r["code"] != "parsph", r["scheme"]))
@@ -283,12 +266,12 @@ def main(argv=None):
             if args.csv:                      # what has run so far survives a later failure
                 write_csv(args.csv, rows)
             if args.series:
-                _write_series(args.series, series)
+                write_series(args.series, series, SERIES_COLUMNS)
     add_successive(rows, series)
     publish(markdown(rows), rows, args.csv, args.markdown, "DAMBREAK_CONVERGENCE",
             "parsph.benchmarks.dambreak_convergence", argv)
     if args.series:
-        _write_series(args.series, series)
+        write_series(args.series, series, SERIES_COLUMNS)
     if args.png:
         figure(series, args.png)
     return rows

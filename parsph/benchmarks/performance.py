@@ -154,6 +154,28 @@ def publish(text, rows, csv_path, markdown_path, marker, module, argv):
         write_generated(markdown_path, marker, text, f"python -m {module} " + " ".join(argv or sys.argv[1:]))
 
 
+def write_series(path, series, columns):
+    """{label: (column arrays...)} as a long CSV: run, then `columns` (for --replot)."""
+    import csv
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run"] + list(columns))
+        for label, cols in series.items():
+            for vals in zip(*cols):
+                w.writerow([label] + [f"{v:.6g}" for v in vals])
+
+
+def read_series(path, columns):
+    """What write_series wrote: {label: tuple of arrays, one per column}."""
+    import csv
+    out = {}
+    for r in csv.DictReader(open(path)):
+        lists = out.setdefault(r["run"], tuple([] for _ in columns))
+        for lst, k in zip(lists, columns):
+            lst.append(float(r[k]))
+    return {k: tuple(np.array(c) for c in v) for k, v in out.items()}
+
+
 def flat(res, **labels):
     """One CSV row: labels, scalar results, phases as phase_<name> (s per evaluation)."""
     row = dict(labels)
