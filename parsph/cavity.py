@@ -1,13 +1,15 @@
 """Lid-driven cavity validation against Ghia, Ghia & Shin (1982): centre-line velocities.
 
-    python -m parsph.cavity OUTPUT_DIR [--re 100] [--png centrelines.png]
+    python -m parsph.cavity OUTPUT_DIR [--re 100] [--png centrelines.png] [--csv SUMMARY.csv]
 
 Reads the last HDF5 step of a `cavity` run, interpolates the velocity onto Ghia's points
 (u on the vertical centre line x = 0.5, v on the horizontal one y = 0.5) by a Shepard sum
 of the case's kernel over fluid and wall particles (walls carry their prescribed velocity,
 so the lid's u = 1 is seen at y = 1), and prints the table, the RMS and largest
 differences (in units of the lid speed), and how steady the run is (the RMS change of the
-interpolated profiles between the last two output steps).
+interpolated profiles between the last two output steps). --csv adds (or replaces) the run's
+summary row, keyed by the case name, in a CSV that `python -m parsph.benchmarks.table` renders
+(docs/validation.md's cavity table).
 """
 import argparse
 import csv
@@ -78,11 +80,24 @@ def compare(directory, re):
     return rows, t, float(change)
 
 
+def summarise(rows, t, change, run, re, fluid=""):
+    """One CSV row: case, particles, Re, t, steadiness, and per centre line the RMS and largest
+    difference from Ghia et al. over the interior points (units of the lid speed)."""
+    out = {"case": run["case"]["name"], "re": re, "fluid": fluid, "spacing": run["case"]["spacing"],
+           "t": round(t, 6), "steadiness": change}
+    for line in ("u_vertical", "v_horizontal"):
+        d = np.array([p - g for ln, s, g, p in rows if ln == line and 0.0 < s < 1.0])
+        out |= {line + "_rms": float(np.sqrt((d ** 2).mean())), line + "_max": float(np.abs(d).max()),
+                line + "_points": len(d)}
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("directory")
     ap.add_argument("--re", type=int, default=100, choices=(100, 1000))
     ap.add_argument("--png", default=None, help="figure of both centre lines against Ghia et al.")
+    ap.add_argument("--csv", default=None, help="add this run's summary row to this CSV (replacing one of the same case)")
     args = ap.parse_args(argv)
     rows, t, change = compare(args.directory, args.re)
     dense = np.linspace(0.0, 1.0, 101)
@@ -92,9 +107,17 @@ def main(argv=None):
     print("| line | coordinate | Ghia et al. | parsph | difference |\n|---|---|---|---|---|")
     for line, s, g, p in rows:
         print(f"| {line} | {s:.4f} | {g:+.4f} | {p:+.4f} | {p - g:+.4f} |")
+    import h5py
+    with h5py.File(_steps(args.directory)[-1], "r") as f:
+        fluid = int((f["kind"][:] == 0).sum())
+    summary = summarise(rows, t, change, json.load(open(os.path.join(args.directory, "run.json"))), args.re, fluid)
     for line in ("u_vertical", "v_horizontal"):
-        d = np.array([p - g for ln, s, g, p in rows if ln == line and 0.0 < s < 1.0])
-        print(f"{line}: RMS difference {np.sqrt((d ** 2).mean()):.3f} U, max {np.abs(d).max():.3f} U over {len(d)} interior points")
+        print(f"{line}: RMS difference {summary[line + '_rms']:.3f} U, max {summary[line + '_max']:.3f} U "
+              f"over {summary[line + '_points']} interior points")
+    if args.csv:
+        from parsph.benchmarks.performance import read_csv, write_csv
+        old = [r for r in read_csv(args.csv) if r.get("case") != summary["case"]] if os.path.exists(args.csv) else []
+        write_csv(args.csv, old + [summary])
     if args.png:
         import matplotlib
         matplotlib.use("Agg")

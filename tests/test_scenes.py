@@ -149,12 +149,11 @@ def test_dam_break_front_within_band_of_experiments(tmp_path):
     assert d["pressure"][~fl].min() >= -1e-2 and d["surface"][~fl].max() == 1.0     # Pa: 1e-8 rho0 c^2
 
 
-@pytest.mark.validation          # 100 s: outside the default suite
-@pytest.mark.xfail(strict=True, reason="known (docs/validation.md, Hydrostatic tank): wall layers between one and "
-                                       "two supports from the water hold no pressure level under the dry-wall rule")
 def test_refined_hydrostatic_tank_with_thick_walls_holds(tmp_path):
-    """cases/hydrostatic.toml at dx = 0.025 m keeps its 0.15 m walls (six layers): the bulk
-    pressure error must stay below 3 % over 0.2 s, as it does with three layers (1.1-1.8 %)."""
+    """cases/hydrostatic.toml at dx = 0.025 m keeps its 0.15 m walls (six layers, two support
+    radii): the dry walls are the same on the left and the right wall (mirror images), and the
+    bulk pressure error stays below 3 % over 0.2 s. Before the dry-wall reach ignored pairs at
+    r = h to round-off, the right wall's outer layer was a free row and the error reached 50-120 %."""
     from parsph.benchmarks.hydrostatic import bulk_error
     text = (ROOT / "cases" / "hydrostatic.toml").read_text().replace("spacing = 0.05", "spacing = 0.025")
     case = tmp_path / "hydrostatic.toml"
@@ -163,4 +162,11 @@ def test_refined_hydrostatic_tank_with_thick_walls_holds(tmp_path):
     r = parsph(0, [str(case), "--out", str(out), "--t-end", "0.2", "--output-every", "400"], timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     files = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)
+    with h5py.File(files[0]) as f:
+        x, kind, dry = f["position"][:], f["kind"][:], f["surface"][:]
+    side = (kind != 0) & (x[:, 1] > 0.0) & (x[:, 1] < 0.9)        # side walls below the water line
+    left = {(round(-xx[0], 6), round(xx[1], 6)): s for xx, s in zip(x[side], dry[side]) if xx[0] < 0}
+    right = {(round(xx[0] - 1.0, 6), round(xx[1], 6)): s for xx, s in zip(x[side], dry[side]) if xx[0] > 1}
+    assert left.keys() == right.keys() and all(left[k] == right[k] for k in left)
+    assert sorted({k[0] for k in left if left[k] == 1.0}) == [0.1125, 0.1375]     # layers 5, 6: beyond reach
     assert max(bulk_error(f)[1] for f in files) < 0.03

@@ -177,6 +177,7 @@ def main(argv=None):
     ap.add_argument("--series", default=None, help="CSV of every run's P1 series (for --replot)")
     ap.add_argument("--png", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the BUCHNER markers of this file")
+    ap.add_argument("--marker", default="BUCHNER", help="the markers of --markdown to write between")
     ap.add_argument("--replot", nargs=2, default=None, metavar=("CSV", "SERIES"))
     args = ap.parse_args(argv)
     rows, series = [], {}
@@ -197,7 +198,7 @@ def main(argv=None):
             rows.append(row)
             print(row, flush=True)
     from parsph.benchmarks.performance import publish
-    publish(markdown(rows), rows, args.csv, args.markdown, "BUCHNER", "parsph.benchmarks.buchner", argv)
+    publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.buchner", argv)
     if args.series:
         from parsph.benchmarks.performance import write_series
         write_series(args.series, series, SERIES_COLUMNS)

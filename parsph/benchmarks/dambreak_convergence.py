@@ -2,7 +2,7 @@
 (1952) at successive spacings, parsph (cases/dam_break_2d.toml) beside PySPH's `dam_break_2d`
 example at the same spacing relative to the column, in one invocation, one run after another.
 
-    python -m parsph.benchmarks.dambreak_convergence [--n 20 40 80] [--pysph PATH/bin/pysph]
+    python -m parsph.benchmarks.dambreak_convergence [--n 20 40 80] [--case dam_break_3d] [--pysph PATH/bin/pysph]
            [--pysph-scheme wcsph,edac] [--no-parsph] [--csv FILE] [--series FILE] [--png FILE]
            [--markdown FILE] [--replot CSV SERIES [CSV SERIES ...]]
 
@@ -17,7 +17,8 @@ against tau = t sqrt(g/a); the RMS difference from Martin & Moyce's points (fron
 Koshizuka & Oka's) and, the convergence check, the RMS difference between the run and the same
 code's previous (coarser) spacing on T = 0.5-3 (front) and tau = 0.56-2.1 (height). parsph's
 walls are rescaled to 3 spacings thick at every n (the case's 0.075 m would be 12 layers at
-n = 80).
+n = 80). With --case dam_break_3d the same for the 3D extrusion (z periodic, the slice at least
+7 spacings deep).
 """
 import argparse
 import json
@@ -94,22 +95,27 @@ def scores(T, Z, tau, Hc):
     return res
 
 
-def run_parsph(n, ranks=1):
-    """cases/dam_break_2d.toml at a / n: (row, T, Z, tau, H)."""
+def run_parsph(n, ranks=1, case="dam_break_2d"):
+    """cases/dam_break_2d.toml (or dam_break_3d.toml) at a / n: (row, T, Z, tau, H)."""
     import tomllib
     from parsph.case import find_case
     from parsph.study import apply_knobs, toml_dump
     dx = A / n
-    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case("dam_break_2d")).read_text()), {"spacing": dx})
+    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(case)).read_text()), {"spacing": dx})
     t = 3.0 * dx                     # three wall layers, and the domain's margin as thick
     thick = {-0.075: -t, 2.575: 2.5 + t}
-    for block in [doc["domain"]] + doc["wall"]:
+    three_d = doc["case"]["dimension"] == 3
+    for block in [doc["domain"]] + doc["wall"] + doc["fluid"]:
         for k in ("lower", "upper"):
-            block[k] = [thick.get(round(v, 6), v) for v in block[k]]
+            block[k] = [thick.get(round(v, 6), v) if i < 2 else v for i, v in enumerate(block[k])]
+            if three_d and k == "upper":
+                # the periodic z slice at least 7 spacings deep (a period of twice the support
+                # radius at least: docs/cases.md) and a whole number of them
+                block[k][2] = max(block[k][2], 7 * dx)
     doc["output"] = dict(doc.get("output", {}), every=max(1, round(50 * 20 / n)), progress_every=10 ** 8)
     doc["time"]["t_end"] = T_END / np.sqrt(2 * G / A)
     with tempfile.TemporaryDirectory(prefix="parsph-dambreak-") as tmp:
-        case = os.path.join(tmp, "dam_break_2d.toml")
+        case = os.path.join(tmp, case + ".toml")
         pathlib.Path(case).write_text(toml_dump(doc))
         cmd = [sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "out")]
         if ranks > 1:
@@ -117,7 +123,7 @@ def run_parsph(n, ranks=1):
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-        row = {"code": "parsph", "scheme": "C0", "n": n, "dx_over_a": 1.0 / n}
+        row = {"code": "parsph", "scheme": "C0 3D" if three_d else "C0", "n": n, "dx_over_a": 1.0 / n}
         if proc.returncode != 0:
             return row | {"error": (proc.stderr or proc.stdout).strip().splitlines()[-1], "wall_s": wall}, None
         m = re.search(r"done: (\d+) steps .*?, (\d+) particles on \d+ rank\(s\), ([0-9.]+)s wall", proc.stdout)
@@ -234,6 +240,9 @@ def main(argv=None):
     ap.add_argument("--pysph-scheme", default="wcsph", help="PySPH's scheme(s), comma-separated (wcsph, edac, ...)")
     ap.add_argument("--no-parsph", action="store_true", help="PySPH's runs only (merge with --replot)")
     ap.add_argument("--ranks", type=int, default=1, help="parsph's ranks")
+    ap.add_argument("--case", default="dam_break_2d", choices=("dam_break_2d", "dam_break_3d"),
+                    help="parsph's case: the 2D column or its 3D extrusion (z periodic)")
+    ap.add_argument("--marker", default="DAMBREAK_CONVERGENCE", help="the markers of --markdown to write between")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None, help="CSV of every run's front and height (for --replot)")
     ap.add_argument("--png", default=None)
@@ -253,7 +262,7 @@ def main(argv=None):
             r["n"] = int(float(r["n"]))
         rows.sort(key=lambda r: (r["n"], r["code"] != "parsph", r["scheme"]))
     for n in [] if args.replot else args.n:
-        runs = [] if args.no_parsph else [lambda: run_parsph(n, args.ranks)]
+        runs = [] if args.no_parsph else [lambda: run_parsph(n, args.ranks, args.case)]
         for scheme in (args.pysph_scheme.split(",") if args.pysph else []):
             runs.append(lambda scheme=scheme: run_pysph(args.pysph, n, scheme))
         for fn in runs:
@@ -268,7 +277,7 @@ def main(argv=None):
             if args.series:
                 write_series(args.series, series, SERIES_COLUMNS)
     add_successive(rows, series)
-    publish(markdown(rows), rows, args.csv, args.markdown, "DAMBREAK_CONVERGENCE",
+    publish(markdown(rows), rows, args.csv, args.markdown, args.marker,
             "parsph.benchmarks.dambreak_convergence", argv)
     if args.series:
         write_series(args.series, series, SERIES_COLUMNS)

@@ -15,6 +15,9 @@ Sections (--only picks some):
   knobs       the reuse options at 1e5 in 2D: Verlet skin 0 / 0.5 dx, AMG set-up lagged
               over steps, AMG coarsening, numpy instead of numba; speed, iterations and the
               closure's volume error (their accuracy effect);
+  history     the optimisations switched on one after the other at 1e5 in 2D, from numpy
+              loops with a search and an AMG set-up every step to today's defaults (not in
+              the default --only);
   amg         the AMG smoother and KSP tolerance variants at 1e5 in 2D on 1 and 2 ranks (the
               2-rank efficiency's levers; not in the default --only);
   scaling     strong scaling at 1e5 (1 and 2 ranks; 3 and 4 ranks oversubscribed on this
@@ -244,6 +247,31 @@ KNOBS = [
 ]
 
 
+# the optimisations of docs/performance.md, "What was optimised", switched on one after the
+# other from the slowest configuration that the options still reach (the first code's
+# closure caches and k-d tree are not options: they are inside the numpy row)
+FALGOUT = ["-pressure_pc_hypre_boomeramg_coarsen_type", "Falgout", "-pressure_pc_hypre_boomeramg_interp_type",
+           "classical", "-pressure_pc_hypre_boomeramg_agg_nl", "0"]
+HISTORY = [
+    ("numpy pair loops, search every step, AMG set-up every solve, BoomerAMG Falgout", "skin = 0.0",
+     ["-pressure_pc_setup_every", "1"] + FALGOUT, {"PARSPH_BACKEND": "numpy"}),
+    ("+ numba pair loops", "skin = 0.0", ["-pressure_pc_setup_every", "1"] + FALGOUT, {}),
+    ("+ Verlet skin 0.5 dx (search and ghost planning every ~10 steps)", "", ["-pressure_pc_setup_every", "1"] + FALGOUT,
+     {}),
+    ("+ AMG set-up reused over 10 solves", "", FALGOUT, {}),
+    ("+ BoomerAMG HMIS, ext+i, one aggressive level (today's defaults)", "", [], {}),
+]
+
+
+def history(steps):
+    rows = []
+    for label, extra, args, env in HISTORY:
+        res = run(case_text("taylor_green", 1.0 / 316, extra), steps=steps, args=args, env=env)
+        rows.append(flat(res, change=label))
+        print(f"  {label}: {res.get('rate', res.get('error'))}", flush=True)
+    return rows
+
+
 def knobs(steps):
     rows = []
     for label, extra, args, env in KNOBS:
@@ -400,6 +428,13 @@ def main(argv=None):
                       f"{r.get('phase_PCSetUp', 0):.3f}", r.get("newton", ""), r.get("ksp", ""),
                       f"{r['max_volume_error']:.2e}"] if "rate" in r else [r["knob"], r.get("error")] + [""] * 5
                      for r in kn]))
+    if "history" in only:
+        print("history", flush=True)
+        hi = history(args.steps)
+        write_csv(out / "history.csv", hi)
+        print(table(["change", "particle-steps/s", "Newton", "KSP"],
+                    [[r["change"], f"{r['rate']:.3g}", r.get("newton", ""), r.get("ksp", "")] if "rate" in r
+                     else [r["change"], r.get("error"), "", ""] for r in hi]))
     if "scaling" in only:
         print("scaling", flush=True)
         sc = scaling(args.steps)

@@ -54,9 +54,11 @@ def closest_wall_distance(pairs, kind):
     return out
 
 
-def neighbour_flagged(pairs, flag):
+def neighbour_flagged(pairs, flag, inside=None):
     """(n_owned,) bool: some particle within the support of owned particle a has flag set.
-    flag: (n_total,) bool with ghost rows. Two calls, the first's answer extended to the
-    ghosts in between, give "within two supports" (the dry-wall reach of models/c0.py)."""
-    return np.bincount(pairs.a, weights=flag[pairs.b].astype(float), minlength=pairs.n_owned) > 0
+    flag: (n_total,) bool with ghost rows; inside: (P,) bool, the pairs that count (all if
+    None). Two calls, the first's answer extended to the ghosts in between, give "within two
+    supports" (the dry-wall reach of models/c0.py)."""
+    w = flag[pairs.b] if inside is None else flag[pairs.b] & inside
+    return np.bincount(pairs.a, weights=w.astype(float), minlength=pairs.n_owned) > 0
 

@@ -475,10 +475,16 @@ class C0Model:
         p.target[:n] = np.where(need, V, p.target[:n])
 
     def _within_two_supports_of_fluid(self, pairs, p, halo):
-        """(n_owned,) bool: some fluid particle lies within two supports (one halo exchange)."""
+        """(n_owned,) bool: some fluid particle lies within two supports (one halo exchange),
+        each step inside the support by more than round-off. A pair at r = h to round-off
+        (a lattice's third neighbour at support 3 dx) has W = 0 to 1e-60: counting it made
+        the reach depend on the last bit of a coordinate, left and right walls of one tank
+        differed, and a wall coupled to the fluid only through such pairs became a free
+        row of the closure (the refined hydrostatic tank's bulk error reached 50-120 %)."""
         fluid_all = p.kind == KIND_FLUID
-        near = boundary.neighbour_flagged(pairs, fluid_all)
-        return boundary.neighbour_flagged(pairs, fluid_all | halo.extend(near))
+        inside = pairs.r < (1.0 - 1e-6) * self.h
+        near = boundary.neighbour_flagged(pairs, fluid_all, inside)
+        return boundary.neighbour_flagged(pairs, fluid_all | halo.extend(near), inside)
 
     def _volumes_at(self, pairs, pk, pressure, rho, mass, halo):
         """The model's volumes V (n_owned,) at given pressures (ghost rows valid)."""
