@@ -9,12 +9,7 @@ from conftest import ROOT
 
 # (file, first cell of the header row) of the hand-typed numeric tables left, each to be
 # replaced by a command that writes it; remove an entry when its table is generated
-LEGACY = {
-    ("performance.md", "change"),
-    ("stability.md", "extreme"),
-    ("validation.md", "T"),
-    ("validation.md", "case"),
-}
+LEGACY = set()
 # tables of settings and references, not of measurements: defaults and allowed values
 # (checked against the schema by test_case_validation), error messages (each row run by
 # test_bad_inputs), solver options and presets, the stability checks and the identities
@@ -68,9 +63,10 @@ def test_table_tool_rebuilds_a_table_from_csv_rows():
     rows = [{"kind": "strong", "ranks": "1", "rate": "100", "tol": "", "N": "10", "mb": "1"},
             {"kind": "strong", "ranks": "2", "rate": "180", "tol": "1e-8", "N": "10", "mb": "2"}]
     head, body = build(rows, ["knob=@knob", "value=@value", "x=@base:rate", "eff=@efficiency:rate/ranks@kind",
-                              "B/p=@per:mb/N*1000", "rate=rate:.3g"], knobs=["tol"])
-    assert head == ["knob", "value", "x", "eff", "B/p", "rate"]
-    assert body == [["baseline", "", "1.00", "1.00", "100", "100"], ["`tol`", "1e-08", "1.80", "0.90", "200", "180"]]
+                              "B/p=@per:mb/N*1000", "rate=rate:.3g", "y=@first:rate"], knobs=["tol"])
+    assert head == ["knob", "value", "x", "eff", "B/p", "rate", "y"]
+    assert body == [["baseline", "", "1.00", "1.00", "100", "100", "1.00"],
+                    ["`tol`", "1e-08", "1.80", "0.90", "200", "180", "1.80"]]
     head, body = pivot([{"case": "a", "m": "p", "v": "0.5"}, {"case": "a", "m": "q", "v": "0.25"}], "case", "m",
                        "{v:.2f}", ["scene=>@row", "P=>p", "Q=>q"])
     assert body == [["a", "0.50", "0.25"]]
@@ -86,3 +82,16 @@ def test_dam_break_convergence_measures_the_change_between_resolutions():
     add_successive(rows, series)
     assert "front_change" not in rows[0]
     assert abs(rows[1]["front_change"] - 0.06) < 1e-12 and abs(rows[2]["height_change"] - 0.04) < 1e-12
+
+
+def test_extremes_table_shows_the_warning_and_diagnosis_without_paths():
+    from parsph.benchmarks.extremes import _message, markdown
+    out = "/tmp/parsph-extreme-x/o"
+    err = ("warning: dt = 0.004 s is above the C1 closure's stability limit\n"
+           "parsph: error: blow-up at step 11: the energy grew; reduce cfl or dt\n"
+           f"offending state (for inspection, not for restart): {out}/blowup/a.h5\nlast good state: {out}/c.h5")
+    msg = _message(err, out)
+    assert msg.startswith("warning: dt = 0.004 s") and "blow-up at step 11" in msg
+    assert "offending" not in msg and "/tmp" not in msg
+    text = markdown([{"extreme": "e", "outcome": "stop", "status": 4, "message": "a|b", "test": "—"}])
+    assert "a\\|b" in text

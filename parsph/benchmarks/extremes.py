@@ -118,6 +118,7 @@ EXTREMES = [
     ("C0, disorder 0.5, support 3 dx (16², t = 0.1)", TG, {"resolution": 16, "disorder": 0.5}, ["--t-end", "0.1"],
      "—", {}),
     ("TG 32², CFL 1, shifting A = 2 (t = 0.5)", TG, {"cfl": 1.0, "shifting": 2.0}, ["--t-end", "0.5"], "—", {}),
+    ("TG 32², CFL 1, no shifting (t = 0.5)", TG, {"cfl": 1.0}, ["--t-end", "0.5"], "—", {}),
     ("TG 48², CFL 0.5, no shifting (t = 0.5)", TG, {"resolution": 48, "cfl": 0.5}, ["--t-end", "0.5"], "—", {}),
     ("C1 with a free surface (elliptic drop)", "elliptic_drop", C1, ["--steps", "5"],
      "test_case_validation.py::test_c1_refuses_free_surfaces_and_walls", {}),
@@ -164,11 +165,12 @@ def measure(name, base, knobs, run, test, edits):
         path = os.path.join(tmp, (base if isinstance(base, str) else "lone") + ".toml")
         pathlib.Path(path).write_text(text)
         out = os.path.join(tmp, "o")
-        proc = subprocess.run([sys.executable, "-m", "parsph", path, "--out", out, "--output-every", "10", *run, *args],
+        # every step written: the last output is the last good state, whatever step a run stops at
+        proc = subprocess.run([sys.executable, "-m", "parsph", path, "--out", out, "--output-every", "1", *run, *args],
                               capture_output=True, text=True, timeout=1800)
         row["status"] = proc.returncode
         row["outcome"] = OUTCOMES.get(proc.returncode, f"failed (exit {proc.returncode})")
-        row["message"] = _message(proc.stdout + proc.stderr, out)
+        row["message"] = _message(proc.stdout + proc.stderr, out).replace(path, "CASE")
         if "Traceback" in proc.stderr:
             row["outcome"] = "traceback"
         diag = os.path.join(out, "diagnostics.csv")
@@ -176,7 +178,7 @@ def measure(name, base, knobs, run, test, edits):
             rows = list(csv.DictReader(open(diag)))
             E = np.array([float(r["total"]) for r in rows])
             K0 = float(rows[0]["kinetic"])
-            row["steps"] = int(rows[-1]["step"])
+            row["steps"], row["t"] = int(rows[-1]["step"]), float(rows[-1]["t"])
             if K0 > 0 and v_lone is None:      # the lone particle's E_k(0) is not the scene's scale
                 row["max_energy_error"] = float(np.abs(E - E[0]).max() / K0)
                 row["energy_change"] = float((E[-1] - E[0]) / K0)
@@ -188,7 +190,6 @@ def measure(name, base, knobs, run, test, edits):
                 ids, p = h["id"][:], h["pressure"][:]
                 finite = all(np.isfinite(h[k][...]).all() for k in ("position", "velocity", "pressure"))
             row["finite_output"] = finite
-            row["t"] = t
             if base == TG:                     # 2D: an exact solution (the 3D vortex has none)
                 from parsph.validate import exact
                 case = load_case(path)

@@ -8,7 +8,8 @@ regenerated from its measurement instead of typed.
 integers as they are, other numbers to 4 significant digits). Special columns: `@knob` and
 `@value` (the first of --knobs that the row sets, and its value; "baseline" where it sets
 none: a `parsph.study --one-at-a-time` CSV), `@ratio:column` (the row's value over the mean
-of that column), `@base:column` (over its mean on the baseline rows), `@per:A/B*F` (column A
+of that column), `@base:column` (over its mean on the baseline rows), `@first:column` (over
+the first row's), `@per:A/B*F` (column A
 over column B times the number F, as an integer), `@efficiency:RATE/RANKS@GROUP` ((RATE /
 RANKS) over the RATE of the 1-rank row with the same GROUP value), `outcome` (`stable`, or the stop's text, shortened). --where keeps the rows
 whose column equals the value (as text; KEY~TEXT: contains it, KEY!~TEXT: does not). --pivot ROW,COL with --cell FORMAT makes one line
@@ -53,16 +54,20 @@ def build(rows, columns, knobs=()):
             col = s.split(":", 1)[1]
             vals = [_num(r.get(col)) for r in (base if s.startswith("@base:") else rows) if _num(r.get(col)) is not None]
             means[s] = sum(vals) / len(vals) if vals else float("nan")
+        elif s.startswith("@first:"):
+            x = _num(rows[0].get(s.split(":", 1)[1])) if rows else None
+            means[s] = x if x is not None else float("nan")
     for r in rows:
         knob = next((k for k in knobs if r.get(k, "") != ""), None)
         line = []
         for s in specs:
-            col, _, fmt = s.partition(":") if not s.startswith(("@ratio:", "@base:", "@per:", "@efficiency:")) else (s, "", "")
+            col, _, fmt = (s.partition(":") if not s.startswith(("@ratio:", "@base:", "@first:", "@per:", "@efficiency:"))
+                           else (s, "", ""))
             if col == "@knob":
                 line.append(f"`{knob}`" if knob else "baseline")
             elif col == "@value":
                 line.append(_fmt(r.get(knob)) if knob else "")
-            elif col.startswith(("@ratio:", "@base:")):
+            elif col.startswith(("@ratio:", "@base:", "@first:")):
                 x = _num(r.get(col.split(":", 1)[1]))
                 line.append(f"{x / means[col]:.2f}" if x is not None and means[col] else "")
             elif col.startswith("@per:"):
