@@ -35,6 +35,8 @@ import time
 
 import numpy as np
 
+from parsph.benchmarks.performance import run_failure
+
 H, G, RHO0 = 1.0, 9.81, 1000.0
 CASE = "dam_break_buchner"
 T_SCALE = np.sqrt(G / H)       # T = t sqrt(g / H)
@@ -95,7 +97,7 @@ def run_parsph(dx, ranks=1):
         wall = time.perf_counter() - t0
         row = {"code": "parsph", "scheme": "C0", "dx": dx}
         if proc.returncode != 0:
-            return row | {"error": (proc.stderr or proc.stdout).strip().splitlines()[-1], "wall_s": wall}, None, None
+            return row | {"error": run_failure(proc), "wall_s": wall}, None, None
         from parsph.dambreak import pressure_history
         from parsph.io.probes import read_probes
         d = read_probes(os.path.join(tmp, "out", "probes.csv"))

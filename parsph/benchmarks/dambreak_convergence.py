@@ -33,6 +33,8 @@ import time
 
 import numpy as np
 
+from parsph.benchmarks.performance import run_failure
+
 G = 9.81
 A = 0.5                        # parsph's column width (m)
 T_END = 3.0                    # T = t sqrt(2 g / a)
@@ -125,7 +127,7 @@ def run_parsph(n, ranks=1, case="dam_break_2d"):
         wall = time.perf_counter() - t0
         row = {"code": "parsph", "scheme": "C0 3D" if three_d else "C0", "n": n, "dx_over_a": 1.0 / n}
         if proc.returncode != 0:
-            return row | {"error": (proc.stderr or proc.stdout).strip().splitlines()[-1], "wall_s": wall}, None
+            return row | {"error": run_failure(proc), "wall_s": wall}, None
         m = re.search(r"done: (\d+) steps .*?, (\d+) particles on \d+ rank\(s\), ([0-9.]+)s wall", proc.stdout)
         row |= {"N": int(m.group(2)), "steps": int(m.group(1)), "wall_s": float(m.group(3))}
         h = history(os.path.join(tmp, "out"))

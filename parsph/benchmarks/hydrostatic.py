@@ -20,6 +20,8 @@ import tempfile
 
 import numpy as np
 
+from parsph.benchmarks.performance import run_failure
+
 
 def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
     """(t, relative RMS pressure error below 0.7 H, max |v|, top fluid y) of one output file."""
@@ -57,7 +59,7 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None):
         proc = subprocess.run([sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "o")],
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            return [{"targets": targets, "error": (proc.stderr or proc.stdout).strip().splitlines()[-1]}]
+            return [{"targets": targets, "error": run_failure(proc)}]
         files = sorted(f for f in glob.glob(os.path.join(tmp, "o", "data", "*.h5")) if "topology" not in f)
         rows = []
         y0 = None

@@ -145,6 +145,17 @@ def read_csv(path, floats=()):
     return rows
 
 
+def run_failure(proc):
+    """What a failed `python -m parsph` run said: its `parsph: error:` diagnosis (first line),
+    else the last line of its output (the diagnosis, not where the last good state is)."""
+    out = (proc.stderr or "") + (proc.stdout or "")
+    m = re.search(r"parsph: error: (.*)", out)
+    if m:
+        return f"exit {proc.returncode}: " + m.group(1).strip()
+    lines = out.strip().splitlines()
+    return f"exit {proc.returncode}: " + (lines[-1] if lines else "?")
+
+
 def publish(text, rows, csv_path, markdown_path, marker, module, argv):
     """What every benchmark ends with: print the table, write the rows to csv_path and the table
     between the `marker` markers of markdown_path (either may be None), headed by the command
