@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, parsph
+from parsph.benchmarks.extremes import LONE      # the lone-particle scene, shared with the extremes matrix
 from parsph.study import apply_knobs, toml_dump
 
 
@@ -143,28 +144,6 @@ def test_hydrostatic_pressure_of_100_rho_c2_stops_naming_c(tmp_path):
 
 
 # --- isolated and coincident particles ----------------------------------------------------
-LONE = """
-[case]
-dimension = {dim}
-[domain]
-lower = {lo}
-upper = {up}
-[particles]
-spacing = 0.1
-[[fluid]]
-lower = {blo}
-upper = {bup}
-[[fluid]]
-lower = {plo}
-upper = {pup}
-velocity = {vel}
-[physics]
-c = 10.0
-[time]
-cfl = 0.25
-t_end = 0.1
-{surface}
-"""
 
 
 def _lone_case(tmp_path, dim, surface, block=(1.0, 1.6), lone=(3.0, 3.1), v=(0.5, -0.25, 0.125)):

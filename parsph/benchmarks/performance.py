@@ -274,22 +274,23 @@ HISTORY = [
 ]
 
 
-def history(steps):
+def _variants(specs, steps, key):
+    """One 20-step run at 1e5 in 2D per (label, [kernel] lines, PETSc args, env) of specs;
+    rows labelled {key: label}."""
     rows = []
-    for label, extra, args, env in HISTORY:
+    for label, extra, args, env in specs:
         res = run(case_text("taylor_green", 1.0 / 316, extra), steps=steps, args=args, env=env)
-        rows.append(flat(res, change=label))
+        rows.append(flat(res, **{key: label}))
         print(f"  {label}: {res.get('rate', res.get('error'))}", flush=True)
     return rows
+
+
+def history(steps):
+    return _variants(HISTORY, steps, "change")
 
 
 def knobs(steps):
-    rows = []
-    for label, extra, args, env in KNOBS:
-        res = run(case_text("taylor_green", 1.0 / 316, extra), steps=steps, args=args, env=env)
-        rows.append(flat(res, knob=label))
-        print(f"  {label}: {res.get('rate', res.get('error'))}", flush=True)
-    return rows
+    return _variants(KNOBS, steps, "knob")
 
 
 def scaling(steps):
