@@ -234,8 +234,8 @@ class Simulation:
             owned = self.dist.add_ghosts(owned, self.halo)
         self.particles = Particles.from_dict(p.dim, owned, n_owned=n_own)
 
-    def _evaluate(self, step):
-        return self.model.evaluate(self.particles, self.halo, step)
+    def _evaluate(self, step, dt=None):
+        return self.model.evaluate(self.particles, self.halo, step, dt=dt)
 
     def _write(self):
         with phase("output"):
@@ -375,7 +375,7 @@ class Simulation:
                 p.position[:n] += dt * tv.drift_velocity(dt) * _mobile(p)
             p.position[:n] += dt * p.velocity[:n] * _mobile(p)
         self._redistribute()
-        self._evaluate(self.step + 1)
+        self._evaluate(self.step + 1, dt)
         p = self.particles
         n = p.n_owned
         with phase("integrate"):

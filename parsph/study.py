@@ -56,7 +56,8 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "closure": ("model", "closure"), "c1_density": ("model", "c1_density"),
               "kernel": ("kernel", "name"), "tensile": ("shifting", "tensile"),
               "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
-              "filter": ("closure", "filter"), "viscosity_form": ("physics", "viscosity_form"),
+              "filter": ("closure", "filter"), "damping": ("closure", "damping"),
+              "viscosity_form": ("physics", "viscosity_form"),
               "viscosity_eta": ("physics", "viscosity_eta")}
 PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
 
@@ -155,6 +156,8 @@ def errors_of(case_file, out):
         res["pressure_L2"] = float(np.sqrt((vol * (dp - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
         if case.name.startswith("taylor_green"):
             res["speed_L1"] = speed_l1(x, v, t, case.viscosity)
+            # PySPH's pressure error: mean |p - p_e| / max |p_e|, p with its mean removed
+            res["pressure_L1"] = float(np.abs(dp - pe).mean() / np.abs(pe).max())
         # the decay, two-sided: > 1 when the flow keeps too much energy, < 1 when it loses it
         res["ke_ratio"] = float((m * (v ** 2).sum(1)).sum() / (m * (ve ** 2).sum(1)).sum())
     if case.name.startswith("dam_break") and case.dimension == 2:

@@ -192,6 +192,14 @@ def test_shifting_needs_leapfrog_and_c0(tmp_path):
     check(tmp_path, BASE + "\n[shifting]\ncoefficient = -1.0\n", "shifting.coefficient", ">= 0")
 
 
+def test_closure_damping_needs_leapfrog_and_c0(tmp_path):
+    text = BASE.replace("t_end", "integrator = \"midpoint\"\nt_end", 1) + "\n[closure]\ndamping = 0.2\n"
+    check(tmp_path, text, "closure.damping", "leapfrog", "midpoint")
+    check(tmp_path, BASE + '\n[model]\nclosure = "C1"\n[closure]\ndamping = 0.2\n', "closure.damping", "C0", "C1")
+    check(tmp_path, BASE + "\n[closure]\ndamping = -0.1\n", "closure.damping", ">= 0")
+    assert load_case(write(tmp_path, BASE)).closure_damping == 0.0
+
+
 def test_c1_refuses_free_surfaces_and_walls(tmp_path):
     text = BASE + '\n[model]\nclosure = "C1"\n[free_surface]\ndetect = true\n'
     check(tmp_path, text, "free_surface.detect", "C1", "C0")

@@ -22,8 +22,9 @@ def rows():
 
 
 def test_taylor_green_error_falls_with_resolution(rows):
-    # measured 2026-12-16 (as shipped, t = 0.5): L1 0.047 -> 0.023 (order 1.0 at these coarse
-    # sizes; 1.6-2 from 25^2 to 100^2 at t = 2, docs/accuracy.md)
+    # measured 2026-12-17 (as shipped, t = 0.5): L1 0.101 -> 0.0145 (16^2 is below what the
+    # filtered targets need: the pressure's wave length is 2.3 supports there, and the filter
+    # takes part of the flow's own volume signal, docs/accuracy.md; 1.5-2.4 from 25^2 to 100^2 at t = 2)
     coarse, fine = rows[16], rows[32]
     assert coarse["status"] == 0 and fine["status"] == 0, (coarse.get("failure"), fine.get("failure"))
     assert fine["speed_L1"] < 0.6 * coarse["speed_L1"]
@@ -32,9 +33,20 @@ def test_taylor_green_error_falls_with_resolution(rows):
 
 
 def test_taylor_green_decay_is_right_in_both_directions(rows):
-    # E_k / E_k,exact at t = 0.5: a loss fails like a gain (measured 0.936 at 16^2, 1.015 at 32^2)
+    # E_k / E_k,exact at t = 0.5: a loss fails like a gain (measured 0.828 at 16^2, 1.019 at 32^2)
     assert 0.98 < rows[32]["ke_ratio"] < 1.04
     assert abs(rows[32]["ke_ratio"] - 1) < abs(rows[16]["ke_ratio"] - 1)
+
+
+def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):
+    # the closure damping and filtered targets of the shipped case (docs/theory.md, "Closure
+    # damping"): at 32^2, t = 0.5 the pressure L2 is 0.32; without them 2.64, the closure's
+    # undamped fast oscillation (docs/accuracy.md, "Where the pressure error lived")
+    shipped_p = rows[32]["pressure_L2"]
+    plain = shipped(32, damping=0.0, filter=0)
+    assert shipped_p < 0.5
+    assert plain["pressure_L2"] > 4 * shipped_p
+    assert rows[32]["speed_L1"] < plain["speed_L1"]      # and the velocity does not pay for it
 
 
 def test_the_old_viscous_regularisation_is_a_floor():

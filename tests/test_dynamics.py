@@ -72,6 +72,32 @@ def test_shifting_equal_on_1_2_3_ranks(tmp_path):
     assert_same_state(runs)
 
 
+@pytest.mark.mpi
+def test_closure_damping_equal_on_1_2_3_ranks(tmp_path):
+    # the damper reads the last step's pressures of owned and ghost rows: carried by the particles
+    runs = {n: run(tmp_path, n, f"d{n}", "--n", 24, "--steps", 50, "--dt", 1e-3, "--shifting", 2, "--damping", 0.2,
+                   "--disorder", 0.05) for n in (1, 2, 3)}
+    assert_same_state(runs)
+
+
+def test_closure_damping_only_dissipates(tmp_path):
+    """The damper takes energy out of the fast band and never puts it in: with it the energy
+    falls (by more than the symplectic oscillation of the undamped run, so a damper that does
+    nothing fails) and never rises above E0 by more than that oscillation; the loss stays a
+    small part of E_k (measured: see the print)."""
+    plain = run(tmp_path, 1, "undamped", "--n", 16, "--steps", 300, "--dt", 1e-3, "--disorder", 0.05)
+    damped = run(tmp_path, 1, "damped", "--n", 16, "--steps", 300, "--dt", 1e-3, "--disorder", 0.05,
+                 "--damping", 0.2)
+    wobble = np.abs(plain["h_total"] - plain["h_total"][0]).max()
+    dE = damped["h_total"] - damped["h_total"][0]
+    steps = np.diff(damped["h_total"])
+    print(f"undamped max |E - E0| {wobble:.3e} J; damped E_end - E0 {dE[-1]:+.3e} J, max rise per step "
+          f"{steps.max():+.3e} J, E_k(0) {damped['h_kinetic'][0]:.3e} J")
+    assert dE.max() <= wobble
+    assert dE[-1] < -10 * wobble
+    assert -dE[-1] < 0.05 * damped["h_kinetic"][0]
+
+
 def assert_same_state(runs):
     """Positions (periodic unit box), velocities and pressures of the 2- and 3-rank runs
     equal those of the 1-rank run to the solver tolerance."""

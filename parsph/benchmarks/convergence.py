@@ -21,8 +21,9 @@ import numpy as np
 
 # Every candidate sets its knobs explicitly (so that it does not change with the case file):
 # the regularisation, support, c, disorder and time step; the rest (eta, the laminar term's form,
-# kernel) is the schema default unless set. `fast` is cases/taylor_green_re100.toml as shipped,
-# run with --fidelity fast.
+# kernel) is the schema default unless set, and damping and filter are pinned (PINNED).
+# `damped_filter` is cases/taylor_green_re100.toml as shipped, run with --fidelity fast;
+# `fast` is the case as it was shipped before the closure damping.
 _C10 = {"c": 10.0, "shifting": 2.0, "cfl": 1.0}
 CANDIDATES = {
     "before": ("the best configuration before issue 17 (docs/performance.md): support 3 dx, shifting A = 2, "
@@ -33,11 +34,23 @@ CANDIDATES = {
     "support4": ("normalised, with support 4 dx", dict(_C10, support=4.0, disorder=0.0)),
     "disorder": ("support4, with a disorder of 0.01 dx", dict(_C10, support=4.0, disorder=0.01)),
     "disorder_cfl05": ("disorder, at CFL 0.5", dict(_C10, support=4.0, disorder=0.01, cfl=0.5)),
-    "fast": ("the case as shipped (disorder, with c = 3.5, i.e. 3.5 times the peak speed, and support 3.5 dx) "
-             "run with --fidelity fast (the closure to 1e-8)",
+    "fast": ("the case as shipped until 2026-12-17 (disorder, with c = 3.5, i.e. 3.5 times the peak speed, and "
+             "support 3.5 dx) run with --fidelity fast (the closure to 1e-8)",
              dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast")),
+    "damped": ("fast, with the closure damping tau = 0.2 h / c (docs/theory.md, \"Closure damping\")",
+               dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2)),
+    "damped_filter": ("damped, with filtered targets (2 Shepard passes): the case as shipped since 2026-12-17, "
+                      "run with --fidelity fast",
+                      dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2, filter=2)),
+    "filter_fast": ("fast, with filtered targets (2 Shepard passes), no damping",
+                    dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", filter=2)),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
                     {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0}),
+    "regularised_damped": ("regularised, with the closure damping tau = 0.2 h / c",
+                           {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0, "damping": 0.2}),
+    "regularised_damped_filter": ("regularised_damped, with filtered targets (2 Shepard passes)",
+                                  {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0, "damping": 0.2,
+                                   "filter": 2}),
     "plain": ("the model without regularisation (support 3 dx, no disorder, CFL 0.25: cases/taylor_green.toml's "
               "Lagrangian model)", {"shifting": 0.0, "support": 3.0, "disorder": 0.0, "cfl": 0.25}),
     "shifted_3dx": ("plain with shifting A = 2 (the first regularised configuration, 2026-12-13)",
@@ -55,6 +68,16 @@ CANDIDATES = {
     "none": ("disorder, without regularisation, CFL 0.5", dict(_C10, support=4.0, disorder=0.01, shifting=0.0, cfl=0.5)),
 }
 
+# knobs every candidate pins unless it sets them (a case file that ships them would
+# otherwise change the older candidates)
+PINNED = {"damping": 0.0, "filter": 0}
+
+
+def knobs_of(cand, n):
+    """The study knobs of candidate `cand` at n particles per side."""
+    return dict(PINNED, **CANDIDATES[cand][1], resolution=n)
+
+
 COLUMNS = ("speed_L1", "velocity_L2", "pressure_L2", "ke_ratio", "energy_drift", "momentum_error", "wall_s")
 
 
@@ -69,7 +92,7 @@ def run(case, resolutions, candidates, t_end, only_at):
         for cand in candidates:
             if n in only_at and cand not in only_at[n]:
                 continue
-            knobs = dict(CANDIDATES[cand][1], resolution=n)
+            knobs = knobs_of(cand, n)
             row = run_point(base, name, knobs, 1, t_end, None)
             row["outcome"] = outcome(row)
             row["candidate"] = cand

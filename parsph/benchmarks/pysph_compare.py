@@ -11,11 +11,13 @@ PySPH is not a dependency of parsph: install it in a separate environment
 are `pysph run taylor_green --nx NX --scheme S --tf 2` (its default time step: EDAC
 0.25 h / (c + U), SISPH 0.25 h / U, h = dx; quintic spline); its time is its own "Run took"
 (the time stepping, without the first-use compilation of its kernels) and its error the L1
-its post-processing writes to results.npz: mean | |v| - |v_exact| | / mean |v_exact|.
+its post-processing writes to results.npz: mean | |v| - |v_exact| | / mean |v_exact|, and
+its pressure error p_l1 = mean |p - p_exact| / max |p_exact| (EDAC's p less its average).
 parsph's runs are cases/taylor_green_re100.toml at spacing 1/NX through parsph.study with
 the knobs of parsph.benchmarks.convergence's CANDIDATES (`--variants`); its time is the time
 loop's ("done: ... s wall", without the ~2 s start-up), its error the same formula
-(parsph.study.errors_of, speed_L1). The last output step of each is what is compared.
+(parsph.study.errors_of, speed_L1 and pressure_L1, p less its mean). The last output step of
+each is what is compared.
 """
 import argparse
 import os
@@ -58,30 +60,34 @@ def run_pysph(pysph, nx, scheme="edac", t_end=2.0):
         N, dt = int(m.group(1)), float(m.group(2))
         return row | {"N": N, "dt": dt, "steps": int(round(t_end / dt)), "t": float(d["t"][-1]),
                       "wall_s": float(took.group(1)) if took else wall, "speed_L1": float(d["l1"][-1]),
-                      "ke_ratio": float(d["ke"][-1] / d["ke_ex"][-1])}
+                      "ke_ratio": float(d["ke"][-1] / d["ke_ex"][-1]), "pressure_L1": float(d["p_l1"][-1])}
 
 
 def run_parsph(nx, variant, t_end=2.0):
     import tomllib
-    from parsph.benchmarks.convergence import CANDIDATES
+    from parsph.benchmarks.convergence import knobs_of
     from parsph.case import find_case
     from parsph.study import run_point
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
-    r = run_point(base, "taylor_green_re100", dict(CANDIDATES[variant][1], resolution=nx), 1, t_end, None)
+    r = run_point(base, "taylor_green_re100", knobs_of(variant, nx), 1, t_end, None)
     row = {"code": "parsph", "scheme": variant, "resolution": nx}
     if r.get("status"):
         return row | {"error": r.get("failure", "?"), "wall_s": r["wall_s"]}
     return row | {"N": r["N"], "dt": t_end / r["steps"], "steps": r["steps"], "t": r["t"], "wall_s": r["loop_s"],
-                  "speed_L1": r["speed_L1"], "ke_ratio": r["ke_ratio"], "pressure_L2": r["pressure_L2"]}
+                  "speed_L1": r["speed_L1"], "ke_ratio": r["ke_ratio"], "pressure_L2": r["pressure_L2"],
+                  "pressure_L1": r.get("pressure_L1", float("nan"))}
 
 
 def markdown(rows):
     from parsph.benchmarks.performance import table
-    return table(["code", "scheme", "n", "N", "dt [s]", "steps", "wall [s]", "L1 |v| error", "E_k/E_k,exact"],
+    return table(["code", "scheme", "n", "N", "dt [s]", "steps", "wall [s]", "L1 |v| error", "E_k/E_k,exact",
+                  "pressure L1 (PySPH's)"],
                  [[r["code"], r["scheme"], f"{r['resolution']}²", r.get("N", ""),
                    f"{r['dt']:.3g}" if "dt" in r else "", r.get("steps", ""), f"{r['wall_s']:.1f}",
                    f"{r['speed_L1']:.4f}" if "speed_L1" in r else r.get("error", "")[:80],
-                   f"{r['ke_ratio']:.3f}" if "ke_ratio" in r else ""] for r in rows])
+                   f"{r['ke_ratio']:.3f}" if "ke_ratio" in r else "",
+                   f"{r['pressure_L1']:.3f}" if isinstance(r.get("pressure_L1"), float) and r["pressure_L1"] == r["pressure_L1"]
+                   else "–"] for r in rows])
 
 
 def figure(rows, png):
@@ -131,7 +137,7 @@ def main(argv=None):
     rows = []
     if args.replot:
         from parsph.benchmarks.performance import read_csv
-        rows = read_csv(args.replot, floats=("dt", "wall_s", "speed_L1", "ke_ratio"))
+        rows = read_csv(args.replot, floats=("dt", "wall_s", "speed_L1", "ke_ratio", "pressure_L1"))
     for nx in [] if args.replot else args.nx:
         if args.pysph:
             for scheme in args.schemes.split(","):

@@ -86,6 +86,7 @@ class Case:
     viscosity_form: str                    # "normalised" or "morris"
     viscosity_eta: float                   # eta / h of the laminar term
     closure_filter: int                    # Shepard passes of the filtered targets; 0: off
+    closure_damping: float                 # tau c / h of the closure damping; 0: off
     free_surface: bool
     surface_threshold: float
     surface_width: float
@@ -423,6 +424,14 @@ def load_case(path, fidelity=None):
                         f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
     if shf["coefficient"] > 0 and sect["model"]["closure"] == "none":
         raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
+    damp = sect["closure"]["damping"]
+    if damp > 0:
+        for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dp/dt is the change "
+                                                           f"over one step); the case has \"{tim['integrator']}\""),
+                         (sect["model"]["closure"] != "C0", f"needs model.closure = \"C0\"; the case has "
+                                                            f"\"{sect['model']['closure']}\"")):
+            if bad:
+                raise CaseError(file, "closure.damping", f"= {damp:g} {why}")
     tvf = sect["transport"]
     if tvf["background"] > 0:
         for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dv enters the drift); "
@@ -471,6 +480,7 @@ def load_case(path, fidelity=None):
         viscosity=sect["physics"]["viscosity"], t_end=tim["t_end"],
         viscosity_form=sect["physics"]["viscosity_form"], viscosity_eta=sect["physics"]["viscosity_eta"],
         closure_filter=sect["closure"]["filter"],
+        closure_damping=sect["closure"]["damping"],
         gravity=tuple(phys["gravity"]) if phys["gravity"] is not None else None,
         artificial_viscosity=phys["artificial_viscosity"],
         free_surface=fs["detect"], surface_threshold=threshold, surface_width=fs["width"],

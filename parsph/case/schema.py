@@ -196,6 +196,10 @@ SCHEMA = {
                       "smoothing over the support applied k times, so that only the smooth part of the volume "
                       "error makes pressure (docs/theory.md, \"Filtered targets\"); 0: V = V0. With walls, only fluid "
                       "rows are filtered, over fluid neighbours.", ge=0, le=8),
+        "damping": Key("float", 0.0, "Damping of the closure's fast mode (Kelvin-Voigt): the forces use p + tau dp/dt, "
+                       "tau = damping h / c, dp/dt the change of the solved pressures over the last step; 0: off "
+                       "(nothing is computed). Dissipative, C0 and leapfrog only (docs/theory.md, \"Closure damping\"; "
+                       "measured in docs/accuracy.md).", ge=0.0, le=1.0),
         "jacobian": Key("choice", "matrix_free", "Newton Jacobian: matrix_free (two sparse passes per product; "
                         "measured fastest, docs/solvers.md) or assembled MPIAIJ "
                         "(-pressure_jacobian overrides).", choices=("assembled", "matrix_free")),

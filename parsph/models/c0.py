@@ -154,6 +154,9 @@ class C0Model:
         self.transport = Transport(case) if case.transport > 0 else None
         self.viscosity_form, self.viscosity_eta = case.viscosity_form, case.viscosity_eta
         self.filter_targets = case.closure_filter
+        # tau (s) of the closure damping (docs/theory.md, "Closure damping"); 0: off
+        self.damping = case.closure_damping * case.support_radius / case.c
+        self._dt = None
         self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
         self.free_surface, self.surface_threshold = case.free_surface, case.surface_threshold
         self.surface_width = case.surface_width
@@ -205,8 +208,11 @@ class C0Model:
             raise BlowUp(f"particles clumped at step {step}: a kernel density {flags[1]:.1f} times rho0; "
                               "the flow has become unstable (see docs/validation.md)")
 
-    def evaluate(self, particles, halo, step):
+    def evaluate(self, particles, halo, step, dt=None):
+        """Pairs, density, closure and accelerations at the particles' positions; dt (s): the
+        step since the last evaluation (None for the first), which the closure damping needs."""
         n, p = particles.n_owned, particles
+        self._dt = dt
         self._check_state(p, step)
         with phase("pairs"):
             pairs = self._pairs(p, halo)
@@ -287,6 +293,8 @@ class C0Model:
 
     def _closure_and_forces(self, pairs, pk, p, halo, step, fluid):
         n = p.n_owned
+        # the last step's solved pressures (owned and ghost rows), before this solve replaces them
+        p_last = p.pressure.copy() if self.damping > 0 and self._dt else None
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
         if self.dry_walls:
@@ -300,18 +308,20 @@ class C0Model:
             passes = self._solve_closure(pairs, pk, p, halo, V0, step,
                                          surface if (n_dirichlet or self.dry_walls) else None, ~fluid)
         with phase("forces"):
-            U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet)
+            U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, p_last)
         self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs), closure_solves=passes,
                                 newton_its=self._effort[0], ksp_its=self._effort[1],
                                 surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
                                 if self.free_surface else 0)
 
-    def _forces(self, pairs, pk, p, halo, fluid, V0, n_dirichlet):
-        """Accelerations of the owned particles at the solved pressures; returns U (J)."""
+    def _forces(self, pairs, pk, p, halo, fluid, V0, n_dirichlet, p_last=None):
+        """Accelerations of the owned particles at the solved pressures (with damping, at
+        p + tau dp/dt); returns U (J)."""
         n = p.n_owned
         # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
         p.pressure[:] = self.closure.p_full
-        fl = self._fields_at_solution(pairs, pk, p, halo)
+        fl = self._fields_at_solution(pairs, pk, p, halo) if p_last is None else \
+            self._damped_fields(pairs, pk, p, halo, p_last)
         p.acceleration[:n] = fl["force"] / p.mass[:n, None]
         if self.gravity is not None:
             p.acceleration[:n] += self.gravity
@@ -351,6 +361,20 @@ class C0Model:
         if self.gravity is not None:
             U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
         return U
+
+    def _damped_fields(self, pairs, pk, p, halo, p_last):
+        """c0_fields with the forces at p + (tau/dt)(p - p_last), V and U at the solved p
+        (docs/theory.md, "Closure damping"). Rows held at p = 0 (a free surface's, dry walls')
+        are not damped: their pressure is prescribed, not the closure's answer."""
+        n = p.n_owned
+        held = np.clip(p.surface[:n], 0.0, 1.0) if (self.free_surface or self.dry_walls) else 0.0
+        used = p.pressure.copy()
+        used[:n] += (self.damping / self._dt) * (1.0 - held) * (p.pressure[:n] - p_last[:n])
+        halo.update(used)
+        fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, used, halo, self.c)
+        fl["V"] = self.closure.V
+        fl["U"] = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, self.closure.logZ_full, self.c))
+        return fl
 
     def _solve_closure(self, pairs, pk, p, halo, V0, step, surface, wall):
         """The closure; with dry walls, an active set on the wall rows (walls resist

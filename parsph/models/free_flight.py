@@ -10,7 +10,7 @@ class FreeFlight:
     skin = 0.0
     diagnostics = {}
 
-    def evaluate(self, particles, halo, step):
+    def evaluate(self, particles, halo, step, dt=None):
         particles.acceleration[:particles.n_owned] = 0.0
 
     def resumable(self, step):

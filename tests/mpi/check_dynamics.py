@@ -2,7 +2,7 @@
 
 Usage: mpirun -n N python check_dynamics.py OUT.npz [--n 16] [--steps 50] [--dt 1e-3]
        [--c 10] [--field taylor_green|zero] [--disorder 0] [--integrator leapfrog|midpoint]
-       [--shifting A]
+       [--shifting A] [--damping BETA]
 """
 import argparse
 import pathlib
@@ -21,6 +21,7 @@ ap.add_argument("--field", default="taylor_green")
 ap.add_argument("--disorder", type=float, default=0.0)
 ap.add_argument("--integrator", default="leapfrog")
 ap.add_argument("--shifting", type=float, default=0.0)
+ap.add_argument("--damping", type=float, default=0.0)
 args, petsc_args = ap.parse_known_args()
 petsc4py.init([sys.argv[0]] + petsc_args)
 
@@ -56,6 +57,8 @@ t_end = 1.0
 integrator = "{integrator}"
 [shifting]
 coefficient = {shifting}
+[closure]
+damping = {damping}
 """
 
 
@@ -64,7 +67,7 @@ def main():
     d = pathlib.Path(tempfile.mkdtemp())
     (d / "case.toml").write_text(CASE.format(dx=1.0 / args.n, field=args.field, disorder=args.disorder,
                                              c=args.c, dt=args.dt, integrator=args.integrator,
-                                             shifting=args.shifting))
+                                             shifting=args.shifting, damping=args.damping))
     case = load_case(d / "case.toml")
     dist = Distributor(comm, case.lower, case.upper, case.periodic)
     p = generate_particles(case, comm)

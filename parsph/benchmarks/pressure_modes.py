@@ -1,0 +1,165 @@
+"""Where Taylor-Green's pressure error lives: at the flow's scale or at the particles'. Runs the
+viscous Taylor-Green vortex (cases/taylor_green_re100.toml with each variant's knobs, through
+parsph.study) with every step written, and splits the pressure error e = (p - <p>) - (p_exact
+- <p_exact>) of each output step into
+
+  - its relative L2 (the table's "pressure L2"),
+  - the fraction of |e|^2 in the Fourier modes |k_x|, |k_y| <= 6 (in 2 pi of the unit box: the
+    flow's scale; the exact pressure is the mode (2, 0) + (0, 2)),
+  - the amplitude of the domain-scale modes (1, 0) and (0, 1), which the exact field lacks,
+  - the L2 of the Shepard-smoothed pressure over the support (what is left without the
+    particle-scale part).
+
+    python -m parsph.benchmarks.pressure_modes [--n 50] [--t-end 0.3] [--variants fast,damped,damped_filter]
+           [--csv FILE] [--png FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
+
+The variants are parsph.benchmarks.convergence's candidates. One core, one run after another.
+"""
+import argparse
+import csv
+import glob
+import pathlib
+import subprocess
+import sys
+import tempfile
+import tomllib
+
+import numpy as np
+
+FIELDS = ("variant", "n", "step", "t", "pressure_L2", "low_mode_fraction", "domain_mode", "shepard_L2")
+
+
+def split(x, p, t, nu, support_radius):
+    """The error measures of one output step; x (N, 2) in the unit box [-0.5, 0.5)^2, p (N,)."""
+    from scipy.spatial import cKDTree
+    from parsph.fields import taylor_green_pressure
+    pe = taylor_green_pressure(x) * np.exp(-16 * np.pi ** 2 * nu * t)
+    dpe = pe - pe.mean()
+    e = (p - p.mean()) - dpe
+    u = (x + 0.5) % 1.0
+    K = 6
+    k = np.arange(-K, K + 1)
+    ex, ey = np.exp(-2j * np.pi * np.outer(u[:, 0], k)), np.exp(-2j * np.pi * np.outer(u[:, 1], k))
+    coef = (ex * e[:, None]).T @ ey / len(e)          # (2K+1, 2K+1): c_{kx, ky}
+    low = (np.abs(coef) ** 2).sum() - abs(coef[K, K]) ** 2
+    domain = 2 * np.sqrt(abs(coef[K + 1, K]) ** 2 + abs(coef[K, K + 1]) ** 2)
+    tree = cKDTree(u, boxsize=1.0)
+    pairs = tree.query_pairs(support_radius, output_type="ndarray")
+    d = u[pairs[:, 0]] - u[pairs[:, 1]]
+    d -= np.round(d)
+    q = np.hypot(d[:, 0], d[:, 1]) / support_radius
+    w = (1 - q) ** 4 * (1 + 4 * q)
+    num, den = p.copy(), np.ones(len(p))
+    for a, b in ((0, 1), (1, 0)):
+        np.add.at(num, pairs[:, a], w * p[pairs[:, b]])
+        np.add.at(den, pairs[:, a], w)
+    ps = num / den
+    return {"pressure_L2": float(np.sqrt((e ** 2).sum() / (dpe ** 2).sum())),
+            "low_mode_fraction": float(low / (e ** 2).mean()),
+            "domain_mode": float(domain / np.sqrt((dpe ** 2).mean())),
+            "shepard_L2": float(np.sqrt((((ps - ps.mean()) - dpe) ** 2).sum() / (dpe ** 2).sum()))}
+
+
+def run(n, t_end, variants):
+    import h5py
+    from parsph.benchmarks.convergence import knobs_of
+    from parsph.case import find_case, load_case
+    from parsph.study import apply_knobs, toml_dump
+    base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
+    rows = []
+    for name in variants:
+        doc, args = apply_knobs(base, knobs_of(name, n))
+        with tempfile.TemporaryDirectory(prefix="parsph-pmodes-") as tmp:
+            f = pathlib.Path(tmp) / "taylor_green_re100.toml"
+            f.write_text(toml_dump(doc))
+            out = pathlib.Path(tmp) / "out"
+            cmd = [sys.executable, "-m", "parsph", str(f), "--out", str(out), "--t-end", str(t_end),
+                   "--output-every", "1", "--progress-every", "1000000"] + args
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            if proc.returncode:
+                raise SystemExit(f"pressure_modes: {name} failed:\n{proc.stderr[-2000:]}")
+            case = load_case(f)
+            for step, h5 in enumerate(sorted(g for g in glob.glob(str(out / "data" / "*.h5"))
+                                             if not g.endswith("topology.h5"))):
+                with h5py.File(h5) as d:
+                    t, x, p = float(d.attrs["time"]), d["position"][:, :2], d["pressure"][...]
+                rows.append({"variant": name, "n": n, "step": step, "t": t,
+                             **split(x, p, t, case.viscosity, case.support_radius)})
+        last = [r for r in rows if r["variant"] == name]
+        print(name, summary(last), flush=True)
+    return rows
+
+
+def summary(rows, after=0.1):
+    """Means over t >= after (the first oscillations excluded) and the last step's values."""
+    late = [r for r in rows if float(r["t"]) >= after] or rows
+    mean = {k: float(np.mean([float(r[k]) for r in late])) for k in FIELDS[4:]}
+    return {"variant": rows[0]["variant"], "n": int(rows[0]["n"]), "steps": len(rows) - 1,
+            "t_end": float(rows[-1]["t"]), **{f"mean_{k}": v for k, v in mean.items()},
+            "max_domain_mode": max(float(r["domain_mode"]) for r in late),
+            "final_pressure_L2": float(rows[-1]["pressure_L2"])}
+
+
+def markdown(rows):
+    """The summary table (one row per variant) as markdown."""
+    from parsph.benchmarks.performance import table
+    header = ["variant", "n", "steps", "t_end", "pressure L2 (mean, t >= 0.1)", "fraction of the error at wave numbers up to 6 (the flow's scale)",
+              "domain-scale modes / exact rms (max)", "Shepard-smoothed L2 (mean)", "pressure L2 at t_end"]
+    body = []
+    for v in dict.fromkeys(r["variant"] for r in rows):
+        s = summary([r for r in rows if r["variant"] == v])
+        body.append([v, s["n"], s["steps"], f"{s['t_end']:.3g}", f"{s['mean_pressure_L2']:.3f}",
+                     f"{s['mean_low_mode_fraction']:.3f}", f"{s['max_domain_mode']:.3f}",
+                     f"{s['mean_shepard_L2']:.3f}", f"{s['final_pressure_L2']:.3f}"])
+    return table(header, body)
+
+
+def figure(rows, png):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
+    for v in dict.fromkeys(r["variant"] for r in rows):
+        rs = [r for r in rows if r["variant"] == v]
+        t = [float(r["t"]) for r in rs]
+        ax[0].semilogy(t, [float(r["pressure_L2"]) for r in rs], label=v)
+        ax[1].plot(t, [float(r["low_mode_fraction"]) for r in rs], label=v)
+    ax[0].set(xlabel="t", ylabel="pressure L2", title="Taylor-Green Re = 100: pressure error")
+    ax[1].set(xlabel="t", ylabel="fraction of e^2 at wave numbers <= 6", title="error at the flow's scale")
+    ax[0].legend()
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=50)
+    ap.add_argument("--t-end", type=float, default=0.3)
+    ap.add_argument("--variants", default="fast,damped,damped_filter")
+    ap.add_argument("--csv")
+    ap.add_argument("--png")
+    ap.add_argument("--markdown")
+    ap.add_argument("--marker", default="PRESSURE_MODES")
+    ap.add_argument("--replot", metavar="CSV")
+    a = ap.parse_args(argv)
+    if a.replot:
+        rows = list(csv.DictReader(open(a.replot)))
+    else:
+        rows = run(a.n, a.t_end, a.variants.split(","))
+        if a.csv:
+            with open(a.csv, "w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=FIELDS)
+                w.writeheader()
+                w.writerows(rows)
+    if a.png:
+        figure(rows, a.png)
+    text = markdown(rows)
+    if a.markdown:
+        from parsph.benchmarks.performance import write_generated
+        write_generated(a.markdown, a.marker, text, "python -m parsph.benchmarks.pressure_modes "
+                        + " ".join(argv if argv is not None else sys.argv[1:]))
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
