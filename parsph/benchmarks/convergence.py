@@ -5,7 +5,7 @@ L2, the kinetic energy against the exact one (two-sided: > 1 keeps too much, < 1
 the energy drift, the linear-momentum error, wall time.
 
     python -m parsph.benchmarks.convergence [--case taylor_green_re100] [--resolutions 25 50 100]
-        [--candidates shipped,before,...] [--t-end 2] [--csv FILE] [--png FILE] [--markdown FILE]
+        [--candidates shipped,before,...] [--t-end T (the case's)] [--csv FILE] [--png FILE] [--markdown FILE]
         [--replot CSV]
 
 Each candidate is a set of study knobs applied to the case as shipped (CANDIDATES below);
@@ -170,7 +170,7 @@ def main(argv=None):
     ap.add_argument("--resolutions", type=int, nargs="+", default=[25, 50, 100])
     ap.add_argument("--candidates", default=",".join(CANDIDATES))
     ap.add_argument("--only-at", action="append", default=[], metavar="N=cand1,cand2")
-    ap.add_argument("--t-end", type=float, default=2.0)
+    ap.add_argument("--t-end", type=float, default=None, help="default: the case's t_end")
     ap.add_argument("--error", default="speed_L1", help="the error of the table and figure: speed_L1 or velocity_L2")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--png", default=None)
@@ -194,7 +194,8 @@ def main(argv=None):
     text = table(rows, cands, args.resolutions, args.error)
     print(text)
     if args.png:
-        figure(rows, cands, args.png, f"{args.case} to t = {args.t_end:g}: error and decay against resolution",
+        until = f"t = {args.t_end:g}" if args.t_end else "its t_end"
+        figure(rows, cands, args.png, f"{args.case} to {until}: error and decay against resolution",
                args.error)
     if args.markdown:
         from parsph.benchmarks.performance import write_generated

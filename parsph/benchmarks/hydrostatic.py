@@ -2,7 +2,7 @@
 with each target rule, to t = 10 s by default.
 
     python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference] [--spacing DX]
-           [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
+           [--damping 0 0.2] [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
 
 Runs cases/hydrostatic.toml (20 x 20, a free surface, three wall layers) with `[closure]
 targets` set to each value and reports, at every output step (every 2000 steps), the
@@ -36,12 +36,14 @@ def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
     return t, float(np.sqrt(((p - exact)[bulk] ** 2).mean()) / exact[bulk].mean()), float(v.max()), float(y.max())
 
 
-def run(targets, t_end, every=2000, spacing=None, wall_layers=None):
+def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0):
     import tomllib
     from parsph.case import find_case
     from parsph.study import toml_dump
     doc = tomllib.loads(pathlib.Path(find_case("hydrostatic")).read_text())
     doc["closure"] = dict(doc.get("closure", {}), targets=targets)
+    if damping:
+        doc["closure"]["damping"] = damping
     doc["time"]["t_end"] = t_end
     if spacing:
         doc["particles"]["spacing"] = spacing
@@ -59,14 +61,14 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None):
         proc = subprocess.run([sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "o")],
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            return [{"targets": targets, "error": run_failure(proc)}]
+            return [{"targets": targets, "damping": damping, "error": run_failure(proc)}]
         files = sorted(f for f in glob.glob(os.path.join(tmp, "o", "data", "*.h5")) if "topology" not in f)
         rows = []
         y0 = None
         for f in files:
             t, err, vmax, top = bulk_error(f)
             y0 = top if y0 is None else y0
-            rows.append({"targets": targets, "spacing": doc["particles"]["spacing"],
+            rows.append({"targets": targets, "damping": damping, "spacing": doc["particles"]["spacing"],
                          "wall_layers": wall_layers or round(0.15 / doc["particles"]["spacing"]), "t": t, "bulk_error": err,
                          "v_max": vmax, "surface_change": top - y0})
         return rows
@@ -77,12 +79,12 @@ def markdown(rows):
     out = []
     for r in rows:
         if "error" in r:
-            out.append([r["targets"], r.get("spacing", ""), r.get("wall_layers", ""), "", r["error"][:80], "", ""])
+            out.append([r["targets"], r.get("damping", 0), r.get("spacing", ""), r.get("wall_layers", ""), "", r["error"][:80], "", ""])
         else:
-            out.append([r["targets"], f"{r.get('spacing', 0.05):g}", r.get("wall_layers", round(0.15 / r.get("spacing", 0.05))),
+            out.append([r["targets"], f"{r.get('damping', 0):g}", f"{r.get('spacing', 0.05):g}", r.get("wall_layers", round(0.15 / r.get("spacing", 0.05))),
                         f"{r['t']:.2f}", f"{100 * r['bulk_error']:.2f} %", f"{r['v_max']:.2e}",
                         f"{r['surface_change']:+.1e}"])
-    return table(["targets", "dx [m]", "wall layers", "t [s]", "bulk pressure error", "max \\|v\\| [m/s]", "surface height change [m]"], out)
+    return table(["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error", "max \\|v\\| [m/s]", "surface height change [m]"], out)
 
 
 def main(argv=None):
@@ -92,6 +94,8 @@ def main(argv=None):
     ap.add_argument("--every", type=int, default=2000, help="output every this many steps")
     ap.add_argument("--spacing", type=float, default=None, help="the particle spacing (m; the case's 0.05: 20 x 20)")
     ap.add_argument("--wall-layers", type=int, default=None, help="walls this many spacings thick (the case: 0.15 m)")
+    ap.add_argument("--damping", type=float, nargs="+", default=[0.0],
+                    help="[closure] damping values (each target rule runs with each)")
     ap.add_argument("--marker", default="HYDROSTATIC", help="the markers of --markdown to write between")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
@@ -101,7 +105,8 @@ def main(argv=None):
     if args.replot:
         rows = [r for path in args.replot for r in read_csv(path)]
     else:
-        rows = [r for tg in args.targets for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers)]
+        rows = [r for tg in args.targets for b in args.damping
+                for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers, b)]
     publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.hydrostatic", argv)
     return rows
 
