@@ -10,7 +10,7 @@ from parsph.io import ParticleWriter, write_run_info
 from parsph.models import make_model
 from parsph.parallel import Distributor
 from parsph.scene import count_particles, generate_particles
-from parsph.simulation import CFLStep, FixedStep, Progress, Simulation
+from parsph.simulation import CFLStep, FixedStep, Progress, Simulation, damping_limit
 
 
 def petsc_options():
@@ -45,11 +45,26 @@ def _warn_low_c(case, comm, particles):
 
 
 def case_timestep(case):
-    """The case's time-step rule: its fixed dt, or the CFL rule (with C1's long-wave bound)."""
+    """The case's time-step rule: its fixed dt, or the CFL rule (with C1's long-wave bound and
+    the closure damping's stability bound)."""
     if case.dt:
         return FixedStep(case.dt)
     return CFLStep(case.spacing, case.c, case.cfl, case.cfl_force,
-                   long_wave_h=case.support_radius if case.closure == "C1" else None)
+                   long_wave_h=case.support_radius if case.closure == "C1" else None,
+                   max_dt=damping_limit(case.support_radius, case.c, case.closure_damping)
+                   if case.closure_damping > 0 else None)
+
+
+def _warn_damping_dt(case, comm):
+    """A warning on rank 0 when a fixed dt exceeds the closure damping's stability bound."""
+    if not (case.dt and case.closure_damping > 0):
+        return
+    limit = damping_limit(case.support_radius, case.c, case.closure_damping, safety=1.0)
+    if case.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.dt:g} s is above the closure damping's stability limit ~(h/c)(sqrt(b^2 + 1/4) - b) "
+              f"= {limit:.3g} s (h = {case.support_radius:g} m, c = {case.c:g} m/s, b = {case.closure_damping:g}): "
+              "the closure's fast band grows and the pressure is lost; use a smaller dt or leave it out to use "
+              "the CFL rule, which keeps below it (docs/theory.md, \"Closure damping\")", file=sys.stderr, flush=True)
 
 
 def _warn_c1_dt(case, comm, particles):
@@ -79,6 +94,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     n_global = count_particles(case)
     _warn_low_c(case, comm, particles)
     _warn_c1_dt(case, comm, particles)
+    _warn_damping_dt(case, comm)
     state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
     kept = None

@@ -117,11 +117,13 @@ class CFLStep:
     dx per step. long_wave_h: the support radius h (m) of the C1 closure, whose long waves
     are stiffer than C0's by L/h (L: the particles' largest extent, m; its closure Jacobian
     goes as k^4, not k^2: docs/theory.md, "Stiffness of the C1 closure"); None for C0.
+    max_dt: an upper bound (s) whatever the CFL number (the closure damping's, damping_limit).
     """
 
-    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None):
+    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None):
         self.dx, self.c, self.cfl, self.cfl_force = float(dx), float(c), float(cfl), float(cfl_force)
         self.long_wave_h = long_wave_h
+        self.max_dt = max_dt
 
     def __call__(self, sim):
         p, n = sim.particles, sim.particles.n_owned
@@ -132,7 +134,17 @@ class CFLStep:
             dt *= min(1.0, self.long_wave_h / extent(sim.comm, p.position[:n], self.dx))
         if amax > 0:
             dt = min(dt, self.cfl_force * np.sqrt(self.dx / amax))
+        if self.max_dt:
+            dt = min(dt, self.max_dt)
         return dt
+
+
+def damping_limit(h, c, beta, safety=0.9):
+    """The largest stable leapfrog step (s) with the closure damping tau = beta h / c: the
+    closure's fast band (omega ~ 4 c / h, measured) stays stable while (1 + 2 tau/dt)(omega dt)^2
+    < 4, i.e. dt < (h / c)(sqrt(beta^2 + 1/4) - beta); `safety` below that (docs/theory.md,
+    "Closure damping"). h: support radius (m), c (m/s)."""
+    return safety * (h / c) * (np.sqrt(beta * beta + 0.25) - beta)
 
 
 def extent(comm, x, dx):

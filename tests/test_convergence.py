@@ -22,7 +22,7 @@ def rows():
 
 
 def test_taylor_green_error_falls_with_resolution(rows):
-    # measured 2026-12-17 (as shipped, t = 0.5): L1 0.101 -> 0.0145 (16^2 is below what the
+    # measured 2026-12-17 (as shipped, t = 0.5): L1 0.100 -> 0.0149 (16^2 is below what the
     # filtered targets need: the pressure's wave length is 2.3 supports there, and the filter
     # takes part of the flow's own volume signal, docs/accuracy.md; 1.5-2.4 from 25^2 to 100^2 at t = 2)
     coarse, fine = rows[16], rows[32]
@@ -33,20 +33,41 @@ def test_taylor_green_error_falls_with_resolution(rows):
 
 
 def test_taylor_green_decay_is_right_in_both_directions(rows):
-    # E_k / E_k,exact at t = 0.5: a loss fails like a gain (measured 0.828 at 16^2, 1.019 at 32^2)
+    # E_k / E_k,exact at t = 0.5: a loss fails like a gain (measured 0.830 at 16^2, 1.018 at 32^2)
     assert 0.98 < rows[32]["ke_ratio"] < 1.04
     assert abs(rows[32]["ke_ratio"] - 1) < abs(rows[16]["ke_ratio"] - 1)
 
 
 def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):
     # the closure damping and filtered targets of the shipped case (docs/theory.md, "Closure
-    # damping"): at 32^2, t = 0.5 the pressure L2 is 0.32; without them 2.64, the closure's
-    # undamped fast oscillation (docs/accuracy.md, "Where the pressure error lived")
+    # damping"): at 32^2, t = 0.5 the pressure L2 is 0.32; without them (the case as shipped
+    # before, at CFL 1) 2.64, the closure's undamped fast oscillation (docs/accuracy.md, "Where
+    # the pressure error lived")
     shipped_p = rows[32]["pressure_L2"]
-    plain = shipped(32, damping=0.0, filter=0)
+    plain = shipped(32, damping=0.0, filter=0, cfl=1.0)
     assert shipped_p < 0.5
     assert plain["pressure_L2"] > 4 * shipped_p
     assert rows[32]["speed_L1"] < plain["speed_L1"]      # and the velocity does not pay for it
+
+
+def test_the_cfl_rule_keeps_the_damper_stable(rows):
+    # CFL 2 would be beyond the damper's bound (docs/theory.md, "Closure damping"): the rule caps
+    # dt at 0.9 of it, so CFL 2 makes the shipped CFL 1.5's steps and keeps the pressure; without
+    # the cap the pressure error reached 100 (CFL 1.5 at 50^2, docs/accuracy.md)
+    wide = shipped(32, cfl=2.0)
+    assert wide["status"] == 0 and wide["steps"] == rows[32]["steps"]
+    assert wide["pressure_L2"] < 0.5
+
+
+def test_fixed_dt_above_the_damping_limit_is_warned(tmp_path):
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("cfl = 1.5", "dt = 0.02")
+    case = tmp_path / "tg_dt.toml"
+    case.write_text(text)
+    r = parsph(1, [str(case), "--out", str(tmp_path / "o"), "--steps", "1"], timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    # h / c (sqrt(0.2^2 + 1/4) - 0.2) with h = 3.5 / 32, c = 3.5
+    assert "closure damping's stability limit" in r.stderr and "0.0106 s" in r.stderr
 
 
 def test_the_old_viscous_regularisation_is_a_floor():
