@@ -11,7 +11,7 @@ parsph.study) with every step written, and splits the pressure error e = (p - <p
     particle-scale part).
 
     python -m parsph.benchmarks.pressure_modes [--n 50] [--t-end 0.3] [--variants fast,damped,damped_filter]
-           [--csv FILE] [--png FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
+           [--csv FILE] [--png FILE] [--snapshots PNG] [--markdown FILE] [--marker NAME] [--replot CSV]
 
 The variants are parsph.benchmarks.convergence's candidates. One core, one run after another.
 """
@@ -60,7 +60,9 @@ def split(x, p, t, nu, support_radius):
             "shepard_L2": float(np.sqrt((((ps - ps.mean()) - dpe) ** 2).sum() / (dpe ** 2).sum()))}
 
 
-def run(n, t_end, variants):
+def run(n, t_end, variants, snapshots=None):
+    """Rows of every output step of every variant; snapshots: a dict to fill with the last
+    step's (t, x, p, exact p) per variant, or None."""
     import h5py
     from parsph.benchmarks.convergence import knobs_of
     from parsph.case import find_case, load_case
@@ -85,6 +87,10 @@ def run(n, t_end, variants):
                     t, x, p = float(d.attrs["time"]), d["position"][:, :2], d["pressure"][...]
                 rows.append({"variant": name, "n": n, "step": step, "t": t,
                              **split(x, p, t, case.viscosity, case.support_radius)})
+            if snapshots is not None:
+                from parsph.fields import taylor_green_pressure
+                snapshots[name] = (t, x, p - p.mean(), taylor_green_pressure(x) * np.exp(-16 * np.pi ** 2
+                                                                                        * case.viscosity * t))
         last = [r for r in rows if r["variant"] == name]
         print(name, summary(last), flush=True)
     return rows
@@ -131,6 +137,23 @@ def figure(rows, png):
     fig.savefig(png, dpi=120)
 
 
+def snapshot_figure(snaps, png):
+    """The particles of each variant's last step coloured by p - <p>, beside the exact field."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    names = list(snaps)
+    fig, ax = plt.subplots(1, len(names) + 1, figsize=(3.6 * (len(names) + 1), 3.6))
+    t, x, _, pe = snaps[names[0]]
+    lim = np.abs(pe).max()
+    for a, (title, xx, pp) in zip(ax, [("exact", x, pe - pe.mean())] + [(k, snaps[k][1], snaps[k][2]) for k in names]):
+        sc = a.scatter(xx[:, 0], xx[:, 1], c=pp, s=4, cmap="RdBu_r", vmin=-lim, vmax=lim)
+        a.set(title=f"{title}, t = {t:.2g}", aspect="equal", xticks=[], yticks=[])
+    fig.colorbar(sc, ax=ax, shrink=0.8, label="p - <p>")
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=50)
@@ -141,11 +164,15 @@ def main(argv=None):
     ap.add_argument("--markdown")
     ap.add_argument("--marker", default="PRESSURE_MODES")
     ap.add_argument("--replot", metavar="CSV")
+    ap.add_argument("--snapshots", metavar="PNG", help="the last step's particles coloured by pressure (not with --replot)")
     a = ap.parse_args(argv)
     if a.replot:
         rows = list(csv.DictReader(open(a.replot)))
     else:
-        rows = run(a.n, a.t_end, a.variants.split(","))
+        snaps = {} if a.snapshots else None
+        rows = run(a.n, a.t_end, a.variants.split(","), snaps)
+        if a.snapshots:
+            snapshot_figure(snaps, a.snapshots)
         if a.csv:
             with open(a.csv, "w", newline="") as fh:
                 w = csv.DictWriter(fh, fieldnames=FIELDS)
