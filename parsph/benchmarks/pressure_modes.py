@@ -29,8 +29,10 @@ import numpy as np
 FIELDS = ("variant", "n", "step", "t", "pressure_L2", "low_mode_fraction", "domain_mode", "shepard_L2")
 
 
-def split(x, p, t, nu, support_radius):
-    """The error measures of one output step; x (N, 2) in the unit box [-0.5, 0.5)^2, p (N,)."""
+def split(x, p, t, nu, support_radius, kernel):
+    """The error measures of one output step; x (N, 2) in the unit box [-0.5, 0.5)^2, p (N,);
+    kernel: the case's (parsph.core.kernels), for the Shepard average. The pairs come from a
+    periodic k-d tree: parsph's own pair search sees periodic images only through ghosts."""
     from scipy.spatial import cKDTree
     from parsph.fields import taylor_green_pressure
     pe = taylor_green_pressure(x) * np.exp(-16 * np.pi ** 2 * nu * t)
@@ -47,9 +49,9 @@ def split(x, p, t, nu, support_radius):
     pairs = tree.query_pairs(support_radius, output_type="ndarray")
     d = u[pairs[:, 0]] - u[pairs[:, 1]]
     d -= np.round(d)
-    q = np.hypot(d[:, 0], d[:, 1]) / support_radius
-    w = (1 - q) ** 4 * (1 + 4 * q)
-    num, den = p.copy(), np.ones(len(p))
+    w = kernel.value(np.hypot(d[:, 0], d[:, 1]), support_radius, 2)
+    w0 = float(kernel.value(np.zeros(1), support_radius, 2)[0])      # the self term
+    num, den = w0 * p, np.full(len(p), w0)
     for a, b in ((0, 1), (1, 0)):
         np.add.at(num, pairs[:, a], w * p[pairs[:, b]])
         np.add.at(den, pairs[:, a], w)
@@ -66,6 +68,7 @@ def run(n, t_end, variants, snapshots=None):
     import h5py
     from parsph.benchmarks.convergence import knobs_of
     from parsph.case import find_case, load_case
+    from parsph.core.kernels import get_kernel
     from parsph.study import apply_knobs, toml_dump
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
     rows = []
@@ -86,7 +89,7 @@ def run(n, t_end, variants, snapshots=None):
                 with h5py.File(h5) as d:
                     t, x, p = float(d.attrs["time"]), d["position"][:, :2], d["pressure"][...]
                 rows.append({"variant": name, "n": n, "step": step, "t": t,
-                             **split(x, p, t, case.viscosity, case.support_radius)})
+                             **split(x, p, t, case.viscosity, case.support_radius, get_kernel(case.kernel))})
             if snapshots is not None:
                 from parsph.fields import taylor_green_pressure
                 snapshots[name] = (t, x, p - p.mean(), taylor_green_pressure(x) * np.exp(-16 * np.pi ** 2
