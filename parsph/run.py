@@ -52,7 +52,21 @@ def case_timestep(case):
     return CFLStep(case.spacing, case.c, case.cfl, case.cfl_force,
                    long_wave_h=case.support_radius if case.closure == "C1" else None,
                    max_dt=damping_limit(case.support_radius, case.c, case.closure_damping)
-                   if case.closure_damping > 0 else None)
+                   if case.closure_damping > 0 else None,
+                   shift=(case.shifting * shift_length(case), case.support_radius, shift_stiffness(case))
+                   if case.shifting > 0 else None)
+
+
+def shift_length(case):
+    """l (m) of the case's particle shifting: its [shifting] length, or the support radius."""
+    return case.shifting_length if case.shifting_length > 0 else case.support_radius
+
+
+def shift_stiffness(case):
+    """lambda_max H^2 of the case's shift on its lattice (parsph.core.shifting.stiffness)."""
+    from parsph.core.kernels import get_kernel
+    from parsph.core.shifting import stiffness
+    return stiffness(get_kernel(case.kernel), case.support_radius / case.spacing, case.dimension)
 
 
 def _warn_damping_dt(case, comm):
@@ -65,6 +79,23 @@ def _warn_damping_dt(case, comm):
               f"= {limit:.3g} s (h = {case.support_radius:g} m, c = {case.c:g} m/s, b = {case.closure_damping:g}): "
               "the closure's fast band grows and the pressure is lost; use a smaller dt or leave it out to use "
               "the CFL rule, which keeps below it (docs/theory.md, \"Closure damping\")", file=sys.stderr, flush=True)
+
+
+def _warn_shift_dt(case, comm, particles):
+    """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound at the
+    initial peak speed (collective; docs/theory.md, "Shift length")."""
+    from parsph.parallel import allmax
+    from parsph.simulation import shift_limit
+    if not (case.dt and case.shifting > 0):
+        return
+    vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
+    A_l = case.shifting * shift_length(case)
+    limit = shift_limit(A_l, case.support_radius, vmax, shift_stiffness(case), safety=1.0) if vmax > 0 else np.inf
+    if case.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
+              f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
+              f"|v|max = {vmax:.3g} m/s): the shift can amplify the disorder it should remove; use a smaller dt, "
+              "a smaller [shifting] length, or the CFL rule, which keeps below it", file=sys.stderr, flush=True)
 
 
 def _warn_c1_dt(case, comm, particles):
@@ -95,6 +126,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     _warn_low_c(case, comm, particles)
     _warn_c1_dt(case, comm, particles)
     _warn_damping_dt(case, comm)
+    _warn_shift_dt(case, comm, particles)
     state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
     kept = None

@@ -118,12 +118,15 @@ class CFLStep:
     are stiffer than C0's by L/h (L: the particles' largest extent, m; its closure Jacobian
     goes as k^4, not k^2: docs/theory.md, "Stiffness of the C1 closure"); None for C0.
     max_dt: an upper bound (s) whatever the CFL number (the closure damping's, damping_limit).
+    shift: (A l, H, stiffness) of particle shifting (m, m, -), whose diffusion dr = -A l |v|max dt
+    grad C is explicit: shift_limit (docs/theory.md, "Shift length"); None: off.
     """
 
-    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None):
+    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None, shift=None):
         self.dx, self.c, self.cfl, self.cfl_force = float(dx), float(c), float(cfl), float(cfl_force)
         self.long_wave_h = long_wave_h
         self.max_dt = max_dt
+        self.shift = shift
 
     def __call__(self, sim):
         p, n = sim.particles, sim.particles.n_owned
@@ -136,6 +139,9 @@ class CFLStep:
             dt = min(dt, self.cfl_force * np.sqrt(self.dx / amax))
         if self.max_dt:
             dt = min(dt, self.max_dt)
+        if self.shift and vmax > 0:
+            A_l, H, stiffness = self.shift
+            dt = min(dt, shift_limit(A_l, H, vmax, stiffness))
         return dt
 
 
@@ -145,6 +151,16 @@ def damping_limit(h, c, beta, safety=0.9):
     < 4, i.e. dt < (h / c)(sqrt(beta^2 + 1/4) - beta); `safety` below that (docs/theory.md,
     "Closure damping"). h: support radius (m), c (m/s)."""
     return safety * (h / c) * (np.sqrt(beta * beta + 0.25) - beta)
+
+
+SHIFT_SAFETY = 0.9
+
+
+def shift_limit(A_l, H, vmax, stiffness, safety=SHIFT_SAFETY):
+    """The largest step (s) for which particle shifting's explicit diffusion, D = A l |v|max
+    (m^2/s) over a support radius H (m), stays stable: D dt lambda_max < 2 with lambda_max =
+    stiffness / H^2 (parsph.core.shifting.stiffness), `safety` below that."""
+    return safety * 2.0 * H * H / (stiffness * A_l * vmax)
 
 
 def extent(comm, x, dx):

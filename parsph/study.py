@@ -16,6 +16,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   c, viscosity                  [physics]
   cfl, dt, integrator           [time]
   shifting, tensile             [shifting] coefficient, tensile
+  shift_length                  [shifting] length (m)
   kernel                        [kernel] name
   transport, transport_stress   [transport] background, stress
   filter                        [closure] filter
@@ -55,6 +56,7 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
               "closure": ("model", "closure"), "c1_density": ("model", "c1_density"),
               "kernel": ("kernel", "name"), "tensile": ("shifting", "tensile"),
+              "shift_length": ("shifting", "length"),
               "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
               "filter": ("closure", "filter"), "damping": ("closure", "damping"),
               "viscosity_form": ("physics", "viscosity_form"),

@@ -36,14 +36,14 @@ def test_shift_moves_a_displaced_particle_back(tmp_path, comm):
     x[k] += offset
     s.rebuild(x)
     g = shifting.concentration_gradient(s.pairs, s.pk, s.p.mass, s.p.density, W_dx(s))
-    dr = shifting.displacement(g, 2.0, s.case.support_radius, 1.0, 1e-3, cap=0.1 * dx)
+    dr = shifting.displacement(g, 2.0 * s.case.support_radius * 1.0, 1e-3, cap=0.1 * dx)
     assert np.dot(dr[k], offset) < -0.5 * np.linalg.norm(dr[k]) * np.linalg.norm(offset)
     assert np.linalg.norm(dr[k]) >= np.linalg.norm(dr, axis=1).max() * (1 - 1e-12)   # the largest shift
 
 
 def test_displacement_is_capped():
     g = np.array([[1e9, 0.0], [1e-3, 0.0]])
-    dr = shifting.displacement(g, 2.0, 0.1, 1.0, 1e-3, cap=0.01)
+    dr = shifting.displacement(g, 2.0 * 0.1 * 1.0, 1e-3, cap=0.01)
     assert np.isclose(np.linalg.norm(dr[0]), 0.01)
     assert np.isclose(dr[1, 0], -2.0 * 0.1 * 1e-3 * 1e-3)
 
@@ -79,3 +79,40 @@ def test_shifting_keeps_taylor_green_particles_apart(tmp_path):
     print("min neighbour distance / dx, velocity error:", out)
     assert out[2.0][0] > 1.1 * out[0.0][0]
     assert out[2.0][1] < out[0.0][1]
+
+
+def test_shift_length_sets_the_diffusivity_and_the_step_bound():
+    """dr = -A l U dt grad C with l the case's length (the support radius by default), and the
+    CFL rule keeps D dt lambda_max below 2: a twice longer length halves the step it allows."""
+    from types import SimpleNamespace
+    from parsph.run import case_timestep, shift_length
+    from parsph.simulation import SHIFT_SAFETY, shift_limit
+    g = np.array([[1.0, 0.0]])
+    assert np.isclose(shifting.displacement(g, 2.0 * 0.07 * 1.0, 1e-3, cap=1.0)[0, 0], -2.0 * 0.07 * 1e-3)
+    base = dict(dt=None, spacing=0.02, c=3.5, cfl=100.0, cfl_force=0.25, closure="C0", support_radius=0.07,
+                closure_damping=0.0, shifting=2.0, shifting_length=0.0, kernel="wendland_c2", dimension=2)
+    assert shift_length(SimpleNamespace(**base)) == 0.07
+    assert shift_length(SimpleNamespace(**dict(base, shifting_length=0.14))) == 0.14
+    rule = case_timestep(SimpleNamespace(**dict(base, shifting_length=0.14)))
+    A_l, H, lam = rule.shift
+    assert (A_l, H) == (2.0 * 0.14, 0.07) and 7.2 < lam < 7.7
+    assert np.isclose(shift_limit(A_l, H, 1.0, lam), SHIFT_SAFETY * 2 * H * H / (lam * A_l))
+    assert case_timestep(SimpleNamespace(**dict(base, shifting=0.0))).shift is None
+
+
+@pytest.mark.parametrize("kernel,support,dim", [("wendland_c2", 3.5, 2), ("wendland_c4", 4.0, 2), ("wendland_c2", 3.0, 3)])
+def test_shift_stiffness_is_the_lattice_operators_largest_eigenvalue(tmp_path, comm, kernel, support, dim):
+    """The symbol behind the step bound against the operator itself: power iteration of
+    grad C under small displacements of the lattice (summation density recomputed)."""
+    s = Setup(lattice_case(tmp_path, n=24 if dim == 2 else 10, dim=dim, disorder=0.0, support=support,
+                           kernel=kernel), comm)
+    x0, dx, H = s.owned["position"].copy(), s.case.spacing, s.case.support_radius
+    W = float(s.kernel.value(np.array([dx]), H, dim)[0])
+    d = np.random.default_rng(1).standard_normal(x0.shape)
+    for _ in range(40 if dim == 2 else 25):
+        d /= np.linalg.norm(d)
+        amp = 1e-5 * dx * np.sqrt(len(d))
+        s.rebuild(x0 + amp * d)
+        g = shifting.concentration_gradient(s.pairs, s.pk, s.p.mass, s.p.density, W) / amp
+        lam, d = (g * d).sum() * H * H, g
+    assert abs(lam / shifting.stiffness(s.kernel, support, dim) - 1) < 0.04

@@ -46,6 +46,10 @@ CANDIDATES = {
                             "run with --fidelity fast",
                             dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2, filter=2,
                                  cfl=1.5)),
+    "damped_filter_cfl15_length": ("damped_filter_cfl15 with the shift length fixed at 0.035 m (docs/theory.md, "
+                                   "\"Shift length\"): A = 2 at 100^2, 1 at 50^2, 0.5 at 25^2 in the support's units",
+                                   dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2,
+                                        filter=2, cfl=1.5, shift_length=0.035)),
     "filter_fast": ("fast, with filtered targets (2 Shepard passes), no damping",
                     dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", filter=2)),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
@@ -55,6 +59,11 @@ CANDIDATES = {
     "regularised_damped_filter": ("regularised_damped, with filtered targets (2 Shepard passes)",
                                   {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0, "damping": 0.2,
                                    "filter": 2}),
+    "regularised_length": ("regularised with the shift length fixed at 0.0625 m, the support radius at 64^2 "
+                           "(A = 1, 2, 4 at 32^2, 64^2, 128^2 in the support's units)",
+                           {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0, "shift_length": 0.0625}),
+    "regularised_length2": ("regularised with the shift length fixed at 0.125 m (A = 2, 4, 8 at 32^2, 64^2, 128^2)",
+                            {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0, "shift_length": 0.125}),
     "plain": ("the model without regularisation (support 3 dx, no disorder, CFL 0.25: cases/taylor_green.toml's "
               "Lagrangian model)", {"shifting": 0.0, "support": 3.0, "disorder": 0.0, "cfl": 0.25}),
     "shifted_3dx": ("plain with shifting A = 2 (the first regularised configuration, 2026-12-13)",
@@ -74,7 +83,7 @@ CANDIDATES = {
 
 # knobs every candidate pins unless it sets them (a case file that ships them would
 # otherwise change the older candidates)
-PINNED = {"damping": 0.0, "filter": 0}
+PINNED = {"damping": 0.0, "filter": 0, "shift_length": 0.0}
 
 
 def knobs_of(cand, n):

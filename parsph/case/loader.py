@@ -94,6 +94,7 @@ class Case:
     shifting: float           # A; 0: off
     shifting_tensile: float   # R
     shifting_exponent: int    # n
+    shifting_length: float    # l (m) in dr = -A l U dt grad C; 0: the support radius H
     transport: float          # p_b / (rho0 c^2) of the transport velocity; 0: off
     transport_stress: bool    # the artificial stress term of the transport velocity
     wall_repulsion: float     # D / c^2; used only with walls
@@ -419,11 +420,15 @@ def load_case(path, fidelity=None):
     if sect["model"]["c1_density"] is not None and sect["model"]["closure"] != "C1":
         raise CaseError(file, "model.c1_density", f"= \"{sect['model']['c1_density']}\" needs model.closure = \"C1\"")
     shf = sect["shifting"]
-    if shf["coefficient"] > 0 and tim["integrator"] != "leapfrog":
-        raise CaseError(file, "shifting.coefficient", f"= {shf['coefficient']:g} needs time.integrator = \"leapfrog\" "
+    shift_key, shift_on = "shifting.coefficient", shf["coefficient"]
+    if shift_on > 0 and tim["integrator"] != "leapfrog":
+        raise CaseError(file, shift_key, f"= {shift_on:g} needs time.integrator = \"leapfrog\" "
                         f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
-    if shf["coefficient"] > 0 and sect["model"]["closure"] == "none":
-        raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
+    if shift_on > 0 and sect["model"]["closure"] == "none":
+        raise CaseError(file, shift_key, "needs model.closure = \"C0\" (free flight has no kernel sums)")
+    if shf["length"] > 0 and shift_on == 0:
+        raise CaseError(file, "shifting.length", f"= {shf['length']:g} sets the length of a shift that is off: "
+                        "set shifting.coefficient > 0 too")
     damp = sect["closure"]["damping"]
     if damp > 0:
         for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dp/dt is the change "
@@ -437,7 +442,7 @@ def load_case(path, fidelity=None):
         for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dv enters the drift); "
                                                            f"the case has \"{tim['integrator']}\""),
                          (sect["model"]["closure"] != "C0", "needs model.closure = \"C0\""),
-                         (shf["coefficient"] > 0, "and shifting.coefficient > 0 both regularise the particles: use one"),
+                         (shift_on > 0, f"and {shift_key} > 0 both regularise the particles: use one"),
                          (fs["detect"], "is not available with free-surface detection (the background pressure "
                                         "acts on the truncated kernels at the surface; the formulation is measured "
                                         "on periodic scenes only)")):
@@ -486,6 +491,7 @@ def load_case(path, fidelity=None):
         free_surface=fs["detect"], surface_threshold=threshold, surface_width=fs["width"],
         wall_tension=fs["wall_tension"],
         shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
+        shifting_length=shf["length"],
         transport=tvf["background"], transport_stress=tvf["stress"],
         wall_repulsion=sect["wall_repulsion"]["strength"], wall_repulsion_radius=sect["wall_repulsion"]["radius"],
         output_directory=out["directory"] or os.path.join("out", name),

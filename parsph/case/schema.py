@@ -217,6 +217,9 @@ SCHEMA = {
         "tensile": Key("float", 0.0, "R: weight of the anti-pairing term (W_ij/W(dx))^n; 0.2 in delta+-SPH.",
                        ge=0.0, le=5.0),
         "exponent": Key("int", 4, "n of the anti-pairing term.", ge=1, le=12),
+        "length": Key("float", 0.0, "l (m): the shift's length scale in dr = -A l |v|max dt grad C instead of the "
+                      "support radius H, fixed in metres so that the shift does not weaken as dx falls "
+                      "(docs/theory.md, \"Shift length\"); 0: H.", ge=0.0, le=1e6),
     }),
     "transport": Section(doc="Transport-velocity formulation (Adami, Hu & Adams 2013; off unless a case sets "
                          "background > 0; docs/theory.md, \"Transport velocity\"): particles drift with v + dv, "

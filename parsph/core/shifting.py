@@ -9,6 +9,8 @@ position to first order, v_i += (grad v)_i dr_i, with
 (grad v)_i = sum_j (m_j / rho_j) (v_j - v_i) (x) grad_i W_ij.
 Quantities of b (rho, velocity) must hold valid ghost rows.
 """
+import itertools
+
 import numpy as np
 
 from parsph.core import backend
@@ -38,9 +40,41 @@ def velocity_gradient(pairs, pk, mass, rho, velocity):
     return np.stack([group_sum(pairs, (vol * dv[:, k])[:, None] * pk.gradW) for k in range(d)], axis=1)
 
 
-def displacement(grad_c, coefficient, H, speed, dt, cap):
-    """dr = -A H U dt grad C, each row's length capped at `cap` (m): (n, d)."""
-    dr = -coefficient * H * speed * dt * grad_c
+def displacement(grad_c, diffusivity, dt, cap):
+    """dr = -D dt grad C with the shift diffusivity D = A l U (m^2/s), each row's length
+    capped at `cap` (m): (n, d)."""
+    dr = -diffusivity * dt * grad_c
     length = np.sqrt((dr * dr).sum(axis=1))
     scale = np.where(length > cap, cap / np.maximum(length, 1e-300), 1.0)
     return dr * scale[:, None]
+
+
+def stiffness(kernel, support, dim, nk=16):
+    """lambda H^2: the largest eigenvalue of d(grad C)/d(displacement) on the uniform lattice,
+    in units of 1/H^2 (dimensionless). kernel: a parsph.core.kernels.Kernel; support: H / dx.
+
+    The shift dr = -D dt grad C is an explicit diffusion of the displacements; on the lattice
+    its symbol is L(k) = sum_j V H_j (1 - cos k.r_j) - G G^T, H_j the Hessian of W at r_j,
+    G = sum_j V grad W_j sin(k.r_j) (the second part: the summation density's own response),
+    V = 1 / sum_j W_j. A mode of wave vector k changes by 1 - D dt lambda(k) per step, so the
+    step is stable while D dt lambda_max < 2 (docs/theory.md, "Shift length"). Measured by
+    finite displacements on the lattice (tests/test_shifting.py): 7.9, 7.4, 7.2 for Wendland
+    C2 at 3, 3.5, 4 dx in 2D, 9.5 for C4 at 4 dx, 7.7 for C2 at 3 dx in 3D.
+    """
+    H = float(support)
+    R = int(np.ceil(H))
+    pts = np.array([q for q in itertools.product(range(-R, R + 1), repeat=dim) if any(q)], float)
+    r = np.linalg.norm(pts, axis=1)
+    pts, r = pts[r < H], r[r < H]
+    e = pts / r[:, None]
+    W1 = kernel.derivative(r, H, dim)
+    eps = 1e-6 * H
+    W2 = (kernel.derivative(r + eps, H, dim) - kernel.derivative(r - eps, H, dim)) / (2 * eps)
+    hess = (W2 - W1 / r)[:, None, None] * e[:, :, None] * e[:, None, :] + (W1 / r)[:, None, None] * np.eye(dim)
+    V = 1.0 / (kernel.value(np.zeros(1), H, dim)[0] + kernel.value(r, H, dim).sum())
+    ks = np.array(list(itertools.product(np.linspace(0.0, np.pi, nk + 1), repeat=dim)))
+    phase = ks @ pts.T
+    L = V * np.einsum("kj,jab->kab", 1.0 - np.cos(phase), hess)
+    G = V * np.einsum("kj,ja->ka", np.sin(phase), W1[:, None] * e)
+    L -= G[:, :, None] * G[:, None, :]
+    return float(np.linalg.eigvalsh(L).max()) * H * H

@@ -89,6 +89,7 @@ class Shifting:
     def __init__(self, case, kernel):
         self.A, self.R, self.n = case.shifting, case.shifting_tensile, case.shifting_exponent
         self.H = case.support_radius
+        self.length = case.shifting_length if case.shifting_length > 0 else self.H
         self.W_dx = float(kernel.value(np.array([case.spacing]), self.H, case.dimension)[0])
         self.cap = 0.1 * case.spacing      # at most a tenth of the spacing per step
         self.grad_c = self.grad_v = None
@@ -101,7 +102,7 @@ class Shifting:
 
     def displacement(self, speed, dt):
         """(n_owned, d) shift for a step of dt with the largest speed `speed` (all ranks)."""
-        return shifting.displacement(self.grad_c, self.A, self.H, speed, dt, self.cap)
+        return shifting.displacement(self.grad_c, self.A * self.length * speed, dt, self.cap)
 
 
 class Transport:
