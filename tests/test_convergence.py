@@ -13,7 +13,7 @@ from parsph.study import run_point
 
 def shipped(n, **knobs):
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
-    return run_point(base, "taylor_green_re100", dict(knobs, resolution=n), 1, 0.5, None)
+    return run_point(base, "taylor_green_re100", dict(knobs, resolution=n), 1, 1.0, None)
 
 
 @pytest.fixture(scope="module")
@@ -22,9 +22,10 @@ def rows():
 
 
 def test_taylor_green_error_falls_with_resolution(rows):
-    # measured 2026-12-17 (as shipped, t = 0.5): L1 0.100 -> 0.0149 (16^2 is below what the
-    # filtered targets need: the pressure's wave length is 2.3 supports there, and the filter
-    # takes part of the flow's own volume signal, docs/accuracy.md; 1.5-2.4 from 25^2 to 100^2 at t = 2)
+    # measured 2026-12-17 (as shipped, with the shift length, t = 1): L1 0.222 -> 0.0118 (16^2 is
+    # below what the filtered targets need: the pressure's wave length is 2.3 supports there, and
+    # the filter takes part of the flow's own volume signal, docs/accuracy.md; 25^2 to 200^2 at t = 2
+    # in docs/accuracy.md's Convergence table)
     coarse, fine = rows[16], rows[32]
     assert coarse["status"] == 0 and fine["status"] == 0, (coarse.get("failure"), fine.get("failure"))
     assert fine["speed_L1"] < 0.6 * coarse["speed_L1"]
@@ -33,16 +34,15 @@ def test_taylor_green_error_falls_with_resolution(rows):
 
 
 def test_taylor_green_decay_is_right_in_both_directions(rows):
-    # E_k / E_k,exact at t = 0.5: a loss fails like a gain (measured 0.830 at 16^2, 1.018 at 32^2)
+    # E_k / E_k,exact at t = 1: a loss fails like a gain (measured 0.610 at 16^2, 0.987 at 32^2)
     assert 0.98 < rows[32]["ke_ratio"] < 1.04
     assert abs(rows[32]["ke_ratio"] - 1) < abs(rows[16]["ke_ratio"] - 1)
 
 
 def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):
     # the closure damping and filtered targets of the shipped case (docs/theory.md, "Closure
-    # damping"): at 32^2, t = 0.5 the pressure L2 is 0.32; without them (the case as shipped
-    # before, at CFL 1) 2.64, the closure's undamped fast oscillation (docs/accuracy.md, "Where
-    # the pressure error lived")
+    # damping"): at 32^2, t = 1 the pressure L2 is 0.26; without them (at CFL 1) 1.39, the
+    # closure's undamped fast oscillation (docs/accuracy.md, "Where the pressure error lived")
     shipped_p = rows[32]["pressure_L2"]
     plain = shipped(32, damping=0.0, filter=0, cfl=1.0)
     assert shipped_p < 0.5
@@ -72,6 +72,6 @@ def test_fixed_dt_above_the_damping_limit_is_warned(tmp_path):
 
 def test_the_old_viscous_regularisation_is_a_floor():
     # eta = 0.1 h (the default before 2026-12-16) keeps 5.5 % of the decay rate at any
-    # resolution: at 32^2 the flow then keeps too much energy
+    # resolution: at 32^2 the flow then keeps too much energy (1.07 at t = 1)
     old = shipped(32, viscosity_eta=0.1)
     assert old["ke_ratio"] > 1.04

@@ -110,8 +110,8 @@ def test_regularised_runs_equal_on_1_2_3_ranks(tmp_path, variant):
     from conftest import ROOT, last_state, parsph
     text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     if variant == "transport":
-        text = text.replace("[shifting]", "[transport]\nbackground = 1.0\n\n[unused_shifting]").replace(
-            "[unused_shifting]\ncoefficient", "# coefficient")
+        text = text.replace("[shifting]", "[transport]\nbackground = 1.0\n").replace(
+            "\ncoefficient = ", "\n# coefficient = ").replace("\nlength = ", "\n# length = ")
     if variant == "undamped":
         assert "damping = 0.2" in text and "filter = 2" in text
         text = text.replace("damping = 0.2", "damping = 0.0").replace("filter = 2", "filter = 0")

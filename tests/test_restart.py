@@ -2,6 +2,7 @@
 restart continues it bitwise on the same number of ranks, agreement to the solver tolerance
 on another, an XDMF index without gaps or duplicates, and refusal of a checkpoint from
 another case."""
+import re
 import glob
 import os
 
@@ -42,7 +43,8 @@ def test_checkpoints_and_restart_leave_the_trajectory_bitwise_unchanged(tmp_path
         (tmp_path / "db.toml").write_text(text)
         case = str(tmp_path / "db.toml")
     if case == "transport":        # the transport velocity's carried a_b, viscous with its stress term
-        text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("[shifting]\ncoefficient = 2.0", "")
+        text = (ROOT / "cases" / "taylor_green_re100.toml").read_text()
+        text = re.sub(r"\[shifting\][^\[]*", "", text)            # the whole section: shifting is off
         (tmp_path / "tvf.toml").write_text(text + "\n[transport]\nbackground = 1.0\n")
         case = str(tmp_path / "tvf.toml")
     if case == "c1":               # the C1 shape functions' warm starts of lam and lam0
