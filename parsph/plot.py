@@ -1,0 +1,291 @@
+"""A quick look at a run without ParaView: particles of chosen output steps coloured by a
+field, to PNG, and an animation of the whole run.
+
+    python -m parsph.plot OUT [--field pressure|speed|vorticity|surface|density|volume|kind]
+        [--steps first,last | all | S1,S2,...] [--png-dir DIR] [--animate FILE.gif|.mp4]
+        [--axes 0,1] [--vmin V] [--vmax V] [--size INCHES]
+
+OUT is a run's output directory (OUT/data/NAME_STEP.h5, as `python -m parsph` writes it on any
+number of ranks: the files hold every particle in global-id order). The vorticity is the SPH
+estimate with the first-order correction (exact for a linear field, at walls and free surfaces
+too), from the fluid particles and the kernel and support of OUT/run.json, periodic images
+included; in 3D its magnitude. PNGs go to OUT/plots/FIELD_STEP.png unless --png-dir is given.
+MP4 needs ffmpeg; GIF is written by Pillow, which matplotlib brings.
+"""
+import argparse
+import glob
+import json
+import os
+import re
+import sys
+
+import numpy as np
+
+FIELDS = ("pressure", "speed", "vorticity", "surface", "density", "volume", "kind")
+UNITS = {"pressure": "Pa", "speed": "m/s", "vorticity": "1/s", "surface": "", "density": "kg/m^3",
+         "volume": "m^d", "kind": "0 fluid, 1 wall, 2 moving wall"}
+
+
+class PlotError(Exception):
+    """Bad input to the plot command (one message, exit status 2)."""
+
+
+def output_steps(out):
+    """[(step, path)] of the output files in OUT/data, by step."""
+    files = [f for f in glob.glob(os.path.join(out, "data", "*.h5")) if not f.endswith("topology.h5")]
+    steps = []
+    for f in files:
+        m = re.search(r"_(\d{8})\.h5$", f)
+        if m:
+            steps.append((int(m.group(1)), f))
+    return sorted(steps)
+
+
+def read_step(path):
+    """The datasets and attributes of one output file: dict of arrays, 'time', 'step'."""
+    import h5py
+    with h5py.File(path, "r") as f:
+        data = {k: f[k][...] for k in f.keys()}
+        data["time"], data["step"] = float(f.attrs["time"]), int(f.attrs["step"])
+    return data
+
+
+def run_case(out):
+    """The resolved case of OUT/run.json (a dict), or None."""
+    try:
+        with open(os.path.join(out, "run.json")) as f:
+            return json.load(f).get("case")
+    except (OSError, ValueError):
+        return None
+
+
+def _periodic_images(x, lower, upper, periodic, reach):
+    """(positions with periodic images within `reach` of each periodic side appended, index of
+    the original particle of every row)."""
+    idx = np.arange(len(x))
+    for ax, per in enumerate(periodic):
+        if not per:
+            continue
+        L = upper[ax] - lower[ax]
+        lo, hi = x[:, ax] < lower[ax] + reach, x[:, ax] > upper[ax] - reach
+        shift_lo, shift_hi = x[lo].copy(), x[hi].copy()
+        shift_lo[:, ax] += L
+        shift_hi[:, ax] -= L
+        x = np.concatenate([x, shift_lo, shift_hi])
+        idx = np.concatenate([idx, idx[lo], idx[hi]])
+    return x, idx
+
+
+def vorticity(x, v, vol, H, kernel, lower=None, upper=None, periodic=None):
+    """SPH vorticity at every particle, corrected to first order: (n,) in 2D (dv_y/dx - dv_x/dy),
+    (n,) |curl v| in 3D, 1/s. x, v: (n, d) m, m/s; vol: (n,) m^d; H: support radius (m);
+    kernel: a parsph.core.kernels.Kernel; periodic images are used where `periodic` says."""
+    from scipy.spatial import cKDTree
+    n, d = x.shape
+    if periodic is not None and any(periodic):
+        xa, src = _periodic_images(x, np.asarray(lower, float), np.asarray(upper, float), periodic, H)
+    else:
+        xa, src = x, np.arange(n)
+    pairs = cKDTree(xa).query_ball_point(x, H, return_sorted=False)
+    i = np.repeat(np.arange(n), [len(p) for p in pairs])
+    ja = np.concatenate([np.asarray(p, dtype=np.int64) for p in pairs]) if n else np.zeros(0, np.int64)
+    j = src[ja]
+    keep = ja != i
+    i, ja, j = i[keep], ja[keep], j[keep]
+    rij = x[i] - xa[ja]                                 # x_i - x_j
+    r = np.sqrt((rij * rij).sum(axis=1))
+    gradW = (kernel.derivative(r, H, d) / np.maximum(r, 1e-300))[:, None] * rij
+    w = vol[j][:, None] * gradW
+    # grad v_i = sum_j V_j (v_j - v_i) (x) grad W_ij, corrected by the inverse of
+    # sum_j V_j (x_j - x_i) (x) grad W_ij (the identity for a full support)
+    G = np.zeros((n, d, d))
+    M = np.zeros((n, d, d))
+    np.add.at(G, i, (v[j] - v[i])[:, :, None] * w[:, None, :])
+    np.add.at(M, i, (-rij)[:, :, None] * w[:, None, :])
+    ok = np.abs(np.linalg.det(M)) > 1e-6
+    M[~ok] = np.eye(d)
+    grad = np.einsum("nkl,nlm->nkm", G, np.linalg.inv(M))
+    if d == 2:
+        return grad[:, 1, 0] - grad[:, 0, 1]
+    w3 = np.stack([grad[:, 2, 1] - grad[:, 1, 2], grad[:, 0, 2] - grad[:, 2, 0], grad[:, 1, 0] - grad[:, 0, 1]], 1)
+    return np.sqrt((w3 * w3).sum(axis=1))
+
+
+def field_of(data, name, case):
+    """(values (n,), mask of the particles it is defined on) of field `name` in one step."""
+    kind = data["kind"]
+    fluid = kind == 0
+    if name == "speed":
+        v = data["velocity"]
+        return np.sqrt((v * v).sum(axis=1)), np.ones(len(kind), bool)
+    if name == "kind":
+        return kind.astype(float), np.ones(len(kind), bool)
+    if name == "surface":
+        if "surface" not in data:
+            raise PlotError("--field surface: this run has no free-surface weight (its scene has no "
+                            "[free_surface] detect = true); allowed here: " + ", ".join(f for f in FIELDS if f != "surface"))
+        return data["surface"], fluid
+    if name == "vorticity":
+        from parsph.core.kernels import get_kernel
+        d = int(case["dimension"]) if case else data["position"].shape[1]
+        x, v, vol = data["position"][:, :d], data["velocity"][:, :d], data["volume"]
+        dx = float(case["spacing"]) if case else float(np.median(vol)) ** (1.0 / d)
+        H = float(case["support_radius"]) if case else 3.0 * dx
+        kern = get_kernel(case["kernel"] if case else "wendland_c2")
+        om = np.zeros(len(kind))
+        om[fluid] = vorticity(x[fluid], v[fluid], vol[fluid], H, kern,
+                              case and case["lower"], case and case["upper"], case and case["periodic"])
+        return om, fluid
+    return data[name], (fluid if name in ("pressure", "density", "volume") else np.ones(len(kind), bool))
+
+
+def choose_steps(steps, spec):
+    """The (step, path) pairs named by --steps: 'first', 'last', 'all' or step numbers."""
+    if spec == "all":
+        return steps
+    by = dict(steps)
+    chosen = []
+    for s in spec.split(","):
+        s = s.strip()
+        if s == "first":
+            chosen.append(steps[0])
+        elif s == "last":
+            chosen.append(steps[-1])
+        elif s.isdigit() and int(s) in by:
+            chosen.append((int(s), by[int(s)]))
+        else:
+            raise PlotError(f"--steps {spec}: '{s}' is not an output step; allowed: first, last, all or one of "
+                            f"{', '.join(str(k) for k, _ in steps[:8])}{' ...' if len(steps) > 8 else ''}")
+    return list(dict.fromkeys(chosen))
+
+
+def _draw(ax, data, name, case, axes, vmin, vmax, cmap):
+    vals, mask = field_of(data, name, case)
+    x = data["position"]
+    others = ~mask
+    if others.any():                                  # walls in grey under a fluid field
+        ax.scatter(x[others, axes[0]], x[others, axes[1]], s=_dot(len(x), ax), c="0.6", linewidths=0)
+    sc = ax.scatter(x[mask, axes[0]], x[mask, axes[1]], s=_dot(len(x), ax), c=vals[mask], cmap=cmap,
+                    vmin=vmin, vmax=vmax, linewidths=0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("xyz"[axes[0]] + " [m]")
+    ax.set_ylabel("xyz"[axes[1]] + " [m]")
+    ax.set_title(f"{name} at t = {data['time']:.4g} s (step {data['step']})", fontsize=9)
+    return sc
+
+
+def _dot(n, ax):
+    """Marker area (points^2) that tiles the axes with n particles."""
+    w, h = ax.figure.get_size_inches() * 72 * 0.7
+    return max(0.2, 0.9 * w * h / max(n, 1))
+
+
+def _limits(datas, name, case, vmin, vmax):
+    """Colour limits over all drawn steps (so that an animation's colours mean one thing)."""
+    if vmin is not None and vmax is not None:
+        return vmin, vmax
+    lo, hi = np.inf, -np.inf
+    for d in datas:
+        vals, mask = field_of(d, name, case)
+        if mask.any():
+            q = np.percentile(vals[mask], [1, 99])
+            lo, hi = min(lo, q[0]), max(hi, q[1])
+    if name == "vorticity" and np.isfinite(lo):
+        hi = max(abs(lo), abs(hi))
+        lo = -hi if (case or {}).get("dimension", 2) == 2 else 0.0
+    return (lo if vmin is None else vmin), (hi if vmax is None else vmax)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("out", help="a run's output directory")
+    ap.add_argument("--field", default="pressure", help=f"one of {', '.join(FIELDS)} (default pressure)")
+    ap.add_argument("--steps", default="first,last", help="first, last, all, or output step numbers, comma-separated")
+    ap.add_argument("--png-dir", default=None, help="where the PNGs go (default OUT/plots)")
+    ap.add_argument("--animate", default=None, metavar="FILE", help="also write every output step as a GIF or MP4")
+    ap.add_argument("--axes", default=None, help="the two axes drawn, e.g. 0,2 (default 0,1; 0,2 in 3D)")
+    ap.add_argument("--vmin", type=float, default=None)
+    ap.add_argument("--vmax", type=float, default=None)
+    ap.add_argument("--size", type=float, default=5.0, help="figure height in inches")
+    args = ap.parse_args(argv)
+    try:
+        return _run(args)
+    except PlotError as exc:
+        print(f"parsph.plot: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    if args.field not in FIELDS:
+        raise PlotError(f"--field {args.field}: allowed: {', '.join(FIELDS)}")
+    steps = output_steps(args.out)
+    if not steps:
+        raise PlotError(f"{args.out}: no output steps (expected {os.path.join(args.out, 'data', 'NAME_STEP.h5')}, "
+                        "as python -m parsph writes them)")
+    case = run_case(args.out)
+    dim = int(case["dimension"]) if case else read_step(steps[0][1])["position"].shape[1]
+    axes = tuple(int(a) for a in (args.axes or ("0,1" if dim == 2 else "0,2")).split(","))
+    if len(axes) != 2 or any(a < 0 or a >= 3 for a in axes) or axes[0] == axes[1]:
+        raise PlotError(f"--axes {args.axes}: give two different axes out of 0, 1, 2")
+    if args.animate and os.path.splitext(args.animate)[1].lower() not in (".gif", ".mp4"):
+        raise PlotError(f"--animate {args.animate}: allowed: a .gif or .mp4 file")
+    chosen = choose_steps(steps, args.steps)
+    datas = [read_step(p) for _, p in chosen]
+    cmap = {"vorticity": "RdBu_r", "kind": "tab10", "surface": "viridis"}.get(args.field, "viridis")
+    vmin, vmax = _limits(datas, args.field, case, args.vmin, args.vmax)
+    lower = np.min([d["position"].min(axis=0) for d in datas], axis=0)
+    upper = np.max([d["position"].max(axis=0) for d in datas], axis=0)
+    aspect = (upper[axes[0]] - lower[axes[0]]) / max(upper[axes[1]] - lower[axes[1]], 1e-12)
+    figsize = (min(max(args.size * aspect + 1.5, 3.0), 4 * args.size), args.size)
+    png_dir = args.png_dir or os.path.join(args.out, "plots")
+    os.makedirs(png_dir, exist_ok=True)
+    written = []
+    for data in datas:
+        fig, ax = plt.subplots(figsize=figsize)
+        sc = _draw(ax, data, args.field, case, axes, vmin, vmax, cmap)
+        fig.colorbar(sc, ax=ax, label=f"{args.field} [{UNITS[args.field]}]" if UNITS[args.field] else args.field)
+        fig.tight_layout()
+        path = os.path.join(png_dir, f"{args.field}_{data['step']:08d}.png")
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+        print(path)
+    if args.animate:
+        _animate(args, steps, case, axes, figsize, cmap)
+        print(args.animate)
+    return 0
+
+
+def _animate(args, steps, case, axes, figsize, cmap):
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+    if args.animate.lower().endswith(".mp4") and not animation.writers.is_available("ffmpeg"):
+        raise PlotError(f"--animate {args.animate}: MP4 needs ffmpeg, which is not installed; write a .gif")
+    datas = [read_step(p) for _, p in steps]
+    vmin, vmax = _limits(datas, args.field, case, args.vmin, args.vmax)
+    fig, ax = plt.subplots(figsize=figsize)
+    lo = np.min([d["position"].min(axis=0) for d in datas], axis=0)
+    hi = np.max([d["position"].max(axis=0) for d in datas], axis=0)
+
+    def frame(k):
+        ax.clear()
+        sc = _draw(ax, datas[k], args.field, case, axes, vmin, vmax, cmap)
+        ax.set_xlim(lo[axes[0]], hi[axes[0]])
+        ax.set_ylim(lo[axes[1]], hi[axes[1]])
+        return (sc,)
+
+    sc = frame(0)[0]
+    fig.colorbar(sc, ax=ax, label=args.field)
+    fig.tight_layout()
+    anim = animation.FuncAnimation(fig, frame, frames=len(datas), blit=False)
+    writer = "pillow" if args.animate.lower().endswith(".gif") else "ffmpeg"
+    os.makedirs(os.path.dirname(os.path.abspath(args.animate)), exist_ok=True)
+    anim.save(args.animate, writer=writer, fps=max(2, min(12, len(datas) // 4 or 2)))
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
