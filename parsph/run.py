@@ -221,4 +221,6 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
             print(f"probes: {os.path.abspath(probes.path)}", flush=True)
         print(f"ParaView file: {os.path.abspath(writer.index.path)}  "
               f"({len(writer.written)} output steps, open it with File > Open)", flush=True)
+        print(f"quick look: python -m parsph.plot {out} --field pressure --steps first,last "
+              f"[--animate {os.path.join(out, 'plots', case.name + '.gif')}]", flush=True)
     return sim
