@@ -18,6 +18,7 @@ import json
 import os
 
 import numpy as np
+from parsph.core.kinds import KIND_FLUID
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
 
@@ -109,7 +110,7 @@ def main(argv=None):
         print(f"| {line} | {s:.4f} | {g:+.4f} | {p:+.4f} | {p - g:+.4f} |")
     import h5py
     with h5py.File(_steps(args.directory)[-1], "r") as f:
-        fluid = int((f["kind"][:] == 0).sum())
+        fluid = int((f["kind"][:] == KIND_FLUID).sum())
     summary = summarise(rows, t, change, json.load(open(os.path.join(args.directory, "run.json"))), args.re, fluid)
     for line in ("u_vertical", "v_horizontal"):
         print(f"{line}: RMS difference {summary[line + '_rms']:.3f} U, max {summary[line + '_max']:.3f} U "

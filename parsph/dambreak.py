@@ -16,6 +16,7 @@ import json
 import os
 
 import numpy as np
+from parsph.core.kinds import KIND_FLUID
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
 
@@ -36,7 +37,7 @@ def front_history(directory):
     out = []
     for f in sorted(g for g in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in g):
         with h5py.File(f, "r") as h:
-            fluid = h["kind"][:] == 0
+            fluid = h["kind"][:] == KIND_FLUID
             out.append((float(h.attrs["time"]), float(h["position"][:, 0][fluid].max()) + 0.5 * dx))
     return np.array(out)
 
@@ -76,7 +77,7 @@ def pressure_history(directory, height, g=9.81, far_wall=None):
         with h5py.File(f, "r") as d:
             kind, x, p, V = d["kind"][:], d["position"][:, :dim], d["pressure"][:], d["volume"][:]
             t = float(d.attrs["time"])
-        fl = np.flatnonzero(kind == 0)
+        fl = np.flatnonzero(kind == KIND_FLUID)
         xf, pf, Vf = x[fl], p[fl], V[fl]
         pairs = find_pairs(np.ascontiguousarray(xf), len(xf), h)
         other = pairs.a != pairs.b
@@ -86,7 +87,7 @@ def pressure_history(directory, height, g=9.81, far_wall=None):
         num = np.bincount(a, weights=w * pf[b], minlength=len(xf))
         ok = den > 0
         noise = float(np.sqrt(np.mean((pf[ok] - num[ok] / den[ok]) ** 2))) / scale if ok.any() else 0.0
-        wall = kind != 0
+        wall = kind != KIND_FLUID
         out.append((t, noise, float(p[wall].max()) / scale if wall.any() else 0.0, float(xf[:, 0].max())))
     return np.array(out)
 

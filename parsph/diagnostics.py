@@ -16,13 +16,14 @@ import numpy as np
 
 from parsph.io.space import on_rank0
 from parsph.parallel import allsum
+from parsph.core.kinds import KIND_FLUID
 
 
 def energies(comm, sim):
     """(kinetic energy of the fluid, the model's conserved potential U) in J (per unit depth
     in 2D), summed over all ranks (collective). Walls are left out."""
     p, n = sim.particles, sim.particles.n_owned
-    fluid = p.kind[:n] == 0
+    fluid = p.kind[:n] == KIND_FLUID
     m, v = p.mass[:n][fluid], p.velocity[:n][fluid]
     K = allsum(comm, 0.5 * m * (v * v).sum(axis=1))
     U = float((getattr(sim.model, "diagnostics", None) or {}).get("potential", 0.0))
@@ -41,7 +42,7 @@ class Diagnostics:
 
     def _row(self, sim, wall):
         p, n, d = sim.particles, sim.particles.n_owned, sim.particles.dim
-        fluid = p.kind[:n] == 0     # walls are boundary devices: not part of E, P, L
+        fluid = p.kind[:n] == KIND_FLUID     # walls are boundary devices: not part of E, P, L
         m, v, x = p.mass[:n][fluid], p.velocity[:n][fluid], p.position[:n][fluid]
         K, U = energies(self.comm, sim)
         P = np.atleast_1d(allsum(self.comm, m[:, None] * v))

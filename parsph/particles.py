@@ -4,9 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-KIND_FLUID = 0
-KIND_WALL = 1          # fixed, or sliding: stays in place, its velocity is a boundary condition
-KIND_MOVING_WALL = 2   # translates with its prescribed velocity
+from parsph.core.kinds import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL  # noqa: F401 (re-exported)
 
 
 @dataclass

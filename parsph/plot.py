@@ -20,6 +20,7 @@ import re
 import sys
 
 import numpy as np
+from parsph.core.kinds import KIND_FLUID
 
 FIELDS = ("pressure", "speed", "vorticity", "surface", "density", "volume", "kind")
 UNITS = {"pressure": "Pa", "speed": "m/s", "vorticity": "1/s", "surface": "", "density": "kg/m^3",
@@ -114,7 +115,7 @@ def vorticity(x, v, vol, H, kernel, lower=None, upper=None, periodic=None):
 def field_of(data, name, case):
     """(values (n,), mask of the particles it is defined on) of field `name` in one step."""
     kind = data["kind"]
-    fluid = kind == 0
+    fluid = kind == KIND_FLUID
     if name == "speed":
         v = data["velocity"]
         return np.sqrt((v * v).sum(axis=1)), np.ones(len(kind), bool)

@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from parsph.benchmarks.performance import run_failure
+from parsph.core.kinds import KIND_FLUID
 
 G = 9.81
 A = 0.5                        # parsph's column width (m)
@@ -76,7 +77,7 @@ def history(directory):
     out = []
     for f in sorted(g for g in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in g):
         with h5py.File(f, "r") as h:
-            fluid = h["kind"][:] == 0
+            fluid = h["kind"][:] == KIND_FLUID
             x = h["position"][:, :2][fluid]
             near = x[:, 0] <= 1.5 * dx
             out.append((float(h.attrs["time"]), float(x[:, 0].max()) + 0.5 * dx,

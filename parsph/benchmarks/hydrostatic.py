@@ -21,13 +21,14 @@ import tempfile
 import numpy as np
 
 from parsph.benchmarks.performance import run_failure
+from parsph.core.kinds import KIND_FLUID
 
 
 def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
     """(t, relative RMS pressure error below 0.7 H, max |v|, top fluid y) of one output file."""
     import h5py
     with h5py.File(path, "r") as d:
-        fl = d["kind"][:] == 0
+        fl = d["kind"][:] == KIND_FLUID
         y, p = d["position"][:][fl, 1], d["pressure"][:][fl]
         v = np.sqrt((d["velocity"][:][fl] ** 2).sum(axis=1))
         t = float(d.attrs["time"])

@@ -14,7 +14,7 @@ Walls are fixed, so only the fluid side of a pair is moved.
 import numpy as np
 
 from parsph.core.c0 import group_sum
-from parsph.particles import KIND_FLUID
+from parsph.core.kinds import KIND_FLUID
 
 
 def _wall_pairs(pairs, kind, r0):
@@ -24,7 +24,7 @@ def _wall_pairs(pairs, kind, r0):
 
 def repulsion(pairs, kind, D, r0):
     """(n_owned, d) acceleration (m/s^2) of owned fluid particles away from wall particles
-    closer than r0 (m); D in m^2/s^2. kind: (n_total,) with ghost rows; 0 on walls."""
+    closer than r0 (m); D in m^2/s^2. kind: (n_total,) with ghost rows."""
     k = _wall_pairs(pairs, kind, r0)
     out = np.zeros((pairs.n_owned, pairs.rab.shape[1]))
     if len(k) == 0:

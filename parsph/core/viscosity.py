@@ -21,6 +21,7 @@ import numpy as np
 
 from parsph.core import backend
 from parsph.core.c0 import divergence_of_position, group_sum
+from parsph.core.kinds import KIND_FLUID
 
 ETA = 0.01      # eta / h by default ([physics] viscosity_eta): only keeps coincident pairs finite
 
@@ -33,11 +34,11 @@ def no_slip_wall_velocity(pairs, pk, kind, velocity):
     kind, velocity: (n_total,), (n_total, d) with ghost rows."""
     n = pairs.n_owned
     a, b = pairs.a, pairs.b
-    w = np.where(kind[b] == 0, pk.W, 0.0)
+    w = np.where(kind[b] == KIND_FLUID, pk.W, 0.0)
     wsum = np.bincount(a, weights=w, minlength=n)
     vbar = group_sum(pairs, w[:, None] * velocity[b])
     out = velocity[:n].copy()
-    wall = (kind[:n] != 0) & (wsum > 0)
+    wall = (kind[:n] != KIND_FLUID) & (wsum > 0)
     out[wall] = 2.0 * velocity[:n][wall] - vbar[wall] / wsum[wall, None]
     return out
 

@@ -1,0 +1,6 @@
+"""Particle kinds: what a row of the particle state is. Compare with these names, never with
+bare numbers (they are the `kind` dataset of the output files too)."""
+KIND_FLUID = 0
+KIND_WALL = 1          # fixed, or sliding: stays in place, its velocity is a boundary condition
+KIND_MOVING_WALL = 2   # translates with its prescribed velocity
+KIND_NAMES = {KIND_FLUID: "fluid", KIND_WALL: "wall", KIND_MOVING_WALL: "moving wall"}
