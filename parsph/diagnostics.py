@@ -26,7 +26,7 @@ def energies(comm, sim):
     fluid = p.kind[:n] == KIND_FLUID
     m, v = p.mass[:n][fluid], p.velocity[:n][fluid]
     K = allsum(comm, 0.5 * m * (v * v).sum(axis=1))
-    U = float((getattr(sim.model, "diagnostics", None) or {}).get("potential", 0.0))
+    U = float(sim.model.diagnostics.get("potential", 0.0))
     return K, U
 
 
@@ -50,7 +50,7 @@ class Diagnostics:
             L = np.atleast_1d(allsum(self.comm, m * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0])))
         else:
             L = np.atleast_1d(allsum(self.comm, m[:, None] * np.cross(x, v)))
-        md = getattr(sim.model, "diagnostics", {}) or {}
+        md = sim.model.diagnostics
         row = {"step": sim.step, "t": sim.t, "dt": sim.dt, "kinetic": K, "potential": U, "total": K + U}
         for a, name in enumerate("xyz"[:d]):
             row[f"p{name}"] = P[a]

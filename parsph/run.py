@@ -211,7 +211,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     summary = diag.finish(sim)
     if probes is not None:
         probes.finish()
-    retries = getattr(getattr(model, "closure", None), "pc_retries", 0)
+    retries = model.solver_retries
     if retries:
         summary += f"; {retries} closure solve(s) redone with a fresh AMG set-up"
     if comm.rank == 0:

@@ -17,7 +17,7 @@ from parsph.profiling import phase
 
 def solver_text(model):
     """'  newton=3 ksp=21 dV=5.1e-12' from a model's closure diagnostics ('' without a closure)."""
-    d = getattr(model, "diagnostics", None) or {}
+    d = model.diagnostics
     if "newton_its" not in d:
         return ""
     return f"  newton={d['newton_its']} ksp={d['ksp_its']} dV/V={d['max_volume_error']:.2e}"
@@ -391,13 +391,13 @@ class Simulation:
         p, n = self.particles, self.particles.n_owned
         with phase("integrate"):
             p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
-            shift = getattr(self.model, "shifting", None)
+            shift = self.model.shifting
             if shift is not None:
                 speed = max(allmax(self.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)   # collective
                 dr = shift.displacement(speed, dt)
                 p.velocity[:n] += np.einsum("nkl,nl->nk", shift.grad_v, dr)
                 p.position[:n] += dr
-            tv = getattr(self.model, "transport", None)
+            tv = self.model.transport
             if tv is not None:
                 # transport velocity: the drift moves by dt (v + dv), v itself is kept
                 p.position[:n] += dt * tv.drift_velocity(dt) * _mobile(p)
@@ -455,7 +455,7 @@ class Simulation:
         lo, hi, per = self.dist.lower, self.dist.upper, self.dist.periodic
         out = ~bad & np.any(((p.position[:n] < lo) | (p.position[:n] > hi)) & ~per, axis=1)
         counts = self.comm.allreduce(np.array([int(bad.sum()), int(out.sum())]))
-        verr = float((getattr(self.model, "diagnostics", None) or {}).get("max_volume_error", 0.0))
+        verr = float(self.model.diagnostics.get("max_volume_error", 0.0))
         for what, mask, count in (("non-finite state", bad, counts[0]), ("left the domain", out, counts[1])):
             if count:
                 where = self.comm.allgather([(int(i), [float(c) for c in x]) for i, x in

@@ -7,6 +7,7 @@ from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs, within
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, no_slip_wall_velocity, trace_scale
 from parsph.parallel import allmax, allmin, allsum
+from parsph.models.base import Model
 from parsph.particles import KIND_FLUID
 from parsph.profiling import phase
 from parsph.solvers.pressure import ClosureError, PressureClosure
@@ -134,12 +135,13 @@ class Transport:
         return 0.5 * dt * self.a_b
 
 
-class C0Model:
+class C0Model(Model):
     """C0 model on owned + ghost particles; ghosts one support radius deep."""
 
     name = "C0"
 
     def __init__(self, case, comm):
+        super().__init__()
         self.comm = comm
         self.kernel = get_kernel(case.kernel)
         self.h = case.support_radius
@@ -174,7 +176,6 @@ class C0Model:
         # inverse. It is the volume of a particle in that lattice, so that a
         # lattice at rest needs p = 0 also where nothing rescales the targets
         self.n_lattice = lattice_density(self.kernel, self.h, case.spacing, self.dim, case.mass) / case.mass
-        self.diagnostics = {}
         # a kernel sum this far above rho0 means the particles have clumped: the pair
         # sums (and the memory they take) would explode, so the run stops with a diagnosis
         self.max_density_ratio = 4.0
@@ -439,6 +440,11 @@ class C0Model:
     def close(self):
         """Free the closure's PETSc objects (collective)."""
         self.closure.close()
+
+    @property
+    def solver_retries(self):
+        """Closure solves redone with a fresh AMG set-up."""
+        return self.closure.pc_retries
 
     # -- what a checkpoint carries (parsph.simulation, parsph.io.checkpoint) -----------------
     def resumable(self, step):

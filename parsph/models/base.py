@@ -1,0 +1,47 @@
+"""The model protocol: what the Simulation, the checkpoint and the run driver may ask of a
+model, and nothing else (no attribute probing). C0Model, C1Model and FreeFlight implement it.
+"""
+
+
+class Model:
+    """Base of every model. Subclasses set the attributes and override the methods they need.
+
+    name: the case's [model] closure; ghost_width (m): the depth of ghosts an evaluation
+    reads (0: no neighbours); skin (m): the part of ghost_width its pair list may be reused
+    over (0: rebuilt every step); shifting / transport: the regularisation the integrator's
+    drift applies (a state with `displacement(speed, dt)` and `grad_v`, one with
+    `drift_velocity(dt)`), or None; diagnostics: a dict refreshed by every evaluation
+    ("potential" (J), "max_volume_error", ...); solver_retries: closure solves redone.
+    """
+    name = "model"
+    ghost_width = 0.0
+    skin = 0.0
+    shifting = None
+    transport = None
+    solver_retries = 0
+
+    def __init__(self):
+        self.diagnostics = {}
+
+    def evaluate(self, particles, halo, step, dt=None):
+        """Fill the owned rows of acceleration (and of density, volume and pressure where the
+        model computes them) from owned + ghost rows; dt: the step the integrator takes next."""
+        raise NotImplementedError
+
+    def resumable(self, step):
+        """True if the evaluation at `step` depends only on the particles and carried_state()
+        (a checkpoint written before it continues bitwise); the same on every rank."""
+        return True
+
+    def carried_state(self, n_owned):
+        """{name: (n_owned, ...) array} of state between steps beyond the particle arrays."""
+        return {}
+
+    def restore_carried_state(self, data, dt, halo=None):
+        """Take back what carried_state() gave (owned rows of this rank)."""
+
+    def rebuilt(self, particles, halo):
+        """The ghosts were just rebuilt (a new halo)."""
+
+    def close(self):
+        """Free solver objects (collective)."""
