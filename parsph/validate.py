@@ -63,7 +63,7 @@ def run_one(comm, name, n, t_end, out, shifting=None):
     case = load_case(find_case(name))
     L = case.upper[0] - case.lower[0]
     dx = L / n
-    case = case.replace(spacing=dx, support_radius=case.support * dx, t_end=t_end or case.t_end,
+    case = case.replace(spacing=dx, t_end=t_end or case.t_end,
                         output_directory=os.path.join(out, f"{name}_{n}"))
     if shifting is not None:
         case = case.replace(shifting=float(shifting))

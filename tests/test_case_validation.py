@@ -224,3 +224,15 @@ def test_shift_length(tmp_path):
     assert case.shifting_length == 0.035
     check(tmp_path, BASE + "\n[shifting]\nlength = 0.035\n", "shifting.length", "off", "coefficient")
     check(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\nlength = -1.0\n", "shifting.length", ">= 0")
+
+
+def test_derived_lengths_follow_the_spacing_and_replace_revalidates(tmp_path):
+    case = load_case(write(tmp_path, BASE))
+    fine = case.replace(spacing=case.spacing / 2)
+    assert fine.support_radius == pytest.approx(case.support_radius / 2)
+    assert fine.skin == pytest.approx(case.skin / 2)
+    assert fine.to_dict()["support_radius"] == fine.support_radius
+    with pytest.raises(CaseError, match="particles.spacing.*does not tile"):
+        case.replace(spacing=0.03)
+    with pytest.raises(CaseError, match="time.t_end"):
+        case.replace(t_end=-1.0)

@@ -67,8 +67,7 @@ class Case:
     c: float
     kernel: str
     support: float            # multiple of spacing
-    support_radius: float     # length units: support * spacing
-    skin: float               # Verlet skin, length units (skin * spacing)
+    skin_dx: float            # Verlet skin, multiple of spacing
     closure: str
     c1_density: Optional[str]      # C1 only: partition (default), kernel, offset
     targets: str
@@ -113,22 +112,65 @@ class Case:
     fidelity: Optional[str] = None          # the --fidelity preset, if any
     preset: Tuple[str, ...] = ()            # "section.key = value" the preset set (the case did not)
 
+    # -- derived from the input (never stored, so that replace() cannot leave them stale) --
     @property
     def mass(self):
         """Particle mass rho0 dx^d (kg, per unit depth in 2D)."""
         return self.rho0 * self.spacing ** self.dimension
 
+    @property
+    def support_radius(self):
+        """H = support dx (m)."""
+        return self.support * self.spacing
+
+    @property
+    def skin(self):
+        """The Verlet skin (m)."""
+        return self.skin_dx * self.spacing
+
     def to_dict(self):
-        """JSON-ready resolved case (for run.json)."""
+        """JSON-ready resolved case (for run.json), derived lengths included."""
         d = asdict(self)
+        d["support_radius"], d["skin"] = self.support_radius, self.skin
         d["fluid"] = [asdict(b) for b in self.fluid]
         d["walls"] = [{k: v for k, v in asdict(b).items() if k != "points"} | (
             {"particles": len(b.points)} if b.points is not None else {}) for b in self.walls]
         return d
 
     def replace(self, **changes):
+        """A copy with `changes` (field names), checked again as the loader checks a file."""
         import dataclasses
-        return dataclasses.replace(self, **changes)
+        new = dataclasses.replace(self, **changes)
+        new.check()
+        return new
+
+    def check(self):
+        """CaseError (naming the case's file and key) if the resolved values contradict each
+        other: what load_case checks across keys, for a case changed after loading."""
+        for key, value in (("particles.spacing", self.spacing), ("physics.c", self.c), ("time.t_end", self.t_end)):
+            if not value > 0:
+                raise CaseError(self.file, key, f"= {value:g} is out of range; allowed: a number > 0")
+        if self.support <= 1:
+            raise CaseError(self.file, "kernel.support", f"= {self.support:g} dx is out of range; allowed: > 1 dx")
+        _check_periodic(self.file, self.lower, self.upper, self.periodic, self.spacing, self.support_radius)
+        if self.dt is not None and self.t_end < self.dt:
+            raise CaseError(self.file, "time.t_end", f"= {self.t_end:g} is shorter than one time step dt = {self.dt:g}")
+
+
+def _check_periodic(file, lower, upper, periodic, dx, h):
+    """CaseError unless the spacing dx tiles every periodic axis and the support radius h (m)
+    is at most half of it."""
+    for a, per in enumerate(periodic):
+        if per:
+            L = upper[a] - lower[a]
+            n = L / dx
+            if abs(n - round(n)) > 1e-6 * max(1.0, n):
+                raise CaseError(file, "particles.spacing",
+                                f"= {dx:g} does not tile periodic axis {a} of length {L:g}: "
+                                "the length must be a multiple of the spacing")
+            if L < 2 * h:
+                raise CaseError(file, "kernel.support",
+                                f"support radius {h:g} m is more than half the periodic length {L:g} m of axis {a}")
 
 
 def list_cases():
@@ -356,17 +398,7 @@ def load_case(path, fidelity=None):
         if not upper[a] > lower[a]:
             raise CaseError(file, "domain.upper", f"component {a} ({upper[a]:g}) must be > domain.lower ({lower[a]:g})")
     h = ker["support"] * dx
-    for a in range(dim):
-        if periodic[a]:
-            L = upper[a] - lower[a]
-            n = L / dx
-            if abs(n - round(n)) > 1e-6 * max(1.0, n):
-                raise CaseError(file, "particles.spacing",
-                                f"= {dx:g} does not tile periodic axis {a} of length {L:g}: "
-                                "the length must be a multiple of the spacing")
-            if L < 2 * h:
-                raise CaseError(file, "kernel.support",
-                                f"support radius {h:g} m is more than half the periodic length {L:g} m of axis {a}")
+    _check_periodic(file, lower, upper, periodic, dx, h)
     labelled = [(f"fluid#{i + 1}", b) for i, b in enumerate(blocks)] + \
         [(f"wall#{i + 1}", b) for i, b in enumerate(walls)]
     for i, (lab, b) in enumerate(labelled):
@@ -475,8 +507,7 @@ def load_case(path, fidelity=None):
                               velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim)
                     for b in walls) + tuple(mesh_walls),
         rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
-        kernel=ker["name"], support=ker["support"], support_radius=h,
-        skin=ker["skin"] * dx,
+        kernel=ker["name"], support=ker["support"], skin_dx=ker["skin"],
         closure=sect["model"]["closure"], c1_density=(sect["model"]["c1_density"] or "partition") if sect["model"]["closure"] == "C1" else None,
         targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],
         jacobian=sect["closure"]["jacobian"], pc_matrix=sect["closure"]["pc_matrix"],
