@@ -8,7 +8,7 @@ import tomllib
 import pytest
 
 from parsph.case import find_case
-from parsph.study import run_point
+from parsph.studies.study import run_point
 
 
 def shipped(n, **knobs):

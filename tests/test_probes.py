@@ -127,7 +127,7 @@ def test_filtered_targets_quiet_the_dam_break_pressure_without_moving_the_front(
     """The coarse dam break (10 x 20) to T = 2 with filter = 0 and 4 (the shipped value), on 2
     ranks: the particle-scale pressure noise falls by more than half, the surge front moves
     by less than 0.1 a, no wall pulls."""
-    from parsph.dambreak import compare, pressure_history
+    from parsph.studies.dambreak import compare, pressure_history
     text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
     text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
     text = text.replace("t_end = 0.48 ", "t_end = 0.32 ").replace("every = 50", "every = 20")

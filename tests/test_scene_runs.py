@@ -89,7 +89,7 @@ def test_scene_bookkeeping_and_ranks(tmp_path, name):
 def test_elliptic_drop_semi_axes(tmp_path):
     """20 particles across, to t = 0.002 s (a from 1 to 0.82): both semi-axes within 1 % of
     the exact ODE solution (measured 0.5 % at 40 across)."""
-    from parsph.drop import compare
+    from parsph.studies.drop import compare
     path = coarse_case(tmp_path, "elliptic_drop")
     out = tmp_path / "drop"
     r = parsph(0, [str(path), "--t-end", "0.002", "--out", str(out), "--output-every", "20"], timeout=300)

@@ -125,7 +125,7 @@ def test_dam_break_front_within_band_of_experiments(tmp_path):
     0.16), counts unchanged, nobody through any wall (without the wall repulsion the top
     corner particle crept 0.27 dx into the left wall here, 0.45 dx at 20 x 40), no wall
     pressure below 0 (dry walls)."""
-    from parsph.dambreak import compare
+    from parsph.studies.dambreak import compare
     text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
     text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
     text = text.replace("t_end = 0.48 ", "t_end = 0.24 ").replace("every = 50", "every = 20")

@@ -12,7 +12,7 @@ from conftest import ROOT, mpi_env
 def test_study_records_runs_and_failures(tmp_path):
     out = tmp_path / "study.csv"
     png = tmp_path / "pareto.png"
-    r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--sweep", "resolution=12,16",
+    r = subprocess.run([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--sweep", "resolution=12,16",
                         "--sweep", "cfl=0.5,3.0", "--steps", "5", "--csv", str(out), "--pareto", str(png)],
                        capture_output=True, text=True, timeout=300, cwd=ROOT, env=mpi_env())
     assert r.returncode == 0, r.stdout + r.stderr
@@ -30,14 +30,14 @@ def test_study_records_runs_and_failures(tmp_path):
 
 
 def test_unknown_knob_is_refused(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--sweep", "speed=1,2", "--steps", "1"],
+    r = subprocess.run([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--sweep", "speed=1,2", "--steps", "1"],
                        capture_output=True, text=True, timeout=120, cwd=ROOT, env=mpi_env())
     assert r.returncode != 0 and "unknown knob 'speed'" in r.stderr
 
 
 def test_pareto_front():
     """Non-dominated runs: smaller is better on both axes; runs without a number are left out."""
-    from parsph.study import pareto
+    from parsph.studies.study import pareto
     rows = [{"t": 1.0, "e": 2.0}, {"t": 2.0, "e": 1.0}, {"t": 3.0, "e": 3.0}, {"t": 1.5, "e": float("nan")},
             {"t": 2.0, "e": 2.5}, {"status": 2, "failure": "parsph: error: ..."}]
     assert pareto(rows, "t", "e") == [0, 1]
@@ -48,7 +48,7 @@ def test_one_at_a_time_map_and_replot(tmp_path):
     gets an outcome (stable, or the stop criterion), --map draws them and --replot redraws
     from the CSV without running."""
     out, png, png2 = tmp_path / "s.csv", tmp_path / "map.png", tmp_path / "map2.png"
-    r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--set", "resolution=12",
+    r = subprocess.run([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--set", "resolution=12",
                         "--one-at-a-time", "--sweep", "dt=0.001,0.05", "--sweep", "c=10", "--steps", "5",
                         "--csv", str(out), "--map", "resolution,dt", str(png)],
                        capture_output=True, text=True, timeout=300, cwd=ROOT, env=mpi_env())
@@ -58,7 +58,7 @@ def test_one_at_a_time_map_and_replot(tmp_path):
                                                                        ("12", "", "10")]
     assert [row["outcome"] for row in rows] == ["stable", "stop: energy growth", "stable"]
     assert png.stat().st_size > 10_000
-    r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--replot", str(out),
+    r = subprocess.run([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--replot", str(out),
                         "--map", "resolution,resolution", str(png2)],
                        capture_output=True, text=True, timeout=120, cwd=ROOT, env=mpi_env())
     assert r.returncode == 0, r.stdout + r.stderr
@@ -66,7 +66,7 @@ def test_one_at_a_time_map_and_replot(tmp_path):
 
 
 def test_outcome_labels():
-    from parsph.study import outcome
+    from parsph.studies.study import outcome
     assert outcome({"status": 0}) == "stable"
     assert outcome({"status": 4, "failure": "parsph: error: at step 0: 1 particle(s) have no neighbour"}) == \
         "stop: isolated particle"
@@ -81,7 +81,7 @@ def test_study_under_mpirun(tmp_path):
     res = {}
     for ranks in (1, 2):
         out = tmp_path / f"r{ranks}.csv"
-        r = subprocess.run([sys.executable, "-m", "parsph.study", "taylor_green", "--sweep", "resolution=16",
+        r = subprocess.run([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--sweep", "resolution=16",
                             "--steps", "10", "--ranks", str(ranks), "--csv", str(out)],
                            capture_output=True, text=True, timeout=300, cwd=ROOT, env=mpi_env())
         assert r.returncode == 0, r.stdout + r.stderr
@@ -94,7 +94,7 @@ def test_study_under_mpirun(tmp_path):
 def test_c1_density_is_set_only_on_the_c1_runs_of_a_grid():
     """--sweep closure=C0,C1 --set c1_density=partition: the C0 case files carry no C1 key
     (the loader refuses it there)."""
-    from parsph.study import apply_knobs
+    from parsph.studies.study import apply_knobs
     doc = {"model": {}}
     c0, _ = apply_knobs(doc, {"closure": "C0", "c1_density": "partition"})
     c1, _ = apply_knobs(doc, {"closure": "C1", "c1_density": "partition"})
@@ -104,7 +104,7 @@ def test_c1_density_is_set_only_on_the_c1_runs_of_a_grid():
 def test_pareto_figure_of_failed_runs_only(tmp_path):
     """Every run failed: the figure says so (no log-scale traceback), and a run with a zero
     error is drawn on linear axes."""
-    from parsph.study import pareto_figure
+    from parsph.studies.study import pareto_figure
     png = tmp_path / "failed.png"
     pareto_figure([{"status": 2, "failure": "parsph: error: time.cfl = 3 out of range", "cfl": 3.0},
                    {"status": 4, "failure": "parsph: error: energy grew", "cfl": 2.5}], str(png), "all failed")

@@ -8,7 +8,7 @@ from conftest import mpirun
 
 
 def validate(tmp_path, *args, timeout=600):
-    r = mpirun(2, ["-m", "parsph.validate", "--out", str(tmp_path)] + list(args), timeout=timeout)
+    r = mpirun(2, ["-m", "parsph.studies.validate", "--out", str(tmp_path)] + list(args), timeout=timeout)
     assert r.returncode == 0, r.stdout + r.stderr
     print(r.stdout)
     with open(tmp_path / "validation.csv") as f:

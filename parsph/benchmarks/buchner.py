@@ -12,7 +12,7 @@ stays below 0.17), its difference from the experiment's, and the RMS difference 
 experiment over T = 2-7 (the run's P1 series interpolated at the experiment's points); for
 parsph also the time its surge reaches the far wall (a fluid particle within dx of it), the
 largest wall-particle pressure before that, and the largest particle-scale pressure noise
-(parsph.dambreak.pressure_history, every 100th step). T =
+(parsph.studies.dambreak.pressure_history, every 100th step). T =
 t sqrt(g / H): the axis PySPH's example plots the data on and Marrone et al. (2011) use (the
 header of ../reference-data/buchner_2002_p1.csv says sqrt(2 g / H), which would put the
 impact before Ritter's front, 2 sqrt(g H), could reach the wall: 3.366 H / 2 sqrt(gH) = 1.68
@@ -46,7 +46,7 @@ IMPACT_LEVEL = 0.25            # p / (rho g H) that marks the impact
 
 def experiment():
     """(T, p / (rho g H)) of Buchner's P1, sorted by T."""
-    from parsph.dambreak import DATA
+    from parsph.studies.dambreak import DATA
     data = np.loadtxt(os.path.join(DATA, "buchner_2002_p1.csv"), delimiter=",", comments=("#", "T"))
     order = np.argsort(data[:, 0], kind="stable")
     return data[order, 0], data[order, 1]
@@ -77,7 +77,7 @@ def run_parsph(dx, ranks=1):
     """cases/dam_break_buchner.toml at spacing dx: (row, T, p / (rho g H))."""
     import tomllib
     from parsph.case import find_case
-    from parsph.study import apply_knobs, toml_dump
+    from parsph.studies.study import apply_knobs, toml_dump
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
     # walls (and the domain's margin) a support radius thick at every spacing: 3 layers
     t = doc["kernel"]["support"] * dx if "kernel" in doc else 3.0 * dx
@@ -98,7 +98,7 @@ def run_parsph(dx, ranks=1):
         row = {"code": "parsph", "scheme": "C0", "dx": dx}
         if proc.returncode != 0:
             return row | {"error": run_failure(proc), "wall_s": wall}, None, None
-        from parsph.dambreak import pressure_history
+        from parsph.studies.dambreak import pressure_history
         from parsph.io.probes import read_probes
         d = read_probes(os.path.join(tmp, "out", "probes.csv"))
         m = re.search(r"done: (\d+) steps .*?, (\d+) particles on \d+ rank\(s\), ([0-9.]+)s wall", proc.stdout)

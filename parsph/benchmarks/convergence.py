@@ -1,5 +1,5 @@
 """Does the error fall when a user pays for resolution? The candidate formulations of issue 17
-side by side on one case over a list of resolutions, each run through parsph.study (same
+side by side on one case over a list of resolutions, each run through parsph.studies.study (same
 machine, one after another, one rank): PySPH's L1 of the speed, the velocity and pressure
 L2, the kinetic energy against the exact one (two-sided: > 1 keeps too much, < 1 loses),
 the energy drift, the linear-momentum error, wall time.
@@ -96,7 +96,7 @@ COLUMNS = ("speed_L1", "velocity_L2", "pressure_L2", "ke_ratio", "energy_drift",
 
 def run(case, resolutions, candidates, t_end, only_at):
     from parsph.case import find_case
-    from parsph.study import outcome, run_point
+    from parsph.studies.study import outcome, run_point
     path = find_case(case)
     base = tomllib.loads(pathlib.Path(path).read_text())
     name = pathlib.Path(path).stem

@@ -8,7 +8,7 @@ example at the same spacing relative to the column, in one invocation, one run a
 
 n is the number of particles across the column (a / dx; the shipped case is n = 20 with
 a = 0.5 m; PySPH's example has a = 1 m, so its dx is 1 / n). Per run, to T = t sqrt(2g/a) = 3:
-the front Z = z / a (largest fluid x plus half a spacing, as parsph.dambreak) and the residual
+the front Z = z / a (largest fluid x plus half a spacing, as parsph.studies.dambreak) and the residual
 column height H = eta / (2a) at the left wall (largest fluid y within 1.5 dx of the wall's face,
 plus half a spacing), both measured from the column's edges at t = 0 (the wall's face and the
 floor: PySPH's example starts its column a spacing away from both, and its own `x_max` would
@@ -64,7 +64,7 @@ print(json.dumps(out))
 def martin_moyce_height():
     """(tau, H) of Martin & Moyce's residual column height, tau = t sqrt(g/a), H = eta / (2a)."""
     import csv
-    from parsph.dambreak import DATA
+    from parsph.studies.dambreak import DATA
     rows = [r for r in csv.reader(open(os.path.join(DATA, "martin_moyce_1952.csv"))) if r and r[0] == "height"]
     return np.array([float(r[1]) for r in rows]), np.array([float(r[2]) for r in rows])
 
@@ -87,7 +87,7 @@ def history(directory):
 
 def scores(T, Z, tau, Hc):
     """RMS differences of a run's front (T, Z) and height (tau, Hc) from the data."""
-    from parsph.dambreak import reference
+    from parsph.studies.dambreak import reference
     res = {}
     for key, (Td, Zd) in zip(("front_rms_MM", "front_rms_KO"), reference().values()):
         sel = (Td >= T[0]) & (Td <= T[-1])
@@ -102,7 +102,7 @@ def run_parsph(n, ranks=1, case="dam_break_2d"):
     """cases/dam_break_2d.toml (or dam_break_3d.toml) at a / n: (row, T, Z, tau, H)."""
     import tomllib
     from parsph.case import find_case
-    from parsph.study import apply_knobs, toml_dump
+    from parsph.studies.study import apply_knobs, toml_dump
     dx = A / n
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(case)).read_text()), {"spacing": dx})
     t = 3.0 * dx                     # three wall layers, and the domain's margin as thick
@@ -212,7 +212,7 @@ def figure(series, png):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from parsph.dambreak import reference
+    from parsph.studies.dambreak import reference
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     for (name, (Td, Zd)), mk in zip(reference().items(), "os"):
         a1.plot(Td, Zd, "k" + mk, ms=4, mfc="none", label=name)

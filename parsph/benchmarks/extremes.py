@@ -5,7 +5,7 @@ user would, its outcome (stable, or the stop and its diagnosis) and what it meas
            [--replot CSV]
 
 Every row is one run of `python -m parsph` on a copy of a shipped case with the row's knobs
-(parsph.study's), one after another. Recorded per run: the exit status and the first line of
+(parsph.studies.study's), one after another. Recorded per run: the exit status and the first line of
 the diagnosis (stops), the steps run, the largest |E - E0| / E_k(0) and the signed
 (E_end - E0) / E_k(0) (two-sided: a loss shows as surely as a gain), the velocity L2 error
 against the exact field at the last output step (Taylor-Green), the Newton iterations per
@@ -129,7 +129,7 @@ OUTCOMES = {0: "stable", 2: "refused at input", 4: "stop"}
 def _case_text(base, knobs, edits):
     """(case TOML text, extra CLI arguments, lone-particle velocity or None)."""
     from parsph.case import find_case
-    from parsph.study import apply_knobs, toml_dump
+    from parsph.studies.study import apply_knobs, toml_dump
     if isinstance(base, tuple):
         _, dim, surface = base
         v = [0.5, -0.25, 0.125][:dim]
@@ -191,7 +191,7 @@ def measure(name, base, knobs, run, test, edits):
                 finite = all(np.isfinite(h[k][...]).all() for k in ("position", "velocity", "pressure"))
             row["finite_output"] = finite
             if base == TG:                     # 2D: an exact solution (the 3D vortex has none)
-                from parsph.validate import exact
+                from parsph.studies.validate import exact
                 case = load_case(path)
                 dim = case.dimension
                 ve, _ = exact(case, x[:, :dim], t)

@@ -1,6 +1,6 @@
 """Where Taylor-Green's pressure error lives: at the flow's scale or at the particles'. Runs the
 viscous Taylor-Green vortex (cases/taylor_green_re100.toml with each variant's knobs, through
-parsph.study) with every step written, and splits the pressure error e = (p - <p>) - (p_exact
+parsph.studies.study) with every step written, and splits the pressure error e = (p - <p>) - (p_exact
 - <p_exact>) of each output step into
 
   - its relative L2 (the table's "pressure L2"),
@@ -69,7 +69,7 @@ def run(n, t_end, variants, snapshots=None):
     from parsph.benchmarks.convergence import knobs_of
     from parsph.case import find_case, load_case
     from parsph.core.kernels import get_kernel
-    from parsph.study import apply_knobs, toml_dump
+    from parsph.studies.study import apply_knobs, toml_dump
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
     rows = []
     for name in variants:

@@ -13,10 +13,10 @@ are `pysph run taylor_green --nx NX --scheme S --tf 2` (its default time step: E
 (the time stepping, without the first-use compilation of its kernels) and its error the L1
 its post-processing writes to results.npz: mean | |v| - |v_exact| | / mean |v_exact|, and
 its pressure error p_l1 = mean |p - p_exact| / max |p_exact| (EDAC's p less its average).
-parsph's runs are cases/taylor_green_re100.toml at spacing 1/NX through parsph.study with
+parsph's runs are cases/taylor_green_re100.toml at spacing 1/NX through parsph.studies.study with
 the knobs of parsph.benchmarks.convergence's CANDIDATES (`--variants`); its time is the time
 loop's ("done: ... s wall", without the ~2 s start-up), its error the same formula
-(parsph.study.errors_of, speed_L1 and pressure_L1, p less its mean). The last output step of
+(parsph.studies.study.errors_of, speed_L1 and pressure_L1, p less its mean). The last output step of
 each is what is compared.
 """
 import argparse
@@ -67,7 +67,7 @@ def run_parsph(nx, variant, t_end=2.0):
     import tomllib
     from parsph.benchmarks.convergence import knobs_of
     from parsph.case import find_case
-    from parsph.study import run_point
+    from parsph.studies.study import run_point
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
     r = run_point(base, "taylor_green_re100", knobs_of(variant, nx), 1, t_end, None)
     row = {"code": "parsph", "scheme": variant, "resolution": nx}

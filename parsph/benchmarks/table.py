@@ -7,7 +7,7 @@ regenerated from its measurement instead of typed.
 --columns: comma-separated (with --pivot: semicolon-separated) `Header=column[:format]` (format a Python format spec; default:
 integers as they are, other numbers to 4 significant digits). Special columns: `@knob` and
 `@value` (the first of --knobs that the row sets, and its value; "baseline" where it sets
-none: a `parsph.study --one-at-a-time` CSV), `@ratio:column` (the row's value over the mean
+none: a `parsph.studies.study --one-at-a-time` CSV), `@ratio:column` (the row's value over the mean
 of that column), `@base:column` (over its mean on the baseline rows), `@first:column` (over
 the first row's), `@per:A/B*F` (column A
 over column B times the number F, as an integer), `@efficiency:RATE/RANKS@GROUP` ((RATE /

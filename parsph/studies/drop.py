@@ -1,8 +1,8 @@
 """Elliptic-drop validation (Monaghan 1994): semi-axes against the exact ODE.
 
-    python -m parsph.drop OUTPUT_DIR [--png axes.png]
-    python -m parsph.drop --spacings 0.05 0.025 [--csv FILE] [--markdown FILE]   (runs the case)
-    python -m parsph.drop --replot CSV [--markdown FILE]
+    python -m parsph.studies.drop OUTPUT_DIR [--png axes.png]
+    python -m parsph.studies.drop --spacings 0.05 0.025 [--csv FILE] [--markdown FILE]   (runs the case)
+    python -m parsph.studies.drop --replot CSV [--markdown FILE]
 
 The drop stays an ellipse with semi-axes a (x) and b = 1/a (y) (unit initial radius):
 dA/dt = A^2 (a^4 - 1)/(a^4 + 1), da/dt = -a A, A(0) = A0 = 100 1/s, a(0) = 1
@@ -88,7 +88,7 @@ def study(spacings):
     import tempfile
     import tomllib
     from parsph.case import find_case
-    from parsph.study import apply_knobs, toml_dump
+    from parsph.studies.study import apply_knobs, toml_dump
     rows = []
     for dx in spacings:
         doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case("elliptic_drop")).read_text()), {"spacing": dx})
@@ -139,7 +139,7 @@ def main(argv=None):
     if args.spacings or args.replot:
         from parsph.benchmarks.performance import publish, read_csv
         rows = read_csv(args.replot) if args.replot else study(args.spacings)
-        publish(study_table(rows), rows, args.csv, args.markdown, "DROP", "parsph.drop", argv)
+        publish(study_table(rows), rows, args.csv, args.markdown, "DROP", "parsph.studies.drop", argv)
         return 0
     if args.directory is None:
         ap.error("give the output directory of a run, or --spacings, or --replot")

@@ -1,12 +1,12 @@
 """Dam-break validation against published experiments: the surge front.
 
-    python -m parsph.dambreak OUTPUT_DIR [--a 0.5] [--png front.png] [--snapshots snap.png] [--markdown FILE]
-    python -m parsph.dambreak --study-csv CSV [--markdown FILE]
+    python -m parsph.studies.dambreak OUTPUT_DIR [--a 0.5] [--png front.png] [--snapshots snap.png] [--markdown FILE]
+    python -m parsph.studies.dambreak --study-csv CSV [--markdown FILE]
 
 Reads the HDF5 steps a run of `dam_break_2d` wrote, takes the front as the largest x of
 a fluid particle plus half a spacing (the particle's own extent), and compares
 Z = z_front / a against T = t sqrt(2 g / a) with Martin & Moyce (1952) and Koshizuka &
-Oka (1996) (../shared/reference-data, copied to parsph/data). Prints the table and the
+Oka (1996) (../shared/reference-data, copied to parsph/studies/data). Prints the table and the
 RMS difference over the data's T range.
 """
 import argparse
@@ -122,7 +122,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("directory", nargs="?", default=None)
     ap.add_argument("--study-csv", default=None, metavar="CSV",
-                    help="instead of a run: the spacing table of a `parsph.study dam_break_2d --sweep spacing=...` "
+                    help="instead of a run: the spacing table of a `parsph.studies.study dam_break_2d --sweep spacing=...` "
                          "CSV (DAMBREAK_SPACING markers with --markdown)")
     ap.add_argument("--a", type=float, default=0.5, help="initial column width (m)")
     ap.add_argument("--png", default=None, help="figure of the front against the data")
@@ -142,7 +142,7 @@ def main(argv=None):
         print(text)
         if args.markdown:
             write_generated(args.markdown, "DAMBREAK_FILTER" if knobs else "DAMBREAK_SPACING", text,
-                            "python -m parsph.dambreak " + " ".join(argv or sys.argv[1:]))
+                            "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
         return 0
     if args.directory is None:
         ap.error("give the output directory of a run (or --study-csv)")
@@ -171,7 +171,7 @@ def main(argv=None):
     if args.markdown:
         import sys
         from parsph.benchmarks.performance import write_generated
-        write_generated(args.markdown, "DAMBREAK", text, "python -m parsph.dambreak " + " ".join(argv or sys.argv[1:]))
+        write_generated(args.markdown, "DAMBREAK", text, "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
     if args.png:
         import matplotlib
         matplotlib.use("Agg")

@@ -2,7 +2,7 @@
 errors against the exact solution, wall time, particle-steps per second, Newton / KSP
 iterations and peak memory, to CSV; failures are rows too, with their diagnosis.
 
-    python -m parsph.study CASE --sweep resolution=16,32 --sweep cfl=0.25,0.5 \\
+    python -m parsph.studies.study CASE --sweep resolution=16,32 --sweep cfl=0.25,0.5 \\
         [--sweep snes_atol=1e-8,1e-10] [--t-end T] [--ranks N] [--csv FILE] [--pareto PNG]
         [--map X,Y PNG]            (stability map of two swept knobs)
 
@@ -30,9 +30,9 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   backend, fidelity             --backend numba|numpy, --fidelity fast|balanced|accurate
 Every run is `python -m parsph` (under mpirun with --ranks > 1) on a generated case file;
 the errors are computed from its output: for taylor_green* and gresho the volume-weighted
-relative L2 errors of velocity and pressure at the last step (as parsph.validate) and
+relative L2 errors of velocity and pressure at the last step (as parsph.studies.validate) and
 PySPH's L1 of the speed; for dam_break* (2D) the RMS of the surge front Z(T) against
-Martin & Moyce and against Koshizuka & Oka (parsph.dambreak, every 10th step written);
+Martin & Moyce and against Koshizuka & Oka (parsph.studies.dambreak, every 10th step written);
 for every case the energy drift max |E - E0| / E_k(0) (/ max E_k for a flow from rest).
 """
 import argparse
@@ -128,7 +128,7 @@ def apply_knobs(doc, knobs):
         elif k in ("backend", "fidelity"):
             args += [f"--{k}", str(v)]
         else:
-            raise SystemExit(f"parsph.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
+            raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
                              f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, fidelity")
     if doc.get("model", {}).get("closure", "C0") != "C1":
         # a grid over closure = C0, C1 with c1_density fixed: the C0 runs have no C1 density
@@ -150,7 +150,7 @@ def errors_of(case_file, out):
     x, v = x[:, :case.dimension], v[:, :case.dimension]    # written with 3 components for ParaView
     res["t"] = t
     if case.name.startswith(("taylor_green", "gresho")) and case.dimension == 2:
-        from parsph.validate import exact
+        from parsph.studies.validate import exact
         ve, pe = exact(case, x, t)
         vol = m / case.rho0
         res["velocity_L2"] = float(np.sqrt((vol * ((v - ve) ** 2).sum(1)).sum() / (vol * (ve ** 2).sum(1)).sum()))
@@ -163,7 +163,7 @@ def errors_of(case_file, out):
         # the decay, two-sided: > 1 when the flow keeps too much energy, < 1 when it loses it
         res["ke_ratio"] = float((m * (v ** 2).sum(1)).sum() / (m * (ve ** 2).sum(1)).sum())
     if case.name.startswith("dam_break") and case.dimension == 2:
-        from parsph.dambreak import compare
+        from parsph.studies.dambreak import compare
         a = case.fluid[0].upper[0] - case.fluid[0].lower[0]        # the column's width
         cmp, _ = compare(str(out), a)
         for src, key in (("Martin & Moyce 1952", "front_rms_MM"), ("Koshizuka & Oka 1996", "front_rms_KO")):

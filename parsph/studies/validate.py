@@ -1,6 +1,6 @@
 """Validation against exact solutions: each case at several resolutions, errors and orders.
 
-    mpirun -n 2 python -m parsph.validate [--cases taylor_green gresho taylor_green_re100]
+    mpirun -n 2 python -m parsph.studies.validate [--cases taylor_green gresho taylor_green_re100]
         [--resolutions 16 32 64] [--t-end taylor_green=0.5 ...] [--out out/validation]
         [--docs docs/validation.md]
 
@@ -228,7 +228,7 @@ def main(argv=None):
         w.writeheader()
         w.writerows(rows)
     figures(rows, figdir, prefix)
-    command = "mpirun -n %d python -m parsph.validate " % comm.size + " ".join(argv if argv else sys.argv[1:])
+    command = "mpirun -n %d python -m parsph.studies.validate " % comm.size + " ".join(argv if argv else sys.argv[1:])
     md = markdown(rows, command.strip(), args.tag)
     BEGIN, END = markers(args.tag)
     if args.docs:

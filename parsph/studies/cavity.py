@@ -1,6 +1,6 @@
 """Lid-driven cavity validation against Ghia, Ghia & Shin (1982): centre-line velocities.
 
-    python -m parsph.cavity OUTPUT_DIR [--re 100] [--png centrelines.png] [--csv SUMMARY.csv]
+    python -m parsph.studies.cavity OUTPUT_DIR [--re 100] [--png centrelines.png] [--csv SUMMARY.csv]
 
 Reads the last HDF5 step of a `cavity` run, interpolates the velocity onto Ghia's points
 (u on the vertical centre line x = 0.5, v on the horizontal one y = 0.5) by a Shepard sum

@@ -1,0 +1,56 @@
+"""The layering rules of docs/architecture.md, checked on the source: the engine imports no
+study or benchmark, core/ neither communicates nor imports upwards, particle kinds are named,
+and the model is used through its protocol (parsph.models.base.Model), not probed."""
+import ast
+import pathlib
+import re
+
+from conftest import ROOT
+
+SRC = ROOT / "parsph"
+OUTSIDE_ENGINE = ("studies", "benchmarks")
+
+
+def modules():
+    for f in sorted(SRC.rglob("*.py")):
+        yield f.relative_to(SRC), f.read_text()
+
+
+def imported(text):
+    names = set()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+    return names
+
+
+def test_the_engine_imports_no_study_or_benchmark():
+    bad = [(str(rel), n) for rel, text in modules() if rel.parts[0] not in OUTSIDE_ENGINE
+           for n in imported(text) if n.startswith(("parsph.studies", "parsph.benchmarks"))]
+    assert not bad, bad
+
+
+def test_core_imports_only_core_and_does_not_communicate():
+    bad = []
+    for rel, text in modules():
+        if rel.parts[0] != "core":
+            continue
+        for n in imported(text):
+            if (n.startswith("parsph.") and not n.startswith("parsph.core")) or n.startswith("mpi4py"):
+                bad.append((str(rel), n))
+    assert not bad, bad
+
+
+def test_particle_kinds_are_named():
+    pattern = re.compile(r"kind\w*(\[[^\]]*\])*\s*[!=]=\s*\d")
+    bad = [(str(rel), i + 1, line.strip()) for rel, text in modules() for i, line in enumerate(text.splitlines())
+           if pattern.search(line) and rel.name != "kinds.py"]
+    assert not bad, bad
+
+
+def test_the_model_is_not_probed():
+    bad = [(str(rel), line.strip()) for rel, text in modules() for line in text.splitlines()
+           if re.search(r"getattr\(\s*(self\.|sim\.)?model\b", line)]
+    assert not bad, bad
