@@ -234,15 +234,16 @@ def _main(comm, ours, petsc_args):
     if case.closure in ("C0", "C1"):
         from parsph.models.c1 import c1_jacobian_mode
         from parsph.solvers.pressure import closure_choices
-        closure_choices(case.jacobian, case.pc_matrix)     # a bad solver option stops before any output
+        from parsph.solvers.options import check_options
+        from parsph.solvers.pressure import PREFIX, closure_options
+        # what the closure will read: its defaults, the case's, the command line winning
+        options = closure_options(case.closure_petsc)
+        closure_choices(case.jacobian, case.pc_matrix, options)   # a bad solver option stops before any output
         c1_jacobian_mode(case)                             # checked with C0 too: a typo is an error anywhere
-        from parsph.solvers.options import apply_options, check_options
-        from parsph.solvers.pressure import DEFAULTS, PREFIX
-        # what the closure will read (it applies the same), the command line winning
-        apply_options(PREFIX, dict(DEFAULTS, **case.closure_petsc))
         given = set(case.closure_petsc) | {a.lstrip("-")[len(PREFIX):] for a in petsc_args
                                             if a.lstrip("-").startswith(PREFIX)}
-        problem = check_options(PREFIX, given)
+        with options.inserted(include_own=True):          # only while they are checked
+            problem = check_options(PREFIX, given)
         if problem:
             from petsc4py import PETSc
             PETSc.Options().delValue("options_left")       # the one message is ours

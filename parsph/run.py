@@ -13,10 +13,14 @@ from parsph.scene import count_particles, generate_particles
 from parsph.simulation import CFLStep, FixedStep, Progress, Simulation, damping_limit
 
 
-def petsc_options():
-    """The PETSc options database as a dict (values as strings, None for flags)."""
+def petsc_options(model=None):
+    """The PETSc options of the run (values as strings, None for flags): the database (the
+    command line's) and what the model's solvers read under their prefixes."""
     from petsc4py import PETSc
-    return PETSc.Options().getAll()
+    out = PETSc.Options().getAll()
+    if model is not None:
+        out.update(model.solver_options())
+    return out
 
 
 def _on_blowup(case, comm, ckpt, sim, good):
@@ -146,7 +150,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     writer = ParticleWriter(out, case.name, comm, dist, n_global,
                             extra=("surface",) if case.free_surface else (), resume=kept)
     from parsph.io.space import on_rank0
-    on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(),
+    on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(model),
                                           extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
                                                  "petsc_command_line": list(petsc_args), "fidelity": case.fidelity,
                                                  "fidelity_set": list(case.preset)}),

@@ -147,3 +147,22 @@ def test_boomeramg_iterations_nearly_independent_of_size(tmp_path):
         print(f"  {N:<8d} {nw:^6d} {k:^4d} {k / nw:^10.1f} {t:8.2f}")
     per = [k / nw for _, nw, k, _ in rows]
     assert max(per) <= 1.6 * min(per) + 1, rows
+
+
+def test_solver_options_stay_out_of_the_global_database(tmp_path):
+    """The closure's defaults and the case's options reach its SNES (ksp_rtol read back from
+    the KSP) but not PETSc's options database, before or after a solve; two closures with
+    different case options do not see each other's."""
+    case = lattice_case(tmp_path, n=10, disorder=0.25)
+    s = Setup(case, COMM)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    before = PETSc.Options().getAll()
+    for rtol in (1e-5, 1e-7):
+        cl = PressureClosure(COMM, case.c, case.rho0, options={"ksp_rtol": rtol, "pc_setup_every": 3})
+        assert PETSc.Options().getAll() == before
+        cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
+        assert cl.snes.getKSP().getTolerances()[0] == pytest.approx(rtol)
+        assert cl.pc_setup_every == 3
+        assert PETSc.Options().getAll() == before
+        assert cl.options.full()["pressure_ksp_rtol"] == str(rtol)
+        cl.close()

@@ -98,16 +98,15 @@ def main(argv=None):
         print(f"{'variant':<42} {'Newton':>6} {'KSP':>5} {'solve [s]':>10} {'max dV/V':>10}")
     rows = []
     for name, opts in VARIANTS:
-        db = PETSc.Options()
-        for k in list(db.getAll()):
-            db.delValue(k)
+        # the variant's options go to its closure (parsph.solvers.options), not into the database
+        given = {}
         for i, o in enumerate(opts):
             if o.startswith("-"):
                 val = opts[i + 1] if i + 1 < len(opts) and not opts[i + 1].startswith("-") else None
-                db.setValue(o[1:], val)
+                given[o[1:][len("pressure_"):]] = val
         best = np.inf
         for _ in range(args.repeat):
-            cl = PressureClosure(comm, case.c, case.rho0)
+            cl = PressureClosure(comm, case.c, case.rho0, options=given)
             comm.Barrier()
             t0 = time.perf_counter()
             try:

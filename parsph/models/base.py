@@ -43,5 +43,9 @@ class Model:
     def rebuilt(self, particles, halo):
         """The ghosts were just rebuilt (a new halo)."""
 
+    def solver_options(self):
+        """{full PETSc option name: value} its solvers read (for run.json)."""
+        return {}
+
     def close(self):
         """Free solver objects (collective)."""

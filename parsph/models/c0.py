@@ -441,6 +441,10 @@ class C0Model(Model):
         """Free the closure's PETSc objects (collective)."""
         self.closure.close()
 
+    def solver_options(self):
+        """The closure's options (defaults, the case's, the command line's)."""
+        return self.closure.options.full()
+
     @property
     def solver_retries(self):
         """Closure solves redone with a fresh AMG set-up."""

@@ -1,9 +1,13 @@
-"""PETSc option dicts under a mandatory prefix (after DOLFINx/Firedrake).
+"""PETSc options per solver under a mandatory prefix (after DOLFINx/Firedrake).
 
-Defaults are written into the options database only where the user (command line or
-case file) has not set the option, so `-pressure_ksp_type gmres` always wins; then the
-solver calls setFromOptions().
+A solver holds its options in a SolverOptions: its defaults, then the case's, then the
+command line's (`-pressure_ksp_type gmres` always wins). They are put into PETSc's options
+database only while the solver reads them (setFromOptions inside `inserted()`) and taken out
+again, so nothing a solver sets stays in the global database behind the user's back and two
+solvers with the same prefix cannot see each other's settings.
 """
+import contextlib
+
 from petsc4py import PETSc
 
 
@@ -13,15 +17,65 @@ def _text(v):
     return str(v)
 
 
-def apply_options(prefix, options, override=False):
-    """Insert {name: value} as -<prefix><name> value; keep existing ones unless override."""
-    if not prefix or not prefix.endswith("_"):
-        raise ValueError(f"an options prefix must end in '_': {prefix!r}")
-    db = PETSc.Options()
-    for k, v in options.items():
-        name = prefix + k
-        if override or not db.hasName(name):
-            db.setValue(name, None if v is None else _text(v))
+class SolverOptions:
+    """The options of one solver: {name (without the prefix): value as text}.
+
+    prefix: e.g. "pressure_"; defaults: the solver's; given: the case's (they override the
+    defaults); the command line (the options database under the prefix when this is made)
+    overrides both. own: names parsph reads itself (never given to PETSc).
+    """
+
+    def __init__(self, prefix, defaults=None, given=None, own=()):
+        if not prefix or not prefix.endswith("_"):
+            raise ValueError(f"an options prefix must end in '_': {prefix!r}")
+        self.prefix, self.own = prefix, frozenset(own)
+        db = PETSc.Options()
+        # getAll does not mark options as used: an unknown one on the command line is still
+        # reported by -options_left
+        self.command_line = {k[len(prefix):]: v for k, v in db.getAll().items() if k.startswith(prefix)}
+        self.given = {k: (None if v is None else _text(v)) for k, v in (given or {}).items()}
+        self.values = {k: (None if v is None else _text(v)) for k, v in (defaults or {}).items()}
+        self.values.update(self.given)
+        self.values.update(self.command_line)
+
+    def __contains__(self, name):
+        return name in self.values
+
+    def user_set(self, name):
+        """True if the case or the command line set `name` (not only the defaults)."""
+        return name in self.given or name in self.command_line
+
+    def get(self, name, default, kind=str):
+        """The value of `name` as `kind` (str, int, float or bool), `default` if unset."""
+        if name in self.command_line:          # marks it used, for -options_left
+            PETSc.Options().getString(self.prefix + name, None)
+        if name not in self.values:
+            return default
+        v = self.values[name]
+        if kind is bool:
+            return v is None or str(v).lower() in ("1", "true", "yes", "on")
+        return kind(v) if v is not None else default
+
+    def full(self):
+        """{-less full name: value} of every option, parsph's own included (for run.json)."""
+        return {self.prefix + k: v for k, v in self.values.items()}
+
+    @contextlib.contextmanager
+    def inserted(self, include_own=False):
+        """The options in PETSc's database for the duration (what was there before, the
+        command line, is left as it was; what this adds is removed afterwards)."""
+        db = PETSc.Options()
+        added = []
+        try:
+            for k, v in self.values.items():
+                if (k in self.own and not include_own) or k in self.command_line:
+                    continue
+                db.setValue(self.prefix + k, v)
+                added.append(self.prefix + k)
+            yield self
+        finally:
+            for name in added:
+                db.delValue(name)
 
 
 def get_option(prefix, name, default, kind=str):

@@ -42,7 +42,7 @@ from parsph.core.neighbours import row_order
 from parsph.errors import BlowUp, InputError
 from parsph.profiling import phase
 from parsph.parallel import allsum
-from parsph.solvers.options import apply_options, get_option
+from parsph.solvers.options import SolverOptions
 
 PREFIX = "pressure_"
 
@@ -68,6 +68,16 @@ DEFAULTS = {
     "pc_hypre_boomeramg_agg_nl": 1,
 }
 
+# parsph's own settings under the prefix (read by the closure, never given to PETSc)
+OWN = ("jacobian", "pc_matrix", "pc_setup_every", "volume_tol", "pc_shift", "c1_jacobian")
+
+
+def closure_options(given=None):
+    """The closure's SolverOptions: DEFAULTS, then `given` (the case's [closure] petsc), then
+    the command line."""
+    return SolverOptions(PREFIX, DEFAULTS, given, own=OWN)
+
+
 _REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
 
 
@@ -88,19 +98,20 @@ def _close_all():
         closure.close()
 
 
-def closure_choices(jacobian="matrix_free", pc_matrix="auto"):
-    """(jacobian, pc_matrix, pc_setup_every) after the options database
-    (-pressure_jacobian, -pressure_pc_matrix, -pressure_pc_setup_every) overrides the
-    case's; InputError for a value not allowed."""
-    jac = get_option(PREFIX, "jacobian", jacobian)
+def closure_choices(jacobian="matrix_free", pc_matrix="auto", options=None):
+    """(jacobian, pc_matrix, pc_setup_every) after the closure's options (-pressure_jacobian,
+    -pressure_pc_matrix, -pressure_pc_setup_every: the case's [closure] petsc, the command
+    line winning) override the case's keys; InputError for a value not allowed."""
+    options = options if options is not None else closure_options()
+    jac = options.get("jacobian", jacobian)
     if jac not in ("assembled", "matrix_free"):
         raise InputError(f"-pressure_jacobian {jac}: allowed: assembled, matrix_free")
-    pcm = get_option(PREFIX, "pc_matrix", pc_matrix)
+    pcm = options.get("pc_matrix", pc_matrix)
     if pcm == "auto":
         pcm = "full" if jac == "assembled" else "pairs"
     if pcm not in ("full", "pairs"):
         raise InputError(f"-pressure_pc_matrix {pcm}: allowed: full, pairs")
-    every = get_option(PREFIX, "pc_setup_every", "10")
+    every = options.get("pc_setup_every", "10")
     if not str(every).isdigit() or int(every) < 1:
         raise InputError(f"-pressure_pc_setup_every {every}: allowed: an integer >= 1 (solves between AMG set-ups)")
     return jac, pcm, int(every)
@@ -151,8 +162,8 @@ class PressureClosure:
         # shapes: None for the C0 shape functions, or an object giving other ones (the C1
         # closure, parsph.models.c1): fields(closure), shape_at(closure), shape_of(closure)
         self.shapes = shapes
-        apply_options(PREFIX, dict(DEFAULTS, **(options or {})))
-        self.jacobian, self.pc_matrix, self.pc_setup_every = closure_choices(jacobian, pc_matrix)
+        self.options = closure_options(options)
+        self.jacobian, self.pc_matrix, self.pc_setup_every = closure_choices(jacobian, pc_matrix, self.options)
         self.last = {}
         self.snes = None
         self._built_at = None     # the unknowns the matrices were built at (warm start)
@@ -223,7 +234,7 @@ class PressureClosure:
         self.p_full = np.zeros(pairs.n_total)
         self.logZ_full = np.zeros(pairs.n_total)
         self.sizes = ((n, N), (n, N))
-        self.pc_shift = get_option(PREFIX, "pc_shift", 1e-8, float)
+        self.pc_shift = self.options.get("pc_shift", 1e-8, float)
         # m/rho^2 weights with ghost rows, for the pairs preconditioner (fixed within a step)
         self.s_full = np.zeros(pairs.n_total)
         self.s_full[:n] = self.sqrt_s ** 2
@@ -513,16 +524,18 @@ class PressureClosure:
         # linear solves need not go below a hundredth of it (asking for more, near a warm
         # start, drives CG into round-off, where it reports an indefinite operator)
         snes.getKSP().setType("gmres" if self.s is not None else "cg")   # blended rows: not symmetric
-        snes.setFromOptions()
-        # -pressure_volume_tol: the RMS of (V - V0)/Vbar Newton stops at (parsph's option;
-        # an explicit -pressure_snes_atol wins)
-        atol = get_option(PREFIX, "snes_atol", get_option(PREFIX, "volume_tol", 1e-10, float) * np.sqrt(self.N), float)
-        snes.setTolerances(atol=atol)
-        ksp = snes.getKSP()
-        if not PETSc.Options().hasName(PREFIX + "ksp_atol"):
-            ksp.setTolerances(atol=1e-2 * atol)
-        snes.setConvergenceHistory(reset=True)
-        snes.solve(None, x)
+        # the solver's options are in the database while it reads them (set-up, and the
+        # -*_view / monitor options a solve reads), and taken out again after
+        with self.options.inserted() as opt:
+            snes.setFromOptions()
+            # -pressure_volume_tol: the RMS of (V - V0)/Vbar Newton stops at (parsph's option;
+            # an explicit -pressure_snes_atol wins)
+            atol = opt.get("snes_atol", opt.get("volume_tol", 1e-10, float) * np.sqrt(self.N), float)
+            snes.setTolerances(atol=atol)
+            if "ksp_atol" not in opt:
+                snes.getKSP().setTolerances(atol=1e-2 * atol)
+            snes.setConvergenceHistory(reset=True)
+            snes.solve(None, x)
         history = [float(v) for v in snes.getConvergenceHistory()[0]]
         reason = snes.getConvergedReason()
         fnorm = snes.getFunctionNorm()
