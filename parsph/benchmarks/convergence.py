@@ -22,7 +22,7 @@ import numpy as np
 # Every candidate sets its knobs explicitly (so that it does not change with the case file):
 # the regularisation, support, c, disorder and time step; the rest (eta, the laminar term's form,
 # kernel) is the schema default unless set, and damping and filter are pinned (PINNED).
-# `damped_filter_cfl15` is cases/taylor_green_re100.toml as shipped, run with --fidelity fast;
+# `damped_filter_cfl15_length` is cases/taylor_green_re100.toml as shipped, run with --fidelity fast;
 # `fast` is the case as it was shipped before the closure damping.
 _C10 = {"c": 10.0, "shifting": 2.0, "cfl": 1.0}
 CANDIDATES = {
@@ -42,12 +42,13 @@ CANDIDATES = {
     "damped_filter": ("damped, with filtered targets (2 Shepard passes)",
                       dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2, filter=2)),
     "damped_filter_cfl15": ("damped_filter at CFL 1.5, i.e. at the closure damping's step bound (0.9 of its "
-                            "stability limit, below CFL 1.5 throughout): the case as shipped since 2026-12-17, "
-                            "run with --fidelity fast",
+                            "stability limit, below CFL 1.5 throughout): the case as shipped on 2026-12-17 before the "
+                            "shift length, run with --fidelity fast",
                             dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2, filter=2,
                                  cfl=1.5)),
     "damped_filter_cfl15_length": ("damped_filter_cfl15 with the shift length fixed at 0.035 m (docs/theory.md, "
-                                   "\"Shift length\"): A = 2 at 100^2, 1 at 50^2, 0.5 at 25^2 in the support's units",
+                                   "\"Shift length\"): A = 2 at 100^2, 1 at 50^2, 0.5 at 25^2 in the support's units; the case "
+                                   "as shipped since 2026-12-17, run with --fidelity fast",
                                    dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2,
                                         filter=2, cfl=1.5, shift_length=0.035)),
     "filter_fast": ("fast, with filtered targets (2 Shepard passes), no damping",
