@@ -10,7 +10,9 @@ from parsph.io import ParticleWriter, write_run_info
 from parsph.models import make_model
 from parsph.parallel import Distributor
 from parsph.scene import count_particles, generate_particles
-from parsph.simulation import CFLStep, FixedStep, Progress, Simulation, damping_limit
+from parsph.progress import Progress
+from parsph.simulation import Simulation
+from parsph.timestep import CFLStep, FixedStep, damping_limit
 
 
 def petsc_options(model=None):
@@ -89,7 +91,7 @@ def _warn_shift_dt(case, comm, particles):
     """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound at the
     initial peak speed (collective; docs/theory.md, "Shift length")."""
     from parsph.parallel import allmax
-    from parsph.simulation import shift_limit
+    from parsph.timestep import shift_limit
     if not (case.dt and case.shifting > 0):
         return
     vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
@@ -105,7 +107,7 @@ def _warn_shift_dt(case, comm, particles):
 def _warn_c1_dt(case, comm, particles):
     """A warning on rank 0 when a fixed dt exceeds the C1 closure's measured leapfrog limit
     0.6 h^2 / (c L) (collective; docs/theory.md, "Stiffness of the C1 closure")."""
-    from parsph.simulation import extent
+    from parsph.timestep import extent
     if case.closure != "C1" or not case.dt:
         return
     L = extent(comm, particles.position, case.spacing)

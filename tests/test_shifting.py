@@ -86,7 +86,7 @@ def test_shift_length_sets_the_diffusivity_and_the_step_bound():
     CFL rule keeps D dt lambda_max below 2: a twice longer length halves the step it allows."""
     from types import SimpleNamespace
     from parsph.run import case_timestep, shift_length
-    from parsph.simulation import SHIFT_SAFETY, shift_limit
+    from parsph.timestep import SHIFT_SAFETY, shift_limit
     g = np.array([[1.0, 0.0]])
     assert np.isclose(shifting.displacement(g, 2.0 * 0.07 * 1.0, 1e-3, cap=1.0)[0, 0], -2.0 * 0.07 * 1e-3)
     base = dict(dt=None, spacing=0.02, c=3.5, cfl=100.0, cfl_force=0.25, closure="C0", support_radius=0.07,
