@@ -349,8 +349,23 @@ def load_case(path, fidelity=None):
 
     fidelity: a preset of parsph.case.fidelity; it fills the keys the file does not set."""
     file = pathlib.Path(path)
+    raw, preset = apply_preset(_read(file), fidelity)
+    case_t, dim, sect, arrays = _sections(file, raw)
+    blocks, walls, meshes, probes = arrays["fluid"], arrays["wall"], arrays["wall_mesh"], arrays["probe"]
+    labelled, h = _check_geometry(file, dim, sect, blocks, walls)
+    probe_names = _check_probes(file, dim, sect["domain"], probes)
+    dom, dx = sect["domain"], sect["particles"]["spacing"]
+    mesh_walls = [_mesh_wall(file, i, b, dim, dom["lower"], dom["upper"], dx, h, labelled) for i, b in enumerate(meshes)]
+    _check_physics(file, dim, sect, blocks, walls, meshes)
+    _check_regularisation(file, sect)
+    name = _check_name_and_fluid(file, case_t, sect, blocks)
+    return _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, fidelity, preset)
+
+
+def _read(file):
+    """The parsed TOML document of `file`."""
     try:
-        raw = tomllib.loads(file.read_text())
+        return tomllib.loads(file.read_text())
     except FileNotFoundError:
         raise CaseError(file, None, "no such case file") from None
     except tomllib.TOMLDecodeError as exc:
@@ -358,7 +373,9 @@ def load_case(path, fidelity=None):
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseError(file, None, f"cannot be read: {exc}") from None
 
-    raw, preset = apply_preset(raw, fidelity)
+
+def _sections(file, raw):
+    """(the [case] table, dimension, {section: checked table}, {array name: [checked tables]})."""
     for s in raw:
         if s not in SCHEMA:
             raise CaseError(file, None, f"unknown section [{s}]; allowed sections: "
@@ -371,29 +388,23 @@ def load_case(path, fidelity=None):
     dim = case_t["dimension"]
     sect = {s: _section(file, s, raw.get(s, {}), dim) for s, sec in SCHEMA.items()
             if not sec.many and s != "case"}
-    blocks_raw = raw.get("fluid", [])
-    if isinstance(blocks_raw, dict):
-        raise CaseError(file, "fluid", "must be an array of tables: write [[fluid]], not [fluid]")
-    if len(blocks_raw) == 0:
+    arrays = {}
+    for name in ("fluid", "wall", "wall_mesh", "probe"):
+        items = raw.get(name, [])
+        if isinstance(items, dict):
+            raise CaseError(file, name, f"must be an array of tables: write [[{name}]], not [{name}]")
+        arrays[name] = [_section(file, name, b, dim, i) for i, b in enumerate(items)]
+    if not arrays["fluid"]:
         raise CaseError(file, "fluid", "the scene is empty: add at least one [[fluid]] block")
-    blocks = [_section(file, "fluid", b, dim, i) for i, b in enumerate(blocks_raw)]
-    walls_raw = raw.get("wall", [])
-    if isinstance(walls_raw, dict):
-        raise CaseError(file, "wall", "must be an array of tables: write [[wall]], not [wall]")
-    walls = [_section(file, "wall", b, dim, i) for i, b in enumerate(walls_raw)]
-    meshes_raw = raw.get("wall_mesh", [])
-    if isinstance(meshes_raw, dict):
-        raise CaseError(file, "wall_mesh", "must be an array of tables: write [[wall_mesh]], not [wall_mesh]")
-    meshes = [_section(file, "wall_mesh", b, dim, i) for i, b in enumerate(meshes_raw)]
-    probes_raw = raw.get("probe", [])
-    if isinstance(probes_raw, dict):
-        raise CaseError(file, "probe", "must be an array of tables: write [[probe]], not [probe]")
-    probes = [_section(file, "probe", b, dim, i) for i, b in enumerate(probes_raw)]
+    return case_t, dim, sect, arrays
 
-    dom, par, ker, tim = sect["domain"], sect["particles"], sect["kernel"], sect["time"]
+
+def _check_geometry(file, dim, sect, blocks, walls):
+    """The domain, the periodic tiling and the blocks (inside, not empty, not overlapping, the
+    fields of their dimension); returns ([(label, block)], the support radius h in m)."""
+    dom, dx, ker = sect["domain"], sect["particles"]["spacing"], sect["kernel"]
     lower, upper = dom["lower"], dom["upper"]
     periodic = dom["periodic"] if dom["periodic"] is not None else (False,) * dim
-    dx = par["spacing"]
     for a in range(dim):
         if not upper[a] > lower[a]:
             raise CaseError(file, "domain.upper", f"component {a} ({upper[a]:g}) must be > domain.lower ({lower[a]:g})")
@@ -421,6 +432,12 @@ def load_case(path, fidelity=None):
                           for a in range(dim))
             if overlap:
                 raise CaseError(file, lab, f"overlaps {olab}: blocks may not overlap")
+    return labelled, h
+
+
+def _check_probes(file, dim, dom, probes):
+    """The probes' names (unique, plain) and positions (inside the domain); returns the names."""
+    lower, upper = dom["lower"], dom["upper"]
     probe_names = []
     for i, b in enumerate(probes):
         nm = b["name"] if b["name"] is not None else f"p{i + 1}"
@@ -433,31 +450,40 @@ def load_case(path, fidelity=None):
             if not lower[a] <= b["position"][a] <= upper[a]:
                 raise CaseError(file, f"probe#{i + 1}.position", f"component {a} ({b['position'][a]:g}) lies outside "
                                 f"the domain [{lower[a]:g}, {upper[a]:g}]")
-    mesh_walls = [_mesh_wall(file, i, b, dim, lower, upper, dx, h, labelled) for i, b in enumerate(meshes)]
-    phys, fs = sect["physics"], sect["free_surface"]
-    threshold = fs["threshold"] if fs["threshold"] is not None else dim - 0.5
+    return probe_names
+
+
+def _check_physics(file, dim, sect, blocks, walls, meshes):
+    """Free surface, gravity, walls and the closure that can run them."""
+    phys, fs, model = sect["physics"], sect["free_surface"], sect["model"]
+    has_walls = bool(walls or meshes)
     if fs["threshold"] is not None and not fs["threshold"] < dim:
         raise CaseError(file, "free_surface.threshold", f"= {fs['threshold']:g} must be below the bulk value "
                         f"div r = {dim} of a {dim}D lattice")
     for i, b in enumerate(blocks):
         if b["pressure"] == "hydrostatic" and phys["gravity"] is None:
             raise CaseError(file, f"fluid#{i + 1}.pressure", "= \"hydrostatic\" needs [physics] gravity")
-    if (walls or meshes or fs["detect"] or phys["gravity"] is not None) and sect["model"]["closure"] == "none":
+    if (has_walls or fs["detect"] or phys["gravity"] is not None) and model["closure"] == "none":
         raise CaseError(file, "model.closure", "walls, gravity and free-surface detection need the C0 model")
-    if sect["model"]["closure"] == "C1" and (walls or meshes or fs["detect"]):
+    if model["closure"] == "C1" and (has_walls or fs["detect"]):
         key = "free_surface.detect" if fs["detect"] else ("wall" if walls else "wall_mesh")
         raise CaseError(file, key, "is not available with model.closure = \"C1\": at a boundary lambda reaches its cap and "
                         "the closure's Newton stalls (elliptic drop: a factor 0.46 per iteration, stuck at 1e-8); "
                         "C1 runs periodic scenes; use closure = \"C0\" (docs/theory.md, \"C1 extension\")")
-    if sect["model"]["c1_density"] is not None and sect["model"]["closure"] != "C1":
-        raise CaseError(file, "model.c1_density", f"= \"{sect['model']['c1_density']}\" needs model.closure = \"C1\"")
-    shf = sect["shifting"]
-    shift_key, shift_on = "shifting.coefficient", shf["coefficient"]
+    if model["c1_density"] is not None and model["closure"] != "C1":
+        raise CaseError(file, "model.c1_density", f"= \"{model['c1_density']}\" needs model.closure = \"C1\"")
+
+
+def _check_regularisation(file, sect):
+    """Shifting, closure damping and transport velocity: the integrator and closure each needs,
+    and the combinations that are refused (docs/errors.md); the time step against t_end."""
+    shf, tim, model, fs = sect["shifting"], sect["time"], sect["model"], sect["free_surface"]
+    shift_on = shf["coefficient"]
     if shift_on > 0 and tim["integrator"] != "leapfrog":
-        raise CaseError(file, shift_key, f"= {shift_on:g} needs time.integrator = \"leapfrog\" "
+        raise CaseError(file, "shifting.coefficient", f"= {shift_on:g} needs time.integrator = \"leapfrog\" "
                         f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
-    if shift_on > 0 and sect["model"]["closure"] == "none":
-        raise CaseError(file, shift_key, "needs model.closure = \"C0\" (free flight has no kernel sums)")
+    if shift_on > 0 and model["closure"] == "none":
+        raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
     if shf["length"] > 0 and shift_on == 0:
         raise CaseError(file, "shifting.length", f"= {shf['length']:g} sets the length of a shift that is off: "
                         "set shifting.coefficient > 0 too")
@@ -465,16 +491,16 @@ def load_case(path, fidelity=None):
     if damp > 0:
         for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dp/dt is the change "
                                                            f"over one step); the case has \"{tim['integrator']}\""),
-                         (sect["model"]["closure"] != "C0", f"needs model.closure = \"C0\"; the case has "
-                                                            f"\"{sect['model']['closure']}\"")):
+                         (model["closure"] != "C0", f"needs model.closure = \"C0\"; the case has "
+                                                    f"\"{model['closure']}\"")):
             if bad:
                 raise CaseError(file, "closure.damping", f"= {damp:g} {why}")
     tvf = sect["transport"]
     if tvf["background"] > 0:
         for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dv enters the drift); "
                                                            f"the case has \"{tim['integrator']}\""),
-                         (sect["model"]["closure"] != "C0", "needs model.closure = \"C0\""),
-                         (shift_on > 0, f"and {shift_key} > 0 both regularise the particles: use one"),
+                         (model["closure"] != "C0", "needs model.closure = \"C0\""),
+                         (shift_on > 0, "and shifting.coefficient > 0 both regularise the particles: use one"),
                          (fs["detect"], "is not available with free-surface detection (the background pressure "
                                         "acts on the truncated kernels at the surface; the formulation is measured "
                                         "on periodic scenes only)")):
@@ -483,6 +509,10 @@ def load_case(path, fidelity=None):
     if tim["dt"] is not None and tim["t_end"] < tim["dt"]:
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
 
+
+def _check_name_and_fluid(file, case_t, sect, blocks):
+    """The case's name (a plain file name; the file's stem by default), and initial fields the
+    sound speed can carry; returns the name."""
     name = case_t["name"] or file.stem
     if case_t["name"] is not None and (not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,127}", name) or ".." in name):
         raise CaseError(file, "case.name", f"= {name!r}: a case name is a plain file name (letters, digits, _, - and ., "
@@ -498,29 +528,36 @@ def load_case(path, fidelity=None):
             raise CaseError(file, f"fluid#{i + 1}.pressure", f"= {b['pressure']:g} Pa is above 1e4 rho0 c^2 = "
                             f"{1e4 * rho0 * c * c:g} Pa in size: no flow of this c has it (the initial pressure is the "
                             "closure's warm start; 300 rho0 c^2 is recovered from, docs/stability.md)")
-    out = sect["output"]
+    return name
+
+
+def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, fidelity, preset):
+    """The Case of checked sections."""
+    dom, par, ker, tim = sect["domain"], sect["particles"], sect["kernel"], sect["time"]
+    phys, fs, shf, tvf, out = sect["physics"], sect["free_surface"], sect["shifting"], sect["transport"], sect["output"]
+    model, clo = sect["model"], sect["closure"]
     return Case(
         file=str(file), name=name, description=case_t["description"], dimension=dim,
-        lower=lower, upper=upper, periodic=tuple(periodic), spacing=dx, lattice=par["lattice"],
+        lower=dom["lower"], upper=dom["upper"],
+        periodic=tuple(dom["periodic"] if dom["periodic"] is not None else (False,) * dim),
+        spacing=par["spacing"], lattice=par["lattice"],
         fluid=tuple(FluidBlock(**b) for b in blocks),
         walls=tuple(WallBlock(lower=b["lower"], upper=b["upper"], motion=b["motion"],
                               velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim)
                     for b in walls) + tuple(mesh_walls),
-        rho0=sect["physics"]["rho0"], c=sect["physics"]["c"],
+        rho0=phys["rho0"], c=phys["c"],
         kernel=ker["name"], support=ker["support"], skin_dx=ker["skin"],
-        closure=sect["model"]["closure"], c1_density=(sect["model"]["c1_density"] or "partition") if sect["model"]["closure"] == "C1" else None,
-        targets=sect["closure"]["targets"], background_pressure=sect["closure"]["background_pressure"],
-        jacobian=sect["closure"]["jacobian"], pc_matrix=sect["closure"]["pc_matrix"],
-        closure_petsc=dict(sect["closure"]["petsc"] or {}),
+        closure=model["closure"], c1_density=(model["c1_density"] or "partition") if model["closure"] == "C1" else None,
+        targets=clo["targets"], background_pressure=clo["background_pressure"],
+        jacobian=clo["jacobian"], pc_matrix=clo["pc_matrix"], closure_petsc=dict(clo["petsc"] or {}),
         dt=tim["dt"], cfl=tim["cfl"], cfl_force=tim["cfl_force"], integrator=tim["integrator"],
-        viscosity=sect["physics"]["viscosity"], t_end=tim["t_end"],
-        viscosity_form=sect["physics"]["viscosity_form"], viscosity_eta=sect["physics"]["viscosity_eta"],
-        closure_filter=sect["closure"]["filter"],
-        closure_damping=sect["closure"]["damping"],
+        viscosity=phys["viscosity"], t_end=tim["t_end"],
+        viscosity_form=phys["viscosity_form"], viscosity_eta=phys["viscosity_eta"],
+        closure_filter=clo["filter"], closure_damping=clo["damping"],
         gravity=tuple(phys["gravity"]) if phys["gravity"] is not None else None,
         artificial_viscosity=phys["artificial_viscosity"],
-        free_surface=fs["detect"], surface_threshold=threshold, surface_width=fs["width"],
-        wall_tension=fs["wall_tension"],
+        free_surface=fs["detect"], surface_threshold=fs["threshold"] if fs["threshold"] is not None else dim - 0.5,
+        surface_width=fs["width"], wall_tension=fs["wall_tension"],
         shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
         shifting_length=shf["length"],
         transport=tvf["background"], transport_stress=tvf["stress"],
