@@ -121,8 +121,9 @@ def _warn_c1_dt(case, comm, particles):
 def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=None):
     """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output_directory;
     restart: a checkpoint file to continue from. Returns the Simulation."""
-    import json
     from parsph.io.checkpoint import Checkpointer, read_checkpoint
+    from parsph.io.space import on_rank0
+    from parsph.signals import SignalFlag
     out = case.output_directory
     dist = Distributor(comm, case.lower, case.upper, case.periodic)
     # the layout always comes from the initial scene, so that a restart has the same boxes
@@ -135,39 +136,67 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     _warn_shift_dt(case, comm, particles)
     state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
-    kept = None
-    if state is not None:
-        kept = [s for s in json.loads(state[1]["output_steps"]) if s <= int(state[1]["step"])]
-        # restarted into another --out: continue there with the output steps it holds (none:
-        # a fresh index from the checkpoint's step on), not with files that are elsewhere
-        present = None
-        if comm.rank == 0:
-            present = [s for s in kept if os.path.isfile(os.path.join(out, "data", f"{case.name}_{s:08d}.h5"))]
-            if len(present) < len(kept):
-                print(f"note: {out} holds {len(present)} of the {len(kept)} output steps the checkpoint's run wrote "
-                      f"up to step {int(state[1]['step'])}; its index continues from "
-                      f"{'those' if present else 'the checkpoint'} (the others stay where they were written)",
-                      flush=True)
-        kept = comm.bcast(present, root=0)
-    writer = ParticleWriter(out, case.name, comm, dist, n_global,
-                            extra=("surface",) if case.free_surface else (), resume=kept)
-    from parsph.io.space import on_rank0
+    writer = ParticleWriter(out, case.name, comm, dist, n_global, extra=("surface",) if case.free_surface else (),
+                            resume=_kept_output_steps(case, comm, state))
     on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(model),
                                           extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
                                                  "petsc_command_line": list(petsc_args), "fidelity": case.fidelity,
                                                  "fidelity_set": list(case.preset)}),
              "run.json", out)
+    if comm.rank == 0 and case.fidelity:
+        print(f"fidelity \"{case.fidelity}\": " + (", ".join(case.preset) if case.preset else
+              "nothing set (the case file sets every knob of the preset)"), flush=True)
+    diag, probes, callbacks, on_start = _monitors(case, comm, state, restart)
+    guard = EnergyGuard(diag, case.max_energy_growth, case.c, case.gravity, case.lower, case.upper)
+    ckpt = (Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
+                         keep=case.checkpoint_keep) if case.checkpoint_every or case.checkpoint_minutes else None)
+
+    def checkpointer():
+        return ckpt or Checkpointer(comm, case, keep=case.checkpoint_keep)
+    sim = Simulation(comm, dist, particles, model, case_timestep(case), n_global, t_end=case.t_end, n_steps=n_steps,
+                     integrator=case.integrator, writers=[writer], output_every=case.output_every,
+                     callbacks=callbacks, progress=Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout),
+                     on_start=on_start + [guard.start], guards=[guard], checkpointer=ckpt,
+                     on_blowup=lambda s, exc, good: _on_blowup(case, comm, checkpointer(), s, good),
+                     signals=SignalFlag(comm, checkpointer), max_volume_error=case.max_volume_error,
+                     dt_floor=1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c))
+    if state is not None:
+        _restore(sim, state, restart, comm)
+    try:
+        sim.run()
+    finally:
+        sim.signals.restore()
+    model.close()          # collective: every rank frees its PETSc objects here
+    _report(case, comm, sim, diag, probes, writer)
+    return sim
+
+
+def _kept_output_steps(case, comm, state):
+    """The output steps a restarted run keeps in its index: those of the checkpoint's run up to
+    its step that are in this --out (collective); None for a fresh run."""
+    import json
+    if state is None:
+        return None
+    out = case.output_directory
+    kept = [s for s in json.loads(state[1]["output_steps"]) if s <= int(state[1]["step"])]
+    # restarted into another --out: continue there with the output steps it holds (none:
+    # a fresh index from the checkpoint's step on), not with files that are elsewhere
+    present = None
     if comm.rank == 0:
-        if case.fidelity:
-            print(f"fidelity \"{case.fidelity}\": " + (", ".join(case.preset) if case.preset else
-                  "nothing set (the case file sets every knob of the preset)"), flush=True)
-    progress = Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout)
-    timestep = case_timestep(case)
+        present = [s for s in kept if os.path.isfile(os.path.join(out, "data", f"{case.name}_{s:08d}.h5"))]
+        if len(present) < len(kept):
+            print(f"note: {out} holds {len(present)} of the {len(kept)} output steps the checkpoint's run wrote "
+                  f"up to step {int(state[1]['step'])}; its index continues from "
+                  f"{'those' if present else 'the checkpoint'} (the others stay where they were written)",
+                  flush=True)
+    return comm.bcast(present, root=0)
+
+
+def _monitors(case, comm, state, restart):
+    """(Diagnostics, Probes or None, the callbacks after each step, the callables before the
+    loop) of a run; a restart resumes the diagnostics and probes of the checkpoint's run."""
+    out = case.output_directory
     diag = Diagnostics(comm, out)
-    ckpt = None
-    if case.checkpoint_every or case.checkpoint_minutes:
-        ckpt = Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
-                            keep=case.checkpoint_keep)
     callbacks = [diag]
     if state is not None:
         # restarted into another directory: the diagnostics of the checkpoint's own run
@@ -184,43 +213,32 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
                         every=case.probe_every, walls=[q.walls for q in case.probes])
         callbacks.append(probes)
         on_start.append(probes.resume if state is not None else probes.start)
-    guard = EnergyGuard(diag, case.max_energy_growth, case.c, case.gravity, case.lower, case.upper)
-    sim = Simulation(comm, dist, particles, model, timestep, n_global, t_end=case.t_end, n_steps=n_steps,
-                     integrator=case.integrator, writers=[writer], output_every=case.output_every,
-                     callbacks=callbacks, progress=progress, on_start=on_start + [guard.start])
-    sim.guards.append(guard)
-    sim.max_volume_error = case.max_volume_error
-    if state is not None:
-        sim.restore(*state)
-        if comm.rank == 0:
-            print(f"restarted from {restart} at step {sim.step}, t = {sim.t:.6g}", flush=True)
-            if not state[1].get("resumable", False) or not state[2]:
-                print("note: this checkpoint was written " + ("on another number of ranks" if not state[2] else
-                      "where the closure's next solve would have kept its AMG set-up (a run's last step, or "
-                      "a checkpoint that waited its longest)")
-                      + ": the continuation agrees with an uninterrupted run to the solver tolerance, not bitwise",
-                      flush=True)
-    sim.checkpointer = ckpt
-    sim.dt_floor = 1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c)
+    return diag, probes, callbacks, on_start
 
-    def checkpointer():
-        return ckpt or Checkpointer(comm, case, keep=case.checkpoint_keep)
-    sim.on_blowup = lambda s, exc, good: _on_blowup(case, comm, checkpointer(), s, good)
-    from parsph.signals import SignalFlag
-    sim.signals = SignalFlag(comm, checkpointer)
-    try:
-        sim.run()
-    finally:
-        sim.signals.restore()
-    if hasattr(model, "close"):
-        model.close()          # collective: every rank frees its PETSc objects here
+
+def _restore(sim, state, restart, comm):
+    """Continue `sim` from a checkpoint's state, saying how exactly it will continue."""
+    sim.restore(*state)
+    if comm.rank == 0:
+        print(f"restarted from {restart} at step {sim.step}, t = {sim.t:.6g}", flush=True)
+        if not state[1].get("resumable", False) or not state[2]:
+            print("note: this checkpoint was written " + ("on another number of ranks" if not state[2] else
+                  "where the closure's next solve would have kept its AMG set-up (a run's last step, or "
+                  "a checkpoint that waited its longest)")
+                  + ": the continuation agrees with an uninterrupted run to the solver tolerance, not bitwise",
+                  flush=True)
+
+
+def _report(case, comm, sim, diag, probes, writer):
+    """The run's closing lines: the summary and where to look (collective: the summary)."""
     summary = diag.finish(sim)
     if probes is not None:
         probes.finish()
-    retries = model.solver_retries
+    retries = sim.model.solver_retries
     if retries:
         summary += f"; {retries} closure solve(s) redone with a fresh AMG set-up"
     if comm.rank == 0:
+        out = case.output_directory
         print(summary, flush=True)
         print(f"diagnostics: {os.path.abspath(diag.path)} and diagnostics.png", flush=True)
         if probes is not None:
@@ -229,4 +247,3 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
               f"({len(writer.written)} output steps, open it with File > Open)", flush=True)
         print(f"quick look: python -m parsph.plot {out} --field pressure --steps first,last "
               f"[--animate {os.path.join(out, 'plots', case.name + '.gif')}]", flush=True)
-    return sim

@@ -33,7 +33,8 @@ class Simulation:
 
     def __init__(self, comm, distributor, particles, model, timestep, n_global, t_end=None, n_steps=None,
                  integrator="leapfrog", writers=(), output_every=10, callbacks=(), progress=None,
-                 on_start=(), midpoint_tol=1e-10, midpoint_max_it=30):
+                 on_start=(), midpoint_tol=1e-10, midpoint_max_it=30, guards=(), checkpointer=None,
+                 on_blowup=None, signals=None, max_volume_error=1e-6, dt_floor=0.0):
         if t_end is None and n_steps is None:
             raise ValueError("give t_end or n_steps")
         self.comm, self.dist, self.particles, self.model = comm, distributor, particles, model
@@ -48,12 +49,12 @@ class Simulation:
         self.step, self.t, self.dt = 0, 0.0, 0.0
         self.halo = None
         self.inner_iterations = 0
-        self.checkpointer = None      # called after each step's output (parsph.io.checkpoint)
-        self.on_blowup = None         # f(sim, exc, last_good_snapshot) -> text appended to the message
-        self.signals = None           # a SignalFlag: checked collectively before each step
-        self.max_volume_error = 1e-6
-        self.guards = []              # callables guard(sim), collective, may raise BlowUp (parsph.guards)
-        self.dt_floor = 0.0           # s; run.py sets 1e-6 of the acoustic step cfl dx / c
+        self.checkpointer = checkpointer    # called after each step's output (parsph.io.checkpoint)
+        self.on_blowup = on_blowup          # f(sim, exc, last_good_snapshot) -> text appended to the message
+        self.signals = signals              # a SignalFlag: checked collectively before each step
+        self.max_volume_error = max_volume_error
+        self.guards = list(guards)          # callables guard(sim), collective, may raise BlowUp (parsph.guards)
+        self.dt_floor = dt_floor            # s; a step below it stops the run (run.py: 1e-6 of cfl dx / c)
         self._restored = False        # restore() was called: run() continues, re-evaluates nothing
         # Verlet skin: owned positions when the ghosts were last built (a checkpoint carries
         # them, so that a restart rebuilds the same ghosts); _rebuild forces the next
