@@ -5,7 +5,7 @@ Every rank generates a contiguous slice of the global ids; positions follow from
 """
 import numpy as np
 
-from parsph.case.loader import WallBlock
+from parsph.case.case import WallBlock
 from parsph.fields import hydrostatic_pressure, pressure_field, velocity_field
 from parsph.particles import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL, Particles
 
