@@ -1,0 +1,319 @@
+"""The volume problem of the closure: residual, Jacobian pieces and preconditioning matrix
+of V_i(p) = V0_i for the C0 shape functions (or another model's, through `shapes`), with the
+free-surface blend; no solver logic (parsph.solvers.pressure drives it with a PETSc SNES).
+
+Unknowns and residual are made dimensionless with scalars (so the Jacobian stays
+symmetric): phat = p / (rho0 c^2), F_i = (V_i(p) - V0_i) / Vbar, Vbar the mean target
+volume. The Jacobian is the weighted graph Laplacian of docs/theory.md,
+
+    dF/dphat = (rho0 / Vbar) [diag(C 1) - C],   C = Q^T Q,
+    Q_ji = sqrt(m_j / rho_j^2) phi_i(r_j)  (rows: evaluation points j, columns: nodes i),
+
+assembled from the pair list without off-process entries (one row per owned point);
+PETSc's MatTransposeMatMult forms C across ranks.
+"""
+import numpy as np
+from petsc4py import PETSc
+
+from parsph.core import backend, c0
+from parsph.core.neighbours import row_order
+from parsph.parallel import allsum
+from parsph.profiling import phase
+
+
+class _MatrixFreeJacobian:
+    """Python context of the matrix-free Jacobian: y = D x - Q^T (Q x) [- R^T (R x)], the
+    last term for shape functions with multipliers (C1; R set by the Jacobian callback)."""
+
+    def __init__(self, Q, surface=None):
+        self.Q = Q
+        self.R, self.wR = None, None
+        self.s = surface          # None, or the (n_owned,) surface weights s_i
+        self.D = Q.createVecRight()     # set by the Jacobian callback: D = Q^T Q 1
+        self.w = Q.createVecLeft()
+        self.tmp = Q.createVecRight()
+
+    def mult(self, mat, x, y):
+        self.Q.mult(x, self.w)
+        self.Q.multTranspose(self.w, y)
+        if self.R is not None:
+            if self.wR is None:
+                self.wR = self.R.createVecLeft()
+            self.R.mult(x, self.wR)
+            self.R.multTransposeAdd(self.wR, y, y)
+        y.scale(-1.0)
+        self.tmp.pointwiseMult(self.D, x)
+        y.axpy(1.0, self.tmp)
+        if self.s is not None:
+            y.array[:] = y.array * (1.0 - self.s) + x.array * self.s
+
+
+class VolumeProblem:
+    """The residual and Jacobian of the closure on one step's pairs (a base of
+    PressureClosure, which owns the solver, the options and the PETSc objects' lifetime)."""
+
+    # -- per-step set-up ---------------------------------------------------------------
+    def _release(self):
+        """Destroy the previous step's PETSc objects explicitly: dropping the Python
+        references alone leaked about 1 MB per solve at N = 1,024 (measured)."""
+        for name in ("Q", "R", "RR", "C", "nullspace") + (() if self._reuse_pc else ("P",)):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.destroy()
+            setattr(self, name, None)
+        ctx = getattr(self, "mf_ctx", None)
+        if ctx is not None:
+            for v in (ctx.D, ctx.w, ctx.tmp, ctx.wR):
+                if v is not None:
+                    v.destroy()
+        self.mf_ctx = None
+
+    def _setup(self, pairs, pk, mass, rho, halo, V0, surface=None):
+        self._release()
+        comm = self.comm
+        n, N = pairs.n_owned, int(comm.allreduce(pairs.n_owned))
+        self.pairs, self.pk, self.mass, self.rho, self.halo, self.V0 = pairs, pk, mass, rho, halo, V0
+        self.R = None
+        self._fields_at = self._V = self._built_at = None
+        self.n, self.N = n, N
+        self.Vbar = allsum(comm, V0) / N
+        self.scale_p = self.rho0 * self.c ** 2
+        if self._gidx is None or self._gidx[0] is not halo:
+            # global row numbers, owned and ghost: fixed while the halo is (every rank
+            # rebuilds its halo at the same step, so the branch is the same everywhere)
+            rstart = comm.exscan(n) or 0
+            gidx = np.zeros(pairs.n_total, dtype=np.int64)
+            gidx[:n] = rstart + np.arange(n)
+            self._gidx = (halo, halo.update(gidx))
+        # CSR of Q (row a: owned point, columns: nodes b) with sorted global columns
+        cols = self._gidx[1][pairs.b]
+        order = row_order(pairs, cols)
+        self.order = order
+        self.indptr = pairs.start.astype(PETSc.IntType)
+        self.cols = cols[order].astype(PETSc.IntType)
+        self.sqrt_s = np.sqrt(self.rho0 / self.Vbar * mass[:n] / rho[:n] ** 2)
+        self.p_full = np.zeros(pairs.n_total)
+        self.logZ_full = np.zeros(pairs.n_total)
+        self.sizes = ((n, N), (n, N))
+        self.pc_shift = self.options.get("pc_shift", 1e-8, float)
+        # m/rho^2 weights with ghost rows, for the pairs preconditioner (fixed within a step)
+        self.s_full = np.zeros(pairs.n_total)
+        self.s_full[:n] = self.sqrt_s ** 2
+        halo.update(self.s_full)
+        self.n_dirichlet, self.s = 0, None      # no collective when no surface is passed
+        if surface is not None:
+            sw = np.asarray(surface[:n], float)
+            self.n_dirichlet = int(comm.allreduce(int((sw > 0).sum())))
+            self.s = sw if self.n_dirichlet else None
+
+    def _same(self, x, at):
+        """True on every rank if x equals `at` on every rank (collective): the caches below
+        are used or not together, as what they skip holds halo updates."""
+        same = at is not None and len(at) == len(x) and np.array_equal(x, at)
+        return bool(self.comm.allreduce(int(same), op=_min()))
+
+    def _fields(self, phat):
+        """log Z (owned + ghost) and p (owned + ghost) for the dimensionless unknowns; the
+        previous ones are kept when phat has not changed (the SNES evaluates the residual
+        at the warm start, where the matrices were just built)."""
+        if self._same(phat, self._fields_at):
+            return
+        pairs, n = self.pairs, self.n
+        self.p_full[:n] = phat * self.scale_p
+        self.halo.update(self.p_full)
+        if self.shapes is not None:
+            self.shapes.fields(self)           # log Z (and its own state) with ghost rows
+        else:
+            self.logZ_full[:n] = c0.log_partition(pairs, self.pk, self.p_full, self.rho, self.c)
+            self.halo.update(self.logZ_full)
+        self._fields_at, self._V = np.array(phat, copy=True), None
+
+    def volumes(self, phat):
+        """V (owned, (n,)) at the dimensionless pressures phat (cached per phat)."""
+        self._fields(phat)
+        if self._V is None and self.shapes is not None:
+            self._V = c0.volumes(self.pairs, self.shapes.shape_of(self), self.mass, self.rho)
+        elif self._V is None:
+            self._V = c0.volumes_at(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.mass, self.c)
+        return self._V
+
+    # -- SNES callbacks ----------------------------------------------------------------
+    def _residual(self, snes, X, F):
+        x = X.getArray(readonly=True)
+        V = self.volumes(x)
+        r = (V - self.V0) / self.Vbar
+        if self.s is not None:
+            r = (1.0 - self.s) * r + self.s * x
+        F.setArray(r)
+
+    def _q_values(self):
+        pairs = self.pairs
+        if self.shapes is not None:
+            phi_at = self.shapes.shape_at(self)
+        else:
+            phi_at = c0.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
+        return phi_at, (self.sqrt_s[pairs.a] * phi_at)[self.order]
+
+    def _assemble_Q(self, vals):
+        if self.Q is None:
+            self.Q = PETSc.Mat().createAIJ(self.sizes, csr=(self.indptr, self.cols, vals), comm=self.comm)
+        else:
+            self.Q.setValuesCSR(self.indptr, self.cols, vals)
+        self.Q.assemble()
+
+    def _assemble_R(self, vals):
+        """R (d rows per owned point, CSR: each point's row pattern of Q repeated d times)."""
+        d = self.pairs.rab.shape[1]
+        if getattr(self, "R", None) is None:
+            n, start = self.n, self.pairs.start
+            counts = np.diff(start)
+            self.R_indptr = np.concatenate([[0], np.cumsum(np.repeat(counts, d))]).astype(PETSc.IntType)
+            row = np.repeat(np.arange(n), counts)
+            q = np.arange(len(self.cols))
+            self.R_pos = np.stack([d * start[row] + k * counts[row] + (q - start[row]) for k in range(d)], axis=1)
+            self.R_cols = np.empty(d * len(self.cols), dtype=PETSc.IntType)
+            self.R_cols[self.R_pos.ravel()] = np.repeat(self.cols, d)
+        flat = np.empty(d * len(self.cols))
+        flat[self.R_pos.ravel()] = vals.ravel()
+        if getattr(self, "R", None) is None:
+            sizes = ((d * self.n, d * self.N), self.sizes[1])
+            self.R = PETSc.Mat().createAIJ(sizes, csr=(self.R_indptr, self.R_cols, flat), comm=self.comm)
+        else:
+            self.R.setValuesCSR(self.R_indptr, self.R_cols, flat)
+        self.R.assemble()
+
+    def _full_matrix(self):
+        """J = diag(C 1) - C with C = Q^T Q (the symbolic product is reused), plus R^T R
+        when the C1 shapes give R (its rows sum to zero: D is unchanged)."""
+        if self.C is None:
+            self.C = self.Q.transposeMatMult(self.Q)
+        else:
+            self.Q.transposeMatMult(self.Q, result=self.C)
+        if self._with_R():
+            # R's row pattern per point is Q's repeated d times: R^T R's pattern lies in Q^T Q's
+            if getattr(self, "RR", None) is None:
+                self.RR = self.R.transposeMatMult(self.R)
+            else:
+                self.R.transposeMatMult(self.R, result=self.RR)
+            self.C.axpy(1.0, self.RR, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        ones = self.C.createVecRight()
+        ones.set(1.0)
+        rowsum = self.C.createVecLeft()
+        self.C.mult(ones, rowsum)
+        self.C.scale(-1.0)
+        self.C.setDiagonal(rowsum, addv=PETSc.InsertMode.ADD_VALUES)
+        ones.destroy()
+        rowsum.destroy()
+        if self.s is not None:
+            self._blend(self.C)
+        else:
+            self.C.setNullSpace(self.nullspace)
+        return self.C
+
+    def _blend(self, M):
+        """M <- (1 - s) M + diag(s), rows blended towards p = 0 on the surface."""
+        left = M.createVecLeft()
+        left.array[:] = 1.0 - self.s
+        M.diagonalScale(L=left)
+        left.array[:] = self.s
+        M.setDiagonal(left, addv=PETSc.InsertMode.ADD_VALUES)
+        left.destroy()
+
+    def _pairs_values(self, phi_at):
+        """Graph Laplacian on the pair stencil (reach of one support): the j = i and j = k
+        terms of C_ik, w_ab = s_b phi_a(r_b) phi_b(r_b) + s_a phi_a(r_a) phi_b(r_a)."""
+        pairs, n, s_full = self.pairs, self.n, self.s_full
+        selfphi = np.zeros(pairs.n_total)
+        selfphi[:n] = phi_at[pairs.self_index]
+        self.halo.update(selfphi)
+        jit = backend.compiled() if self.shapes is None else None
+        if jit is not None:
+            return jit.laplacian_pairs(pairs.start, pairs.b, pairs.self_index, self.pk.logW, self.p_full, self.rho,
+                                       self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)[self.order]
+        phi_of = (self.shapes.shape_of(self) if self.shapes is not None else
+                  c0.shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c))
+        a, b = pairs.a, pairs.b
+        w = s_full[b] * phi_of * selfphi[b] + s_full[a] * selfphi[a] * phi_at
+        w[pairs.self_index] = 0.0
+        vals = -w
+        vals[pairs.self_index] = c0.group_sum(pairs, w) * (1.0 + self.pc_shift)
+        return vals[self.order]
+
+    def _preconditioning_matrix(self, J, phi_at):
+        """P: the assembled Jacobian J with its diagonal shifted, or (J None) the
+        pair-stencil Laplacian; blended on surface rows."""
+        if J is not None:
+            if self.P is None:
+                self.P = J.duplicate(copy=True)
+            else:
+                J.copy(self.P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            d = J.getDiagonal()
+            d.scale(self.pc_shift)
+            self.P.setDiagonal(d, addv=PETSc.InsertMode.ADD_VALUES)
+        else:
+            vals = self._pairs_values(phi_at)
+            if self.P is None:
+                self.P = PETSc.Mat().createAIJ(self.sizes, csr=(self.indptr, self.cols, vals), comm=self.comm)
+            else:
+                self.P.setValuesCSR(self.indptr, self.cols, vals)
+            self.P.assemble()
+            if self.s is not None:
+                self._blend(self.P)
+
+    def _matrices(self):
+        """Rebuild Q, the assembled Jacobian (if used) and the preconditioning matrix at the
+        current fields (PETSc event parsph:jacobian). The preconditioning matrix has its
+        diagonal raised by the relative shift -pressure_pc_shift, so that AMG sees a
+        definite matrix: on the singular Laplacian, coarse solves amplify the constant mode
+        and CG then breaks down."""
+        with phase("jacobian"):
+            self._matrices_now()
+
+    def _with_R(self):
+        return self.shapes is not None and self.shapes.exact_jacobian
+
+    def _matrices_now(self):
+        phi_at, qvals = self._q_values()
+        self._assemble_Q(qvals)
+        if self._with_R():
+            self._assemble_R(self.shapes.r_values(self, phi_at))
+        if self.jacobian == "assembled" or self.pc_matrix == "full":
+            J = self._full_matrix()
+        if not self._reuse_pc:
+            self._preconditioning_matrix(J if self.pc_matrix == "full" else None, phi_at)
+        if self.jacobian == "matrix_free":
+            if self.mf_ctx is None:
+                self.mf_ctx = _MatrixFreeJacobian(self.Q, self.s)
+            if self._with_R():
+                self.mf_ctx.R = self.R
+            ones = self.Q.createVecRight()
+            ones.set(1.0)
+            w = self.Q.createVecLeft()
+            self.Q.mult(ones, w)
+            self.Q.multTranspose(w, self.mf_ctx.D)
+            ones.destroy()
+            w.destroy()
+
+    def _jacobian(self, snes, X, J, P):
+        x = X.getArray(readonly=True)
+        # Newton's first Jacobian is at the warm start, where solve() built the matrices
+        if not self._same(x, self._built_at):
+            self._fields(x)
+            self._matrices()
+        self._built_at = None
+        if J.getType() == PETSc.Mat.Type.MFFD:
+            J.assemble()
+            if not self.n_dirichlet:
+                J.setNullSpace(self.nullspace)
+
+    # -- the solve -----------------------------------------------------------------------
+
+
+def _max():
+    from mpi4py import MPI
+    return MPI.MAX
+
+
+def _min():
+    from mpi4py import MPI
+    return MPI.MIN
