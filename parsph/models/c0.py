@@ -2,12 +2,13 @@
 closure for the pressures, and the forces f1 + f2 + f3 (docs/theory.md)."""
 import numpy as np
 
-from parsph.core import boundary, c0, shifting, transport
+from parsph.core import c0, shifting, transport
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_pairs, within
-from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, no_slip_wall_velocity, trace_scale
+from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, trace_scale
 from parsph.parallel import allmax, allmin, allsum
 from parsph.models.base import Model
+from parsph.models.boundaries import Boundaries, surface_weight  # noqa: F401 (surface_weight re-exported)
 from parsph.particles import KIND_FLUID
 from parsph.profiling import phase
 from parsph.solvers.pressure import ClosureError, PressureClosure
@@ -47,12 +48,6 @@ def lattice_density(kernel, h, dx, dim, mass):
     grids = np.meshgrid(*([g] * dim), indexing="ij")
     r = np.sqrt(sum(x.ravel() ** 2 for x in grids))
     return mass * float(kernel.value(r[r < h], h, dim).sum())
-
-
-def surface_weight(divr, threshold, width):
-    """s = clip((threshold + width/2 - div r) / width, 0, 1): 1 well below the threshold
-    (on the surface), 0 in the bulk, linear across a band of `width` around it."""
-    return np.clip((threshold + 0.5 * width - divr) / width, 0.0, 1.0)
 
 
 divergence_of_position = c0.divergence_of_position     # the free-surface criterion (kept here for callers)
@@ -161,17 +156,9 @@ class C0Model(Model):
         self.damping = case.closure_damping * case.support_radius / case.c
         self._dt = None
         self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
-        self.free_surface, self.surface_threshold = case.free_surface, case.surface_threshold
-        self.surface_width = case.surface_width
-        # walls that may not pull: only where p = 0 at a free surface fixes the pressure level
-        # (in a closed box the level is a gauge and a negative wall pressure means nothing)
-        self.has_walls = len(case.walls) > 0
-        self.dry_walls = case.free_surface and self.has_walls and not case.wall_tension
-        self.max_active_set_passes = 8
+        self.free_surface = case.free_surface
+        self.bounds = Boundaries(case, comm, self.h)      # walls and free surface (models/boundaries.py)
         self.targets = case.targets
-        # (D, r0) of the fluid-wall repulsion, or None: nothing computed without walls
-        self.repulsion = ((case.wall_repulsion * case.c ** 2, case.wall_repulsion_radius * case.spacing)
-                          if self.has_walls and case.wall_repulsion > 0 else None)
         # sum_j W of the perfect lattice (1/m^d): the reference volume m/rho_lattice is its
         # inverse. It is the volume of a particle in that lattice, so that a
         # lattice at rest needs p = 0 also where nothing rescales the targets
@@ -224,7 +211,7 @@ class C0Model(Model):
             halo.update(p.density)
         fluid = p.kind[:n] == KIND_FLUID
         with phase("surface"):
-            self._surface(pairs, pk, p, fluid)
+            self.bounds.detect_surface(pairs, pk, p, fluid)
         neighbours = self._check_pairs(pairs, p, fluid, step)
         try:
             self._closure_and_forces(pairs, pk, p, halo, step, fluid)
@@ -284,31 +271,22 @@ class C0Model(Model):
             self._candidates_halo = halo
         return within(self._candidates, p.position, self.h)
 
-    def _surface(self, pairs, pk, p, fluid):
-        n = p.n_owned
-        if self.free_surface:
-            divr = divergence_of_position(pairs, pk, p.mass, p.density)
-            # walls keep their dry flag (1: p = 0 row) from the previous step: the warm start
-            # of the active set
-            p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width),
-                                     p.surface[:n] if self.dry_walls else 0.0)
-
     def _closure_and_forces(self, pairs, pk, p, halo, step, fluid):
         n = p.n_owned
         # the last step's solved pressures (owned and ghost rows), before this solve replaces them
         p_last = p.pressure.copy() if self.damping > 0 and self._dt else None
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
-        if self.dry_walls:
-            self._near_fluid = self._within_two_supports_of_fluid(pairs, p, halo)
+        self.bounds.begin_closure(pairs, p, halo)
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
                              np.full(n, 1.0 / self.n_lattice), rescale=n_dirichlet == 0)   # m / rho_lattice
         if self.filter_targets:
             V0 = self._filtered_targets(pairs, pk, p, halo, V0, n_dirichlet == 0)
         with phase("closure"):
-            passes = self._solve_closure(pairs, pk, p, halo, V0, step,
-                                         surface if (n_dirichlet or self.dry_walls) else None, ~fluid)
+            passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
+                                                     surface if (n_dirichlet or self.bounds.dry_walls) else None,
+                                                     ~fluid)
         with phase("forces"):
             U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, p_last)
         self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs), closure_solves=passes,
@@ -328,12 +306,7 @@ class C0Model(Model):
         if self.gravity is not None:
             p.acceleration[:n] += self.gravity
         if self.viscosity > 0:
-            v = p.velocity
-            if self.has_walls:
-                # walls carry the velocity that puts v_w at their face (no slip), not v_w itself
-                v = p.velocity.copy()
-                v[:n] = no_slip_wall_velocity(pairs, pk, p.kind, p.velocity)
-                halo.update(v)
+            v = self.bounds.laminar_velocity(pairs, pk, p, halo)
             scale = None
             if self.viscosity_form == "normalised":
                 scale = halo.extend(trace_scale(pairs, pk, p.mass, p.density, self.dim))
@@ -346,10 +319,7 @@ class C0Model(Model):
             stress = self.transport.update(pairs, pk, p, halo, fluid)
             if stress is not None:
                 p.acceleration[:n] += stress
-        if self.repulsion is not None:
-            p.acceleration[:n] += boundary.repulsion(pairs, p.kind, *self.repulsion)
-        if self.has_walls:
-            p.acceleration[:n][~fluid] = 0.0      # walls follow their prescription
+        self.bounds.accelerations(pairs, p, fluid)
         if self.shifting is not None:
             self.shifting.update(pairs, pk, p)
             self.shifting.grad_c[~fluid] = 0.0
@@ -358,8 +328,7 @@ class C0Model(Model):
         if n_dirichlet:
             # no gauge cancels sum p V0 here (docs/theory.md, "Free surface")
             U += allsum(self.comm, p.pressure[:n] * V0)
-        if self.repulsion is not None:
-            U += allsum(self.comm, boundary.repulsion_energy(pairs, p.kind, p.mass, *self.repulsion))
+        U += allsum(self.comm, self.bounds.energy(pairs, p))
         if self.gravity is not None:
             U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
         return U
@@ -369,7 +338,7 @@ class C0Model(Model):
         (docs/theory.md, "Closure damping"). Rows held at p = 0 (a free surface's, dry walls')
         are not damped: their pressure is prescribed, not the closure's answer."""
         n = p.n_owned
-        held = np.clip(p.surface[:n], 0.0, 1.0) if (self.free_surface or self.dry_walls) else 0.0
+        held = np.clip(p.surface[:n], 0.0, 1.0) if self.bounds.holds_rows else 0.0
         used = p.pressure.copy()
         used[:n] += (self.damping / self._dt) * (1.0 - held) * (p.pressure[:n] - p_last[:n])
         halo.update(used)
@@ -377,39 +346,6 @@ class C0Model(Model):
         fl["V"] = self.closure.V
         fl["U"] = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, self.closure.logZ_full, self.c))
         return fl
-
-    def _solve_closure(self, pairs, pk, p, halo, V0, step, surface, wall):
-        """The closure; with dry walls, an active set on the wall rows (walls resist
-        compression, never pull): a wall whose solved pressure is negative gets the row
-        p = 0, a dry wall that would be compressed at p = 0 gets V = V0 back, until no wall
-        changes (collective decision). The map is continuous: at the switch p = 0 and V = V0
-        hold together. Returns the number of solves."""
-        n = p.n_owned
-        self._effort = [0, 0]       # Newton and KSP iterations summed over the passes
-        far = np.zeros(n, bool)
-        if self.dry_walls:
-            # a wall with no fluid within two supports touches the fluid only through the
-            # volume rows of other walls: held at V = V0 it would only carry a pressure level
-            # along the wall (a near-null mode), so it is dry, p = 0 (docs/theory.md, "Dry walls")
-            far = wall & ~self._near_fluid
-            surface[far] = 1.0
-            p.pressure[:n][far] = 0.0
-        for k in range(1, self.max_active_set_passes + 1):
-            pw, V = self.closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface)
-            self._effort[0] += self.closure.last["newton_its"]
-            self._effort[1] += self.closure.last["ksp_its"]
-            if not self.dry_walls:
-                return k
-            tol = 1e-8
-            pull = wall & (surface < 1.0) & (pw < -tol * self.rho0 * self.c ** 2)
-            wet = wall & ~far & (surface >= 1.0) & (V < V0 * (1.0 - tol))
-            if not self.comm.allreduce(int(pull.any() or wet.any())) or k == self.max_active_set_passes:
-                return k
-            surface[pull] = 1.0
-            surface[wet] = 0.0
-            # the next pass starts from this one's pressures
-            p.pressure[:n] = np.where(surface >= 1.0, 0.0, pw)
-        return k
 
     def _filtered_targets(self, pairs, pk, p, halo, V0, rescale):
         """Targets that leave the particle-scale part of the volume error to the particles:
@@ -419,11 +355,9 @@ class C0Model(Model):
         m, rho = p.mass, p.density
         V_nat = c0.group_sum(pairs, m[pairs.b] ** 2 * pk.W / rho[pairs.b] ** 2)      # V(p = 0)
         err = halo.extend(V_nat - V0)
-        w = m[pairs.b] / rho[pairs.b] * pk.W
-        if self.has_walls:
-            # walls keep their own targets and do not enter the fluid's smoothing: their volume
-            # errors are exposure, not particle-scale disorder
-            w = w * (p.kind[pairs.b] == KIND_FLUID)
+        # walls keep their own targets and do not enter the fluid's smoothing: their volume
+        # errors are exposure, not particle-scale disorder
+        w = self.bounds.fluid_only(m[pairs.b] / rho[pairs.b] * pk.W, p.kind[pairs.b])
         norm = c0.group_sum(pairs, w)          # the Shepard denominator, the same for every pass
         norm = np.where(norm > 0, norm, 1.0)   # walls with no fluid around (their T is V0)
         smooth = c0.group_sum(pairs, w * err[pairs.b]) / norm
@@ -431,7 +365,7 @@ class C0Model(Model):
             err = halo.extend(smooth)
             smooth = c0.group_sum(pairs, w * err[pairs.b]) / norm
         T = V_nat - smooth
-        if self.has_walls:
+        if self.bounds.has_walls:
             T = np.where(p.kind[:n] == KIND_FLUID, T, V0)
         if rescale:
             T *= allsum(self.comm, m[:n] / rho[:n]) / allsum(self.comm, T)
@@ -488,38 +422,19 @@ class C0Model(Model):
         get their volume in the first configuration they are seen in, at the pressures they
         carry then (the case's initial pressure field): that state is then an exact
         solution of the closure."""
-        if not (self.has_walls or self.targets == "initial"):
+        if not (self.bounds.has_walls or self.targets == "initial"):
             return                  # same on every rank: the case decides
         n = p.n_owned
         need = np.isnan(p.target[:n]) & (~fluid | (self.targets == "initial"))
         if not self.comm.allreduce(int(need.any())):
             return
-        # ghost rows of p were copied from their owners by the redistribution
-        if self.dry_walls:
-            # walls with no fluid within two supports are dry rows (p = 0) from the first solve:
-            # the others' targets are their volumes with those at 0
-            p.pressure[:n][~fluid & ~self._near_fluid] = 0.0
-            halo.update(p.pressure)
+        # ghost rows of p were copied from their owners by the redistribution; walls with no
+        # fluid within two supports are dry rows (p = 0) from the first solve: the others'
+        # targets are their volumes with those at 0
+        self.bounds.prepare_fixed_targets(p, halo, fluid)
         V = self._volumes_at(pairs, pk, p.pressure, p.density, p.mass, halo)
-        if self.dry_walls:
-            # a wall first seen dry gets the volume it has under water, the lattice's, not its
-            # exposed one: with the exposed volume as its target a wetted wall pushes to win it
-            # back (the floor ahead of a dam break rose to 9 rho0 g H under the surge, lifting
-            # it; docs/theory.md, "Dry walls"). It then resists compression only, p = 0 otherwise.
-            V = np.where(~fluid & ~self._near_fluid, 1.0 / self.n_lattice, V)
+        V = self.bounds.fixed_targets(V, fluid, 1.0 / self.n_lattice)
         p.target[:n] = np.where(need, V, p.target[:n])
-
-    def _within_two_supports_of_fluid(self, pairs, p, halo):
-        """(n_owned,) bool: some fluid particle lies within two supports (one halo exchange),
-        each step inside the support by more than round-off. A pair at r = h to round-off
-        (a lattice's third neighbour at support 3 dx) has W = 0 to 1e-60: counting it made
-        the reach depend on the last bit of a coordinate, left and right walls of one tank
-        differed, and a wall coupled to the fluid only through such pairs became a free
-        row of the closure (the refined hydrostatic tank's bulk error reached 50-120 %)."""
-        fluid_all = p.kind == KIND_FLUID
-        inside = pairs.r < (1.0 - 1e-6) * self.h
-        near = boundary.neighbour_flagged(pairs, fluid_all, inside)
-        return boundary.neighbour_flagged(pairs, fluid_all | halo.extend(near), inside)
 
     def _volumes_at(self, pairs, pk, pressure, rho, mass, halo):
         """The model's volumes V (n_owned,) at given pressures (ghost rows valid)."""

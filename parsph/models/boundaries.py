@@ -1,0 +1,150 @@
+"""Boundaries of a scene, in one place: walls (held in place or moving, their no-slip velocity
+and repulsion), dry walls (the active set that lets walls resist compression only), and the
+free surface (its detection and the closure rows held at p = 0). C0Model asks this object and
+nothing else about boundaries; a periodic scene's Boundaries computes nothing.
+"""
+import numpy as np
+
+from parsph.core import boundary, c0
+from parsph.core.kinds import KIND_FLUID
+from parsph.core.viscosity import no_slip_wall_velocity
+
+
+def surface_weight(divr, threshold, width):
+    """s = clip((threshold + width/2 - div r) / width, 0, 1): 1 well below the threshold
+    (on the surface), 0 in the bulk, linear across a band of `width` around it."""
+    return np.clip((threshold + 0.5 * width - divr) / width, 0.0, 1.0)
+
+
+class Boundaries:
+    """What a case's walls and free surface add to the model. h: support radius (m)."""
+
+    def __init__(self, case, comm, h):
+        self.comm, self.h = comm, h
+        self.rho0, self.c = case.rho0, case.c
+        self.free_surface, self.surface_threshold = case.free_surface, case.surface_threshold
+        self.surface_width = case.surface_width
+        # walls that may not pull: only where p = 0 at a free surface fixes the pressure level
+        # (in a closed box the level is a gauge and a negative wall pressure means nothing)
+        self.has_walls = len(case.walls) > 0
+        self.dry_walls = case.free_surface and self.has_walls and not case.wall_tension
+        self.max_active_set_passes = 8
+        # (D, r0) of the fluid-wall repulsion, or None: nothing computed without walls
+        self.repulsion = ((case.wall_repulsion * case.c ** 2, case.wall_repulsion_radius * case.spacing)
+                          if self.has_walls and case.wall_repulsion > 0 else None)
+        self.near_fluid = None      # dry walls: (n_owned,) some fluid within two supports, this step
+
+    @property
+    def holds_rows(self):
+        """True if some closure rows may be held at p = 0 (free surface or dry walls)."""
+        return self.free_surface or self.dry_walls
+
+    # -- before the closure --------------------------------------------------------------
+    def detect_surface(self, pairs, pk, p, fluid):
+        """The surface weights p.surface of the owned rows (free-surface scenes only)."""
+        n = p.n_owned
+        if self.free_surface:
+            divr = c0.divergence_of_position(pairs, pk, p.mass, p.density)
+            # walls keep their dry flag (1: p = 0 row) from the previous step: the warm start
+            # of the active set
+            p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width),
+                                     p.surface[:n] if self.dry_walls else 0.0)
+
+    def begin_closure(self, pairs, p, halo):
+        """Per step, before the targets: which dry walls the fluid can reach (collective)."""
+        if self.dry_walls:
+            self.near_fluid = self._within_two_supports_of_fluid(pairs, p, halo)
+
+    def prepare_fixed_targets(self, p, halo, fluid):
+        """Dry walls out of the fluid's reach start as p = 0 rows before their targets are taken."""
+        if self.dry_walls:
+            n = p.n_owned
+            p.pressure[:n][~fluid & ~self.near_fluid] = 0.0
+            halo.update(p.pressure)
+
+    def fixed_targets(self, V, fluid, lattice_volume):
+        """The targets of rows first seen now: a wall first seen dry gets the volume it has
+        under water, the lattice's, not its exposed one: with the exposed volume as its target
+        a wetted wall pushes to win it back (the floor ahead of a dam break rose to 9 rho0 g H
+        under the surge, lifting it; docs/theory.md, "Dry walls"). It then resists compression
+        only, p = 0 otherwise."""
+        if self.dry_walls:
+            return np.where(~fluid & ~self.near_fluid, lattice_volume, V)
+        return V
+
+    def _within_two_supports_of_fluid(self, pairs, p, halo):
+        """(n_owned,) bool: some fluid particle lies within two supports (one halo exchange),
+        each step inside the support by more than round-off. A pair at r = h to round-off
+        (a lattice's third neighbour at support 3 dx) has W = 0 to 1e-60: counting it made
+        the reach depend on the last bit of a coordinate, left and right walls of one tank
+        differed, and a wall coupled to the fluid only through such pairs became a free
+        row of the closure (the refined hydrostatic tank's bulk error reached 50-120 %)."""
+        fluid_all = p.kind == KIND_FLUID
+        inside = pairs.r < (1.0 - 1e-6) * self.h
+        near = boundary.neighbour_flagged(pairs, fluid_all, inside)
+        return boundary.neighbour_flagged(pairs, fluid_all | halo.extend(near), inside)
+
+    # -- the closure -----------------------------------------------------------------------
+    def solve(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
+        """The closure; with dry walls, an active set on the wall rows (walls resist
+        compression, never pull): a wall whose solved pressure is negative gets the row
+        p = 0, a dry wall that would be compressed at p = 0 gets V = V0 back, until no wall
+        changes (collective decision). The map is continuous: at the switch p = 0 and V = V0
+        hold together. Returns (solves, [Newton, KSP] iterations summed over them)."""
+        n = p.n_owned
+        effort = [0, 0]
+        far = np.zeros(n, bool)
+        if self.dry_walls:
+            # a wall with no fluid within two supports touches the fluid only through the
+            # volume rows of other walls: held at V = V0 it would only carry a pressure level
+            # along the wall (a near-null mode), so it is dry, p = 0 (docs/theory.md, "Dry walls")
+            far = wall & ~self.near_fluid
+            surface[far] = 1.0
+            p.pressure[:n][far] = 0.0
+        for k in range(1, self.max_active_set_passes + 1):
+            pw, V = closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface)
+            effort[0] += closure.last["newton_its"]
+            effort[1] += closure.last["ksp_its"]
+            if not self.dry_walls:
+                return k, effort
+            tol = 1e-8
+            pull = wall & (surface < 1.0) & (pw < -tol * self.rho0 * self.c ** 2)
+            wet = wall & ~far & (surface >= 1.0) & (V < V0 * (1.0 - tol))
+            if not self.comm.allreduce(int(pull.any() or wet.any())) or k == self.max_active_set_passes:
+                return k, effort
+            surface[pull] = 1.0
+            surface[wet] = 0.0
+            # the next pass starts from this one's pressures
+            p.pressure[:n] = np.where(surface >= 1.0, 0.0, pw)
+        return k, effort
+
+    # -- after the closure -----------------------------------------------------------------
+    def laminar_velocity(self, pairs, pk, p, halo):
+        """The velocities the laminar term sees (n_total, d): with walls, wall rows carry the
+        velocity that puts v_w at their face (no slip), not v_w itself."""
+        if not self.has_walls:
+            return p.velocity
+        n = p.n_owned
+        v = p.velocity.copy()
+        v[:n] = no_slip_wall_velocity(pairs, pk, p.kind, p.velocity)
+        halo.update(v)
+        return v
+
+    def accelerations(self, pairs, p, fluid):
+        """Add the wall repulsion to the owned accelerations, then hold the walls (they follow
+        their prescription)."""
+        n = p.n_owned
+        if self.repulsion is not None:
+            p.acceleration[:n] += boundary.repulsion(pairs, p.kind, *self.repulsion)
+        if self.has_walls:
+            p.acceleration[:n][~fluid] = 0.0
+
+    def energy(self, pairs, p):
+        """The repulsion's potential energy on this rank (J; 0 without it)."""
+        if self.repulsion is None:
+            return 0.0
+        return boundary.repulsion_energy(pairs, p.kind, p.mass, *self.repulsion)
+
+    def fluid_only(self, w, kind_b):
+        """Pair weights w with wall neighbours dropped (walls keep out of the fluid's smoothing)."""
+        return w * (kind_b == KIND_FLUID) if self.has_walls else w
