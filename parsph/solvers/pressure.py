@@ -201,33 +201,10 @@ class PressureClosure(VolumeProblem):
             return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=True)
 
     def _solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=False):
-        rows = (halo, surface is None)      # the row layout, and whether rows are blended
-        same_rows = self._rows is not None and rows[0] is self._rows[0] and rows[1] == self._rows[1]
-        # a fresh set-up when the rows change and on the first solve of steps 1, 1 + k, 1 + 2k,
-        # ... (k = pc_setup_every): a schedule fixed by the step numbers and the rebuilds, so
-        # a checkpoint written at a multiple of k carries everything (next_solve_fresh)
-        fresh = (fresh_pc or not same_rows or self.P is None
-                 or (step != self._last_step and (step - 1) % self.pc_setup_every == 0))
-        solves = 0 if fresh else self._solves_on_rows + 1
-        self._last_step = step
-        # an unchanged preconditioning matrix (same object, same state) makes PCSetUp keep
-        # the AMG hierarchy: the matrix is then neither rebuilt nor touched in this solve
-        self._reuse_pc = not fresh
+        same_rows = self._schedule(halo, surface, step, fresh_pc)
         self._setup(pairs, pk, mass, rho, halo, V0, surface)
-        comm = self.comm
-        if not self.n_dirichlet:
-            self.nullspace = PETSc.NullSpace().create(constant=True, comm=comm)
-        # one SNES for the run, reset when the rows change: a new SNES per step leaked about
-        # 0.25 MB per solve inside hypre's set-up/destroy (measured; none with jacobi)
-        if self.snes is None:
-            self.snes = PETSc.SNES().create(comm=comm)
-            self.snes.setOptionsPrefix(PREFIX)
-        elif not same_rows:
-            self.snes.reset()
-        self._solves_on_rows = solves
-        self._rows = rows
-        snes = self.snes
-        x = PETSc.Vec().createMPI(self.sizes[0], comm=comm)
+        snes = self._snes(same_rows)
+        x = PETSc.Vec().createMPI(self.sizes[0], comm=self.comm)
         f = x.duplicate()
         snes.setFunction(self._residual, f)
         # matrices exist before SNES set-up: build them at the warm start
@@ -238,45 +215,86 @@ class PressureClosure(VolumeProblem):
         self._fields(x.getArray(readonly=True))
         self._matrices()
         self._built_at = x.getArray(readonly=True).copy()
-        if self.shapes is not None and not self.shapes.exact_jacobian:
-            # other shape functions: the operator is PETSc's finite-difference action of the
-            # residual (-pressure_snes_mf_operator, set by the model); a matrix of our own
-            # passed here would replace it from the second solve of a kept SNES on
-            Jmat = None
-        elif self.jacobian == "matrix_free":
-            Jmat = PETSc.Mat().createPython(self.sizes, self.mf_ctx, comm=comm)
-            Jmat.setUp()
-            if not self.n_dirichlet:
-                Jmat.setNullSpace(self.nullspace)
-        else:
-            Jmat = self.C
-        Pmat = self.P
-        snes.setJacobian(self._jacobian, Jmat, Pmat)
-        # absolute tolerance: RMS relative volume error 1e-10 unless the user set one; the
-        # linear solves need not go below a hundredth of it (asking for more, near a warm
-        # start, drives CG into round-off, where it reports an indefinite operator)
+        Jmat = self._operator()
+        snes.setJacobian(self._jacobian, Jmat, self.P)
         snes.getKSP().setType("gmres" if self.s is not None else "cg")   # blended rows: not symmetric
         # the solver's options are in the database while it reads them (set-up, and the
         # -*_view / monitor options a solve reads), and taken out again after
         with self.options.inserted() as opt:
             snes.setFromOptions()
-            # -pressure_volume_tol: the RMS of (V - V0)/Vbar Newton stops at (parsph's option;
-            # an explicit -pressure_snes_atol wins)
+            # absolute tolerance: -pressure_volume_tol, the RMS of (V - V0)/Vbar Newton stops at
+            # (parsph's option, 1e-10; an explicit -pressure_snes_atol wins); the linear solves
+            # need not go below a hundredth of it (asking for more, near a warm start, drives CG
+            # into round-off, where it reports an indefinite operator)
             atol = opt.get("snes_atol", opt.get("volume_tol", 1e-10, float) * np.sqrt(self.N), float)
             snes.setTolerances(atol=atol)
             if "ksp_atol" not in opt:
                 snes.getKSP().setTolerances(atol=1e-2 * atol)
             snes.setConvergenceHistory(reset=True)
             snes.solve(None, x)
-        history = [float(v) for v in snes.getConvergenceHistory()[0]]
         reason = snes.getConvergedReason()
-        fnorm = snes.getFunctionNorm()
-        its, lits = snes.getIterationNumber(), snes.getLinearSolveIterations()
-        if reason <= 0:
+        if reason <= 0:       # the reason is the same on every rank
             raise ClosureError(f"pressure closure failed at step {step}: SNES {_REASONS.get(reason, reason)} "
-                               f"after {its} Newton iterations, |V - V0|/Vbar = {fnorm:.3e} (2-norm over "
-                               f"{self.N} particles); try -pressure_snes_monitor -pressure_ksp_converged_reason")
-        phat = x.getArray(readonly=True).copy()
+                               f"after {snes.getIterationNumber()} Newton iterations, |V - V0|/Vbar = "
+                               f"{snes.getFunctionNorm():.3e} (2-norm over {self.N} particles); try "
+                               "-pressure_snes_monitor -pressure_ksp_converged_reason")
+        p, V = self._gauge_and_record(snes, x.getArray(readonly=True).copy(), V0)
+        for obj in (x, f):
+            obj.destroy()
+        if Jmat is not None and self.jacobian == "matrix_free":
+            Jmat.destroy()
+        return p, V
+
+    def _schedule(self, halo, surface, step, fresh_pc):
+        """Decide whether this solve sets the AMG preconditioner up afresh: when the rows
+        change and on the first solve of steps 1, 1 + k, 1 + 2k, ... (k = pc_setup_every), a
+        schedule fixed by the step numbers and the rebuilds, so that a checkpoint written at a
+        multiple of k carries everything (next_solve_fresh). Returns whether the rows are the
+        last solve's."""
+        rows = (halo, surface is None)      # the row layout, and whether rows are blended
+        same_rows = self._rows is not None and rows[0] is self._rows[0] and rows[1] == self._rows[1]
+        fresh = (fresh_pc or not same_rows or self.P is None
+                 or (step != self._last_step and (step - 1) % self.pc_setup_every == 0))
+        self._solves_on_rows = 0 if fresh else self._solves_on_rows + 1
+        self._last_step = step
+        self._rows = rows
+        # an unchanged preconditioning matrix (same object, same state) makes PCSetUp keep
+        # the AMG hierarchy: the matrix is then neither rebuilt nor touched in this solve
+        self._reuse_pc = not fresh
+        return same_rows
+
+    def _snes(self, same_rows):
+        """The run's one SNES (reset when the rows change: a new SNES per step leaked about
+        0.25 MB per solve inside hypre's set-up/destroy, measured; none with jacobi), and the
+        null space when no row is held."""
+        if not self.n_dirichlet:
+            self.nullspace = PETSc.NullSpace().create(constant=True, comm=self.comm)
+        if self.snes is None:
+            self.snes = PETSc.SNES().create(comm=self.comm)
+            self.snes.setOptionsPrefix(PREFIX)
+        elif not same_rows:
+            self.snes.reset()
+        return self.snes
+
+    def _operator(self):
+        """The Jacobian operator the SNES gets (None: PETSc's finite-difference action)."""
+        if self.shapes is not None and not self.shapes.exact_jacobian:
+            # other shape functions: the operator is PETSc's finite-difference action of the
+            # residual (-pressure_snes_mf_operator, set by the model); a matrix of our own
+            # passed here would replace it from the second solve of a kept SNES on
+            return None
+        if self.jacobian == "matrix_free":
+            Jmat = PETSc.Mat().createPython(self.sizes, self.mf_ctx, comm=self.comm)
+            Jmat.setUp()
+            if not self.n_dirichlet:
+                Jmat.setNullSpace(self.nullspace)
+            return Jmat
+        return self.C
+
+    def _gauge_and_record(self, snes, phat, V0):
+        """(p (Pa), V) at the solution with the gauge fixed, and self.last (the solve's effort
+        and volume errors)."""
+        comm = self.comm
         V = self.volumes(phat).copy()   # p_full, logZ_full at the solution (usually cached)
         if not self.n_dirichlet:
             # gauge: sum_i w_i p_i = p_background. p -> p + C leaves every phi and V as
@@ -287,17 +305,14 @@ class PressureClosure(VolumeProblem):
             self.p_full += shift * self.scale_p
             self.logZ_full += shift * self.scale_p / (self.rho * self.c ** 2)
             self._fields_at, self._V = phat.copy(), V
-        p = phat * self.scale_p
         self.V = V
         err = np.abs(V - V0) / V0
         if self.s is not None:
             err = np.where(self.s > 0, 0.0, err)    # blended rows trade V - V0 for p by design
-        self.last = {"newton_its": its, "ksp_its": lits, "reason": _REASONS.get(reason, reason),
-                     "fnorm": fnorm, "history": history, "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
+        reason = snes.getConvergedReason()
+        self.last = {"newton_its": snes.getIterationNumber(), "ksp_its": snes.getLinearSolveIterations(),
+                     "reason": _REASONS.get(reason, reason), "fnorm": snes.getFunctionNorm(),
+                     "history": [float(v) for v in snes.getConvergenceHistory()[0]],
+                     "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
                      "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}
-        for obj in (x, f):
-            obj.destroy()
-        if Jmat is not None and self.jacobian == "matrix_free":
-            Jmat.destroy()
-        return p, V
-
+        return phat * self.scale_p, V
