@@ -144,7 +144,7 @@ class C0Model(Model):
         self.dim, self.c, self.rho0 = case.dimension, case.c, case.rho0
         self.skin = case.skin
         self.ghost_width = self.h + self.skin
-        self._candidates = self._candidates_halo = None    # pairs within h + skin, and their halo
+        self._candidates, self._candidates_epoch = None, None    # pairs within h + skin, and their rebuild epoch
         self.viscosity = case.viscosity
         self.alpha = case.artificial_viscosity
         self.closure = self._make_closure(case, comm)
@@ -266,9 +266,9 @@ class C0Model(Model):
         Simulation last rebuilt the ghosts (a new halo object), distances refreshed."""
         if not self.skin:
             return find_pairs(p.position, p.n_owned, self.h)
-        if halo is not self._candidates_halo:
+        if halo.epoch != self._candidates_epoch:
             self._candidates = find_pairs(p.position, p.n_owned, self.h + self.skin)
-            self._candidates_halo = halo
+            self._candidates_epoch = halo.epoch
         return within(self._candidates, p.position, self.h)
 
     def _closure_and_forces(self, pairs, pk, p, halo, step, fluid):
@@ -415,7 +415,7 @@ class C0Model(Model):
         at these positions, as the first evaluation on this halo would."""
         if self.skin:
             self._candidates = find_pairs(particles.position, particles.n_owned, self.h + self.skin)
-            self._candidates_halo = halo
+            self._candidates_epoch = halo.epoch
 
     def _set_fixed_targets(self, pairs, pk, p, halo, fluid):
         """Particles whose target is a property (walls; fluid with targets = "initial")

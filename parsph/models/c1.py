@@ -41,7 +41,7 @@ class C1Shapes:
 
     def __init__(self, h, dim, exact_jacobian=True):
         self.h, self.dim = float(h), int(dim)
-        self.lam_full, self._halo = None, None
+        self.lam_full, self._epoch = None, None      # lam with ghost rows, and its rebuild epoch
         self.bounded = None
         self.exact_jacobian = exact_jacobian
 
@@ -62,11 +62,11 @@ class C1Shapes:
     def fields(self, cl):
         pairs, n = cl.pairs, cl.n
         warm = None
-        if self.lam_full is not None and cl.halo is self._halo and len(self.lam_full) == pairs.n_total:
+        if self.lam_full is not None and cl.halo.epoch == self._epoch and len(self.lam_full) == pairs.n_total:
             warm = self.lam_full[:n]      # same rows as the last solve (no rebuild in between)
         lam, logZ, self.bounded, _ = c1.solve_lambda(pairs, cl.pk, cl.p_full, cl.rho, cl.c, self.h, lam0=warm)
         self.lam_full = cl.halo.extend(lam)
-        self._halo = cl.halo
+        self._epoch = cl.halo.epoch
         cl.logZ_full[:n] = logZ
         cl.halo.update(cl.logZ_full)
 
@@ -82,7 +82,7 @@ class C1Model(C0Model):
 
     def __init__(self, case, comm):
         self.c1_density = case.c1_density
-        self.lam0_full = self.logZ0_full = self._zero_halo = None
+        self.lam0_full = self.logZ0_full = self._zero_epoch = None
         super().__init__(case, comm)
 
     def carried_state(self, n_owned):
@@ -100,19 +100,19 @@ class C1Model(C0Model):
         if halo is None:
             return
         if "c1_lam" in data:
-            self.shapes.lam_full, self.shapes._halo = halo.extend(data["c1_lam"]), halo
+            self.shapes.lam_full, self.shapes._epoch = halo.extend(data["c1_lam"]), halo.epoch
         if "c1_lam0" in data:
-            self.lam0_full, self._zero_halo = halo.extend(data["c1_lam0"]), halo
+            self.lam0_full, self._zero_epoch = halo.extend(data["c1_lam0"]), halo.epoch
 
     def _density(self, pairs, pk, p, halo):
         if self.c1_density == "kernel":
             return super()._density(pairs, pk, p, halo)
         warm = None
-        if self.lam0_full is not None and halo is self._zero_halo and len(self.lam0_full) == pairs.n_total:
+        if self.lam0_full is not None and halo.epoch == self._zero_epoch and len(self.lam0_full) == pairs.n_total:
             warm = self.lam0_full[:pairs.n_owned]
         lam0, logZ0, _ = c1.zero_pressure(pairs, pk, self.h, lam0=warm)
         self.lam0_full, self.logZ0_full = halo.extend(lam0), halo.extend(logZ0)
-        self._zero_halo = halo
+        self._zero_epoch = halo.epoch
         if self.c1_density == "partition":
             return p.mass[:pairs.n_owned] * np.exp(logZ0)
         return super()._density(pairs, pk, p, halo)

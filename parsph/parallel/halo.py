@@ -4,6 +4,8 @@ A plan is built once per neighbour-list rebuild (Distributor.build_halo) and reu
 every field: positions (with the periodic image shift added), p, Z, rho... Messages go
 point-to-point to the neighbour ranks only, as numpy buffers (no pickling).
 """
+import itertools
+
 import numpy as np
 from mpi4py import MPI
 
@@ -11,6 +13,7 @@ from parsph.profiling import phase
 
 _TAG_FWD = 7101
 _TAG_REV = 7102
+_EPOCHS = itertools.count(1)     # rebuild epochs: one per ghost layout made in this process
 
 
 class Halo:
@@ -24,6 +27,10 @@ class Halo:
 
     def __init__(self, comm, n_owned, send_idx, send_shift, send_counts, recv_counts):
         self.comm = comm
+        # the rebuild epoch: what caches of "the same rows as last time" compare (a new
+        # layout, a new epoch; every rank rebuilds at the same step, so epochs agree in
+        # meaning across ranks)
+        self.epoch = next(_EPOCHS)
         self.n_owned = int(n_owned)
         self.send_idx = np.asarray(send_idx, dtype=np.int64)
         self.send_shift = np.asarray(send_shift, dtype=float)

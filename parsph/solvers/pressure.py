@@ -139,11 +139,11 @@ class PressureClosure(VolumeProblem):
         self.snes = None
         self._built_at = None     # the unknowns the matrices were built at (warm start)
         self._fields_at = self._V = None    # the unknowns p_full, logZ_full (and V) are at
-        self._rows = None                            # (halo, no surface rows) of the last solve
+        self._rows = None                            # (rebuild epoch, no surface rows) of the last solve
         self._solves_on_rows = 0                     # solves since the last fresh AMG set-up
         self._last_step = None                       # the step of the last solve
         self._reuse_pc = False                       # this solve keeps the previous AMG set-up
-        self._gidx = None                            # (halo, global numbers of its rows)
+        self._gidx = None                            # (rebuild epoch, global numbers of its rows)
         self.pc_retries = 0                          # solves redone with a fresh AMG set-up
         _LIVE.append(self)
 
@@ -251,8 +251,8 @@ class PressureClosure(VolumeProblem):
         schedule fixed by the step numbers and the rebuilds, so that a checkpoint written at a
         multiple of k carries everything (next_solve_fresh). Returns whether the rows are the
         last solve's."""
-        rows = (halo, surface is None)      # the row layout, and whether rows are blended
-        same_rows = self._rows is not None and rows[0] is self._rows[0] and rows[1] == self._rows[1]
+        rows = (halo.epoch, surface is None)      # the row layout, and whether rows are blended
+        same_rows = self._rows == rows
         fresh = (fresh_pc or not same_rows or self.P is None
                  or (step != self._last_step and (step - 1) % self.pc_setup_every == 0))
         self._solves_on_rows = 0 if fresh else self._solves_on_rows + 1

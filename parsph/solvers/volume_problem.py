@@ -78,13 +78,13 @@ class VolumeProblem:
         self.n, self.N = n, N
         self.Vbar = allsum(comm, V0) / N
         self.scale_p = self.rho0 * self.c ** 2
-        if self._gidx is None or self._gidx[0] is not halo:
+        if self._gidx is None or self._gidx[0] != halo.epoch:
             # global row numbers, owned and ghost: fixed while the halo is (every rank
             # rebuilds its halo at the same step, so the branch is the same everywhere)
             rstart = comm.exscan(n) or 0
             gidx = np.zeros(pairs.n_total, dtype=np.int64)
             gidx[:n] = rstart + np.arange(n)
-            self._gidx = (halo, halo.update(gidx))
+            self._gidx = (halo.epoch, halo.update(gidx))
         # CSR of Q (row a: owned point, columns: nodes b) with sorted global columns
         cols = self._gidx[1][pairs.b]
         order = row_order(pairs, cols)
