@@ -185,6 +185,19 @@ def _main(comm, ours, petsc_args):
             backend.use(args.backend)
         except ImportError as exc:
             raise InputError(f"--backend {args.backend}: {exc}") from None
+    case = case.replace(**_overrides(args))
+    _refuse_what_cannot_run(comm, case, args.steps)
+    restart = _restart_file(comm, case, args) if args.restart is not None else None
+    if case.closure in ("C0", "C1"):
+        _check_closure_options(case, petsc_args)
+    _prepare_output_directory(comm, case.output_directory)
+    from parsph.run import run_case
+    run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)
+    return 0
+
+
+def _overrides(args):
+    """{Case field: value} of the command line's overrides, each checked (InputError)."""
     for opt, val, lo in (("--steps", args.steps, 0), ("--output-every", args.output_every, 1),
                          ("--progress-every", args.progress_every, 1), ("--checkpoint-every", args.checkpoint_every, 1),
                          ("--checkpoint-keep", args.checkpoint_keep, 1)):
@@ -207,52 +220,53 @@ def _main(comm, ours, petsc_args):
     for key in ("checkpoint_every", "checkpoint_minutes", "checkpoint_keep"):
         if getattr(args, key) is not None:
             changes[key] = getattr(args, key)
-    case = case.replace(**changes)
-    _refuse_what_cannot_run(comm, case, args.steps)
-    restart = None
-    if args.restart is not None:
-        from parsph.io.checkpoint import list_checkpoints
-        if args.restart == "latest":
-            found = list_checkpoints(case.output_directory, case.name)
-            if not found:
-                raise InputError(f"--restart: no checkpoint of case \"{case.name}\" in "
-                                 f"{os.path.join(case.output_directory, 'checkpoints')}")
-            restart = found[-1][1]
-        else:
-            restart = args.restart
-            if os.path.isdir(restart):
-                raise InputError(f"--restart {restart}: is a directory; give a checkpoint file (OUT/checkpoints/"
-                                 "<case>_<step>.h5), or --restart alone for the newest in --out")
-            if not os.path.isfile(restart):
-                raise InputError(f"--restart {restart}: no such checkpoint file")
-        from parsph.io.checkpoint import check_checkpoint
-        meta = check_checkpoint(restart, case, comm)      # before anything is written
-        if args.steps is not None and args.steps < int(meta["step"]):
-            raise InputError(f"--steps {args.steps} with --restart {restart}: the checkpoint is at step {meta['step']}; "
-                             "--steps counts from the start of the original run, so give a larger N (or leave it out "
-                             "to run to t_end)")
-    if case.closure in ("C0", "C1"):
-        from parsph.models.c1 import c1_jacobian_mode
-        from parsph.solvers.pressure import closure_choices
-        from parsph.solvers.options import check_options
-        from parsph.solvers.pressure import PREFIX, closure_options
-        # what the closure will read: its defaults, the case's, the command line winning
-        options = closure_options(case.closure_petsc)
-        closure_choices(case.jacobian, case.pc_matrix, options)   # a bad solver option stops before any output
-        c1_jacobian_mode(case)                             # checked with C0 too: a typo is an error anywhere
-        given = set(case.closure_petsc) | {a.lstrip("-")[len(PREFIX):] for a in petsc_args
-                                            if a.lstrip("-").startswith(PREFIX)}
-        with options.inserted(include_own=True):          # only while they are checked
-            problem = check_options(PREFIX, given)
-        if problem:
-            from petsc4py import PETSc
-            PETSc.Options().delValue("options_left")       # the one message is ours
-            where = [k for k in case.closure_petsc if problem.startswith(f"-{PREFIX}{k} ")]
-            raise InputError(f"{problem}" + (f" (from [closure] petsc in {case.file})" if where else ""))
-    _prepare_output_directory(comm, case.output_directory)
-    from parsph.run import run_case
-    run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)
-    return 0
+    return changes
+
+
+def _restart_file(comm, case, args):
+    """The checkpoint --restart names (or the newest in --out), checked against the case
+    before anything is written (collective)."""
+    from parsph.io.checkpoint import check_checkpoint, list_checkpoints
+    if args.restart == "latest":
+        found = list_checkpoints(case.output_directory, case.name)
+        if not found:
+            raise InputError(f"--restart: no checkpoint of case \"{case.name}\" in "
+                             f"{os.path.join(case.output_directory, 'checkpoints')}")
+        restart = found[-1][1]
+    else:
+        restart = args.restart
+        if os.path.isdir(restart):
+            raise InputError(f"--restart {restart}: is a directory; give a checkpoint file (OUT/checkpoints/"
+                             "<case>_<step>.h5), or --restart alone for the newest in --out")
+        if not os.path.isfile(restart):
+            raise InputError(f"--restart {restart}: no such checkpoint file")
+    meta = check_checkpoint(restart, case, comm)
+    if args.steps is not None and args.steps < int(meta["step"]):
+        raise InputError(f"--steps {args.steps} with --restart {restart}: the checkpoint is at step {meta['step']}; "
+                         "--steps counts from the start of the original run, so give a larger N (or leave it out "
+                         "to run to t_end)")
+    return restart
+
+
+def _check_closure_options(case, petsc_args):
+    """InputError for a closure option (the case's [closure] petsc or the command line's)
+    that PETSc or parsph would reject, before any output."""
+    from parsph.models.c1 import c1_jacobian_mode
+    from parsph.solvers.options import check_options
+    from parsph.solvers.pressure import PREFIX, closure_choices, closure_options
+    # what the closure will read: its defaults, the case's, the command line winning
+    options = closure_options(case.closure_petsc)
+    closure_choices(case.jacobian, case.pc_matrix, options)
+    c1_jacobian_mode(case)                             # checked with C0 too: a typo is an error anywhere
+    given = set(case.closure_petsc) | {a.lstrip("-")[len(PREFIX):] for a in petsc_args
+                                        if a.lstrip("-").startswith(PREFIX)}
+    with options.inserted(include_own=True):          # only while they are checked
+        problem = check_options(PREFIX, given)
+    if problem:
+        from petsc4py import PETSc
+        PETSc.Options().delValue("options_left")       # the one message is ours
+        where = [k for k in case.closure_petsc if problem.startswith(f"-{PREFIX}{k} ")]
+        raise InputError(f"{problem}" + (f" (from [closure] petsc in {case.file})" if where else ""))
 
 
 # peak resident bytes per particle measured by parsph.benchmarks.performance at 10^5-10^6

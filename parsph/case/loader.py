@@ -110,36 +110,43 @@ def _check_value(file, where, k: Key, v, dim):
     if k.kind == "bvec":
         return vector(v, lambda e: isinstance(e, bool), "true/false")
     if k.kind == "options":
-        if not isinstance(v, dict):
-            bad(f"is {_typename(v)}; allowed: {k.allowed()}")
-        out = {}
-        for name, val in v.items():
-            if not re.fullmatch(r"[a-z][a-z0-9_]*", name):
-                bad(f"option name '{name}' is not a PETSc option name (lower case, digits, '_', no dash or prefix)")
-            if isinstance(val, dict) or isinstance(val, list):
-                bad(f"option '{name}' is {_typename(val)}; allowed: a string, number or boolean")
-            out[name] = val
-        return out
+        return _check_options_table(bad, k, v)
+    if k.kind in ("vfield", "sfield"):
+        return _check_field(bad, k, v, vector, is_num)
+    raise AssertionError(k.kind)
+
+
+def _check_options_table(bad, k, v):
+    """A table of PETSc options without their prefix: {name: str | number | bool}."""
+    if not isinstance(v, dict):
+        bad(f"is {_typename(v)}; allowed: {k.allowed()}")
+    out = {}
+    for name, val in v.items():
+        if not re.fullmatch(r"[a-z][a-z0-9_]*", name):
+            bad(f"option name '{name}' is not a PETSc option name (lower case, digits, '_', no dash or prefix)")
+        if isinstance(val, dict) or isinstance(val, list):
+            bad(f"option '{name}' is {_typename(val)}; allowed: a string, number or boolean")
+        out[name] = val
+    return out
+
+
+def _check_field(bad, k, v, vector, is_num):
+    """An initial field: a known field's name, or a constant (a vector for vfield, a number
+    for sfield), finite."""
+    if isinstance(v, str):
+        if v not in k.choices:
+            bad(f"= {v!r} is not a known field; allowed: {k.allowed()}")
+        return v
     if k.kind == "vfield":
-        if isinstance(v, str):
-            if v not in k.choices:
-                bad(f"= {v!r} is not a known field; allowed: {k.allowed()}")
-            return v
         out = tuple(float(x) for x in vector(v, is_num, "numbers"))
         if not all(math.isfinite(x) for x in out):
             bad(f"= {v}: components must be finite")
         return out
-    if k.kind == "sfield":
-        if isinstance(v, str):
-            if v not in k.choices:
-                bad(f"= {v!r} is not a known field; allowed: {k.allowed()}")
-            return v
-        if not is_num(v):
-            bad(f"is {_typename(v)} ({v!r}); allowed: {k.allowed()}")
-        if not math.isfinite(v):
-            bad(f"= {v}: must be finite; allowed: {k.allowed()}")
-        return float(v)
-    raise AssertionError(k.kind)
+    if not is_num(v):
+        bad(f"is {_typename(v)} ({v!r}); allowed: {k.allowed()}")
+    if not math.isfinite(v):
+        bad(f"= {v}: must be finite; allowed: {k.allowed()}")
+    return float(v)
 
 
 def _section(file, sname, table, dim, index=None):
