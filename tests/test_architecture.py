@@ -54,3 +54,18 @@ def test_the_model_is_not_probed():
     bad = [(str(rel), line.strip()) for rel, text in modules() for line in text.splitlines()
            if re.search(r"getattr\(\s*(self\.|sim\.)?model\b", line)]
     assert not bad, bad
+
+
+def test_functions_and_modules_stay_readable():
+    """No function over 80 lines and no module over 450 in parsph/ (issue 19's limits)."""
+    long_fns, long_mods = [], []
+    for rel, text in modules():
+        n = len(text.splitlines())
+        if n > 450:
+            long_mods.append((str(rel), n))
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                if length > 80:
+                    long_fns.append((str(rel), node.name, length))
+    assert not long_fns and not long_mods, (long_fns, long_mods)

@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from parsph.benchmarks.performance import run_failure
+from parsph.benchmarks.report import run_failure
 
 H, G, RHO0 = 1.0, 9.81, 1000.0
 CASE = "dam_break_buchner"
@@ -136,7 +136,7 @@ def run_pysph(pysph, dx, scheme="wcsph", pfreq=20):
 
 
 def markdown(rows):
-    from parsph.benchmarks.performance import table
+    from parsph.benchmarks.report import table
     def f(r, k, fmt):
         return fmt.format(r[k]) if k in r and r[k] == r[k] else ""
     return table(["code", "scheme", "dx / H", "fluid N", "steps", "wall [s]", "impact T_i", "T_i vs experiment",
@@ -184,9 +184,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows, series = [], {}
     if args.replot:
-        from parsph.benchmarks.performance import read_csv
+        from parsph.benchmarks.report import read_csv
         rows = read_csv(args.replot[0])
-        from parsph.benchmarks.performance import read_series
+        from parsph.benchmarks.report import read_series
         series = read_series(args.replot[1], SERIES_COLUMNS)
     for dx in [] if args.replot else args.dx:
         runs = [("parsph", lambda: run_parsph(dx, args.ranks))]
@@ -199,10 +199,10 @@ def main(argv=None):
                 series[f"{row['code']} {row['scheme']} dx = {dx:g} H"] = (T, p)
             rows.append(row)
             print(row, flush=True)
-    from parsph.benchmarks.performance import publish
+    from parsph.benchmarks.report import publish
     publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.buchner", argv)
     if args.series:
-        from parsph.benchmarks.performance import write_series
+        from parsph.benchmarks.report import write_series
         write_series(args.series, series, SERIES_COLUMNS)
     if args.png:
         figure(series, args.png)

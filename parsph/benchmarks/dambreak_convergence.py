@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from parsph.benchmarks.performance import run_failure
+from parsph.benchmarks.report import run_failure
 from parsph.core.kinds import KIND_FLUID
 
 G = 9.81
@@ -184,7 +184,7 @@ def label(row):
 
 
 def markdown(rows):
-    from parsph.benchmarks.performance import table
+    from parsph.benchmarks.report import table
 
     def failed(r):
         import re as _re
@@ -253,7 +253,7 @@ def main(argv=None):
     ap.add_argument("--replot", nargs="+", default=None, metavar="CSV SERIES",
                     help="no runs: the rows and series of earlier runs (pairs of files, merged in order)")
     args = ap.parse_args(argv)
-    from parsph.benchmarks.performance import publish, read_csv, read_series, write_csv, write_series
+    from parsph.benchmarks.report import publish, read_csv, read_series, write_csv, write_series
     rows, series = [], {}
     if args.replot:
         if len(args.replot) % 2:

@@ -111,7 +111,7 @@ def summary(rows, after=0.1):
 
 def markdown(rows):
     """The summary table (one row per variant) as markdown."""
-    from parsph.benchmarks.performance import table
+    from parsph.benchmarks.report import table
     header = ["variant", "n", "steps", "t_end", "pressure L2 (mean, t >= 0.1)", "fraction of the error at wave numbers up to 6 (the flow's scale)",
               "domain-scale modes / exact rms (max)", "Shepard-smoothed L2 (mean)", "pressure L2 at t_end"]
     body = []
@@ -185,7 +185,7 @@ def main(argv=None):
         figure(rows, a.png)
     text = markdown(rows)
     if a.markdown:
-        from parsph.benchmarks.performance import write_generated
+        from parsph.benchmarks.report import write_generated
         write_generated(a.markdown, a.marker, text, "python -m parsph.benchmarks.pressure_modes "
                         + " ".join(argv if argv is not None else sys.argv[1:]))
     print(text)

@@ -79,7 +79,7 @@ def run_parsph(nx, variant, t_end=2.0):
 
 
 def markdown(rows):
-    from parsph.benchmarks.performance import table
+    from parsph.benchmarks.report import table
     return table(["code", "scheme", "n", "N", "dt [s]", "steps", "wall [s]", "L1 |v| error", "E_k/E_k,exact",
                   "pressure L1 (PySPH's)"],
                  [[r["code"], r["scheme"], f"{r['resolution']}²", r.get("N", ""),
@@ -136,7 +136,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows = []
     if args.replot:
-        from parsph.benchmarks.performance import read_csv
+        from parsph.benchmarks.report import read_csv
         rows = read_csv(args.replot, floats=("dt", "wall_s", "speed_L1", "ke_ratio", "pressure_L1"))
     for nx in [] if args.replot else args.nx:
         if args.pysph:
@@ -146,7 +146,7 @@ def main(argv=None):
         for variant in args.variants.split(","):
             rows.append(run_parsph(nx, variant, args.t_end))
             print(rows[-1], flush=True)
-    from parsph.benchmarks.performance import publish
+    from parsph.benchmarks.report import publish
     publish(markdown(rows), rows, args.csv, args.markdown, "PYSPH", "parsph.benchmarks.pysph_compare", argv)
     if args.png:
         figure(rows, args.png)

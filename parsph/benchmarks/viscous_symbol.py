@@ -46,7 +46,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows = [{"kernel": kn, "support_dx": s, "eta_H": eta, "side": n, "decay_ratio": decay_ratio(kn, n, s, eta)}
             for kn in args.kernels for s in args.supports for eta in ETAS for n in args.sides]
-    from parsph.benchmarks.performance import table, write_csv
+    from parsph.benchmarks.report import table, write_csv
     text = (table(["kernel", "support [dx]", "eta [h]"] + [f"{n}²" for n in args.sides],
                 [[kn, f"{s:g}", f"{eta:g}"] + [f"{r['decay_ratio']:.4f}" for r in rows
                                                if (r["kernel"], r["support_dx"], r["eta_H"]) == (kn, s, eta)]
@@ -56,7 +56,7 @@ def main(argv=None):
         write_csv(args.csv, rows)
     if args.markdown:
         import sys
-        from parsph.benchmarks.performance import write_generated
+        from parsph.benchmarks.report import write_generated
         write_generated(args.markdown, "VISCOUS SYMBOL", text,
                         "python -m parsph.benchmarks.viscous_symbol " + " ".join(argv or sys.argv[1:]))
     return rows

@@ -131,7 +131,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.study_csv:
         import sys
-        from parsph.benchmarks.performance import table, write_generated
+        from parsph.benchmarks.report import table, write_generated
         rows = list(csv.DictReader(open(args.study_csv)))
         knobs = [k for k in ("filter",) if k in rows[0] and any(r[k] != "" for r in rows)]
         text = table(["dx [m]"] + knobs + ["fluid + wall particles", "steps", "front RMS vs Martin & Moyce",
@@ -170,7 +170,7 @@ def main(argv=None):
     print(text)
     if args.markdown:
         import sys
-        from parsph.benchmarks.performance import write_generated
+        from parsph.benchmarks.report import write_generated
         write_generated(args.markdown, "DAMBREAK", text, "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
     if args.png:
         import matplotlib

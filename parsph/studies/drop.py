@@ -108,7 +108,7 @@ def study(spacings):
 
 
 def study_table(rows):
-    from parsph.benchmarks.performance import table
+    from parsph.benchmarks.report import table
     body = []
     for r in rows:
         if "error" in r:
@@ -137,7 +137,7 @@ def main(argv=None):
     ap.add_argument("--every", type=int, default=1, help="print every k-th output step")
     args = ap.parse_args(argv)
     if args.spacings or args.replot:
-        from parsph.benchmarks.performance import publish, read_csv
+        from parsph.benchmarks.report import publish, read_csv
         rows = read_csv(args.replot) if args.replot else study(args.spacings)
         publish(study_table(rows), rows, args.csv, args.markdown, "DROP", "parsph.studies.drop", argv)
         return 0
