@@ -106,8 +106,7 @@ class Simulation:
         owned = self.dist.migrate(p.owned()) if migrate else {k: v.copy() for k, v in p.owned().items()}
         n_own = len(owned["id"])
         if self.model.ghost_width > 0:
-            self.halo = self.dist.build_halo(owned["position"], self.model.ghost_width)
-            owned = self.dist.add_ghosts(owned, self.halo)
+            owned, self.halo = self.dist.with_ghosts(owned, self.model.ghost_width)
         self.particles = Particles.from_dict(p.dim, owned, n_owned=n_own)
 
     def _evaluate(self, step, dt=None):

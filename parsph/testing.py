@@ -59,8 +59,8 @@ class Setup:
         case = self.case
         owned = dict(self.owned, position=np.array(x_owned))
         n = len(owned["id"])
-        self.halo = self.dist.build_halo(owned["position"], case.support_radius)
-        self.p = Particles.from_dict(case.dimension, self.dist.add_ghosts(owned, self.halo), n_owned=n)
+        data, self.halo = self.dist.with_ghosts(owned, case.support_radius)
+        self.p = Particles.from_dict(case.dimension, data, n_owned=n)
         self.pairs = find_pairs(self.p.position, n, case.support_radius)
         self.pk = c0.kernel_on_pairs(self.pairs, self.kernel, case.support_radius, case.dimension)
         self.p.density[:n] = c0.density(self.pairs, self.pk, self.p.mass)

@@ -181,6 +181,13 @@ class Distributor:
         comm.Alltoall(sc, rc)
         return Halo(comm, len(x), ci, cs, sc, rc)
 
+    def with_ghosts(self, owned, width):
+        """(owned + ghost arrays, Halo): the ghost layer `width` (m) deep of the owned arrays
+        (dict of (n, ...) arrays with "position"), built and filled in one call (collective).
+        The one way the time loop, the test set-ups and the benchmarks make ghosts."""
+        halo = self.build_halo(owned["position"], width)
+        return self.add_ghosts(owned, halo), halo
+
     def add_ghosts(self, data, halo):
         """Owned data (dict) -> owned + ghost data; positions get their image shift."""
         return {k: halo.extend(v, shift=(k == "position")) for k, v in data.items()}

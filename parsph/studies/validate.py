@@ -92,8 +92,7 @@ def run_one(comm, name, n, t_end, out, shifting=None):
         sim.run()
     except ParsphError as exc:      # raised on every rank alike: a result, recorded as such
         failure = str(exc)
-    if hasattr(model, "close"):
-        model.close()          # collective: at the same point on every rank
+    model.close()          # collective: at the same point on every rank
     wall = comm.allreduce(time.perf_counter() - t0, op=__import__("mpi4py").MPI.MAX)
     diag.finish(sim)
     eu, ep = errors(comm, case, sim.particles, sim.t)
