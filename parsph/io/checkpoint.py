@@ -25,6 +25,7 @@ import numpy as np
 
 import parsph
 from parsph.io.space import FILE_OVERHEAD, HINT, ensure_space, on_rank0, rows_bytes
+from parsph.parallel.reduce import gather_rows
 from parsph.errors import InputError
 from parsph.particles import Particles
 
@@ -99,7 +100,7 @@ class Checkpointer:
     def write_state(self, snap, dim, path=None, extra_attrs=None):
         """Write a Simulation.snapshot() (collective); returns the path (same on every rank)."""
         rows = snap["rows"]
-        parts = self.comm.gather(rows, root=0)
+        gathered, counts = gather_rows(self.comm, rows)      # numpy buffers, rank order
         output_steps = snap["output_steps"][0] if snap["output_steps"] else []   # the particle writer's
         if path is None:
             path = os.path.join(self.directory, f"{self.case.name}_{snap['step']:08d}.h5")
@@ -119,9 +120,9 @@ class Checkpointer:
                                resumable=bool(snap.get("resumable", False)))
                 for k, v in (extra_attrs or {}).items():
                     f.attrs[k] = v
-                f.create_dataset("rank_counts", data=np.array([len(r["id"]) for r in parts], np.int64))
-                for k in parts[0]:
-                    f.create_dataset(k, data=np.concatenate([r[k] for r in parts]))
+                f.create_dataset("rank_counts", data=counts)
+                for k in rows:
+                    f.create_dataset(k, data=gathered[k])
                 f.flush()
                 os.fsync(f.id.get_vfd_handle())
             os.replace(tmp, path)

@@ -34,3 +34,26 @@ def allmax(comm, x, axis=0):
 def allmin(comm, x, axis=0):
     """Min over ranks; +inf where every rank is empty."""
     return _allext(comm, x, axis, np.inf, np.min, MPI.MIN)
+
+
+def gather_rows(comm, rows, root=0):
+    """({name: rows of every rank concatenated in rank order}, (P,) rows per rank) on `root`,
+    (None, None) elsewhere: each array moves as a numpy buffer (Gatherv), not pickled.
+    rows: {name: (n, ...) array}, the same names, dtypes and trailing shapes on every rank
+    (n may be 0)."""
+    from mpi4py import MPI
+    n = len(next(iter(rows.values()))) if rows else 0
+    counts = comm.gather(n, root=root)
+    counts = np.array(counts, dtype=np.int64) if comm.rank == root else None
+    out = {} if comm.rank == root else None
+    for name in sorted(rows):
+        a = np.ascontiguousarray(rows[name])
+        width = int(np.prod(a.shape[1:])) if a.ndim > 1 else 1
+        recv = None
+        if comm.rank == root:
+            buf = np.empty((int(counts.sum()),) + a.shape[1:], dtype=a.dtype)
+            recv = [buf, counts * width, MPI._typedict[a.dtype.char]]
+        comm.Gatherv([a, MPI._typedict[a.dtype.char]], recv, root=root)
+        if comm.rank == root:
+            out[name] = buf
+    return (out, counts) if comm.rank == root else (None, None)
