@@ -238,16 +238,7 @@ class Simulation:
         p, n = self.particles, self.particles.n_owned
         with phase("integrate"):
             p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
-            shift = self.model.shifting
-            if shift is not None:
-                speed = max(allmax(self.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)   # collective
-                dr = shift.displacement(speed, dt)
-                p.velocity[:n] += np.einsum("nkl,nl->nk", shift.grad_v, dr)
-                p.position[:n] += dr
-            tv = self.model.transport
-            if tv is not None:
-                # transport velocity: the drift moves by dt (v + dv), v itself is kept
-                p.position[:n] += dt * tv.drift_velocity(dt) * _mobile(p)
+            self.model.regularise_drift(p, dt, _mobile(p))      # shifting, transport velocity
             p.position[:n] += dt * p.velocity[:n] * _mobile(p)
         self._redistribute()
         self._evaluate(self.step + 1, dt)

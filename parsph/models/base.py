@@ -28,6 +28,11 @@ class Model:
         model computes them) from owned + ghost rows; dt: the step the integrator takes next."""
         raise NotImplementedError
 
+    def regularise_drift(self, particles, dt, mobile):
+        """What the model's regularisation adds to the leapfrog drift of the owned rows
+        (positions, and velocities carried along), before the drift by v dt; mobile:
+        (n_owned, 1) 1 for rows the integrator moves. Collective if the model has any."""
+
     def resumable(self, step):
         """True if the evaluation at `step` depends only on the particles and carried_state()
         (a checkpoint written before it continues bitwise); the same on every rank."""

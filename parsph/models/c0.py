@@ -371,6 +371,18 @@ class C0Model(Model):
             T *= allsum(self.comm, m[:n] / rho[:n]) / allsum(self.comm, T)
         return T
 
+    def regularise_drift(self, particles, dt, mobile):
+        """Particle shifting's dr (v carried to the new position, v += (grad v) dr) and the
+        transport velocity's drift dt dv (v itself kept), from the last evaluation."""
+        p, n = particles, particles.n_owned
+        if self.shifting is not None:
+            speed = max(allmax(self.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)   # collective
+            dr = self.shifting.displacement(speed, dt)
+            p.velocity[:n] += np.einsum("nkl,nl->nk", self.shifting.grad_v, dr)
+            p.position[:n] += dr
+        if self.transport is not None:
+            p.position[:n] += dt * self.transport.drift_velocity(dt) * mobile
+
     def close(self):
         """Free the closure's PETSc objects (collective)."""
         self.closure.close()
