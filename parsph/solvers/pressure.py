@@ -162,22 +162,6 @@ class PressureClosure(VolumeProblem):
             self.snes.destroy()
             self.snes = None
 
-    # -- per-step set-up ---------------------------------------------------------------
-    def _release(self):
-        """Destroy the previous step's PETSc objects explicitly: dropping the Python
-        references alone leaked about 1 MB per solve at N = 1,024 (measured)."""
-        for name in ("Q", "R", "RR", "C", "nullspace") + (() if self._reuse_pc else ("P",)):
-            obj = getattr(self, name, None)
-            if obj is not None:
-                obj.destroy()
-            setattr(self, name, None)
-        ctx = getattr(self, "mf_ctx", None)
-        if ctx is not None:
-            for v in (ctx.D, ctx.w, ctx.tmp, ctx.wR):
-                if v is not None:
-                    v.destroy()
-        self.mf_ctx = None
-
     def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0, surface=None):
         """Solve for the owned pressures (Pa), (n_owned,), from the warm start p_guess;
         surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition.
