@@ -1,24 +1,18 @@
 """Model -> Simulation -> output writers and callbacks (after Oceananigans).
 
-The Simulation owns the time loop: it advances the particles with a symplectic
-kick-drift-kick leapfrog, keeps the decomposition current (migration, halo), and calls
-output writers and callbacks on their schedules.
+The Simulation owns the time loop: it advances the particles with an integrator
+(parsph.integrators), keeps the decomposition current (migration, halo, the Verlet skin),
+and calls output writers and callbacks on their schedules.
 """
 import math
 
 import numpy as np
 
 from parsph.parallel import allmax, allsum
-from parsph.particles import KIND_WALL, Particles
+from parsph.particles import Particles
+from parsph.integrators import INTEGRATORS
 from parsph.profiling import phase
-from parsph.progress import Progress, peak_memory_mb  # noqa: F401 (Progress: the callback run.py adds)
-from parsph.timestep import CFLStep, FixedStep, damping_limit, extent, shift_limit  # noqa: F401
-
-
-def _mobile(p):
-    """(n_owned, 1) 1.0 for particles the integrator moves (fluid, and moving walls, which
-    keep their prescribed velocity), 0.0 for fixed and sliding walls, which stay in place."""
-    return (p.kind[:p.n_owned] != KIND_WALL).astype(float)[:, None]
+from parsph.timestep import FixedStep
 
 
 class Simulation:
@@ -41,7 +35,7 @@ class Simulation:
         self.timestep = timestep if callable(timestep) else FixedStep(timestep)
         self.n_global, self.t_end, self.n_steps = int(n_global), t_end, n_steps
         self.integrator = integrator
-        if integrator not in ("leapfrog", "midpoint"):
+        if integrator not in INTEGRATORS:
             raise ValueError(f"unknown integrator {integrator!r}")
         self.midpoint_tol, self.midpoint_max_it = midpoint_tol, midpoint_max_it
         self.writers, self.output_every = list(writers), int(output_every)
@@ -220,66 +214,9 @@ class Simulation:
         """One step of the integrator."""
         dt = self.timestep(self) if dt is None else dt
         self.dt = dt
-        if self.integrator == "leapfrog":
-            self._leapfrog(dt)
-        else:
-            self._midpoint(dt)
+        INTEGRATORS[self.integrator](self, dt)
         self.step += 1
         self.t += dt
-
-    def _leapfrog(self, dt):
-        """Kick-drift-kick (velocity Verlet): symplectic, second order, one evaluation.
-
-        With particle shifting the drift adds the model's shift dr (from the previous
-        evaluation) and carries the velocity along it, v += (grad v) dr; with the transport
-        velocity it moves by dt (v + dt/2 a_b) and leaves v alone; either step is no longer
-        symplectic (docs/theory.md).
-        """
-        p, n = self.particles, self.particles.n_owned
-        with phase("integrate"):
-            p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
-            self.model.regularise_drift(p, dt, _mobile(p))      # shifting, transport velocity
-            p.position[:n] += dt * p.velocity[:n] * _mobile(p)
-        self._redistribute()
-        self._evaluate(self.step + 1, dt)
-        p = self.particles
-        n = p.n_owned
-        with phase("integrate"):
-            p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
-
-    def _midpoint(self, dt):
-        """Implicit midpoint: v_m = v0 + dt/2 a(x0 + dt/2 v_m), x1 = x0 + dt v_m, v1 = 2 v_m - v0.
-
-        Symplectic and symmetric; the midpoint velocity is found by fixed-point iteration
-        (each iteration one evaluation, closure included), without migration: ghosts are
-        rebuilt from the moved owned particles, and particles migrate once at the end.
-        """
-        from parsph.errors import BlowUp
-        p, n = self.particles, self.particles.n_owned
-        x0, v0 = p.position[:n].copy(), p.velocity[:n].copy()
-        mobile = _mobile(p)
-        vm = v0 + 0.5 * dt * p.acceleration[:n]
-        for it in range(1, self.midpoint_max_it + 1):
-            p = self.particles
-            p.position[:n] = x0 + 0.5 * dt * vm * mobile
-            p.velocity[:n] = vm
-            self._redistribute(migrate=False)
-            self._evaluate(self.step + 1)
-            p = self.particles
-            vm_new = v0 + 0.5 * dt * p.acceleration[:n]
-            change = allmax(self.comm, np.abs(vm_new - vm).ravel())
-            scale = allmax(self.comm, np.abs(vm_new).ravel())
-            vm = vm_new
-            if change <= self.midpoint_tol * max(scale, 1e-300):
-                break
-        else:
-            raise BlowUp(f"implicit midpoint did not converge at step {self.step + 1} in "
-                              f"{self.midpoint_max_it} iterations (change {change:.2e}); reduce dt")
-        self.inner_iterations = it
-        p.position[:n] = x0 + dt * vm * mobile
-        p.velocity[:n] = 2 * vm - v0
-        self._redistribute()
-        self._evaluate(self.step + 1)
 
     def check_state(self):
         """Stop every rank with a diagnosis (BlowUp, collective) if any owned particle has a

@@ -33,7 +33,8 @@ from parsph.diagnostics import Diagnostics  # noqa: E402
 from parsph.models import make_model  # noqa: E402
 from parsph.parallel import Distributor  # noqa: E402
 from parsph.scene import count_particles, generate_particles  # noqa: E402
-from parsph.simulation import FixedStep, Simulation  # noqa: E402
+from parsph.simulation import Simulation  # noqa: E402
+from parsph.timestep import FixedStep  # noqa: E402
 
 CASE = """
 [case]

@@ -1,0 +1,72 @@
+"""The time integrators: one step of the Simulation `sim` (its particles, model,
+decomposition and evaluation), kick-drift-kick leapfrog or the implicit midpoint rule."""
+import numpy as np
+
+from parsph.core.kinds import KIND_WALL
+from parsph.errors import BlowUp
+from parsph.parallel import allmax
+from parsph.profiling import phase
+
+
+def mobile_rows(p):
+    """(n_owned, 1) 1.0 for particles the integrator moves (fluid, and moving walls, which
+    keep their prescribed velocity), 0.0 for fixed and sliding walls, which stay in place."""
+    return (p.kind[:p.n_owned] != KIND_WALL).astype(float)[:, None]
+
+
+def leapfrog(sim, dt):
+    """Kick-drift-kick (velocity Verlet): symplectic, second order, one evaluation.
+
+    With particle shifting the drift adds the model's shift dr (from the previous
+    evaluation) and carries the velocity along it, v += (grad v) dr; with the transport
+    velocity it moves by dt (v + dt/2 a_b) and leaves v alone; either step is no longer
+    symplectic (docs/theory.md).
+    """
+    p, n = sim.particles, sim.particles.n_owned
+    with phase("integrate"):
+        p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
+        sim.model.regularise_drift(p, dt, mobile_rows(p))      # shifting, transport velocity
+        p.position[:n] += dt * p.velocity[:n] * mobile_rows(p)
+    sim._redistribute()
+    sim._evaluate(sim.step + 1, dt)
+    p = sim.particles
+    n = p.n_owned
+    with phase("integrate"):
+        p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
+
+
+def midpoint(sim, dt):
+    """Implicit midpoint: v_m = v0 + dt/2 a(x0 + dt/2 v_m), x1 = x0 + dt v_m, v1 = 2 v_m - v0.
+
+    Symplectic and symmetric; the midpoint velocity is found by fixed-point iteration
+    (each iteration one evaluation, closure included), without migration: ghosts are
+    rebuilt from the moved owned particles, and particles migrate once at the end.
+    """
+    p, n = sim.particles, sim.particles.n_owned
+    x0, v0 = p.position[:n].copy(), p.velocity[:n].copy()
+    mobile = mobile_rows(p)
+    vm = v0 + 0.5 * dt * p.acceleration[:n]
+    for it in range(1, sim.midpoint_max_it + 1):
+        p = sim.particles
+        p.position[:n] = x0 + 0.5 * dt * vm * mobile
+        p.velocity[:n] = vm
+        sim._redistribute(migrate=False)
+        sim._evaluate(sim.step + 1)
+        p = sim.particles
+        vm_new = v0 + 0.5 * dt * p.acceleration[:n]
+        change = allmax(sim.comm, np.abs(vm_new - vm).ravel())
+        scale = allmax(sim.comm, np.abs(vm_new).ravel())
+        vm = vm_new
+        if change <= sim.midpoint_tol * max(scale, 1e-300):
+            break
+    else:
+        raise BlowUp(f"implicit midpoint did not converge at step {sim.step + 1} in "
+                          f"{sim.midpoint_max_it} iterations (change {change:.2e}); reduce dt")
+    sim.inner_iterations = it
+    p.position[:n] = x0 + dt * vm * mobile
+    p.velocity[:n] = 2 * vm - v0
+    sim._redistribute()
+    sim._evaluate(sim.step + 1)
+
+
+INTEGRATORS = {"leapfrog": leapfrog, "midpoint": midpoint}
