@@ -59,13 +59,8 @@ def case_timestep(case):
                    long_wave_h=case.support_radius if case.closure == "C1" else None,
                    max_dt=damping_limit(case.support_radius, case.c, case.closure_damping)
                    if case.closure_damping > 0 else None,
-                   shift=(case.shifting * shift_length(case), case.support_radius, shift_stiffness(case))
+                   shift=(case.shifting * case.shift_length, case.support_radius, shift_stiffness(case))
                    if case.shifting > 0 else None)
-
-
-def shift_length(case):
-    """l (m) of the case's particle shifting: its [shifting] length, or the support radius."""
-    return case.shifting_length if case.shifting_length > 0 else case.support_radius
 
 
 def shift_stiffness(case):
@@ -95,7 +90,7 @@ def _warn_shift_dt(case, comm, particles):
     if not (case.dt and case.shifting > 0):
         return
     vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
-    A_l = case.shifting * shift_length(case)
+    A_l = case.shifting * case.shift_length
     limit = shift_limit(A_l, case.support_radius, vmax, shift_stiffness(case), safety=1.0) if vmax > 0 else np.inf
     if case.dt > limit and comm.rank == 0:
         print(f"warning: dt = {case.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "

@@ -219,9 +219,10 @@ def test_shifting_off_by_default(tmp_path):
 
 
 def test_shift_length(tmp_path):
-    assert load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\n")).shifting_length == 0.0
+    case = load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\n"))
+    assert case.shifting_length == 0.0 and case.shift_length == case.support_radius     # H by default
     case = load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\nlength = 0.035\n"))
-    assert case.shifting_length == 0.035
+    assert case.shifting_length == 0.035 and case.shift_length == 0.035
     check(tmp_path, BASE + "\n[shifting]\nlength = 0.035\n", "shifting.length", "off", "coefficient")
     check(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\nlength = -1.0\n", "shifting.length", ">= 0")
 

@@ -85,15 +85,13 @@ def test_shift_length_sets_the_diffusivity_and_the_step_bound():
     """dr = -A l U dt grad C with l the case's length (the support radius by default), and the
     CFL rule keeps D dt lambda_max below 2: a twice longer length halves the step it allows."""
     from types import SimpleNamespace
-    from parsph.run import case_timestep, shift_length
+    from parsph.run import case_timestep
     from parsph.timestep import SHIFT_SAFETY, shift_limit
     g = np.array([[1.0, 0.0]])
     assert np.isclose(shifting.displacement(g, 2.0 * 0.07 * 1.0, 1e-3, cap=1.0)[0, 0], -2.0 * 0.07 * 1e-3)
     base = dict(dt=None, spacing=0.02, c=3.5, cfl=100.0, cfl_force=0.25, closure="C0", support_radius=0.07,
-                closure_damping=0.0, shifting=2.0, shifting_length=0.0, kernel="wendland_c2", dimension=2)
-    assert shift_length(SimpleNamespace(**base)) == 0.07
-    assert shift_length(SimpleNamespace(**dict(base, shifting_length=0.14))) == 0.14
-    rule = case_timestep(SimpleNamespace(**dict(base, shifting_length=0.14)))
+                closure_damping=0.0, shifting=2.0, shift_length=0.07, kernel="wendland_c2", dimension=2)
+    rule = case_timestep(SimpleNamespace(**dict(base, shift_length=0.14)))
     A_l, H, lam = rule.shift
     assert (A_l, H) == (2.0 * 0.14, 0.07) and 7.2 < lam < 7.7
     assert np.isclose(shift_limit(A_l, H, 1.0, lam), SHIFT_SAFETY * 2 * H * H / (lam * A_l))

@@ -112,6 +112,11 @@ class Case:
         return self.support * self.spacing
 
     @property
+    def shift_length(self):
+        """l (m) of particle shifting's diffusivity A l |v|max: [shifting] length, or H."""
+        return self.shifting_length if self.shifting_length > 0 else self.support_radius
+
+    @property
     def skin(self):
         """The Verlet skin (m)."""
         return self.skin_dx * self.spacing

@@ -3,4 +3,3 @@ bare numbers (they are the `kind` dataset of the output files too)."""
 KIND_FLUID = 0
 KIND_WALL = 1          # fixed, or sliding: stays in place, its velocity is a boundary condition
 KIND_MOVING_WALL = 2   # translates with its prescribed velocity
-KIND_NAMES = {KIND_FLUID: "fluid", KIND_WALL: "wall", KIND_MOVING_WALL: "moving wall"}

@@ -13,7 +13,7 @@ class Shifting:
     def __init__(self, case, kernel):
         self.A, self.R, self.n = case.shifting, case.shifting_tensile, case.shifting_exponent
         self.H = case.support_radius
-        self.length = case.shifting_length if case.shifting_length > 0 else self.H
+        self.length = case.shift_length
         self.W_dx = float(kernel.value(np.array([case.spacing]), self.H, case.dimension)[0])
         self.cap = 0.1 * case.spacing      # at most a tenth of the spacing per step
         self.grad_c = self.grad_v = None

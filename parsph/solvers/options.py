@@ -41,10 +41,6 @@ class SolverOptions:
     def __contains__(self, name):
         return name in self.values
 
-    def user_set(self, name):
-        """True if the case or the command line set `name` (not only the defaults)."""
-        return name in self.given or name in self.command_line
-
     def get(self, name, default, kind=str):
         """The value of `name` as `kind` (str, int, float or bool), `default` if unset."""
         if name in self.command_line:          # marks it used, for -options_left
