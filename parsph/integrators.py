@@ -27,8 +27,8 @@ def leapfrog(sim, dt):
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
         sim.model.regularise_drift(p, dt, mobile_rows(p))      # shifting, transport velocity
         p.position[:n] += dt * p.velocity[:n] * mobile_rows(p)
-    sim._redistribute()
-    sim._evaluate(sim.step + 1, dt)
+    sim.redistribute()
+    sim.evaluate(sim.step + 1, dt)
     p = sim.particles
     n = p.n_owned
     with phase("integrate"):
@@ -50,8 +50,8 @@ def midpoint(sim, dt):
         p = sim.particles
         p.position[:n] = x0 + 0.5 * dt * vm * mobile
         p.velocity[:n] = vm
-        sim._redistribute(migrate=False)
-        sim._evaluate(sim.step + 1)
+        sim.redistribute(migrate=False)
+        sim.evaluate(sim.step + 1)
         p = sim.particles
         vm_new = v0 + 0.5 * dt * p.acceleration[:n]
         change = allmax(sim.comm, np.abs(vm_new - vm).ravel())
@@ -65,8 +65,8 @@ def midpoint(sim, dt):
     sim.inner_iterations = it
     p.position[:n] = x0 + dt * vm * mobile
     p.velocity[:n] = 2 * vm - v0
-    sim._redistribute()
-    sim._evaluate(sim.step + 1)
+    sim.redistribute()
+    sim.evaluate(sim.step + 1)
 
 
 INTEGRATORS = {"leapfrog": leapfrog, "midpoint": midpoint}

@@ -38,9 +38,14 @@ class Progress:
             if self.comm.rank == 0:
                 self._print("\n".join(msgs))
 
+    def callbacks(self):
+        """The Simulation callbacks that print: the first lines, a line every `every` steps
+        (and at the last), the closing summary (parsph.callbacks)."""
+        from parsph.callbacks import Callback, IterationInterval
+        return [Callback(self.start, stage="start"), Callback(self, IterationInterval(self.every)),
+                Callback(self.summary, stage="end")]
+
     def __call__(self, sim):
-        if sim.step % self.every and not sim.done():
-            return
         wall = time.perf_counter() - self._t0
         done = sim.step - self._step0
         rate = sim.n_global * done / wall if wall > 0 else float("nan")

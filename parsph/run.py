@@ -1,9 +1,11 @@
 """Assemble a run from a validated case: scene, decomposition, model, writers, simulation."""
 import os
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
+from parsph.callbacks import Callback, IterationInterval
 from parsph.diagnostics import Diagnostics
 from parsph.guards import EnergyGuard
 from parsph.io import ParticleWriter, write_run_info
@@ -113,24 +115,92 @@ def _warn_c1_dt(case, comm, particles):
               "or leave dt out to use the CFL rule (docs/theory.md)", file=sys.stderr, flush=True)
 
 
+@dataclass
+class Run:
+    """An assembled run (assemble()): the Simulation and what reports on it."""
+
+    case: object
+    comm: object
+    sim: Simulation
+    diagnostics: Diagnostics
+    probes: object = None          # parsph.io.probes.Probes or None
+    writer: object = None          # the ParticleWriter, None without output
+    signals: object = None         # the SignalFlag, None without output
+
+    def execute(self):
+        """Run to the end; the model's solvers are freed on every rank however it ends
+        (collective); the signal handlers are put back."""
+        try:
+            self.sim.run()
+        finally:
+            if self.signals is not None:
+                self.signals.restore()
+        self.sim.model.close()          # collective: every rank frees its PETSc objects here
+        return self.sim
+
+
 def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=None):
     """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output_directory;
     restart: a checkpoint file to continue from. Returns the Simulation."""
+    run = assemble(case, comm, n_steps, verbose=verbose, petsc_args=petsc_args, restart=restart)
+    sim = run.execute()
+    _report(case, comm, sim, run.diagnostics, run.probes, run.writer)
+    return sim
+
+
+def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=None, output=True, callbacks=()):
+    """The run of `case` on `comm`, built (collective): scene, decomposition, model, monitors
+    and, with `output`, the particle writer, run.json, progress lines, checkpoints, signal
+    handling and the blow-up files (without: what a study program runs, its own callbacks
+    added). restart: a checkpoint file to continue from. Returns a Run."""
     from parsph.io.checkpoint import Checkpointer, read_checkpoint
     from parsph.io.space import on_rank0
     from parsph.signals import SignalFlag
-    out = case.output_directory
     dist = Distributor(comm, case.lower, case.upper, case.periodic)
     # the layout always comes from the initial scene, so that a restart has the same boxes
     particles = generate_particles(case, comm)
     dist.partition(particles.position)
     n_global = count_particles(case)
-    _warn_low_c(case, comm, particles)
-    _warn_c1_dt(case, comm, particles)
+    for warn in (_warn_low_c, _warn_c1_dt, _warn_shift_dt):
+        warn(case, comm, particles)
     _warn_damping_dt(case, comm)
-    _warn_shift_dt(case, comm, particles)
     state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
+    on_rank0(comm, lambda: os.makedirs(case.output_directory, exist_ok=True), "the output directory",
+             case.output_directory)
+    diag, probes, monitors = _monitors(case, comm, state, restart, figure=output)
+    guard = EnergyGuard(diag, case.max_energy_growth, case.c, case.gravity, case.lower, case.upper)
+    monitors += [Callback(guard.start, stage="start"), Callback(guard, stage="check")]
+    writer = signals = on_blowup = None
+    if output:
+        writer = _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args)
+        ckpt = (Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
+                             keep=case.checkpoint_keep) if case.checkpoint_every or case.checkpoint_minutes else None)
+
+        def checkpointer():
+            return ckpt or Checkpointer(comm, case, keep=case.checkpoint_keep)
+        signals = SignalFlag(comm, checkpointer)
+        monitors += Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout).callbacks()
+        monitors.append(Callback(signals.check, stage="before_step"))
+        if ckpt is not None:
+            monitors.append(Callback(ckpt, stage="after_output"))
+
+        def on_blowup(s, exc, good):
+            return _on_blowup(case, comm, checkpointer(), s, good)
+    sim = Simulation(comm, dist, particles, model, case_timestep(case), n_global, t_end=case.t_end, n_steps=n_steps,
+                     integrator=case.integrator, writers=[writer] if writer else [], output_every=case.output_every,
+                     callbacks=monitors + list(callbacks), on_blowup=on_blowup,
+                     max_volume_error=case.max_volume_error,
+                     dt_floor=1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c))
+    if state is not None:
+        _restore(sim, state, restart, comm)
+    return Run(case, comm, sim, diag, probes, writer, signals)
+
+
+def _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args):
+    """The particle writer of a run and its run.json (collective)."""
+    from parsph.io.space import on_rank0
+    out = case.output_directory
     writer = ParticleWriter(out, case.name, comm, dist, n_global, extra=("surface",) if case.free_surface else (),
                             resume=_kept_output_steps(case, comm, state))
     on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(model),
@@ -141,29 +211,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     if comm.rank == 0 and case.fidelity:
         print(f"fidelity \"{case.fidelity}\": " + (", ".join(case.preset) if case.preset else
               "nothing set (the case file sets every knob of the preset)"), flush=True)
-    diag, probes, callbacks, on_start = _monitors(case, comm, state, restart)
-    guard = EnergyGuard(diag, case.max_energy_growth, case.c, case.gravity, case.lower, case.upper)
-    ckpt = (Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
-                         keep=case.checkpoint_keep) if case.checkpoint_every or case.checkpoint_minutes else None)
-
-    def checkpointer():
-        return ckpt or Checkpointer(comm, case, keep=case.checkpoint_keep)
-    sim = Simulation(comm, dist, particles, model, case_timestep(case), n_global, t_end=case.t_end, n_steps=n_steps,
-                     integrator=case.integrator, writers=[writer], output_every=case.output_every,
-                     callbacks=callbacks, progress=Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout),
-                     on_start=on_start + [guard.start], guards=[guard], checkpointer=ckpt,
-                     on_blowup=lambda s, exc, good: _on_blowup(case, comm, checkpointer(), s, good),
-                     signals=SignalFlag(comm, checkpointer), max_volume_error=case.max_volume_error,
-                     dt_floor=1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c))
-    if state is not None:
-        _restore(sim, state, restart, comm)
-    try:
-        sim.run()
-    finally:
-        sim.signals.restore()
-    model.close()          # collective: every rank frees its PETSc objects here
-    _report(case, comm, sim, diag, probes, writer)
-    return sim
+    return writer
 
 
 def _kept_output_steps(case, comm, state):
@@ -187,28 +235,28 @@ def _kept_output_steps(case, comm, state):
     return comm.bcast(present, root=0)
 
 
-def _monitors(case, comm, state, restart):
-    """(Diagnostics, Probes or None, the callbacks after each step, the callables before the
-    loop) of a run; a restart resumes the diagnostics and probes of the checkpoint's run."""
+def _monitors(case, comm, state, restart, figure=True):
+    """(Diagnostics, Probes or None, their callbacks) of a run; a restart resumes the
+    diagnostics and probes of the checkpoint's run."""
     out = case.output_directory
-    diag = Diagnostics(comm, out)
-    callbacks = [diag]
+    diag = Diagnostics(comm, out, figure=figure)
     if state is not None:
         # restarted into another directory: the diagnostics of the checkpoint's own run
         source = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(restart))), "diagnostics.csv")
-        on_start = [lambda sim: diag.resume(sim, source=source)]
+        callbacks = [Callback(lambda sim: diag.resume(sim, source=source), stage="start")]
     else:
-        on_start = [diag.start]
+        callbacks = [Callback(diag.start, stage="start")]
+    callbacks.append(Callback(diag))
     probes = None
     if case.probes:
         from parsph.core.kernels import get_kernel
         from parsph.io.probes import Probes
         probes = Probes(comm, out, [q.name for q in case.probes], [q.position for q in case.probes],
                         get_kernel(case.kernel), case.support_radius, case.lower, case.upper, case.periodic,
-                        every=case.probe_every, walls=[q.walls for q in case.probes])
-        callbacks.append(probes)
-        on_start.append(probes.resume if state is not None else probes.start)
-    return diag, probes, callbacks, on_start
+                        walls=[q.walls for q in case.probes])
+        callbacks += [Callback(probes.resume if state is not None else probes.start, stage="start"),
+                      Callback(probes, IterationInterval(case.probe_every))]
+    return diag, probes, callbacks
 
 
 def _restore(sim, state, restart, comm):

@@ -6,7 +6,9 @@ import numpy as np
 
 
 class SignalFlag:
-    """Installs handlers that only record the signal; check(sim) decides collectively."""
+    """Installs handlers that only record the signal; check(sim) decides collectively (a
+    "before_step" callback: parsph.callbacks); checkpointer_factory() -> the Checkpointer
+    that writes the checkpoint."""
 
     SIGNALS = (signal.SIGTERM, signal.SIGINT)
     MAX_WAIT = 50
@@ -37,8 +39,7 @@ class SignalFlag:
             # the run bitwise (at most -pressure_pc_setup_every - 1 steps, and never more than
             # MAX_WAIT: a scheduler's notice is short; the same on every rank)
             return
-        ck = sim.checkpointer or self.factory()
-        path = ck.write(sim)
+        path = self.factory().write(sim)
         name = signal.Signals(got).name
         raise Interrupted(f"stopped by {name} after step {sim.step} (t = {sim.t:.6g}); checkpoint {path}; "
                           f"continue with --restart", got)

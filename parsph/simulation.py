@@ -5,6 +5,7 @@ The Simulation owns the time loop: it advances the particles with an integrator
 and calls output writers and callbacks on their schedules.
 """
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -13,6 +14,7 @@ from parsph.particles import Particles
 from parsph.integrators import INTEGRATORS
 from parsph.profiling import phase
 from parsph.timestep import FixedStep
+from parsph.callbacks import STAGES, Callback, IterationInterval
 
 
 class Simulation:
@@ -21,14 +23,14 @@ class Simulation:
     timestep: callable sim -> dt (FixedStep, CFLStep); integrator: "leapfrog"
     (kick-drift-kick, symplectic) or "midpoint" (implicit midpoint rule, fixed-point
     iterations to midpoint_tol); writers: objects with write(particles, step, t), called
-    every output_every steps and at the first and last step; callbacks: callables f(sim)
-    called after every step.
+    every output_every steps and at the first and last step; callbacks: Callbacks with a
+    schedule and a stage, or plain callables f(sim) called after every step
+    (parsph.callbacks); on_blowup(sim, exc, last_good_snapshot): the text a BlowUp ends with.
     """
 
     def __init__(self, comm, distributor, particles, model, timestep, n_global, t_end=None, n_steps=None,
-                 integrator="leapfrog", writers=(), output_every=10, callbacks=(), progress=None,
-                 on_start=(), midpoint_tol=1e-10, midpoint_max_it=30, guards=(), checkpointer=None,
-                 on_blowup=None, signals=None, max_volume_error=1e-6, dt_floor=0.0):
+                 integrator="leapfrog", writers=(), output_every=10, callbacks=(), midpoint_tol=1e-10,
+                 midpoint_max_it=30, on_blowup=None, max_volume_error=1e-6, dt_floor=0.0):
         if t_end is None and n_steps is None:
             raise ValueError("give t_end or n_steps")
         self.comm, self.dist, self.particles, self.model = comm, distributor, particles, model
@@ -38,16 +40,15 @@ class Simulation:
         if integrator not in INTEGRATORS:
             raise ValueError(f"unknown integrator {integrator!r}")
         self.midpoint_tol, self.midpoint_max_it = midpoint_tol, midpoint_max_it
-        self.writers, self.output_every = list(writers), int(output_every)
-        self.callbacks, self.progress, self.on_start = list(callbacks), progress, list(on_start)
+        self.writers, self.output_schedule = list(writers), IterationInterval(int(output_every))
+        self.callbacks = {stage: [] for stage in STAGES}
+        for cb in callbacks:
+            self.add_callback(cb)
         self.step, self.t, self.dt = 0, 0.0, 0.0
         self.halo = None
         self.inner_iterations = 0
-        self.checkpointer = checkpointer    # called after each step's output (parsph.io.checkpoint)
         self.on_blowup = on_blowup          # f(sim, exc, last_good_snapshot) -> text appended to the message
-        self.signals = signals              # a SignalFlag: checked collectively before each step
         self.max_volume_error = max_volume_error
-        self.guards = list(guards)          # callables guard(sim), collective, may raise BlowUp (parsph.guards)
         self.dt_floor = dt_floor            # s; a step below it stops the run (run.py: 1e-6 of cfl dx / c)
         self._restored = False        # restore() was called: run() continues, re-evaluates nothing
         # Verlet skin: owned positions when the ghosts were last built (a checkpoint carries
@@ -57,8 +58,21 @@ class Simulation:
         self._x_restored, self._carried = None, {}
         self.halo_traffic = np.zeros(2)   # halo updates and bytes sent, of the halos before this one
 
+    def add_callback(self, callback, schedule=None, stage=None):
+        """Call `callback` (a Callback, or a callable f(sim) with `schedule` and `stage`,
+        default every step after its checks; parsph.callbacks)."""
+        if not isinstance(callback, Callback):
+            callback = Callback(callback)
+        if schedule is not None or stage is not None:
+            callback = replace(callback, schedule=schedule or callback.schedule, stage=stage or callback.stage)
+        self.callbacks[callback.stage].append(callback)
+
+    def _call(self, stage):
+        for cb in self.callbacks[stage]:
+            cb(self)
+
     # -- decomposition ----------------------------------------------------------------
-    def _redistribute(self, migrate=True):
+    def redistribute(self, migrate=True):
         """Migrate owned particles to their boxes (optional) and rebuild the ghosts; or,
         while the model's Verlet skin allows it, keep the owners and the ghost list and
         only refresh the ghost rows from their owners."""
@@ -103,7 +117,7 @@ class Simulation:
             owned, self.halo = self.dist.with_ghosts(owned, self.model.ghost_width)
         self.particles = Particles.from_dict(p.dim, owned, n_owned=n_own)
 
-    def _evaluate(self, step, dt=None):
+    def evaluate(self, step, dt=None):
         return self.model.evaluate(self.particles, self.halo, step, dt=dt)
 
     def _write(self):
@@ -148,7 +162,7 @@ class Simulation:
         p, n = self.particles, self.particles.n_owned
         if self._x_restored is None:
             # positions already wrapped: migrating again would re-round them (not bitwise)
-            self._redistribute(migrate=False)
+            self.redistribute(migrate=False)
             self._rebuild = True
             self.model.restore_carried_state(self._carried, self.dt)
             return
@@ -169,46 +183,41 @@ class Simulation:
         if self._restored:
             self._rebuild_as_interrupted()
         else:
-            self._redistribute()
-            self._evaluate(self.step)
+            self.redistribute()
+            self.evaluate(self.step)
             self.dt = self.timestep(self)       # collective: every rank, before any rank-0 branch
-        for fn in self.on_start:
-            fn(self)
-        if self.progress:
-            self.progress.start(self)
+        self._call("start")
         if not self._restored:
             self._write()
-        from parsph.errors import BlowUp
         while not self.done():
-            if self.signals is not None:
-                self.signals.check(self)      # collective; raises Interrupted after a checkpoint
-            good = self.snapshot() if self.on_blowup is not None else None
-            try:
-                dt = self.timestep(self)
-                if not np.isfinite(dt) or dt <= self.dt_floor:
-                    raise BlowUp(f"time step collapsed to {dt:.3e} s (floor {self.dt_floor:.3e} s) at step "
-                                 f"{self.step}, t = {self.t:.6g}")
-                if self.n_steps is None and self.t + dt > self.t_end:
-                    dt = self.t_end - self.t
-                self.dt = dt
-                self.advance(dt)
-                self.check_state()
-            except BlowUp as exc:
-                if self.on_blowup is None:
-                    raise
-                raise BlowUp(f"{exc}\n{self.on_blowup(self, exc, good)}") from None
-            for cb in self.callbacks:
-                cb(self)
-            if self.progress:
-                self.progress(self)
-            if self.step % self.output_every == 0 or self.done():
+            self._call("before_step")          # collective (signals: a checkpoint, then Interrupted)
+            self._protected_step()
+            self._call("after_step")
+            if self.output_schedule(self):
                 self._write()
-            if self.checkpointer is not None:
-                with phase("checkpoint"):
-                    self.checkpointer(self)       # after the step's output: it names it as written
-        if self.progress:
-            self.progress.summary(self)
+            self._call("after_output")
+        self._call("end")
         return self
+
+    def _protected_step(self):
+        """One step and its checks; a BlowUp gets the run's on_blowup text (the offending and
+        the last good state written) appended."""
+        from parsph.errors import BlowUp
+        good = self.snapshot() if self.on_blowup is not None else None
+        try:
+            dt = self.timestep(self)
+            if not np.isfinite(dt) or dt <= self.dt_floor:
+                raise BlowUp(f"time step collapsed to {dt:.3e} s (floor {self.dt_floor:.3e} s) at step "
+                             f"{self.step}, t = {self.t:.6g}")
+            if self.n_steps is None and self.t + dt > self.t_end:
+                dt = self.t_end - self.t
+            self.dt = dt
+            self.advance(dt)
+            self.check_state()
+        except BlowUp as exc:
+            if self.on_blowup is None:
+                raise
+            raise BlowUp(f"{exc}\n{self.on_blowup(self, exc, good)}") from None
 
     def advance(self, dt=None):
         """One step of the integrator."""
@@ -245,8 +254,7 @@ class Simulation:
         if verr > self.max_volume_error:
             raise BlowUp(f"blow-up at step {self.step}, t = {self.t:.6g}: closure volume error "
                          f"max |V - V0|/V0 = {verr:.3e} above [checks] max_volume_error = {self.max_volume_error:g}")
-        for guard in self.guards:
-            guard(self)
+        self._call("check")
 
     # -- state kept for diagnosis and interruption -------------------------------------
     def snapshot(self):

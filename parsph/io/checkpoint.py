@@ -80,6 +80,11 @@ class Checkpointer:
     def __call__(self, sim):
         """Write a checkpoint if one is due and the run is resumable here (collective);
         returns whether it wrote."""
+        from parsph.profiling import phase
+        with phase("checkpoint"):
+            return self._maybe_write(sim)
+
+    def _maybe_write(self, sim):
         due = bool(self.every) and sim.step % self.every == 0
         if self.minutes:
             # rank 0's clock decides for everyone: no rank-dependent branch around the write

@@ -28,18 +28,19 @@ from parsph.particles import KIND_FLUID
 
 
 class Probes:
-    """Callback of the Simulation (collective); start(sim)/resume(sim) before the loop, finish() after.
+    """Callback of the Simulation (collective; its schedule, e.g. every [probes] every steps,
+    is the Callback's: parsph.callbacks); start(sim)/resume(sim) before the loop, finish() after.
 
     names: probe names; points: (k, d) positions in m; kernel: a parsph.core.kernels.Kernel;
     h: support radius (m); lower, upper, periodic: the domain (minimum image on periodic axes);
-    every: sample every this many steps (and at the first step); walls: (k,) bool, include
+    walls: (k,) bool, include
     the wall particles' pressures in probe k's pressure.
     """
 
-    def __init__(self, comm, directory, names, points, kernel, h, lower, upper, periodic, every=1, walls=None):
+    def __init__(self, comm, directory, names, points, kernel, h, lower, upper, periodic, walls=None):
         self.comm, self.names = comm, list(names)
         self.points = np.asarray(points, dtype=float).reshape(len(self.names), -1)
-        self.kernel, self.h, self.every = kernel, float(h), int(every)
+        self.kernel, self.h = kernel, float(h)
         self.length = np.asarray(upper, float) - np.asarray(lower, float)
         self.periodic = np.asarray(periodic, bool)
         self.walls = np.zeros(len(self.names), bool) if walls is None else np.asarray(walls, bool)
@@ -120,8 +121,8 @@ class Probes:
             self._emit(sim)
 
     def __call__(self, sim):
-        if sim.step % self.every == 0 or sim.done():
-            self._emit(sim)
+        """Sample now (collective)."""
+        self._emit(sim)
 
     def finish(self):
         if self.comm.rank == 0 and self._file is not None:

@@ -90,7 +90,8 @@ class Boundaries:
         compression, never pull): a wall whose solved pressure is negative gets the row
         p = 0, a dry wall that would be compressed at p = 0 gets V = V0 back, until no wall
         changes (collective decision). The map is continuous: at the switch p = 0 and V = V0
-        hold together. Returns (solves, [Newton, KSP] iterations summed over them)."""
+        hold together. Returns (the last pass's ClosureSolution, solves, [Newton, KSP]
+        iterations summed over them)."""
         n = p.n_owned
         effort = [0, 0]
         far = np.zeros(n, bool)
@@ -102,21 +103,22 @@ class Boundaries:
             surface[far] = 1.0
             p.pressure[:n][far] = 0.0
         for k in range(1, self.max_active_set_passes + 1):
-            pw, V = closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface)
-            effort[0] += closure.last["newton_its"]
-            effort[1] += closure.last["ksp_its"]
+            sol = closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface)
+            pw, V = sol.pressure, sol.volume
+            effort[0] += sol.stats["newton_its"]
+            effort[1] += sol.stats["ksp_its"]
             if not self.dry_walls:
-                return k, effort
+                return sol, k, effort
             tol = 1e-8
             pull = wall & (surface < 1.0) & (pw < -tol * self.rho0 * self.c ** 2)
             wet = wall & ~far & (surface >= 1.0) & (V < V0 * (1.0 - tol))
             if not self.comm.allreduce(int(pull.any() or wet.any())) or k == self.max_active_set_passes:
-                return k, effort
+                return sol, k, effort
             surface[pull] = 1.0
             surface[wet] = 0.0
             # the next pass starts from this one's pressures
             p.pressure[:n] = np.where(surface >= 1.0, 0.0, pw)
-        return k, effort
+        return sol, k, effort
 
     # -- after the closure -----------------------------------------------------------------
     def laminar_velocity(self, pairs, pk, p, halo):

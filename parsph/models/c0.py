@@ -124,11 +124,11 @@ class C0Model(Model):
         """The model's density of the owned particles, (n_owned,) (kg/m^d): m sum W."""
         return c0.density(pairs, pk, p.mass)
 
-    def _fields_at_solution(self, pairs, pk, p, halo):
-        """The model's fields at the closure's solved pressures (p.pressure, ghost rows
-        filled): dict with force, V, U (see c0_fields)."""
+    def _fields_at_solution(self, pairs, pk, p, halo, sol):
+        """The model's fields at the closure's solution `sol` (a ClosureSolution; its
+        pressures in p.pressure, ghost rows filled): dict with force, V, U (see c0_fields)."""
         return c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
-                         logZ=self.closure.logZ_full, V=self.closure.V)
+                         logZ=sol.logZ_full, V=sol.volume)
 
     def _check_state(self, p, step):
         """Collective sanity check before the pair search: finite positions, and no
@@ -233,24 +233,23 @@ class C0Model(Model):
         if self.filter_targets:
             V0 = self._filtered_targets(pairs, pk, p, halo, V0, n_dirichlet == 0)
         with phase("closure"):
-            passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
+            sol, passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
                                                      surface if (n_dirichlet or self.bounds.dry_walls) else None,
                                                      ~fluid)
         with phase("forces"):
-            U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, p_last)
-        self.diagnostics = dict(self.closure.last, potential=U, pairs=len(pairs), closure_solves=passes,
+            U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, sol, p_last)
+        self.diagnostics = dict(sol.stats, potential=U, pairs=len(pairs), closure_solves=passes,
                                 newton_its=self._effort[0], ksp_its=self._effort[1],
                                 surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
                                 if self.free_surface else 0)
 
-    def _forces(self, pairs, pk, p, halo, fluid, V0, n_dirichlet, p_last=None):
-        """Accelerations of the owned particles at the solved pressures (with damping, at
-        p + tau dp/dt); returns U (J)."""
+    def _forces(self, pairs, pk, p, halo, fluid, V0, n_dirichlet, sol, p_last=None):
+        """Accelerations of the owned particles at the closure's solution `sol` (with
+        damping, at p + tau dp/dt); returns U (J)."""
         n = p.n_owned
-        # the closure leaves p and log Z at the (gauge-fixed) solution, ghost rows filled
-        p.pressure[:] = self.closure.p_full
-        fl = self._fields_at_solution(pairs, pk, p, halo) if p_last is None else \
-            self._damped_fields(pairs, pk, p, halo, p_last)
+        p.pressure[:] = sol.pressure_full      # gauge-fixed, ghost rows filled
+        fl = self._fields_at_solution(pairs, pk, p, halo, sol) if p_last is None else \
+            self._damped_fields(pairs, pk, p, halo, sol, p_last)
         p.acceleration[:n] = fl["force"] / p.mass[:n, None]
         if self.gravity is not None:
             p.acceleration[:n] += self.gravity
@@ -282,7 +281,7 @@ class C0Model(Model):
             U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
         return U
 
-    def _damped_fields(self, pairs, pk, p, halo, p_last):
+    def _damped_fields(self, pairs, pk, p, halo, sol, p_last):
         """c0_fields with the forces at p + (tau/dt)(p - p_last), V and U at the solved p
         (docs/theory.md, "Closure damping"). Rows held at p = 0 (a free surface's, dry walls')
         are not damped: their pressure is prescribed, not the closure's answer."""
@@ -292,8 +291,8 @@ class C0Model(Model):
         used[:n] += (self.damping / self._dt) * (1.0 - held) * (p.pressure[:n] - p_last[:n])
         halo.update(used)
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, used, halo, self.c)
-        fl["V"] = self.closure.V
-        fl["U"] = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, self.closure.logZ_full, self.c))
+        fl["V"] = sol.volume
+        fl["U"] = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, sol.logZ_full, self.c))
         return fl
 
     def _filtered_targets(self, pairs, pk, p, halo, V0, rescale):

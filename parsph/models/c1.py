@@ -37,7 +37,10 @@ def c1_jacobian_mode(case):
 
 
 class C1Shapes:
-    """The closure's C1 shape functions: lam (owned + ghost rows) at its current pressures."""
+    """The closure's C1 shape functions (the `shapes` of a PressureClosure): lam (owned +
+    ghost rows) at the closure's current pressures. Every method takes what it reads as
+    arguments (pairs, the kernel on them, p and log Z with ghost rows in Pa and 1, the
+    densities, c); it keeps only its own state (lam, its warm start)."""
 
     def __init__(self, h, dim, exact_jacobian=True):
         self.h, self.dim = float(h), int(dim)
@@ -45,11 +48,11 @@ class C1Shapes:
         self.bounded = None
         self.exact_jacobian = exact_jacobian
 
-    def r_values(self, cl, phi_at):
-        """Values of R, (P, d) in the closure's CSR order: sqrt(s_a) phi_b(r_a) C_a^-1 (r_b - r_a)
+    def r_values(self, pairs, phi_at, sqrt_s, order):
+        """Values of R, (P, d) in the CSR order `order`: sqrt(s_a) phi_b(r_a) C_a^-1 (r_b - r_a)
         with H_a = C_a C_a^T the covariance of the offsets (docs/theory.md, C1 Jacobian);
         zero at bounded points, whose lam sits at the cap and does not follow p."""
-        pairs, n, d = cl.pairs, cl.n, self.dim
+        n, d = pairs.n_owned, self.dim
         _, H = c1.moments(pairs, phi_at, self.h)
         # bounded points (lam at the cap, phi concentrated on the point itself) have a
         # vanishing covariance: their lam does not follow p, and they get no R rows
@@ -57,24 +60,25 @@ class C1Shapes:
         ok = ~self.bounded
         Cinv[ok] = np.linalg.inv(np.linalg.cholesky(H[ok]))
         y = np.einsum("pij,pj->pi", Cinv[pairs.a], -pairs.rab)
-        return ((cl.sqrt_s[pairs.a] * phi_at)[:, None] * y)[cl.order]
+        return ((sqrt_s[pairs.a] * phi_at)[:, None] * y)[order]
 
-    def fields(self, cl):
-        pairs, n = cl.pairs, cl.n
+    def log_partition(self, pairs, pk, p_full, rho, c, halo):
+        """log Z of the owned points, (n_owned,), solving for lam (kept with ghost rows,
+        warm-started while the rows are those of the last call: the same rebuild epoch)."""
+        n = pairs.n_owned
         warm = None
-        if self.lam_full is not None and cl.halo.epoch == self._epoch and len(self.lam_full) == pairs.n_total:
+        if self.lam_full is not None and halo.epoch == self._epoch and len(self.lam_full) == pairs.n_total:
             warm = self.lam_full[:n]      # same rows as the last solve (no rebuild in between)
-        lam, logZ, self.bounded, _ = c1.solve_lambda(pairs, cl.pk, cl.p_full, cl.rho, cl.c, self.h, lam0=warm)
-        self.lam_full = cl.halo.extend(lam)
-        self._epoch = cl.halo.epoch
-        cl.logZ_full[:n] = logZ
-        cl.halo.update(cl.logZ_full)
+        lam, logZ, self.bounded, _ = c1.solve_lambda(pairs, pk, p_full, rho, c, self.h, lam0=warm)
+        self.lam_full = halo.extend(lam)
+        self._epoch = halo.epoch
+        return logZ
 
-    def shape_at(self, cl):
-        return c1.shape_at(cl.pairs, cl.pk, cl.p_full, cl.rho, cl.logZ_full, cl.c, self.lam_full)
+    def shape_at(self, pairs, pk, p_full, rho, logZ_full, c):
+        return c1.shape_at(pairs, pk, p_full, rho, logZ_full, c, self.lam_full)
 
-    def shape_of(self, cl):
-        return c1.shape_of(cl.pairs, cl.pk, cl.p_full, cl.rho, cl.logZ_full, cl.c, self.lam_full)
+    def shape_of(self, pairs, pk, p_full, rho, logZ_full, c):
+        return c1.shape_of(pairs, pk, p_full, rho, logZ_full, c, self.lam_full)
 
 
 class C1Model(C0Model):
@@ -145,8 +149,8 @@ class C1Model(C0Model):
         return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
                                pc_matrix=case.pc_matrix, options=options, shapes=self.shapes)
 
-    def _fields_at_solution(self, pairs, pk, p, halo):
-        n, lam, logZ = pairs.n_owned, self.shapes.lam_full, self.closure.logZ_full
+    def _fields_at_solution(self, pairs, pk, p, halo, sol):
+        n, lam, logZ = pairs.n_owned, self.shapes.lam_full, sol.logZ_full
         phi_at = c1.shape_at(pairs, pk, p.pressure, p.density, logZ, self.c, lam)
         pbar = halo.extend(c0.smooth(pairs, phi_at, p.pressure))
         U = c0.potential_terms(pairs, p.mass, p.density, logZ, self.c)
@@ -161,4 +165,4 @@ class C1Model(C0Model):
             U -= c0.potential_terms(pairs, p.mass, p.density, self.logZ0_full, self.c)
         U = allsum(self.comm, U)
         self.boundary, self.normal = c1.boundary(lam[:n], self.shapes.h)
-        return {"V": self.closure.V, "force": f, "U": U, "pbar": pbar}
+        return {"V": sol.volume, "force": f, "U": U, "pbar": pbar}

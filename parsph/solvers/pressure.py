@@ -33,6 +33,7 @@ blend is not symmetric, so the default KSP becomes GMRES. With any s_i > 0 there
 null space and no gauge.
 """
 import atexit
+from dataclasses import dataclass
 
 import numpy as np
 from petsc4py import PETSc
@@ -115,6 +116,17 @@ def closure_choices(jacobian="matrix_free", pc_matrix="auto", options=None):
     return jac, pcm, int(every)
 
 
+@dataclass(frozen=True)
+class ClosureSolution:
+    """What a closure solve returns: the solved fields and the solve's effort."""
+
+    pressure: np.ndarray        # (n_owned,) Pa, gauge fixed
+    volume: np.ndarray          # (n_owned,) m^d (m^2 per unit depth in 2D), V_i at the solution
+    pressure_full: np.ndarray   # (n_total,) Pa, owned rows then ghost rows
+    logZ_full: np.ndarray       # (n_total,) log of the partition functions, owned then ghost rows
+    stats: dict                 # newton_its, ksp_its, reason, fnorm, history, max/rms_volume_error
+
+
 class ClosureError(BlowUp):
     """The pressure Newton solve failed (the SNES reason is the same on every rank)."""
 
@@ -164,7 +176,8 @@ class PressureClosure(VolumeProblem):
 
     def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0, surface=None):
         """Solve for the owned pressures (Pa), (n_owned,), from the warm start p_guess;
-        surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition.
+        surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition. Returns a
+        ClosureSolution.
 
         While `halo` is the one of the previous solve, the rows are the same particles in
         the same order (no migration in between: a Verlet skin), so the SNES is kept and
@@ -227,7 +240,7 @@ class PressureClosure(VolumeProblem):
             obj.destroy()
         if Jmat is not None and self.jacobian == "matrix_free":
             Jmat.destroy()
-        return p, V
+        return ClosureSolution(p, V, self.p_full.copy(), self.logZ_full.copy(), dict(self.last))
 
     def _schedule(self, halo, surface, step, fresh_pc):
         """Decide whether this solve sets the AMG preconditioner up afresh: when the rows
@@ -289,7 +302,6 @@ class PressureClosure(VolumeProblem):
             self.p_full += shift * self.scale_p
             self.logZ_full += shift * self.scale_p / (self.rho * self.c ** 2)
             self._fields_at, self._V = phat.copy(), V
-        self.V = V
         err = np.abs(V - V0) / V0
         if self.s is not None:
             err = np.where(self.s > 0, 0.0, err)    # blended rows trade V - V0 for p by design

@@ -122,17 +122,18 @@ class VolumeProblem:
         self.p_full[:n] = phat * self.scale_p
         self.halo.update(self.p_full)
         if self.shapes is not None:
-            self.shapes.fields(self)           # log Z (and its own state) with ghost rows
+            self.logZ_full[:n] = self.shapes.log_partition(pairs, self.pk, self.p_full, self.rho, self.c, self.halo)
         else:
             self.logZ_full[:n] = c0.log_partition(pairs, self.pk, self.p_full, self.rho, self.c)
-            self.halo.update(self.logZ_full)
+        self.halo.update(self.logZ_full)
         self._fields_at, self._V = np.array(phat, copy=True), None
 
     def volumes(self, phat):
         """V (owned, (n,)) at the dimensionless pressures phat (cached per phat)."""
         self._fields(phat)
         if self._V is None and self.shapes is not None:
-            self._V = c0.volumes(self.pairs, self.shapes.shape_of(self), self.mass, self.rho)
+            phi_of = self.shapes.shape_of(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
+            self._V = c0.volumes(self.pairs, phi_of, self.mass, self.rho)
         elif self._V is None:
             self._V = c0.volumes_at(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.mass, self.c)
         return self._V
@@ -149,7 +150,7 @@ class VolumeProblem:
     def _q_values(self):
         pairs = self.pairs
         if self.shapes is not None:
-            phi_at = self.shapes.shape_at(self)
+            phi_at = self.shapes.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
         else:
             phi_at = c0.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
         return phi_at, (self.sqrt_s[pairs.a] * phi_at)[self.order]
@@ -230,8 +231,8 @@ class VolumeProblem:
         if jit is not None:
             return jit.laplacian_pairs(pairs.start, pairs.b, pairs.self_index, self.pk.logW, self.p_full, self.rho,
                                        self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)[self.order]
-        phi_of = (self.shapes.shape_of(self) if self.shapes is not None else
-                  c0.shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c))
+        shape_of = self.shapes.shape_of if self.shapes is not None else c0.shape_of
+        phi_of = shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
         a, b = pairs.a, pairs.b
         w = s_full[b] * phi_of * selfphi[b] + s_full[a] * selfphi[a] * phi_at
         w[pairs.self_index] = 0.0
@@ -276,7 +277,7 @@ class VolumeProblem:
         phi_at, qvals = self._q_values()
         self._assemble_Q(qvals)
         if self._with_R():
-            self._assemble_R(self.shapes.r_values(self, phi_at))
+            self._assemble_R(self.shapes.r_values(self.pairs, phi_at, self.sqrt_s, self.order))
         if self.jacobian == "assembled" or self.pc_matrix == "full":
             J = self._full_matrix()
         if not self._reuse_pc:

@@ -51,14 +51,11 @@ def errors(comm, case, particles, t):
 
 
 def run_one(comm, name, n, t_end, out, shifting=None):
-    """One validation run; returns a dict of metrics (rank 0 meaningful)."""
+    """One validation run (the run of parsph.run.assemble without particle output); returns
+    a dict of metrics (rank 0 meaningful)."""
     from parsph.case import find_case, load_case
-    from parsph.diagnostics import Diagnostics
-    from parsph.models import make_model
-    from parsph.parallel import Distributor
-    from parsph.scene import count_particles, generate_particles
-    from parsph.run import case_timestep
-    from parsph.simulation import Simulation
+    from parsph.errors import ParsphError
+    from parsph.run import assemble
 
     case = load_case(find_case(name))
     L = case.upper[0] - case.lower[0]
@@ -70,29 +67,21 @@ def run_one(comm, name, n, t_end, out, shifting=None):
     if comm.rank == 0:
         os.makedirs(case.output_directory, exist_ok=True)
     comm.Barrier()
-    dist = Distributor(comm, case.lower, case.upper, case.periodic)
-    p = generate_particles(case, comm)
-    dist.partition(p.position)
-    model = make_model(case, comm)
-    diag = Diagnostics(comm, case.output_directory, figure=False)
-    timestep = case_timestep(case)
     history = []
 
     def track(sim):
         if sim.step % 20 == 0 or sim.done():
             history.append((sim.t,) + errors(comm, case, sim.particles, sim.t))
 
-    N = count_particles(case)
-    sim = Simulation(comm, dist, p, model, timestep, N, t_end=case.t_end, integrator=case.integrator,
-                     callbacks=[diag, track], on_start=[diag.start])
+    run = assemble(case, comm, output=False, callbacks=[track])
+    sim, diag, N = run.sim, run.diagnostics, run.sim.n_global
     t0 = time.perf_counter()
-    from parsph.errors import ParsphError
     failure = ""
     try:
-        sim.run()
+        run.execute()
     except ParsphError as exc:      # raised on every rank alike: a result, recorded as such
         failure = str(exc)
-    model.close()          # collective: at the same point on every rank
+        sim.model.close()          # collective: at the same point on every rank
     wall = comm.allreduce(time.perf_counter() - t0, op=__import__("mpi4py").MPI.MAX)
     diag.finish(sim)
     eu, ep = errors(comm, case, sim.particles, sim.t)

@@ -40,7 +40,8 @@ def main():
     V0 = target_volumes(comm, s.p.mass[:n], s.p.density[:n], case.rho0)
     cl = PressureClosure(comm, case.c, case.rho0, jacobian=args.jacobian)
     t0 = time.perf_counter()
-    p, V = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
+    sol = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
+    p, V = sol.pressure, sol.volume
     t_solve = comm.allreduce(time.perf_counter() - t0, op=MPI.MAX)
     pf = np.zeros(s.p.n)
     pf[:n] = p

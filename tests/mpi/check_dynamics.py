@@ -28,6 +28,7 @@ petsc4py.init([sys.argv[0]] + petsc_args)
 import numpy as np  # noqa: E402
 from mpi4py import MPI  # noqa: E402
 
+from parsph.callbacks import Callback  # noqa: E402
 from parsph.case.loader import load_case  # noqa: E402
 from parsph.diagnostics import Diagnostics  # noqa: E402
 from parsph.models import make_model  # noqa: E402
@@ -81,7 +82,8 @@ def main():
         first["ids"] = set(sim.particles.id[:sim.particles.n_owned].tolist())
 
     sim = Simulation(comm, dist, p, model, FixedStep(case.dt), count_particles(case), n_steps=args.steps,
-                     integrator=case.integrator, callbacks=[diag], on_start=[diag.start, record_owners])
+                     integrator=case.integrator,
+                     callbacks=[diag, Callback(diag.start, stage="start"), Callback(record_owners, stage="start")])
     sim.run()
     q = sim.particles
     n = q.n_owned
