@@ -52,24 +52,12 @@ def _warn_low_c(case, comm, particles):
               file=sys.stderr, flush=True)
 
 
-def case_timestep(case):
-    """The case's time-step rule: its fixed dt, or the CFL rule (with C1's long-wave bound and
-    the closure damping's stability bound)."""
+def case_timestep(case, model):
+    """The run's time-step rule: the case's fixed dt, or the CFL rule with the model's own
+    bounds (Model.step_bounds: C1's long waves, the closure damping's, the shift's)."""
     if case.dt:
         return FixedStep(case.dt)
-    return CFLStep(case.spacing, case.c, case.cfl, case.cfl_force,
-                   long_wave_h=case.support_radius if case.closure == "C1" else None,
-                   max_dt=damping_limit(case.support_radius, case.c, case.closure_damping)
-                   if case.closure_damping > 0 else None,
-                   shift=(case.shifting * case.shift_length, case.support_radius, shift_stiffness(case))
-                   if case.shifting > 0 else None)
-
-
-def shift_stiffness(case):
-    """lambda_max H^2 of the case's shift on its lattice (parsph.core.shifting.stiffness)."""
-    from parsph.core.kernels import get_kernel
-    from parsph.core.shifting import stiffness
-    return stiffness(get_kernel(case.kernel), case.support_radius / case.spacing, case.dimension)
+    return CFLStep(case.spacing, case.c, case.cfl, case.cfl_force, **model.step_bounds())
 
 
 def _warn_damping_dt(case, comm):
@@ -87,13 +75,16 @@ def _warn_damping_dt(case, comm):
 def _warn_shift_dt(case, comm, particles):
     """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound at the
     initial peak speed (collective; docs/theory.md, "Shift length")."""
+    from parsph.core.kernels import get_kernel
+    from parsph.core.shifting import stiffness
     from parsph.parallel import allmax
     from parsph.timestep import shift_limit
     if not (case.dt and case.shifting > 0):
         return
     vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
     A_l = case.shifting * case.shift_length
-    limit = shift_limit(A_l, case.support_radius, vmax, shift_stiffness(case), safety=1.0) if vmax > 0 else np.inf
+    stiff = stiffness(get_kernel(case.kernel), case.support_radius / case.spacing, case.dimension)
+    limit = shift_limit(A_l, case.support_radius, vmax, stiff, safety=1.0) if vmax > 0 else np.inf
     if case.dt > limit and comm.rank == 0:
         print(f"warning: dt = {case.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
               f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
@@ -187,7 +178,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
 
         def on_blowup(s, exc, good):
             return _on_blowup(case, comm, checkpointer(), s, good)
-    sim = Simulation(comm, dist, particles, model, case_timestep(case), n_global, t_end=case.t_end, n_steps=n_steps,
+    sim = Simulation(comm, dist, particles, model, case_timestep(case, model), n_global, t_end=case.t_end, n_steps=n_steps,
                      integrator=case.integrator, writers=[writer] if writer else [], output_every=case.output_every,
                      callbacks=monitors + list(callbacks), on_blowup=on_blowup,
                      max_volume_error=case.max_volume_error,

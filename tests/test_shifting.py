@@ -5,6 +5,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from parsph.core import shifting
+from parsph.core.kernels import get_kernel
 from parsph.testing import Setup, lattice_case
 from test_dynamics import run
 
@@ -85,17 +86,21 @@ def test_shift_length_sets_the_diffusivity_and_the_step_bound():
     """dr = -A l U dt grad C with l the case's length (the support radius by default), and the
     CFL rule keeps D dt lambda_max below 2: a twice longer length halves the step it allows."""
     from types import SimpleNamespace
+    from parsph.models.regularisation import Shifting
     from parsph.run import case_timestep
     from parsph.timestep import SHIFT_SAFETY, shift_limit
     g = np.array([[1.0, 0.0]])
     assert np.isclose(shifting.displacement(g, 2.0 * 0.07 * 1.0, 1e-3, cap=1.0)[0, 0], -2.0 * 0.07 * 1e-3)
     base = dict(dt=None, spacing=0.02, c=3.5, cfl=100.0, cfl_force=0.25, closure="C0", support_radius=0.07,
-                closure_damping=0.0, shifting=2.0, shift_length=0.07, kernel="wendland_c2", dimension=2)
-    rule = case_timestep(SimpleNamespace(**dict(base, shift_length=0.14)))
+                closure_damping=0.0, shifting=2.0, shift_length=0.14, kernel="wendland_c2", dimension=2,
+                shifting_tensile=0.0, shifting_exponent=4)
+    case = SimpleNamespace(**base)
+    model = SimpleNamespace(step_bounds=lambda: {"shift": Shifting(case, get_kernel("wendland_c2")).step_bound()})
+    rule = case_timestep(case, model)
     A_l, H, lam = rule.shift
     assert (A_l, H) == (2.0 * 0.14, 0.07) and 7.2 < lam < 7.7
     assert np.isclose(shift_limit(A_l, H, 1.0, lam), SHIFT_SAFETY * 2 * H * H / (lam * A_l))
-    assert case_timestep(SimpleNamespace(**dict(base, shifting=0.0))).shift is None
+    assert case_timestep(case, SimpleNamespace(step_bounds=dict)).shift is None
 
 
 @pytest.mark.parametrize("kernel,support,dim", [("wendland_c2", 3.5, 2), ("wendland_c4", 4.0, 2), ("wendland_c2", 3.0, 3)])
@@ -114,3 +119,23 @@ def test_shift_stiffness_is_the_lattice_operators_largest_eigenvalue(tmp_path, c
         g = shifting.concentration_gradient(s.pairs, s.pk, s.p.mass, s.p.density, W) / amp
         lam, d = (g * d).sum() * H * H, g
     assert abs(lam / shifting.stiffness(s.kernel, support, dim) - 1) < 0.04
+
+
+def test_model_step_bounds_of_the_shipped_case():
+    """The CFL rule gets its bounds from the model (Model.step_bounds): the shipped viscous
+    Taylor-Green case's closure damping and shift, and C1's long waves on top of C0's."""
+    import pathlib
+    from mpi4py import MPI
+    from parsph.case.loader import load_case
+    from parsph.models import make_model
+    from parsph.timestep import damping_limit
+    case = load_case(pathlib.Path(__file__).resolve().parents[1] / "cases" / "taylor_green_re100.toml")
+    model = make_model(case, MPI.COMM_SELF)
+    b = model.step_bounds()
+    assert set(b) == {"max_dt", "shift"}
+    assert b["max_dt"] == damping_limit(case.support_radius, case.c, case.closure_damping)
+    assert b["shift"][:2] == (case.shifting * case.shift_length, case.support_radius)
+    model.close()
+    c1 = make_model(case.replace(closure="C1", closure_damping=0.0, closure_filter=False), MPI.COMM_SELF)
+    assert set(c1.step_bounds()) == {"shift", "long_wave_h"} and c1.step_bounds()["long_wave_h"] == case.support_radius
+    c1.close()

@@ -33,6 +33,11 @@ class Model:
         (positions, and velocities carried along), before the drift by v dt; mobile:
         (n_owned, 1) 1 for rows the integrator moves. Collective if the model has any."""
 
+    def step_bounds(self):
+        """The model's own bounds on the time step, as keyword arguments of
+        parsph.timestep.CFLStep (max_dt, long_wave_h, shift); {}: none."""
+        return {}
+
     def resumable(self, step):
         """True if the evaluation at `step` depends only on the particles and carried_state()
         (a checkpoint written before it continues bitwise); the same on every rank."""

@@ -12,6 +12,7 @@ from parsph.models.boundaries import Boundaries, surface_weight  # noqa: F401 (s
 from parsph.models.regularisation import Shifting, Transport
 from parsph.particles import KIND_FLUID
 from parsph.profiling import phase
+from parsph.timestep import damping_limit
 from parsph.solvers.pressure import ClosureError, PressureClosure
 
 
@@ -103,6 +104,7 @@ class C0Model(Model):
         self.filter_targets = case.closure_filter
         # tau (s) of the closure damping (docs/theory.md, "Closure damping"); 0: off
         self.damping = case.closure_damping * case.support_radius / case.c
+        self._damping_beta = case.closure_damping
         self._dt = None
         self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
         self.free_surface = case.free_surface
@@ -119,6 +121,15 @@ class C0Model(Model):
     def _make_closure(self, case, comm):
         return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
                                pc_matrix=case.pc_matrix, options=case.closure_petsc)
+
+    def step_bounds(self):
+        """The closure damping's step bound and the shift's (parsph.timestep)."""
+        out = {}
+        if self.damping > 0:
+            out["max_dt"] = damping_limit(self.h, self.c, self._damping_beta)
+        if self.shifting is not None:
+            out["shift"] = self.shifting.step_bound()
+        return out
 
     def _density(self, pairs, pk, p, halo):
         """The model's density of the owned particles, (n_owned,) (kg/m^d): m sum W."""

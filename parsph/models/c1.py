@@ -89,6 +89,10 @@ class C1Model(C0Model):
         self.lam0_full = self.logZ0_full = self._zero_epoch = None
         super().__init__(case, comm)
 
+    def step_bounds(self):
+        """C0's, and the long waves of the C1 closure (stiffer by L/h: parsph.timestep.CFLStep)."""
+        return dict(super().step_bounds(), long_wave_h=self.h)
+
     def carried_state(self, n_owned):
         """C0's, and the warm starts of lam (and of lam0) of the last solve: the next solve on
         the same rows starts from them."""

@@ -14,6 +14,7 @@ class Shifting:
         self.A, self.R, self.n = case.shifting, case.shifting_tensile, case.shifting_exponent
         self.H = case.support_radius
         self.length = case.shift_length
+        self.kernel, self.ratio, self.dim = kernel, case.support_radius / case.spacing, case.dimension
         self.W_dx = float(kernel.value(np.array([case.spacing]), self.H, case.dimension)[0])
         self.cap = 0.1 * case.spacing      # at most a tenth of the spacing per step
         self.grad_c = self.grad_v = None
@@ -23,6 +24,11 @@ class Shifting:
         density and velocity valid)."""
         self.grad_c = shifting.concentration_gradient(pairs, pk, p.mass, p.density, self.W_dx, self.R, self.n)
         self.grad_v = shifting.velocity_gradient(pairs, pk, p.mass, p.density, p.velocity)
+
+    def step_bound(self):
+        """(A l (m), H (m), lambda_max H^2) of the shift's explicit diffusion, the `shift` of
+        parsph.timestep.CFLStep (docs/theory.md, "Shift length")."""
+        return self.A * self.length, self.H, shifting.stiffness(self.kernel, self.ratio, self.dim)
 
     def displacement(self, speed, dt):
         """(n_owned, d) shift for a step of dt with the largest speed `speed` (all ranks)."""
