@@ -105,9 +105,9 @@ def _scan(x, n_owned, h, coord, shape, order, offs, stencil, start, b_out, fill)
 
 
 @_jit
-def find_pairs(x, n_owned, h):
+def find_rows(x, n_owned, h):
     """Directed pairs (a owned, b any) with |x_a - x_b| < h, sorted by a then b; self
-    pairs included. Returns (a, b, rab (P, d), r (P,), start (n_owned + 1,))."""
+    pairs included, as rows: (start (n_owned + 1,) int64, b (P,) int32)."""
     n, d = x.shape
     coord, shape, order, offs = _cells(x, h)
     stencil = _stencil(d)
@@ -116,18 +116,24 @@ def find_pairs(x, n_owned, h):
     for i in range(n_owned):
         start[i + 1] += start[i]
     P = start[n_owned]
-    b = np.empty(P, np.int64)
+    b = np.empty(P, np.int32)
     _scan(x, n_owned, h, coord, shape, order, offs, stencil, start, b, True)
+    return start, b
+
+
+def find_pairs(x, n_owned, h):
+    """find_rows with the geometry: (a, b (P,) int32, rab (P, d), r (P,), start (n_owned + 1,))."""
+    start, b = find_rows(x, n_owned, h)
     a, rab, r = _geometry(x, start, b)
     return a, b, rab, r, start
 
 
 @_jit
 def _geometry(x, start, b):
-    """Row index a (P,), r_a - r_b (P, d) and |r_a - r_b| (P,) of the rows start, columns b."""
+    """Row index a (P,) int32, r_a - r_b (P, d) and |r_a - r_b| (P,) of the rows start, columns b."""
     n, d = len(start) - 1, x.shape[1]
     P = len(b)
-    a = np.empty(P, np.int64)
+    a = np.empty(P, np.int32)
     rab = np.empty((P, d))
     r = np.empty(P)
     for i in range(n):

@@ -16,8 +16,9 @@ from parsph.core import backend
 class PairList:
     """Directed pairs (a, b), a owned, b owned or ghost, |r_a - r_b| < h, self pairs included.
 
-    a, b: (P,) int64, sorted by a (then b); rab: (P, d) r_a - r_b (m); r: (P,) distance (m);
-    start: (n_owned + 1,) offsets of each a's group; self_index: (n_owned,) index of (a, a).
+    a, b: (P,) int32 (row indices fit: a rank holds far fewer than 2^31 rows), sorted by a
+    (then b); rab: (P, d) r_a - r_b (m); r: (P,) distance (m); start: (n_owned + 1,) int64
+    offsets of each a's group; self_index: (n_owned,) index of (a, a).
     """
 
     n_owned: int
@@ -33,13 +34,42 @@ class PairList:
         return len(self.a)
 
 
+@dataclass
+class CandidateList:
+    """Verlet candidates: the pairs within a radius above h (h + skin) as rows and columns
+    only, 4 bytes per pair; within() computes the distances from the current positions.
+
+    start: (n_owned + 1,) int64 row offsets; b: (P,) int32 columns (owned or ghost rows).
+    """
+
+    n_owned: int
+    n_total: int
+    start: np.ndarray
+    b: np.ndarray
+
+    def __len__(self):
+        return len(self.b)
+
+
+def find_candidates(x, n_owned, radius):
+    """The CandidateList of all pairs within `radius` of the owned particles; x: (n_total, d) (m)."""
+    x = np.asarray(x, dtype=float)
+    jit = backend.compiled()
+    if jit is not None and n_owned:
+        start, b = jit.find_rows(np.ascontiguousarray(x), int(n_owned), float(radius))
+        return CandidateList(int(n_owned), len(x), start, b)
+    pairs = find_pairs(x, n_owned, radius)
+    return CandidateList(int(n_owned), len(x), pairs.start, pairs.b)
+
+
 def find_pairs(x, n_owned, h):
     """All directed pairs within h of the owned particles. x: (n_total, d) positions (m)."""
     x = np.asarray(x, dtype=float)
     n = len(x)
     if n_owned == 0:
-        z = np.zeros(0, np.int64)
-        return PairList(0, n, z, z.copy(), np.zeros((0, x.shape[1])), np.zeros(0), np.zeros(1, np.int64), z.copy())
+        z = np.zeros(0, np.int32)
+        return PairList(0, n, z, z.copy(), np.zeros((0, x.shape[1])), np.zeros(0), np.zeros(1, np.int64),
+                        np.zeros(0, np.int64))
     jit = backend.compiled()
     if jit is not None:
         # cell list, rows sorted as they are filled (no global sort)
@@ -49,8 +79,8 @@ def find_pairs(x, n_owned, h):
     i, j = und[:, 0], und[:, 1]
     own_i, own_j = i < n_owned, j < n_owned
     selfs = np.arange(n_owned, dtype=np.int64)
-    a = np.concatenate([i[own_i], j[own_j], selfs])
-    b = np.concatenate([j[own_i], i[own_j], selfs])
+    a = np.concatenate([i[own_i], j[own_j], selfs]).astype(np.int32)
+    b = np.concatenate([j[own_i], i[own_j], selfs]).astype(np.int32)
     rab = x[a] - x[b]
     r = np.sqrt((rab * rab).sum(axis=1))
     keep = r < h          # W vanishes at r = h; drop those so every pair has W > 0
@@ -63,7 +93,7 @@ def find_pairs(x, n_owned, h):
 
 
 def within(cand, x, h):
-    """The pairs of `cand` (a PairList found with a radius above h, e.g. h + a Verlet skin)
+    """The pairs of `cand` (a CandidateList or PairList found with a radius above h, e.g. h + a Verlet skin)
     closer than h at positions x (n_total, d): a PairList as find_pairs(x, n_owned, h)
     would give, provided no particle moved more than half the skin since `cand` was found.
     Row order and, within rows, the order of `cand` are kept."""
@@ -72,10 +102,11 @@ def within(cand, x, h):
     if jit is not None:
         a, b, rab, r, start = jit.within(np.ascontiguousarray(x), cand.start, cand.b, float(h))
     else:
-        rab = x[cand.a] - x[cand.b]
+        ca = np.repeat(np.arange(cand.n_owned, dtype=np.int32), np.diff(cand.start))
+        rab = x[ca] - x[cand.b]
         r = np.sqrt((rab * rab).sum(axis=1))
         keep = r < h
-        a, b, rab, r = cand.a[keep], cand.b[keep], rab[keep], r[keep]
+        a, b, rab, r = ca[keep], cand.b[keep], rab[keep], r[keep]
         start = np.searchsorted(a, np.arange(cand.n_owned + 1))
     return PairList(cand.n_owned, cand.n_total, a, b, rab, r, start, np.flatnonzero(a == b))
 

@@ -4,7 +4,7 @@ import numpy as np
 
 from parsph.core import c0
 from parsph.core.kernels import get_kernel
-from parsph.core.neighbours import find_pairs, within
+from parsph.core.neighbours import find_candidates, find_pairs, within
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, trace_scale
 from parsph.parallel import allmax, allmin, allsum
 from parsph.models.base import Model
@@ -227,7 +227,7 @@ class C0Model(Model):
         if not self.skin:
             return find_pairs(p.position, p.n_owned, self.h)
         if halo.epoch != self._candidates_epoch:
-            self._candidates = find_pairs(p.position, p.n_owned, self.h + self.skin)
+            self._candidates = find_candidates(p.position, p.n_owned, self.h + self.skin)
             self._candidates_epoch = halo.epoch
         return within(self._candidates, p.position, self.h)
 
@@ -385,7 +385,7 @@ class C0Model(Model):
         """The ghosts were just rebuilt (a new halo): find the candidate pairs within h + skin
         at these positions, as the first evaluation on this halo would."""
         if self.skin:
-            self._candidates = find_pairs(particles.position, particles.n_owned, self.h + self.skin)
+            self._candidates = find_candidates(particles.position, particles.n_owned, self.h + self.skin)
             self._candidates_epoch = halo.epoch
 
     def _set_fixed_targets(self, pairs, pk, p, halo, fluid):

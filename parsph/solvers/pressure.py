@@ -240,7 +240,9 @@ class PressureClosure(VolumeProblem):
             obj.destroy()
         if Jmat is not None and self.jacobian == "matrix_free":
             Jmat.destroy()
-        return ClosureSolution(p, V, self.p_full.copy(), self.logZ_full.copy(), dict(self.last))
+        sol = ClosureSolution(p, V, self.p_full, self.logZ_full, dict(self.last))
+        self._drop_rows()
+        return sol
 
     def _schedule(self, halo, surface, step, fresh_pc):
         """Decide whether this solve sets the AMG preconditioner up afresh: when the rows

@@ -68,6 +68,18 @@ class VolumeProblem:
                     v.destroy()
         self.mf_ctx = None
 
+    # what only one solve reads: the pair data and the arrays of its rows, dropped after the
+    # solve so that the next evaluation's pairs are not built beside them (in 3D they are
+    # ~100 pairs per particle, ~1 GB at 1e5 particles)
+    SOLVE_ARRAYS = ("pairs", "pk", "mass", "rho", "V0", "order", "cols", "indptr", "sqrt_s", "s_full",
+                    "p_full", "logZ_full", "s", "_fields_at", "_V", "_built_at")
+
+    def _drop_rows(self):
+        """Forget the finished solve's arrays (the PETSc objects stay until the next set-up,
+        which reuses or destroys them)."""
+        for name in self.SOLVE_ARRAYS:
+            setattr(self, name, None)
+
     def _setup(self, pairs, pk, mass, rho, halo, V0, surface=None):
         self._release()
         comm = self.comm
