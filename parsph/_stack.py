@@ -51,3 +51,21 @@ def check_stack():
         "or run ./run_mpi.sh / ./run_tests.sh, which set it up themselves.",
     ]
     raise StackError("\n".join(lines))
+
+
+def release_freed_memory():
+    """Let the C library give freed memory back to the system again (glibc's defaults:
+    large blocks mmapped, the heap top trimmed beyond 128 kB).
+
+    Initialising PETSc here (Debian's PETSc 3.18 with OpenMPI 4.1) switches both off, so
+    every array a step frees stays resident and a run's resident set is the high-water
+    mark of all its phases added up, not the peak of one (measured: a freed 80 MB array
+    stays resident after petsc4py.init, and is returned after this). Called once after
+    petsc4py.init by the entry points; a no-op where the C library is not glibc."""
+    import ctypes
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return False
+    M_TRIM_THRESHOLD, M_MMAP_MAX = -1, -4
+    return bool(libc.mallopt(M_MMAP_MAX, 65536)) and bool(libc.mallopt(M_TRIM_THRESHOLD, 128 * 1024))

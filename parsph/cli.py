@@ -153,6 +153,8 @@ def main(argv=None):
     import petsc4py
     # -options_left: PETSc reports, at the end, every option nothing used (a typo, say)
     petsc4py.init([sys.argv[0] or "parsph"] + petsc_args + (["-options_left"] if petsc_args else []))
+    from parsph._stack import release_freed_memory
+    release_freed_memory()
     from parsph.parallel.failure import run_collectively
     comm = MPI.COMM_WORLD
     return run_collectively(comm, lambda: _main(comm, ours, petsc_args))

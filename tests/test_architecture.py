@@ -69,3 +69,21 @@ def test_functions_and_modules_stay_readable():
                 if length > 80:
                     long_fns.append((str(rel), node.name, length))
     assert not long_fns and not long_mods, (long_fns, long_mods)
+
+
+def test_freed_memory_goes_back_to_the_system():
+    """After PETSc is initialised (which switches glibc's release of freed memory off) the
+    entry points' release_freed_memory() lets a freed array leave the resident set: what a
+    run reports as its peak is the peak of one phase, not all phases added up."""
+    import re
+    import subprocess
+    import sys
+    code = ("import re, numpy as np, petsc4py; petsc4py.init([]); from petsc4py import PETSc\n"
+            "from parsph._stack import release_freed_memory\n"
+            "rss = lambda: int(re.search(r'VmRSS:\\s+(\\d+)', open('/proc/self/status').read()).group(1))\n"
+            "assert release_freed_memory()\n"
+            "r0 = rss(); a = np.ones(20_000_000); r1 = rss(); del a; r2 = rss()\n"
+            "print(r1 - r0, r2 - r0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    grew, left = int(out[0]), int(out[1])
+    assert grew > 100_000 and left < 10_000        # kB: 160 MB allocated, returned on del

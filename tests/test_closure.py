@@ -166,3 +166,23 @@ def test_solver_options_stay_out_of_the_global_database(tmp_path):
         assert PETSc.Options().getAll() == before
         assert cl.options.full()["pressure_ksp_rtol"] == str(rtol)
         cl.close()
+
+
+def test_a_solve_returns_its_fields_and_keeps_no_pair_arrays(tmp_path):
+    """solve() returns a ClosureSolution (p, V, p and log Z with ghost rows, the effort) and
+    afterwards holds none of the solve's pair arrays (the next evaluation's pairs are built
+    without them: issue 20); a second solve from the returned pressures is at once converged."""
+    from parsph.solvers.pressure import ClosureSolution
+    case = lattice_case(tmp_path, n=10, disorder=0.25)
+    s = Setup(case, COMM)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    cl = PressureClosure(COMM, case.c, case.rho0)
+    sol = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
+    assert isinstance(sol, ClosureSolution)
+    assert sol.pressure.shape == sol.volume.shape == (s.n,) and len(sol.pressure_full) == s.p.n
+    assert np.array_equal(sol.pressure_full[:s.n], sol.pressure)
+    assert np.abs(sol.volume - V0).max() / V0.max() < 1e-8 and sol.stats["newton_its"] >= 1
+    assert all(getattr(cl, name) is None for name in cl.SOLVE_ARRAYS)
+    again = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, sol.pressure_full)
+    assert again.stats["newton_its"] <= 1 and np.allclose(again.pressure, sol.pressure, atol=1e-8 * case.c ** 2)
+    cl.close()

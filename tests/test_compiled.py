@@ -5,7 +5,7 @@ import pytest
 
 from parsph.core import backend, c0
 from parsph.core.kernels import get_kernel
-from parsph.core.neighbours import find_pairs, row_order, within
+from parsph.core.neighbours import find_candidates, find_pairs, row_order, within
 
 pytestmark = pytest.mark.skipif(not backend.available(), reason="numba not installed")
 
@@ -45,12 +45,13 @@ def test_skin_list_equals_fresh_search(both):
     particle moved less than skin / 2."""
     x, h = cloud()
     skin = 0.05
-    cand = find_pairs(x, 350, h + skin)
     rng = np.random.default_rng(2)
     step = rng.normal(size=x.shape)
     moved = x + 0.49 * skin * step / np.linalg.norm(step, axis=1, keepdims=True)
-    jit, ref = both(lambda: within(cand, moved, h))
+    jit, ref = both(lambda: within(find_candidates(x, 350, h + skin), moved, h))
     fresh = find_pairs(moved, 350, h)
+    assert len(find_candidates(x, 350, h + skin)) == len(find_pairs(x, 350, h + skin))
+    assert find_candidates(x, 350, h + skin).b.dtype == np.int32
     for got in (jit, ref):
         assert np.array_equal(got.a, fresh.a) and np.array_equal(got.b, fresh.b)
         assert np.array_equal(got.self_index, fresh.self_index)
@@ -116,3 +117,19 @@ def test_viscosity_and_shifting_sums(both):
 
     for u, v in zip(*both(sums)):
         assert np.abs(u - v).max() <= 1e-12 * np.abs(v).max()
+
+
+def test_forgotten_arrays_come_back_bitwise():
+    """What a phase does not read is freed and formed again when next read, bitwise the same:
+    the pair offsets (from the positions), the kernel values and gradients (from the
+    distances), as the closure's memory peak relies on (issue 20)."""
+    x, h = cloud(dim=3)
+    pairs = find_pairs(x, 350, h)
+    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 3)
+    rab, W, g, gradW = pairs.rab.copy(), pk.W.copy(), pk.g.copy(), pk.gradW.copy()
+    pk.keep_log_only()
+    pairs.forget_offsets()
+    assert pairs._rab is None and pk._W is None and pk._g is None and pk._gradW is None
+    assert np.array_equal(pk.gradW, gradW) and np.array_equal(pairs.rab, rab)
+    assert np.array_equal(pk.W, W) and np.array_equal(pk.g, g)
+    assert np.array_equal(pk.gradW, g[:, None] * (x[pairs.a] - x[pairs.b]))

@@ -2,7 +2,7 @@
 evaluation: pairs, kernel values, the closure's rows, PETSc's matrices and hypre's
 hierarchy all exist together) by structure, and the resident memory after every phase.
 
-    python -m parsph.benchmarks.memory CASE [--n-side N] [--steps 3] [--csv FILE]
+    python -m parsph.benchmarks.memory CASE [--n-side N] [--steps 3] [--csv FILE] [-petsc_option ...]
 
 One rank, in this process (the accounting reads the objects of the run). The numpy arrays
 are found by walking the simulation's objects; PETSc's matrices report their own size
@@ -107,12 +107,14 @@ def account(sim, n):
     return [{"structure": k, "MB": v / 1048576.0, "bytes_per_particle": v / n} for k, v in sums.items()]
 
 
-def measure(base, n_side, steps=3):
+def measure(base, n_side, steps=3, petsc_args=()):
     """Run cases/<base>.toml at spacing 1/n_side for `steps` steps on one rank; returns
     (accounting rows at the last closure solution, [(phase, resident MB at its end)] of the
     last step, peak resident MB, N)."""
     import petsc4py
-    petsc4py.init([])
+    petsc4py.init(["memory"] + list(petsc_args))
+    from parsph._stack import release_freed_memory
+    release_freed_memory()
     from mpi4py import MPI
     import parsph.profiling as profiling
     from parsph.case.loader import load_case
@@ -128,7 +130,11 @@ def measure(base, n_side, steps=3):
         with original(name):
             yield
         if "sim" in state:
-            phases.append((state["sim"].step, name, rss_mb()[0]))
+            rss, hwm = rss_mb()
+            if hwm > state.get("hwm", 0.0) + 1.0:
+                state.setdefault("raised", []).append((state["sim"].step, name, hwm))
+                state["hwm"] = hwm
+            phases.append((state["sim"].step, name, rss))
     for mod in list(sys.modules.values()):
         if getattr(mod, "__name__", "").startswith("parsph") and getattr(mod, "phase", None) is original:
             mod.phase = phase
@@ -150,6 +156,7 @@ def measure(base, n_side, steps=3):
         run.execute()
     pressure.PressureClosure._gauge_and_record = gauge
     last = max(s for s, _, _ in phases) - 1     # the phases of the last step, its evaluation included
+    print("the peak rose in: " + ", ".join(f"step {s} {k} ({v:.0f} MB)" for s, k, v in state.get("raised", [])))
     return state.get("rows", []), [(k, v) for s, k, v in phases if s >= last], rss_mb()[1], state["N"]
 
 
@@ -159,8 +166,8 @@ def main(argv=None):
     ap.add_argument("--n-side", type=int, default=46, help="particles per unit length (spacing 1/N)")
     ap.add_argument("--steps", type=int, default=3)
     ap.add_argument("--csv", default=None)
-    args = ap.parse_args(argv)
-    rows, phases, peak, N = measure(args.case, args.n_side, args.steps)
+    args, petsc_args = ap.parse_known_args(argv)
+    rows, phases, peak, N = measure(args.case, args.n_side, args.steps, petsc_args)
     print(f"{args.case} at 1/{args.n_side}: {N} particles, peak resident {peak:.0f} MB = "
           f"{peak * 1048576.0 / N:.0f} bytes per particle")
     print("alive at the last closure solution:")

@@ -20,6 +20,9 @@ Sections (--only picks some):
               the default --only);
   amg         the AMG smoother and KSP tolerance variants at 1e5 in 2D on 1 and 2 ranks (the
               2-rank efficiency's levers; not in the default --only);
+  memory      where the bytes go (parsph.benchmarks.memory): the arrays and matrices alive at
+              the closure's solution by structure, and the peak resident set, for the 3D
+              Taylor-Green vortex at 1e5 and 2D at 1e5 and 1e6 (not with --quick), one rank;
   scaling     strong scaling at 1e5 (1 and 2 ranks; 3 and 4 ranks oversubscribed on this
               2-core machine, labelled: they check the halo traffic, not the speed) and weak
               scaling at 5e4 particles per rank (1 and 2 ranks).
@@ -56,8 +59,9 @@ def case_text(base, spacing, extra=""):
     return text
 
 
-def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout=7200):
-    """Run parsph on a case text; returns a dict of what it measured (or 'error')."""
+def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout=7200, tree=None):
+    """Run parsph on a case text; returns a dict of what it measured (or 'error'). tree: a
+    directory holding another parsph checkout to run instead of this one (a baseline)."""
     with tempfile.TemporaryDirectory(prefix="parsph-bench-") as tmp:
         case = pathlib.Path(tmp) / "bench.toml"
         case.write_text(text)
@@ -67,7 +71,10 @@ def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout
         if ranks > 1 or oversubscribe:
             cmd = ["mpirun", "-n", str(ranks)] + (["--oversubscribe"] if oversubscribe else []) + cmd
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=dict(os.environ, **(env or {})))
+        env = dict(os.environ, **(env or {}))
+        if tree:
+            env["PYTHONPATH"] = str(tree)
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, cwd=tree or None)
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             return {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1:] or ["?"], "wall": wall}
@@ -113,16 +120,20 @@ def flat(res, **labels):
 
 
 # -- sections ---------------------------------------------------------------------------------
-def throughput(steps, quick):
+def throughput(steps, quick, baseline=None):
+    """The throughput rows; with `baseline` (another checkout's directory) the 10^5 cases
+    also run from there, each right before the same case from here (rows tree=baseline)."""
     sizes = [("taylor_green", 100), ("taylor_green", 316), ("taylor_green_3d", 46)]
     if not quick:
         sizes.insert(2, ("taylor_green", 1000))
     rows = []
     for base, n in sizes:
         s = max(3, steps // 5) if n >= 1000 else steps
-        res = run(case_text(base, 1.0 / n), steps=s)
-        rows.append(flat(res, case=base, n_side=n))
-        print(f"  {base} {n}: {res.get('rate', res.get('error'))}", flush=True)
+        trees = [("baseline", baseline)] if baseline and n in (316, 46) else []
+        for label, tree in trees + [("current", None)]:
+            res = run(case_text(base, 1.0 / n), steps=s, tree=tree)
+            rows.append(flat(res, case=base, n_side=n, tree=label))
+            print(f"  {label} {base} {n}: {res.get('rate', res.get('error'))}", flush=True)
     return rows
 
 
@@ -133,7 +144,7 @@ def pairloop(throughput_rows):
     from parsph.benchmarks.decomposition import synthetic
     rows = []
     for tr in throughput_rows:
-        if "rate" not in tr:
+        if "rate" not in tr or tr.get("tree", "current") != "current":
             continue
         dim = 3 if tr["case"].endswith("3d") else 2
         x, dx = synthetic(dim, int(tr["n_side"]), jitter=0.0)
@@ -253,11 +264,51 @@ def amg_table(rows):
 
 
 # -- figures ----------------------------------------------------------------------------------
+MEMORY_CASES = (("taylor_green_3d", 46), ("taylor_green", 316), ("taylor_green", 1000))
+
+
+def memory(steps, quick):
+    """The per-structure accounting of parsph.benchmarks.memory for each MEMORY_CASES run
+    (each in its own process, so that each peak is its own)."""
+    rows = []
+    for base, n in MEMORY_CASES[:2] if quick else MEMORY_CASES:
+        with tempfile.TemporaryDirectory(prefix="parsph-mem-") as tmp:
+            csv_path = pathlib.Path(tmp) / "memory.csv"
+            proc = subprocess.run([sys.executable, "-m", "parsph.benchmarks.memory", base, "--n-side", str(n),
+                                   "--steps", str(min(steps, 3)), "--csv", str(csv_path)],
+                                  capture_output=True, text=True, timeout=7200)
+            if proc.returncode != 0:
+                rows.append({"case": base, "n_side": n, "error": (proc.stdout + proc.stderr).strip()[-300:]})
+                continue
+            print(proc.stdout, flush=True)
+            rows += [dict(r, n_side=n) for r in read_csv(csv_path)]
+    return rows
+
+
+def memory_table(rows):
+    """Structure x case table (bytes per particle) with the peak as the last row."""
+    cases = []
+    for r in rows:
+        key = (r["case"], r.get("N"))
+        if "error" not in r and key not in cases:
+            cases.append(key)
+    names = []
+    for r in rows:
+        if "error" not in r and r["structure"] not in names:
+            names.append(r["structure"])
+    get = {(r["case"], r.get("N"), r["structure"]): r for r in rows if "error" not in r}
+    body = [[name] + [f"{get[(c, N, name)]['bytes_per_particle']:,.0f}" if (c, N, name) in get else ""
+                      for c, N in cases] for name in names]
+    peak = {(r["case"], r.get("N")): r["peak_MB"] * 1048576.0 / r["N"] for r in rows if "error" not in r}
+    body.append(["**peak resident set (VmHWM)**"] + [f"**{peak[k]:,.0f}**" for k in cases])
+    return table(["bytes per particle"] + [f"{'3D' if c.endswith('3d') else '2D'} N = {N:,}" for c, N in cases], body)
+
+
 def figures(out, tp, sc):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    ok = [r for r in tp if "rate" in r]
+    ok = [r for r in tp if "rate" in r and r.get("tree", "current") == "current"]
     if ok:
         fig, ax = plt.subplots(figsize=(7, 4))
         labels = [f"{'3D' if r['case'].endswith('3d') else '2D'} N={r['N']:.0e}" for r in ok]
@@ -292,19 +343,31 @@ def figures(out, tp, sc):
 
 
 def targets(out):
-    """The issue-7 targets against the throughput and scaling CSVs in `out` (markdown)."""
-    tp = read_csv(out / "throughput.csv")
+    """The issue-7 and issue-20 targets against the throughput and scaling CSVs in `out` (markdown)."""
+    tp = [r for r in read_csv(out / "throughput.csv") if r.get("tree", "current") == "current" and "rate" in r]
     sc = read_csv(out / "scaling.csv")
-    r = min((r for r in tp if r.get("case") == "taylor_green" and "rate" in r), key=lambda r: abs(r["N"] - 1e5))
+    r = min((r for r in tp if r.get("case") == "taylor_green"), key=lambda r: abs(r["N"] - 1e5))
     one = next(q for q in sc if q.get("kind") == "strong" and q.get("ranks") == 1)
     two = next(q for q in sc if q.get("kind") == "strong" and q.get("ranks") == 2)
     eff = two["rate"] / 2 / one["rate"]
-    return table(["target", "measured", "met?"],
-                 [["full C0 step at 10⁵ particles in 2D (pairs, closure with warm start, forces, integration) "
-                   "≥ 100,000 particle-steps/s per core", f"**{r['rate']:.3g}** (Taylor–Green, N = {r['N']:,}, one rank)",
-                   "yes" if r["rate"] >= 1e5 else "no"],
-                  ["2-rank strong-scaling efficiency ≥ 90 %",
-                   f"**{eff:.2f}** ({one['rate']:.3g} → {two['rate']:.3g} particle-steps/s)", "yes" if eff >= 0.9 else "no"]])
+    rows = [["full C0 step at 10⁵ particles in 2D (pairs, closure with warm start, forces, integration) "
+             "≥ 100,000 particle-steps/s per core", f"**{r['rate']:.3g}** (Taylor–Green, N = {r['N']:,}, one rank)",
+             "yes" if r["rate"] >= 1e5 else "no"],
+            ["2-rank strong-scaling efficiency ≥ 90 %",
+             f"**{eff:.2f}** ({one['rate']:.3g} → {two['rate']:.3g} particle-steps/s)", "yes" if eff >= 0.9 else "no"]]
+    per = (lambda q: q["peak_mb"] * 1048576.0 / q["N"])
+    r3 = next((q for q in tp if q.get("case") == "taylor_green_3d"), None)
+    r6 = next((q for q in tp if q.get("case") == "taylor_green" and q["N"] >= 5e5), None)
+    if r3 is not None:
+        rows.append(["3D memory ≤ 8,000 bytes per particle at 10⁵ (goal 4,000)",
+                     f"**{per(r3):,.0f}** (N = {r3['N']:,}, peak resident set)", "yes" if per(r3) <= 8000 else "no"])
+        ratio = r["rate"] / r3["rate"]
+        rows.append(["a 3D particle-step ≤ 2.5× a 2D one at 10⁵", f"**{ratio:.2f}×** ({r['rate']:.3g} vs "
+                     f"{r3['rate']:.3g} particle-steps/s)", "yes" if ratio <= 2.5 else "no"])
+    if r6 is not None:
+        rows.append(["2D memory ≤ 3,000 bytes per particle at 10⁶ (goal 1,500)",
+                     f"**{per(r6):,.0f}** (N = {r6['N']:,})", "yes" if per(r6) <= 3000 else "no"])
+    return table(["target", "measured", "met?"], rows)
 
 
 def main(argv=None):
@@ -312,13 +375,19 @@ def main(argv=None):
     ap.add_argument("--targets", default=None, metavar="MARKDOWN",
                     help="no runs: the targets table from the CSVs in --out, between the TARGETS markers of this file")
     ap.add_argument("--out", default=str(ROOT / "docs" / "performance"))
-    ap.add_argument("--only", default="throughput,pairloop,knobs,scaling")
+    ap.add_argument("--only", default="throughput,pairloop,memory,knobs,scaling")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="skip the 1e6 run")
+    ap.add_argument("--baseline", default=None, metavar="DIR",
+                    help="another parsph checkout (e.g. git worktree add /tmp/base <commit>): its throughput at 1e5 "
+                         "in 2D and 3D measured beside this one's, in the same invocation")
     args = ap.parse_args(argv)
     out = pathlib.Path(args.out)
     if args.targets:
         publish(targets(out), [], None, args.targets, "TARGETS", "parsph.benchmarks.performance", argv)
+        if (out / "memory.csv").exists():
+            publish(memory_table(read_csv(out / "memory.csv")), [], None, args.targets, "MEMORY",
+                    "parsph.benchmarks.performance", argv)
         if (out / "amg.csv").exists():
             publish(amg_table(read_csv(out / "amg.csv")), [], None, args.targets, "AMG_VARIANTS",
                     "parsph.benchmarks.performance", argv)
@@ -328,12 +397,12 @@ def main(argv=None):
     tp = sc = []
     if "throughput" in only or "pairloop" in only:
         print("throughput", flush=True)
-        tp = throughput(args.steps, args.quick)
+        tp = throughput(args.steps, args.quick, args.baseline)
         write_csv(out / "throughput.csv", tp)
         ok = [r for r in tp if "rate" in r]
-        print(table(["case", "N", "particle-steps/s", "pairs", "density", "closure", "forces", "redistribute",
+        print(table(["tree", "case", "N", "particle-steps/s", "pairs", "density", "closure", "forces", "redistribute",
                      "Newton", "KSP", "MB", "bytes/particle"],
-                    [[r["case"], r["N"], f"{r['rate']:.3g}"] + [f"{r.get('phase_' + ph, 0):.4f}" for ph in
+                    [[r.get("tree", ""), r["case"], r["N"], f"{r['rate']:.3g}"] + [f"{r.get('phase_' + ph, 0):.4f}" for ph in
                      ("pairs", "density", "closure", "forces", "redistribute")] +
                      [r.get("newton", ""), r.get("ksp", ""), int(r["peak_mb"]), int(r["peak_mb"] * 2 ** 20 / r["N"])]
                      for r in ok]))
@@ -343,6 +412,11 @@ def main(argv=None):
         print(table(["case", "N", "pairs/particle", "pass (s)", "ns/pair", "step (s)", "step in passes"],
                     [[r["case"], r["N"], f"{r['pairs_per_particle']:.1f}", f"{r['pass_s']:.4f}",
                       f"{r['ns_per_pair']:.2f}", f"{r['step_s']:.3f}", f"{r['step_in_passes']:.0f}"] for r in pl]))
+    if "memory" in only:
+        print("memory", flush=True)
+        me = memory(args.steps, args.quick)
+        write_csv(out / "memory.csv", me)
+        print(memory_table(me))
     if "knobs" in only:
         print("knobs", flush=True)
         kn = knobs(args.steps)

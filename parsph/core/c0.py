@@ -10,31 +10,66 @@ pbar) must hold valid ghost rows, filled by a halo update before the call. Units
 rho in kg/m^d, c in m/s, m in kg, volumes in m^d, forces in N (per unit depth in 2D).
 Every exponent is formed in log space: p/(rho c^2) of several hundred cannot overflow.
 """
-from dataclasses import dataclass
 
 import numpy as np
 
 from parsph.core import backend
 
 
-@dataclass
 class PairKernel:
-    """Kernel values on a PairList: W (P,), log W (P,), grad_a W_ab (P, d) (0 on self pairs)."""
+    """Kernel values on a PairList: W (P,), log W (P,), and grad_a W_ab (P, d) = g_ab r_ab
+    with g = W'(r) / r (P,) (0 on self pairs). gradW is formed from g and the pairs' offsets
+    when first read. keep_log_only() frees W, g and gradW for a phase that reads only log W
+    (the closure); they are computed again from the distances when next read (bitwise the
+    same: `compute` is the function that made them)."""
 
-    W: np.ndarray
-    logW: np.ndarray
-    gradW: np.ndarray
+    def __init__(self, W, logW, g, pairs, compute=None):
+        self._W, self.logW, self._g = W, logW, g
+        self._pairs, self._gradW, self._compute = pairs, None, compute
+
+    def _refill(self):
+        W, _, g = self._compute()
+        self._W = W if self._W is None else self._W
+        self._g = g if self._g is None else self._g
+
+    @property
+    def W(self):
+        if self._W is None:
+            self._refill()
+        return self._W
+
+    @property
+    def g(self):
+        if self._g is None:
+            self._refill()
+        return self._g
+
+    @property
+    def gradW(self):
+        if self._gradW is None:
+            self._gradW = self.g[:, None] * self._pairs.rab
+        return self._gradW
+
+    def keep_log_only(self):
+        self._gradW = None
+        if self._compute is not None:
+            self._W = self._g = None
 
 
 def kernel_on_pairs(pairs, kernel, h, dim):
+    """The PairKernel of `kernel` (support radius h, m) on `pairs` in `dim` dimensions."""
     jit = backend.compiled()
     if jit is not None and kernel.order:
-        return PairKernel(*jit.wendland(pairs.r, pairs.rab, float(h), kernel.norm[dim], kernel.order))
-    W = kernel.value(pairs.r, h, dim)
-    dW = kernel.derivative(pairs.r, h, dim)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        unit = np.where(pairs.r[:, None] > 0, pairs.rab / pairs.r[:, None], 0.0)
-    return PairKernel(W, np.log(W), dW[:, None] * unit)
+        def compute():
+            return jit.wendland(pairs.r, float(h), kernel.norm[dim], kernel.order, dim)
+    else:
+        def compute():
+            W = kernel.value(pairs.r, h, dim)
+            dW = kernel.derivative(pairs.r, h, dim)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                g = np.where(pairs.r > 0, dW / pairs.r, 0.0)
+            return W, np.log(W), g
+    return PairKernel(*compute(), pairs, compute)
 
 
 def group_sum(pairs, values):
@@ -116,7 +151,7 @@ def forces(pairs, pk, mass, rho, p, logZ, pbar, c, extra_ab=0.0, extra_ba=0.0):
     """
     jit = backend.compiled()
     if jit is not None and np.isscalar(extra_ab) and np.isscalar(extra_ba) and extra_ab == extra_ba == 0.0:
-        return jit.forces(pairs.start, pairs.b, pk.gradW, mass, rho, p, logZ, pbar, c * c)
+        return jit.forces(pairs.start, pairs.b, pk.g, pairs.x, mass, rho, p, logZ, pbar, c * c)
     a, b = pairs.a, pairs.b
     c2 = c * c
     # delta = log(rho/m) - log Z: zero at p = 0, where Z = sum W = rho/m

@@ -122,19 +122,19 @@ def find_rows(x, n_owned, h):
 
 
 def find_pairs(x, n_owned, h):
-    """find_rows with the geometry: (a, b (P,) int32, rab (P, d), r (P,), start (n_owned + 1,))."""
+    """find_rows with the distances: (a, b (P,) int32, r (P,), start (n_owned + 1,))."""
     start, b = find_rows(x, n_owned, h)
-    a, rab, r = _geometry(x, start, b)
-    return a, b, rab, r, start
+    a, r = _distances(x, start, b)
+    return a, b, r, start
 
 
 @_jit
-def _geometry(x, start, b):
-    """Row index a (P,) int32, r_a - r_b (P, d) and |r_a - r_b| (P,) of the rows start, columns b."""
+def _distances(x, start, b):
+    """Row index a (P,) int32 and |r_a - r_b| (P,) of the rows start, columns b (the offsets
+    r_a - r_b are formed where they are read: parsph.core.neighbours.PairList.rab)."""
     n, d = len(start) - 1, x.shape[1]
     P = len(b)
     a = np.empty(P, np.int32)
-    rab = np.empty((P, d))
     r = np.empty(P)
     for i in range(n):
         for q in range(start[i], start[i + 1]):
@@ -142,16 +142,15 @@ def _geometry(x, start, b):
             s = 0.0
             for k in range(d):
                 t = x[i, k] - x[b[q], k]
-                rab[q, k] = t
                 s += t * t
             r[q] = np.sqrt(s)
-    return a, rab, r
+    return a, r
 
 
 @_jit
 def within(x, start, b, h):
     """The pairs of a candidate list (rows start, columns b, found with a radius above h)
-    closer than h at positions x: (a, b, rab, r, start), rows and their order kept."""
+    closer than h at positions x: (a, b, r, start), rows and their order kept."""
     n, d = len(start) - 1, x.shape[1]
     h2 = h * h
     keep = np.zeros(len(b), np.bool_)
@@ -168,18 +167,19 @@ def within(x, start, b, h):
                 cnt += 1
         new_start[i + 1] = new_start[i] + cnt
     b_out = b[keep]
-    a_out, rab, r = _geometry(x, new_start, b_out)
-    return a_out, b_out, rab, r, new_start
+    a_out, r = _distances(x, new_start, b_out)
+    return a_out, b_out, r, new_start
 
 
 @_jit
-def wendland(r, rab, h, sigma, order):
-    """W, log W, grad_a W of the Wendland kernel of the given order (2, 4, 6) on pairs:
-    the same formulas as parsph.core.kernels, fused. W = 0 (log W = -inf) at r >= h."""
-    P, d = rab.shape
+def wendland(r, h, sigma, order, d):
+    """W, log W and g = W'(r) / r (0 at r = 0) of the Wendland kernel of the given order
+    (2, 4, 6) in d dimensions on pairs: the same formulas as parsph.core.kernels, fused
+    (grad_a W = g r_ab). W = 0 (log W = -inf) at r >= h."""
+    P = len(r)
     W = np.empty(P)
     logW = np.empty(P)
-    grad = np.zeros((P, d))
+    g = np.zeros(P)
     s0 = sigma / h ** d
     s1 = sigma / h ** (d + 1)
     for q in range(P):
@@ -201,10 +201,8 @@ def wendland(r, rab, h, sigma, order):
         W[q] = s0 * f
         logW[q] = np.log(s0 * f)
         if r[q] > 0:
-            g = s1 * df / r[q]
-            for k in range(d):
-                grad[q, k] = g * rab[q, k]
-    return W, logW, grad
+            g[q] = s1 * df / r[q]
+    return W, logW, g
 
 
 @_jit
@@ -263,10 +261,12 @@ def volumes(start, b, logW, p, rho, logZ, mass, c2):
 
 
 @_jit
-def forces(start, b, grad, mass, rho, p, logZ, pbar, c2):
-    """f1 + f2 + f3 on the owned particles (n_owned, d), as parsph.core.c0.forces."""
+def forces(start, b, g, x, mass, rho, p, logZ, pbar, c2):
+    """f1 + f2 + f3 on the owned particles (n_owned, d), as parsph.core.c0.forces; the kernel
+    gradient g_ab (x_a - x_b) is formed per pair (g: (P,) W'(r)/r, x: (n_total, d)), the
+    same products as PairKernel.gradW, without its (P, d) array."""
     n = len(start) - 1
-    d = grad.shape[1]
+    d = x.shape[1]
     # per-particle factors once, not per pair
     nt = len(rho)
     delta = np.empty(nt)
@@ -288,7 +288,7 @@ def forces(start, b, grad, mass, rho, p, logZ, pbar, c2):
             e_ba = np.expm1(p[j] * inv[a] + delta[a])
             coef = m2r[j] * e_ab + m2r[a] * e_ba - (m2p[j] + m2p[a])
             for k in range(d):
-                out[a, k] += coef * grad[q, k]
+                out[a, k] += coef * (g[q] * (x[a, k] - x[j, k]))
     return out
 
 
@@ -317,8 +317,8 @@ def laplacian_pairs(start, b, self_index, logW, p, rho, logZ, s_full, selfphi, c
 @_jit
 def row_sort(start, keys):
     """Permutation that sorts each row start[a]:start[a+1] by keys (insertion sort: rows
-    are short and, for owned columns, already sorted)."""
-    perm = np.arange(len(keys))
+    are short and, for owned columns, already sorted); int32, as the pair indices."""
+    perm = np.arange(len(keys)).astype(np.int32)
     for a in range(len(start) - 1):
         lo, hi = start[a], start[a + 1]
         for q in range(lo + 1, hi):

@@ -12,23 +12,32 @@ from scipy.spatial import cKDTree
 from parsph.core import backend
 
 
-@dataclass
 class PairList:
     """Directed pairs (a, b), a owned, b owned or ghost, |r_a - r_b| < h, self pairs included.
 
     a, b: (P,) int32 (row indices fit: a rank holds far fewer than 2^31 rows), sorted by a
     (then b); rab: (P, d) r_a - r_b (m); r: (P,) distance (m); start: (n_owned + 1,) int64
-    offsets of each a's group; self_index: (n_owned,) index of (a, a).
+    offsets of each a's group; self_index: (n_owned,) index of (a, a). x: the (n_total, d)
+    positions the pairs were found at; with them, forget_offsets() frees rab until it is
+    next read, when it is computed again from x (bitwise the same while x is unchanged).
     """
 
-    n_owned: int
-    n_total: int
-    a: np.ndarray
-    b: np.ndarray
-    rab: np.ndarray
-    r: np.ndarray
-    start: np.ndarray
-    self_index: np.ndarray
+    def __init__(self, n_owned, n_total, a, b, rab, r, start, self_index, x=None):
+        self.n_owned, self.n_total = int(n_owned), int(n_total)
+        self.a, self.b, self.r, self.start, self.self_index = a, b, r, start, self_index
+        self._rab, self.x = rab, x
+
+    @property
+    def rab(self):
+        if self._rab is None:
+            self._rab = self.x[self.a] - self.x[self.b]
+        return self._rab
+
+    def forget_offsets(self):
+        """Free rab ((P, d), the largest array of the list) while a phase that does not read
+        it runs; a no-op without the positions to recompute it from."""
+        if self.x is not None:
+            self._rab = None
 
     def __len__(self):
         return len(self.a)
@@ -73,8 +82,9 @@ def find_pairs(x, n_owned, h):
     jit = backend.compiled()
     if jit is not None:
         # cell list, rows sorted as they are filled (no global sort)
-        a, b, rab, r, start = jit.find_pairs(np.ascontiguousarray(x), int(n_owned), float(h))
-        return PairList(n_owned, n, a, b, rab, r, start, np.flatnonzero(a == b))
+        x = np.ascontiguousarray(x)
+        a, b, r, start = jit.find_pairs(x, int(n_owned), float(h))
+        return PairList(n_owned, n, a, b, None, r, start, np.flatnonzero(a == b), x)
     und = cKDTree(x).query_pairs(h, output_type="ndarray")   # i < j, distance <= h
     i, j = und[:, 0], und[:, 1]
     own_i, own_j = i < n_owned, j < n_owned
@@ -89,7 +99,7 @@ def find_pairs(x, n_owned, h):
     a, b, rab, r = a[order], b[order], rab[order], r[order]
     start = np.searchsorted(a, np.arange(n_owned + 1))
     self_index = np.flatnonzero(a == b)
-    return PairList(n_owned, n, a, b, rab, r, start, self_index)
+    return PairList(n_owned, n, a, b, rab, r, start, self_index, x)
 
 
 def within(cand, x, h):
@@ -100,7 +110,9 @@ def within(cand, x, h):
     x = np.asarray(x, dtype=float)
     jit = backend.compiled()
     if jit is not None:
-        a, b, rab, r, start = jit.within(np.ascontiguousarray(x), cand.start, cand.b, float(h))
+        x = np.ascontiguousarray(x)
+        a, b, r, start = jit.within(x, cand.start, cand.b, float(h))
+        rab = None                # formed from x where it is read (PairList.rab)
     else:
         ca = np.repeat(np.arange(cand.n_owned, dtype=np.int32), np.diff(cand.start))
         rab = x[ca] - x[cand.b]
@@ -108,7 +120,7 @@ def within(cand, x, h):
         keep = r < h
         a, b, rab, r = ca[keep], cand.b[keep], rab[keep], r[keep]
         start = np.searchsorted(a, np.arange(cand.n_owned + 1))
-    return PairList(cand.n_owned, cand.n_total, a, b, rab, r, start, np.flatnonzero(a == b))
+    return PairList(cand.n_owned, cand.n_total, a, b, rab, r, start, np.flatnonzero(a == b), x)
 
 
 def row_order(pairs, keys):

@@ -83,6 +83,7 @@ class C1Shapes:
 
 class C1Model(C0Model):
     name = "C1"
+    closure_reads_offsets = True
 
     def __init__(self, case, comm):
         self.c1_density = case.c1_density

@@ -194,6 +194,8 @@ def main(argv=None):
     args, petsc_args = ap.parse_known_args(argv)
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)
+    from parsph._stack import release_freed_memory
+    release_freed_memory()
     from mpi4py import MPI
     comm = MPI.COMM_WORLD
     t_end = dict(kv.split("=") for kv in args.t_end)
