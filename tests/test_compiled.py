@@ -121,15 +121,16 @@ def test_viscosity_and_shifting_sums(both):
 
 def test_forgotten_arrays_come_back_bitwise():
     """What a phase does not read is freed and formed again when next read, bitwise the same:
-    the pair offsets (from the positions), the kernel values and gradients (from the
+    the pair offsets and distances (from the positions), the kernel values and gradients (from the
     distances), as the closure's memory peak relies on (issue 20)."""
     x, h = cloud(dim=3)
     pairs = find_pairs(x, 350, h)
     pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 3)
     rab, W, g, gradW = pairs.rab.copy(), pk.W.copy(), pk.g.copy(), pk.gradW.copy()
+    r = pairs.r.copy()
     pk.keep_log_only()
-    pairs.forget_offsets()
-    assert pairs._rab is None and pk._W is None and pk._g is None and pk._gradW is None
-    assert np.array_equal(pk.gradW, gradW) and np.array_equal(pairs.rab, rab)
+    pairs.forget_geometry()
+    assert pairs._rab is None and pairs._r is None and pk._W is None and pk._g is None and pk._gradW is None
+    assert np.array_equal(pk.gradW, gradW) and np.array_equal(pairs.rab, rab) and np.array_equal(pairs.r, r)
     assert np.array_equal(pk.W, W) and np.array_equal(pk.g, g)
     assert np.array_equal(pk.gradW, g[:, None] * (x[pairs.a] - x[pairs.b]))

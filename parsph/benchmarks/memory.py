@@ -13,10 +13,13 @@ import argparse
 import contextlib
 import pathlib
 import re
+import subprocess
 import sys
 import tempfile
 
 import numpy as np
+
+from parsph.benchmarks.report import read_csv, table as markdown_table
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -85,8 +88,9 @@ def petsc_bytes(closure):
     return out
 
 
-def account(sim, n):
-    """Rows (structure, MB, bytes per particle) of what is alive now."""
+def account(sim, n, closure=None):
+    """Rows (structure, MB, bytes per particle) of what is alive now; closure: the
+    PressureClosure whose PETSc matrices are counted (None: none)."""
     found = arrays(sim)
     sums = {g: 0.0 for g, _ in GROUPS}
     other = 0.0
@@ -98,7 +102,6 @@ def account(sim, n):
         else:
             other += b
     sums["other numpy arrays"] = other
-    closure = getattr(sim.model, "closure", None)
     for name, b in (petsc_bytes(closure) if closure is not None else {}).items():
         sums[f"PETSc matrix {name}"] = b
     rss, _ = rss_mb()
@@ -143,7 +146,7 @@ def measure(base, n_side, steps=3, petsc_args=()):
     def at_solution(self, *a, **k):
         out = gauge(self, *a, **k)
         if "sim" in state:
-            state["rows"] = account(state["sim"], state["N"])
+            state["rows"] = account(state["sim"], state["N"], self)
         return out
     pressure.PressureClosure._gauge_and_record = at_solution
     text = (ROOT / "cases" / f"{base}.toml").read_text()
@@ -158,6 +161,46 @@ def measure(base, n_side, steps=3, petsc_args=()):
     last = max(s for s, _, _ in phases) - 1     # the phases of the last step, its evaluation included
     print("the peak rose in: " + ", ".join(f"step {s} {k} ({v:.0f} MB)" for s, k, v in state.get("raised", [])))
     return state.get("rows", []), [(k, v) for s, k, v in phases if s >= last], rss_mb()[1], state["N"]
+
+
+MEMORY_CASES = (("taylor_green_3d", 46), ("taylor_green", 316), ("taylor_green", 1000))
+
+
+def sections(steps, quick):
+    """The per-structure accounting of parsph.benchmarks.memory for each MEMORY_CASES run
+    (each in its own process, so that each peak is its own)."""
+    rows = []
+    for base, n in MEMORY_CASES[:2] if quick else MEMORY_CASES:
+        with tempfile.TemporaryDirectory(prefix="parsph-mem-") as tmp:
+            csv_path = pathlib.Path(tmp) / "memory.csv"
+            proc = subprocess.run([sys.executable, "-m", "parsph.benchmarks.memory", base, "--n-side", str(n),
+                                   "--steps", str(min(steps, 3)), "--csv", str(csv_path)],
+                                  capture_output=True, text=True, timeout=7200)
+            if proc.returncode != 0:
+                rows.append({"case": base, "n_side": n, "error": (proc.stdout + proc.stderr).strip()[-300:]})
+                continue
+            print(proc.stdout, flush=True)
+            rows += [dict(r, n_side=n) for r in read_csv(csv_path)]
+    return rows
+
+
+def table(rows):
+    """Structure x case table (bytes per particle) with the peak as the last row."""
+    cases = []
+    for r in rows:
+        key = (r["case"], r.get("N"))
+        if "error" not in r and key not in cases:
+            cases.append(key)
+    names = []
+    for r in rows:
+        if "error" not in r and r["structure"] not in names:
+            names.append(r["structure"])
+    get = {(r["case"], r.get("N"), r["structure"]): r for r in rows if "error" not in r}
+    body = [[name] + [f"{get[(c, N, name)]['bytes_per_particle']:,.0f}" if (c, N, name) in get else ""
+                      for c, N in cases] for name in names]
+    peak = {(r["case"], r.get("N")): r["peak_MB"] * 1048576.0 / r["N"] for r in rows if "error" not in r}
+    body.append(["**peak resident set (VmHWM)**"] + [f"**{peak[k]:,.0f}**" for k in cases])
+    return markdown_table(["bytes per particle"] + [f"{'3D' if c.endswith('3d') else '2D'} N = {N:,}" for c, N in cases], body)
 
 
 def main(argv=None):

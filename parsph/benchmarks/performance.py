@@ -41,6 +41,7 @@ import time
 
 import numpy as np
 
+from parsph.benchmarks.memory import sections as memory, table as memory_table
 from parsph.benchmarks.report import (publish, read_csv, read_series, run_failure, table,  # noqa: F401
                                       write_csv, write_generated, write_series)
 
@@ -264,46 +265,6 @@ def amg_table(rows):
 
 
 # -- figures ----------------------------------------------------------------------------------
-MEMORY_CASES = (("taylor_green_3d", 46), ("taylor_green", 316), ("taylor_green", 1000))
-
-
-def memory(steps, quick):
-    """The per-structure accounting of parsph.benchmarks.memory for each MEMORY_CASES run
-    (each in its own process, so that each peak is its own)."""
-    rows = []
-    for base, n in MEMORY_CASES[:2] if quick else MEMORY_CASES:
-        with tempfile.TemporaryDirectory(prefix="parsph-mem-") as tmp:
-            csv_path = pathlib.Path(tmp) / "memory.csv"
-            proc = subprocess.run([sys.executable, "-m", "parsph.benchmarks.memory", base, "--n-side", str(n),
-                                   "--steps", str(min(steps, 3)), "--csv", str(csv_path)],
-                                  capture_output=True, text=True, timeout=7200)
-            if proc.returncode != 0:
-                rows.append({"case": base, "n_side": n, "error": (proc.stdout + proc.stderr).strip()[-300:]})
-                continue
-            print(proc.stdout, flush=True)
-            rows += [dict(r, n_side=n) for r in read_csv(csv_path)]
-    return rows
-
-
-def memory_table(rows):
-    """Structure x case table (bytes per particle) with the peak as the last row."""
-    cases = []
-    for r in rows:
-        key = (r["case"], r.get("N"))
-        if "error" not in r and key not in cases:
-            cases.append(key)
-    names = []
-    for r in rows:
-        if "error" not in r and r["structure"] not in names:
-            names.append(r["structure"])
-    get = {(r["case"], r.get("N"), r["structure"]): r for r in rows if "error" not in r}
-    body = [[name] + [f"{get[(c, N, name)]['bytes_per_particle']:,.0f}" if (c, N, name) in get else ""
-                      for c, N in cases] for name in names]
-    peak = {(r["case"], r.get("N")): r["peak_MB"] * 1048576.0 / r["N"] for r in rows if "error" not in r}
-    body.append(["**peak resident set (VmHWM)**"] + [f"**{peak[k]:,.0f}**" for k in cases])
-    return table(["bytes per particle"] + [f"{'3D' if c.endswith('3d') else '2D'} N = {N:,}" for c, N in cases], body)
-
-
 def figures(out, tp, sc):
     import matplotlib
     matplotlib.use("Agg")
@@ -370,6 +331,20 @@ def targets(out):
     return table(["target", "measured", "met?"], rows)
 
 
+def _publish(out, markdown, argv):
+    """The tables of --targets: the targets, the memory accounting, the AMG variants."""
+    publish(targets(out), [], None, markdown, "TARGETS", "parsph.benchmarks.performance", argv)
+    for csv_name, marker, make in (("memory.csv", "MEMORY", memory_table), ("amg.csv", "AMG_VARIANTS", amg_table)):
+        if (out / csv_name).exists():
+            publish(make(read_csv(out / csv_name)), [], None, markdown, marker, "parsph.benchmarks.performance", argv)
+
+
+def _memory(out, args):
+    me = memory(args.steps, args.quick)
+    write_csv(out / "memory.csv", me)
+    print(memory_table(me))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--targets", default=None, metavar="MARKDOWN",
@@ -384,13 +359,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     out = pathlib.Path(args.out)
     if args.targets:
-        publish(targets(out), [], None, args.targets, "TARGETS", "parsph.benchmarks.performance", argv)
-        if (out / "memory.csv").exists():
-            publish(memory_table(read_csv(out / "memory.csv")), [], None, args.targets, "MEMORY",
-                    "parsph.benchmarks.performance", argv)
-        if (out / "amg.csv").exists():
-            publish(amg_table(read_csv(out / "amg.csv")), [], None, args.targets, "AMG_VARIANTS",
-                    "parsph.benchmarks.performance", argv)
+        _publish(out, args.targets, argv)
         return
     out.mkdir(parents=True, exist_ok=True)
     only = args.only.split(",")
@@ -414,9 +383,7 @@ def main(argv=None):
                       f"{r['ns_per_pair']:.2f}", f"{r['step_s']:.3f}", f"{r['step_in_passes']:.0f}"] for r in pl]))
     if "memory" in only:
         print("memory", flush=True)
-        me = memory(args.steps, args.quick)
-        write_csv(out / "memory.csv", me)
-        print(memory_table(me))
+        _memory(out, args)
     if "knobs" in only:
         print("knobs", flush=True)
         kn = knobs(args.steps)

@@ -129,6 +129,20 @@ def find_pairs(x, n_owned, h):
 
 
 @_jit
+def pair_distances(x, a, b):
+    """|x_a - x_b| (P,) of the pairs (a, b): the arithmetic of _distances."""
+    d = x.shape[1]
+    r = np.empty(len(a))
+    for q in range(len(a)):
+        s = 0.0
+        for k in range(d):
+            t = x[a[q], k] - x[b[q], k]
+            s += t * t
+        r[q] = np.sqrt(s)
+    return r
+
+
+@_jit
 def _distances(x, start, b):
     """Row index a (P,) int32 and |r_a - r_b| (P,) of the rows start, columns b (the offsets
     r_a - r_b are formed where they are read: parsph.core.neighbours.PairList.rab)."""

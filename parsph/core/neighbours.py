@@ -18,14 +18,15 @@ class PairList:
     a, b: (P,) int32 (row indices fit: a rank holds far fewer than 2^31 rows), sorted by a
     (then b); rab: (P, d) r_a - r_b (m); r: (P,) distance (m); start: (n_owned + 1,) int64
     offsets of each a's group; self_index: (n_owned,) index of (a, a). x: the (n_total, d)
-    positions the pairs were found at; with them, forget_offsets() frees rab until it is
-    next read, when it is computed again from x (bitwise the same while x is unchanged).
+    positions the pairs were found at; with them, forget_geometry() frees rab and r until
+    they are next read, when they are computed again from x (bitwise the same while x is
+    unchanged).
     """
 
     def __init__(self, n_owned, n_total, a, b, rab, r, start, self_index, x=None):
         self.n_owned, self.n_total = int(n_owned), int(n_total)
-        self.a, self.b, self.r, self.start, self.self_index = a, b, r, start, self_index
-        self._rab, self.x = rab, x
+        self.a, self.b, self.start, self.self_index = a, b, start, self_index
+        self._rab, self._r, self.x = rab, r, x
 
     @property
     def rab(self):
@@ -33,11 +34,20 @@ class PairList:
             self._rab = self.x[self.a] - self.x[self.b]
         return self._rab
 
-    def forget_offsets(self):
-        """Free rab ((P, d), the largest array of the list) while a phase that does not read
-        it runs; a no-op without the positions to recompute it from."""
+    @property
+    def r(self):
+        if self._r is None:
+            jit = backend.compiled()
+            self._r = (jit.pair_distances(self.x, self.a, self.b) if jit is not None else
+                       np.sqrt((self.rab * self.rab).sum(axis=1)))
+        return self._r
+
+    def forget_geometry(self):
+        """Free rab (P, d) and r (P,) while a phase that reads neither runs (the closure);
+        they are formed again from the positions when next read, by the arithmetic that
+        made them (bitwise the same). A no-op without the positions."""
         if self.x is not None:
-            self._rab = None
+            self._rab = self._r = None
 
     def __len__(self):
         return len(self.a)

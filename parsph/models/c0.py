@@ -244,12 +244,12 @@ class C0Model(Model):
                              np.full(n, 1.0 / self.n_lattice), rescale=n_dirichlet == 0)   # m / rho_lattice
         if self.filter_targets:
             V0 = self._filtered_targets(pairs, pk, p, halo, V0, n_dirichlet == 0)
-        # the closure reads only log W of the kernel values and (C0) not the pair offsets: free
+        # the closure reads only log W of the kernel values and (C0) not the pair geometry: free
         # the rest while it runs, its matrices and AMG hierarchy being the peak of the step's
         # memory (the forces form them again, one pass each)
         pk.keep_log_only()
         if not self.closure_reads_offsets:
-            pairs.forget_offsets()
+            pairs.forget_geometry()
         with phase("closure"):
             sol, passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
                                                      surface if (n_dirichlet or self.bounds.dry_walls) else None,
