@@ -273,8 +273,19 @@ def _check_closure_options(case, petsc_args):
 
 # peak resident bytes per particle measured by parsph.benchmarks.performance at 10^5-10^6
 # particles (docs/performance.md), and per rank before any particle (Python, PETSc, numba)
-BYTES_PER_PARTICLE = {2: 9_000, 3: 42_000}
-BYTES_PER_RANK = 300e6
+# peak memory = BYTES_PER_RANK per rank + per particle BYTES_PER_ROW + BYTES_PER_PAIR x its pairs
+# within the support: the fit `python -m parsph.benchmarks.cost_model` prints from the measured
+# peaks (docs/performance.md, "Large 3D runs")
+BYTES_PER_ROW, BYTES_PER_PAIR = 320, 100
+BYTES_PER_RANK = 230e6
+
+
+def bytes_per_particle(case):
+    """Estimated peak bytes per particle of `case` (its pairs per particle from the support)."""
+    import math
+    ratio = case.support_radius / case.spacing
+    pairs = math.pi * ratio ** 2 if case.dimension == 2 else 4.0 / 3.0 * math.pi * ratio ** 3
+    return BYTES_PER_ROW + BYTES_PER_PAIR * pairs
 MAX_STEPS = 1e9
 
 
@@ -303,7 +314,7 @@ def _refuse_what_cannot_run(comm, case, n_steps):
     avail = node.bcast(avail, root=0)
     node.Free()
     problem = None
-    bpp = BYTES_PER_PARTICLE[case.dimension]
+    bpp = int(bytes_per_particle(case))
     need = local * BYTES_PER_RANK + n * local / comm.size * bpp
     if avail is not None and need > avail:
         problem = (f"the scene has {n:.3g} particles ({n / comm.size:.3g} per rank); at about {bpp:,} bytes per "

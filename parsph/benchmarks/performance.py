@@ -23,6 +23,9 @@ Sections (--only picks some):
   memory      where the bytes go (parsph.benchmarks.memory): the arrays and matrices alive at
               the closure's solution by structure, and the peak resident set, for the 3D
               Taylor-Green vortex at 1e5 and 2D at 1e5 and 1e6 (not with --quick), one rank;
+  million     the 3D dam break refined to 1e6 particles (cases/dam_break_3d_1m.toml) on 2
+              ranks for --million-steps steps: throughput and peak memory per rank (not in
+              the default --only: it takes the machine for most of an hour at 100 steps);
   scaling     strong scaling at 1e5 (1 and 2 ranks; 3 and 4 ranks oversubscribed on this
               2-core machine, labelled: they check the halo traffic, not the speed) and weak
               scaling at 5e4 particles per rank (1 and 2 ranks).
@@ -339,6 +342,16 @@ def _publish(out, markdown, argv):
             publish(make(read_csv(out / csv_name)), [], None, markdown, marker, "parsph.benchmarks.performance", argv)
 
 
+def _million(out, args):
+    res = run((ROOT / "cases" / "dam_break_3d_1m.toml").read_text(), ranks=2, steps=args.million_steps,
+              timeout=6 * 3600)
+    rows = [flat(res, case="dam_break_3d_1m")]
+    write_csv(out / "million.csv", rows)
+    print(table(["N", "ranks", "steps", "particle-steps/s", "peak MB per rank", "Newton", "KSP", "wall s"],
+                [[r.get("N", ""), 2, r.get("steps", ""), r.get("rate", r.get("error")), r.get("peak_mb", ""),
+                  r.get("newton", ""), r.get("ksp", ""), f"{r['wall']:.0f}"] for r in rows]))
+
+
 def _memory(out, args):
     me = memory(args.steps, args.quick)
     write_csv(out / "memory.csv", me)
@@ -353,6 +366,7 @@ def main(argv=None):
     ap.add_argument("--only", default="throughput,pairloop,memory,knobs,scaling")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="skip the 1e6 run")
+    ap.add_argument("--million-steps", type=int, default=100)
     ap.add_argument("--baseline", default=None, metavar="DIR",
                     help="another parsph checkout (e.g. git worktree add /tmp/base <commit>): its throughput at 1e5 "
                          "in 2D and 3D measured beside this one's, in the same invocation")
@@ -381,9 +395,10 @@ def main(argv=None):
         print(table(["case", "N", "pairs/particle", "pass (s)", "ns/pair", "step (s)", "step in passes"],
                     [[r["case"], r["N"], f"{r['pairs_per_particle']:.1f}", f"{r['pass_s']:.4f}",
                       f"{r['ns_per_pair']:.2f}", f"{r['step_s']:.3f}", f"{r['step_in_passes']:.0f}"] for r in pl]))
-    if "memory" in only:
-        print("memory", flush=True)
-        _memory(out, args)
+    for name, section in (("memory", _memory), ("million", _million)):
+        if name in only:
+            print(name, flush=True)
+            section(out, args)
     if "knobs" in only:
         print("knobs", flush=True)
         kn = knobs(args.steps)

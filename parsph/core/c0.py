@@ -28,7 +28,7 @@ class PairKernel:
         self._pairs, self._gradW, self._compute = pairs, None, compute
 
     def _refill(self):
-        W, _, g = self._compute()
+        W, _, g = self._compute(log=False)       # log W is kept: no logarithm per pair again
         self._W = W if self._W is None else self._W
         self._g = g if self._g is None else self._g
 
@@ -60,15 +60,15 @@ def kernel_on_pairs(pairs, kernel, h, dim):
     """The PairKernel of `kernel` (support radius h, m) on `pairs` in `dim` dimensions."""
     jit = backend.compiled()
     if jit is not None and kernel.order:
-        def compute():
-            return jit.wendland(pairs.r, float(h), kernel.norm[dim], kernel.order, dim)
+        def compute(log=True):
+            return jit.wendland(pairs.r, float(h), kernel.norm[dim], kernel.order, dim, log)
     else:
-        def compute():
+        def compute(log=True):
             W = kernel.value(pairs.r, h, dim)
             dW = kernel.derivative(pairs.r, h, dim)
             with np.errstate(divide="ignore", invalid="ignore"):
                 g = np.where(pairs.r > 0, dW / pairs.r, 0.0)
-            return W, np.log(W), g
+            return W, np.log(W) if log else None, g
     return PairKernel(*compute(), pairs, compute)
 
 

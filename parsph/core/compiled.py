@@ -186,13 +186,13 @@ def within(x, start, b, h):
 
 
 @_jit
-def wendland(r, h, sigma, order, d):
+def wendland(r, h, sigma, order, d, log=True):
     """W, log W and g = W'(r) / r (0 at r = 0) of the Wendland kernel of the given order
     (2, 4, 6) in d dimensions on pairs: the same formulas as parsph.core.kernels, fused
-    (grad_a W = g r_ab). W = 0 (log W = -inf) at r >= h."""
+    (grad_a W = g r_ab). W = 0 (log W = -inf) at r >= h. log=False: log W left empty (0,)."""
     P = len(r)
     W = np.empty(P)
-    logW = np.empty(P)
+    logW = np.empty(P if log else 0)
     g = np.zeros(P)
     s0 = sigma / h ** d
     s1 = sigma / h ** (d + 1)
@@ -200,7 +200,8 @@ def wendland(r, h, sigma, order, d):
         u = r[q] / h
         if u >= 1.0:
             W[q] = 0.0
-            logW[q] = -np.inf
+            if log:
+                logW[q] = -np.inf
             continue
         v = 1.0 - u
         if order == 2:
@@ -213,7 +214,8 @@ def wendland(r, h, sigma, order, d):
             f = v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3)
             df = -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
         W[q] = s0 * f
-        logW[q] = np.log(s0 * f)
+        if log:
+            logW[q] = np.log(s0 * f)
         if r[q] > 0:
             g[q] = s1 * df / r[q]
     return W, logW, g
