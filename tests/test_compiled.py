@@ -113,7 +113,8 @@ def test_viscosity_and_shifting_sums(both):
         return (viscosity.morris_acceleration(pairs, pk, mass, rho, vel, 0.01, h),
                 viscosity.morris_acceleration(pairs, pk, mass, rho, vel, 0.01, h, scale=1 + 0.1 * rho, eta=0.1),
                 shifting.concentration_gradient(pairs, pk, mass, rho, 3.0, 0.2, 4),
-                shifting.velocity_gradient(pairs, pk, mass, rho, vel))
+                shifting.velocity_gradient(pairs, pk, mass, rho, vel),
+                viscosity.monaghan_acceleration(pairs, pk, mass, rho, vel, 0.1, 10.0, h))
 
     for u, v in zip(*both(sums)):
         assert np.abs(u - v).max() <= 1e-12 * np.abs(v).max()

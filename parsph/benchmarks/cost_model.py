@@ -97,8 +97,9 @@ def main(argv=None):
                   [r[:5] + [f"{float(r[4]) * int(r[1]) * 1000 / 3600:.3g}"] for r in rows]))
     print(text)
     if args.markdown:
+        import sys
         write_generated(args.markdown, "COST_MODEL", text, "python -m parsph.benchmarks.cost_model " +
-                        " ".join(argv if argv is not None else []))
+                        " ".join(argv if argv is not None else sys.argv[1:]))
 
 
 if __name__ == "__main__":

@@ -26,8 +26,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 # structure of an array, from the attribute path it was found at
 GROUPS = (
     ("candidates (Verlet list)", r"_candidates\."),
-    ("pairs: geometry (a, b, rab, r)", r"\.pairs\.(a|b|rab|r|start|self_index)$"),
-    ("pairs: kernel values (W, log W, grad W)", r"\.pk\."),
+    ("pairs: indices, distances (offsets when read)", r"\.pairs\.(a|b|_rab|_r|start|self_index|x)$"),
+    ("pairs: kernel values (log W; W, W'/r, grad W when read)", r"\.pk\."),
     ("closure: CSR rows (order, columns)", r"closure\.(order|cols|indptr|R_\w+)$"),
     ("closure: per-row arrays", r"closure\.\w+$"),
     ("particles (owned + ghost rows)", r"particles\."),

@@ -26,13 +26,13 @@ def repulsion(pairs, kind, D, r0):
     """(n_owned, d) acceleration (m/s^2) of owned fluid particles away from wall particles
     closer than r0 (m); D in m^2/s^2. kind: (n_total,) with ghost rows."""
     k = _wall_pairs(pairs, kind, r0)
-    out = np.zeros((pairs.n_owned, pairs.rab.shape[1]))
+    out = np.zeros((pairs.n_owned, pairs.dim))
     if len(k) == 0:
         return out
     r = pairs.r[k]
     q4 = (r0 / r) ** 4
     coef = D * (q4 ** 3 - q4) / (r * r)
-    np.add.at(out, pairs.a[k], coef[:, None] * pairs.rab[k])
+    np.add.at(out, pairs.a[k], coef[:, None] * pairs.offsets(k))
     return out
 
 

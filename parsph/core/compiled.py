@@ -363,6 +363,29 @@ def pair_pass(start, b, w, f):
 
 
 @_jit
+def monaghan(start, b, g, x, r, vel, mass, rho, alpha_c, hs):
+    """The artificial viscosity of parsph.core.viscosity.monaghan_acceleration, the offsets
+    and kernel gradients g_ab (x_a - x_b) formed per pair (alpha_c = alpha c, hs = h / 2)."""
+    n, d = len(start) - 1, x.shape[1]
+    out = np.zeros((n, d))
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            if j == a:
+                continue
+            vr = 0.0
+            for k in range(d):
+                vr += (vel[a, k] - vel[j, k]) * (x[a, k] - x[j, k])
+            mu = hs * vr / (r[q] * r[q] + 0.01 * hs * hs)
+            if mu >= 0.0:
+                continue            # receding pairs: no viscosity
+            coef = -mass[j] * (-alpha_c * mu / (0.5 * (rho[a] + rho[j])))
+            for k in range(d):
+                out[a, k] += coef * (g[q] * (x[a, k] - x[j, k]))
+    return out
+
+
+@_jit
 def morris(start, b, rab, r, grad, mass, rho, vel, nu, eta2, scale):
     """The laminar viscous acceleration of parsph.core.viscosity.morris_acceleration
     (scale: (n_total,) pair factors (s_a + s_b)/2, or empty for none)."""

@@ -42,6 +42,16 @@ class PairList:
                        np.sqrt((self.rab * self.rab).sum(axis=1)))
         return self._r
 
+    @property
+    def dim(self):
+        return (self.x if self.x is not None else self.rab).shape[1]
+
+    def offsets(self, k):
+        """r_a - r_b of the pairs k (an index array), without forming all of rab."""
+        if self._rab is not None or self.x is None:
+            return self.rab[k]
+        return self.x[self.a[k]] - self.x[self.b[k]]
+
     def forget_geometry(self):
         """Free rab (P, d) and r (P,) while a phase that reads neither runs (the closure);
         they are formed again from the positions when next read, by the arithmetic that

@@ -77,8 +77,13 @@ def monaghan_acceleration(pairs, pk, mass, rho, velocity, alpha, c, h):
     Antisymmetric in the pair (momentum kept); dissipates E. Its shear viscosity is about
     alpha c h_s / (2 (d + 2)) (m^2/s), so it vanishes at first order as h -> 0.
     """
-    a, b = pairs.a, pairs.b
     hs = 0.5 * h
+    jit = backend.compiled()
+    if jit is not None and pairs.x is not None:
+        # per pair, without the (P, d) temporaries of the numpy form (in 3D at 5e5 particles
+        # per rank they are GBs: issue 20)
+        return jit.monaghan(pairs.start, pairs.b, pk.g, pairs.x, pairs.r, velocity, mass, rho, alpha * c, hs)
+    a, b = pairs.a, pairs.b
     vr = ((velocity[a] - velocity[b]) * pairs.rab).sum(axis=1)
     mu = np.minimum(hs * vr / (pairs.r ** 2 + 0.01 * hs * hs), 0.0)
     pi = -alpha * c * mu / (0.5 * (rho[a] + rho[b]))
