@@ -135,3 +135,14 @@ def test_forgotten_arrays_come_back_bitwise():
     assert np.array_equal(pk.gradW, gradW) and np.array_equal(pairs.rab, rab) and np.array_equal(pairs.r, r)
     assert np.array_equal(pk.W, W) and np.array_equal(pk.g, g)
     assert np.array_equal(pk.gradW, g[:, None] * (x[pairs.a] - x[pairs.b]))
+
+
+def test_a_rank_without_owned_particles_gets_forces():
+    """find_pairs with no owned rows still carries the positions: the compiled forces (which
+    form the gradients from them) return an empty (0, d) array, as every other rank computes."""
+    x, h = cloud(n=50, dim=3)
+    pairs = find_pairs(x, 0, h)
+    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 3)
+    ones = np.ones(len(x))
+    f = c0.forces(pairs, pk, ones, ones, np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x)), 10.0)
+    assert f.shape == (0, 3)

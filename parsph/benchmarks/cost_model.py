@@ -65,6 +65,9 @@ def ghost_ratio(ghosts, per_rank):
 def plan(m, N, node_bytes, cores, fill=0.8):
     """(ranks, nodes, bytes per rank, seconds per step) for N 3D particles."""
     budget = fill * node_bytes / cores
+    if budget <= m["F"]:
+        raise SystemExit(f"a rank's share of a node ({budget / 2 ** 20:.0f} MiB) is below the fixed "
+                         f"{m['F'] / 2 ** 20:.0f} MiB a rank needs: fewer cores per node, or more memory")
     ranks = cores
     while True:
         n = N / ranks

@@ -98,7 +98,7 @@ def find_pairs(x, n_owned, h):
     if n_owned == 0:
         z = np.zeros(0, np.int32)
         return PairList(0, n, z, z.copy(), np.zeros((0, x.shape[1])), np.zeros(0), np.zeros(1, np.int64),
-                        np.zeros(0, np.int64))
+                        np.zeros(0, np.int64), np.ascontiguousarray(x))
     jit = backend.compiled()
     if jit is not None:
         # cell list, rows sorted as they are filled (no global sort)
