@@ -72,19 +72,18 @@ def _warn_damping_dt(case, comm):
               "the CFL rule, which keeps below it (docs/theory.md, \"Closure damping\")", file=sys.stderr, flush=True)
 
 
-def _warn_shift_dt(case, comm, particles):
-    """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound at the
-    initial peak speed (collective; docs/theory.md, "Shift length")."""
-    from parsph.core.kernels import get_kernel
-    from parsph.core.shifting import stiffness
+def _warn_shift_dt(case, comm, particles, model):
+    """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound (the
+    model's, Model.step_bounds) at the initial peak speed (collective; docs/theory.md,
+    "Shift length")."""
     from parsph.parallel import allmax
     from parsph.timestep import shift_limit
-    if not (case.dt and case.shifting > 0):
+    bounds = model.step_bounds()
+    if not (case.dt and "shift" in bounds):
         return
     vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
-    A_l = case.shifting * case.shift_length
-    stiff = stiffness(get_kernel(case.kernel), case.support_radius / case.spacing, case.dimension)
-    limit = shift_limit(A_l, case.support_radius, vmax, stiff, safety=1.0) if vmax > 0 else np.inf
+    A_l, H, stiff = bounds["shift"]
+    limit = shift_limit(A_l, H, vmax, stiff, safety=1.0) if vmax > 0 else np.inf
     if case.dt > limit and comm.rank == 0:
         print(f"warning: dt = {case.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
               f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
@@ -152,11 +151,12 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     particles = generate_particles(case, comm)
     dist.partition(particles.position)
     n_global = count_particles(case)
-    for warn in (_warn_low_c, _warn_c1_dt, _warn_shift_dt):
-        warn(case, comm, particles)
-    _warn_damping_dt(case, comm)
     state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
+    for warn in (_warn_low_c, _warn_c1_dt):
+        warn(case, comm, particles)
+    _warn_shift_dt(case, comm, particles, model)
+    _warn_damping_dt(case, comm)
     on_rank0(comm, lambda: os.makedirs(case.output_directory, exist_ok=True), "the output directory",
              case.output_directory)
     diag, probes, monitors = _monitors(case, comm, state, restart, figure=output)

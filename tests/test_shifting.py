@@ -139,3 +139,18 @@ def test_model_step_bounds_of_the_shipped_case():
     c1 = make_model(case.replace(closure="C1", closure_damping=0.0, closure_filter=False), MPI.COMM_SELF)
     assert set(c1.step_bounds()) == {"shift", "long_wave_h"} and c1.step_bounds()["long_wave_h"] == case.support_radius
     c1.close()
+
+
+def test_fixed_dt_above_the_shift_bound_warns(tmp_path):
+    """A fixed dt beyond the model's shift bound (Model.step_bounds) is run, with a warning
+    naming the limit; the shipped case's CFL rule stays below it and does not warn."""
+    import pathlib
+    from conftest import parsph
+    root = pathlib.Path(__file__).resolve().parents[1]
+    text = (root / "cases" / "taylor_green_re100.toml").read_text()
+    (tmp_path / "big.toml").write_text(text.replace("[time]\n", "[time]\ndt = 0.5\n", 1))
+    r = parsph(1, [str(tmp_path / "big.toml"), "--steps", "0", "--out", str(tmp_path / "o1")])
+    assert r.returncode == 0, r.stderr
+    assert "above particle shifting's diffusion limit" in r.stderr
+    r = parsph(1, [str(root / "cases" / "taylor_green_re100.toml"), "--steps", "0", "--out", str(tmp_path / "o2")])
+    assert r.returncode == 0 and "diffusion limit" not in r.stderr
