@@ -20,11 +20,6 @@ def closure_at(tmp_path, jacobian="assembled", pc_matrix="auto", n=10):
     cl = PressureClosure(COMM, case.c, case.rho0, jacobian=jacobian, pc_matrix=pc_matrix)
     cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
     cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
-    if jacobian == "matrix_free":
-        from parsph.solvers.pressure import _MatrixFreeJacobian
-        cl._fields(np.zeros(s.n))
-        cl._assemble_Q(cl._q_values()[1])
-        cl.mf_ctx = _MatrixFreeJacobian(cl.Q)
     return s, cl, V0
 
 
@@ -74,6 +69,55 @@ def test_pairs_preconditioner_is_a_laplacian(tmp_path):
     assert np.abs(P - P.T).max() < 1e-14 * np.abs(P).max()
     assert np.abs(P.sum(axis=1)).max() < 1e-13 * np.abs(P).max()
     assert np.all(P - np.diag(np.diag(P)) <= 0)
+
+
+@pytest.mark.parametrize("name", ["numba", "numpy"])
+def test_q_on_the_pairs_is_the_petsc_q(tmp_path, name):
+    """The matrix-free product's Q (PairMatrix: values per pair, ghost columns through the
+    halo both ways) multiplies like the assembled PETSc Q, and its transpose like Q^T."""
+    from parsph.core import backend
+    from parsph.solvers.volume_problem import PairMatrix
+    if name == "numba" and not backend.available():
+        pytest.skip("numba not installed")
+    backend.use(name)
+    try:
+        s, cl, V0 = closure_at(tmp_path)
+        cl._fields(np.random.default_rng(3).normal(0, 0.3, s.n))
+        qvals = cl._q_values()[1].copy()
+        cl._assemble_Q(qvals)
+        Q = PairMatrix(cl.pairs, qvals, cl.halo)
+        x = np.random.default_rng(4).normal(size=s.n)
+        X, W = cl.Q.createVecRight(), cl.Q.createVecLeft()
+        X.setArray(x)
+        cl.Q.mult(X, W)
+        assert np.abs(Q.mult(x) - W.getArray()).max() < 1e-13 * np.abs(W.getArray()).max()
+        cl.Q.multTranspose(W, X)
+        assert np.abs(Q.rmult(W.getArray()) - X.getArray()).max() < 1e-13 * np.abs(X.getArray()).max()
+        assert s.halo.n_ghost > 0          # the periodic images are ghost columns
+    finally:
+        backend.use("numba" if backend.available() else "numpy")
+
+
+def test_sparser_preconditioner_drops_weak_pairs_and_stays_a_laplacian(tmp_path):
+    """-pressure_pc_drop t keeps the pairs with w_ab >= t sqrt(D_a D_b): P has fewer entries,
+    stays symmetric with non-positive off-diagonals, and each row keeps the dropped weights
+    on its diagonal (row sum = the dropped weights, >= 0: definite, the constant nearly P's
+    null mode)."""
+    full = {}
+    for drop in (0.0, 0.003):
+        s, cl, V0 = closure_at(tmp_path, pc_matrix="pairs")
+        cl.pc_shift, cl.pc_drop = 0.0, drop
+        cl._fields(np.random.default_rng(2).normal(0, 0.3, s.n))
+        cl._matrices()
+        full[drop] = cl.P.convert("dense").getDenseArray()
+    P0, P = full[0.0], full[0.003]
+    assert np.count_nonzero(P) < 0.8 * np.count_nonzero(P0)
+    assert np.abs(P - P.T).max() < 1e-14 * np.abs(P).max()
+    off = P - np.diag(np.diag(P))
+    assert np.all(off <= 0) and np.array_equal(np.diag(P), np.diag(P0))
+    dropped = (P0 - np.diag(np.diag(P0))) - off          # the weights P lost, row by row (<= 0)
+    assert np.abs(P.sum(axis=1) + dropped.sum(axis=1)).max() < 1e-13 * np.abs(P).max()
+    assert P.sum(axis=1).min() >= -1e-13 * np.abs(P).max()
 
 
 def test_newton_converges_quadratically(tmp_path):
@@ -128,6 +172,8 @@ def test_equal_on_1_and_3_ranks_3d(tmp_path):
     ("pairs_pc", ["-pressure_pc_matrix", "pairs"]),
     ("fd_operator", ["-pressure_snes_mf_operator"]),
     ("gmres", ["-pressure_ksp_type", "gmres"]),
+    ("sparser_pc", ["--jacobian", "matrix_free", "-pressure_pc_drop", "0.003"]),
+    ("pc_per_newton_step", ["--jacobian", "matrix_free", "-pressure_pc_newton_rebuild", "1"]),
 ])
 def test_jacobian_modes_give_the_same_pressures(tmp_path, name, extra):
     ref = _run(tmp_path, 2, "ref", ["--n", "24"])

@@ -62,9 +62,12 @@ def test_numpy_and_numba_backends_agree(tmp_path):
     _close(a, b, 1e-11, 1e-9, 1e-7)
 
 
-def test_bad_pc_setup_every(tmp_path):
-    r = parsph(0, ["taylor_green", "--steps", "1", "--out", str(tmp_path / "o"), "-pressure_pc_setup_every", "0"])
-    assert r.returncode == 2 and "-pressure_pc_setup_every 0" in r.stderr + r.stdout
+@pytest.mark.parametrize("option,value", [("-pressure_pc_setup_every", "0"), ("-pressure_pc_drop", "1.5"),
+                                          ("-pressure_pc_drop", "weak"), ("-pressure_pc_newton_rebuild", "2")])
+def test_bad_closure_option(tmp_path, option, value):
+    r = parsph(0, ["taylor_green", "--steps", "1", "--out", str(tmp_path / "o"), option, value])
+    assert r.returncode == 2 and f"{option} {value}: allowed" in r.stderr + r.stdout
+    assert "Traceback" not in r.stderr + r.stdout
     assert not (tmp_path / "o").exists()
 
 

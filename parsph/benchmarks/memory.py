@@ -28,6 +28,7 @@ GROUPS = (
     ("candidates (Verlet list)", r"_candidates\."),
     ("pairs: indices, distances (offsets when read)", r"\.pairs\.(a|b|_rab|_r|start|self_index|x)$"),
     ("pairs: kernel values (log W; W, W'/r, grad W when read)", r"\.pk\."),
+    ("closure: Q on the pairs (values of the matrix-free product)", r"mf_ctx\."),
     ("closure: CSR rows (order, columns)", r"closure\.(order|cols|indptr|R_\w+)$"),
     ("closure: per-row arrays", r"closure\.\w+$"),
     ("particles (owned + ghost rows)", r"particles\."),

@@ -309,46 +309,6 @@ def forces(start, b, g, x, mass, rho, p, logZ, pbar, c2):
 
 
 @_jit
-def laplacian_pairs(start, b, self_index, logW, p, rho, logZ, s_full, selfphi, c2, shift):
-    """Values (P,) of the graph Laplacian on the pair stencil (parsph.solvers.pressure,
-    _pairs_values), in pair order: -w_ab off the diagonal, (1 + shift) sum_b w_ab on it,
-    w_ab = s_b phi_a(r_b) phi_b(r_b) + s_a phi_a(r_a) phi_b(r_a)."""
-    out = np.empty(len(b))
-    for a in range(len(start) - 1):
-        inv_a = 1.0 / (rho[a] * c2)
-        tot = 0.0
-        for q in range(start[a], start[a + 1]):
-            j = b[q]
-            if j == a:
-                continue
-            phi_of = np.exp(logW[q] + p[a] / (rho[j] * c2) - logZ[j])
-            phi_at = np.exp(logW[q] + p[j] * inv_a - logZ[a])
-            w = s_full[j] * phi_of * selfphi[j] + s_full[a] * selfphi[a] * phi_at
-            out[q] = -w
-            tot += w
-        out[self_index[a]] = tot * (1.0 + shift)
-    return out
-
-
-@_jit
-def row_sort(start, keys):
-    """Permutation that sorts each row start[a]:start[a+1] by keys (insertion sort: rows
-    are short and, for owned columns, already sorted); int32, as the pair indices."""
-    perm = np.arange(len(keys)).astype(np.int32)
-    for a in range(len(start) - 1):
-        lo, hi = start[a], start[a + 1]
-        for q in range(lo + 1, hi):
-            v = perm[q]
-            kv = keys[v]
-            j = q
-            while j > lo and keys[perm[j - 1]] > kv:
-                perm[j] = perm[j - 1]
-                j -= 1
-            perm[j] = v
-    return perm
-
-
-@_jit
 def pair_pass(start, b, w, f):
     """The minimal pair loop, out_a = sum_b w_ab f_b: the machine's pair-loop limit
     (one gather, one multiply-add per pair) that docs/performance.md measures steps in."""
@@ -438,3 +398,7 @@ def velocity_gradient(start, b, grad, mass, rho, vel):
                 for m in range(d):
                     out[a, k, m] += dv * grad[q, m]
     return out
+
+
+# the closure's loops live in their own module (re-exported: backend.compiled() is this one)
+from parsph.core.compiled_closure import laplacian_pairs, pair_pass_transpose, row_sort, strong_pairs  # noqa: E402,F401

@@ -148,5 +148,5 @@ def row_order(pairs, keys):
     numbers for a CSR matrix); rows stay in order."""
     jit = backend.compiled()
     if jit is not None:
-        return jit.row_sort(pairs.start, np.asarray(keys, np.int64))
+        return jit.row_sort(pairs.start, np.asarray(keys))
     return np.lexsort((keys, pairs.a))

@@ -13,8 +13,9 @@ across ranks (the symbolic product is reused between Newton iterations).
 
 Jacobian modes (option -pressure_jacobian):
   assembled   : J = the matrix above (MPIAIJ); also the preconditioning matrix.
-  matrix_free : J v = D v - Q^T (Q v), D = Q^T Q 1, as a python-type Mat (two sparse
-                passes per product); the preconditioning matrix is chosen by
+  matrix_free : J v = D v - Q^T (Q v), D = Q^T Q 1, as a python-type Mat, Q applied from
+                the pair list (volume_problem.PairMatrix: two pair passes and two halo
+                exchanges per product, no PETSc copy of Q); the preconditioning matrix is chosen by
                 -pressure_pc_matrix full (the assembled J) or pairs (default: the j = i
                 and j = k terms only, i.e. the reach of one support, 4x fewer entries).
 -pressure_snes_mf_operator replaces J by PETSc's finite-difference operator.
@@ -68,7 +69,8 @@ DEFAULTS = {
 }
 
 # parsph's own settings under the prefix (read by the closure, never given to PETSc)
-OWN = ("jacobian", "pc_matrix", "pc_setup_every", "volume_tol", "pc_shift", "c1_jacobian")
+OWN = ("jacobian", "pc_matrix", "pc_setup_every", "volume_tol", "pc_shift", "pc_drop", "pc_newton_rebuild",
+       "c1_jacobian")
 
 
 def closure_options(given=None):
@@ -113,6 +115,17 @@ def closure_choices(jacobian="matrix_free", pc_matrix="auto", options=None):
     every = options.get("pc_setup_every", "10")
     if not str(every).isdigit() or int(every) < 1:
         raise InputError(f"-pressure_pc_setup_every {every}: allowed: an integer >= 1 (solves between AMG set-ups)")
+    drop = options.get("pc_drop", "0")
+    try:
+        ok = 0.0 <= float(drop) < 1.0
+    except ValueError:
+        ok = False
+    if not ok:
+        raise InputError(f"-pressure_pc_drop {drop}: allowed: a number in [0, 1) (0: no pair dropped from the "
+                         "preconditioner)")
+    rebuild = options.get("pc_newton_rebuild", "0")
+    if str(rebuild) not in ("0", "1"):
+        raise InputError(f"-pressure_pc_newton_rebuild {rebuild}: allowed: 0, 1")
     return jac, pcm, int(every)
 
 
@@ -301,7 +314,8 @@ class PressureClosure(VolumeProblem):
             w = V0 / allsum(comm, V0)
             shift = self.pb / self.scale_p - allsum(comm, w * phat)
             phat += shift
-            self.p_full += shift * self.scale_p
+            self.p_full[self.n:] += shift * self.scale_p
+            self.p_full[:self.n] = phat * self.scale_p     # bitwise the returned pressures
             self.logZ_full += shift * self.scale_p / (self.rho * self.c ** 2)
             self._fields_at, self._V = phat.copy(), V
         err = np.abs(V - V0) / V0

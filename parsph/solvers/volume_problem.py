@@ -21,31 +21,78 @@ from parsph.parallel import allsum
 from parsph.profiling import phase
 
 
+class PairMatrix:
+    """Q applied from the pair list, without a PETSc matrix: Q_ab = values[k] for pair k =
+    (a, b), rows the owned points a, columns the nodes b, owned or ghost (a ghost column is
+    its owner's, reached through the halo both ways). values: (P,) in pair order, 8 bytes
+    per pair, where an AIJ copy took ~12 and its column-sorted CSR order 8 more."""
+
+    def __init__(self, pairs, values, halo):
+        self.pairs, self.values, self.halo = pairs, values, halo
+
+    def mult(self, x):
+        """Q x: x (n_owned,) -> (n_owned,) (collective: one halo update)."""
+        pairs = self.pairs
+        xf = np.empty(pairs.n_total)
+        xf[:pairs.n_owned] = x
+        self.halo.update(xf)
+        jit = backend.compiled()
+        if jit is not None:
+            return jit.pair_pass(pairs.start, pairs.b, self.values, xf)
+        return c0.group_sum(pairs, self.values * xf[pairs.b])
+
+    def rmult(self, w):
+        """Q^T w: w (n_owned,) -> (n_owned,), ghost columns summed into their owners
+        (collective: one reverse halo exchange)."""
+        pairs = self.pairs
+        jit = backend.compiled()
+        if jit is not None:
+            yf = jit.pair_pass_transpose(pairs.start, pairs.b, self.values, w, pairs.n_total)
+        else:
+            yf = np.bincount(pairs.b, weights=self.values * w[pairs.a], minlength=pairs.n_total)
+        return self.halo.reverse_add(yf)[:pairs.n_owned]
+
+
 class _MatrixFreeJacobian:
-    """Python context of the matrix-free Jacobian: y = D x - Q^T (Q x) [- R^T (R x)], the
-    last term for shape functions with multipliers (C1; R set by the Jacobian callback)."""
+    """Python context of the matrix-free Jacobian: y = D x - Q^T (Q x) [- R^T (R x)], Q a
+    PairMatrix, the last term for shape functions with multipliers (C1; R, a PETSc matrix,
+    set by the Jacobian callback); surface rows blended towards x."""
 
     def __init__(self, Q, surface=None):
         self.Q = Q
-        self.R, self.wR = None, None
+        self.R, self.wR, self.yR = None, None, None
         self.s = surface          # None, or the (n_owned,) surface weights s_i
-        self.D = Q.createVecRight()     # set by the Jacobian callback: D = Q^T Q 1
-        self.w = Q.createVecLeft()
-        self.tmp = Q.createVecRight()
+        self.D = None             # (n_owned,) Q^T Q 1, set with Q (set_q)
+
+    def set_q(self, Q):
+        """Take the pair values of the current Newton iterate, and D = Q^T Q 1."""
+        self.Q = Q
+        self.D = Q.rmult(Q.mult(np.ones(Q.pairs.n_owned)))
+
+    def forget(self):
+        """Drop the solve's pair data (the context is kept for the next set-up's matrices)."""
+        self.Q, self.D = None, None
+
+    def free(self):
+        """Destroy the R work vectors (not named destroy: petsc4py calls a context's
+        destroy(mat) when the Mat goes)."""
+        for v in (self.wR, self.yR):
+            if v is not None:
+                v.destroy()
+        self.wR = self.yR = None
 
     def mult(self, mat, x, y):
-        self.Q.mult(x, self.w)
-        self.Q.multTranspose(self.w, y)
+        xa = x.getArray(readonly=True)
+        out = self.D * xa - self.Q.rmult(self.Q.mult(xa))
         if self.R is not None:
             if self.wR is None:
-                self.wR = self.R.createVecLeft()
+                self.wR, self.yR = self.R.createVecLeft(), self.R.createVecRight()
             self.R.mult(x, self.wR)
-            self.R.multTransposeAdd(self.wR, y, y)
-        y.scale(-1.0)
-        self.tmp.pointwiseMult(self.D, x)
-        y.axpy(1.0, self.tmp)
+            self.R.multTranspose(self.wR, self.yR)
+            out -= self.yR.getArray(readonly=True)
         if self.s is not None:
-            y.array[:] = y.array * (1.0 - self.s) + x.array * self.s
+            out = out * (1.0 - self.s) + xa * self.s
+        y.setArray(out)
 
 
 class VolumeProblem:
@@ -63,22 +110,23 @@ class VolumeProblem:
             setattr(self, name, None)
         ctx = getattr(self, "mf_ctx", None)
         if ctx is not None:
-            for v in (ctx.D, ctx.w, ctx.tmp, ctx.wR):
-                if v is not None:
-                    v.destroy()
+            ctx.free()
         self.mf_ctx = None
 
     # what only one solve reads: the pair data and the arrays of its rows, dropped after the
     # solve so that the next evaluation's pairs are not built beside them (in 3D they are
     # ~100 pairs per particle, ~1 GB at 1e5 particles)
     SOLVE_ARRAYS = ("pairs", "pk", "mass", "rho", "V0", "order", "cols", "indptr", "sqrt_s", "s_full",
-                    "p_full", "logZ_full", "s", "_fields_at", "_V", "_built_at")
+                    "p_full", "logZ_full", "s", "_fields_at", "_V", "_built_at", "_pc_keep",
+                    "_selfphi")
 
     def _drop_rows(self):
         """Forget the finished solve's arrays (the PETSc objects stay until the next set-up,
         which reuses or destroys them)."""
         for name in self.SOLVE_ARRAYS:
             setattr(self, name, None)
+        if self.mf_ctx is not None:
+            self.mf_ctx.forget()
 
     def _setup(self, pairs, pk, mass, rho, halo, V0, surface=None):
         self._release()
@@ -96,18 +144,18 @@ class VolumeProblem:
             rstart = comm.exscan(n) or 0
             gidx = np.zeros(pairs.n_total, dtype=np.int64)
             gidx[:n] = rstart + np.arange(n)
-            self._gidx = (halo.epoch, halo.update(gidx))
-        # CSR of Q (row a: owned point, columns: nodes b) with sorted global columns
-        cols = self._gidx[1][pairs.b]
-        order = row_order(pairs, cols)
-        self.order = order
+            self._gidx = (halo.epoch, halo.update(gidx).astype(PETSc.IntType))
+        self.order = self.cols = None             # the CSR order, formed when a PETSc matrix is filled
         self.indptr = pairs.start.astype(PETSc.IntType)
-        self.cols = cols[order].astype(PETSc.IntType)
         self.sqrt_s = np.sqrt(self.rho0 / self.Vbar * mass[:n] / rho[:n] ** 2)
         self.p_full = np.zeros(pairs.n_total)
         self.logZ_full = np.zeros(pairs.n_total)
         self.sizes = ((n, N), (n, N))
         self.pc_shift = self.options.get("pc_shift", 1e-8, float)
+        self.pc_drop = self.options.get("pc_drop", 0.0, float)
+        self.pc_newton_rebuild = bool(self.options.get("pc_newton_rebuild", 0, int))
+        self._pc_frozen = False
+        self._pc_keep = None
         # m/rho^2 weights with ghost rows, for the pairs preconditioner (fixed within a step)
         self.s_full = np.zeros(pairs.n_total)
         self.s_full[:n] = self.sqrt_s ** 2
@@ -117,6 +165,21 @@ class VolumeProblem:
             sw = np.asarray(surface[:n], float)
             self.n_dirichlet = int(comm.allreduce(int((sw > 0).sum())))
             self.s = sw if self.n_dirichlet else None
+
+    def _csr(self):
+        """(order, cols): the permutation of the pairs into PETSc's CSR rows (row a: owned
+        point, columns: nodes b with sorted global numbers) and those columns, int32 per
+        pair each. Kept for the solve only when a PETSc Q is assembled every Newton
+        iteration; the pairs preconditioner forms them when it is filled and frees them."""
+        if self.order is None:
+            cols = self._gidx[1][self.pairs.b]
+            order = row_order(self.pairs, cols)
+            self.order, self.cols = order, cols[order]
+        return self.order, self.cols
+
+    def _petsc_q(self):
+        """True when Q is needed as a PETSc matrix (C = Q^T Q: assembled J or full PC)."""
+        return self.jacobian == "assembled" or self.pc_matrix == "full"
 
     def _same(self, x, at):
         """True on every rank if x equals `at` on every rank (collective): the caches below
@@ -165,28 +228,37 @@ class VolumeProblem:
             phi_at = self.shapes.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
         else:
             phi_at = c0.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
-        return phi_at, (self.sqrt_s[pairs.a] * phi_at)[self.order]
+        self._selfphi = phi_at[pairs.self_index]
+        if self.shapes is None and backend.compiled() is not None:
+            # nothing else reads phi_a(r_b): Q's values are formed in its place (one P array less)
+            phi_at *= self.sqrt_s[pairs.a]
+            return None, phi_at
+        return phi_at, self.sqrt_s[pairs.a] * phi_at
 
-    def _assemble_Q(self, vals):
+    def _assemble_Q(self, qvals):
+        """The PETSc Q (qvals: (P,) in pair order)."""
+        order, cols = self._csr()
+        vals = qvals[order]
         if self.Q is None:
-            self.Q = PETSc.Mat().createAIJ(self.sizes, csr=(self.indptr, self.cols, vals), comm=self.comm)
+            self.Q = PETSc.Mat().createAIJ(self.sizes, csr=(self.indptr, cols, vals), comm=self.comm)
         else:
-            self.Q.setValuesCSR(self.indptr, self.cols, vals)
+            self.Q.setValuesCSR(self.indptr, cols, vals)
         self.Q.assemble()
 
     def _assemble_R(self, vals):
         """R (d rows per owned point, CSR: each point's row pattern of Q repeated d times)."""
         d = self.pairs.rab.shape[1]
+        cols = self._csr()[1]     # kept for the solve with R (as with a PETSc Q)
         if getattr(self, "R", None) is None:
             n, start = self.n, self.pairs.start
             counts = np.diff(start)
             self.R_indptr = np.concatenate([[0], np.cumsum(np.repeat(counts, d))]).astype(PETSc.IntType)
             row = np.repeat(np.arange(n), counts)
-            q = np.arange(len(self.cols))
+            q = np.arange(len(cols))
             self.R_pos = np.stack([d * start[row] + k * counts[row] + (q - start[row]) for k in range(d)], axis=1)
-            self.R_cols = np.empty(d * len(self.cols), dtype=PETSc.IntType)
-            self.R_cols[self.R_pos.ravel()] = np.repeat(self.cols, d)
-        flat = np.empty(d * len(self.cols))
+            self.R_cols = np.empty(d * len(cols), dtype=PETSc.IntType)
+            self.R_cols[self.R_pos.ravel()] = np.repeat(cols, d)
+        flat = np.empty(d * len(cols))
         flat[self.R_pos.ravel()] = vals.ravel()
         if getattr(self, "R", None) is None:
             sizes = ((d * self.n, d * self.N), self.sizes[1])
@@ -237,12 +309,12 @@ class VolumeProblem:
         terms of C_ik, w_ab = s_b phi_a(r_b) phi_b(r_b) + s_a phi_a(r_a) phi_b(r_a)."""
         pairs, n, s_full = self.pairs, self.n, self.s_full
         selfphi = np.zeros(pairs.n_total)
-        selfphi[:n] = phi_at[pairs.self_index]
+        selfphi[:n] = self._selfphi
         self.halo.update(selfphi)
         jit = backend.compiled() if self.shapes is None else None
         if jit is not None:
             return jit.laplacian_pairs(pairs.start, pairs.b, pairs.self_index, self.pk.logW, self.p_full, self.rho,
-                                       self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)[self.order]
+                                       self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)
         shape_of = self.shapes.shape_of if self.shapes is not None else c0.shape_of
         phi_of = shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
         a, b = pairs.a, pairs.b
@@ -250,7 +322,23 @@ class VolumeProblem:
         w[pairs.self_index] = 0.0
         vals = -w
         vals[pairs.self_index] = c0.group_sum(pairs, w) * (1.0 + self.pc_shift)
-        return vals[self.order]
+        return vals
+
+    def _strong(self, vals):
+        """(P,) bool: the pairs the pairs preconditioner keeps, w_ab >= drop sqrt(D_a D_b)
+        (D the rows' sums, so the test is symmetric and P stays symmetric); the diagonal
+        keeps the dropped weights, so the rows still sum to the shift (the constant stays
+        P's near-null mode). 1 / (pairs per row) is the mean w_ab / D_a."""
+        pairs, n = self.pairs, self.n
+        D = np.zeros(pairs.n_total)
+        D[:n] = vals[pairs.self_index] / (1.0 + self.pc_shift)
+        self.halo.update(D)
+        jit = backend.compiled()
+        if jit is not None:
+            return jit.strong_pairs(pairs.start, pairs.b, vals, D, self.pc_drop)
+        keep = -vals >= self.pc_drop * np.sqrt(D[pairs.a] * D[pairs.b])
+        keep[pairs.self_index] = True
+        return keep
 
     def _preconditioning_matrix(self, J, phi_at):
         """P: the assembled Jacobian J with its diagonal shifted, or (J None) the
@@ -264,12 +352,25 @@ class VolumeProblem:
             d.scale(self.pc_shift)
             self.P.setDiagonal(d, addv=PETSc.InsertMode.ADD_VALUES)
         else:
+            order, cols = self._csr()
             vals = self._pairs_values(phi_at)
+            indptr = self.indptr
+            if self.pc_drop > 0:
+                if self._pc_keep is None:     # fixed for the solve: P keeps its pattern
+                    self._pc_keep = self._strong(vals)
+                keep = self._pc_keep[order]
+                order, cols = order[keep], cols[keep]
+                counts = np.bincount(self.pairs.a[order], minlength=self.n)
+                indptr = np.concatenate([[0], np.cumsum(counts)]).astype(PETSc.IntType)
+            vals = vals[order]
             if self.P is None:
-                self.P = PETSc.Mat().createAIJ(self.sizes, csr=(self.indptr, self.cols, vals), comm=self.comm)
+                self.P = PETSc.Mat().createAIJ(self.sizes, csr=(indptr, cols, vals), comm=self.comm)
             else:
-                self.P.setValuesCSR(self.indptr, self.cols, vals)
+                self.P.setValuesCSR(indptr, cols, vals)
             self.P.assemble()
+            del order, cols, vals
+            if not (self._petsc_q() or self._with_R()):
+                self.order = self.cols = None    # formed again for the next Newton iteration's P
             if self.s is not None:
                 self._blend(self.P)
 
@@ -286,26 +387,26 @@ class VolumeProblem:
         return self.shapes is not None and self.shapes.exact_jacobian
 
     def _matrices_now(self):
+        if self.mf_ctx is not None:
+            self.mf_ctx.forget()      # the previous iterate's pair values go before the new ones come
         phi_at, qvals = self._q_values()
-        self._assemble_Q(qvals)
+        J = None
         if self._with_R():
-            self._assemble_R(self.shapes.r_values(self.pairs, phi_at, self.sqrt_s, self.order))
-        if self.jacobian == "assembled" or self.pc_matrix == "full":
+            self._assemble_R(self.shapes.r_values(self.pairs, phi_at, self.sqrt_s, self._csr()[0]))
+        if self._petsc_q():
+            self._assemble_Q(qvals)
             J = self._full_matrix()
-        if not self._reuse_pc:
+        if not (self._reuse_pc or self._pc_frozen):
             self._preconditioning_matrix(J if self.pc_matrix == "full" else None, phi_at)
+            # -pressure_pc_newton_rebuild 0 (default): the AMG set-up of the warm start
+            # serves the whole solve (one set-up per fresh solve, not one per Newton step)
+            self._pc_frozen = not self.pc_newton_rebuild
+        del phi_at
         if self.jacobian == "matrix_free":
             if self.mf_ctx is None:
-                self.mf_ctx = _MatrixFreeJacobian(self.Q, self.s)
-            if self._with_R():
-                self.mf_ctx.R = self.R
-            ones = self.Q.createVecRight()
-            ones.set(1.0)
-            w = self.Q.createVecLeft()
-            self.Q.mult(ones, w)
-            self.Q.multTranspose(w, self.mf_ctx.D)
-            ones.destroy()
-            w.destroy()
+                self.mf_ctx = _MatrixFreeJacobian(None, self.s)
+            self.mf_ctx.R = self.R if self._with_R() else None
+            self.mf_ctx.set_q(PairMatrix(self.pairs, qvals, self.halo))
 
     def _jacobian(self, snes, X, J, P):
         x = X.getArray(readonly=True)
