@@ -56,6 +56,20 @@ def test_amg_reuse_changes_iterations_not_solution(tmp_path):
     _close(a, b, 1e-10, 1e-8, 1e-5)
 
 
+@pytest.mark.mpi
+def test_extrapolated_warm_start_changes_iterations_not_solution(tmp_path):
+    """The closure started from the last solution or from its extrapolation in time
+    (-pressure_warm_start): the same trajectory to the closure's tolerance, fewer Newton
+    iterations extrapolated; and the sparser AMG operator (-pressure_pc_drop) the same."""
+    a, _, out_a = _run(tmp_path, "last", 2, args=["-pressure_warm_start", "last"])
+    b, _, out_b = _run(tmp_path, "extrapolate", 2, args=["-pressure_warm_start", "extrapolate"])
+    c, _, _ = _run(tmp_path, "drop", 2, args=["-pressure_pc_drop", "0.003"])
+    _close(a, b, 1e-10, 1e-8, 1e-5)
+    _close(b, c, 1e-10, 1e-8, 1e-5)
+    newton = [float(re.search(r"closure: ([0-9.]+) Newton", o).group(1)) for o in (out_a, out_b)]
+    assert newton[1] < 0.9 * newton[0], newton
+
+
 def test_numpy_and_numba_backends_agree(tmp_path):
     a, _, out_a = _run(tmp_path, "numba", 0, args=["--backend", "numba"])
     b, _, _ = _run(tmp_path, "numpy", 0, args=["--backend", "numpy"])
@@ -63,7 +77,8 @@ def test_numpy_and_numba_backends_agree(tmp_path):
 
 
 @pytest.mark.parametrize("option,value", [("-pressure_pc_setup_every", "0"), ("-pressure_pc_drop", "1.5"),
-                                          ("-pressure_pc_drop", "weak"), ("-pressure_pc_newton_rebuild", "2")])
+                                          ("-pressure_pc_drop", "weak"), ("-pressure_pc_newton_rebuild", "2"),
+                                          ("-pressure_warm_start", "quadratic")])
 def test_bad_closure_option(tmp_path, option, value):
     r = parsph(0, ["taylor_green", "--steps", "1", "--out", str(tmp_path / "o"), option, value])
     assert r.returncode == 2 and f"{option} {value}: allowed" in r.stderr + r.stdout

@@ -10,6 +10,7 @@ from parsph.parallel import allmax, allmin, allsum
 from parsph.models.base import Model
 from parsph.models.boundaries import Boundaries, surface_weight  # noqa: F401 (surface_weight re-exported)
 from parsph.models.regularisation import Shifting, Transport
+from parsph.models.warm_start import PressureWarmStart
 from parsph.particles import KIND_FLUID
 from parsph.profiling import phase
 from parsph.timestep import damping_limit
@@ -99,6 +100,7 @@ class C0Model(Model):
         self.viscosity = case.viscosity
         self.alpha = case.artificial_viscosity
         self.closure = self._make_closure(case, comm)
+        self.warm_start = PressureWarmStart(self.closure.options.get("warm_start", "extrapolate"))
         self.shifting = Shifting(case, self.kernel) if case.shifting > 0 else None
         self.transport = Transport(case) if case.transport > 0 else None
         self.viscosity_form, self.viscosity_eta = case.viscosity_form, case.viscosity_eta
@@ -238,6 +240,7 @@ class C0Model(Model):
         p_last = p.pressure.copy() if self.damping > 0 and self._dt else None
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
+        self.warm_start.apply(p.pressure[:n], halo.epoch, self._dt)
         self.bounds.begin_closure(pairs, p, halo)
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
@@ -254,6 +257,7 @@ class C0Model(Model):
             sol, passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
                                                      surface if (n_dirichlet or self.bounds.dry_walls) else None,
                                                      ~fluid)
+        self.warm_start.solved()
         with phase("forces"):
             U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, sol, p_last)
         self.diagnostics = dict(sol.stats, potential=U, pairs=len(pairs), closure_solves=passes,
@@ -377,6 +381,7 @@ class C0Model(Model):
             out["shift_grad_c"], out["shift_grad_v"] = self.shifting.grad_c.copy(), self.shifting.grad_v.copy()
         if self.transport is not None and self.transport.a_b is not None:
             out["transport_a_b"] = self.transport.a_b.copy()
+        out.update(self.warm_start.carried_state(n_owned))
         return out
 
     def restore_carried_state(self, data, dt, halo=None):
@@ -387,6 +392,7 @@ class C0Model(Model):
             self.shifting.grad_c, self.shifting.grad_v = data["shift_grad_c"], data["shift_grad_v"]
         if self.transport is not None and "transport_a_b" in data:
             self.transport.a_b, self.transport.dt = data["transport_a_b"], float(dt)
+        self.warm_start.restore(data, halo)
 
     def rebuilt(self, particles, halo):
         """The ghosts were just rebuilt (a new halo): find the candidate pairs within h + skin

@@ -70,7 +70,7 @@ DEFAULTS = {
 
 # parsph's own settings under the prefix (read by the closure, never given to PETSc)
 OWN = ("jacobian", "pc_matrix", "pc_setup_every", "volume_tol", "pc_shift", "pc_drop", "pc_newton_rebuild",
-       "c1_jacobian")
+       "warm_start", "c1_jacobian")
 
 
 def closure_options(given=None):
@@ -123,6 +123,9 @@ def closure_choices(jacobian="matrix_free", pc_matrix="auto", options=None):
     if not ok:
         raise InputError(f"-pressure_pc_drop {drop}: allowed: a number in [0, 1) (0: no pair dropped from the "
                          "preconditioner)")
+    warm = options.get("warm_start", "extrapolate")
+    if warm not in ("extrapolate", "last"):
+        raise InputError(f"-pressure_warm_start {warm}: allowed: extrapolate, last")
     rebuild = options.get("pc_newton_rebuild", "0")
     if str(rebuild) not in ("0", "1"):
         raise InputError(f"-pressure_pc_newton_rebuild {rebuild}: allowed: 0, 1")
