@@ -96,6 +96,16 @@ def test_pair_sums(both, kernel):
     for name, u, v in zip(("W", "gradW", "logZ", "phi_at", "phi_of", "V", "force"), jit, ref):
         scale = max(np.abs(v).max(), 1e-300)
         assert np.abs(u - v).max() <= 1e-12 * scale, name
+    # the fused smoothing (phi formed in the loop) against the reference on phi's array
+    from parsph.core import compiled
+    pk = c0.kernel_on_pairs(pairs, ker, h, 2)
+    rho = np.ones(len(x))
+    p = np.random.default_rng(6).standard_normal(len(x))
+    logZ = np.zeros(len(x))
+    logZ[:n] = c0.log_partition(pairs, pk, p, rho, c)
+    ref = c0.smooth(pairs, c0.shape_at(pairs, pk, p, rho, logZ, c), p)
+    fused = compiled.smooth_at(pairs.start, pairs.b, pk.logW, p, rho, logZ, c * c)
+    assert np.abs(fused - ref).max() <= 1e-13 * np.abs(ref).max()
 
 
 def test_viscosity_and_shifting_sums(both):

@@ -18,30 +18,26 @@ from parsph.core import backend
 
 class PairKernel:
     """Kernel values on a PairList: W (P,), log W (P,), and grad_a W_ab (P, d) = g_ab r_ab
-    with g = W'(r) / r (P,) (0 on self pairs). gradW is formed from g and the pairs' offsets
-    when first read. keep_log_only() frees W, g and gradW for a phase that reads only log W
-    (the closure); they are computed again from the distances when next read (bitwise the
-    same: `compute` is the function that made them)."""
+    with g = W'(r) / r (P,) (0 on self pairs). W and log W are formed with the pairs (the
+    density reads W, the closure log W), g when first read (the forces), gradW from g and
+    the pairs' offsets when first read. keep_log_only() frees W, g and gradW for a phase
+    that reads only log W (the closure); each is computed again from the distances when
+    next read, alone (bitwise the same: `compute` is the function that made them)."""
 
     def __init__(self, W, logW, g, pairs, compute=None):
         self._W, self.logW, self._g = W, logW, g
         self._pairs, self._gradW, self._compute = pairs, None, compute
 
-    def _refill(self):
-        W, _, g = self._compute(log=False)       # log W is kept: no logarithm per pair again
-        self._W = W if self._W is None else self._W
-        self._g = g if self._g is None else self._g
-
     @property
     def W(self):
         if self._W is None:
-            self._refill()
+            self._W = self._compute(W=True, log=False, g=False)[0]
         return self._W
 
     @property
     def g(self):
         if self._g is None:
-            self._refill()
+            self._g = self._compute(W=False, log=False, g=True)[2]
         return self._g
 
     @property
@@ -60,16 +56,19 @@ def kernel_on_pairs(pairs, kernel, h, dim):
     """The PairKernel of `kernel` (support radius h, m) on `pairs` in `dim` dimensions."""
     jit = backend.compiled()
     if jit is not None and kernel.order:
-        def compute(log=True):
-            return jit.wendland(pairs.r, float(h), kernel.norm[dim], kernel.order, dim, log)
+        def compute(W=True, log=True, g=True):
+            return jit.wendland(pairs.r, float(h), kernel.norm[dim], kernel.order, dim, W, log, g)
     else:
-        def compute(log=True):
-            W = kernel.value(pairs.r, h, dim)
-            dW = kernel.derivative(pairs.r, h, dim)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                g = np.where(pairs.r > 0, dW / pairs.r, 0.0)
-            return W, np.log(W) if log else None, g
-    return PairKernel(*compute(), pairs, compute)
+        def compute(W=True, log=True, g=True):
+            val = kernel.value(pairs.r, h, dim) if (W or log) else None
+            grad = None
+            if g:
+                dW = kernel.derivative(pairs.r, h, dim)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    grad = np.where(pairs.r > 0, dW / pairs.r, 0.0)
+            return val, np.log(val) if log else None, grad
+    W, logW, _ = compute(g=False)
+    return PairKernel(W, logW, None, pairs, compute)
 
 
 def group_sum(pairs, values):

@@ -186,21 +186,23 @@ def within(x, start, b, h):
 
 
 @_jit
-def wendland(r, h, sigma, order, d, log=True):
+def wendland(r, h, sigma, order, d, want_W=True, want_log=True, want_g=True):
     """W, log W and g = W'(r) / r (0 at r = 0) of the Wendland kernel of the given order
     (2, 4, 6) in d dimensions on pairs: the same formulas as parsph.core.kernels, fused
-    (grad_a W = g r_ab). W = 0 (log W = -inf) at r >= h. log=False: log W left empty (0,)."""
+    (grad_a W = g r_ab). W = 0 (log W = -inf) at r >= h. What is not wanted is left empty
+    (0,): a refill forms only the array read."""
     P = len(r)
-    W = np.empty(P)
-    logW = np.empty(P if log else 0)
-    g = np.zeros(P)
+    W = np.empty(P if want_W else 0)
+    logW = np.empty(P if want_log else 0)
+    g = np.zeros(P if want_g else 0)
     s0 = sigma / h ** d
     s1 = sigma / h ** (d + 1)
     for q in range(P):
         u = r[q] / h
         if u >= 1.0:
-            W[q] = 0.0
-            if log:
+            if want_W:
+                W[q] = 0.0
+            if want_log:
                 logW[q] = -np.inf
             continue
         v = 1.0 - u
@@ -213,10 +215,11 @@ def wendland(r, h, sigma, order, d, log=True):
         else:
             f = v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3)
             df = -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
-        W[q] = s0 * f
-        if log:
+        if want_W:
+            W[q] = s0 * f
+        if want_log:
             logW[q] = np.log(s0 * f)
-        if r[q] > 0:
+        if want_g and r[q] > 0:
             g[q] = s1 * df / r[q]
     return W, logW, g
 
@@ -248,6 +251,22 @@ def shape_at(start, b, logW, p, rho, logZ, c2):
         inv = 1.0 / (rho[a] * c2)
         for q in range(start[a], start[a + 1]):
             out[q] = np.exp(logW[q] + p[b[q]] * inv - logZ[a])
+    return out
+
+
+@_jit
+def smooth_at(start, b, logW, p, rho, logZ, c2):
+    """pbar_a = sum_b phi_b(r_a) p_b (owned a), each phi formed in the loop (c0.smooth on
+    shape_at's values, without the (P,) array)."""
+    n = len(start) - 1
+    out = np.empty(n)
+    for a in range(n):
+        inv = 1.0 / (rho[a] * c2)
+        s = 0.0
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            s += np.exp(logW[q] + p[j] * inv - logZ[a]) * p[j]
+        out[a] = s
     return out
 
 

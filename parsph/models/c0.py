@@ -2,7 +2,7 @@
 closure for the pressures, and the forces f1 + f2 + f3 (docs/theory.md)."""
 import numpy as np
 
-from parsph.core import c0
+from parsph.core import backend, c0
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_candidates, find_pairs, within
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, trace_scale
@@ -56,10 +56,11 @@ def lattice_density(kernel, h, dx, dim, mass):
 divergence_of_position = c0.divergence_of_position     # the free-surface criterion (kept here for callers)
 
 
-def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None, V=None):
+def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None, V=None, keep_phi=True):
     """Every C0 quantity at given pressures (no solve). p, rho: (n_total,) with ghost rows
     filled; returns a dict of owned arrays (logZ, V, pbar, force) plus the per-pair
-    phi_at and the potential U (J, summed over ranks).
+    phi_at (keep_phi; else not formed: the compiled smoothing forms each phi_b(r_a) in its
+    loop) and the potential U (J, summed over ranks).
 
     Halo updates of log Z and pbar happen here, between the passes that need them; a
     caller that already holds log Z at these pressures (ghost rows filled), or the owned
@@ -70,11 +71,13 @@ def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None, V=None):
         logZ = np.zeros(pairs.n_total)
         logZ[:n] = c0.log_partition(pairs, pk, p, rho, c)
         halo.update(logZ)
-    phi_at = c0.shape_at(pairs, pk, p, rho, logZ, c)
+    jit = None if keep_phi else backend.compiled()
+    phi_at = None if jit is not None else c0.shape_at(pairs, pk, p, rho, logZ, c)
     if V is None:
         V = c0.volumes_at(pairs, pk, p, rho, logZ, mass, c)
     pbar = np.zeros(pairs.n_total)
-    pbar[:n] = c0.smooth(pairs, phi_at, p)
+    pbar[:n] = (jit.smooth_at(pairs.start, pairs.b, pk.logW, p, rho, logZ, c * c) if jit is not None
+                else c0.smooth(pairs, phi_at, p))
     halo.update(pbar)
     f = c0.forces(pairs, pk, mass, rho, p, logZ, pbar, c)
     U = allsum(comm, c0.potential_terms(pairs, mass, rho, logZ, c))
@@ -142,7 +145,7 @@ class C0Model(Model):
         """The model's fields at the closure's solution `sol` (a ClosureSolution; its
         pressures in p.pressure, ghost rows filled): dict with force, V, U (see c0_fields)."""
         return c0_fields(self.comm, pairs, pk, p.mass, p.density, p.pressure, halo, self.c,
-                         logZ=sol.logZ_full, V=sol.volume)
+                         logZ=sol.logZ_full, V=sol.volume, keep_phi=False)
 
     def _check_state(self, p, step):
         """Collective sanity check before the pair search: finite positions, and no
@@ -312,7 +315,7 @@ class C0Model(Model):
         used = p.pressure.copy()
         used[:n] += (self.damping / self._dt) * (1.0 - held) * (p.pressure[:n] - p_last[:n])
         halo.update(used)
-        fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, used, halo, self.c)
+        fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, used, halo, self.c, keep_phi=False)
         fl["V"] = sol.volume
         fl["U"] = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, sol.logZ_full, self.c))
         return fl

@@ -289,6 +289,9 @@ class PressureClosure(VolumeProblem):
             self.snes.setOptionsPrefix(PREFIX)
         elif not same_rows:
             self.snes.reset()
+        elif not self._reuse_pc:
+            # a fresh AMG set-up: free the old hierarchy before the new P is built beside it
+            self.snes.getKSP().getPC().reset()
         return self.snes
 
     def _operator(self):

@@ -174,7 +174,8 @@ class VolumeProblem:
         if self.order is None:
             cols = self._gidx[1][self.pairs.b]
             order = row_order(self.pairs, cols)
-            self.order, self.cols = order, cols[order]
+            cols = cols[order]
+            self.order, self.cols = order, cols
         return self.order, self.cols
 
     def _petsc_q(self):
@@ -363,12 +364,14 @@ class VolumeProblem:
                 counts = np.bincount(self.pairs.a[order], minlength=self.n)
                 indptr = np.concatenate([[0], np.cumsum(counts)]).astype(PETSc.IntType)
             vals = vals[order]
+            del order
+            self.order = None if not (self._petsc_q() or self._with_R()) else self.order
             if self.P is None:
                 self.P = PETSc.Mat().createAIJ(self.sizes, csr=(indptr, cols, vals), comm=self.comm)
             else:
                 self.P.setValuesCSR(indptr, cols, vals)
             self.P.assemble()
-            del order, cols, vals
+            del cols, vals
             if not (self._petsc_q() or self._with_R()):
                 self.order = self.cols = None    # formed again for the next Newton iteration's P
             if self.s is not None:
