@@ -243,7 +243,6 @@ class C0Model(Model):
         p_last = p.pressure.copy() if self.damping > 0 and self._dt else None
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
-        self.warm_start.apply(p.pressure[:n], halo.epoch, self._dt)
         self.bounds.begin_closure(pairs, p, halo)
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
@@ -256,10 +255,16 @@ class C0Model(Model):
         pk.keep_log_only()
         if not self.closure_reads_offsets:
             pairs.forget_geometry()
+        # Newton's starting point (owned rows; after the targets, which read the last solution)
+        self.warm_start.apply(p.pressure[:n], halo.epoch, self._dt)
         with phase("closure"):
-            sol, passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
-                                                     surface if (n_dirichlet or self.bounds.dry_walls) else None,
-                                                     ~fluid)
+            try:
+                sol, passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
+                                                         surface if (n_dirichlet or self.bounds.dry_walls) else None,
+                                                         ~fluid)
+            except ClosureError:
+                self.warm_start.undo(p.pressure[:n])
+                raise
         self.warm_start.solved()
         with phase("forces"):
             U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, sol, p_last)

@@ -35,6 +35,13 @@ class PressureWarmStart:
             pressure += (dt / prev[2]) * (last - prev[1])
         self._pending = (epoch, last, dt)
 
+    def undo(self, pressure):
+        """The solve failed: put the last solution back into `pressure` (what a diagnosis
+        and the written failing state show)."""
+        if self._pending is not None and len(self._pending[1]) == len(pressure):
+            pressure[:] = self._pending[1]
+        self._pending = None
+
     def solved(self):
         """The evaluation's solve succeeded: its starting point becomes p^{n-1} of the next."""
         self._prev, self._pending = self._pending, None
@@ -42,14 +49,18 @@ class PressureWarmStart:
     def carried_state(self, n_owned):
         """{name: (n_owned,) array} for a checkpoint (none before two evaluations: the same on
         every rank, as dt is the run's)."""
-        if self._prev is None or not self._prev[2]:
+        if self._prev is None:
             return {}
-        return {"warm_start_p_prev": self._prev[1].copy(), "warm_start_dt_prev": np.full(n_owned, self._prev[2])}
+        dt = self._prev[2] if self._prev[2] else np.nan
+        return {"warm_start_p_prev": self._prev[1].copy(), "warm_start_dt_prev": np.full(n_owned, dt)}
 
     def restore(self, data, halo):
         """Take back what carried_state() gave, on the interrupted run's layout (halo: its
         ghosts rebuilt as they were; None: another layout, no extrapolation at first)."""
         self._prev = None
         if halo is not None and "warm_start_p_prev" in data:
+            # the keys are the same on every rank (a rank without rows has empty arrays, and no
+            # dt to read: it extrapolates nothing, but carries the keys on)
             dt = data["warm_start_dt_prev"]
-            self._prev = (halo.epoch, np.array(data["warm_start_p_prev"], float), float(dt[0]) if len(dt) else None)
+            dt = float(dt[0]) if len(dt) and np.isfinite(dt[0]) else None
+            self._prev = (halo.epoch, np.array(data["warm_start_p_prev"], float), dt)

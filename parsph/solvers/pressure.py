@@ -173,6 +173,7 @@ class PressureClosure(VolumeProblem):
         self._reuse_pc = False                       # this solve keeps the previous AMG set-up
         self._gidx = None                            # (rebuild epoch, global numbers of its rows)
         self.pc_retries = 0                          # solves redone with a fresh AMG set-up
+        self._force_rebuild = False                  # a retry rebuilds P at every Newton iteration
         _LIVE.append(self)
 
     def next_solve_fresh(self, step):
@@ -205,13 +206,18 @@ class PressureClosure(VolumeProblem):
         try:
             return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface)
         except ClosureError:
-            if not self._reuse_pc:
+            if not self._reuse_pc and self.pc_newton_rebuild:
                 raise
-            # the kept AMG set-up may have gone stale (e.g. dry walls switching rows): the
-            # same solve once more with a fresh set-up before giving up (collective: the
-            # SNES reason is the same on every rank)
+            # the kept AMG set-up may have gone stale (e.g. dry walls switching rows; or, in a
+            # fresh solve, the warm start's P far from the solution's): the same solve once
+            # more with a fresh set-up rebuilt at every Newton iteration before giving up
+            # (collective: the SNES reason is the same on every rank)
             self.pc_retries += 1
-            return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=True)
+            self._force_rebuild = True
+            try:
+                return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=True)
+            finally:
+                self._force_rebuild = False
 
     def _solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=False):
         same_rows = self._schedule(halo, surface, step, fresh_pc)
@@ -320,8 +326,8 @@ class PressureClosure(VolumeProblem):
             w = V0 / allsum(comm, V0)
             shift = self.pb / self.scale_p - allsum(comm, w * phat)
             phat += shift
-            self.p_full[self.n:] += shift * self.scale_p
-            self.p_full[:self.n] = phat * self.scale_p     # bitwise the returned pressures
+            self.p_full[:self.n] = phat * self.scale_p     # bitwise the returned pressures,
+            self.halo.update(self.p_full)                  # and the ghosts their owners' (every rank)
             self.logZ_full += shift * self.scale_p / (self.rho * self.c ** 2)
             self._fields_at, self._V = phat.copy(), V
         err = np.abs(V - V0) / V0

@@ -110,6 +110,7 @@ class VolumeProblem:
             setattr(self, name, None)
         ctx = getattr(self, "mf_ctx", None)
         if ctx is not None:
+            ctx.forget()
             ctx.free()
         self.mf_ctx = None
 
@@ -153,7 +154,7 @@ class VolumeProblem:
         self.sizes = ((n, N), (n, N))
         self.pc_shift = self.options.get("pc_shift", 1e-8, float)
         self.pc_drop = self.options.get("pc_drop", 0.0, float)
-        self.pc_newton_rebuild = bool(self.options.get("pc_newton_rebuild", 0, int))
+        self.pc_newton_rebuild = bool(self.options.get("pc_newton_rebuild", 0, int)) or self._force_rebuild
         self._pc_frozen = False
         self._pc_keep = None
         # m/rho^2 weights with ghost rows, for the pairs preconditioner (fixed within a step)
