@@ -397,10 +397,12 @@ class VolumeProblem:
         J = None
         if self._with_R():
             self._assemble_R(self.shapes.r_values(self.pairs, phi_at, self.sqrt_s, self._csr()[0]))
-        if self._petsc_q():
+        rebuild_pc = not (self._reuse_pc or self._pc_frozen)
+        # the assembled J: the operator, or (matrix-free, full PC) only when P is rebuilt from it
+        if self.jacobian == "assembled" or (self.pc_matrix == "full" and rebuild_pc):
             self._assemble_Q(qvals)
             J = self._full_matrix()
-        if not (self._reuse_pc or self._pc_frozen):
+        if rebuild_pc:
             self._preconditioning_matrix(J if self.pc_matrix == "full" else None, phi_at)
             # -pressure_pc_newton_rebuild 0 (default): the AMG set-up of the warm start
             # serves the whole solve (one set-up per fresh solve, not one per Newton step)
