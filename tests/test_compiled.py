@@ -156,3 +156,49 @@ def test_a_rank_without_owned_particles_gets_forces():
     ones = np.ones(len(x))
     f = c0.forces(pairs, pk, ones, ones, np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x)), 10.0)
     assert f.shape == (0, 3)
+
+
+@pytest.mark.parametrize("dim,name", [(2, "wendland_c2"), (3, "wendland_c2"), (3, "wendland_c4"), (2, "wendland_c6")])
+def test_loops_that_form_kernel_values_per_pair_equal_the_stored_form_bitwise(dim, name):
+    """The density's sum and the C0 forces form W and W'(r)/r per pair when no (P,) array
+    of them is stored (issue 20): bitwise what the stored arrays give, as do the row sums
+    without the row index a and the rows' self pairs."""
+    x, h = cloud(dim=dim, n=500)
+    n = 420
+    pairs = find_pairs(x, n, h)
+    assert pairs._a is None
+    pk = c0.kernel_on_pairs(pairs, get_kernel(name), h, dim)
+    assert pk._W is None and pk.wendland is not None
+    summed = pk.row_sum_W()
+    W = pk.W
+    assert np.array_equal(summed, np.bincount(pairs.a, weights=W, minlength=n))
+    assert np.array_equal(c0.group_sum(pairs, W), np.bincount(pairs.a, weights=W, minlength=n))
+    rng = np.random.default_rng(3)
+    V = rng.random((len(pairs), dim))
+    ref = np.stack([np.bincount(pairs.a, weights=V[:, k], minlength=n) for k in range(dim)], axis=1)
+    assert np.array_equal(c0.group_sum(pairs, V), ref)
+    assert np.array_equal(pairs.self_index, np.flatnonzero(pairs.a == pairs.b))
+    m, rho = 1.0 + 0.1 * rng.random(len(x)), 1.0 + 0.1 * rng.random(len(x))
+    p, logZ, pbar = rng.standard_normal(len(x)), rng.standard_normal(len(x)), rng.standard_normal(len(x))
+    fused = c0.forces(pairs, pk, m, rho, p, logZ, pbar, 10.0)
+    stored = backend.compiled().forces(pairs.start, pairs.b, pk.g, pairs.x, m, rho, p, logZ, pbar, 100.0)
+    assert np.array_equal(fused, stored)
+
+
+def test_laplacian_written_in_csr_order_equals_the_permuted_pair_order_bitwise():
+    """The pairs preconditioner's values are written in PETSc's CSR order by the compiled
+    loop (laplacian_rows, no pair-order array beside them): bitwise laplacian_pairs[order]."""
+    jit = backend.compiled()
+    x, h = cloud(dim=3, n=500)
+    n = 420
+    pairs = find_pairs(x, n, h)
+    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), h, 3)
+    rng = np.random.default_rng(5)
+    nt = len(x)
+    p, rho, logZ = 0.1 * rng.standard_normal(nt), 1.0 + 0.1 * rng.random(nt), rng.standard_normal(nt)
+    s_full, selfphi = rng.random(nt), rng.random(nt)
+    keys = rng.permutation(nt)[pairs.b]            # a global numbering of the columns
+    order = row_order(pairs, keys)
+    args = (pairs.start, pairs.b, pairs.self_index, pk.logW, p, rho, logZ, s_full, selfphi, 100.0, 1e-3)
+    assert np.array_equal(jit.laplacian_rows(*args, order), jit.laplacian_pairs(*args)[order])
+    assert order.dtype == np.int32 and np.array_equal(np.sort(order), np.arange(len(pairs)))

@@ -18,15 +18,25 @@ from parsph.core import backend
 
 class PairKernel:
     """Kernel values on a PairList: W (P,), log W (P,), and grad_a W_ab (P, d) = g_ab r_ab
-    with g = W'(r) / r (P,) (0 on self pairs). W and log W are formed with the pairs (the
-    density reads W, the closure log W), g when first read (the forces), gradW from g and
-    the pairs' offsets when first read. keep_log_only() frees W, g and gradW for a phase
-    that reads only log W (the closure); each is computed again from the distances when
-    next read, alone (bitwise the same: `compute` is the function that made them)."""
+    with g = W'(r) / r (P,) (0 on self pairs). log W is formed with the pairs (the closure
+    reads it); W, g and gradW when first read (g from the distances, gradW from g and the
+    pairs' offsets). keep_log_only() frees W, g and gradW for a phase that reads only log W
+    (the closure); each is computed again from the distances when next read, alone
+    (bitwise the same: `compute` is the function that made them). wendland: (h, sigma,
+    order, dim) of a compiled Wendland kernel, with which the density's sum and the C0
+    forces form W and g per pair inside their loops (no (P,) array), else None."""
 
-    def __init__(self, W, logW, g, pairs, compute=None):
+    def __init__(self, W, logW, g, pairs, compute=None, wendland=None):
         self._W, self.logW, self._g = W, logW, g
         self._pairs, self._gradW, self._compute = pairs, None, compute
+        self.wendland = wendland
+
+    def row_sum_W(self):
+        """sum_b W_ab per owned row (n_owned,), without storing W when it is not stored."""
+        jit = backend.compiled()
+        if self._W is None and self.wendland is not None and jit is not None:
+            return jit.wendland_row_sum(self._pairs.start, self._pairs.r, *self.wendland)
+        return group_sum(self._pairs, self.W)
 
     @property
     def W(self):
@@ -58,21 +68,27 @@ def kernel_on_pairs(pairs, kernel, h, dim):
     if jit is not None and kernel.order:
         def compute(W=True, log=True, g=True):
             return jit.wendland(pairs.r, float(h), kernel.norm[dim], kernel.order, dim, W, log, g)
-    else:
-        def compute(W=True, log=True, g=True):
-            val = kernel.value(pairs.r, h, dim) if (W or log) else None
-            grad = None
-            if g:
-                dW = kernel.derivative(pairs.r, h, dim)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    grad = np.where(pairs.r > 0, dW / pairs.r, 0.0)
-            return val, np.log(val) if log else None, grad
+        _, logW, _ = compute(W=False, g=False)
+        return PairKernel(None, logW, None, pairs, compute, (float(h), float(kernel.norm[dim]), kernel.order, dim))
+
+    def compute(W=True, log=True, g=True):
+        val = kernel.value(pairs.r, h, dim) if (W or log) else None
+        grad = None
+        if g:
+            dW = kernel.derivative(pairs.r, h, dim)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                grad = np.where(pairs.r > 0, dW / pairs.r, 0.0)
+        return val, np.log(val) if log else None, grad
     W, logW, _ = compute(g=False)
     return PairKernel(W, logW, None, pairs, compute)
 
 
 def group_sum(pairs, values):
     """Sum of per-pair values over each owned a: (P,) or (P, k) -> (n_owned,) or (n_owned, k)."""
+    jit = backend.compiled()
+    if jit is not None:          # rows walked in order: no int64 copy of a, bitwise bincount's sums
+        values = np.ascontiguousarray(values)
+        return jit.row_sum(pairs.start, values) if values.ndim == 1 else jit.row_sum_k(pairs.start, values)
     if values.ndim == 1:
         return np.bincount(pairs.a, weights=values, minlength=pairs.n_owned)
     return np.stack([np.bincount(pairs.a, weights=values[:, k], minlength=pairs.n_owned)
@@ -81,7 +97,7 @@ def group_sum(pairs, values):
 
 def density(pairs, pk, mass):
     """rho_a = m_a sum_b W_ab for owned a (self term included): (n_owned,)."""
-    return mass[:pairs.n_owned] * group_sum(pairs, pk.W)
+    return mass[:pairs.n_owned] * pk.row_sum_W()
 
 
 def divergence_of_position(pairs, pk, mass, rho):
@@ -151,6 +167,8 @@ def forces(pairs, pk, mass, rho, p, logZ, pbar, c, extra_ab=0.0, extra_ba=0.0):
     """
     jit = backend.compiled()
     if jit is not None and np.isscalar(extra_ab) and np.isscalar(extra_ba) and extra_ab == extra_ba == 0.0:
+        if pk._g is None and pk.wendland is not None:        # g formed per pair: no (P,) r or g
+            return jit.forces_wendland(pairs.start, pairs.b, pairs.x, *pk.wendland[:3], mass, rho, p, logZ, pbar, c * c)
         return jit.forces(pairs.start, pairs.b, pk.g, pairs.x, mass, rho, p, logZ, pbar, c * c)
     a, b = pairs.a, pairs.b
     c2 = c * c

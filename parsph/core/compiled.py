@@ -122,49 +122,31 @@ def find_rows(x, n_owned, h):
 
 
 def find_pairs(x, n_owned, h):
-    """find_rows with the distances: (a, b (P,) int32, r (P,), start (n_owned + 1,))."""
+    """find_rows with the distances: (b (P,) int32, r (P,), start (n_owned + 1,))."""
     start, b = find_rows(x, n_owned, h)
-    a, r = _distances(x, start, b)
-    return a, b, r, start
+    return b, distances(x, start, b), start
 
 
 @_jit
-def pair_distances(x, a, b):
-    """|x_a - x_b| (P,) of the pairs (a, b): the arithmetic of _distances."""
-    d = x.shape[1]
-    r = np.empty(len(a))
-    for q in range(len(a)):
-        s = 0.0
-        for k in range(d):
-            t = x[a[q], k] - x[b[q], k]
-            s += t * t
-        r[q] = np.sqrt(s)
-    return r
-
-
-@_jit
-def _distances(x, start, b):
-    """Row index a (P,) int32 and |r_a - r_b| (P,) of the rows start, columns b (the offsets
-    r_a - r_b are formed where they are read: parsph.core.neighbours.PairList.rab)."""
+def distances(x, start, b):
+    """|r_a - r_b| (P,) of the rows start, columns b (the offsets r_a - r_b are formed
+    where they are read: parsph.core.neighbours.PairList.rab)."""
     n, d = len(start) - 1, x.shape[1]
-    P = len(b)
-    a = np.empty(P, np.int32)
-    r = np.empty(P)
+    r = np.empty(len(b))
     for i in range(n):
         for q in range(start[i], start[i + 1]):
-            a[q] = i
             s = 0.0
             for k in range(d):
                 t = x[i, k] - x[b[q], k]
                 s += t * t
             r[q] = np.sqrt(s)
-    return a, r
+    return r
 
 
 @_jit
 def within(x, start, b, h):
     """The pairs of a candidate list (rows start, columns b, found with a radius above h)
-    closer than h at positions x: (a, b, r, start), rows and their order kept."""
+    closer than h at positions x: (b, r, start), rows and their order kept."""
     n, d = len(start) - 1, x.shape[1]
     h2 = h * h
     keep = np.zeros(len(b), np.bool_)
@@ -181,8 +163,7 @@ def within(x, start, b, h):
                 cnt += 1
         new_start[i + 1] = new_start[i] + cnt
     b_out = b[keep]
-    a_out, r = _distances(x, new_start, b_out)
-    return a_out, b_out, r, new_start
+    return b_out, distances(x, new_start, b_out), new_start
 
 
 @_jit
@@ -420,4 +401,6 @@ def velocity_gradient(start, b, grad, mass, rho, vel):
 
 
 # the closure's loops live in their own module (re-exported: backend.compiled() is this one)
-from parsph.core.compiled_closure import laplacian_pairs, pair_pass_transpose, row_sort, strong_pairs  # noqa: E402,F401
+from parsph.core.compiled_closure import laplacian_pairs, laplacian_rows, pair_pass_transpose, row_sort, strong_pairs  # noqa: E402,F401
+from parsph.core.compiled_rows import (forces_wendland, row_index, row_scale, row_sum, row_sum_k,  # noqa: E402,F401
+                                       self_pairs, wendland_row_sum)

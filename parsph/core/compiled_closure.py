@@ -31,6 +31,37 @@ def laplacian_pairs(start, b, self_index, logW, p, rho, logZ, s_full, selfphi, c
 
 
 @_jit
+def laplacian_rows(start, b, self_index, logW, p, rho, logZ, s_full, selfphi, c2, shift, order):
+    """laplacian_pairs(...)[order] (order: a permutation within the rows, PETSc's CSR order)
+    without the pair-order array: each row's weights are formed in pair order (the diagonal
+    sums them as laplacian_pairs does, bitwise) and written in CSR order."""
+    n = len(start) - 1
+    out = np.empty(len(b))
+    longest = 0
+    for a in range(n):
+        longest = max(longest, start[a + 1] - start[a])
+    row = np.empty(longest)
+    for a in range(n):
+        lo = start[a]
+        inv_a = 1.0 / (rho[a] * c2)
+        tot = 0.0
+        for q in range(lo, start[a + 1]):
+            j = b[q]
+            if j == a:
+                row[q - lo] = 0.0
+                continue
+            phi_of = np.exp(logW[q] + p[a] / (rho[j] * c2) - logZ[j])
+            phi_at = np.exp(logW[q] + p[j] * inv_a - logZ[a])
+            w = s_full[j] * phi_of * selfphi[j] + s_full[a] * selfphi[a] * phi_at
+            row[q - lo] = -w
+            tot += w
+        for i in range(lo, start[a + 1]):
+            q = order[i]
+            out[i] = tot * (1.0 + shift) if q == self_index[a] else row[q - lo]
+    return out
+
+
+@_jit
 def strong_pairs(start, b, vals, D, drop):
     """(P,) bool: the pairs the sparser preconditioner keeps (parsph.solvers.volume_problem,
     _strong): the self pair, and -vals_ab >= drop sqrt(D_a D_b)."""
@@ -46,7 +77,9 @@ def strong_pairs(start, b, vals, D, drop):
 def row_sort(start, keys):
     """Permutation that sorts each row start[a]:start[a+1] by keys (insertion sort: rows
     are short and, for owned columns, already sorted); int32, as the pair indices."""
-    perm = np.arange(len(keys)).astype(np.int32)
+    perm = np.empty(len(keys), np.int32)
+    for q in range(len(keys)):
+        perm[q] = q
     for a in range(len(start) - 1):
         lo, hi = start[a], start[a + 1]
         for q in range(lo + 1, hi):

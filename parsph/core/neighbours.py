@@ -20,13 +20,23 @@ class PairList:
     offsets of each a's group; self_index: (n_owned,) index of (a, a). x: the (n_total, d)
     positions the pairs were found at; with them, forget_geometry() frees rab and r until
     they are next read, when they are computed again from x (bitwise the same while x is
-    unchanged).
+    unchanged). a (None: not stored) is formed from start when first read: the compiled
+    loops walk the rows, so only the numpy code and a few scene terms read it, and the
+    default 3D step then holds 4 bytes per pair less.
     """
 
     def __init__(self, n_owned, n_total, a, b, rab, r, start, self_index, x=None):
         self.n_owned, self.n_total = int(n_owned), int(n_total)
-        self.a, self.b, self.start, self.self_index = a, b, start, self_index
+        self._a, self.b, self.start, self.self_index = a, b, start, self_index
         self._rab, self._r, self.x = rab, r, x
+
+    @property
+    def a(self):
+        if self._a is None:
+            jit = backend.compiled()
+            self._a = (jit.row_index(self.start) if jit is not None else
+                       np.repeat(np.arange(self.n_owned, dtype=np.int32), np.diff(self.start)))
+        return self._a
 
     @property
     def rab(self):
@@ -38,7 +48,7 @@ class PairList:
     def r(self):
         if self._r is None:
             jit = backend.compiled()
-            self._r = (jit.pair_distances(self.x, self.a, self.b) if jit is not None else
+            self._r = (jit.distances(self.x, self.start, self.b) if jit is not None else
                        np.sqrt((self.rab * self.rab).sum(axis=1)))
         return self._r
 
@@ -53,11 +63,11 @@ class PairList:
         return self.x[self.a[k]] - self.x[self.b[k]]
 
     def forget_geometry(self):
-        """Free rab (P, d) and r (P,) while a phase that reads neither runs (the closure);
-        they are formed again from the positions when next read, by the arithmetic that
-        made them (bitwise the same). A no-op without the positions."""
+        """Free rab (P, d), r (P,) and a (P,) while a phase that reads none of them runs (the
+        closure); they are formed again from the positions and rows when next read, by the
+        arithmetic that made them (bitwise the same). A no-op without the positions."""
         if self.x is not None:
-            self._rab = self._r = None
+            self._rab = self._r = self._a = None
 
     def __len__(self):
         return len(self.a)
@@ -103,8 +113,8 @@ def find_pairs(x, n_owned, h):
     if jit is not None:
         # cell list, rows sorted as they are filled (no global sort)
         x = np.ascontiguousarray(x)
-        a, b, r, start = jit.find_pairs(x, int(n_owned), float(h))
-        return PairList(n_owned, n, a, b, None, r, start, np.flatnonzero(a == b), x)
+        b, r, start = jit.find_pairs(x, int(n_owned), float(h))
+        return PairList(n_owned, n, None, b, None, r, start, jit.self_pairs(start, b), x)
     und = cKDTree(x).query_pairs(h, output_type="ndarray")   # i < j, distance <= h
     i, j = und[:, 0], und[:, 1]
     own_i, own_j = i < n_owned, j < n_owned
@@ -131,15 +141,15 @@ def within(cand, x, h):
     jit = backend.compiled()
     if jit is not None:
         x = np.ascontiguousarray(x)
-        a, b, r, start = jit.within(x, cand.start, cand.b, float(h))
-        rab = None                # formed from x where it is read (PairList.rab)
-    else:
-        ca = np.repeat(np.arange(cand.n_owned, dtype=np.int32), np.diff(cand.start))
-        rab = x[ca] - x[cand.b]
-        r = np.sqrt((rab * rab).sum(axis=1))
-        keep = r < h
-        a, b, rab, r = ca[keep], cand.b[keep], rab[keep], r[keep]
-        start = np.searchsorted(a, np.arange(cand.n_owned + 1))
+        b, r, start = jit.within(x, cand.start, cand.b, float(h))
+        # a and the offsets formed where they are read (PairList.a, PairList.rab)
+        return PairList(cand.n_owned, cand.n_total, None, b, None, r, start, jit.self_pairs(start, b), x)
+    ca = np.repeat(np.arange(cand.n_owned, dtype=np.int32), np.diff(cand.start))
+    rab = x[ca] - x[cand.b]
+    r = np.sqrt((rab * rab).sum(axis=1))
+    keep = r < h
+    a, b, rab, r = ca[keep], cand.b[keep], rab[keep], r[keep]
+    start = np.searchsorted(a, np.arange(cand.n_owned + 1))
     return PairList(cand.n_owned, cand.n_total, a, b, rab, r, start, np.flatnonzero(a == b), x)
 
 

@@ -233,7 +233,7 @@ class VolumeProblem:
         self._selfphi = phi_at[pairs.self_index]
         if self.shapes is None and backend.compiled() is not None:
             # nothing else reads phi_a(r_b): Q's values are formed in its place (one P array less)
-            phi_at *= self.sqrt_s[pairs.a]
+            backend.compiled().row_scale(pairs.start, phi_at, self.sqrt_s)
             return None, phi_at
         return phi_at, self.sqrt_s[pairs.a] * phi_at
 
@@ -306,17 +306,19 @@ class VolumeProblem:
         M.setDiagonal(left, addv=PETSc.InsertMode.ADD_VALUES)
         left.destroy()
 
-    def _pairs_values(self, phi_at):
+    def _pairs_values(self, phi_at, order=None):
         """Graph Laplacian on the pair stencil (reach of one support): the j = i and j = k
-        terms of C_ik, w_ab = s_b phi_a(r_b) phi_b(r_b) + s_a phi_a(r_a) phi_b(r_a)."""
+        terms of C_ik, w_ab = s_b phi_a(r_b) phi_b(r_b) + s_a phi_a(r_a) phi_b(r_a); in pair
+        order, or permuted by `order` (the compiled loop then writes them so: one (P,) less)."""
         pairs, n, s_full = self.pairs, self.n, self.s_full
         selfphi = np.zeros(pairs.n_total)
         selfphi[:n] = self._selfphi
         self.halo.update(selfphi)
         jit = backend.compiled() if self.shapes is None else None
         if jit is not None:
-            return jit.laplacian_pairs(pairs.start, pairs.b, pairs.self_index, self.pk.logW, self.p_full, self.rho,
-                                       self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)
+            args = (pairs.start, pairs.b, pairs.self_index, self.pk.logW, self.p_full, self.rho,
+                    self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)
+            return jit.laplacian_pairs(*args) if order is None else jit.laplacian_rows(*args, order)
         shape_of = self.shapes.shape_of if self.shapes is not None else c0.shape_of
         phi_of = shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
         a, b = pairs.a, pairs.b
@@ -324,7 +326,7 @@ class VolumeProblem:
         w[pairs.self_index] = 0.0
         vals = -w
         vals[pairs.self_index] = c0.group_sum(pairs, w) * (1.0 + self.pc_shift)
-        return vals
+        return vals if order is None else vals[order]
 
     def _strong(self, vals):
         """(P,) bool: the pairs the pairs preconditioner keeps, w_ab >= drop sqrt(D_a D_b)
@@ -355,16 +357,18 @@ class VolumeProblem:
             self.P.setDiagonal(d, addv=PETSc.InsertMode.ADD_VALUES)
         else:
             order, cols = self._csr()
-            vals = self._pairs_values(phi_at)
             indptr = self.indptr
             if self.pc_drop > 0:
+                vals = self._pairs_values(phi_at)
                 if self._pc_keep is None:     # fixed for the solve: P keeps its pattern
                     self._pc_keep = self._strong(vals)
                 keep = self._pc_keep[order]
                 order, cols = order[keep], cols[keep]
                 counts = np.bincount(self.pairs.a[order], minlength=self.n)
                 indptr = np.concatenate([[0], np.cumsum(counts)]).astype(PETSc.IntType)
-            vals = vals[order]
+                vals = vals[order]
+            else:
+                vals = self._pairs_values(phi_at, order)
             del order
             self.order = None if not (self._petsc_q() or self._with_R()) else self.order
             if self.P is None:

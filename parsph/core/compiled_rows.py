@@ -1,0 +1,142 @@
+"""Compiled (numba) row passes that keep (P,) arrays from being stored: sums over a pair
+list's rows without its row index a, the self pairs, and the Wendland kernel's W and
+W'(r)/r formed per pair inside the loops that read them (the density's sum, the C0
+forces) instead of as (P,) arrays. Each repeats the arithmetic of the stored form
+(parsph.core.compiled.wendland, distances), so the results are bitwise the same
+(tests/test_compiled.py). Re-exported by parsph.core.compiled; pure functions of their arrays.
+"""
+import numpy as np
+
+from parsph.core.compiled import _jit
+
+
+@_jit
+def row_sum(start, values):
+    """sum over each row's pairs of values (P,): (n,); a row's pairs added in order from
+    0.0, as np.bincount(a, weights=values) adds them (bitwise the same)."""
+    n = len(start) - 1
+    out = np.zeros(n)
+    for a in range(n):
+        s = 0.0
+        for q in range(start[a], start[a + 1]):
+            s += values[q]
+        out[a] = s
+    return out
+
+
+@_jit
+def row_sum_k(start, values):
+    """row_sum of values (P, k): (n, k)."""
+    n, k = len(start) - 1, values.shape[1]
+    out = np.zeros((n, k))
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            for m in range(k):
+                out[a, m] += values[q, m]
+    return out
+
+
+@_jit
+def row_scale(start, values, f):
+    """values[q] *= f[a] for every pair q of row a, in place (values (P,), f (n_owned,) or longer)."""
+    for a in range(len(start) - 1):
+        fa = f[a]
+        for q in range(start[a], start[a + 1]):
+            values[q] *= fa
+
+
+@_jit
+def row_index(start):
+    """The row a of every pair (P,) int32 (what np.repeat(arange(n), diff(start)) gives)."""
+    n = len(start) - 1
+    a = np.empty(start[n], np.int32)
+    for i in range(n):
+        for q in range(start[i], start[i + 1]):
+            a[q] = i
+    return a
+
+
+@_jit
+def self_pairs(start, b):
+    """Index (n,) int64 of each row's self pair (a, a) (-1 where a row has none)."""
+    n = len(start) - 1
+    out = np.full(n, -1, np.int64)
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            if b[q] == a:
+                out[a] = q
+                break
+    return out
+
+
+@_jit
+def wendland_row_sum(start, r, h, sigma, order, d):
+    """sum_b W_ab per row (n,), W formed per pair as parsph.core.compiled.wendland forms it."""
+    n = len(start) - 1
+    out = np.zeros(n)
+    s0 = sigma / h ** d
+    for a in range(n):
+        s = 0.0
+        for q in range(start[a], start[a + 1]):
+            u = r[q] / h
+            if u >= 1.0:
+                s += 0.0
+                continue
+            v = 1.0 - u
+            if order == 2:
+                f = v ** 4 * (1 + 4 * u)
+            elif order == 4:
+                f = v ** 6 * (1 + 6 * u + 35.0 / 3.0 * u * u)
+            else:
+                f = v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3)
+            s += s0 * f
+        out[a] = s
+    return out
+
+
+@_jit
+def forces_wendland(start, b, x, h, sigma, order, mass, rho, p, logZ, pbar, c2):
+    """parsph.core.compiled.forces with g = W'(r)/r of the Wendland kernel formed per pair
+    from the positions x (n_total, d) (the arithmetic of distances and wendland): no (P,)
+    distance or g array is read."""
+    n = len(start) - 1
+    d = x.shape[1]
+    nt = len(rho)
+    delta = np.empty(nt)
+    inv = np.empty(nt)
+    m2r = np.empty(nt)
+    m2p = np.empty(nt)
+    for j in range(nt):
+        delta[j] = np.log(rho[j] / mass[j]) - logZ[j]
+        inv[j] = 1.0 / (rho[j] * c2)
+        m2r[j] = c2 * mass[j] * mass[j] / rho[j]
+        m2p[j] = mass[j] * mass[j] * pbar[j] / (rho[j] * rho[j])
+    s1 = sigma / h ** (d + 1)
+    out = np.zeros((n, d))
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            if j == a:
+                continue
+            s = 0.0
+            for k in range(d):
+                t = x[a, k] - x[j, k]
+                s += t * t
+            r = np.sqrt(s)
+            u = r / h
+            g = 0.0
+            if u < 1.0 and r > 0:
+                v = 1.0 - u
+                if order == 2:
+                    df = -20 * u * v ** 3
+                elif order == 4:
+                    df = -56.0 / 3.0 * u * (1 + 5 * u) * v ** 5
+                else:
+                    df = -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
+                g = s1 * df / r
+            e_ab = np.expm1(p[a] * inv[j] + delta[j])
+            e_ba = np.expm1(p[j] * inv[a] + delta[a])
+            coef = m2r[j] * e_ab + m2r[a] * e_ba - (m2p[j] + m2p[a])
+            for k in range(d):
+                out[a, k] += coef * (g * (x[a, k] - x[j, k]))
+    return out
