@@ -26,7 +26,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 # structure of an array, from the attribute path it was found at
 GROUPS = (
     ("candidates (Verlet list)", r"_candidates\."),
-    ("pairs: indices, distances (offsets when read)", r"\.pairs\.(a|b|_rab|_r|start|self_index|x)$"),
+    ("pairs: indices, distances (offsets when read)", r"\.pairs\.(_?a|b|_rab|_r|start|self_index|x)$"),
     ("pairs: kernel values (log W; W, W'/r, grad W when read)", r"\.pk\."),
     ("closure: Q on the pairs (values of the matrix-free product)", r"mf_ctx\."),
     ("closure: CSR rows (order, columns)", r"closure\.(order|cols|indptr|R_\w+)$"),
