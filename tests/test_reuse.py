@@ -129,3 +129,34 @@ def test_a_failed_solve_with_a_reused_amg_setup_is_redone_with_a_fresh_one(tmp_p
         monkeypatch.setattr(closure, "_solve", lambda *a, **k: (_ for _ in ()).throw(ClosureError("x")))
         closure._reuse_pc = False
         model.evaluate(s.p, s.halo, 3)
+
+
+def test_the_amg_matrix_is_dropped_after_its_set_up_and_the_set_up_kept(tmp_path):
+    """With BoomerAMG set up once per fresh solve (the default), P goes once its hierarchy
+    is built (issue 20: BoomerAMG holds its own copy of P's values): the closure then holds
+    a one-entry-per-row stand-in, the reused solves keep the hierarchy (no set-up from the
+    stand-in: as many Krylov iterations as with P kept) and the solution is the same."""
+    from mpi4py import MPI
+    from parsph.models.c0 import C0Model
+    from parsph.testing import Setup, lattice_case
+    case = lattice_case(tmp_path, n=16, disorder=0.2)
+    runs = {}
+    for keep in (False, True):
+        s = Setup(case, MPI.COMM_SELF)
+        model = C0Model(case, MPI.COMM_SELF)
+        closure = model.closure
+        if keep:        # a lag the run sets itself keeps P (PETSc's default lag, 1)
+            closure.options.values["snes_lag_preconditioner"] = "1"
+        its, nnz = [], []
+        for step in range(4):
+            model.evaluate(s.p, s.halo, step)
+            its.append(closure.last["ksp_its"])
+            nnz.append(closure.P.getInfo()["nz_used"])
+        runs[keep] = (s.p.pressure[:s.p.n_owned].copy(), its, nnz, closure._p_dropped)
+        closure.close()
+    (p_drop, its_drop, nnz_drop, dropped), (p_keep, its_keep, nnz_keep, kept_dropped) = runs[False], runs[True]
+    n = len(p_drop)
+    assert dropped and not kept_dropped
+    assert all(z == n for z in nnz_drop) and all(z > 10 * n for z in nnz_keep)
+    assert its_drop == its_keep
+    assert np.abs(p_drop - p_keep).max() <= 1e-9 * np.abs(p_keep).max()

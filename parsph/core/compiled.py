@@ -403,4 +403,4 @@ def velocity_gradient(start, b, grad, mass, rho, vel):
 # the closure's loops live in their own module (re-exported: backend.compiled() is this one)
 from parsph.core.compiled_closure import laplacian_pairs, laplacian_rows, pair_pass_transpose, row_sort, strong_pairs  # noqa: E402,F401
 from parsph.core.compiled_rows import (forces_wendland, row_index, row_scale, row_sum, row_sum_k,  # noqa: E402,F401
-                                       self_pairs, wendland_row_sum)
+                                       self_pairs, self_shape, wendland_row_sum)

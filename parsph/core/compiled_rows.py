@@ -140,3 +140,15 @@ def forces_wendland(start, b, x, h, sigma, order, mass, rho, p, logZ, pbar, c2):
             for k in range(d):
                 out[a, k] += coef * (g * (x[a, k] - x[j, k]))
     return out
+
+
+@_jit
+def self_shape(self_index, logW, p, rho, logZ, c2):
+    """phi_a(r_a) (n_owned,): shape_at's value on each row's self pair, bitwise, without the
+    (P,) array."""
+    n = len(self_index)
+    out = np.empty(n)
+    for a in range(n):
+        inv = 1.0 / (rho[a] * c2)
+        out[a] = np.exp(logW[self_index[a]] + p[a] * inv - logZ[a])
+    return out

@@ -39,8 +39,11 @@ from dataclasses import dataclass
 import numpy as np
 from petsc4py import PETSc
 
+from parsph.core import backend
 from parsph.errors import BlowUp, InputError
 from parsph.parallel import allsum
+from parsph.profiling import phase
+from parsph.solvers import petsc_c
 from parsph.solvers.options import SolverOptions
 from parsph.solvers.volume_problem import VolumeProblem, _MatrixFreeJacobian, _max  # noqa: F401 (re-exported)
 
@@ -174,6 +177,8 @@ class PressureClosure(VolumeProblem):
         self._gidx = None                            # (rebuild epoch, global numbers of its rows)
         self.pc_retries = 0                          # solves redone with a fresh AMG set-up
         self._force_rebuild = False                  # a retry rebuilds P at every Newton iteration
+        self._pc_ready = False                       # the PC holds a set-up a solve may reuse
+        self._p_dropped = False                      # P replaced by its diagonal after the set-up
         _LIVE.append(self)
 
     def next_solve_fresh(self, step):
@@ -181,11 +186,11 @@ class PressureClosure(VolumeProblem):
         the rows: the closure then carries nothing into it that a checkpoint lacks (its warm
         start is the particles' pressure), so a restart from the step before repeats the run
         bitwise."""
-        return getattr(self, "P", None) is None or (step != self._last_step and (step - 1) % self.pc_setup_every == 0)
+        return not self._pc_ready or (step != self._last_step and (step - 1) % self.pc_setup_every == 0)
 
     def close(self):
         """Free the PETSc objects (SNES, matrices); the closure can still solve again."""
-        self._reuse_pc = False
+        self._reuse_pc = self._pc_ready = self._p_dropped = False
         self._release()
         if self.snes is not None:
             self.snes.destroy()
@@ -232,15 +237,25 @@ class PressureClosure(VolumeProblem):
             guess = np.where(self.s >= 1.0, 0.0, guess)
         x.setArray(guess)
         self._fields(x.getArray(readonly=True))
+        snes.getKSP().setType("gmres" if self.s is not None else "cg")   # blended rows: not symmetric
+        self._pc_ready = False
+        if self._drops_p(first=True):
+            # a fresh AMG set-up on the pairs matrix: P is built, set up from and dropped
+            # before Q's values exist (the two are never alive together)
+            with self.options.inserted():
+                snes.setFromOptions()
+            self._preconditioner_first(snes)
         self._matrices()
         self._built_at = x.getArray(readonly=True).copy()
         Jmat = self._operator()
         snes.setJacobian(self._jacobian, Jmat, self.P)
-        snes.getKSP().setType("gmres" if self.s is not None else "cg")   # blended rows: not symmetric
         # the solver's options are in the database while it reads them (set-up, and the
         # -*_view / monitor options a solve reads), and taken out again after
         with self.options.inserted() as opt:
             snes.setFromOptions()
+            if Jmat is not None and self._drops_p():
+                self._set_up_pc_and_drop_p(snes)
+                snes.setJacobian(self._jacobian, Jmat, self.P)
             # absolute tolerance: -pressure_volume_tol, the RMS of (V - V0)/Vbar Newton stops at
             # (parsph's option, 1e-10; an explicit -pressure_snes_atol wins); the linear solves
             # need not go below a hundredth of it (asking for more, near a warm start, drives CG
@@ -257,6 +272,7 @@ class PressureClosure(VolumeProblem):
                                f"after {snes.getIterationNumber()} Newton iterations, |V - V0|/Vbar = "
                                f"{snes.getFunctionNorm():.3e} (2-norm over {self.N} particles); try "
                                "-pressure_snes_monitor -pressure_ksp_converged_reason")
+        self._pc_ready = True
         p, V = self._gauge_and_record(snes, x.getArray(readonly=True).copy(), V0)
         for obj in (x, f):
             obj.destroy()
@@ -266,6 +282,63 @@ class PressureClosure(VolumeProblem):
         self._drop_rows()
         return sol
 
+    def _drops_p(self, first=False):
+        """True when this solve's P can go once the AMG hierarchy is built from it: a fresh
+        BoomerAMG set-up that serves the whole solve (-pressure_pc_newton_rebuild 0) and the
+        solves that reuse it. BoomerAMG holds its own copy of P's values (its finest level),
+        so P is a second copy of the largest matrix of the closure (3D: ~100 entries per
+        row); PCs that apply P itself (SOR, ...) keep it, as does a run that sets
+        -pressure_snes_lag_preconditioner itself. first: before the matrices are built,
+        for the C0 pairs matrix (built then from the fields alone); else after them, for a
+        P that is there (the C1 closure's)."""
+        opt = self.options
+        common = (not self._reuse_pc and not self.pc_newton_rebuild and not self._p_dropped
+                  and opt.get("pc_type", "hypre") == "hypre" and opt.get("pc_hypre_type", "boomeramg") == "boomeramg"
+                  and "snes_lag_preconditioner" not in opt)
+        if first:
+            return common and self.shapes is None and self.pc_matrix == "pairs"
+        return common and self.P is not None
+
+    def _preconditioner_first(self, snes):
+        """The pairs matrix P at the current fields (the C0 closure), its AMG set-up, and P
+        dropped (_set_up_pc_and_drop_p); the Newton iterations then reuse the set-up
+        (frozen), as -pressure_pc_newton_rebuild 0 has them do."""
+        jit = backend.compiled()
+        phi_at = None
+        with phase("jacobian"):
+            if jit is not None:
+                self._selfphi = jit.self_shape(self.pairs.self_index, self.pk.logW, self.p_full, self.rho,
+                                               self.logZ_full, self.c ** 2)
+            else:
+                phi_at, _ = self._q_values()        # the numpy pairs matrix reads phi_b(r_a)
+            self._preconditioning_matrix(None, phi_at)
+        del phi_at
+        self._pc_frozen = True
+        self._set_up_pc_and_drop_p(snes)
+
+    def _set_up_pc_and_drop_p(self, snes):
+        """Build the AMG hierarchy from P now, before the Newton iterations, give the SNES the
+        preconditioner lag -1 (it otherwise tells the KSP to set its PC up again at every
+        Jacobian; with -1 PETSc keeps the set-up whatever matrices the KSP is handed) and
+        replace P by its diagonal: the solve and the next ones that reuse the set-up apply
+        the hierarchy only. Without the lag call (petsc_c) P is kept. The diagonal (one entry per row) is what the SNES
+        and KSP hold as the preconditioning matrix; were it ever set up from, the result
+        would be a weaker preconditioner (more iterations), not a dense conversion."""
+        ksp = snes.getKSP()
+        ksp.setOperators(self.P, self.P)
+        ksp.getPC().setUp()
+        if not petsc_c.snes_set_lag_preconditioner(snes, -1):
+            return
+        diagonal = self.P.getDiagonal()
+        stand_in = PETSc.Mat().createAIJ(self.sizes, nnz=(1, 0), comm=self.comm)
+        stand_in.setDiagonal(diagonal)
+        stand_in.assemble()
+        diagonal.destroy()
+        ksp.setOperators(stand_in, stand_in)       # the KSP's references to P go with it
+        self.P.destroy()
+        self.P = stand_in
+        self._p_dropped = True
+
     def _schedule(self, halo, surface, step, fresh_pc):
         """Decide whether this solve sets the AMG preconditioner up afresh: when the rows
         change and on the first solve of steps 1, 1 + k, 1 + 2k, ... (k = pc_setup_every), a
@@ -274,7 +347,7 @@ class PressureClosure(VolumeProblem):
         last solve's."""
         rows = (halo.epoch, surface is None)      # the row layout, and whether rows are blended
         same_rows = self._rows == rows
-        fresh = (fresh_pc or not same_rows or self.P is None
+        fresh = (fresh_pc or not same_rows or not self._pc_ready
                  or (step != self._last_step and (step - 1) % self.pc_setup_every == 0))
         self._solves_on_rows = 0 if fresh else self._solves_on_rows + 1
         self._last_step = step
@@ -293,11 +366,14 @@ class PressureClosure(VolumeProblem):
         if self.snes is None:
             self.snes = PETSc.SNES().create(comm=self.comm)
             self.snes.setOptionsPrefix(PREFIX)
-        elif not same_rows:
+        elif not (same_rows and self._reuse_pc):
+            # new rows, or a fresh AMG set-up: the SNES lets go of the old P and its PC of the
+            # hierarchy before the new P is built (a PC reset alone left P held by the SNES:
+            # two P's at the 3D peak, 120 MB at 1e5, measured)
             self.snes.reset()
-        elif not self._reuse_pc:
-            # a fresh AMG set-up: free the old hierarchy before the new P is built beside it
-            self.snes.getKSP().getPC().reset()
+            if self._p_dropped:
+                petsc_c.snes_set_lag_preconditioner(self.snes, 1)     # PETSc's default again
+            self._p_dropped = False
         return self.snes
 
     def _operator(self):
