@@ -233,6 +233,7 @@ class C0Model(Model):
         if not self.skin:
             return find_pairs(p.position, p.n_owned, self.h)
         if halo.epoch != self._candidates_epoch:
+            self._candidates = None        # the old list goes before the new one is built
             self._candidates = find_candidates(p.position, p.n_owned, self.h + self.skin)
             self._candidates_epoch = halo.epoch
         return within(self._candidates, p.position, self.h)
