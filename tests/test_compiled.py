@@ -145,6 +145,10 @@ def test_forgotten_arrays_come_back_bitwise():
     assert np.array_equal(pk.gradW, gradW) and np.array_equal(pairs.rab, rab) and np.array_equal(pairs.r, r)
     assert np.array_equal(pk.W, W) and np.array_equal(pk.g, g)
     assert np.array_equal(pk.gradW, g[:, None] * (x[pairs.a] - x[pairs.b]))
+    logW = pk.logW.copy()
+    pk.release_log()
+    pairs.forget_geometry()
+    assert pk._logW is None and np.array_equal(pk.form_log(), logW)
 
 
 def test_a_rank_without_owned_particles_gets_forces():

@@ -27,7 +27,7 @@ class PairKernel:
     forces form W and g per pair inside their loops (no (P,) array), else None."""
 
     def __init__(self, W, logW, g, pairs, compute=None, wendland=None):
-        self._W, self.logW, self._g = W, logW, g
+        self._W, self._logW, self._g = W, logW, g
         self._pairs, self._gradW, self._compute = pairs, None, compute
         self.wendland = wendland
 
@@ -37,6 +37,22 @@ class PairKernel:
         if self._W is None and self.wendland is not None and jit is not None:
             return jit.wendland_row_sum(self._pairs.start, self._pairs.r, *self.wendland)
         return group_sum(self._pairs, self.W)
+
+    @property
+    def logW(self):
+        if self._logW is None:
+            self._logW = self._compute(W=False, log=True, g=False)[1]
+        return self._logW
+
+    def release_log(self):
+        """Free log W too while a phase that reads no kernel value runs (the AMG set-up, the
+        closure's peak in 3D); formed again from the distances when next read, bitwise."""
+        if self._compute is not None:
+            self._logW = None
+
+    def form_log(self):
+        """log W, formed now if it was released (release_log)."""
+        return self.logW
 
     @property
     def W(self):

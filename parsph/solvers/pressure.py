@@ -314,7 +314,15 @@ class PressureClosure(VolumeProblem):
             self._preconditioning_matrix(None, phi_at)
         del phi_at
         self._pc_frozen = True
+        # the set-up reads P only: log W (8 bytes per pair) goes for it and comes back after,
+        # from the distances (themselves formed for it, then freed again if they were)
+        pairs, pk = self.pairs, self.pk
+        had_r = pairs._r is not None
+        pk.release_log()
         self._set_up_pc_and_drop_p(snes)
+        pk.form_log()
+        if not had_r:
+            pairs.forget_geometry()
 
     def _set_up_pc_and_drop_p(self, snes):
         """Build the AMG hierarchy from P now, before the Newton iterations, give the SNES the
