@@ -276,7 +276,7 @@ def _check_closure_options(case, petsc_args):
 # peak memory = BYTES_PER_RANK per rank + per particle BYTES_PER_ROW + BYTES_PER_PAIR x its pairs
 # within the support: the fit `python -m parsph.benchmarks.cost_model` prints from the measured
 # peaks (docs/performance.md, "Large 3D runs")
-BYTES_PER_ROW, BYTES_PER_PAIR = 229, 47
+BYTES_PER_ROW, BYTES_PER_PAIR = 291, 42
 BYTES_PER_RANK = 226e6
 
 
