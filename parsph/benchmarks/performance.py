@@ -345,8 +345,12 @@ def _publish(out, markdown, argv):
 def _million(out, args):
     res = run((ROOT / "cases" / "dam_break_3d_1m.toml").read_text(), ranks=2, steps=args.million_steps,
               timeout=6 * 3600)
-    rows = [flat(res, case="dam_break_3d_1m")]
-    write_csv(out / "million.csv", rows)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT)
+    rows = [dict(commit=commit.stdout.strip() if commit.returncode == 0 else "", **flat(res, case="dam_break_3d_1m"))]
+    # a run takes most of an hour: earlier trees' rows are kept, each with the commit it measured
+    # (read as text: a commit hash like 1234e56 is not a number)
+    earlier = list(csv.DictReader(open(out / "million.csv"))) if (out / "million.csv").exists() else []
+    write_csv(out / "million.csv", earlier + rows)
     print(table(["N", "ranks", "steps", "particle-steps/s", "peak MB per rank", "Newton", "KSP", "wall s"],
                 [[r.get("N", ""), 2, r.get("steps", ""), r.get("rate", r.get("error")), r.get("peak_mb", ""),
                   r.get("newton", ""), r.get("ksp", ""), f"{r['wall']:.0f}"] for r in rows]))
