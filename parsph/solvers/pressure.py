@@ -329,9 +329,10 @@ class PressureClosure(VolumeProblem):
         preconditioner lag -1 (it otherwise tells the KSP to set its PC up again at every
         Jacobian; with -1 PETSc keeps the set-up whatever matrices the KSP is handed) and
         replace P by its diagonal: the solve and the next ones that reuse the set-up apply
-        the hierarchy only. Without the lag call (petsc_c) P is kept. The diagonal (one entry per row) is what the SNES
-        and KSP hold as the preconditioning matrix; were it ever set up from, the result
-        would be a weaker preconditioner (more iterations), not a dense conversion."""
+        the hierarchy only. Without the lag call (petsc_c) P is kept. The diagonal (one
+        entry per row) is what the SNES and KSP hold as the preconditioning matrix; were it
+        ever set up from, the result would be a weaker preconditioner (more iterations), not
+        a dense conversion (PCHYPRE converts a shell matrix column by column)."""
         ksp = snes.getKSP()
         ksp.setOperators(self.P, self.P)
         ksp.getPC().setUp()
