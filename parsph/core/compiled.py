@@ -277,13 +277,9 @@ def volumes(start, b, logW, p, rho, logZ, mass, c2):
 
 
 @_jit
-def forces(start, b, g, x, mass, rho, p, logZ, pbar, c2):
-    """f1 + f2 + f3 on the owned particles (n_owned, d), as parsph.core.c0.forces; the kernel
-    gradient g_ab (x_a - x_b) is formed per pair (g: (P,) W'(r)/r, x: (n_total, d)), the
-    same products as PairKernel.gradW, without its (P, d) array."""
-    n = len(start) - 1
-    d = x.shape[1]
-    # per-particle factors once, not per pair
+def force_factors(mass, rho, logZ, pbar, c2):
+    """The C0 forces' per-particle factors (n_total,) each, formed once, not per pair:
+    log(rho/m) - log Z, 1/(rho c^2), c^2 m^2/rho, m^2 pbar/rho^2."""
     nt = len(rho)
     delta = np.empty(nt)
     inv = np.empty(nt)
@@ -294,6 +290,17 @@ def forces(start, b, g, x, mass, rho, p, logZ, pbar, c2):
         inv[j] = 1.0 / (rho[j] * c2)
         m2r[j] = c2 * mass[j] * mass[j] / rho[j]
         m2p[j] = mass[j] * mass[j] * pbar[j] / (rho[j] * rho[j])
+    return delta, inv, m2r, m2p
+
+
+@_jit
+def forces(start, b, g, x, mass, rho, p, logZ, pbar, c2):
+    """f1 + f2 + f3 on the owned particles (n_owned, d), as parsph.core.c0.forces; the kernel
+    gradient g_ab (x_a - x_b) is formed per pair (g: (P,) W'(r)/r, x: (n_total, d)), the
+    same products as PairKernel.gradW, without its (P, d) array."""
+    n = len(start) - 1
+    d = x.shape[1]
+    delta, inv, m2r, m2p = force_factors(mass, rho, logZ, pbar, c2)
     out = np.zeros((n, d))
     for a in range(n):
         for q in range(start[a], start[a + 1]):

@@ -7,7 +7,7 @@ forces) instead of as (P,) arrays. Each repeats the arithmetic of the stored for
 """
 import numpy as np
 
-from parsph.core.compiled import _jit
+from parsph.core.compiled import _jit, force_factors
 
 
 @_jit
@@ -101,16 +101,7 @@ def forces_wendland(start, b, x, h, sigma, order, mass, rho, p, logZ, pbar, c2):
     distance or g array is read."""
     n = len(start) - 1
     d = x.shape[1]
-    nt = len(rho)
-    delta = np.empty(nt)
-    inv = np.empty(nt)
-    m2r = np.empty(nt)
-    m2p = np.empty(nt)
-    for j in range(nt):
-        delta[j] = np.log(rho[j] / mass[j]) - logZ[j]
-        inv[j] = 1.0 / (rho[j] * c2)
-        m2r[j] = c2 * mass[j] * mass[j] / rho[j]
-        m2p[j] = mass[j] * mass[j] * pbar[j] / (rho[j] * rho[j])
+    delta, inv, m2r, m2p = force_factors(mass, rho, logZ, pbar, c2)
     s1 = sigma / h ** (d + 1)
     out = np.zeros((n, d))
     for a in range(n):
