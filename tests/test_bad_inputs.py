@@ -40,7 +40,9 @@ def test_each_bad_input_fails_cleanly(inputs, ranks):
             ok = argv[0] in msg          # a case-file error names its file
         return None if ok else (name, r.returncode, msg[-500:], out.exists())
 
-    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+    # Each process waits on mpirun and imports more than it computes: 6 at once on 2 cores
+    # take 64 s where 2 took 99 s.
+    with concurrent.futures.ThreadPoolExecutor(max_workers=6) as pool:
         problems = [p for p in pool.map(one, range(len(rows))) if p]
     assert not problems, problems
 

@@ -150,7 +150,7 @@ def test_dam_break_front_within_band_of_experiments(tmp_path):
 
 
 def test_refined_hydrostatic_tank_with_thick_walls_holds(tmp_path):
-    """cases/hydrostatic.toml at dx = 0.025 m keeps its 0.15 m walls (six layers, two support
+    """cases/hydrostatic.toml at dx = 0.025 m (2 ranks) keeps its 0.15 m walls (six layers, two support
     radii): the dry walls are the same on the left and the right wall (mirror images), and the
     bulk pressure error stays below 3 % over 0.2 s. Before the dry-wall reach ignored pairs at
     r = h to round-off, the right wall's outer layer was a free row and the error reached 50-120 %."""
@@ -159,7 +159,7 @@ def test_refined_hydrostatic_tank_with_thick_walls_holds(tmp_path):
     case = tmp_path / "hydrostatic.toml"
     case.write_text(text)
     out = tmp_path / "o"
-    r = parsph(0, [str(case), "--out", str(out), "--t-end", "0.2", "--output-every", "400"], timeout=600)
+    r = parsph(2, [str(case), "--out", str(out), "--t-end", "0.2", "--output-every", "400"], timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     files = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)
     with h5py.File(files[0]) as f:
