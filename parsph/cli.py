@@ -257,7 +257,7 @@ def _check_closure_options(case, petsc_args):
     from parsph.solvers.options import check_options
     from parsph.solvers.pressure import PREFIX, closure_choices, closure_options
     # what the closure will read: its defaults, the case's, the command line winning
-    options = closure_options(case.closure_petsc)
+    options = closure_options(case.closure_petsc, case.dimension)
     closure_choices(case.jacobian, case.pc_matrix, options)
     c1_jacobian_mode(case)                             # checked with C0 too: a typo is an error anywhere
     given = set(case.closure_petsc) | {a.lstrip("-")[len(PREFIX):] for a in petsc_args

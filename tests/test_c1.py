@@ -263,7 +263,7 @@ def test_exact_c1_jacobian_matches_finite_differences(tmp_path):
     s = Setup(case, COMM)
     V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
     shapes = C1Shapes(case.support_radius, case.dimension, exact_jacobian=True)
-    cl = PressureClosure(COMM, case.c, case.rho0, jacobian="matrix_free", shapes=shapes)
+    cl = PressureClosure(COMM, case.c, case.rho0, jacobian="matrix_free", shapes=shapes, dim=case.dimension)
     cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
     cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
     phat = np.random.default_rng(1).normal(0, 0.3, s.n)

@@ -7,7 +7,7 @@ from petsc4py import PETSc
 from parsph.models.c0 import target_volumes
 from parsph.solvers.pressure import PressureClosure
 from parsph.testing import Setup, lattice_case
-from conftest import ROOT, mpirun
+from conftest import ROOT, mpirun, parsph
 
 SCRIPT = str(ROOT / "tests" / "mpi" / "check_closure.py")
 COMM = MPI.COMM_SELF
@@ -17,7 +17,7 @@ def closure_at(tmp_path, jacobian="assembled", pc_matrix="auto", n=10):
     case = lattice_case(tmp_path, n=n, disorder=0.25)
     s = Setup(case, COMM)
     V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
-    cl = PressureClosure(COMM, case.c, case.rho0, jacobian=jacobian, pc_matrix=pc_matrix)
+    cl = PressureClosure(COMM, case.c, case.rho0, jacobian=jacobian, pc_matrix=pc_matrix, dim=case.dimension)
     cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
     cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
     return s, cl, V0
@@ -204,7 +204,7 @@ def test_solver_options_stay_out_of_the_global_database(tmp_path):
     V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
     before = PETSc.Options().getAll()
     for rtol in (1e-5, 1e-7):
-        cl = PressureClosure(COMM, case.c, case.rho0, options={"ksp_rtol": rtol, "pc_setup_every": 3})
+        cl = PressureClosure(COMM, case.c, case.rho0, options={"ksp_rtol": rtol, "pc_setup_every": 3}, dim=case.dimension)
         assert PETSc.Options().getAll() == before
         cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
         assert cl.snes.getKSP().getTolerances()[0] == pytest.approx(rtol)
@@ -222,7 +222,7 @@ def test_a_solve_returns_its_fields_and_keeps_no_pair_arrays(tmp_path):
     case = lattice_case(tmp_path, n=10, disorder=0.25)
     s = Setup(case, COMM)
     V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
-    cl = PressureClosure(COMM, case.c, case.rho0)
+    cl = PressureClosure(COMM, case.c, case.rho0, dim=case.dimension)
     sol = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
     assert isinstance(sol, ClosureSolution)
     assert sol.pressure.shape == sol.volume.shape == (s.n,) and len(sol.pressure_full) == s.p.n
@@ -232,3 +232,22 @@ def test_a_solve_returns_its_fields_and_keeps_no_pair_arrays(tmp_path):
     again = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, sol.pressure_full)
     assert again.stats["newton_its"] <= 1 and np.allclose(again.pressure, sol.pressure, atol=1e-8 * case.c ** 2)
     cl.close()
+
+
+@pytest.mark.mpi
+def test_2d_amg_iterations_on_two_ranks_stay_near_one_ranks(tmp_path):
+    """The 2D Taylor-Green vortex at 160^2, 10 steps: the CG iterations per step on 2 ranks
+    within 20 % of 1 rank's (BoomerAMG's 2D default, Falgout coarsening: 7.9 -> 9.0; HMIS,
+    the default before: 7.9 -> 10.0, the 2-rank efficiency's shortfall in docs/performance.md)."""
+    import re
+    from parsph.benchmarks.performance import case_text
+    case = tmp_path / "tg160.toml"
+    case.write_text(case_text("taylor_green", 1.0 / 160))
+    ksp = {}
+    for ranks in (1, 2):
+        r = parsph(ranks, [str(case), "--steps", "10", "--out", str(tmp_path / f"o{ranks}"), "--output-every", "100"],
+                   timeout=300)
+        assert r.returncode == 0, r.stdout + r.stderr
+        ksp[ranks] = float(re.search(r"closure: [0-9.]+ Newton, ([0-9.]+) KSP", r.stdout).group(1))
+    print(f"KSP iterations per step: {ksp}")
+    assert ksp[2] <= 1.2 * ksp[1], ksp

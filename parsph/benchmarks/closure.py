@@ -106,7 +106,7 @@ def main(argv=None):
                 given[o[1:][len("pressure_"):]] = val
         best = np.inf
         for _ in range(args.repeat):
-            cl = PressureClosure(comm, case.c, case.rho0, options=given)
+            cl = PressureClosure(comm, case.c, case.rho0, options=given, dim=case.dimension)
             comm.Barrier()
             t0 = time.perf_counter()
             try:

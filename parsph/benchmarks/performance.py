@@ -236,7 +236,8 @@ def scaling(steps):
 # the levers of the 2-rank efficiency named in docs/performance.md: the AMG smoother and the
 # KSP's absolute tolerance (PETSc options on top of the closure's defaults)
 AMG_VARIANTS = [
-    ("default (HMIS, ext+i, agg_nl 1, hybrid SGS smoother)", []),
+    ("default (2D: Falgout, ext+i, agg_nl 1, hybrid SGS smoother)", []),
+    ("-pressure_pc_hypre_boomeramg_coarsen_type HMIS (the default before)", ["-pressure_pc_hypre_boomeramg_coarsen_type", "HMIS"]),
     ("-pressure_pc_hypre_boomeramg_relax_type_all l1scaled-SOR/Jacobi",
      ["-pressure_pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi"]),
     ("-pressure_pc_hypre_boomeramg_relax_type_all Chebyshev", ["-pressure_pc_hypre_boomeramg_relax_type_all", "Chebyshev"]),

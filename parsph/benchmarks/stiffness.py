@@ -71,7 +71,7 @@ def long_wave_response(side, support, ks=(1, 2, 4)):
     out = {}
     for name in ("C0", "C1"):
         extra = {"shapes": C1Shapes(case.support_radius, case.dimension)} if name == "C1" else {}
-        cl = PressureClosure(comm, case.c, case.rho0, jacobian="matrix_free", **extra)
+        cl = PressureClosure(comm, case.c, case.rho0, jacobian="matrix_free", dim=case.dimension, **extra)
         cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
         cl._fields(np.zeros(s.n))
         cl._matrices()

@@ -126,7 +126,7 @@ class C0Model(Model):
 
     def _make_closure(self, case, comm):
         return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
-                               pc_matrix=case.pc_matrix, options=case.closure_petsc)
+                               pc_matrix=case.pc_matrix, options=case.closure_petsc, dim=case.dimension)
 
     def step_bounds(self):
         """The closure damping's step bound and the shift's (parsph.timestep)."""

@@ -152,7 +152,8 @@ class C1Model(C0Model):
         self.shapes = C1Shapes(case.support_radius, case.dimension, exact_jacobian=mode == "exact")
         options = ({"snes_mf_operator": True} if mode == "fd" else {}) | given
         return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
-                               pc_matrix=case.pc_matrix, options=options, shapes=self.shapes)
+                               pc_matrix=case.pc_matrix, options=options, shapes=self.shapes,
+                               dim=case.dimension)
 
     def _fields_at_solution(self, pairs, pk, p, halo, sol):
         n, lam, logZ = pairs.n_owned, self.shapes.lam_full, sol.logZ_full

@@ -64,22 +64,31 @@ DEFAULTS = {
     # the Jacobian is singular (constant null space): Gaussian elimination on the coarsest
     # level, hypre's default, then returns garbage and CG stops with an indefinite PC
     "pc_hypre_boomeramg_relax_type_coarse": "symmetric-SOR/Jacobi",
-    # HMIS coarsening, ext+i interpolation and one level of aggressive coarsening: the
-    # cheapest set-up and V-cycle measured, in 2D and 3D (docs/performance.md, "Knobs")
-    "pc_hypre_boomeramg_coarsen_type": "HMIS",
+    # ext+i interpolation and one level of aggressive coarsening: the cheapest set-up and
+    # V-cycle measured, in 2D and 3D (docs/performance.md, "Knobs"); the coarsening is
+    # per dimension (COARSENING)
     "pc_hypre_boomeramg_interp_type": "ext+i",
     "pc_hypre_boomeramg_agg_nl": 1,
 }
+
+# BoomerAMG's coarsening per dimension (docs/performance.md, "Strong and weak scaling"). Both
+# coarsen a rank's interior alike (Ruge-Stueben's first pass): one rank sets up and
+# iterates the same. Across a rank boundary Falgout's CLJP keeps 2D's CG iterations near
+# one rank's (2 ranks: 8.4 per step against HMIS's 10, 3 ranks 9.8 against 11.8) at the
+# same cost per V-cycle; in 3D HMIS's iterations are already rank-independent (8.8 -> 9.0)
+# and Falgout's set-up costs twice as much and its V-cycle 20 % more.
+COARSENING = {2: "Falgout", 3: "HMIS"}
 
 # parsph's own settings under the prefix (read by the closure, never given to PETSc)
 OWN = ("jacobian", "pc_matrix", "pc_setup_every", "volume_tol", "pc_shift", "pc_drop", "pc_newton_rebuild",
        "warm_start", "c1_jacobian")
 
 
-def closure_options(given=None):
-    """The closure's SolverOptions: DEFAULTS, then `given` (the case's [closure] petsc), then
-    the command line."""
-    return SolverOptions(PREFIX, DEFAULTS, given, own=OWN)
+def closure_options(given=None, dim=2):
+    """The closure's SolverOptions: DEFAULTS (and dimension dim's COARSENING), then `given`
+    (the case's [closure] petsc), then the command line."""
+    defaults = DEFAULTS | {"pc_hypre_boomeramg_coarsen_type": COARSENING.get(dim, "HMIS")}
+    return SolverOptions(PREFIX, defaults, given, own=OWN)
 
 
 _REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
@@ -156,15 +165,16 @@ class PressureClosure(VolumeProblem):
     comm; c: sound speed (m/s); rho0: reference density; background_pressure: the gauge
     p_b (Pa); options: {name: value} defaults for the options database under `pressure_`
     (the case's [closure.petsc] table); the command line overrides them.
+    dim: 2 or 3 (BoomerAMG's default coarsening, COARSENING).
     """
 
     def __init__(self, comm, c, rho0, background_pressure=0.0, jacobian="matrix_free", pc_matrix="auto",
-                 options=None, shapes=None):
+                 options=None, shapes=None, dim=2):
         self.comm, self.c, self.rho0, self.pb = comm, float(c), float(rho0), float(background_pressure)
         # shapes: None for the C0 shape functions, or an object giving other ones (the C1
         # closure, parsph.models.c1): fields(closure), shape_at(closure), shape_of(closure)
         self.shapes = shapes
-        self.options = closure_options(options)
+        self.options = closure_options(options, dim)
         self.jacobian, self.pc_matrix, self.pc_setup_every = closure_choices(jacobian, pc_matrix, self.options)
         self.last = {}
         self.snes = None

@@ -38,7 +38,7 @@ def main():
     s = Setup(case, comm)
     n = s.n
     V0 = target_volumes(comm, s.p.mass[:n], s.p.density[:n], case.rho0)
-    cl = PressureClosure(comm, case.c, case.rho0, jacobian=args.jacobian)
+    cl = PressureClosure(comm, case.c, case.rho0, jacobian=args.jacobian, dim=args.dim)
     t0 = time.perf_counter()
     sol = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
     p, V = sol.pressure, sol.volume
