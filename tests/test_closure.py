@@ -240,7 +240,7 @@ def test_2d_amg_iterations_on_two_ranks_stay_near_one_ranks(tmp_path):
     within 20 % of 1 rank's (BoomerAMG's 2D default, Falgout coarsening: 7.9 -> 9.0; HMIS,
     the default before: 7.9 -> 10.0, the 2-rank efficiency's shortfall in docs/performance.md)."""
     import re
-    from parsph.benchmarks.performance import case_text
+    from parsph.benchmarks.runner import case_text
     case = tmp_path / "tg160.toml"
     case.write_text(case_text("taylor_green", 1.0 / 160))
     ksp = {}

@@ -19,7 +19,8 @@ import pathlib
 import time
 
 VARIANTS = [
-    ("matrix-free, pairs PC (default: BoomerAMG HMIS, ext+i, agg_nl 1)", []),
+    ("matrix-free, pairs PC (default: BoomerAMG, ext+i, agg_nl 1; Falgout coarsening in 2D, HMIS in 3D)", []),
+    ("matrix-free, pairs PC, HMIS coarsening in 2D too", ["-pressure_pc_hypre_boomeramg_coarsen_type", "HMIS"]),
     ("assembled, full PC", ["-pressure_jacobian", "assembled"]),
     ("assembled, pairs PC", ["-pressure_jacobian", "assembled", "-pressure_pc_matrix", "pairs"]),
     ("matrix-free, full PC", ["-pressure_jacobian", "matrix_free", "-pressure_pc_matrix", "full"]),

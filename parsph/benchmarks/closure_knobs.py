@@ -16,7 +16,7 @@ The 3D Taylor-Green vortex (46^3) and the 2D one (316^2), one rank.
 import argparse
 import pathlib
 
-from parsph.benchmarks.performance import case_text, flat, run
+from parsph.benchmarks.runner import case_text, flat, run
 from parsph.benchmarks.report import publish, read_csv, table
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]

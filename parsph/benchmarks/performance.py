@@ -18,8 +18,8 @@ Sections (--only picks some):
   history     the optimisations switched on one after the other at 1e5 in 2D, from numpy
               loops with a search and an AMG set-up every step to today's defaults (not in
               the default --only);
-  amg         the AMG smoother and KSP tolerance variants at 1e5 in 2D on 1 and 2 ranks (the
-              2-rank efficiency's levers; not in the default --only);
+  amg         the AMG coarsening, smoother and KSP tolerance variants at 1e5 in 2D and 3D on
+              1 and 2 ranks (the 2-rank efficiency's levers; not in the default --only);
   memory      where the bytes go (parsph.benchmarks.memory): the arrays and matrices alive at
               the closure's solution by structure, and the peak resident set, for the 3D
               Taylor-Green vortex at 1e5 and 2D at 1e5 and 1e6 (not with --quick), one rank;
@@ -27,100 +27,29 @@ Sections (--only picks some):
               ranks for --million-steps steps: throughput and peak memory per rank (not in
               the default --only: it takes the machine for most of an hour at 100 steps);
   scaling     strong scaling at 1e5 (1 and 2 ranks; 3 and 4 ranks oversubscribed on this
-              2-core machine, labelled: they check the halo traffic, not the speed) and weak
+              2-core machine, labelled: they check the halo traffic, not the speed; 3D at
+              46^3 on 1 and 2 ranks) and weak
               scaling at 5e4 particles per rank (1 and 2 ranks).
+The 1- and 2-rank runs of scaling and amg are repeated (--repeats, default 3), interleaved,
+and the fastest of each kept (rate_min: the slowest): this machine's rates move by 10-20 %.
 Every run is `python -m parsph` on a generated case file in a temporary directory; timings
 of one invocation are comparable with each other, not across machines or loads.
 """
 import argparse
 import csv
-import os
 import pathlib
-import re
 import subprocess
-import sys
-import tempfile
 import time
 
 import numpy as np
 
 from parsph.benchmarks.memory import sections as memory, table as memory_table
+from parsph.benchmarks.runner import best_of, case_text, flat, run
 from parsph.benchmarks.report import (publish, read_csv, read_series, run_failure, table,  # noqa: F401
                                       write_csv, write_generated, write_series)
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PHASES = ("pairs", "density", "surface", "closure", "forces", "redistribute", "output")
-PETSC_EVENTS = ("SNESSolve", "SNESFunctionEval", "KSPSolve", "PCSetUp", "PCApply", "MatMult")
-
-
-def case_text(base, spacing, extra=""):
-    """A case file from cases/<base>.toml with the spacing replaced (and lines appended to
-    its [kernel] table, e.g. a skin)."""
-    text = (ROOT / "cases" / f"{base}.toml").read_text()
-    text = re.sub(r"(?m)^spacing = .*$", f"spacing = {spacing!r}", text)
-    if extra:
-        text = text.replace("[kernel]\n", "[kernel]\n" + extra + "\n")
-    return text
-
-
-def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout=7200, tree=None):
-    """Run parsph on a case text; returns a dict of what it measured (or 'error'). tree: a
-    directory holding another parsph checkout to run instead of this one (a baseline)."""
-    with tempfile.TemporaryDirectory(prefix="parsph-bench-") as tmp:
-        case = pathlib.Path(tmp) / "bench.toml"
-        case.write_text(text)
-        log = pathlib.Path(tmp) / "log_view.txt"
-        cmd = [sys.executable, "-m", "parsph", str(case), "--steps", str(steps), "--out", str(pathlib.Path(tmp) / "out"),
-               "--output-every", str(10 * steps), "--progress-every", str(10 * steps), "-log_view", f":{log}", *args]
-        if ranks > 1 or oversubscribe:
-            cmd = ["mpirun", "-n", str(ranks)] + (["--oversubscribe"] if oversubscribe else []) + cmd
-        t0 = time.perf_counter()
-        env = dict(os.environ, **(env or {}))
-        if tree:
-            env["PYTHONPATH"] = str(tree)
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, cwd=tree or None)
-        wall = time.perf_counter() - t0
-        if proc.returncode != 0:
-            return {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1:] or ["?"], "wall": wall}
-        out = proc.stdout
-        res = {"wall": wall, "steps": steps, "ranks": ranks}
-        m = re.search(r"done: .* (\d+) particles on .* ([0-9.e+]+) particle-steps/s", out)
-        res["N"], res["rate"] = int(m.group(1)), float(m.group(2))
-        m = re.search(r"layout: (\d+) neighbour rebuilds .* ghost/owned ([0-9.]+) .* peak memory (\d+) MB .* halo "
-                      r"([0-9.]+) updates and ([0-9.]+) KiB", out)
-        res.update(rebuilds=int(m.group(1)), ghost_owned=float(m.group(2)), peak_mb=float(m.group(3)),
-                   halo_updates=float(m.group(4)), halo_kib=float(m.group(5)))
-        m = re.search(r"closure: ([0-9.]+) Newton, ([0-9.]+) KSP", out)
-        if m:
-            res["newton"], res["ksp"] = float(m.group(1)), float(m.group(2))
-        res["phases"] = _events(log.read_text(), steps + 1)
-        diag = pathlib.Path(tmp) / "out" / "diagnostics.csv"
-        rows = list(csv.DictReader(open(diag)))
-        res["max_volume_error"] = max(float(r.get("max_volume_error", 0) or 0) for r in rows)
-        return res
-
-
-def _events(text, evaluations):
-    """Seconds per evaluation of the parsph phases and some PETSc events (max over ranks)."""
-    out = {}
-    for line in text.splitlines():
-        parts = line.split()
-        if len(parts) > 3 and (parts[0].startswith("parsph:") or parts[0] in PETSC_EVENTS):
-            try:
-                out[parts[0].replace("parsph:", "")] = float(parts[3]) / evaluations
-            except ValueError:
-                pass
-    return out
-
-
-def flat(res, **labels):
-    """One CSV row: labels, scalar results, phases as phase_<name> (s per evaluation)."""
-    row = dict(labels)
-    row.update({k: v for k, v in res.items() if k not in ("phases", "error")})
-    if "error" in res:
-        row["error"] = " ".join(res["error"])
-    row.update({f"phase_{k}": v for k, v in res.get("phases", {}).items()})
-    return row
 
 
 # -- sections ---------------------------------------------------------------------------------
@@ -220,52 +149,73 @@ def knobs(steps):
     return _variants(KNOBS, steps, "knob")
 
 
-def scaling(steps):
+def _repeated(configs, steps, repeats):
+    """best_of over `repeats` runs of each (labels, case text, ranks, args, oversubscribe) of
+    configs, the configurations interleaved so that a slow spell of the machine hits all."""
+    results = [[] for _ in configs]
+    for _ in range(repeats):
+        for k, (labels, text, ranks, args, over) in enumerate(configs):
+            results[k].append(run(text, ranks=ranks, steps=steps, args=args, oversubscribe=over))
     rows = []
-    for ranks, over in ((1, False), (2, False), (3, True), (4, True)):
-        res = run(case_text("taylor_green", 1.0 / 316), ranks=ranks, steps=steps, oversubscribe=over)
-        rows.append(flat(res, kind="strong", label=f"{ranks} rank(s)" + (" oversubscribed" if over else "")))
-        print(f"  strong {ranks}: {res.get('rate', res.get('error'))}", flush=True)
-    for ranks, n in ((1, 224), (2, 316)):
-        res = run(case_text("taylor_green", 1.0 / n), ranks=ranks, steps=steps)
-        rows.append(flat(res, kind="weak", label=f"{ranks} rank(s), {n}^2"))
-        print(f"  weak {ranks}: {res.get('rate', res.get('error'))}", flush=True)
+    for (labels, *_), res in zip(configs, results):
+        rows.append(flat(best_of(res), **labels))
+        rates = ", ".join(f"{r['rate']:.3g}" if "rate" in r else "failed" for r in res)
+        print(f"  {', '.join(map(str, labels.values()))}: {rates}", flush=True)
     return rows
+
+
+def scaling(steps, repeats=3):
+    """Strong scaling at 1e5 (1, 2 ranks; 3, 4 oversubscribed, run once), strong scaling in 3D
+    at 46^3 (1, 2 ranks) and weak scaling at 5e4 per rank; the 1- and 2-rank runs best of
+    `repeats`."""
+    tg = case_text("taylor_green", 1.0 / 316)
+    tg3 = case_text("taylor_green_3d", 1.0 / 46)
+    rows = _repeated([({"kind": "strong", "label": f"{p} rank(s)"}, tg, p, (), False) for p in (1, 2)] +
+                     [({"kind": "strong 3D", "label": f"{p} rank(s), 46^3"}, tg3, p, (), False) for p in (1, 2)] +
+                     [({"kind": "weak", "label": f"{p} rank(s), {n}^2"}, case_text("taylor_green", 1.0 / n), p, (), False)
+                      for p, n in ((1, 224), (2, 316))], steps, repeats)
+    over = _repeated([({"kind": "strong", "label": f"{p} rank(s) oversubscribed"}, tg, p, (), True) for p in (3, 4)],
+                     steps, 1)
+    return rows[:2] + over + rows[2:]
 
 
 # the levers of the 2-rank efficiency named in docs/performance.md: the AMG smoother and the
 # KSP's absolute tolerance (PETSc options on top of the closure's defaults)
+FALGOUT_ONLY = ["-pressure_pc_hypre_boomeramg_coarsen_type", "Falgout"]
+HMIS_ONLY = ["-pressure_pc_hypre_boomeramg_coarsen_type", "HMIS"]
+# (dimension, label, PETSc args); 2D at 316^2, 3D at 46^3
 AMG_VARIANTS = [
-    ("default (2D: Falgout, ext+i, agg_nl 1, hybrid SGS smoother)", []),
-    ("-pressure_pc_hypre_boomeramg_coarsen_type HMIS (the default before)", ["-pressure_pc_hypre_boomeramg_coarsen_type", "HMIS"]),
-    ("-pressure_pc_hypre_boomeramg_relax_type_all l1scaled-SOR/Jacobi",
+    (2, "default (2D: Falgout, ext+i, agg_nl 1, hybrid SGS smoother)", []),
+    (2, "-pressure_pc_hypre_boomeramg_coarsen_type HMIS (the default before)", HMIS_ONLY),
+    (2, "-pressure_pc_hypre_boomeramg_relax_type_all l1scaled-SOR/Jacobi",
      ["-pressure_pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi"]),
-    ("-pressure_pc_hypre_boomeramg_relax_type_all Chebyshev", ["-pressure_pc_hypre_boomeramg_relax_type_all", "Chebyshev"]),
-    ("-pressure_ksp_atol 1e-8 (0.3 x the Newton tolerance)", ["-pressure_ksp_atol", "1e-8"]),
+    (2, "-pressure_pc_hypre_boomeramg_relax_type_all Chebyshev", ["-pressure_pc_hypre_boomeramg_relax_type_all", "Chebyshev"]),
+    (2, "-pressure_ksp_atol 1e-8 (0.3 x the Newton tolerance)", ["-pressure_ksp_atol", "1e-8"]),
+    (3, "default (3D: HMIS, ext+i, agg_nl 1)", []),
+    (3, "-pressure_pc_hypre_boomeramg_coarsen_type Falgout", FALGOUT_ONLY),
 ]
 
 
-def amg(steps):
-    """Each AMG_VARIANTS entry on 1 and 2 ranks at 10^5 in 2D."""
-    rows = []
-    for label, args in AMG_VARIANTS:
-        for ranks in (1, 2):
-            res = run(case_text("taylor_green", 1.0 / 316), ranks=ranks, steps=steps, args=args)
-            rows.append(flat(res, variant=label, ranks=ranks))
-            print(f"  {label}, {ranks} rank(s): {res.get('rate', res.get('error'))}", flush=True)
-    return rows
+def amg(steps, repeats=3):
+    """Each AMG_VARIANTS entry on 1 and 2 ranks (2D 10^5, 3D 46^3), best of `repeats`."""
+    text = {2: case_text("taylor_green", 1.0 / 316), 3: case_text("taylor_green_3d", 1.0 / 46)}
+    return _repeated([({"variant": label, "dim": d, "ranks": p}, text[d], p, args, False)
+                      for d, label, args in AMG_VARIANTS for p in (1, 2)], steps, repeats)
 
 
 def amg_table(rows):
-    """Variant, rate (KSP) on 1 and 2 ranks, 2-rank efficiency."""
+    """Variant, rate (KSP) on 1 and 2 ranks, 2-rank efficiency, the 1-rank AMG costs."""
     body = []
-    for label, _ in AMG_VARIANTS:
-        one = next((r for r in rows if r.get("variant") == label and r.get("ranks") == 1 and "rate" in r), None)
-        two = next((r for r in rows if r.get("variant") == label and r.get("ranks") == 2 and "rate" in r), None)
-        body.append([label, f"{one['rate']:.3g} ({one['ksp']:g} its)" if one else "failed",
-                     f"{two['rate']:.3g} ({two['ksp']:g} its)" if two else "failed",
-                     f"{two['rate'] / 2 / one['rate']:.2f}" if one and two else ""])
-    return table(["BoomerAMG / KSP variant", "1 rank", "2 ranks", "efficiency"], body)
+    for d, label, _ in AMG_VARIANTS:
+        pick = [next((r for r in rows if r.get("variant") == label and r.get("dim", 2) == d and r.get("ranks") == p
+                      and "rate" in r), None) for p in (1, 2)]
+        one, two = pick
+        body.append([f"{d}D", label] + [f"{r['rate']:.3g} ({r['ksp']:g} its)" if r else "failed" for r in pick] +
+                    [f"{two['rate'] / 2 / one['rate']:.2f}" if one and two else ""] +
+                    ([f"{one.get('phase_PCSetUp', 0):.3f}", f"{one.get('phase_PCApply', 0) / one['ksp']:.4f}"]
+                     if one else ["", ""]))
+    return table(["dim", "BoomerAMG / KSP variant", "1 rank", "2 ranks", "efficiency",
+                  "PCSetUp s (1 rank)", "PCApply s per iteration (1 rank)"], body)
 
 
 # -- figures ----------------------------------------------------------------------------------
@@ -363,6 +313,22 @@ def _memory(out, args):
     print(memory_table(me))
 
 
+def _print_scaling(sc):
+    """The scaling rows as a table on stdout, efficiency per rank within each kind."""
+    base = {k: next((r for r in sc if r.get("kind") == k and "rate" in r), None) for k in {r["kind"] for r in sc}}
+    rows = []
+    for r in sc:
+        if "rate" not in r:
+            rows.append([r["kind"], r["label"], r.get("error"), "", "", "", ""])
+            continue
+        b = base[r["kind"]]
+        eff = (r["rate"] / r["ranks"]) / (b["rate"] / b["ranks"])
+        rows.append([r["kind"], r["label"], r["N"], f"{r['rate']:.3g}", f"{eff:.2f}",
+                     f"{r['ghost_owned']:.3f}", f"{r['halo_kib']:.0f}"])
+    print(table(["scaling", "run", "N", "particle-steps/s", "efficiency per rank", "ghost/owned", "halo KiB/step"],
+                rows))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--targets", default=None, metavar="MARKDOWN",
@@ -372,6 +338,8 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="skip the 1e6 run")
     ap.add_argument("--million-steps", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="runs per 1- and 2-rank configuration of scaling and amg (interleaved; the fastest kept)")
     ap.add_argument("--baseline", default=None, metavar="DIR",
                     help="another parsph checkout (e.g. git worktree add /tmp/base <commit>): its throughput at 1e5 "
                          "in 2D and 3D measured beside this one's, in the same invocation")
@@ -422,23 +390,12 @@ def main(argv=None):
                      else [r["change"], r.get("error"), "", ""] for r in hi]))
     if "scaling" in only:
         print("scaling", flush=True)
-        sc = scaling(args.steps)
+        sc = scaling(args.steps, args.repeats)
         write_csv(out / "scaling.csv", sc)
-        base = {k: next((r for r in sc if r.get("kind") == k and "rate" in r), None) for k in ("strong", "weak")}
-        rows = []
-        for r in sc:
-            if "rate" not in r:
-                rows.append([r["kind"], r["label"], r.get("error"), "", "", "", ""])
-                continue
-            b = base[r["kind"]]
-            eff = (r["rate"] / r["ranks"]) / (b["rate"] / b["ranks"])
-            rows.append([r["kind"], r["label"], r["N"], f"{r['rate']:.3g}", f"{eff:.2f}",
-                         f"{r['ghost_owned']:.3f}", f"{r['halo_kib']:.0f}"])
-        print(table(["scaling", "run", "N", "particle-steps/s", "efficiency per rank", "ghost/owned", "halo KiB/step"],
-                    rows))
+        _print_scaling(sc)
     if "amg" in only:
         print("amg", flush=True)
-        am = amg(args.steps)
+        am = amg(args.steps, args.repeats)
         write_csv(out / "amg.csv", am)
         print(amg_table(am))
     figures(out, tp, sc)

@@ -71,12 +71,12 @@ DEFAULTS = {
     "pc_hypre_boomeramg_agg_nl": 1,
 }
 
-# BoomerAMG's coarsening per dimension (docs/performance.md, "Strong and weak scaling"). Both
-# coarsen a rank's interior alike (Ruge-Stueben's first pass): one rank sets up and
-# iterates the same. Across a rank boundary Falgout's CLJP keeps 2D's CG iterations near
-# one rank's (2 ranks: 8.4 per step against HMIS's 10, 3 ranks 9.8 against 11.8) at the
-# same cost per V-cycle; in 3D HMIS's iterations are already rank-independent (8.8 -> 9.0)
-# and Falgout's set-up costs twice as much and its V-cycle 20 % more.
+# BoomerAMG's coarsening per dimension (docs/performance.md, "Strong and weak scaling"). In
+# 2D at 1e5 one rank sets up and iterates the same with both; across a rank boundary
+# Falgout's CLJP keeps the CG iterations near one rank's (2 ranks: 8.4 per step against
+# HMIS's 10, 3 ranks 9.8 against 11.8) at the same cost per V-cycle. In 3D HMIS's
+# iterations are already rank-independent (8.8 -> 9.0) while Falgout (Ruge-Stueben's second
+# pass inside a rank: more coarse points) costs 2.5x as much to set up, a third more per V-cycle.
 COARSENING = {2: "Falgout", 3: "HMIS"}
 
 # parsph's own settings under the prefix (read by the closure, never given to PETSc)

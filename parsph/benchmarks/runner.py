@@ -1,0 +1,99 @@
+"""Run parsph on a generated case file and read back what it measured: the runner every
+benchmark of parsph.benchmarks shares (a subprocess per run, `python -m parsph`, under
+mpirun for more than one rank; phases from -log_view).
+
+best_of: repeated runs of one configuration, interleaved with the others' by the caller,
+the fastest kept with the spread (this machine's timings move by 10-20 % between runs).
+"""
+import csv
+import os
+import pathlib
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+PETSC_EVENTS = ("SNESSolve", "SNESFunctionEval", "KSPSolve", "PCSetUp", "PCApply", "MatMult")
+
+
+def case_text(base, spacing, extra=""):
+    """A case file from cases/<base>.toml with the spacing replaced (and lines appended to
+    its [kernel] table, e.g. a skin)."""
+    text = (ROOT / "cases" / f"{base}.toml").read_text()
+    text = re.sub(r"(?m)^spacing = .*$", f"spacing = {spacing!r}", text)
+    if extra:
+        text = text.replace("[kernel]\n", "[kernel]\n" + extra + "\n")
+    return text
+
+
+def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout=7200, tree=None):
+    """Run parsph on a case text; returns a dict of what it measured (or 'error'). tree: a
+    directory holding another parsph checkout to run instead of this one (a baseline)."""
+    with tempfile.TemporaryDirectory(prefix="parsph-bench-") as tmp:
+        case = pathlib.Path(tmp) / "bench.toml"
+        case.write_text(text)
+        log = pathlib.Path(tmp) / "log_view.txt"
+        cmd = [sys.executable, "-m", "parsph", str(case), "--steps", str(steps), "--out", str(pathlib.Path(tmp) / "out"),
+               "--output-every", str(10 * steps), "--progress-every", str(10 * steps), "-log_view", f":{log}", *args]
+        if ranks > 1 or oversubscribe:
+            cmd = ["mpirun", "-n", str(ranks)] + (["--oversubscribe"] if oversubscribe else []) + cmd
+        t0 = time.perf_counter()
+        env = dict(os.environ, **(env or {}))
+        if tree:
+            env["PYTHONPATH"] = str(tree)
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, cwd=tree or None)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            return {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1:] or ["?"], "wall": wall}
+        out = proc.stdout
+        res = {"wall": wall, "steps": steps, "ranks": ranks}
+        m = re.search(r"done: .* (\d+) particles on .* ([0-9.e+]+) particle-steps/s", out)
+        res["N"], res["rate"] = int(m.group(1)), float(m.group(2))
+        m = re.search(r"layout: (\d+) neighbour rebuilds .* ghost/owned ([0-9.]+) .* peak memory (\d+) MB .* halo "
+                      r"([0-9.]+) updates and ([0-9.]+) KiB", out)
+        res.update(rebuilds=int(m.group(1)), ghost_owned=float(m.group(2)), peak_mb=float(m.group(3)),
+                   halo_updates=float(m.group(4)), halo_kib=float(m.group(5)))
+        m = re.search(r"closure: ([0-9.]+) Newton, ([0-9.]+) KSP", out)
+        if m:
+            res["newton"], res["ksp"] = float(m.group(1)), float(m.group(2))
+        res["phases"] = _events(log.read_text(), steps + 1)
+        diag = pathlib.Path(tmp) / "out" / "diagnostics.csv"
+        rows = list(csv.DictReader(open(diag)))
+        res["max_volume_error"] = max(float(r.get("max_volume_error", 0) or 0) for r in rows)
+        return res
+
+
+def _events(text, evaluations):
+    """Seconds per evaluation of the parsph phases and some PETSc events (max over ranks)."""
+    out = {}
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) > 3 and (parts[0].startswith("parsph:") or parts[0] in PETSC_EVENTS):
+            try:
+                out[parts[0].replace("parsph:", "")] = float(parts[3]) / evaluations
+            except ValueError:
+                pass
+    return out
+
+
+def flat(res, **labels):
+    """One CSV row: labels, scalar results, phases as phase_<name> (s per evaluation)."""
+    row = dict(labels)
+    row.update({k: v for k, v in res.items() if k not in ("phases", "error")})
+    if "error" in res:
+        row["error"] = " ".join(res["error"])
+    row.update({f"phase_{k}": v for k, v in res.get("phases", {}).items()})
+    return row
+
+
+def best_of(results):
+    """The fastest of repeated runs of one configuration (dicts of run()), with repeats and
+    rate_min, the slowest's rate; the first failure if every run failed."""
+    ok = [r for r in results if "rate" in r]
+    if not ok:
+        return results[0]
+    best = dict(max(ok, key=lambda r: r["rate"]))
+    best.update(repeats=len(ok), rate_min=min(r["rate"] for r in ok))
+    return best
