@@ -251,3 +251,12 @@ def test_2d_amg_iterations_on_two_ranks_stay_near_one_ranks(tmp_path):
         ksp[ranks] = float(re.search(r"closure: [0-9.]+ Newton, ([0-9.]+) KSP", r.stdout).group(1))
     print(f"KSP iterations per step: {ksp}")
     assert ksp[2] <= 1.2 * ksp[1], ksp
+
+
+def test_a_closure_whose_retry_fails_too_stops_with_its_diagnosis(tmp_path):
+    """GAMG on the closure diverges on the first solve and on its retry with a fresh set-up:
+    the run stops with the closure's message and no traceback (the retry used to apply the
+    failed solve's operator after its pair data had been freed: a TypeError)."""
+    r = parsph(0, ["taylor_green", "--steps", "2", "--out", str(tmp_path / "o"), "-pressure_pc_type", "gamg"])
+    assert r.returncode not in (0, 1), r.stdout + r.stderr
+    assert "pressure closure failed at step 0" in r.stderr and "Traceback" not in r.stdout + r.stderr, r.stderr

@@ -229,6 +229,11 @@ class PressureClosure(VolumeProblem):
             # (collective: the SNES reason is the same on every rank)
             self.pc_retries += 1
             self._force_rebuild = True
+            # a new SNES: the failed one's KSP still holds the failed solve's operator, whose
+            # pair data the retry's set-up frees (GAMG then applied it: a crash, not a diagnosis)
+            self.snes.destroy()
+            self.snes = None
+            self._pc_ready = self._p_dropped = False
             try:
                 return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=True)
             finally:
