@@ -10,7 +10,8 @@ memory and costs in iterations and time (none changes what Newton converges to).
   (D the row sums; the dropped weights stay on the diagonal) and BoomerAMG builds its
   hierarchy on that: P and the hierarchy shrink, the Krylov iterations grow;
 - -pressure_pc_newton_rebuild 1: P and its AMG set-up rebuilt at every Newton iteration of
-  a fresh solve, instead of the warm start's serving the whole solve.
+  a fresh solve, instead of the warm start's serving the whole solve;
+- -pressure_pc_type jacobi: no AMG at all (more CG iterations, each a matrix-free product).
 The 3D Taylor-Green vortex (46^3) and the 2D one (316^2), one rank.
 """
 import argparse
@@ -25,7 +26,8 @@ VARIANTS = (("defaults", []),
             ("-pressure_warm_start last", ["-pressure_warm_start", "last"]),
             ("-pressure_pc_drop 0.001", ["-pressure_pc_drop", "0.001"]),
             ("-pressure_pc_drop 0.003", ["-pressure_pc_drop", "0.003"]),
-            ("-pressure_pc_newton_rebuild 1", ["-pressure_pc_newton_rebuild", "1"]))
+            ("-pressure_pc_newton_rebuild 1", ["-pressure_pc_newton_rebuild", "1"]),
+            ("-pressure_pc_type jacobi", ["-pressure_pc_type", "jacobi"]))
 
 
 def measure(steps):
