@@ -201,7 +201,8 @@ def test_a_disk_that_fills_during_a_run_stops_every_rank_with_one_message(tmp_pa
             f.write(b"\0" * int(3.2 * 2 ** 20))
         p.wait(timeout=300)
         log = open(tmp_path / "run.log").read()
-        errors = [ln for ln in log.splitlines() if ln.startswith("parsph: error:")]
+        # mpirun relays stdout and stderr separately: the error may land inside a progress line
+        errors = re.findall(r"parsph: error:[^\n]*", log)
         assert len(errors) == 1 and str(out) in errors[0] and "no space left for" in errors[0], log
         assert "Traceback" not in log and "Exit code:    5" in log, log
         assert not [f for f in glob.glob(str(out / "**" / "*"), recursive=True) if f.endswith(".tmp")]
