@@ -129,9 +129,11 @@ def build_parser(rank=0):
     p.add_argument("--checkpoint-keep", type=int, metavar="K", help="keep the newest K checkpoints (default 2)")
     p.add_argument("--restart", nargs="?", const="latest", metavar="CHECKPOINT",
                    help="continue from CHECKPOINT (default: the newest in OUT/checkpoints)")
-    p.add_argument("--fidelity", choices=("fast", "balanced", "accurate"), default=None,
-                   help="set the numerical knobs together (time step, closure tolerances, AMG reuse) as measured "
-                        "in docs/accuracy.md; keys the case file sets and PETSc options on the command line win")
+    p.add_argument("--tolerances", choices=("loose", "medium", "tight"), default=None,
+                   help="set the time step (CFL number) and the closure's solver tolerances together; they trade cost "
+                        "for time-step and solver error only, not the error of the spacing, support or c "
+                        "(docs/accuracy-tradeoffs.md); keys the case file sets and PETSc options on the command line win")
+    p.add_argument("--fidelity", help=argparse.SUPPRESS)       # renamed: refused with the new name
     p.add_argument("--backend", choices=("numba", "numpy"), default=None,
                    help="pair loops compiled with numba (the default when installed) or numpy's (the reference)")
     p.add_argument("-v", "--verbose", action="store_true", help="every rank reports, not only rank 0")
@@ -165,6 +167,9 @@ def _main(comm, ours, petsc_args):
     from parsph.case import find_case, list_cases, load_case
 
     args = build_parser(comm.rank).parse_args(ours)
+    if args.fidelity is not None:
+        raise InputError(f"--fidelity {args.fidelity}: renamed --tolerances loose|medium|tight (it sets the time step "
+                         "and the solver tolerances, not the accuracy of the spacing, support or c)")
     check_petsc_options(petsc_args)
     if args.version:
         if comm.rank == 0:
@@ -180,7 +185,7 @@ def _main(comm, ours, petsc_args):
     if not args.case:
         raise InputError("no CASE given: name a case from `python -m parsph --list` or a .toml path"
                          " (PETSc options go after CASE)")
-    case = load_case(find_case(args.case), fidelity=args.fidelity)
+    case = load_case(find_case(args.case), tolerances=args.tolerances)
     if args.backend:
         from parsph.core import backend
         try:

@@ -2,7 +2,7 @@
 stays finite (docs/stability.md).
 
 An SPH instability need not produce NaN: the inviscid Taylor-Green vortex without shifting
-at CFL 1 grows its energy to 9-15 times E_k(0) and keeps running (docs/accuracy.md). The
+at CFL 1 grows its energy to 9-15 times E_k(0) and keeps running (docs/accuracy-tradeoffs.md). The
 energy guard turns that into a stop with a diagnosis.
 """
 import numpy as np

@@ -196,11 +196,11 @@ def _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args):
                             resume=_kept_output_steps(case, comm, state))
     on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(model),
                                           extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
-                                                 "petsc_command_line": list(petsc_args), "fidelity": case.fidelity,
-                                                 "fidelity_set": list(case.preset)}),
+                                                 "petsc_command_line": list(petsc_args), "tolerances": case.tolerances,
+                                                 "tolerances_set": list(case.preset)}),
              "run.json", out)
-    if comm.rank == 0 and case.fidelity:
-        print(f"fidelity \"{case.fidelity}\": " + (", ".join(case.preset) if case.preset else
+    if comm.rank == 0 and case.tolerances:
+        print(f"tolerances \"{case.tolerances}\": " + (", ".join(case.preset) if case.preset else
               "nothing set (the case file sets every knob of the preset)"), flush=True)
     return writer
 

@@ -1,6 +1,6 @@
 """Convergence regression: the viscous Taylor-Green vortex as shipped must get more accurate
 when a user pays for resolution, and keep the right decay (two-sided). The full tables
-(25^2 to 100^2 to t = 2, every candidate) are docs/accuracy.md's, from
+(25^2 to 100^2 to t = 2, every candidate) are docs/accuracy-convergence.md's, from
 `python -m parsph.benchmarks.convergence`."""
 import pathlib
 import tomllib
@@ -24,8 +24,8 @@ def rows():
 def test_taylor_green_error_falls_with_resolution(rows):
     # measured 2026-12-17 (as shipped, with the shift length, t = 1): L1 0.222 -> 0.0118 (16^2 is
     # below what the filtered targets need: the pressure's wave length is 2.3 supports there, and
-    # the filter takes part of the flow's own volume signal, docs/accuracy.md; 25^2 to 200^2 at t = 2
-    # in docs/accuracy.md's Convergence table)
+    # the filter takes part of the flow's own volume signal, docs/accuracy-convergence.md; 25^2 to 200^2 at t = 2
+    # in docs/accuracy-convergence.md's Convergence table)
     coarse, fine = rows[16], rows[32]
     assert coarse["status"] == 0 and fine["status"] == 0, (coarse.get("failure"), fine.get("failure"))
     assert fine["speed_L1"] < 0.6 * coarse["speed_L1"]
@@ -42,7 +42,7 @@ def test_taylor_green_decay_is_right_in_both_directions(rows):
 def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):
     # the closure damping and filtered targets of the shipped case (docs/theory.md, "Closure
     # damping"): at 32^2, t = 1 the pressure L2 is 0.26; without them (at CFL 1) 1.39, the
-    # closure's undamped fast oscillation (docs/accuracy.md, "Where the pressure error lived")
+    # closure's undamped fast oscillation (docs/accuracy-pressure.md)
     shipped_p = rows[32]["pressure_L2"]
     plain = shipped(32, damping=0.0, filter=0, cfl=1.0)
     assert shipped_p < 0.5
@@ -53,7 +53,7 @@ def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):
 def test_the_cfl_rule_keeps_the_damper_stable(rows):
     # CFL 2 would be beyond the damper's bound (docs/theory.md, "Closure damping"): the rule caps
     # dt at 0.9 of it, so CFL 2 makes the shipped CFL 1.5's steps and keeps the pressure; without
-    # the cap the pressure error reached 100 (CFL 1.5 at 50^2, docs/accuracy.md)
+    # the cap the pressure error reached 100 (CFL 1.5 at 50^2, docs/accuracy-tradeoffs.md)
     wide = shipped(32, cfl=2.0)
     assert wide["status"] == 0 and wide["steps"] == rows[32]["steps"]
     assert wide["pressure_L2"] < 0.5

@@ -1,7 +1,7 @@
-"""The numbers of docs/: every numeric table between generated markers comes from a command
-of the repository (its module exists), and a numeric table typed by hand outside the markers
-is one of the known legacy tables below, which are still to be regenerated (issue 18, item 14):
-a new hand-typed table fails here."""
+"""The numbers of docs/: every numeric table between generated markers is rendered again from
+its CSV by the command its header names, and must come out the same (a stale table, or one
+whose command measures instead of rendering, fails); docs/status.md is one of them; a numeric
+table typed by hand outside the markers fails, whatever its numbers look like."""
 import importlib.util
 import re
 
@@ -14,10 +14,11 @@ LEGACY = set()
 # (checked against the schema by test_case_validation), error messages (each row run by
 # test_bad_inputs), solver options and presets, the stability checks and the identities
 # with their tests
-REFERENCE = {("accuracy.md", "preset"),       # the presets' settings (parsph/case/fidelity.py)
-             ("cases.md", "key"), ("errors.md", "input"), ("solvers.md", "option"), ("stability.md", "check"),
+REFERENCE = {("cases.md", "key"), ("errors.md", "input"), ("errors.md", "status"), ("errors.md", "criterion"),
+             ("solvers.md", "option"), ("stability.md", "check"), ("stability.md", "extreme"),
              ("theory.md", "identity")}
-NUMBER = re.compile(r"(?<![\w.])[-+−–]?\d+\.\d+(?:e[-+]?\d+)?|(?<![\w.])\d+e[-+]?\d+")
+# any number: integers (1,250 or 205), decimals, exponents, percentages
+NUMBER = re.compile(r"(?<![\w.])[-+−–]?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 
 
 def _tables(text):
@@ -48,6 +49,42 @@ def test_hand_typed_numeric_tables_are_only_the_known_legacy_ones():
     assert not new, f"hand-typed numeric tables (generate them with a command, between markers): {sorted(new)}"
     gone = LEGACY - found
     assert not gone, f"legacy tables now generated or removed: take them off LEGACY: {sorted(gone)}"
+
+
+def test_every_generated_block_renders_again_from_its_csv_as_it_stands():
+    from parsph.benchmarks.docs import regenerate
+    problems, diffs = regenerate(ROOT)
+    assert not problems, "\n".join(problems)
+    assert not diffs, "generated blocks differ from what their commands render now " \
+                      "(python -m parsph.benchmarks.docs --write):\n" + "".join(diffs)[:6000]
+
+
+def test_status_page_lists_every_target_and_each_measured_csv_has_its_provenance():
+    import json
+    import tomllib
+    targets = tomllib.loads((ROOT / "docs" / "targets.toml").read_text())["target"]
+    measured = json.loads((ROOT / "docs" / "measured.json").read_text())
+    status = (ROOT / "docs" / "status.md").read_text()
+    assert f"{len(targets)} targets:" in status
+    for t in targets:
+        assert t["what"] in status, t["what"]
+        if "csv" in t:
+            assert (ROOT / t["csv"]).exists(), t["csv"]
+            assert t["csv"] in measured, f"{t['csv']}: no entry in docs/measured.json (which command wrote it?)"
+    assert "status.md" in (ROOT / "README.md").read_text().split("\n## ")[0], "README links the status page first"
+
+
+def test_a_stale_block_is_caught(tmp_path):
+    import shutil
+    from parsph.benchmarks.docs import regenerate
+    shutil.copytree(ROOT / "docs", tmp_path / "docs")
+    page = tmp_path / "docs" / "performance.md"
+    text = page.read_text()
+    i = text.index("<!-- BEGIN PERF_SCALING -->")
+    j = text.index("|", text.index("|", i) + 1)
+    page.write_text(text[:j] + "| 9" + text[j + 1:])            # one typed digit in a generated table
+    problems, diffs = regenerate(tmp_path)
+    assert not problems and len(diffs) == 1 and "performance.md" in diffs[0]
 
 
 def test_every_generated_block_names_a_command_of_the_repository():

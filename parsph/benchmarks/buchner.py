@@ -182,6 +182,8 @@ def main(argv=None):
     ap.add_argument("--marker", default="BUCHNER", help="the markers of --markdown to write between")
     ap.add_argument("--replot", nargs=2, default=None, metavar=("CSV", "SERIES"))
     args = ap.parse_args(argv)
+    if args.markdown and not args.replot and not (args.csv and args.series):
+        ap.error("--markdown needs --csv and --series: the table in the docs is rendered from them (--replot)")
     rows, series = [], {}
     if args.replot:
         from parsph.benchmarks.report import read_csv
@@ -200,7 +202,11 @@ def main(argv=None):
             rows.append(row)
             print(row, flush=True)
     from parsph.benchmarks.report import publish
-    publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.buchner", argv)
+    files = " ".join(args.replot) if args.replot else f"{args.csv} {args.series}"
+    png = f" --png {args.png}" if args.png else ""
+    publish(markdown(rows), None if args.replot else rows, None if args.replot else args.csv, args.markdown,
+            args.marker, "parsph.benchmarks.buchner", argv,
+            render=f"--replot {files}{png} --markdown {args.markdown} --marker {args.marker}")
     if args.series:
         from parsph.benchmarks.report import write_series
         write_series(args.series, series, SERIES_COLUMNS)

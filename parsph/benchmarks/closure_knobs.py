@@ -67,7 +67,13 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows = read_csv(pathlib.Path(args.csv)) if args.replot else measure(args.steps)
     publish(make_table(rows), None if args.replot else rows, None if args.replot else args.csv, args.markdown,
-            "CLOSURE_KNOBS", "parsph.benchmarks.closure_knobs", argv)
+            "CLOSURE_KNOBS", "parsph.benchmarks.closure_knobs", argv,
+            render=f"--replot --csv {_rel(args.csv)} --markdown {args.markdown}")
+
+
+def _rel(path):
+    p = pathlib.Path(path).resolve()
+    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(path)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ import numpy as np
 # Every candidate sets its knobs explicitly (so that it does not change with the case file):
 # the regularisation, support, c, disorder and time step; the rest (eta, the laminar term's form,
 # kernel) is the schema default unless set, and damping and filter are pinned (PINNED).
-# `damped_filter_cfl15_length` is cases/taylor_green_re100.toml as shipped, run with --fidelity fast;
+# `damped_filter_cfl15_length` is cases/taylor_green_re100.toml as shipped, run with --tolerances loose;
 # `fast` is the case as it was shipped before the closure damping.
 _C10 = {"c": 10.0, "shifting": 2.0, "cfl": 1.0}
 CANDIDATES = {
@@ -35,24 +35,24 @@ CANDIDATES = {
     "disorder": ("support4, with a disorder of 0.01 dx", dict(_C10, support=4.0, disorder=0.01)),
     "disorder_cfl05": ("disorder, at CFL 0.5", dict(_C10, support=4.0, disorder=0.01, cfl=0.5)),
     "fast": ("the case as shipped until 2026-12-17 (disorder, with c = 3.5, i.e. 3.5 times the peak speed, and "
-             "support 3.5 dx) run with --fidelity fast (the closure to 1e-8)",
-             dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast")),
+             "support 3.5 dx) run with --tolerances loose (the closure to 1e-8)",
+             dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose")),
     "damped": ("fast, with the closure damping tau = 0.2 h / c (docs/theory.md, \"Closure damping\")",
-               dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2)),
+               dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", damping=0.2)),
     "damped_filter": ("damped, with filtered targets (2 Shepard passes)",
-                      dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2, filter=2)),
+                      dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", damping=0.2, filter=2)),
     "damped_filter_cfl15": ("damped_filter at CFL 1.5, i.e. at the closure damping's step bound (0.9 of its "
                             "stability limit, below CFL 1.5 throughout): the case as shipped on 2026-12-17 before the "
-                            "shift length, run with --fidelity fast",
-                            dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2, filter=2,
+                            "shift length, run with --tolerances loose",
+                            dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", damping=0.2, filter=2,
                                  cfl=1.5)),
     "damped_filter_cfl15_length": ("damped_filter_cfl15 with the shift length fixed at 0.035 m (docs/theory.md, "
                                    "\"Shift length\"): A = 2 at 100^2, 1 at 50^2, 0.5 at 25^2 in the support's units; the case "
-                                   "as shipped since 2026-12-17, run with --fidelity fast",
-                                   dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", damping=0.2,
+                                   "as shipped since 2026-12-17, run with --tolerances loose",
+                                   dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", damping=0.2,
                                         filter=2, cfl=1.5, shift_length=0.035)),
     "filter_fast": ("fast, with filtered targets (2 Shepard passes), no damping",
-                    dict(_C10, c=3.5, support=3.5, disorder=0.01, fidelity="fast", filter=2)),
+                    dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", filter=2)),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
                     {"shifting": 2.0, "support": 4.0, "disorder": 0.01, "cfl": 1.0}),
     "regularised_damped": ("regularised, with the closure damping tau = 0.2 h / c",

@@ -254,6 +254,8 @@ def main(argv=None):
                     help="no runs: the rows and series of earlier runs (pairs of files, merged in order)")
     args = ap.parse_args(argv)
     from parsph.benchmarks.report import publish, read_csv, read_series, write_csv, write_series
+    if args.markdown and not args.replot and not (args.csv and args.series):
+        ap.error("--markdown needs --csv and --series: the table in the docs is rendered from them (--replot)")
     rows, series = [], {}
     if args.replot:
         if len(args.replot) % 2:
@@ -280,9 +282,13 @@ def main(argv=None):
             if args.series:
                 write_series(args.series, series, SERIES_COLUMNS)
     add_successive(rows, series)
-    publish(markdown(rows), rows, args.csv, args.markdown, args.marker,
-            "parsph.benchmarks.dambreak_convergence", argv)
-    if args.series:
+    files = " ".join(args.replot) if args.replot else f"{args.csv} {args.series}"
+    case = f" --case {args.case}" if args.case != "dam_break_2d" else ""
+    png = f" --png {args.png}" if args.png else ""
+    publish(markdown(rows), None if args.replot else rows, None if args.replot else args.csv, args.markdown,
+            args.marker, "parsph.benchmarks.dambreak_convergence", argv,
+            render=f"--replot {files}{case}{png} --markdown {args.markdown} --marker {args.marker}")
+    if args.series and not args.replot:
         write_series(args.series, series, SERIES_COLUMNS)
     if args.png:
         figure(series, args.png)

@@ -234,7 +234,9 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None, help="write the table between the EXTREMES markers of this file")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: the table from an earlier --csv")
     args = ap.parse_args(argv)
-    from parsph.benchmarks.report import publish, read_csv
+    from parsph.benchmarks.report import needs_csv, publish, read_csv
+    if not args.replot:
+        needs_csv(ap, args)
     if args.replot:
         rows = read_csv(args.replot)
     else:
@@ -244,7 +246,8 @@ def main(argv=None):
                 continue
             rows.append(measure(*spec))
             print(rows[-1], flush=True)
-    publish(markdown(rows), rows, args.csv, args.markdown, "EXTREMES", "parsph.benchmarks.extremes", argv)
+    publish(markdown(rows), rows, args.csv, args.markdown, "EXTREMES", "parsph.benchmarks.extremes", argv,
+            render=f"--replot {args.replot or args.csv} --markdown {args.markdown}")
     return rows
 
 

@@ -177,6 +177,8 @@ def main(argv=None):
         if a.snapshots:
             snapshot_figure(snaps, a.snapshots)
         if a.csv:
+            from parsph.benchmarks.report import record_measurement
+            record_measurement(a.csv)
             with open(a.csv, "w", newline="") as fh:
                 w = csv.DictWriter(fh, fieldnames=FIELDS)
                 w.writeheader()
@@ -185,9 +187,12 @@ def main(argv=None):
         figure(rows, a.png)
     text = markdown(rows)
     if a.markdown:
+        if not (a.replot or a.csv):
+            ap.error("--markdown needs --csv: the table in the docs is rendered from that CSV (--replot)")
         from parsph.benchmarks.report import write_generated
-        write_generated(a.markdown, a.marker, text, "python -m parsph.benchmarks.pressure_modes "
-                        + " ".join(argv if argv is not None else sys.argv[1:]))
+        png = f" --png {a.png}" if a.png else ""
+        write_generated(a.markdown, a.marker, text, f"python -m parsph.benchmarks.pressure_modes --replot "
+                        f"{a.replot or a.csv}{png} --markdown {a.markdown} --marker {a.marker}")
     print(text)
 
 

@@ -43,22 +43,29 @@ def main(argv=None):
     ap.add_argument("--supports", type=float, nargs="+", default=[3.0, 4.0])
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the VISCOUS SYMBOL markers of this file")
+    ap.add_argument("--replot", default=None, metavar="CSV", help="no computation: the table from an earlier --csv")
     args = ap.parse_args(argv)
-    rows = [{"kernel": kn, "support_dx": s, "eta_H": eta, "side": n, "decay_ratio": decay_ratio(kn, n, s, eta)}
-            for kn in args.kernels for s in args.supports for eta in ETAS for n in args.sides]
-    from parsph.benchmarks.report import table, write_csv
+    from parsph.benchmarks.report import needs_csv, read_csv, table, write_csv
+    if args.replot:
+        rows = read_csv(args.replot, floats=("support_dx", "eta_H", "decay_ratio"))
+        args.kernels = list(dict.fromkeys(r["kernel"] for r in rows))
+        args.supports = list(dict.fromkeys(r["support_dx"] for r in rows))
+        args.sides = list(dict.fromkeys(r["side"] for r in rows))
+    else:
+        needs_csv(ap, args)
+        rows = [{"kernel": kn, "support_dx": s, "eta_H": eta, "side": n, "decay_ratio": decay_ratio(kn, n, s, eta)}
+                for kn in args.kernels for s in args.supports for eta in ETAS for n in args.sides]
     text = (table(["kernel", "support [dx]", "eta [h]"] + [f"{n}²" for n in args.sides],
                 [[kn, f"{s:g}", f"{eta:g}"] + [f"{r['decay_ratio']:.4f}" for r in rows
                                                if (r["kernel"], r["support_dx"], r["eta_H"]) == (kn, s, eta)]
                  for kn in args.kernels for s in args.supports for eta in ETAS]))
     print(text)
-    if args.csv:
+    if args.csv and not args.replot:
         write_csv(args.csv, rows)
     if args.markdown:
-        import sys
         from parsph.benchmarks.report import write_generated
-        write_generated(args.markdown, "VISCOUS SYMBOL", text,
-                        "python -m parsph.benchmarks.viscous_symbol " + " ".join(argv or sys.argv[1:]))
+        write_generated(args.markdown, "VISCOUS SYMBOL", text, "python -m parsph.benchmarks.viscous_symbol "
+                        f"--replot {args.replot or args.csv} --markdown {args.markdown}")
     return rows
 
 

@@ -97,7 +97,7 @@ class Case:
     max_volume_error: float
     probes: Tuple[Probe, ...] = ()
     probe_every: int = 1
-    fidelity: Optional[str] = None          # the --fidelity preset, if any
+    tolerances: Optional[str] = None        # the --tolerances preset, if any
     preset: Tuple[str, ...] = ()            # "section.key = value" the preset set (the case did not)
 
     # -- derived from the input (never stored, so that replace() cannot leave them stale) --

@@ -12,7 +12,7 @@ import tomllib
 import numpy as np
 
 from parsph.case.case import Case, FluidBlock, Probe, WallBlock, check_periodic
-from parsph.case.fidelity import apply_preset
+from parsph.case.tolerances import apply_preset
 from parsph.case.schema import SCHEMA, REQUIRED, Key
 from parsph.errors import CaseError
 
@@ -197,12 +197,12 @@ def _mesh_wall(file, i, b, dim, lower, upper, dx, h, labelled):
                      mesh=str(path), points=pts)
 
 
-def load_case(path, fidelity=None):
+def load_case(path, tolerances=None):
     """Read, validate and resolve a case file. Raises CaseError with one clear message.
 
-    fidelity: a preset of parsph.case.fidelity; it fills the keys the file does not set."""
+    tolerances: a preset of parsph.case.tolerances; it fills the keys the file does not set."""
     file = pathlib.Path(path)
-    raw, preset = apply_preset(_read(file), fidelity)
+    raw, preset = apply_preset(_read(file), tolerances)
     case_t, dim, sect, arrays = _sections(file, raw)
     blocks, walls, meshes, probes = arrays["fluid"], arrays["wall"], arrays["wall_mesh"], arrays["probe"]
     labelled, h = _check_geometry(file, dim, sect, blocks, walls)
@@ -212,7 +212,7 @@ def load_case(path, fidelity=None):
     _check_physics(file, dim, sect, blocks, walls, meshes)
     _check_regularisation(file, sect)
     name = _check_name_and_fluid(file, case_t, sect, blocks)
-    return _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, fidelity, preset)
+    return _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, tolerances, preset)
 
 
 def _read(file):
@@ -384,7 +384,7 @@ def _check_name_and_fluid(file, case_t, sect, blocks):
     return name
 
 
-def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, fidelity, preset):
+def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, tolerances, preset):
     """The Case of checked sections."""
     dom, par, ker, tim = sect["domain"], sect["particles"], sect["kernel"], sect["time"]
     phys, fs, shf, tvf, out = sect["physics"], sect["free_surface"], sect["shifting"], sect["transport"], sect["output"]
@@ -422,5 +422,5 @@ def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, pro
         max_energy_growth=sect["checks"]["max_energy_growth"], max_volume_error=sect["checks"]["max_volume_error"],
         probes=tuple(Probe(name=nm, position=tuple(b["position"]), walls=b["walls"]) for nm, b in zip(probe_names, probes)),
         probe_every=out["probe_every"],
-        fidelity=fidelity, preset=tuple(preset),
+        tolerances=tolerances, preset=tuple(preset),
     )

@@ -145,7 +145,7 @@ SCHEMA = {
                               "trace of its second moment, (s_i + s_j)/2 with s = d / div r: exact for quadratic "
                               "velocity on strained and disordered arrangements; one more pair pass) or morris "
                               "(the plain Morris et al. 1997 sum). docs/theory.md, \"Viscosity\"; measured in "
-                              "docs/accuracy.md.", choices=("normalised", "morris")),
+                              "docs/accuracy-convergence.md.", choices=("normalised", "morris")),
         "artificial_viscosity": Key("float", 0.0, "Monaghan's alpha (dissipates approaching pairs, "
                                     "nu_eff ~ alpha c h/(4(d+2))); 0: off (not computed).", ge=0.0, le=10.0),
         "gravity": Key("vec", None, "Body acceleration g on the fluid, e.g. [0, -9.81]; default none "
@@ -181,7 +181,7 @@ SCHEMA = {
                           "m Z0, Z0 the C1 partition function at p = 0, so that the forces vanish at p = 0; kernel: rho "
                           "= m sum W (C0's; the C1 forces do not vanish at p = 0 where lambda != 0); offset: rho = m "
                           "sum W with U measured from U(r, p = 0) (docs/theory.md, \"The C1 density\"; the choice "
-                          "measured in docs/accuracy.md).", choices=C1_DENSITIES),
+                          "measured in docs/c1.md).", choices=C1_DENSITIES),
     }),
     "closure": Section(doc="The pressure closure V(p) = V0 (a PETSc SNES, options prefix `pressure_`; "
                        "see docs/solvers.md).", keys={
@@ -199,7 +199,7 @@ SCHEMA = {
         "damping": Key("float", 0.0, "Damping of the closure's fast mode (Kelvin-Voigt): the forces use p + tau dp/dt, "
                        "tau = damping h / c, dp/dt the change of the solved pressures over the last step; 0: off "
                        "(nothing is computed). Dissipative, C0 and leapfrog only (docs/theory.md, \"Closure damping\"; "
-                       "measured in docs/accuracy.md).", ge=0.0, le=1.0),
+                       "measured in docs/accuracy-pressure.md).", ge=0.0, le=1.0),
         "jacobian": Key("choice", "matrix_free", "Newton Jacobian: matrix_free (two sparse passes per product; "
                         "measured fastest, docs/solvers.md) or assembled MPIAIJ "
                         "(-pressure_jacobian overrides).", choices=("assembled", "matrix_free")),

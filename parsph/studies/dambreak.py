@@ -1,6 +1,7 @@
 """Dam-break validation against published experiments: the surge front.
 
-    python -m parsph.studies.dambreak OUTPUT_DIR [--a 0.5] [--png front.png] [--snapshots snap.png] [--markdown FILE]
+    python -m parsph.studies.dambreak OUTPUT_DIR [--a 0.5] [--csv CSV] [--png front.png] [--snapshots snap.png] [--markdown FILE]
+    python -m parsph.studies.dambreak --replot CSV [--png front.png] [--markdown FILE]
     python -m parsph.studies.dambreak --study-csv CSV [--markdown FILE]
 
 Reads the HDF5 steps a run of `dam_break_2d` wrote, takes the front as the largest x of
@@ -128,6 +129,8 @@ def main(argv=None):
     ap.add_argument("--png", default=None, help="figure of the front against the data")
     ap.add_argument("--snapshots", default=None, help="figure of three output steps")
     ap.add_argument("--markdown", default=None, help="write the tables between the DAMBREAK markers of this file")
+    ap.add_argument("--csv", default=None, help="the comparison's records (what --replot renders)")
+    ap.add_argument("--replot", default=None, metavar="CSV", help="no run directory: the tables and figure from --csv")
     args = ap.parse_args(argv)
     if args.study_csv:
         import sys
@@ -144,52 +147,94 @@ def main(argv=None):
             write_generated(args.markdown, "DAMBREAK_FILTER" if knobs else "DAMBREAK_SPACING", text,
                             "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
         return 0
-    if args.directory is None:
-        ap.error("give the output directory of a run (or --study-csv)")
-    rows, (T, Z) = compare(args.directory, args.a)
-    lines = ["| source | T | Z data | Z parsph | difference |", "|---|---|---|---|---|"]
-    for name, t, zd, zp in rows:
-        lines.append(f"| {name} | {t:.2f} | {zd:.3f} | {zp:.3f} | {zp - zd:+.3f} |")
-    lines += ["", "| data | front RMS difference | max | points |", "|---|---|---|---|"]
-    for name in reference():
-        d = np.array([zp - zd for n, t, zd, zp in rows if n == name])
-        if len(d):
-            lines.append(f"| {name} | {np.sqrt((d ** 2).mean()):.3f} | {np.abs(d).max():.3f} | {len(d)} |")
-    # pressures in units of rho0 g (column height 2a), to T = 3
-    hist = pressure_history(args.directory, 2 * args.a)
-    Th = hist[:, 0] * np.sqrt(2 * 9.81 / args.a)
-    upto = Th <= 3.0 + 1e-9
-    reach = hist[:, 3] >= 5 * args.a - 0.05 * args.a       # the surge at the far wall (5a)
-    before = upto & ~reach
-    lines += ["", "| pressure / (ρ₀ g 2a), to T = 3 | value | at T |", "|---|---|---|",
-              f"| particle-scale noise at T = 0 | {hist[0, 1]:.3f} | 0 |",
-              f"| particle-scale noise, max | {hist[upto, 1].max():.3f} | {Th[upto][hist[upto, 1].argmax()]:.2f} |",
-              f"| wall pressure, max before the surge reaches the far wall | {hist[before, 2].max():.2f} | "
-              f"{Th[before][hist[before, 2].argmax()]:.2f} |"]
-    text = "\n".join(lines)
+    if args.replot:
+        from parsph.benchmarks.report import read_csv
+        records = read_csv(args.replot)
+    elif args.directory is None:
+        ap.error("give the output directory of a run (or --replot CSV, or --study-csv)")
+    else:
+        if args.markdown and not args.csv:
+            ap.error("--markdown needs --csv: the table in the docs is rendered from that CSV (--replot)")
+        records = measure(args.directory, args.a)
+        if args.csv:
+            from parsph.benchmarks.report import write_csv
+            write_csv(args.csv, records)
+    text = tables(records)
     print(text)
     if args.markdown:
-        import sys
         from parsph.benchmarks.report import write_generated
-        write_generated(args.markdown, "DAMBREAK", text, "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
+        png = f" --png {args.png}" if args.png else ""
+        write_generated(args.markdown, "DAMBREAK", text, f"python -m parsph.studies.dambreak --replot "
+                        f"{args.replot or args.csv}{png} --markdown {args.markdown}")
     if args.png:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(6, 4))
-        ax.plot(T, Z, "k-", label="parsph")
-        for name, (Td, Zd) in reference().items():
-            ax.plot(Td, Zd, "o", label=name)
-        ax.set_xlabel("T = t sqrt(2g/a)")
-        ax.set_ylabel("Z = z/a")
-        ax.set_xlim(0, T[-1])
-        ax.legend()
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(args.png, dpi=90)
+        front_figure(records, args.png)
     if args.snapshots:
+        if not args.directory:
+            ap.error("--snapshots needs the run's directory")
         snapshots(args.directory, args.snapshots)
     return 0
+
+
+def measure(directory, a):
+    """The records of a run's comparison (for the CSV): every data point inside the run
+    ("point": source, T, Z_data, Z_parsph), the run's front ("curve": T, Z_parsph) and the
+    pressure facts ("pressure": quantity, value, T), pressures / (rho0 g 2a), to T = 3."""
+    rows, (T, Z) = compare(directory, a)
+    records = [{"kind": "point", "source": n, "T": t, "Z_data": zd, "Z_parsph": zp} for n, t, zd, zp in rows]
+    records += [{"kind": "curve", "T": t, "Z_parsph": z} for t, z in zip(T, Z)]
+    hist = pressure_history(directory, 2 * a)
+    Th = hist[:, 0] * np.sqrt(2 * 9.81 / a)
+    upto = Th <= 3.0 + 1e-9
+    reach = hist[:, 3] >= 5 * a - 0.05 * a       # the surge at the far wall (5a)
+    before = upto & ~reach
+    for q, vals, mask in (("noise at T = 0", hist[:1, 1], np.array([True])),
+                          ("noise max", hist[upto, 1], upto),
+                          ("wall max before the far wall", hist[before, 2], before)):
+        k = int(np.argmax(vals))
+        records.append({"kind": "pressure", "quantity": q, "value": float(vals[k]), "T": float(Th[mask][k])})
+    return records
+
+
+def tables(records):
+    """The markdown of the comparison from its records (measure)."""
+    pts = [r for r in records if r["kind"] == "point"]
+    lines = ["| source | T | Z data | Z parsph | difference |", "|---|---|---|---|---|"]
+    for r in pts:
+        lines.append(f"| {r['source']} | {r['T']:.2f} | {r['Z_data']:.3f} | {r['Z_parsph']:.3f} | "
+                     f"{r['Z_parsph'] - r['Z_data']:+.3f} |")
+    lines += ["", "| data | front RMS difference | max | points |", "|---|---|---|---|"]
+    for name in reference():
+        d = np.array([r["Z_parsph"] - r["Z_data"] for r in pts if r["source"] == name])
+        if len(d):
+            lines.append(f"| {name} | {np.sqrt((d ** 2).mean()):.3f} | {np.abs(d).max():.3f} | {len(d)} |")
+    pr = {r["quantity"]: r for r in records if r["kind"] == "pressure"}
+    lines += ["", "| pressure / (ρ₀ g 2a), to T = 3 | value | at T |", "|---|---|---|",
+              f"| particle-scale noise at T = 0 | {pr['noise at T = 0']['value']:.3f} | 0 |",
+              f"| particle-scale noise, max | {pr['noise max']['value']:.3f} | {pr['noise max']['T']:.2f} |",
+              f"| wall pressure, max before the surge reaches the far wall | "
+              f"{pr['wall max before the far wall']['value']:.2f} | {pr['wall max before the far wall']['T']:.2f} |"]
+    return "\n".join(lines)
+
+
+def front_figure(records, png):
+    """The run's front Z(T) against the data."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    curve = [r for r in records if r["kind"] == "curve"]
+    T, Z = np.array([r["T"] for r in curve]), np.array([r["Z_parsph"] for r in curve])
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(T, Z, "k-", label="parsph")
+    for name, (Td, Zd) in reference().items():
+        ax.plot(Td, Zd, "o", label=name)
+    ax.set_xlabel("T = t sqrt(2g/a)")
+    ax.set_ylabel("Z = z/a")
+    ax.set_xlim(0, T[-1])
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

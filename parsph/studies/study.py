@@ -27,7 +27,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   snes_atol, snes_rtol, ksp_rtol, ksp_type, pc_type, pc_setup_every
                                 -pressure_<knob> on the command line
   petsc.NAME                    any -pressure_NAME
-  backend, fidelity             --backend numba|numpy, --fidelity fast|balanced|accurate
+  backend, tolerances           --backend numba|numpy, --tolerances loose|medium|tight
 Every run is `python -m parsph` (under mpirun with --ranks > 1) on a generated case file;
 the errors are computed from its output: for taylor_green* and gresho the volume-weighted
 relative L2 errors of velocity and pressure at the last step (as parsph.studies.validate) and
@@ -125,11 +125,11 @@ def apply_knobs(doc, knobs):
             doc.setdefault(sec, {})[key] = v
         elif k in PETSC_KNOBS or k.startswith("petsc."):
             args += [f"-pressure_{k.removeprefix('petsc.')}", str(v)]
-        elif k in ("backend", "fidelity"):
+        elif k in ("backend", "tolerances"):
             args += [f"--{k}", str(v)]
         else:
             raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
-                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, fidelity")
+                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, tolerances")
     if doc.get("model", {}).get("closure", "C0") != "C1":
         # a grid over closure = C0, C1 with c1_density fixed: the C0 runs have no C1 density
         doc.get("model", {}).pop("c1_density", None)
@@ -337,7 +337,7 @@ def pareto_figure(rows, png, title, error=None):
     plt.close(fig)
 
 
-KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "fidelity"]
+KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "tolerances"]
 
 
 def _label(r, varying=None):

@@ -1,24 +1,25 @@
-"""Fidelity presets: `--fidelity fast|balanced|accurate` sets the numerical knobs together.
+"""Tolerance presets: `--tolerances loose|medium|tight` sets the time step (CFL number) and the
+closure's solver tolerances together, and nothing else.
 
-Each preset is read off the measured speed/accuracy fronts (docs/accuracy.md, "Fidelity
-presets"). A preset fills only keys the case file does not set, and PETSc options the case
-and the command line do not set (precedence: command line > case file > preset > schema
-default). Presets change the numerics only, never the model: resolution, kernel support,
-c, viscosity and particle shifting stay the case's, because they are where the error comes
-from (docs/accuracy.md) and they change what is being simulated.
+A preset trades cost for time-step and solver error only. What the error of a run comes from,
+its spacing, kernel support, c, viscosity and regularisation, is the case's and no preset
+touches it (docs/accuracy-tradeoffs.md, "Tolerance presets": the measured differences between
+the presets are small and mixed, `tight` is not more accurate than `loose` on every case).
+A preset fills only keys the case file does not set, and PETSc options the case and the
+command line do not set (precedence: command line > case file > preset > schema default).
 """
 PRESETS = {
     # CFL 0.75 and a closure solved to 1e-8 (RMS volume error) with inexact linear solves
-    # and the AMG set-up kept for 30 solves: 1.4-1.7x cheaper than balanced for -5..+26 % in
+    # and the AMG set-up kept for 30 solves: 1.4-1.7x cheaper than medium for -5..+26 % in
     # the velocity and front errors and up to +76 % in Taylor-Green's pressure. Not CFL 1: it doubled the dam-break front error at 0.0125 m
     # and quadrupled Taylor-Green's pressure error at 32^2 (docs/accuracy.md)
-    "fast": {("time", "cfl"): 0.75,
+    "loose": {("time", "cfl"): 0.75,
              ("closure", "petsc"): {"volume_tol": 1e-8, "ksp_rtol": 1e-4, "pc_setup_every": 30}},
     # CFL 0.5 and the default closure (volume_tol 1e-10, ksp_rtol 1e-8, AMG set-up every 10):
-    # within 9 % of accurate's velocity error and 2 % of its front error at 2.3-2.6x less cost
-    "balanced": {("time", "cfl"): 0.5},
+    # within 9 % of tight's velocity error and 2 % of its front error at 2.3-2.6x less cost
+    "medium": {("time", "cfl"): 0.5},
     # the schema's CFL 0.25, the closure to 1e-12 with tight linear solves, AMG every solve
-    "accurate": {("time", "cfl"): 0.25,
+    "tight": {("time", "cfl"): 0.25,
                  ("closure", "petsc"): {"volume_tol": 1e-12, "ksp_rtol": 1e-10, "pc_setup_every": 1}},
 }
 
@@ -31,7 +32,7 @@ def apply_preset(raw, name):
         return raw, []
     if name not in PRESETS:
         from parsph.errors import InputError
-        raise InputError(f"--fidelity {name}: allowed: {', '.join(PRESETS)}")
+        raise InputError(f"--tolerances {name}: allowed: {', '.join(PRESETS)}")
     raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}
     applied = []
     for (sec, key), value in PRESETS[name].items():

@@ -1,5 +1,5 @@
-"""Fidelity presets: --fidelity sets the numerical knobs together; the case file and the
-command line override each (docs/accuracy.md, "Fidelity presets")."""
+"""Tolerance presets: --tolerances sets the time step and the solver tolerances together; the
+case file and the command line override each (docs/accuracy-tradeoffs.md, "Tolerance presets")."""
 import csv
 import json
 
@@ -7,17 +7,17 @@ import pytest
 
 from conftest import ROOT, parsph
 from parsph.case import load_case
-from parsph.case.fidelity import PRESETS
+from parsph.case.tolerances import PRESETS
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_preset_fills_the_keys_the_case_does_not_set(name):
     plain = load_case(ROOT / "cases" / "taylor_green.toml")
-    case = load_case(ROOT / "cases" / "taylor_green.toml", fidelity=name)
-    assert plain.cfl == 0.25 and plain.fidelity is None and plain.preset == ()
+    case = load_case(ROOT / "cases" / "taylor_green.toml", tolerances=name)
+    assert plain.cfl == 0.25 and plain.tolerances is None and plain.preset == ()
     assert case.cfl == PRESETS[name][("time", "cfl")]
     assert case.closure_petsc == PRESETS[name].get(("closure", "petsc"), {})
-    assert case.fidelity == name and f"time.cfl = {case.cfl}" in case.preset
+    assert case.tolerances == name and f"time.cfl = {case.cfl}" in case.preset
 
 
 def test_case_file_keys_win_over_the_preset(tmp_path):
@@ -25,22 +25,22 @@ def test_case_file_keys_win_over_the_preset(tmp_path):
         "[time]", "[time]\ncfl = 0.3").replace("[kernel]", "[closure]\npetsc = { ksp_rtol = 1e-9 }\n\n[kernel]")
     path = tmp_path / "tg.toml"
     path.write_text(text)
-    case = load_case(path, fidelity="fast")
+    case = load_case(path, tolerances="loose")
     assert case.cfl == 0.3
     assert case.closure_petsc == {"ksp_rtol": 1e-9, "volume_tol": 1e-8, "pc_setup_every": 30}
     assert case.preset == ("closure.petsc.volume_tol = 1e-08", "closure.petsc.pc_setup_every = 30")
 
 
-def test_fidelity_on_the_command_line_and_petsc_options_win(tmp_path):
-    """fast: CFL 0.75 sets dt = 0.75 dx / (c + |v|max); -pressure_ksp_rtol on the command line wins
+def test_tolerances_on_the_command_line_and_petsc_options_win(tmp_path):
+    """loose: CFL 0.75 sets dt = 0.75 dx / (c + |v|max); -pressure_ksp_rtol on the command line wins
     over the preset's; run.json records what the preset set."""
     out = tmp_path / "o"
-    r = parsph(0, ["taylor_green", "--fidelity", "fast", "--steps", "3", "--out", str(out),
+    r = parsph(0, ["taylor_green", "--tolerances", "loose", "--steps", "3", "--out", str(out),
                    "-pressure_ksp_rtol", "1e-6"])
     assert r.returncode == 0, r.stderr
-    assert 'fidelity "fast": time.cfl = 0.75' in r.stdout
+    assert 'tolerances "loose": time.cfl = 0.75' in r.stdout
     info = json.loads((out / "run.json").read_text())
-    assert info["fidelity"] == "fast" and "time.cfl = 0.75" in info["fidelity_set"]
+    assert info["tolerances"] == "loose" and "time.cfl = 0.75" in info["tolerances_set"]
     assert info["petsc_options"]["pressure_ksp_rtol"] == "1e-6"
     assert info["petsc_options"]["pressure_pc_setup_every"] == "30"
     dt = float(next(csv.DictReader(open(out / "diagnostics.csv")))["dt"])
@@ -48,6 +48,6 @@ def test_fidelity_on_the_command_line_and_petsc_options_win(tmp_path):
 
 
 def test_unknown_preset_is_refused(tmp_path):
-    r = parsph(0, ["taylor_green", "--fidelity", "fastest", "--out", str(tmp_path / "o")])
-    assert r.returncode == 2 and "--fidelity" in r.stderr and "accurate" in r.stderr
+    r = parsph(0, ["taylor_green", "--tolerances", "fastest", "--out", str(tmp_path / "o")])
+    assert r.returncode == 2 and "--tolerances" in r.stderr and "tight" in r.stderr
     assert not (tmp_path / "o").exists()
