@@ -4,6 +4,7 @@ field, to PNG, and an animation of the whole run.
     python -m parsph.plot OUT [--field pressure|speed|vorticity|surface|density|volume|kind]
         [--steps first,last | all | S1,S2,...] [--png-dir DIR] [--animate FILE.gif|.mp4]
         [--axes 0,1] [--vmin V] [--vmax V] [--size INCHES]
+    python -m parsph.plot OUT --probe NAME[,NAME...]     # probes.csv: pressure and wet share against t
 
 OUT is a run's output directory (OUT/data/NAME_STEP.h5, as `python -m parsph` writes it on any
 number of ranks: the files hold every particle in global-id order). The vorticity is the SPH
@@ -208,12 +209,48 @@ def main(argv=None):
     ap.add_argument("--vmin", type=float, default=None)
     ap.add_argument("--vmax", type=float, default=None)
     ap.add_argument("--size", type=float, default=5.0, help="figure height in inches")
+    ap.add_argument("--probe", default=None, metavar="NAMES",
+                    help="instead of particles: the time series of these [[probe]] points of OUT/probes.csv")
     args = ap.parse_args(argv)
     try:
-        return _run(args)
+        return _probes(args) if args.probe else _run(args)
     except PlotError as exc:
         print(f"parsph.plot: {exc}", file=sys.stderr)
         return 2
+
+
+def _probes(args):
+    """OUT/plots/probe_NAME.png per probe: its pressure and wet share against t."""
+    import csv
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    path = os.path.join(args.out, "probes.csv")
+    try:
+        rows = list(csv.DictReader(open(path)))
+    except OSError as exc:
+        raise PlotError(f"--probe: cannot read {path} ({exc.strerror}); a run writes it when its case has [[probe]]")
+    have = sorted({k[:-2] for k in (rows[0] if rows else {}) if k.endswith("_p")})
+    png_dir = args.png_dir or os.path.join(args.out, "plots")
+    os.makedirs(png_dir, exist_ok=True)
+    for name in args.probe.split(","):
+        if name not in have:
+            raise PlotError(f"--probe {name}: {path} has the probes {', '.join(have) or 'none'}")
+        t = np.array([float(r["t"]) for r in rows])
+        fig, ax = plt.subplots(figsize=(1.6 * args.size, args.size))
+        ax.plot(t, [float(r[f"{name}_p"]) for r in rows], "k-", lw=0.8, label="p")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(f"{name}: pressure [Pa]")
+        wet = ax.twinx()
+        wet.plot(t, [float(r[f"{name}_wet"]) for r in rows], "C0-", lw=0.6)
+        wet.set_ylabel("wet share", color="C0")
+        wet.set_ylim(0, 1.05)
+        fig.tight_layout()
+        out = os.path.join(png_dir, f"probe_{name}.png")
+        fig.savefig(out, dpi=110)
+        plt.close(fig)
+        print(out)
+    return 0
 
 
 def _run(args):

@@ -36,7 +36,7 @@ parsph: the numerical stack is missing: $1
   On Debian 12 / Ubuntu 22.04+ (as root):
     apt-get update && apt-get install -y --no-install-recommends $1
   With conda-forge instead (any Linux or macOS):
-    conda create -n parsph -c conda-forge python=3.11 petsc4py mpi4py "h5py=*=mpi_openmpi*" meshio scipy matplotlib pytest openmpi
+    conda create -n parsph -c conda-forge python=3.11 petsc4py mpi4py "h5py=*=mpi_openmpi*" meshio scipy matplotlib pytest openmpi "numba>=0.60,<0.70"
     conda activate parsph && pip install --no-deps -e "$_parsph_root"
     export PARSPH_PYTHON=\$(which python)     # then run ./run_mpi.sh or ./run_tests.sh again
 MSG

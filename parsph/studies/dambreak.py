@@ -187,11 +187,10 @@ def measure(directory, a):
     upto = Th <= 3.0 + 1e-9
     reach = hist[:, 3] >= 5 * a - 0.05 * a       # the surge at the far wall (5a)
     before = upto & ~reach
-    for q, vals, mask in (("noise at T = 0", hist[:1, 1], np.array([True])),
-                          ("noise max", hist[upto, 1], upto),
-                          ("wall max before the far wall", hist[before, 2], before)):
+    for q, vals, at in (("noise at T = 0", hist[:1, 1], Th[:1]), ("noise max", hist[upto, 1], Th[upto]),
+                        ("wall max before the far wall", hist[before, 2], Th[before])):
         k = int(np.argmax(vals))
-        records.append({"kind": "pressure", "quantity": q, "value": float(vals[k]), "T": float(Th[mask][k])})
+        records.append({"kind": "pressure", "quantity": q, "value": float(vals[k]), "T": float(at[k])})
     return records
 
 

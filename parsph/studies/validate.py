@@ -106,12 +106,14 @@ def run_one(comm, name, n, t_end, out, shifting=None):
 
 
 def observed_orders(rows):
-    """{(case, n): order} between consecutive resolutions of the velocity error."""
+    """{(case, n): order} between consecutive resolutions of the velocity error (none where
+    either run stopped: its error is at another time)."""
     out = {}
     for name in sorted({r["case"] for r in rows}):
         rs = sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"])
         for a, b in zip(rs[:-1], rs[1:]):
-            out[(name, b["n"])] = np.log(a["velocity_L2"] / b["velocity_L2"]) / np.log(b["n"] / a["n"])
+            if not (a["failure"] or b["failure"]):
+                out[(name, b["n"])] = np.log(a["velocity_L2"] / b["velocity_L2"]) / np.log(b["n"] / a["n"])
     return out
 
 
