@@ -67,7 +67,7 @@ def test_status_page_lists_every_target_and_each_measured_csv_has_its_provenance
     status = (ROOT / "docs" / "status.md").read_text()
     assert f"{len(targets)} targets:" in status
     for t in targets:
-        assert t["what"] in status, t["what"]
+        assert t["what"].replace("|", "\\|") in status, t["what"]
         if "csv" in t:
             assert (ROOT / t["csv"]).exists(), t["csv"]
             assert t["csv"] in measured, f"{t['csv']}: no entry in docs/measured.json (which command wrote it?)"
@@ -79,10 +79,11 @@ def test_a_stale_block_is_caught(tmp_path):
     from parsph.benchmarks.docs import regenerate
     shutil.copytree(ROOT / "docs", tmp_path / "docs")
     page = tmp_path / "docs" / "performance.md"
-    text = page.read_text()
-    i = text.index("<!-- BEGIN PERF_SCALING -->")
-    j = text.index("|", text.index("|", i) + 1)
-    page.write_text(text[:j] + "| 9" + text[j + 1:])            # one typed digit in a generated table
+    lines = page.read_text().split("\n")
+    begin = lines.index("<!-- BEGIN PERF_SCALING -->")
+    row = next(i for i in range(begin, len(lines)) if lines[i].startswith("|") and "---" in lines[i]) + 1
+    lines[row] = lines[row][:-3] + ("8" if lines[row][-3] != "8" else "7") + lines[row][-2:]   # one typed digit
+    page.write_text("\n".join(lines))
     problems, diffs = regenerate(tmp_path)
     assert not problems and len(diffs) == 1 and "performance.md" in diffs[0]
 

@@ -59,7 +59,8 @@ def evaluate(t, root=ROOT):
     if "csv" not in t:
         return "—", "open"
     if t["target"] == "falls":
-        names = compile_expression(t["value"], names=read_csv(root / t["csv"])[0].keys()).names
+        columns = {k for r in read_csv(root / t["csv"]) for k in r}
+        names = compile_expression(t["value"], names=columns).names
         rows = sorted((r for r in _rows(t["csv"], t.get("where"), root) if all(n in r for n in names)),
                       key=lambda r: float(r[t["over"]]))
         vals = [_value(r, t["value"]) for r in rows]
@@ -82,20 +83,29 @@ def evaluate(t, root=ROOT):
 
 
 def render(targets, measured, root=ROOT):
-    """The markdown of the status page's table and its summary line."""
-    body, counts = [], {}
+    """The markdown of the status page: the summary line, the measured targets' table, and
+    the open targets (set, not yet measured) by issue."""
+    body, counts, open_ = [], {}, {}
     for t in targets:
         value, verdict = evaluate(t, root)
         counts[verdict] = counts.get(verdict, 0) + 1
-        m = measured.get(t.get("csv", ""), {})
-        when = f"{m['date']} `{m['commit']}`" if m else ("—" if "csv" not in t else "not recorded")
-        link = f"[{t['section'].split('#')[0]}]({t['section']})" if t.get("section") else ""
-        mark = {"met": "met", "missed": "**missed**", "within noise": "within noise", "open": "open"}[verdict]
-        body.append([str(t["issue"]), t["what"], t.get("target", "").replace("<=", "≤").replace(">=", "≥"),
-                     value, mark, when, link])
+        if verdict == "open":
+            open_.setdefault(t["issue"], []).append(t["what"])
+            continue
+        m = measured.get(t["csv"], {})
+        when = f"{m['date']} `{m['commit']}`" if m else "not recorded"
+        page = t.get("section", "")
+        link = f"[{page.split('#')[0].removesuffix('.md')}]({page})" if page else ""
+        mark = {"met": "met", "missed": "**missed**", "within noise": "within noise"}[verdict]
+        body.append([str(t["issue"]), t["what"].replace("|", "\\|"),
+                     t["target"].replace("<=", "≤").replace(">=", "≥"), value, mark, when, link])
     summary = ", ".join(f"{counts.get(k, 0)} {k}" for k in ("met", "within noise", "missed", "open"))
-    return f"{len(targets)} targets: {summary}.\n\n" + table(
-        ["issue", "target", "bound", "measured", "verdict", "measured on", "where"], body)
+    text = f"{len(targets)} targets: {summary}.\n\n" + table(
+        ["issue", "target", "bound", "measured", "verdict", "run", "page"], body)
+    if open_:
+        text += "\n\nOpen (set by an issue, not yet measured):\n\n" + "\n".join(
+            f"- issue {i}: " + "; ".join(w.replace("|", "\\|") for w in whats) for i, whats in open_.items())
+    return text
 
 
 def load(root=ROOT):
