@@ -1,13 +1,38 @@
 """The malformed inputs of the bad-input suite (tests/test_bad_inputs.py runs each through
-the real command line, as its own process, on 1 and 2 ranks).
+the real command line, as its own process, on one process and, for those detected after the
+parallel start, on 2 ranks).
 
 make_inputs(work, checkpoint) writes the files the inputs need into `work` and returns
 [(name, argv, fragments)]: argv for `python -m parsph`, fragments that the one error message
-must contain. Every name is listed in docs/errors.md.
+must contain. The messages themselves are docs/errors/bad_inputs.csv, which docs/errors.md's
+table is rendered from; the suite fails when a message differs from it, and
+
+    python tests/bad_inputs.py --write
+
+runs every input once and writes the CSV and the table again (paths relative to the input
+files, machine-dependent numbers as N).
 """
+import concurrent.futures
+import csv
+import os
 import pathlib
+import re
+import subprocess
+import sys
+import tempfile
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+CSV = ROOT / "docs" / "errors" / "bad_inputs.csv"
+# the inputs whose checks run after the ranks start (checkpoints, output directories, meshes,
+# PETSc options, the fit checks), on 2 ranks as well; the schema's checks are pure and
+# identical on every rank, one of them stands for all
+PARALLEL = {"unknown key", "mesh file that does not parse", "mesh that is not closed",
+            "a scene that cannot fit in memory", "output that cannot fit on the disk",
+            "unknown PETSc option prefix", "bad closure option value", "unknown KSP type",
+            "hypre option PETSc rejects", "unknown KSP type in the case file", "bad C1 Jacobian option"}
+# machine-dependent parts of a message, shown as N in the docs and compared so
+VOLATILE = [(re.compile(r"it has [0-9.]+ GB available"), "it has N GB available"),
+            (re.compile(r"and \S+ has [0-9.e+]+ MB free"), "and DIR has N MB free")]
 BASE = (ROOT / "cases" / "taylor_green.toml").read_text()
 WEDGE = (ROOT / "cases" / "dam_break_wedge_2d.toml").read_text()
 MESH = ROOT / "cases" / "meshes" / "wedge_2d.vtk"
@@ -201,3 +226,77 @@ def make_inputs(work, checkpoint):
          ["not writable"]),
     ]
     return inputs
+
+
+def is_parallel(name, argv):
+    """Whether an input is also run on 2 ranks."""
+    return name in PARALLEL or any(a in ("--restart", "--out") for a in argv) or name.startswith("checkpoint")
+
+
+def normalize(text, work):
+    """A message or command as the docs show it: the input files' directory dropped, output
+    directories named OUT, machine-dependent numbers N."""
+    text = text.replace(str(pathlib.Path(work) / "files") + "/", "").replace(str(work) + "/", "")
+    text = re.sub(r"out_\d+_\d+", "OUT", text)
+    for pattern, shown in VOLATILE:
+        text = pattern.sub(shown, text)
+    return text
+
+
+def message(stderr):
+    """The text of the one `parsph: error:` line (or the last line of stderr)."""
+    m = re.search(r"parsph: error: (.*)", stderr)
+    return m.group(1).strip() if m else (stderr.strip().splitlines() or [""])[-1]
+
+
+def documented():
+    """{name: row} of docs/errors/bad_inputs.csv."""
+    with open(CSV, newline="") as f:
+        return {r["input"]: r for r in csv.DictReader(f)}
+
+
+def _env():
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
+    env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+    return env
+
+
+def write(workers=6):
+    """Run every input once (one process each) and write the CSV and docs/errors.md's table."""
+    with tempfile.TemporaryDirectory(prefix="parsph-bad-") as tmp:
+        work = pathlib.Path(tmp)
+        run = lambda argv: subprocess.run([sys.executable, "-m", "parsph"] + argv, capture_output=True, text=True,
+                                          timeout=120, cwd=ROOT, env=_env(), stdin=subprocess.DEVNULL)
+        r = run(["taylor_green", "--steps", "1", "--checkpoint-every", "1", "--out", str(work / "tg")])
+        assert r.returncode == 0, r.stderr
+        rows = make_inputs(work / "files", next((work / "tg" / "checkpoints").glob("*.h5")))
+
+        def one(k):
+            name, argv, _ = rows[k]
+            full = argv if "--out" in argv else argv + ["--out", str(work / f"out_0_{k}")]
+            r = run(full)
+            shown = " ".join(("'" + a + "'") if (" " in a or a == "") else a for a in argv)
+            return {"input": name, "command": f"`{normalize(shown, work)}`",
+                    "message": normalize(message(r.stderr), work).replace("|", "\\|"), "status": r.returncode}
+        with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+            out = list(pool.map(one, range(len(rows))))
+    CSV.parent.mkdir(parents=True, exist_ok=True)
+    with open(CSV, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["input", "command", "message", "status"])
+        w.writeheader()
+        w.writerows(out)
+    from parsph.benchmarks.table import main as table
+    table([str(CSV.relative_to(ROOT)), "--columns",
+           "input=input,command (after `python -m parsph`)=command,message=message,status=status",
+           "--markdown", "docs/errors.md", "--marker", "BAD_INPUTS"])
+    return out
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        raise SystemExit("usage: python tests/bad_inputs.py --write")
+    os.chdir(ROOT)
+    for row in write():
+        print(f"{row['status']}  {row['input']}: {row['message'][:100]}")
+

@@ -18,44 +18,43 @@ def shipped(n, **knobs):
 
 @pytest.fixture(scope="module")
 def rows():
-    return {n: shipped(n) for n in (16, 32)}
+    # both inside the case's range (from about 24^2 up: below it the filtered targets take part
+    # of the flow's own volume signal, docs/validation.md); 25^2 to 200^2 at t = 2 are
+    # docs/accuracy-convergence.md's table
+    return {n: shipped(n) for n in (24, 48)}
 
 
 def test_taylor_green_error_falls_with_resolution(rows):
-    # measured 2026-12-17 (as shipped, with the shift length, t = 1): L1 0.222 -> 0.0118 (16^2 is
-    # below what the filtered targets need: the pressure's wave length is 2.3 supports there, and
-    # the filter takes part of the flow's own volume signal, docs/accuracy-convergence.md; 25^2 to 200^2 at t = 2
-    # in docs/accuracy-convergence.md's Convergence table)
-    coarse, fine = rows[16], rows[32]
+    coarse, fine = rows[24], rows[48]
     assert coarse["status"] == 0 and fine["status"] == 0, (coarse.get("failure"), fine.get("failure"))
     assert fine["speed_L1"] < 0.6 * coarse["speed_L1"]
     assert fine["velocity_L2"] < 0.6 * coarse["velocity_L2"]
-    assert fine["speed_L1"] < 0.03
+    assert fine["speed_L1"] < 0.01
 
 
 def test_taylor_green_decay_is_right_in_both_directions(rows):
-    # E_k / E_k,exact at t = 1: a loss fails like a gain (measured 0.610 at 16^2, 0.987 at 32^2)
-    assert 0.98 < rows[32]["ke_ratio"] < 1.04
-    assert abs(rows[32]["ke_ratio"] - 1) < abs(rows[16]["ke_ratio"] - 1)
+    # E_k / E_k,exact at t = 1: a loss fails like a gain
+    assert 0.98 < rows[48]["ke_ratio"] < 1.02
+    assert abs(rows[48]["ke_ratio"] - 1) <= abs(rows[24]["ke_ratio"] - 1) + 2e-3
 
 
 def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):
     # the closure damping and filtered targets of the shipped case (docs/theory.md, "Closure
-    # damping"): at 32^2, t = 1 the pressure L2 is 0.26; without them (at CFL 1) 1.39, the
+    # damping"): without them (at CFL 1) the pressure error is several times larger, the
     # closure's undamped fast oscillation (docs/accuracy-pressure.md)
-    shipped_p = rows[32]["pressure_L2"]
-    plain = shipped(32, damping=0.0, filter=0, cfl=1.0)
+    shipped_p = rows[48]["pressure_L2"]
+    plain = shipped(48, damping=0.0, filter=0, cfl=1.0)
     assert shipped_p < 0.5
     assert plain["pressure_L2"] > 4 * shipped_p
-    assert rows[32]["speed_L1"] < plain["speed_L1"]      # and the velocity does not pay for it
+    assert rows[48]["speed_L1"] < plain["speed_L1"]      # and the velocity does not pay for it
 
 
 def test_the_cfl_rule_keeps_the_damper_stable(rows):
     # CFL 2 would be beyond the damper's bound (docs/theory.md, "Closure damping"): the rule caps
     # dt at 0.9 of it, so CFL 2 makes the shipped CFL 1.5's steps and keeps the pressure; without
     # the cap the pressure error reached 100 (CFL 1.5 at 50^2, docs/accuracy-tradeoffs.md)
-    wide = shipped(32, cfl=2.0)
-    assert wide["status"] == 0 and wide["steps"] == rows[32]["steps"]
+    wide = shipped(48, cfl=2.0)
+    assert wide["status"] == 0 and wide["steps"] == rows[48]["steps"]
     assert wide["pressure_L2"] < 0.5
 
 

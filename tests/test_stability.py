@@ -37,21 +37,25 @@ def _outputs_finite(out):
             assert all(np.isfinite(h[k][...]).all() for k in ("position", "velocity", "pressure")), f
 
 
-def _energy_growth(out):
+def _energy_error(out):
+    """max |E - E0| / E_k(0) over the run (a loss counts like a gain), and its step count."""
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
     E = np.array([float(r["total"]) for r in rows])
     K0 = float(rows[0]["kinetic"])
-    return (E - E[0]).max() / K0, len(rows) - 1
+    return np.abs(E - E[0]).max() / K0, len(rows) - 1
 
 
-def _stable(r, out, max_growth, steps=None):
+def _stable(r, out, max_error, steps=None):
+    """The run finished, every output is finite, and its energy (conserved: these cases have
+    no viscosity and no regularisation) stayed within max_error E_k(0) of its start, below
+    as above."""
     assert r.returncode == 0, r.stdout + r.stderr
     _outputs_finite(out)
-    growth, n = _energy_growth(out)
-    assert growth < max_growth, growth
+    error, n = _energy_error(out)
+    assert error < max_error, error
     if steps is not None:
         assert n == steps
-    return growth
+    return error
 
 
 def _stops(r, out, *phrases):

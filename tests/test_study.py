@@ -26,6 +26,14 @@ def test_study_records_runs_and_failures(tmp_path):
         assert int(row["N"]) == int(row["resolution"]) ** 2 and int(row["steps"]) == 5
         assert 0 < float(row["velocity_L2"]) < 0.15 and float(row["energy_drift"]) < 1e-3
         assert float(row["particle_steps_per_s"]) > 0 and float(row["peak_mb"]) > 0
+    # the figure holds the two runs that ran, at their wall time and error, and no failed one
+    from parsph.benchmarks.report import read_csv
+    from parsph.studies.study import pareto_figure
+    parsed = read_csv(out, floats=("wall_s", "peak_mb", "velocity_L2"))
+    drawn = pareto_figure(parsed, str(tmp_path / "again.png"), "again")
+    want = sorted((float(row["wall_s"]), float(row["velocity_L2"])) for row in ok)
+    assert sorted(drawn["wall_s"]["points"]) == pytest.approx(want)
+    assert drawn["wall_s"]["front"] and set(drawn["wall_s"]["front"]) <= set(drawn["wall_s"]["points"])
     assert png.stat().st_size > 10_000
 
 
@@ -58,6 +66,11 @@ def test_one_at_a_time_map_and_replot(tmp_path):
                                                                        ("12", "", "10")]
     assert [row["outcome"] for row in rows] == ["stable", "stop: energy growth", "stable"]
     assert png.stat().st_size > 10_000
+    # the map puts each run on the (resolution, dt) plane under its outcome
+    from parsph.benchmarks.report import read_csv
+    from parsph.studies.study import stability_map
+    drawn = stability_map(read_csv(out, floats=("dt",)), str(tmp_path / "again.png"), "resolution", "dt", "again")
+    assert drawn == {"stable": [(12, 0.001)], "stop: energy growth": [(12, 0.05)]}
     r = subprocess.run([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--replot", str(out),
                         "--map", "resolution,resolution", str(png2)],
                        capture_output=True, text=True, timeout=120, cwd=ROOT, env=mpi_env())
@@ -106,7 +119,9 @@ def test_pareto_figure_of_failed_runs_only(tmp_path):
     error is drawn on linear axes."""
     from parsph.studies.study import pareto_figure
     png = tmp_path / "failed.png"
-    pareto_figure([{"status": 2, "failure": "parsph: error: time.cfl = 3 out of range", "cfl": 3.0},
-                   {"status": 4, "failure": "parsph: error: energy grew", "cfl": 2.5}], str(png), "all failed")
-    assert png.stat().st_size > 5_000
-    pareto_figure([{"status": 0, "wall_s": 1.0, "peak_mb": 10.0, "velocity_L2": 0.0}], str(tmp_path / "zero.png"), "zero")
+    drawn = pareto_figure([{"status": 2, "failure": "parsph: error: time.cfl = 3 out of range", "cfl": 3.0},
+                           {"status": 4, "failure": "parsph: error: energy grew", "cfl": 2.5}], str(png), "all failed")
+    assert png.stat().st_size > 5_000 and drawn["wall_s"] == {"points": [], "front": []}
+    drawn = pareto_figure([{"status": 0, "wall_s": 1.0, "peak_mb": 10.0, "velocity_L2": 0.0}],
+                          str(tmp_path / "zero.png"), "zero")
+    assert drawn["wall_s"]["points"] == [(1.0, 0.0)] == drawn["wall_s"]["front"]

@@ -13,10 +13,9 @@ experiment over T = 2-7 (the run's P1 series interpolated at the experiment's po
 parsph also the time its surge reaches the far wall (a fluid particle within dx of it), the
 largest wall-particle pressure before that, and the largest particle-scale pressure noise
 (parsph.studies.dambreak.pressure_history, every 100th step). T =
-t sqrt(g / H): the axis PySPH's example plots the data on and Marrone et al. (2011) use (the
-header of ../reference-data/buchner_2002_p1.csv says sqrt(2 g / H), which would put the
-impact before Ritter's front, 2 sqrt(g H), could reach the wall: 3.366 H / 2 sqrt(gH) = 1.68
-in t sqrt(g/H), 2.38 in t sqrt(2g/H)).
+t sqrt(g / H): the axis PySPH's example plots the data on, Marrone et al. (2011) use, and the
+header of parsph/studies/data/buchner_2002_p1.csv names (an earlier header said sqrt(2 g / H),
+which would put the impact before Ritter's front, 2 sqrt(g H), could reach the wall).
 
 parsph's P1 is the probe of the case (parsph/io/probes.py: the fluid's pressure beside the
 wall's face, sampled every step); PySPH's is its own post-processing (results.npz: Shepard

@@ -14,6 +14,7 @@ as a user sees it. The current error is read from the CSV of the validation that
 (CASE_INFO), not rerun here.
 """
 import argparse
+import os
 import pathlib
 import re
 import subprocess
@@ -72,8 +73,12 @@ def run(case, ranks, steps=None, timeout=7200):
             cmd += ["--steps", str(steps)]
         if ranks > 1:
             cmd = ["mpirun", "-n", str(ranks)] + cmd
+        env = dict(os.environ)
+        if hasattr(os, "geteuid") and os.geteuid() == 0:       # OpenMPI refuses root without these
+            env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
+            env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
         wall = time.perf_counter() - t0
     if proc.returncode != 0:
         last = (proc.stderr + proc.stdout).strip().splitlines()[-1:] or ["?"]
@@ -152,8 +157,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default=None, help="comma-separated case names (default: every case in cases/)")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--budget", type=float, default=120.0, help="run to the end when projected under this (s)")
-    ap.add_argument("--probe-steps", type=int, default=20)
+    ap.add_argument("--budget", type=float, default=300.0, help="run to the end when projected under this (s)")
+    ap.add_argument("--probe-steps", type=int, default=50)
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the SHIPPED_CASES markers")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: the table from an earlier --csv")

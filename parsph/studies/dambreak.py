@@ -7,7 +7,7 @@
 Reads the HDF5 steps a run of `dam_break_2d` wrote, takes the front as the largest x of
 a fluid particle plus half a spacing (the particle's own extent), and compares
 Z = z_front / a against T = t sqrt(2 g / a) with Martin & Moyce (1952) and Koshizuka &
-Oka (1996) (../shared/reference-data, copied to parsph/studies/data). Prints the table and the
+Oka (1996) (parsph/studies/data). Prints the table and the
 RMS difference over the data's T range.
 """
 import argparse

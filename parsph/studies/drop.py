@@ -6,7 +6,7 @@
 
 The drop stays an ellipse with semi-axes a (x) and b = 1/a (y) (unit initial radius):
 dA/dt = A^2 (a^4 - 1)/(a^4 + 1), da/dt = -a A, A(0) = A0 = 100 1/s, a(0) = 1
-(../shared/reference-data/analytic.md). The measured semi-axes are those of the ellipse
+(parsph/studies/data/analytic.md). The measured semi-axes are those of the ellipse
 with the particles' second moments, a = 2 sqrt(<x^2>), b = 2 sqrt(<y^2>) (exact for a
 uniform ellipse), divided by their value at t = 0 so that the lattice disc counts as the
 unit circle.

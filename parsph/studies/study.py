@@ -263,7 +263,8 @@ def outcome(row):
 
 
 def stability_map(rows, png, kx, ky, title):
-    """Outcome of every run on the (kx, ky) plane of two knobs, log axes where numeric."""
+    """Outcome of every run on the (kx, ky) plane of two knobs, log axes where numeric.
+    Returns what it drew: {outcome: [(x, y), ...]}."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -272,8 +273,10 @@ def stability_map(rows, png, kx, ky, title):
     style = {"stable": ("o", "C2")} | {o: (m, c) for o, m, c in zip(
         [o for o in labels if o != "stable"], "xsD^v<>P*", ["C1", "C3", "C4", "C5", "C6", "C7", "C8", "C9", "k"])}
     fig, ax = plt.subplots(figsize=(8.4, 4.6))
+    drawn = {}
     for o in labels:
         sel = [r for r in rows if outcome(r) == o]
+        drawn[o] = [(r[kx], r[ky]) for r in sel]
         m, c = style[o]
         ax.scatter([r[kx] for r in sel], [r[ky] for r in sel], marker=m, c=c, s=70, label=f"{o} ({len(sel)})")
     for r in rows:
@@ -295,18 +298,25 @@ def stability_map(rows, png, kx, ky, title):
     fig.tight_layout()
     fig.savefig(png, dpi=110)
     plt.close(fig)
+    return drawn
 
 
 def pareto_figure(rows, png, title, error=None):
+    """The error against wall time and against memory, the non-dominated runs joined.
+    Returns what it drew: {x: {"points": [(x, error)], "front": [(x, error)]}} for x in
+    wall_s, peak_mb."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     error = error or next((k for k in ("velocity_L2", "front_rms_MM") if any(k in r for r in rows)), "energy_drift")
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     varying = {k for k in (rows[0] if rows else {}) if len({str(r.get(k)) for r in rows}) > 1}
+    drawn = {}
     for a, x, label in ((ax[0], "wall_s", "wall time [s]"), (ax[1], "peak_mb", "peak memory per rank [MB]")):
         good = [r for r in rows if isinstance(r.get(error), float) and np.isfinite(r[error])]
         front = set(pareto(good, x, error))
+        drawn[x] = {"points": [(r[x], r[error]) for r in good],
+                    "front": sorted((good[i][x], good[i][error]) for i in front)}
         groups = sorted({str(r.get("closure", "")) for r in good})
         for g, (m, col) in zip(groups, zip("os^D", ("0.6", "C0", "C2", "C4"))):
             sel = [r for r in good if str(r.get("closure", "")) == g]
@@ -335,6 +345,7 @@ def pareto_figure(rows, png, title, error=None):
     fig.tight_layout()
     fig.savefig(png, dpi=110)
     plt.close(fig)
+    return drawn
 
 
 KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "tolerances"]
