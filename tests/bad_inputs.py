@@ -288,7 +288,7 @@ def write(workers=6):
         w.writerows(out)
     from parsph.benchmarks.table import main as table
     table([str(CSV.relative_to(ROOT)), "--columns",
-           "input=input,command (after `python -m parsph`)=command,message=message,status=status",
+           "input=input,command (after python -m parsph)=command,message=message,status=status",
            "--markdown", "docs/errors.md", "--marker", "BAD_INPUTS"])
     return out
 

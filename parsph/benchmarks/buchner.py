@@ -138,8 +138,9 @@ def markdown(rows):
     from parsph.benchmarks.report import table
     def f(r, k, fmt):
         return fmt.format(r[k]) if k in r and r[k] == r[k] else ""
-    return table(["code", "scheme", "dx / H", "fluid N", "steps", "wall [s]", "impact T_i", "T_i vs experiment",
-                  "RMS p/(ρgH), T = 2-7", "surge at far wall, T", "max wall p/(ρgH) before", "max noise p/(ρgH)"],
+    return table(["code", "scheme", "dx / H", "particles (parsph: fluid + wall; PySPH: fluid)", "steps", "wall [s]",
+                  "impact T_i (T = t √(g/H))", "T_i vs experiment", "RMS p/(ρgH), T = 2-7", "surge at far wall, T",
+                  "max wall p/(ρgH) before", "max noise p/(ρgH)"],
                  [[r["code"], r["scheme"], f"{r['dx']:g}", r.get("N", ""), r.get("steps", ""), f"{r['wall_s']:.0f}",
                    f(r, "impact_T", "{:.3f}") or r.get("error", "")[:60], f(r, "impact_rel", "{:+.1%}"),
                    f(r, "rms_2_7", "{:.3f}"), f(r, "front_arrival_T", "{:.2f}"), f(r, "wall_p_max_before", "{:.2f}"),

@@ -37,7 +37,10 @@ def blocks(docs):
     out = []
     for md in sorted(pathlib.Path(docs).glob("*.md")):
         for m in HEADER.finditer(md.read_text()):
-            words = shlex.split(m.group(2))
+            try:
+                words = shlex.split(m.group(2))
+            except ValueError:          # unbalanced quotes: reported as a command that is not a render
+                words = [m.group(2)]
             out.append((md.name, m.group(1), words[2:] if words[:2] == ["python", "-m"] else words))
     return out
 
