@@ -27,6 +27,10 @@ def energies(comm, sim):
     m, v = p.mass[:n][fluid], p.velocity[:n][fluid]
     K = allsum(comm, 0.5 * m * (v * v).sum(axis=1))
     U = float(sim.model.diagnostics.get("potential", 0.0))
+    b = sim.model.body_force
+    if b is not None and sim.dist.periodic.any():
+        # the body force's potential of the unwrapped positions: -sum m b.x lost b.W to the wraps
+        U -= float(np.dot(b, sim.wrapped_shift()))
     return K, U
 
 

@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 
 from parsph.parallel import allmax, allsum
-from parsph.particles import Particles
+from parsph.particles import KIND_FLUID, Particles
 from parsph.integrators import INTEGRATORS
 from parsph.profiling import phase
 from parsph.timestep import FixedStep
@@ -57,6 +57,9 @@ class Simulation:
         self._x_built, self._rebuild, self.rebuilds = None, True, 0
         self._x_restored, self._carried = None, {}
         self.halo_traffic = np.zeros(2)   # halo updates and bytes sent, of the halos before this one
+        # sum over this rank's wraps of m (x before - x after) of fluid particles along periodic
+        # axes (kg m): what a body force's potential -sum m b.x lost to the wraps
+        self._wrapped = np.zeros(particles.dim)
 
     def add_callback(self, callback, schedule=None, stage=None):
         """Call `callback` (a Callback, or a callable f(sim) with `schedule` and `stage`,
@@ -111,6 +114,10 @@ class Simulation:
 
     def _redistribute_now(self, migrate):
         p = self.particles
+        if migrate and self.dist.periodic.any():
+            fluid = p.kind[:p.n_owned] == KIND_FLUID
+            x = p.position[:p.n_owned][fluid]
+            self._wrapped += (p.mass[:p.n_owned][fluid, None] * (x - self.dist.wrap(x))).sum(axis=0)
         owned = self.dist.migrate(p.owned()) if migrate else {k: v.copy() for k, v in p.owned().items()}
         n_own = len(owned["id"])
         if self.model.ghost_width > 0:
@@ -153,6 +160,11 @@ class Simulation:
         self._carried = {k: data[k] for k in extra}
         self._x_restored = np.array(rows["x_built"]) if same_layout and "x_built" in rows else None
         self.step, self.t, self.dt = int(meta["step"]), float(meta["t"]), float(meta["dt"])
+        # the checkpoint holds the sum over every rank (none before it was kept): rank 0 carries it on
+        import json
+        self._wrapped = np.zeros(self.particles.dim)
+        if self.comm.rank == 0 and meta.get("wrapped"):
+            self._wrapped[:] = json.loads(meta["wrapped"])
         self._restored = True
 
     def _rebuild_as_interrupted(self):
@@ -185,6 +197,7 @@ class Simulation:
         else:
             self.redistribute()
             self.evaluate(self.step)
+            self._check_initial_state()
             self.dt = self.timestep(self)       # collective: every rank, before any rank-0 branch
         self._call("start")
         if not self._restored:
@@ -227,11 +240,30 @@ class Simulation:
         self.step += 1
         self.t += dt
 
+    def _check_initial_state(self):
+        """Step 0 passes the state checks of every step (an unconverged initial closure is no
+        state to run from, nor a good one to keep): a BlowUp here names step 0 and writes the
+        offending state; there is no earlier good state."""
+        from parsph.errors import BlowUp
+        try:
+            self._state_checks()
+        except BlowUp as exc:
+            if self.on_blowup is None:
+                raise
+            raise BlowUp(f"{exc} (the initial state: there is no earlier good state)\n"
+                         f"{self.on_blowup(self, exc, None)}") from None
+
     def check_state(self):
+        """The state checks (_state_checks), then the `check` callbacks (the energy guard)."""
+        self._state_checks()
+        self._call("check")
+
+    def _state_checks(self):
         """Stop every rank with a diagnosis (BlowUp, collective) if any owned particle has a
         non-finite position, velocity, acceleration or pressure, if a fluid particle left
         the domain along a non-periodic axis, or if the closure's volume error exceeds
-        max_volume_error; runs before the step's output, so NaN is never written."""
+        max_volume_error (or is not a number); runs before the step's output, so NaN is never
+        written."""
         from parsph.errors import BlowUp
         p, n = self.particles, self.particles.n_owned
         bad = ~(np.isfinite(p.position[:n]).all(1) & np.isfinite(p.velocity[:n]).all(1)
@@ -251,10 +283,9 @@ class Simulation:
                         "enlarge it or close the scene with walls")
                 raise BlowUp(f"blow-up at step {self.step}, t = {self.t:.6g}: {count} particle(s) {what} "
                              f"({txt}); {hint}")
-        if verr > self.max_volume_error:
+        if not verr <= self.max_volume_error:        # NaN included
             raise BlowUp(f"blow-up at step {self.step}, t = {self.t:.6g}: closure volume error "
                          f"max |V - V0|/V0 = {verr:.3e} above [checks] max_volume_error = {self.max_volume_error:g}")
-        self._call("check")
 
     # -- state kept for diagnosis and interruption -------------------------------------
     def snapshot(self):
@@ -268,7 +299,14 @@ class Simulation:
         if self._x_built is not None and len(self._x_built) == n:
             rows["x_built"] = self._x_built.copy()
         return {"rows": rows, "step": self.step, "t": self.t, "dt": self.dt, "resumable": bool(self.model.resumable(self.step + 1)),
-                "output_steps": [list(w.written) for w in self.writers]}
+                "output_steps": [list(w.written) for w in self.writers], "wrapped": self._wrapped.copy()}
+
+    def wrapped_shift(self):
+        """(d,) kg m: sum over every wrap so far of m (x before - x after), fluid particles,
+        all ranks (collective)."""
+        out = np.empty_like(self._wrapped)
+        self.comm.Allreduce(self._wrapped, out)
+        return out
 
     def total(self, name):
         """Sum over all ranks of an owned per-particle quantity (collective)."""

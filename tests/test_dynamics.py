@@ -1,8 +1,11 @@
 """Dynamics: momentum, energy (order 2, no drift), rank invariance with migration, rest, viscosity."""
+import csv
+
 import numpy as np
 import pytest
 
-from conftest import ROOT, mpirun
+from conftest import ROOT, mpirun, parsph
+from parsph.core.kernels import get_kernel
 
 SCRIPT = str(ROOT / "tests" / "mpi" / "check_dynamics.py")
 
@@ -136,3 +139,60 @@ def test_initial_targets_in_a_periodic_scene(tmp_path, closure):
     rows = list(csv.DictReader(open(tmp_path / "out" / "diagnostics.csv")))
     E = np.array([float(row["total"]) for row in rows])
     assert np.abs(E - E[0]).max() < 1e-4 * float(rows[0]["kinetic"])
+
+
+@pytest.mark.parametrize("dim,support", [(2, 3.0), (2, 4.0), (3, 3.0)])
+def test_viscous_stiffness_is_the_laminar_operators_largest_decay_rate(tmp_path, dim, support):
+    """The viscous step bound's sigma_max (parsph.core.viscosity.stiffness) is what the laminar
+    term does on the lattice: the checkerboard mode of the shortest waves decays at nu sigma
+    (the symbol's value there), and power iteration on the operator finds no faster mode."""
+    from mpi4py import MPI
+    from parsph.core.viscosity import morris_acceleration, stiffness
+    from parsph.testing import Setup, lattice_case
+    n = 12 if dim == 2 else 8
+    case = lattice_case(tmp_path, n=n, dim=dim, disorder=0.0, support=support)
+    s = Setup(case, MPI.COMM_SELF)
+    p, dx, nu = s.p, case.spacing, 1e-3
+
+    def rate(v_owned):
+        v = np.zeros((p.n, dim))
+        v[:s.n] = v_owned
+        s.halo.update(v)
+        return -morris_acceleration(s.pairs, s.pk, p.mass, p.density, v, nu, case.support_radius)
+
+    sigma = stiffness(get_kernel(case.kernel), support, dim)
+    v = np.random.default_rng(1).standard_normal((s.n, dim))
+    for _ in range(200):
+        w = rate(v)
+        lam = float((w * v).sum() / (v * v).sum())
+        v = w / np.linalg.norm(w)
+    assert lam * dx * dx / nu == pytest.approx(sigma, rel=2e-2)
+
+
+def test_a_body_force_along_a_periodic_axis_keeps_the_energy_across_wraps(tmp_path):
+    """A uniform body force along the periodic x axis accelerates the whole box: E = E_k - sum
+    m g.x of the unwrapped positions is conserved while every particle wraps round more than
+    once (the wrapped potential jumps by M g L at each wrap: the energy guard read that as an
+    instability), and a restart continues the diagnostics bitwise, the wraps' work included."""
+    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
+    text = text.replace('velocity = "taylor_green"', "velocity = [0.0, 0.0]").replace('pressure = "taylor_green"',
+                                                                                      "pressure = 0.0")
+    text = text.replace("c = 10.0", "c = 30.0\ngravity = [10.0, 0.0]")
+    case = tmp_path / "fall.toml"
+    case.write_text(text)
+    out = tmp_path / "o"
+    r = parsph(2, [str(case), "--out", str(out), "--t-end", "0.6", "--checkpoint-every", "200"], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = list(csv.DictReader(open(out / "diagnostics.csv")))
+    K = np.array([float(x["kinetic"]) for x in rows])
+    E = np.array([float(x["total"]) for x in rows])
+    px = np.array([float(x["px"]) for x in rows])
+    assert px[-1] / 1.0 > 0.5 * 10.0 * 0.6            # M = 1 kg: every particle has fallen past x = L
+    assert np.abs(E - E[0]).max() < 1e-6 * K[-1]
+    ck = sorted((out / "checkpoints").glob("*.h5"))[0]
+    before = (out / "diagnostics.csv").read_text().splitlines()
+    r = parsph(2, [str(case), "--out", str(out), "--t-end", "0.6", "--restart", str(ck)], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    after = (out / "diagnostics.csv").read_text().splitlines()
+    cut = lambda lines: [ln.rsplit(",", 1)[0] for ln in lines]        # the wall-time column apart
+    assert cut(after) == cut(before)

@@ -217,3 +217,16 @@ def test_a_disk_that_fills_during_a_run_stops_every_rank_with_one_message(tmp_pa
         assert r.returncode == 0, r.stdout + r.stderr
     finally:
         subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_an_unconverged_initial_closure_is_a_blow_up_at_step_0(tmp_path):
+    """Step 0 passes the state checks of every step: a closure stopped far from its volumes
+    (-pressure_ksp_atol 1e10 makes the linear solve 'converge' at once) stops the run there,
+    --steps 0 included, with exit 4, the step named, no 'last good state' and no checkpoint."""
+    for steps in ("0", "5"):
+        out = tmp_path / f"o{steps}"
+        r = parsph(0, ["taylor_green", "--steps", steps, "--out", str(out), "-pressure_ksp_atol", "1e10"])
+        assert r.returncode == 4, r.stdout + r.stderr
+        assert r.stderr.count("parsph: error:") == 1 and "at step 0" in r.stderr and "max_volume_error" in r.stderr
+        assert "there is no earlier good state" in r.stderr and "last good state" not in r.stderr
+        assert not (out / "checkpoints").exists() or not list((out / "checkpoints").glob("*.h5"))

@@ -144,3 +144,35 @@ def test_filtered_targets_quiet_the_dam_break_pressure_without_moving_the_front(
     print("noise", noise)
     assert noise[4] < 0.5 * noise[0]
     assert abs(front[4][1][-1] - front[0][1][-1]) < 0.1
+
+
+@pytest.mark.mpi
+def test_a_two_rank_restart_with_a_changed_probe_set_keeps_every_earlier_row(tmp_path):
+    """The SIGTERM-then-restart path of a probe case, on 2 ranks (the probes' resume once read
+    probes.csv on rank 0 only and only rank 1 sampled: MPI_ERR_TRUNCATE). Restarted with one
+    probe removed and one added: the kept probe's rows are the first run's, the new probe's
+    cells before the restart are empty, and the removed probe's rows survive beside."""
+    text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
+    text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
+    first = tmp_path / "db.toml"
+    first.write_text(text + '\n[[probe]]\nname = "a"\nposition = [0.25, 0.1]\n'
+                            '\n[[probe]]\nname = "b"\nposition = [0.1, 0.3]\n')
+    out = tmp_path / "o"
+    r = parsph(2, [str(first), "--out", str(out), "--steps", "20", "--checkpoint-every", "10"], timeout=300)
+    assert r.returncode == 0, r.stderr
+    before = _rows(out / "probes.csv")
+    ck = sorted((out / "checkpoints").glob("*.h5"))[0]
+    step = int(ck.stem.rsplit("_", 1)[1])
+    first.write_text(text + '\n[[probe]]\nname = "a"\nposition = [0.25, 0.1]\n'
+                            '\n[[probe]]\nname = "c"\nposition = [0.2, 0.2]\n')
+    r = parsph(2, [str(first), "--out", str(out), "--steps", "20", "--restart", str(ck)], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "the probes changed since the checkpoint" in r.stdout
+    after = _rows(out / "probes.csv")
+    assert after[0][:2] == ["step", "t"] and after[0][2] == "a_p" and "c_p" in after[0] and "b_p" not in after[0]
+    assert [int(x[0]) for x in after[1:]] == list(range(21))
+    ia, ic = after[0].index("a_p"), after[0].index("c_p")
+    for old, new in zip(before[1:step + 2], after[1:step + 2]):
+        assert new[:ia + 4] == old[:ia + 4] and new[ic] == ""         # a's rows kept, c not sampled then
+    assert all(x[ic] != "" for x in after[step + 2:])
+    assert _rows(out / "probes.csv.before_restart") == before

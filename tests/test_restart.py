@@ -37,9 +37,10 @@ def test_checkpoints_and_restart_leave_the_trajectory_bitwise_unchanged(tmp_path
     index names steps 0, 10, 20, 30 once each. Each checkpoint was written at the first
     resumable step (the closure's next solve sets AMG up afresh) at or after the one due."""
     extra = ["--output-every", "10"]
-    if case == "dam_break_2d":     # walls, free surface, dry walls, repulsion: every carried state
-        text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
+    if case == "dam_break_2d":     # walls, free surface, dry walls, repulsion: every carried state;
+        text = (ROOT / "cases" / "dam_break_2d.toml").read_text()      # and a probe (every output kind)
         text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
+        text += '\n[[probe]]\nname = "foot"\nposition = [0.25, 0.1]\n'
         (tmp_path / "db.toml").write_text(text)
         case = str(tmp_path / "db.toml")
     if case == "transport":        # the transport velocity's carried a_b, viscous with its stress term
@@ -77,6 +78,14 @@ def test_checkpoints_and_restart_leave_the_trajectory_bitwise_unchanged(tmp_path
     named = _xdmf_files(b, name)
     assert [int(n.rsplit("_", 1)[1][:-3]) for n in named] == [0, 10, 20, 30]
     assert all((b / n).is_file() for n in named)
+    # the per-step files continue too: the diagnostics (but their wall time) and the probes
+    def table(path, drop=()):
+        lines = [ln.split(",") for ln in path.read_text().splitlines()]
+        keep = [i for i, c in enumerate(lines[0]) if c not in drop]
+        return [[ln[i] for i in keep] for ln in lines]
+    assert table(b / "diagnostics.csv", ("wall",)) == table(a / "diagnostics.csv", ("wall",))
+    if (a / "probes.csv").exists():
+        assert table(b / "probes.csv") == table(a / "probes.csv") and len(table(a / "probes.csv")) == 32
 
 
 @pytest.mark.mpi

@@ -53,3 +53,16 @@ def test_full_validation_table(tmp_path):
     for n in (24, 32, 48):
         r = rows[("taylor_green", n)]
         assert r["failure"] or float(r["energy_drift"]) < 1e-3, r
+
+
+@pytest.mark.mpi
+def test_poiseuille_flow_converges_to_the_series_solution(tmp_path):
+    """Plane Poiseuille flow from rest driven by a body force along the periodic axis, between
+    no-slip walls (cases/poiseuille.toml, compared with the series solution it declares in
+    [exact], Morris et al. 1997), to t = 1 s (steady): the largest |u - u_exact| / u_peak over
+    the fluid and the sampled times falls with resolution and is within 2 % at 20 particles
+    across the channel."""
+    rows = validate(tmp_path, "--cases", "poiseuille", "--resolutions", "10", "20")
+    coarse, fine = (float(rows[("poiseuille", n)]["profile_error"]) for n in (10, 20))
+    assert fine < 0.6 * coarse and fine < 0.02, (coarse, fine)
+    assert not rows[("poiseuille", 20)]["failure"]

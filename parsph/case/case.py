@@ -97,6 +97,8 @@ class Case:
     max_volume_error: float
     probes: Tuple[Probe, ...] = ()
     probe_every: int = 1
+    exact_solution: Optional[str] = None    # [exact] solution (parsph/exact.py), if the case declares one
+    exact_channel: Optional[Tuple[float, float]] = None   # y of the Poiseuille channel's walls (m)
     tolerances: Optional[str] = None        # the --tolerances preset, if any
     preset: Tuple[str, ...] = ()            # "section.key = value" the preset set (the case did not)
 

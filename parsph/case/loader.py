@@ -211,6 +211,7 @@ def load_case(path, tolerances=None):
     mesh_walls = [_mesh_wall(file, i, b, dim, dom["lower"], dom["upper"], dx, h, labelled) for i, b in enumerate(meshes)]
     _check_physics(file, dim, sect, blocks, walls, meshes)
     _check_regularisation(file, sect)
+    _check_exact(file, dim, sect)
     name = _check_name_and_fluid(file, case_t, sect, blocks)
     return _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, tolerances, preset)
 
@@ -327,6 +328,31 @@ def _check_physics(file, dim, sect, blocks, walls, meshes):
         raise CaseError(file, "model.c1_density", f"= \"{model['c1_density']}\" needs model.closure = \"C1\"")
 
 
+def _check_exact(file, dim, sect):
+    """What the declared exact solution needs of the case."""
+    ex, phys, dom = sect["exact"], sect["physics"], sect["domain"]
+    sol = ex["solution"]
+    if sol in ("taylor_green", "gresho") and dim != 2:
+        raise CaseError(file, "exact.solution", f"= \"{sol}\" is a 2D solution; the case has dimension = {dim}")
+    channel = [k for k in ("channel_lower", "channel_upper") if ex[k] is not None]
+    if sol != "poiseuille":
+        if channel:
+            raise CaseError(file, f"exact.{channel[0]}", "is used only with exact.solution = \"poiseuille\"")
+        return
+    if len(channel) < 2:
+        raise CaseError(file, "exact.channel_lower" if "channel_lower" not in channel else "exact.channel_upper",
+                        "is missing: exact.solution = \"poiseuille\" needs the y of both walls' faces")
+    if not ex["channel_lower"] < ex["channel_upper"]:
+        raise CaseError(file, "exact.channel_upper", f"= {ex['channel_upper']:g} m must be above channel_lower "
+                        f"({ex['channel_lower']:g} m)")
+    g = phys["gravity"]
+    periodic = dom["periodic"] or (False,) * dim
+    if not (phys["viscosity"] > 0 and g is not None and g[0] != 0 and all(v == 0 for v in g[1:]) and periodic[0]):
+        raise CaseError(file, "exact.solution", "= \"poiseuille\" is the flow of a body force along a periodic x "
+                        "axis ([physics] gravity = [F, 0...], F != 0, [domain] periodic along x) with [physics] "
+                        "viscosity > 0")
+
+
 def _check_regularisation(file, sect):
     """Shifting, closure damping and transport velocity: the integrator and closure each needs,
     and the combinations that are refused (docs/errors.md); the time step against t_end."""
@@ -422,5 +448,8 @@ def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, pro
         max_energy_growth=sect["checks"]["max_energy_growth"], max_volume_error=sect["checks"]["max_volume_error"],
         probes=tuple(Probe(name=nm, position=tuple(b["position"]), walls=b["walls"]) for nm, b in zip(probe_names, probes)),
         probe_every=out["probe_every"],
+        exact_solution=sect["exact"]["solution"],
+        exact_channel=((sect["exact"]["channel_lower"], sect["exact"]["channel_upper"])
+                       if sect["exact"]["solution"] == "poiseuille" else None),
         tolerances=tolerances, preset=tuple(preset),
     )

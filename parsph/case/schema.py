@@ -231,6 +231,17 @@ SCHEMA = {
         "stress": Key("bool", True, "Add the divergence of the stress rho v (x) dv to the momentum (the "
                       "formulation's correction for the velocity difference)."),
     }),
+    "exact": Section(doc="The exact solution of the case's flow, which `python -m parsph.studies.validate` and "
+                     "the study command's error measures compare with (parsph/exact.py); none by default. A case "
+                     "is compared with the solution it declares here, never by its name.", keys={
+        "solution": Key("choice", None, "taylor_green (the vortex on the periodic unit square, decaying with "
+                        "[physics] viscosity), gresho (the steady inviscid vortex), poiseuille (plane Poiseuille "
+                        "flow from rest, driven by [physics] gravity along x between no-slip walls at y = "
+                        "channel_lower and channel_upper: Morris, Fox & Zhu 1997).",
+                        choices=("taylor_green", "gresho", "poiseuille")),
+        "channel_lower": Key("float", None, "poiseuille: y of the lower wall's face.", unit="m"),
+        "channel_upper": Key("float", None, "poiseuille: y of the upper wall's face; above channel_lower.", unit="m"),
+    }),
     "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, "
                               "as a pair potential; docs/theory.md, \"No penetration\"). Used only in cases "
                               "with [[wall]] blocks.", keys={

@@ -60,6 +60,40 @@ def morris_acceleration(pairs, pk, mass, rho, velocity, nu, h, scale=None, eta=E
     return group_sum(pairs, coef[:, None] * (velocity[a] - velocity[b]))
 
 
+def stiffness(kernel, support, dim, eta=ETA, nk=16):
+    """sigma_max dx^2: the largest decay rate of the laminar term on the uniform lattice, in
+    units of nu / dx^2 (dimensionless). kernel: a parsph.core.kernels.Kernel; support: h / dx;
+    eta: eta / h.
+
+    Applied to v = e^{i k.x} the term is -nu sigma(k) v with
+    sigma(k) = -2 sum_j V r_j W'(r_j) / (r_j^2 + eta^2) (1 - cos k.r_j), V = dx^d (the
+    symbol of benchmarks/viscous_symbol.py), largest at the lattice's shortest waves; the
+    maximum is taken over the Brillouin zone [0, pi]^d in units of 1/dx (nk + 1 points a side).
+    """
+    import itertools
+    H = float(support)
+    R = int(np.ceil(H))
+    pts = np.array([q for q in itertools.product(range(-R, R + 1), repeat=dim) if any(q)], float)
+    r = np.linalg.norm(pts, axis=1)
+    pts, r = pts[r < H], r[r < H]
+    c = -2.0 * r * kernel.derivative(r, H, dim) / (r * r + (eta * H) ** 2)
+    ks = np.array(list(itertools.product(np.linspace(0.0, np.pi, nk + 1), repeat=dim)))
+    return float(((1.0 - np.cos(ks @ pts.T)) @ c).max())
+
+
+def step_limit(nu, dx, kernel, support, dim, eta=ETA):
+    """The largest time step (s) the leapfrog keeps the laminar term's fastest mode
+    monotone at, with a factor 2 to spare for the walls: 1 / (nu sigma_max).
+
+    The kick-drift-kick applies the term at v_n and again at v_{n+1/2}: a mode decaying at
+    rate lambda = nu sigma is multiplied by (1 - dt lambda / 2)^2 per step, stable for
+    dt lambda < 4 and monotone for dt lambda < 2. A wall row carries the mirrored no-slip
+    velocity 2 v_w - v_f (no_slip_wall_velocity), which can double the operator on the fluid
+    next to it; dt = 1/lambda_max keeps that inside the monotone range (docs/theory.md,
+    "Viscosity": the viscous step bound)."""
+    return dx * dx / (nu * stiffness(kernel, support, dim, eta))
+
+
 def trace_scale(pairs, pk, mass, rho, dim):
     """s_i = d / (div r)_i (owned, (n_owned,)): the factor that makes the laminar term's
     second moment have the trace of the continuum's where the arrangement is strained or

@@ -36,7 +36,8 @@ def case_fingerprint(case):
     """Hash of what defines the physics of a case (not its t_end or output settings)."""
     d = case.to_dict()
     for k in ("t_end", "output_directory", "output_every", "progress_every", "file", "description",
-              "checkpoint_every", "checkpoint_minutes", "checkpoint_keep", "probes", "probe_every"):
+              "checkpoint_every", "checkpoint_minutes", "checkpoint_keep", "probes", "probe_every",
+              "exact_solution", "exact_channel", "tolerances", "preset"):
         d.pop(k, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -110,6 +111,7 @@ class Checkpointer:
         if path is None:
             path = os.path.join(self.directory, f"{self.case.name}_{snap['step']:08d}.h5")
         n_all = self.comm.allreduce(len(rows["id"]))
+        wrapped = json.dumps([float(v) for v in self.comm.allreduce(np.asarray(snap.get("wrapped", [0.0] * dim)))])
         text = json.dumps(self.case.to_dict(), default=str)
         ensure_space(self.comm, self.case.output_directory,
                      rows_bytes(n_all, rows) + len(text) + FILE_OVERHEAD, f"the checkpoint at step {snap['step']}", HINT)
@@ -122,7 +124,7 @@ class Checkpointer:
                                t=float(snap["t"]), dt=float(snap["dt"]), n_ranks=self.comm.size, dim=dim,
                                case_name=self.case.name, fingerprint=case_fingerprint(self.case),
                                case=text, output_steps=json.dumps(output_steps), offending=False,
-                               resumable=bool(snap.get("resumable", False)))
+                               resumable=bool(snap.get("resumable", False)), wrapped=wrapped)
                 for k, v in (extra_attrs or {}).items():
                     f.attrs[k] = v
                 f.create_dataset("rank_counts", data=counts)

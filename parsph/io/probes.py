@@ -108,16 +108,36 @@ class Probes:
         self._emit(sim)
 
     def resume(self, sim):
-        """After a restart: keep the rows up to the checkpoint's step and append (collective)."""
-        rows = []
+        """After a restart: keep the rows up to the checkpoint's step and append (collective:
+        rank 0 reads, every rank learns whether there is anything to continue). A probe set
+        changed since the checkpoint keeps what it can: each kept row's columns of the probes
+        still there, empty cells for a new probe (it was not sampled then), and the file as
+        it was is kept beside as probes.csv.before_restart when a probe was removed, so no
+        earlier row is lost."""
+        rows, note = [], None
         if self.comm.rank == 0 and os.path.isfile(self.path):
             with open(self.path, newline="") as f:
                 reader = csv.reader(f)
-                head = next(reader, None)
-                if head == self.fieldnames(sim.particles.dim):
-                    rows = [r for r in reader if r and int(r[0]) <= sim.step]
+                head = next(reader, None) or []
+                old = [r for r in reader if r and r[0].isdigit() and int(r[0]) <= sim.step]
+            want = self.fieldnames(sim.particles.dim)
+            if head == want:
+                rows = old
+            elif head[:2] == ["step", "t"] and old:
+                at = {c: i for i, c in enumerate(head)}
+                rows = [[r[at[c]] if c in at and at[c] < len(r) else "" for c in want] for r in old]
+                lost = sorted(at_names(head) - set(self.names))
+                if lost:
+                    os.replace(self.path, self.path + ".before_restart")
+                note = (f"note: the probes changed since the checkpoint; {os.path.basename(self.path)} keeps "
+                        f"the rows up to step {sim.step} for the probes still there"
+                        + (" (a new probe's cells before the restart are empty)" if set(self.names) - at_names(head) else "")
+                        + (f"; the removed ones ({', '.join(lost)}) are in probes.csv.before_restart" if lost else ""))
+        kept = self.comm.bcast(len(rows), root=0)       # every rank: sample now or not (collective)
+        if note:
+            print(note, flush=True)
         self._open(sim.particles.dim, rows)
-        if not rows:
+        if not kept:
             self._emit(sim)
 
     def __call__(self, sim):
@@ -128,6 +148,11 @@ class Probes:
         if self.comm.rank == 0 and self._file is not None:
             self._file.close()
             self._file = None
+
+
+def at_names(head):
+    """The probe names of a probes.csv header."""
+    return {c.rsplit("_", 1)[0] for c in head[2:]}
 
 
 def read_probes(path):

@@ -11,7 +11,11 @@ class Model:
     over (0: rebuilt every step); shifting / transport: the regularisation the integrator's
     drift applies (a state with `displacement(speed, dt)` and `grad_v`, one with
     `drift_velocity(dt)`), or None; diagnostics: a dict refreshed by every evaluation
-    ("potential" (J), "max_volume_error", ...); solver_retries: closure solves redone.
+    ("potential" (J), "max_volume_error", ...); solver_retries: closure solves redone;
+    body_force: (d,) m/s^2 the uniform acceleration of every fluid particle (gravity), or
+    None. Its potential -sum m b.x is part of diagnostics["potential"]; along a periodic axis,
+    where x is wrapped, the Simulation adds the work b.W done across the wraps (W: the
+    mass-weighted shifts the wraps took away, Simulation.wrapped_shift).
     """
     name = "model"
     ghost_width = 0.0
@@ -19,6 +23,7 @@ class Model:
     shifting = None
     transport = None
     solver_retries = 0
+    body_force = None
 
     def __init__(self):
         self.diagnostics = {}

@@ -6,6 +6,7 @@ from parsph.core import backend, c0
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_candidates, find_pairs, within
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, trace_scale
+from parsph.core.viscosity import step_limit as viscous_step_limit
 from parsph.parallel import allmax, allmin, allsum
 from parsph.models.base import Model
 from parsph.models.boundaries import Boundaries, surface_weight  # noqa: F401 (surface_weight re-exported)
@@ -107,12 +108,16 @@ class C0Model(Model):
         self.shifting = Shifting(case, self.kernel) if case.shifting > 0 else None
         self.transport = Transport(case) if case.transport > 0 else None
         self.viscosity_form, self.viscosity_eta = case.viscosity_form, case.viscosity_eta
+        # the laminar term's step bound (s): its fastest lattice mode, computed once
+        self._viscous_limit = (viscous_step_limit(case.viscosity, case.spacing, self.kernel, case.support,
+                                                  self.dim, case.viscosity_eta) if case.viscosity > 0 else None)
         self.filter_targets = case.closure_filter
         # tau (s) of the closure damping (docs/theory.md, "Closure damping"); 0: off
         self.damping = case.closure_damping * case.support_radius / case.c
         self._damping_beta = case.closure_damping
         self._dt = None
         self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
+        self.body_force = self.gravity
         self.free_surface = case.free_surface
         self.bounds = Boundaries(case, comm, self.h)      # walls and free surface (models/boundaries.py)
         self.targets = case.targets
@@ -129,10 +134,16 @@ class C0Model(Model):
                                pc_matrix=case.pc_matrix, options=case.closure_petsc, dim=case.dimension)
 
     def step_bounds(self):
-        """The closure damping's step bound and the shift's (parsph.timestep)."""
+        """The closure damping's step bound, the laminar viscosity's and the shift's
+        (parsph.timestep)."""
         out = {}
+        bounds = []
         if self.damping > 0:
-            out["max_dt"] = damping_limit(self.h, self.c, self._damping_beta)
+            bounds.append(damping_limit(self.h, self.c, self._damping_beta))
+        if self.viscosity > 0:
+            bounds.append(self._viscous_limit)
+        if bounds:
+            out["max_dt"] = min(bounds)
         if self.shifting is not None:
             out["shift"] = self.shifting.step_bound()
         return out

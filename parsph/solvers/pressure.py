@@ -437,6 +437,9 @@ class PressureClosure(VolumeProblem):
         self.last = {"newton_its": snes.getIterationNumber(), "ksp_its": snes.getLinearSolveIterations(),
                      "reason": _REASONS.get(reason, reason), "fnorm": snes.getFunctionNorm(),
                      "history": [float(v) for v in snes.getConvergenceHistory()[0]],
-                     "max_volume_error": float(comm.allreduce(err.max() if len(err) else 0.0, op=_max())),
+                     # a NaN anywhere is the largest error (MPI's MAX would drop it, and a
+                     # NaN compares false with the limit)
+                     "max_volume_error": float(comm.allreduce(
+                         np.inf if np.isnan(err).any() else (err.max() if len(err) else 0.0), op=_max())),
                      "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}
         return phat * self.scale_p, V

@@ -149,14 +149,14 @@ def errors_of(case_file, out):
         x, v, p, m = (f[k][...] for k in ("position", "velocity", "pressure", "mass"))
     x, v = x[:, :case.dimension], v[:, :case.dimension]    # written with 3 components for ParaView
     res["t"] = t
-    if case.name.startswith(("taylor_green", "gresho")) and case.dimension == 2:
-        from parsph.studies.validate import exact
+    if case.exact_solution in ("taylor_green", "gresho"):
+        from parsph.exact import exact
         ve, pe = exact(case, x, t)
         vol = m / case.rho0
         res["velocity_L2"] = float(np.sqrt((vol * ((v - ve) ** 2).sum(1)).sum() / (vol * (ve ** 2).sum(1)).sum()))
         dp, dpe = p - (vol * p).sum() / vol.sum(), pe - (vol * pe).sum() / vol.sum()
         res["pressure_L2"] = float(np.sqrt((vol * (dp - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
-        if case.name.startswith("taylor_green"):
+        if case.exact_solution == "taylor_green":
             res["speed_L1"] = speed_l1(x, v, t, case.viscosity)
             # PySPH's pressure error: mean |p - p_e| / max |p_e|, p with its mean removed
             res["pressure_L1"] = float(np.abs(dp - pe).mean() / np.abs(pe).max())

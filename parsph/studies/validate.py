@@ -20,7 +20,8 @@ import time
 
 import numpy as np
 
-from parsph.fields import gresho_pressure, gresho_velocity, taylor_green_pressure, taylor_green_velocity
+from parsph.exact import exact
+
 
 def markers(tag=""):
     """The comment lines around a generated section of docs/validation.md."""
@@ -28,27 +29,29 @@ def markers(tag=""):
     return f"<!-- BEGIN GENERATED{t} -->", f"<!-- END GENERATED{t} -->"
 
 
-def exact(case, x, t):
-    """Exact (velocity (n, 2), pressure (n,)) of a validation case at time t."""
-    if case.name.startswith("taylor_green"):
-        f = np.exp(-8 * np.pi ** 2 * case.viscosity * t)
-        return taylor_green_velocity(x) * f, taylor_green_pressure(x, case.rho0) * f * f
-    if case.name.startswith("gresho"):
-        return gresho_velocity(x), gresho_pressure(x, case.rho0)
-    raise KeyError(case.name)
-
-
 def errors(comm, case, particles, t):
-    from parsph.parallel import allsum
+    """(velocity L2, pressure L2, profile error) of the fluid particles against the case's
+    exact solution at t (collective): relative L2 norms weighted by m/rho0, the pressure's with
+    both means removed (NaN where the exact pressure is uniform); the profile error is
+    max |u - u_exact| / u_peak (Poiseuille: u_peak its steady centre-line speed; NaN else)."""
+    from parsph.exact import poiseuille_peak
+    from parsph.parallel import allmax, allsum
+    from parsph.particles import KIND_FLUID
     n = particles.n_owned
-    x, v, p, m = particles.position[:n], particles.velocity[:n], particles.pressure[:n], particles.mass[:n]
+    fl = particles.kind[:n] == KIND_FLUID
+    x, v, p, m = (a[:n][fl] for a in (particles.position, particles.velocity, particles.pressure, particles.mass))
     ve, pe = exact(case, x, t)
     vol = m / case.rho0
-    eu = np.sqrt(allsum(comm, vol * ((v - ve) ** 2).sum(1)) / allsum(comm, vol * (ve ** 2).sum(1)))
+    ref = allsum(comm, vol * (ve ** 2).sum(1))
+    eu = np.sqrt(allsum(comm, vol * ((v - ve) ** 2).sum(1)) / ref) if ref > 0 else float("nan")
     V = allsum(comm, vol)
     pm, pem = allsum(comm, vol * p) / V, allsum(comm, vol * pe) / V
-    ep = np.sqrt(allsum(comm, vol * ((p - pm) - (pe - pem)) ** 2) / allsum(comm, vol * (pe - pem) ** 2))
-    return float(eu), float(ep)
+    pref = allsum(comm, vol * (pe - pem) ** 2)
+    ep = np.sqrt(allsum(comm, vol * ((p - pm) - (pe - pem)) ** 2) / pref) if pref > 0 else float("nan")
+    prof = float("nan")
+    if case.exact_solution == "poiseuille":
+        prof = max(allmax(comm, np.abs(v - ve).max(axis=1)), 0.0) / poiseuille_peak(case)
+    return float(eu), float(ep), float(prof)
 
 
 def run_one(comm, name, n, t_end, out, shifting=None):
@@ -59,7 +62,8 @@ def run_one(comm, name, n, t_end, out, shifting=None):
     from parsph.run import assemble
 
     case = load_case(find_case(name))
-    L = case.upper[0] - case.lower[0]
+    # n particles across the channel of a Poiseuille case, across the periodic box else
+    L = case.exact_channel[1] - case.exact_channel[0] if case.exact_channel else case.upper[0] - case.lower[0]
     dx = L / n
     case = case.replace(spacing=dx, t_end=t_end or case.t_end,
                         output_directory=os.path.join(out, f"{name}_{n}"))
@@ -72,7 +76,7 @@ def run_one(comm, name, n, t_end, out, shifting=None):
 
     def track(sim):
         if sim.step % 20 == 0 or sim.done():
-            history.append((sim.t,) + errors(comm, case, sim.particles, sim.t))
+            history.append((sim.t,) + errors(comm, case, sim.particles, sim.t))      # t, L2, p L2, profile
 
     run = assemble(case, comm, output=False, callbacks=[track])
     sim, diag, N = run.sim, run.diagnostics, run.sim.n_global
@@ -85,15 +89,20 @@ def run_one(comm, name, n, t_end, out, shifting=None):
         sim.model.close()          # collective: at the same point on every rank
     wall = comm.allreduce(time.perf_counter() - t0, op=__import__("mpi4py").MPI.MAX)
     diag.finish(sim)
-    eu, ep = errors(comm, case, sim.particles, sim.t)
+    eu, ep, prof = errors(comm, case, sim.particles, sim.t)
     K = np.array([r["kinetic"] for r in diag.rows])
     t = np.array([r["t"] for r in diag.rows])
-    row = {"case": name, "n": n, "N": N, "t_end": sim.t, "steps": sim.step, "c": case.c, "failure": failure,
-           "velocity_L2": eu, "pressure_L2": ep, "dEk_over_Ek0": (K[-1] - K[0]) / K[0],
-           "energy_drift": max(abs(r["total"] - diag.rows[0]["total"]) for r in diag.rows) / K[0],
+    # energies relative to E_k(0), or to the largest E_k of a flow started at rest
+    K_ref = K[0] if K[0] > 0 else max(K.max(), 1e-300)
+    row = {"case": name, "exact": case.exact_solution, "n": n, "N": N, "t_end": sim.t, "steps": sim.step, "c": case.c, "failure": failure,
+           "velocity_L2": eu, "pressure_L2": ep, "dEk_over_Ek0": (K[-1] - K[0]) / K_ref,
+           "energy_drift": max(abs(r["total"] - diag.rows[0]["total"]) for r in diag.rows) / K_ref,
            "wall_s": wall, "particle_steps_per_s": N * sim.step / wall, "ranks": comm.size,
-           "shifting": case.shifting}
-    if case.viscosity > 0:
+           "shifting": case.shifting,
+           # over the run: the largest profile error of the sampled steps
+           "profile_error": max([h[3] for h in history] + [prof]) if case.exact_solution == "poiseuille"
+           else float("nan")}
+    if case.exact_solution == "taylor_green" and case.viscosity > 0:
         rate = -np.polyfit(t, np.log(K), 1)[0]
         exact_rate = 16 * np.pi ** 2 * case.viscosity
         row["decay_rate_error"] = (rate - exact_rate) / exact_rate
@@ -144,7 +153,7 @@ def figures(rows, figdir, prefix=""):
             rs = sorted((r for r in rows if r["case"] == name), key=lambda r: r["n"])
             for r in rs:
                 draw(a, r)
-            if rs[0]["viscosity"] > 0:
+            if rs[0].get("exact") == "taylor_green" and rs[0]["viscosity"] > 0:
                 tt = np.linspace(0, rs[-1]["t_end"], 100)
                 a.plot(tt, np.exp(-16 * np.pi ** 2 * rs[0]["viscosity"] * tt), "k--", label="exact E_k")
             a.set_title(f"{name}: {title}")
@@ -157,10 +166,12 @@ def figures(rows, figdir, prefix=""):
     per_case(prefix + "error_histories.png", "velocity error vs time",
              lambda a, r: a.semilogy(*np.array(r["history"])[:, :2].T, label=f"{r['n']}^2"))
     per_case(prefix + "energy_histories.png", "E_k / E_k(0)",
-             lambda a, r: a.plot(r["K_history"][0], r["K_history"][1] / r["K_history"][1][0], label=f"{r['n']}^2"))
+             lambda a, r: a.plot(r["K_history"][0], r["K_history"][1] / max(r["K_history"][1][0], r["K_history"][1].max()),
+                                 label=f"{r['n']}^2"))
 
-COLUMNS = ["case", "n", "N", "t_end", "steps", "c", "shifting", "failure", "velocity_L2", "pressure_L2", "dEk_over_Ek0",
-           "energy_drift", "decay_rate_error", "wall_s", "particle_steps_per_s", "ranks", "viscosity"]
+COLUMNS = ["case", "exact", "n", "N", "t_end", "steps", "c", "shifting", "failure", "velocity_L2", "pressure_L2",
+           "profile_error", "dEk_over_Ek0", "energy_drift", "decay_rate_error", "wall_s", "particle_steps_per_s",
+           "ranks", "viscosity"]
 
 
 def write(rows, csv_path, series_path):
@@ -179,12 +190,13 @@ def write(rows, csv_path, series_path):
 def read(csv_path, series_path):
     """The rows write() wrote, their histories attached."""
     from parsph.benchmarks.report import read_csv
-    rows = read_csv(csv_path, floats=("t_end", "velocity_L2", "pressure_L2", "dEk_over_Ek0", "energy_drift",
-                                      "decay_rate_error", "wall_s", "viscosity"))
+    rows = read_csv(csv_path, floats=("t_end", "velocity_L2", "pressure_L2", "profile_error", "dEk_over_Ek0",
+                                      "energy_drift", "decay_rate_error", "wall_s", "viscosity"))
     series = read_csv(series_path, floats=("t", "value"))
     for r in rows:
         r["failure"] = str(r.get("failure", ""))
-        r.setdefault("decay_rate_error", float("nan"))
+        for k in ("decay_rate_error", "profile_error", "pressure_L2"):
+            r.setdefault(k, float("nan"))
         mine = [s for s in series if s["case"] == r["case"] and s["n"] == r["n"]]
         r["history"] = [(s["t"], s["value"]) for s in mine if s["quantity"] == "velocity_L2"]
         k = [(s["t"], s["value"]) for s in mine if s["quantity"] == "kinetic"]
@@ -196,15 +208,20 @@ def markdown(rows, tag=""):
     """The table and figure links of the generated section (between its markers)."""
     prefix = f"{tag}_" if tag else ""
     orders = observed_orders(rows)
-    out = ["| case | particles | t_end | steps | velocity L2 | order | pressure L2 | ΔE_k/E_k(0) | "
+    profile = any(np.isfinite(r.get("profile_error", float("nan"))) for r in rows)
+    out = ["| case | particles | t_end | steps | velocity L2 | order | pressure L2 | "
+           + ("max \\|u − u_exact\\|/u_peak | " if profile else "") + "ΔE_k/E_k(0) | "
            "max\\|E-E0\\|/E_k(0) | decay-rate error | wall [s] |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "|---|---|---|---|---|---|---|" + ("---|" if profile else "") + "---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["case"], r["n"])):
         o = orders.get((r["case"], r["n"]))
         dr = "" if np.isnan(r["decay_rate_error"]) else f"{r['decay_rate_error']:+.3f}"
         stop = f" (stopped: {r['failure'].split(':')[0]})" if r["failure"] else ""
-        out.append(f"| {r['case']} | {r['n']}² | {r['t_end']:.3g}{stop} | {r['steps']} | {r['velocity_L2']:.3e} | "
-                   f"{'' if o is None else f'{o:.2f}'} | {r['pressure_L2']:.3e} | {r['dEk_over_Ek0']:+.3e} | "
+        pl2 = "" if np.isnan(r["pressure_L2"]) else f"{r['pressure_L2']:.3e}"
+        prof = f"{r['profile_error']:.2e} | " if profile else ""
+        size = f"{r['n']}" if r.get("exact") == "poiseuille" else f"{r['n']}²"
+        out.append(f"| {r['case']} | {size} | {r['t_end']:.3g}{stop} | {r['steps']} | {r['velocity_L2']:.3e} | "
+                   f"{'' if o is None else f'{o:.2f}'} | {pl2} | {prof}{r['dEk_over_Ek0']:+.3e} | "
                    f"{r['energy_drift']:.1e} | {dr} | {r['wall_s']:.0f} |")
     out += ["", f"![errors](validation/{prefix}errors_vs_resolution.png)", "",
             f"![error histories](validation/{prefix}error_histories.png)", "",

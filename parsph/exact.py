@@ -1,0 +1,64 @@
+"""Exact solutions a case declares (`[exact] solution = NAME`), for the validation and study
+commands: each is a function of the resolved case, the positions and the time giving the
+exact velocity and pressure. A case is compared with the solution it names, never by its
+name's prefix.
+
+    taylor_green  the Taylor-Green vortex on the periodic unit square, decaying as
+                  e^{-8 pi^2 nu t} (nu = [physics] viscosity; inviscid: steady)
+    gresho        the Gresho vortex (steady, inviscid)
+    poiseuille    plane Poiseuille flow started from rest, driven by the body force
+                  [physics] gravity along x between no-slip walls at y = channel[0] and
+                  channel[1] (Morris, Fox & Zhu 1997, eq. 21: the series solution)
+"""
+import numpy as np
+
+from parsph.fields import gresho_pressure, gresho_velocity, taylor_green_pressure, taylor_green_velocity
+
+POISEUILLE_TERMS = 200       # the series' terms: beyond the first few they are below 1e-12 of u_max at t > 0
+
+
+def taylor_green(case, x, t):
+    f = np.exp(-8 * np.pi ** 2 * case.viscosity * t)
+    return taylor_green_velocity(x) * f, taylor_green_pressure(x, case.rho0) * f * f
+
+
+def gresho(case, x, t):
+    return gresho_velocity(x), gresho_pressure(x, case.rho0)
+
+
+def poiseuille_velocity(y, t, force, nu, y0, y1, terms=POISEUILLE_TERMS):
+    """u(y, t) (m/s) of plane Poiseuille flow from rest: (F / 2 nu) s (L - s) minus its sine
+    series, each mode decaying at (2n+1)^2 pi^2 nu / L^2; s = y - y0, L = y1 - y0. Zero outside
+    the channel."""
+    L = y1 - y0
+    s = np.clip(np.asarray(y, float) - y0, 0.0, L)
+    u = force / (2 * nu) * s * (L - s)
+    for n in range(terms):
+        k = 2 * n + 1
+        u -= 4 * force * L * L / (nu * np.pi ** 3 * k ** 3) * np.sin(k * np.pi * s / L) * np.exp(-k * k * np.pi ** 2 * nu * t / (L * L))
+    return u
+
+
+def poiseuille(case, x, t):
+    y0, y1 = case.exact_channel
+    u = poiseuille_velocity(x[:, 1], t, case.gravity[0], case.viscosity, y0, y1)
+    v = np.zeros_like(x)
+    v[:, 0] = u
+    return v, np.zeros(len(x))       # the pressure is uniform (a gauge)
+
+
+def poiseuille_peak(case):
+    """The steady centre-line speed F L^2 / (8 nu) (m/s): the scale of the profile error."""
+    y0, y1 = case.exact_channel
+    return case.gravity[0] * (y1 - y0) ** 2 / (8 * case.viscosity)
+
+
+SOLUTIONS = {"taylor_green": taylor_green, "gresho": gresho, "poiseuille": poiseuille}
+
+
+def exact(case, x, t):
+    """(velocity (n, d) m/s, pressure (n,) Pa) of the solution the case declares, at the
+    positions x (n, d) and time t (s); KeyError if it declares none."""
+    if case.exact_solution not in SOLUTIONS:
+        raise KeyError(f"case '{case.name}' declares no exact solution ([exact] solution)")
+    return SOLUTIONS[case.exact_solution](case, x, t)
