@@ -133,6 +133,8 @@ def build_parser(rank=0):
                    help="set the time step (CFL number) and the closure's solver tolerances together; they trade cost "
                         "for time-step and solver error only, not the error of the spacing, support or c "
                         "(docs/accuracy-tradeoffs.md); keys the case file sets and PETSc options on the command line win")
+    p.add_argument("--overwrite", action="store_true",
+                   help="--out holds another case's run: remove it first (otherwise that is refused)")
     p.add_argument("--fidelity", help=argparse.SUPPRESS)       # renamed: refused with the new name
     p.add_argument("--backend", choices=("numba", "numpy"), default=None,
                    help="pair loops compiled with numba (the default when installed) or numpy's (the reference)")
@@ -195,9 +197,9 @@ def _main(comm, ours, petsc_args):
     case = case.replace(**_overrides(args))
     _refuse_what_cannot_run(comm, case, args.steps)
     restart = _restart_file(comm, case, args) if args.restart is not None else None
-    if case.closure in ("C0", "C1"):
-        _check_closure_options(case, petsc_args)
-    _prepare_output_directory(comm, case.output_directory)
+    _check_closure_options(case, petsc_args, comm.size)
+    from parsph.io import rundir
+    rundir.prepare(comm, case, restart=restart, overwrite=args.overwrite)
     from parsph.run import run_case
     run_case(case, comm, n_steps=args.steps, verbose=args.verbose, petsc_args=petsc_args, restart=restart)
     return 0
@@ -255,15 +257,19 @@ def _restart_file(comm, case, args):
     return restart
 
 
-def _check_closure_options(case, petsc_args):
+def _check_closure_options(case, petsc_args, ranks):
     """InputError for a closure option (the case's [closure] petsc or the command line's)
-    that PETSc or parsph would reject, before any output."""
+    that PETSc or parsph would reject, before any output; checked whatever the model (a
+    typo in a case without a closure is a typo all the same)."""
     from parsph.models.c1 import c1_jacobian_mode
     from parsph.solvers.options import check_options
-    from parsph.solvers.pressure import PREFIX, closure_choices, closure_options
+    from parsph.solvers.pressure import PREFIX, closure_choices, closure_options, pc_type_problem
     # what the closure will read: its defaults, the case's, the command line winning
     options = closure_options(case.closure_petsc, case.dimension)
     closure_choices(case.jacobian, case.pc_matrix, options)
+    problem = pc_type_problem(options, ranks)
+    if problem:
+        raise InputError(problem)
     c1_jacobian_mode(case)                             # checked with C0 too: a typo is an error anywhere
     given = set(case.closure_petsc) | {a.lstrip("-")[len(PREFIX):] for a in petsc_args
                                         if a.lstrip("-").startswith(PREFIX)}
@@ -369,27 +375,3 @@ def _disk_problem(case, n, n_steps):
     return (f"the run would write about {need / 1e6:.3g} MB ({outputs} output steps of {n:.3g} particles, "
             f"{keep} checkpoint(s) kept) and {where} has {free / 1e6:.3g} MB free: write less often "
             "(--output-every), keep fewer checkpoints, or give another --out")
-
-
-def _prepare_output_directory(comm, path):
-    """Create the output directory on rank 0 and check it is writable; the verdict is
-    broadcast so that every rank raises the same InputError."""
-    problem = None
-    if comm.rank == 0:
-        if os.path.islink(path) and not os.path.exists(path):
-            problem = (f"output directory '{path}' is a symbolic link to '{os.readlink(path)}', which does not "
-                       "exist: create its target or give another --out")
-        elif os.path.exists(path) and not os.path.isdir(path):
-            problem = f"output directory '{path}' exists and is not a directory: give another --out"
-    if comm.rank == 0 and problem is None:
-        try:
-            os.makedirs(path, exist_ok=True)
-            probe = os.path.join(path, ".parsph-write-test")
-            with open(probe, "w") as f:
-                f.write("ok")
-            os.remove(probe)
-        except OSError as exc:
-            problem = f"output directory '{path}' is not writable: {exc.strerror or exc}"
-    problem = comm.bcast(problem, root=0)
-    if problem:
-        raise InputError(problem)

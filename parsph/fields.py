@@ -68,6 +68,17 @@ def velocity_field(spec, x):
     return np.broadcast_to(np.asarray(spec, float), x.shape).copy()
 
 
+def hydrostatic_surface(boxes, gravity):
+    """(the surface point of the hydrostatic initial pressure: the upper corner, along -g, of
+    the highest of the boxes [(lower, upper)] that ask for it (m); the largest pressure this
+    gives them over rho0, max over their deepest corners of g.(x - x_s) (m^2/s^2))."""
+    g = np.asarray(gravity, float)
+    boxes = [(np.asarray(lo, float), np.asarray(up, float)) for lo, up in boxes]
+    surface = max((np.where(g < 0, up, lo) for lo, up in boxes), key=lambda s: -float(np.dot(s, g)))
+    deepest = max(float(np.dot(np.where(g < 0, lo, up) - surface, g)) for lo, up in boxes)
+    return surface, max(deepest, 0.0)
+
+
 def hydrostatic_pressure(x, rho0, gravity, surface_point):
     """p = rho0 g . (x - x_s) (Pa), clipped at 0 above the surface; x: (n, d), gravity (d,),
     surface_point: a point of the free surface (m)."""

@@ -9,6 +9,7 @@ from parsph.callbacks import Callback, IterationInterval
 from parsph.diagnostics import Diagnostics
 from parsph.guards import EnergyGuard
 from parsph.io import ParticleWriter, write_run_info
+from parsph.io.checkpoint import case_fingerprint
 from parsph.models import make_model
 from parsph.parallel import Distributor
 from parsph.scene import count_particles, generate_particles
@@ -38,6 +39,23 @@ def _on_blowup(case, comm, ckpt, sim, good):
         lines.append(f"last good state, step {good['step']} (t = {good['t']:.6g}): {last}; "
                      f"restart with --restart {last}")
     return "\n".join(lines)
+
+
+def _warn_blind_probes(case, comm):
+    """A warning on rank 0 for each probe deeper inside a wall block than the support radius:
+    no fluid particle can come within its reach, so it reads p = 0 (dry) the whole run."""
+    if comm.rank != 0:
+        return
+    h = case.support_radius
+    for q in case.probes:
+        x = np.asarray(q.position, float)
+        for k, w in enumerate(b for b in case.walls if b.mesh is None):
+            depth = float(np.min(np.minimum(x - np.asarray(w.lower), np.asarray(w.upper) - x)))
+            if depth > h:
+                print(f"warning: probe {q.name} at {list(q.position)} lies {depth:.3g} m inside wall#{k + 1}, more "
+                      f"than the support radius {h:.3g} m: no fluid comes within its reach and it reads p = 0 all "
+                      "the run (a wall sensor is a probe on the wall's face, docs/writing-a-case.md)",
+                      file=sys.stderr, flush=True)
 
 
 def _warn_low_c(case, comm, particles):
@@ -157,6 +175,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
         warn(case, comm, particles)
     _warn_shift_dt(case, comm, particles, model)
     _warn_damping_dt(case, comm)
+    _warn_blind_probes(case, comm)
     on_rank0(comm, lambda: os.makedirs(case.output_directory, exist_ok=True), "the output directory",
              case.output_directory)
     diag, probes, monitors = _monitors(case, comm, state, restart, figure=output)
@@ -196,6 +215,7 @@ def _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args):
                             resume=_kept_output_steps(case, comm, state))
     on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(model),
                                           extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
+                                                 "fingerprint": case_fingerprint(case),
                                                  "petsc_command_line": list(petsc_args), "tolerances": case.tolerances,
                                                  "tolerances_set": list(case.preset)}),
              "run.json", out)

@@ -6,7 +6,7 @@ Every rank generates a contiguous slice of the global ids; positions follow from
 import numpy as np
 
 from parsph.case.case import WallBlock
-from parsph.fields import hydrostatic_pressure, pressure_field, velocity_field
+from parsph.fields import hydrostatic_pressure, hydrostatic_surface, pressure_field, velocity_field
 from parsph.particles import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL, Particles
 
 
@@ -54,11 +54,8 @@ def hash_uniform(seed, ids, stream):
 def _hydrostatic_surface(case):
     """The surface point of the hydrostatic initial pressure: the upper corner, along -g,
     of the highest fluid block that asks for it (None if none does)."""
-    blocks = [b for b in case.fluid if b.pressure == "hydrostatic"]
-    if not blocks:
-        return None
-    g = np.asarray(case.gravity, float)
-    return max((np.where(g < 0, b.upper, b.lower) for b in blocks), key=lambda s: -float(np.dot(s, g)))
+    blocks = [(b.lower, b.upper) for b in case.fluid if b.pressure == "hydrostatic"]
+    return hydrostatic_surface(blocks, case.gravity)[0] if blocks else None
 
 
 def _hydrostatic(case, x):

@@ -230,3 +230,41 @@ def test_an_unconverged_initial_closure_is_a_blow_up_at_step_0(tmp_path):
         assert r.stderr.count("parsph: error:") == 1 and "at step 0" in r.stderr and "max_volume_error" in r.stderr
         assert "there is no earlier good state" in r.stderr and "last good state" not in r.stderr
         assert not (out / "checkpoints").exists() or not list((out / "checkpoints").glob("*.h5"))
+
+
+def test_one_run_never_overwrites_another(tmp_path):
+    """A run's directory is its case's: rerunning the case replaces its output (its checkpoints
+    kept), another case is refused there (exit 2, nothing touched) unless --overwrite, which
+    removes that run first; a second run started while one writes is refused (the lock)."""
+    import time
+    out = tmp_path / "o"
+    r = parsph(0, ["taylor_green", "--steps", "20", "--output-every", "10", "--checkpoint-every", "10", "--out", str(out)])
+    assert r.returncode == 0, r.stderr
+    r = parsph(0, ["taylor_green", "--steps", "5", "--out", str(out)])
+    assert r.returncode == 0, r.stderr
+    steps = sorted(p.name for p in (out / "data").glob("taylor_green_*.h5"))
+    assert steps == ["taylor_green_00000000.h5", "taylor_green_00000005.h5"]      # none of the first run's left
+    assert list((out / "checkpoints").glob("*.h5"))                                  # kept for a restart
+    before = sorted(p.name for p in out.rglob("*"))
+    r = parsph(0, ["gresho", "--steps", "2", "--out", str(out)])
+    assert r.returncode == 2 and "holds a run of case 'taylor_green'" in r.stderr and "--overwrite" in r.stderr
+    assert sorted(p.name for p in out.rglob("*")) == before
+    r = parsph(0, ["gresho", "--steps", "2", "--out", str(out), "--overwrite"])
+    assert r.returncode == 0, r.stderr
+    assert not list(out.glob("taylor_green*")) and not (out / "checkpoints").exists() and (out / "gresho.xdmf").exists()
+    # the lock: a run in progress, a second one into the same directory
+    slow = subprocess.Popen([PY, "-m", "parsph", "gresho", "--steps", "100000", "--out", str(out)], env=mpi_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
+    try:
+        lock = out / ".parsph.lock"
+        for _ in range(600):
+            if lock.exists() and f"pid {slow.pid} " in lock.read_text():
+                break
+            time.sleep(0.05)
+        r = parsph(0, ["gresho", "--steps", "2", "--out", str(out)])
+        assert r.returncode == 2 and "in use by another parsph run" in r.stderr, r.stderr
+    finally:
+        slow.kill()
+        slow.wait()
+    r = parsph(0, ["gresho", "--steps", "2", "--out", str(out)])          # a killed run's lock is gone with it
+    assert r.returncode == 0, r.stderr

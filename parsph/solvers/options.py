@@ -120,6 +120,9 @@ def check_options(prefix, given=None):
                 return f"{opt} {value}: not a number"
             if name.endswith(_INT_SUFFIXES) and (x != int(x) or x < 0):
                 return f"{opt} {value}: must be a non-negative integer"
+            # PETSc takes a negative tolerance as "its default" (PETSC_DEFAULT is -2) and says nothing
+            if name.endswith(_REAL_SUFFIXES) and not (0.0 <= x < float("inf")):
+                return f"{opt} {value}: must be a finite number >= 0 (PETSc would use its default instead)"
     snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
     try:
         snes.setOptionsPrefix(prefix)

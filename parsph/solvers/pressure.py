@@ -116,6 +116,9 @@ def closure_choices(jacobian="matrix_free", pc_matrix="auto", options=None):
     -pressure_pc_matrix, -pressure_pc_setup_every: the case's [closure] petsc, the command
     line winning) override the case's keys; InputError for a value not allowed."""
     options = options if options is not None else closure_options()
+    for name in OWN:
+        if name in options and options.values[name] in (None, ""):
+            raise InputError(f"-pressure_{name} is given without its value")
     jac = options.get("jacobian", jacobian)
     if jac not in ("assembled", "matrix_free"):
         raise InputError(f"-pressure_jacobian {jac}: allowed: assembled, matrix_free")
@@ -141,7 +144,38 @@ def closure_choices(jacobian="matrix_free", pc_matrix="auto", options=None):
     rebuild = options.get("pc_newton_rebuild", "0")
     if str(rebuild) not in ("0", "1"):
         raise InputError(f"-pressure_pc_newton_rebuild {rebuild}: allowed: 0, 1")
+    for name, default, allowed, ok in (
+            ("volume_tol", "1e-10", "a finite number > 0 (the RMS relative volume error the closure solves to)",
+             lambda x: 0.0 < x < np.inf),
+            ("pc_shift", "1e-8", "a number in [0, 1) (the preconditioner's relative diagonal shift; negative makes "
+             "it indefinite)", lambda x: 0.0 <= x < 1.0)):
+        value = options.get(name, default)
+        try:
+            good = ok(float(value))
+        except ValueError:
+            good = False
+        if not good:
+            raise InputError(f"-pressure_{name} {value}: allowed: {allowed}")
     return jac, pcm, int(every)
+
+
+# PC types the closure's preconditioning matrix (one field, AIJ, on every rank) cannot take
+_PC_CANNOT = {"fieldsplit": "it needs the matrix split into fields, and the closure has one",
+              "bddc": "it needs a MATIS matrix, and the closure's is AIJ"}
+_PC_SERIAL = {"ilu": "bjacobi or asm, with -pressure_sub_pc_type ilu", "icc": "bjacobi or asm, with "
+              "-pressure_sub_pc_type icc", "lu": "-pressure_pc_factor_mat_solver_type mumps", "cholesky":
+              "-pressure_pc_factor_mat_solver_type mumps"}
+
+
+def pc_type_problem(options, ranks):
+    """Why the closure's PC type cannot run on `ranks` ranks (a message), or None."""
+    pc = options.get("pc_type", "hypre")
+    if pc in _PC_CANNOT:
+        return f"-pressure_pc_type {pc}: {_PC_CANNOT[pc]}"
+    if pc in _PC_SERIAL and ranks > 1 and not (pc in ("lu", "cholesky") and options.get("pc_factor_mat_solver_type")):
+        return (f"-pressure_pc_type {pc}: PETSc's own {pc} runs on one rank only and this run has {ranks}; "
+                f"use {_PC_SERIAL[pc]}")
+    return None
 
 
 @dataclass(frozen=True)

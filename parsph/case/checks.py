@@ -1,0 +1,140 @@
+"""The case file's cross-key checks: what each feature needs of the others (the physics and
+the closure that can run it, the regularisations' integrator and closure, the keys of a
+feature that is off, the declared exact solution, the case's name and initial fields). Each
+raises CaseError naming the file and the key; pure, no communication."""
+import math
+import re
+
+from parsph.errors import CaseError
+
+
+def check_physics(file, dim, sect, blocks, walls, meshes):
+    """Free surface, gravity, walls and the closure that can run them."""
+    phys, fs, model = sect["physics"], sect["free_surface"], sect["model"]
+    has_walls = bool(walls or meshes)
+    if fs["threshold"] is not None and not fs["threshold"] < dim:
+        raise CaseError(file, "free_surface.threshold", f"= {fs['threshold']:g} must be below the bulk value "
+                        f"div r = {dim} of a {dim}D lattice")
+    for i, b in enumerate(blocks):
+        if b["pressure"] == "hydrostatic" and phys["gravity"] is None:
+            raise CaseError(file, f"fluid#{i + 1}.pressure", "= \"hydrostatic\" needs [physics] gravity")
+    if (has_walls or fs["detect"] or phys["gravity"] is not None) and model["closure"] == "none":
+        raise CaseError(file, "model.closure", "walls, gravity and free-surface detection need the C0 model")
+    if model["closure"] == "C1" and (has_walls or fs["detect"]):
+        key = "free_surface.detect" if fs["detect"] else ("wall" if walls else "wall_mesh")
+        raise CaseError(file, key, "is not available with model.closure = \"C1\": at a boundary lambda reaches its cap and "
+                        "the closure's Newton stalls (elliptic drop: a factor 0.46 per iteration, stuck at 1e-8); "
+                        "C1 runs periodic scenes; use closure = \"C0\" (docs/theory.md, \"C1 extension\")")
+    if model["c1_density"] is not None and model["closure"] != "C1":
+        raise CaseError(file, "model.c1_density", f"= \"{model['c1_density']}\" needs model.closure = \"C1\"")
+
+
+def check_exact(file, dim, sect):
+    """What the declared exact solution needs of the case."""
+    ex, phys, dom = sect["exact"], sect["physics"], sect["domain"]
+    sol = ex["solution"]
+    if sol in ("taylor_green", "gresho") and dim != 2:
+        raise CaseError(file, "exact.solution", f"= \"{sol}\" is a 2D solution; the case has dimension = {dim}")
+    channel = [k for k in ("channel_lower", "channel_upper") if ex[k] is not None]
+    if sol != "poiseuille":
+        if channel:
+            raise CaseError(file, f"exact.{channel[0]}", "is used only with exact.solution = \"poiseuille\"")
+        return
+    if len(channel) < 2:
+        raise CaseError(file, "exact.channel_lower" if "channel_lower" not in channel else "exact.channel_upper",
+                        "is missing: exact.solution = \"poiseuille\" needs the y of both walls' faces")
+    if not ex["channel_lower"] < ex["channel_upper"]:
+        raise CaseError(file, "exact.channel_upper", f"= {ex['channel_upper']:g} m must be above channel_lower "
+                        f"({ex['channel_lower']:g} m)")
+    g = phys["gravity"]
+    periodic = dom["periodic"] or (False,) * dim
+    if not (phys["viscosity"] > 0 and g is not None and g[0] != 0 and all(v == 0 for v in g[1:]) and periodic[0]):
+        raise CaseError(file, "exact.solution", "= \"poiseuille\" is the flow of a body force along a periodic x "
+                        "axis ([physics] gravity = [F, 0...], F != 0, [domain] periodic along x) with [physics] "
+                        "viscosity > 0")
+
+
+def check_switched_off(file, sect, raw):
+    """A key the file sets for a feature it leaves off is refused, whatever its value (its
+    default may be the value given): the user meant the feature on, or the key is a leftover."""
+    def given(section, key):
+        return isinstance(raw.get(section), dict) and key in raw[section]
+    model = sect["model"]["closure"]
+    for section, keys, on, why in (
+            ("shifting", ("length", "tensile", "exponent"), sect["shifting"]["coefficient"] > 0,
+             "of a shift that is off: set shifting.coefficient > 0 too (or remove the key)"),
+            ("transport", ("stress",), sect["transport"]["background"] > 0,
+             "of a transport velocity that is off: set transport.background > 0 too (or remove the key)"),
+            ("closure", ("filter", "damping", "targets", "background_pressure", "jacobian", "pc_matrix"),
+             model != "none", "but model.closure = \"none\" has no closure (free flight)")):
+        for key in keys:
+            if given(section, key) and not on:
+                raise CaseError(file, f"{section}.{key}", f"= {raw[section][key]!r} sets a key {why}")
+
+
+def check_regularisation(file, sect):
+    """Shifting, closure damping and transport velocity: the integrator and closure each needs,
+    and the combinations that are refused (docs/errors.md); the time step against t_end."""
+    shf, tim, model, fs = sect["shifting"], sect["time"], sect["model"], sect["free_surface"]
+    shift_on = shf["coefficient"]
+    if shift_on > 0 and tim["integrator"] != "leapfrog":
+        raise CaseError(file, "shifting.coefficient", f"= {shift_on:g} needs time.integrator = \"leapfrog\" "
+                        f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
+    if shift_on > 0 and model["closure"] == "none":
+        raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
+    damp = sect["closure"]["damping"]
+    if damp > 0:
+        for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dp/dt is the change "
+                                                           f"over one step); the case has \"{tim['integrator']}\""),
+                         (model["closure"] != "C0", f"needs model.closure = \"C0\"; the case has "
+                                                    f"\"{model['closure']}\"")):
+            if bad:
+                raise CaseError(file, "closure.damping", f"= {damp:g} {why}")
+    tvf = sect["transport"]
+    if tvf["background"] > 0:
+        for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dv enters the drift); "
+                                                           f"the case has \"{tim['integrator']}\""),
+                         (model["closure"] != "C0", "needs model.closure = \"C0\""),
+                         (shift_on > 0, "and shifting.coefficient > 0 both regularise the particles: use one"),
+                         (fs["detect"], "is not available with free-surface detection (the background pressure "
+                                        "acts on the truncated kernels at the surface; the formulation is measured "
+                                        "on periodic scenes only)")):
+            if bad:
+                raise CaseError(file, "transport.background", f"= {tvf['background']:g} {why}")
+    if tim["dt"] is not None and tim["t_end"] < tim["dt"]:
+        raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
+
+
+def check_name_and_fluid(file, case_t, sect, blocks):
+    """The case's name (a plain file name; the file's stem by default), and initial fields the
+    sound speed can carry; returns the name."""
+    name = case_t["name"] or file.stem
+    if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,127}", name) or ".." in name:
+        # the file's own stem too: "...toml" names the case ".." and out/.. otherwise
+        rule = ("a case name is a plain file name (letters, digits, _, - and ., no / or .., at most 128 "
+                "characters); the output goes to --out or out/<name>")
+        if case_t["name"] is not None:
+            raise CaseError(file, "case.name", f"= {name!r}: {rule}")
+        raise CaseError(file, None, f"names the case {name!r} (its file name without .toml), and {rule}: "
+                        "rename the file or set [case] name")
+    c, rho0 = sect["physics"]["c"], sect["physics"]["rho0"]
+    for i, b in enumerate(blocks):
+        if not isinstance(b["velocity"], str) and math.hypot(*b["velocity"]) >= c:
+            raise CaseError(file, f"fluid#{i + 1}.velocity", f"= {list(b['velocity'])}: a speed of "
+                            f"{math.hypot(*b['velocity']):g} m/s is not below physics.c = {c:g} m/s: the model holds "
+                            "volumes with c as its sound speed and needs flows well below it (c at least 3 times the "
+                            "speed, docs/stability.md)")
+        if not isinstance(b["pressure"], str) and abs(b["pressure"]) > 1e4 * rho0 * c * c:
+            raise CaseError(file, f"fluid#{i + 1}.pressure", f"= {b['pressure']:g} Pa is above 1e4 rho0 c^2 = "
+                            f"{1e4 * rho0 * c * c:g} Pa in size: no flow of this c has it (the initial pressure is the "
+                            "closure's warm start; 300 rho0 c^2 is recovered from, docs/stability.md)")
+    hydro = [(i, b) for i, b in enumerate(blocks) if b["pressure"] == "hydrostatic"]
+    if hydro and sect["physics"]["gravity"] is not None:
+        from parsph.fields import hydrostatic_surface
+        _, top = hydrostatic_surface([(b["lower"], b["upper"]) for _, b in hydro], sect["physics"]["gravity"])
+        if not rho0 * top <= 1e4 * rho0 * c * c:       # the limit a number is held to (inf, nan included)
+            raise CaseError(file, f"fluid#{hydro[0][0] + 1}.pressure", f"= \"hydrostatic\" reaches {rho0 * top:g} Pa "
+                            f"under [physics] gravity = {list(sect['physics']['gravity'])}, above 1e4 rho0 c^2 = "
+                            f"{1e4 * rho0 * c * c:g} Pa: no flow of this c holds that column (c must be well above "
+                            "sqrt(2 |g| H), docs/writing-a-case.md)")
+    return name
