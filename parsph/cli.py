@@ -263,7 +263,7 @@ def _check_closure_options(case, petsc_args, ranks):
     typo in a case without a closure is a typo all the same)."""
     from parsph.models.c1 import c1_jacobian_mode
     from parsph.solvers.options import check_options
-    from parsph.solvers.pressure import PREFIX, closure_choices, closure_options, pc_type_problem
+    from parsph.solvers.closure_options import PREFIX, closure_choices, closure_options, pc_type_problem
     # what the closure will read: its defaults, the case's, the command line winning
     options = closure_options(case.closure_petsc, case.dimension)
     closure_choices(case.jacobian, case.pc_matrix, options)
