@@ -196,7 +196,13 @@ def _main(comm, ours, petsc_args):
             raise InputError(f"--backend {args.backend}: {exc}") from None
     case = case.replace(**_overrides(args))
     _refuse_what_cannot_run(comm, case, args.steps)
-    restart = _restart_file(comm, case, args) if args.restart is not None else None
+    restart, ended = _restart_file(comm, case, args) if args.restart is not None else (None, None)
+    if ended:
+        if comm.rank == 0:
+            print(f"nothing to run: the checkpoint {restart} is at step {ended[0]}, t = {ended[1]:.6g}, already the end "
+                  f"of this run ({f'--steps {args.steps}' if args.steps is not None else f't_end = {case.t_end:g} s'}); "
+                  "give a larger --steps or --t-end to continue it", flush=True)
+        return 0
     _check_closure_options(case, petsc_args, comm.size)
     from parsph.io import rundir
     rundir.prepare(comm, case, restart=restart, overwrite=args.overwrite)
@@ -254,7 +260,9 @@ def _restart_file(comm, case, args):
         raise InputError(f"--steps {args.steps} with --restart {restart}: the checkpoint is at step {meta['step']}; "
                          "--steps counts from the start of the original run, so give a larger N (or leave it out "
                          "to run to t_end)")
-    return restart
+    at_end = (int(meta["step"]) >= args.steps if args.steps is not None
+              else float(meta["t"]) >= case.t_end * (1 - 1e-12))
+    return restart, (int(meta["step"]), float(meta["t"])) if at_end else None
 
 
 def _check_closure_options(case, petsc_args, ranks):

@@ -44,21 +44,39 @@ def output_steps(out):
 
 
 def read_step(path):
-    """The datasets and attributes of one output file: dict of arrays, 'time', 'step'."""
+    """The datasets and attributes of one output file: dict of arrays, 'time', 'step';
+    PlotError if it cannot be read (truncated, not an output step)."""
     import h5py
-    with h5py.File(path, "r") as f:
-        data = {k: f[k][...] for k in f.keys()}
-        data["time"], data["step"] = float(f.attrs["time"]), int(f.attrs["step"])
+    try:
+        with h5py.File(path, "r") as f:
+            data = {k: f[k][...] for k in f.keys()}
+            data["time"], data["step"] = float(f.attrs["time"]), int(f.attrs["step"])
+    except (OSError, KeyError) as exc:
+        raise PlotError(f"{path}: cannot be read as an output step of parsph ({exc})") from None
+    for k in ("position", "kind"):
+        if k not in data:
+            raise PlotError(f"{path}: has no dataset '{k}': not an output step of parsph")
     return data
 
 
+CASE_KEYS = ("dimension", "spacing", "support_radius", "kernel", "lower", "upper", "periodic")
+
+
 def run_case(out):
-    """The resolved case of OUT/run.json (a dict), or None."""
+    """The resolved case of OUT/run.json (a dict), or None without a run.json; PlotError if it
+    lacks what the plots read (a run.json of another program or version)."""
     try:
         with open(os.path.join(out, "run.json")) as f:
-            return json.load(f).get("case")
-    except (OSError, ValueError):
+            case = json.load(f).get("case")
+    except OSError:
         return None
+    except ValueError as exc:
+        raise PlotError(f"{os.path.join(out, 'run.json')}: not valid JSON ({exc})") from None
+    missing = [k for k in CASE_KEYS if not isinstance(case, dict) or k not in case]
+    if missing:
+        raise PlotError(f"{os.path.join(out, 'run.json')}: its case has no {', '.join(missing)} (written by "
+                        "another version of parsph?)")
+    return case
 
 
 def _periodic_images(x, lower, upper, periodic, reach):
@@ -232,7 +250,7 @@ def _probes(args):
         raise PlotError(f"--probe: cannot read {path} ({exc.strerror}); a run writes it when its case has [[probe]]")
     have = sorted({k[:-2] for k in (rows[0] if rows else {}) if k.endswith("_p")})
     png_dir = args.png_dir or os.path.join(args.out, "plots")
-    os.makedirs(png_dir, exist_ok=True)
+    _check_outputs(args, png_dir)
     for name in args.probe.split(","):
         if name not in have:
             raise PlotError(f"--probe {name}: {path} has the probes {', '.join(have) or 'none'}")
@@ -247,7 +265,7 @@ def _probes(args):
         wet.set_ylim(0, 1.05)
         fig.tight_layout()
         out = os.path.join(png_dir, f"probe_{name}.png")
-        fig.savefig(out, dpi=110)
+        _save(lambda tmp: fig.savefig(tmp, dpi=110, format="png"), out)
         plt.close(fig)
         print(out)
     return 0
@@ -265,11 +283,9 @@ def _run(args):
                         "as python -m parsph writes them)")
     case = run_case(args.out)
     dim = int(case["dimension"]) if case else read_step(steps[0][1])["position"].shape[1]
-    axes = tuple(int(a) for a in (args.axes or ("0,1" if dim == 2 else "0,2")).split(","))
-    if len(axes) != 2 or any(a < 0 or a >= 3 for a in axes) or axes[0] == axes[1]:
-        raise PlotError(f"--axes {args.axes}: give two different axes out of 0, 1, 2")
-    if args.animate and os.path.splitext(args.animate)[1].lower() not in (".gif", ".mp4"):
-        raise PlotError(f"--animate {args.animate}: allowed: a .gif or .mp4 file")
+    axes = _axes(args.axes, dim)
+    png_dir = args.png_dir or os.path.join(args.out, "plots")
+    _check_outputs(args, png_dir)
     chosen = choose_steps(steps, args.steps)
     datas = [read_step(p) for _, p in chosen]
     cmap = {"vorticity": "RdBu_r", "kind": "tab10", "surface": "viridis"}.get(args.field, "viridis")
@@ -278,8 +294,6 @@ def _run(args):
     upper = np.max([d["position"].max(axis=0) for d in datas], axis=0)
     aspect = (upper[axes[0]] - lower[axes[0]]) / max(upper[axes[1]] - lower[axes[1]], 1e-12)
     figsize = (min(max(args.size * aspect + 1.5, 3.0), 4 * args.size), args.size)
-    png_dir = args.png_dir or os.path.join(args.out, "plots")
-    os.makedirs(png_dir, exist_ok=True)
     written = []
     for data in datas:
         fig, ax = plt.subplots(figsize=figsize)
@@ -287,7 +301,7 @@ def _run(args):
         fig.colorbar(sc, ax=ax, label=f"{args.field} [{UNITS[args.field]}]" if UNITS[args.field] else args.field)
         fig.tight_layout()
         path = os.path.join(png_dir, f"{args.field}_{data['step']:08d}.png")
-        fig.savefig(path, dpi=110)
+        _save(lambda tmp: fig.savefig(tmp, dpi=110, format="png"), path)
         plt.close(fig)
         written.append(path)
         print(path)
@@ -300,8 +314,6 @@ def _run(args):
 def _animate(args, steps, case, axes, figsize, cmap):
     import matplotlib.pyplot as plt
     from matplotlib import animation
-    if args.animate.lower().endswith(".mp4") and not animation.writers.is_available("ffmpeg"):
-        raise PlotError(f"--animate {args.animate}: MP4 needs ffmpeg, which is not installed; write a .gif")
     datas = [read_step(p) for _, p in steps]
     vmin, vmax = _limits(datas, args.field, case, args.vmin, args.vmax)
     fig, ax = plt.subplots(figsize=figsize)
@@ -320,9 +332,62 @@ def _animate(args, steps, case, axes, figsize, cmap):
     fig.tight_layout()
     anim = animation.FuncAnimation(fig, frame, frames=len(datas), blit=False)
     writer = "pillow" if args.animate.lower().endswith(".gif") else "ffmpeg"
-    os.makedirs(os.path.dirname(os.path.abspath(args.animate)), exist_ok=True)
-    anim.save(args.animate, writer=writer, fps=max(2, min(12, len(datas) // 4 or 2)))
+    ext = os.path.splitext(args.animate)[1]
+    _save(lambda tmp: anim.save(tmp, writer=writer, fps=max(2, min(12, len(datas) // 4 or 2))), args.animate,
+          suffix=ext)
     plt.close(fig)
+
+
+def _axes(spec, dim):
+    """The two axes drawn (--axes), checked against the run's dimension."""
+    spec = spec or ("0,1" if dim == 2 else "0,2")
+    try:
+        axes = tuple(int(a) for a in spec.split(","))
+    except ValueError:
+        axes = ()
+    if len(axes) != 2 or any(a < 0 or a >= dim for a in axes) or axes[0] == axes[1]:
+        raise PlotError(f"--axes {spec}: give two different axes out of {', '.join(str(a) for a in range(dim))} "
+                        f"(the run is {dim}D)")
+    return axes
+
+
+def _check_outputs(args, png_dir):
+    """Every option that decides what is written, checked before anything is drawn."""
+    import math
+    if not (math.isfinite(args.size) and 0.5 <= args.size <= 100):
+        raise PlotError(f"--size {args.size:g}: allowed: a figure height from 0.5 to 100 inches")
+    for name, value in (("--vmin", args.vmin), ("--vmax", args.vmax)):
+        if value is not None and not math.isfinite(value):
+            raise PlotError(f"{name} {value}: must be a finite number")
+    if args.vmin is not None and args.vmax is not None and not args.vmin < args.vmax:
+        raise PlotError(f"--vmin {args.vmin:g} --vmax {args.vmax:g}: vmin must be below vmax")
+    targets = [("--png-dir", png_dir)]
+    if args.animate:
+        if os.path.splitext(args.animate)[1].lower() not in (".gif", ".mp4"):
+            raise PlotError(f"--animate {args.animate}: allowed: a .gif or .mp4 file")
+        from matplotlib import animation
+        if args.animate.lower().endswith(".mp4") and not animation.writers.is_available("ffmpeg"):
+            raise PlotError(f"--animate {args.animate}: MP4 needs ffmpeg, which is not installed; write a .gif")
+        targets.append(("--animate", os.path.dirname(os.path.abspath(args.animate))))
+    for name, d in targets:
+        try:
+            os.makedirs(d, exist_ok=True)
+            probe = os.path.join(d, ".parsph-plot-test")
+            open(probe, "w").close()
+            os.remove(probe)
+        except OSError as exc:
+            raise PlotError(f"{name}: cannot write into {d} ({exc.strerror or exc})") from None
+
+
+def _save(write, path, suffix=".png"):
+    """write(tmp) then rename it to path: a file is there whole or not at all."""
+    tmp = path + ".tmp" + suffix
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
 
 
 if __name__ == "__main__":

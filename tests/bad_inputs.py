@@ -29,12 +29,15 @@ CSV = ROOT / "docs" / "errors" / "bad_inputs.csv"
 PARALLEL = {"unknown key", "mesh file that does not parse", "mesh that is not closed",
             "a scene that cannot fit in memory", "output that cannot fit on the disk",
             "unknown PETSc option prefix", "bad closure option value", "unknown KSP type",
-            "hypre option PETSc rejects", "unknown KSP type in the case file", "bad C1 Jacobian option"}
+            "hypre option PETSc rejects", "unknown KSP type in the case file", "bad C1 Jacobian option",
+            "negative PETSc tolerance", "a PC type the closure cannot take", "closure options in a case without a closure"}
 # machine-dependent parts of a message, shown as N in the docs and compared so
 VOLATILE = [(re.compile(r"it has [0-9.]+ GB available"), "it has N GB available"),
             (re.compile(r"and \S+ has [0-9.e+]+ MB free"), "and DIR has N MB free")]
 BASE = (ROOT / "cases" / "taylor_green.toml").read_text()
 WEDGE = (ROOT / "cases" / "dam_break_wedge_2d.toml").read_text()
+TANK = (ROOT / "cases" / "hydrostatic.toml").read_text()
+POIS = (ROOT / "cases" / "poiseuille.toml").read_text()
 MESH = ROOT / "cases" / "meshes" / "wedge_2d.vtk"
 
 
@@ -224,8 +227,58 @@ def make_inputs(work, checkpoint):
          ["symbolic link", "does not exist"]),
         ("unwritable output directory", ["taylor_green", "--steps", "1", "--out", str(work / "not_a_dir" / "out")],
          ["not writable"]),
-    ]
+    ] + round3(work, case, checkpoint)
     return inputs
+
+
+def round3(work, case, checkpoint):
+    """The inputs of the third reliability round (issue 33)."""
+    fifo = work / "fifo.toml"
+    if not fifo.exists():
+        os.mkfifo(fifo)
+    loop = work / "loop.toml"
+    if not loop.is_symlink():
+        loop.symlink_to(loop)
+    tg_run = pathlib.Path(checkpoint).parent.parent           # the taylor_green run the checkpoint is of
+    pois = lambda name, a, b: case(name, POIS.replace(a, b))
+    steps = ["taylor_green", "--steps", "1"]
+    return [
+        ("case file named by its dots alone", [case("..", BASE)], ["names the case '..'"]),
+        ("--out holding another case's run", ["gresho", "--steps", "1", "--out", str(tg_run)],
+         ["holds a run of case 'taylor_green'", "--overwrite"]),
+        ("non-numeric preconditioner shift", steps + ["-pressure_pc_shift", "abc"], ["-pressure_pc_shift abc"]),
+        ("negative closure tolerance", steps + ["-pressure_volume_tol", "-1"], ["-pressure_volume_tol -1"]),
+        ("NaN closure tolerance", steps + ["-pressure_volume_tol", "nan"], ["-pressure_volume_tol nan"]),
+        ("parsph's closure option without its value", steps + ["-pressure_warm_start"], ["without its value"]),
+        ("negative PETSc tolerance", steps + ["-pressure_ksp_rtol", "-1"], ["-pressure_ksp_rtol -1", ">= 0"]),
+        ("a PC type the closure cannot take", steps + ["-pressure_pc_type", "fieldsplit"], ["fieldsplit"]),
+        ("a PC type for another matrix type", steps + ["-pressure_pc_type", "bddc"], ["bddc", "MATIS"]),
+        ("closure options in a case without a closure",
+         [case("none_opts", BASE + '\n[model]\nclosure = "none"\n'), "-pressure_ksp_type", "foo"], ["not a KSP type"]),
+        ("filtered targets without a closure",
+         [case("none_filter", BASE + '\n[model]\nclosure = "none"\n[closure]\nfilter = 2\n')], ["[closure.filter]"]),
+        ("an anti-pairing term without shifting", [case("tensile_off", BASE + "\n[shifting]\ntensile = 0.2\n")],
+         ["[shifting.tensile]", "coefficient"]),
+        ("a transport stress without the transport velocity",
+         [case("stress_off", BASE + "\n[transport]\nstress = true\n")], ["[transport.stress]"]),
+        ("a hydrostatic column no sound speed holds",
+         [case("hydro_huge", TANK.replace("gravity = [0.0, -9.81]", "gravity = [0.0, -1e12]"))],
+         ["[fluid#1.pressure]", "hydrostatic"]),
+        ("a named pipe given as the case", [str(fifo)], ["named pipe"]),
+        ("a symbolic-link loop given as the case", [str(loop)], ["symbolic link"]),
+        ("a device given as the case", ["/dev/null"], ["is a device"]),
+        ("probe position with a component that is no number",
+         [case("probe_str", BASE + '\n[[probe]]\nposition = ["a", 0.1]\n')], ["component 0"]),
+        ("C1 on an open scene", [case("c1_open", BASE.replace("periodic = [true, true]", "periodic = [false, false]")
+                                      + '\n[model]\nclosure = "C1"\n')], ["[domain.periodic]", "C1"]),
+        ("a Poiseuille solution without its channel", [pois("pois_nochannel", "channel_upper = 0.001\n", "")],
+         ["exact.channel_upper"]),
+        ("a Poiseuille solution without its body force", [pois("pois_nog", "gravity = [0.0002, 0.0]", "gravity = [0.0, 0.0]")],
+         ["[exact.solution]", "body force"]),
+        ("a channel for another exact solution",
+         [case("tg_channel", BASE.replace('solution = "taylor_green"', 'solution = "taylor_green"\nchannel_lower = 0.0'))],
+         ["exact.channel_lower"]),
+    ]
 
 
 def is_parallel(name, argv):

@@ -11,7 +11,7 @@ import pytest
 
 from conftest import ROOT, parsph
 from parsph.benchmarks.extremes import LONE      # the lone-particle scene, shared with the extremes matrix
-from parsph.studies.study import apply_knobs, toml_dump
+from parsph.studies.knobs import apply_knobs, toml_dump
 
 
 def _case(tmp_path, base, knobs, name="x"):

@@ -76,7 +76,7 @@ def run_parsph(dx, ranks=1):
     """cases/dam_break_buchner.toml at spacing dx: (row, T, p / (rho g H))."""
     import tomllib
     from parsph.case import find_case
-    from parsph.studies.study import apply_knobs, toml_dump
+    from parsph.studies.knobs import apply_knobs, toml_dump
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
     # walls (and the domain's margin) a support radius thick at every spacing: 3 layers
     t = doc["kernel"]["support"] * dx if "kernel" in doc else 3.0 * dx

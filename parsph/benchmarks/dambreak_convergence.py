@@ -102,7 +102,7 @@ def run_parsph(n, ranks=1, case="dam_break_2d"):
     """cases/dam_break_2d.toml (or dam_break_3d.toml) at a / n: (row, T, Z, tau, H)."""
     import tomllib
     from parsph.case import find_case
-    from parsph.studies.study import apply_knobs, toml_dump
+    from parsph.studies.knobs import apply_knobs, toml_dump
     dx = A / n
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(case)).read_text()), {"spacing": dx})
     t = 3.0 * dx                     # three wall layers, and the domain's margin as thick

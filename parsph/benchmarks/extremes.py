@@ -129,7 +129,7 @@ OUTCOMES = {0: "stable", 2: "refused at input", 4: "stop"}
 def _case_text(base, knobs, edits):
     """(case TOML text, extra CLI arguments, lone-particle velocity or None)."""
     from parsph.case import find_case
-    from parsph.studies.study import apply_knobs, toml_dump
+    from parsph.studies.knobs import apply_knobs, toml_dump
     if isinstance(base, tuple):
         _, dim, surface = base
         v = [0.5, -0.25, 0.125][:dim]

@@ -40,7 +40,7 @@ def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
 def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0):
     import tomllib
     from parsph.case import find_case
-    from parsph.studies.study import toml_dump
+    from parsph.studies.knobs import toml_dump
     doc = tomllib.loads(pathlib.Path(find_case("hydrostatic")).read_text())
     doc["closure"] = dict(doc.get("closure", {}), targets=targets)
     if damping:

@@ -69,7 +69,7 @@ def run(n, t_end, variants, snapshots=None):
     from parsph.benchmarks.convergence import knobs_of
     from parsph.case import find_case, load_case
     from parsph.core.kernels import get_kernel
-    from parsph.studies.study import apply_knobs, toml_dump
+    from parsph.studies.knobs import apply_knobs, toml_dump
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
     rows = []
     for name in variants:

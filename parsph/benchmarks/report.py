@@ -85,8 +85,8 @@ def write_csv(path, rows):
 
 def read_csv(path, floats=()):
     """The rows of a CSV that write_csv wrote (for --replot): values parsed back
-    (parsph.studies.study.parse_value), empty cells left out, the `floats` columns as floats."""
-    from parsph.studies.study import parse_value
+    (parsph.studies.knobs.parse_value), empty cells left out, the `floats` columns as floats."""
+    from parsph.studies.knobs import parse_value
     with open(path, newline="") as f:
         rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(f)]
     for r in rows:

@@ -25,6 +25,13 @@ def check_physics(file, dim, sect, blocks, walls, meshes):
         raise CaseError(file, key, "is not available with model.closure = \"C1\": at a boundary lambda reaches its cap and "
                         "the closure's Newton stalls (elliptic drop: a factor 0.46 per iteration, stuck at 1e-8); "
                         "C1 runs periodic scenes; use closure = \"C0\" (docs/theory.md, \"C1 extension\")")
+    periodic = sect["domain"]["periodic"] or (False,) * dim
+    if model["closure"] == "C1" and not all(periodic):
+        axis = list(periodic).index(False)
+        raise CaseError(file, "domain.periodic", f"= {list(periodic)}: model.closure = \"C1\" runs periodic scenes "
+                        f"only, and axis {axis} is open (the fluid's edge is a boundary for C1's shape functions: "
+                        "lambda reaches its cap there and the closure's Newton stalls); make every axis periodic or use "
+                        "closure = \"C0\" (docs/c1.md)")
     if model["c1_density"] is not None and model["closure"] != "C1":
         raise CaseError(file, "model.c1_density", f"= \"{model['c1_density']}\" needs model.closure = \"C1\"")
 

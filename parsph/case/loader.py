@@ -31,6 +31,20 @@ def list_cases():
     return out
 
 
+def _not_a_file(p):
+    """Why a path that is not a regular file cannot be a case file."""
+    import stat
+    if not os.path.lexists(p):
+        return "no such case file"
+    try:
+        mode = os.stat(p).st_mode
+    except OSError as exc:       # a loop of symbolic links, or a link to nothing
+        return f"is a symbolic link that leads nowhere ({exc.strerror}): give the case file itself"
+    what = ("a named pipe (FIFO)" if stat.S_ISFIFO(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+            else "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+    return f"is {what}, not a case file: give a .toml file"
+
+
 def find_case(name_or_path):
     """Path of a case given by name (in cases/) or by path; CaseError if there is none."""
     p = pathlib.Path(name_or_path)
@@ -38,7 +52,7 @@ def find_case(name_or_path):
         if p.is_dir():
             raise CaseError(p, None, "is a directory, not a case file: give a .toml file (or a name from --list)")
         if not p.is_file():
-            raise CaseError(p, None, "no such case file")
+            raise CaseError(p, None, _not_a_file(p))
         return p
     q = CASES_DIR / f"{name_or_path}.toml"
     if q.is_file():
@@ -73,8 +87,12 @@ def _check_value(file, where, k: Key, v, dim):
         return x
 
     def vector(x, elem_ok, elem_name):
-        if not isinstance(x, list) or not all(elem_ok(e) for e in x):
+        if not isinstance(x, list):
             bad(f"is {_typename(x)}; allowed: a list of {elem_name}, one per axis")
+        wrong = [i for i, e in enumerate(x) if not elem_ok(e)]
+        if wrong:
+            bad(f"component {wrong[0]} is {_typename(x[wrong[0]])} ({x[wrong[0]]!r}); allowed: a list of {elem_name}, "
+                "one per axis")
         if len(x) != dim:
             bad(f"has {len(x)} components; the case has dimension = {dim}")
         return tuple(x)
@@ -104,9 +122,9 @@ def _check_value(file, where, k: Key, v, dim):
         return v
     if k.kind == "vec":
         out = vector(v, is_num, "numbers")
-        for x in out:
+        for i, x in enumerate(out):
             if not math.isfinite(x):
-                bad(f"= {v}: components must be finite")
+                bad(f"= {v}: component {i} is {x}; components must be finite")
         return tuple(float(x) for x in out)
     if k.kind == "bvec":
         return vector(v, lambda e: isinstance(e, bool), "true/false")

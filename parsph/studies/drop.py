@@ -88,7 +88,7 @@ def study(spacings):
     import tempfile
     import tomllib
     from parsph.case import find_case
-    from parsph.studies.study import apply_knobs, toml_dump
+    from parsph.studies.knobs import apply_knobs, toml_dump
     rows = []
     for dx in spacings:
         doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case("elliptic_drop")).read_text()), {"spacing": dx})

@@ -37,6 +37,7 @@ for every case the energy drift max |E - E0| / E_k(0) (/ max E_k for a flow from
 """
 import argparse
 import csv
+import os
 import glob
 import itertools
 import json
@@ -50,91 +51,10 @@ import tomllib
 
 import numpy as np
 
-CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c": ("physics", "c"),
-              "viscosity": ("physics", "viscosity"), "cfl": ("time", "cfl"), "dt": ("time", "dt"),
-              "integrator": ("time", "integrator"), "shifting": ("shifting", "coefficient"),
-              "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
-              "closure": ("model", "closure"), "c1_density": ("model", "c1_density"),
-              "kernel": ("kernel", "name"), "tensile": ("shifting", "tensile"),
-              "shift_length": ("shifting", "length"),
-              "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
-              "filter": ("closure", "filter"), "damping": ("closure", "damping"),
-              "viscosity_form": ("physics", "viscosity_form"),
-              "viscosity_eta": ("physics", "viscosity_eta")}
-PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
-
-
-def toml_value(v):
-    """A TOML literal for a str, bool, number, list or dict (inline table)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"no TOML form for {v!r}")
-
-
-def toml_dump(doc):
-    """A case-file document (tables, arrays of tables) as TOML text."""
-    out = []
-    for name, table in doc.items():
-        if isinstance(table, list):
-            for t in table:
-                out.append(f"[[{name}]]")
-                out += [f"{k} = {toml_value(v)}" for k, v in t.items()]
-                out.append("")
-        else:
-            out.append(f"[{name}]")
-            out += [f"{k} = {toml_value(v)}" for k, v in table.items()]
-            out.append("")
-    return "\n".join(out)
-
-
-def parse_value(text):
-    """'0.5' -> 0.5, '16' -> 16, 'true' -> True, else the string."""
-    for conv in (int, float):
-        try:
-            return conv(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text, text)
-
-
-def apply_knobs(doc, knobs):
-    """(case document, PETSc/CLI arguments) for one point of the grid."""
-    doc = json.loads(json.dumps(doc))
-    args = []
-    for k, v in knobs.items():
-        if k == "resolution":
-            L = doc["domain"]["upper"][0] - doc["domain"]["lower"][0]
-            doc["particles"]["spacing"] = L / int(v)
-        elif k == "spacing":
-            doc["particles"]["spacing"] = float(v)
-        elif k == "disorder":
-            for block in doc["fluid"]:
-                block["disorder"] = v
-        elif k == "background_pressure":
-            doc.setdefault("closure", {})["background_pressure"] = v
-        elif k in CASE_KNOBS:
-            sec, key = CASE_KNOBS[k]
-            doc.setdefault(sec, {})[key] = v
-        elif k in PETSC_KNOBS or k.startswith("petsc."):
-            args += [f"-pressure_{k.removeprefix('petsc.')}", str(v)]
-        elif k in ("backend", "tolerances"):
-            args += [f"--{k}", str(v)]
-        else:
-            raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
-                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, tolerances")
-    if doc.get("model", {}).get("closure", "C0") != "C1":
-        # a grid over closure = C0, C1 with c1_density fixed: the C0 runs have no C1 density
-        doc.get("model", {}).pop("c1_density", None)
-    return doc, args
-
+from parsph.studies import plan
+from parsph.studies.knobs import (CASE_KNOBS, KNOB_COLUMNS, PETSC_KNOBS, apply_knobs,  # noqa: F401
+                                  parse_value, toml_dump, toml_value)
+from parsph.studies.fronts import outcome, pareto, pareto_figure, stability_map  # noqa: F401 (re-exported)
 
 def errors_of(case_file, out):
     """Error metrics from the last output step and diagnostics.csv of a finished run."""
@@ -237,124 +157,8 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
     return row
 
 
-def pareto(rows, x, y):
-    """Indices of the non-dominated rows (smaller x and smaller y are better)."""
-    ok = [i for i, r in enumerate(rows) if isinstance(r.get(x), float) and isinstance(r.get(y), float)
-          and np.isfinite(r[x]) and np.isfinite(r[y])]
-    return [i for i in ok if not any(rows[j][x] <= rows[i][x] and rows[j][y] <= rows[i][y]
-                                     and (rows[j][x], rows[j][y]) != (rows[i][x], rows[i][y]) for j in ok)]
 
 
-OUTCOMES = (("energy grew", "stop: energy growth"), ("closure failed", "stop: closure failed"),
-            ("no neighbour", "stop: isolated particle"), ("coincide", "stop: coincident particles"),
-            ("clumped", "stop: clumped"), ("non-finite", "stop: non-finite state"),
-            ("left the domain", "stop: left the domain"), ("time step collapsed", "stop: dt collapsed"),
-            ("implicit midpoint", "stop: midpoint diverged"), ("volume error", "stop: volume error"))
-
-
-def outcome(row):
-    """'stable', 'stop: <criterion>' (exit status 4 with a diagnosis) or 'FAILED' (anything else)."""
-    if row.get("status") == 0:
-        return "stable"
-    if row.get("status") == 4:
-        text = row.get("failure", "")
-        return next((label for key, label in OUTCOMES if key in text), "stop: other")
-    return "FAILED"
-
-
-def stability_map(rows, png, kx, ky, title):
-    """Outcome of every run on the (kx, ky) plane of two knobs, log axes where numeric.
-    Returns what it drew: {outcome: [(x, y), ...]}."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    rows = [r for r in rows if kx in r and ky in r]       # one-at-a-time grids: runs on the plane only
-    labels = sorted({outcome(r) for r in rows}, key=lambda o: (o != "stable", o == "FAILED", o))
-    style = {"stable": ("o", "C2")} | {o: (m, c) for o, m, c in zip(
-        [o for o in labels if o != "stable"], "xsD^v<>P*", ["C1", "C3", "C4", "C5", "C6", "C7", "C8", "C9", "k"])}
-    fig, ax = plt.subplots(figsize=(8.4, 4.6))
-    drawn = {}
-    for o in labels:
-        sel = [r for r in rows if outcome(r) == o]
-        drawn[o] = [(r[kx], r[ky]) for r in sel]
-        m, c = style[o]
-        ax.scatter([r[kx] for r in sel], [r[ky] for r in sel], marker=m, c=c, s=70, label=f"{o} ({len(sel)})")
-    for r in rows:
-        if outcome(r) == "stable" and isinstance(r.get("energy_drift"), float):
-            ax.annotate(f"{r['energy_drift']:.0e}", (r[kx], r[ky]), fontsize=6, xytext=(4, 4),
-                        textcoords="offset points")
-        if {kx, ky} == {"dt", "c"} and isinstance(r.get("dx"), float):
-            # the acoustic Courant number of a fixed step: where the leapfrog's limit is
-            ax.annotate(f"dt c/dx {r['dt'] * r['c'] / r['dx']:.2g}", (r[kx], r[ky]), fontsize=6,
-                        xytext=(4, -9), textcoords="offset points", color="0.35")
-    for k, set_scale in ((kx, ax.set_xscale), (ky, ax.set_yscale)):
-        vals = [r[k] for r in rows if isinstance(r.get(k), (int, float))]
-        if vals and min(vals) > 0 and max(vals) / min(vals) > 20:
-            set_scale("log")
-    ax.set_xlabel(kx)
-    ax.set_ylabel(ky)
-    ax.set_title(f"{title}: outcome of {len(rows)} runs (numbers: max |E - E0| / E_k(0))", fontsize=9)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
-    return drawn
-
-
-def pareto_figure(rows, png, title, error=None):
-    """The error against wall time and against memory, the non-dominated runs joined.
-    Returns what it drew: {x: {"points": [(x, error)], "front": [(x, error)]}} for x in
-    wall_s, peak_mb."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    error = error or next((k for k in ("velocity_L2", "front_rms_MM") if any(k in r for r in rows)), "energy_drift")
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    varying = {k for k in (rows[0] if rows else {}) if len({str(r.get(k)) for r in rows}) > 1}
-    drawn = {}
-    for a, x, label in ((ax[0], "wall_s", "wall time [s]"), (ax[1], "peak_mb", "peak memory per rank [MB]")):
-        good = [r for r in rows if isinstance(r.get(error), float) and np.isfinite(r[error])]
-        front = set(pareto(good, x, error))
-        drawn[x] = {"points": [(r[x], r[error]) for r in good],
-                    "front": sorted((good[i][x], good[i][error]) for i in front)}
-        groups = sorted({str(r.get("closure", "")) for r in good})
-        for g, (m, col) in zip(groups, zip("os^D", ("0.6", "C0", "C2", "C4"))):
-            sel = [r for r in good if str(r.get("closure", "")) == g]
-            a.scatter([r[x] for r in sel], [r[error] for r in sel], c=col, marker=m,
-                      label=f"runs, closure {g}" if len(groups) > 1 else "runs")
-        fr = sorted((good[i] for i in front), key=lambda r: r[x])
-        a.plot([r[x] for r in fr], [r[error] for r in fr], "o-", c="C3", label="non-dominated")
-        for i in front:
-            a.annotate(_label(good[i], varying), (good[i][x], good[i][error]), fontsize=6)
-        a.set_xlabel(label)
-        a.set_ylabel(error)
-        if not good:
-            # every run failed (or has no error): a figure that says so, with each failure's diagnosis
-            a.text(0.5, 0.5, "no run to draw: every run failed\n" + "\n".join(
-                f"{_label(r, varying)}: {str(r.get('failure', r.get('outcome', '?')))[:60]}" for r in rows[:8]),
-                ha="center", va="center", fontsize=7, transform=a.transAxes)
-            continue
-        positive = all(r[error] > 0 for r in good) and all(r[x] > 0 for r in good)
-        if x == "wall_s" and positive:
-            a.set_xscale("log")
-        if positive:
-            a.set_yscale("log")
-        a.legend(fontsize=7)
-    failed = sum(1 for r in rows if r.get("status"))
-    fig.suptitle(f"{title} ({len(rows)} runs, {failed} failed)")
-    fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
-    return drawn
-
-
-KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "tolerances"]
-
-
-def _label(r, varying=None):
-    """The knobs of a row as k=v,... (only those in varying, if given: the swept ones)."""
-    return ",".join(f"{k}={r[k]}" for k in r if (k in KNOB_COLUMNS or k.startswith("petsc.")) and r[k] != ""
-                    and (varying is None or k in varying))
 
 
 def main(argv=None):
@@ -374,16 +178,35 @@ def main(argv=None):
     ap.add_argument("--pareto", default=None, metavar="PNG", help="error against wall time and memory")
     ap.add_argument("--map", nargs=2, default=None, metavar=("KNOBS", "PNG"),
                     help="stability map: KNOBS = X,Y (two swept knobs), outcome of every run on their plane")
+    ap.add_argument("--yes", action="store_true",
+                    help=f"run a study of more than {plan.MAX_RUNS} runs or an estimated hour without asking")
     args = ap.parse_args(argv)
+    try:
+        return _study(args)
+    except plan.StudyError as exc:
+        print(f"parsph.studies.study: {exc}", file=sys.stderr)
+        return 2
+
+
+def _known(k):
+    return k in ("resolution", "spacing", "disorder", "background_pressure", "backend", "tolerances") \
+        or k in CASE_KNOBS or k in PETSC_KNOBS or (k.startswith("petsc.") and len(k) > 6)
+
+
+def _study(args):
     from parsph.case import find_case
-    path = find_case(args.case)
+    from parsph.errors import CaseError
+    try:
+        path = find_case(args.case)
+    except CaseError as exc:
+        raise plan.StudyError(str(exc)) from None
     base = tomllib.loads(pathlib.Path(path).read_text())
     name = pathlib.Path(path).stem
-    grid = []
-    for spec in args.sweep:
-        k, _, vals = spec.partition("=")
-        grid.append([(k, parse_value(v)) for v in vals.split(",")])
+    outputs = [("--csv", args.csv), ("--pareto", args.pareto)] + ([("--map", args.map[1])] if args.map else [])
+    plan.check_writable(outputs)
     if args.replot:
+        if not os.path.isfile(args.replot):
+            raise plan.StudyError(f"--replot {args.replot}: no such file")
         rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(open(args.replot))]
         for r in rows:
             for k in ("wall_s", "peak_mb", "dx", "energy_drift", "velocity_L2", "front_rms_MM"):
@@ -391,28 +214,61 @@ def main(argv=None):
                     r[k] = float(r[k])
         _figures(args, rows, name)
         return 0
-    fixed = {}
-    for spec in args.set:
-        k, _, v = spec.partition("=")
-        fixed[k] = parse_value(v)
-    points = ([[kv] for axis in grid for kv in axis] if args.one_at_a_time else itertools.product(*grid))
+    for flag, value, ok in (("--ranks", args.ranks, args.ranks >= 1), ("--steps", args.steps, (args.steps or 0) >= 0),
+                            ("--t-end", args.t_end, args.t_end is None or 0 < args.t_end < float("inf"))):
+        if not ok:
+            raise plan.StudyError(f"{flag} {value}: out of range")
+    runs = plan.points(args.sweep, args.set, args.one_at_a_time, _known, parse_value)
+    if not args.sweep:
+        raise plan.StudyError("no --sweep given: name at least one knob to vary (--sweep KNOB=v1,v2,...)")
+    seconds = sum(_estimate(base, name, knobs, args) for knobs in runs) / args.ranks
+    if (len(runs) > plan.MAX_RUNS or seconds > plan.MAX_SECONDS) and not args.yes:
+        raise plan.StudyError(f"{len(runs)} runs, estimated {seconds / 3600:.2g} h at {plan.RATE:.0e} particle-steps/s "
+                              "per rank: give --yes to run it (or fewer values)")
     rows = []
-    for point in points:
-        knobs = fixed | dict(point)
+    for knobs in runs:
         row = run_point(base, name, knobs, args.ranks, args.t_end, args.steps)
         row["outcome"] = outcome(row)
         rows.append(row)
         print(json.dumps({k: (float(f"{v:.6g}") if isinstance(v, float) else v) for k, v in row.items()}), flush=True)
-    if args.csv:
-        keys = []
-        for r in rows:
-            keys += [k for k in r if k not in keys]
-        with open(args.csv, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
+        if args.csv:
+            _write_rows(args.csv, rows)         # what has run so far survives an interrupted study
     _figures(args, rows, name)
     return 0
+
+
+def _write_rows(path, rows):
+    keys = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    tmp = path + ".tmp"
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+
+
+def _estimate(base, name, knobs, args):
+    """Seconds one point is estimated to take (0 where its case does not load: it will be a
+    FAILED row)."""
+    from parsph.case import load_case
+    from parsph.errors import CaseError
+    doc, _ = apply_knobs(base, knobs)
+    with tempfile.TemporaryDirectory(prefix="parsph-plan-") as tmp:
+        f = pathlib.Path(tmp) / f"{name}.toml"
+        f.write_text(toml_dump(doc))
+        try:
+            case = load_case(f)
+        except (CaseError, OSError, ValueError):
+            return 0.0
+    if args.t_end:
+        case = case.replace(t_end=args.t_end)
+    seconds = plan.estimate(case)
+    if args.steps:
+        steps = case.t_end / case.dt if case.dt else case.t_end * case.c / (case.cfl * case.spacing)
+        seconds *= min(1.0, args.steps / max(steps, 1))
+    return seconds
 
 
 def _figures(args, rows, name):

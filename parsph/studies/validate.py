@@ -229,6 +229,42 @@ def markdown(rows, tag=""):
     return "\n".join(out)
 
 
+def _check_args(args):
+    """The first thing wrong with the command line (a message), or None: pure, the same on
+    every rank."""
+    import math
+    from parsph.case import find_case, load_case
+    from parsph.errors import CaseError
+    if args.replot:
+        missing = [f for f in args.replot if not os.path.isfile(f)]
+        return f"--replot: no such file {missing[0]}" if missing else None
+    for name in args.cases:
+        try:
+            case = load_case(find_case(name))
+        except CaseError as exc:
+            return str(exc)
+        if case.exact_solution is None:
+            return f"--cases {name}: the case declares no exact solution ([exact] solution) to validate against"
+    bad = [n for n in args.resolutions if n < 2]
+    if bad:
+        return f"--resolutions {bad[0]}: a resolution is a whole number of particles across, at least 2"
+    for kv in args.t_end:
+        name, eq, value = kv.partition("=")
+        if not eq:
+            return f"--t-end {kv}: give CASE=T (e.g. --t-end taylor_green=1.0)"
+        if name not in args.cases:
+            return f"--t-end {kv}: {name} is not one of --cases ({', '.join(args.cases)})"
+        try:
+            t = float(value)
+        except ValueError:
+            t = float("nan")
+        if not (math.isfinite(t) and t > 0):
+            return f"--t-end {kv}: the time must be a finite number > 0 (s)"
+    if args.shifting is not None and not (math.isfinite(args.shifting) and args.shifting >= 0):
+        return f"--shifting {args.shifting}: must be a number >= 0"
+    return None
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cases", nargs="+", default=["taylor_green", "gresho", "taylor_green_re100"])
@@ -242,6 +278,12 @@ def main(argv=None):
     ap.add_argument("--replot", nargs=2, default=None, metavar=("CSV", "SERIES"),
                     help="no runs: the table and figures from an earlier run's two CSVs")
     args, petsc_args = ap.parse_known_args(argv)
+    problem = _check_args(args)
+    if problem:
+        from mpi4py import MPI
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"parsph.studies.validate: {problem}", file=sys.stderr)
+        return 2
     prefix = f"{args.tag}_" if args.tag else ""
     if args.replot:
         return publish(read(*args.replot), args, *args.replot)

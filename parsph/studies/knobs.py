@@ -1,0 +1,91 @@
+"""The knobs of a study: what each names in a case document or on the command line, the
+document edited for one point of a grid, and written back as TOML (parsph.studies.study)."""
+import json
+
+CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c": ("physics", "c"),
+              "viscosity": ("physics", "viscosity"), "cfl": ("time", "cfl"), "dt": ("time", "dt"),
+              "integrator": ("time", "integrator"), "shifting": ("shifting", "coefficient"),
+              "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
+              "closure": ("model", "closure"), "c1_density": ("model", "c1_density"),
+              "kernel": ("kernel", "name"), "tensile": ("shifting", "tensile"),
+              "shift_length": ("shifting", "length"),
+              "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
+              "filter": ("closure", "filter"), "damping": ("closure", "damping"),
+              "viscosity_form": ("physics", "viscosity_form"),
+              "viscosity_eta": ("physics", "viscosity_eta")}
+PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
+
+
+def toml_value(v):
+    """A TOML literal for a str, bool, number, list or dict (inline table)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"no TOML form for {v!r}")
+
+
+def toml_dump(doc):
+    """A case-file document (tables, arrays of tables) as TOML text."""
+    out = []
+    for name, table in doc.items():
+        if isinstance(table, list):
+            for t in table:
+                out.append(f"[[{name}]]")
+                out += [f"{k} = {toml_value(v)}" for k, v in t.items()]
+                out.append("")
+        else:
+            out.append(f"[{name}]")
+            out += [f"{k} = {toml_value(v)}" for k, v in table.items()]
+            out.append("")
+    return "\n".join(out)
+
+
+def parse_value(text):
+    """'0.5' -> 0.5, '16' -> 16, 'true' -> True, else the string."""
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text, text)
+
+
+def apply_knobs(doc, knobs):
+    """(case document, PETSc/CLI arguments) for one point of the grid."""
+    doc = json.loads(json.dumps(doc))
+    args = []
+    for k, v in knobs.items():
+        if k == "resolution":
+            L = doc["domain"]["upper"][0] - doc["domain"]["lower"][0]
+            doc["particles"]["spacing"] = L / int(v)
+        elif k == "spacing":
+            doc["particles"]["spacing"] = float(v)
+        elif k == "disorder":
+            for block in doc["fluid"]:
+                block["disorder"] = v
+        elif k == "background_pressure":
+            doc.setdefault("closure", {})["background_pressure"] = v
+        elif k in CASE_KNOBS:
+            sec, key = CASE_KNOBS[k]
+            doc.setdefault(sec, {})[key] = v
+        elif k in PETSC_KNOBS or k.startswith("petsc."):
+            args += [f"-pressure_{k.removeprefix('petsc.')}", str(v)]
+        elif k in ("backend", "tolerances"):
+            args += [f"--{k}", str(v)]
+        else:
+            raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
+                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, tolerances")
+    if doc.get("model", {}).get("closure", "C0") != "C1":
+        # a grid over closure = C0, C1 with c1_density fixed: the C0 runs have no C1 density
+        doc.get("model", {}).pop("c1_density", None)
+    return doc, args
+
+
+KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "tolerances"]
