@@ -268,3 +268,24 @@ def test_one_run_never_overwrites_another(tmp_path):
         slow.wait()
     r = parsph(0, ["gresho", "--steps", "2", "--out", str(out)])          # a killed run's lock is gone with it
     assert r.returncode == 0, r.stderr
+
+
+def test_a_restart_at_the_runs_end_runs_nothing_and_says_so(tmp_path):
+    out = tmp_path / "o"
+    r = parsph(0, ["taylor_green", "--steps", "4", "--checkpoint-every", "4", "--out", str(out)])
+    assert r.returncode == 0, r.stderr
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    r = parsph(0, ["taylor_green", "--steps", "4", "--out", str(out), "--restart"])
+    assert r.returncode == 0 and "nothing to run" in r.stdout and "ParaView file" not in r.stdout, r.stdout
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_a_probe_no_fluid_can_reach_is_warned_at_the_start(tmp_path):
+    """A probe deeper in a wall block than the support radius reads p = 0 all the run."""
+    text = (ROOT / "cases" / "hydrostatic.toml").read_text().replace("lower = [-0.15, ", "lower = [-0.6, ")
+    case = tmp_path / "blind.toml"          # the left wall 0.6 m thick, four support radii
+    case.write_text(text + '\n[[probe]]\nname = "deep"\nposition = [-0.4, 0.5]\n'
+                           '\n[[probe]]\nname = "face"\nposition = [0.0, 0.5]\n')
+    r = parsph(0, [str(case), "--steps", "1", "--out", str(tmp_path / "o")])
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "warning: probe deep" in r.stderr and "probe face" not in r.stderr, r.stderr

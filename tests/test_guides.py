@@ -16,7 +16,7 @@ import pytest
 
 from conftest import ROOT, mpi_env
 
-BLOCK = re.compile(r"((?:<!-- test: [^\n]* -->\n)*)```bash\n(.*?)```", re.S)
+BLOCK = re.compile(r"((?:[ \t]*<!-- test: [^\n]* -->\n)*)[ \t]*```bash\n(.*?)```", re.S)
 GUIDES = {"README.md": "## Start here", "docs/writing-a-case.md": None, "docs/postprocessing.md": None}
 
 

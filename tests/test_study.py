@@ -1,6 +1,7 @@
 """The study command (issue 8): a grid of knobs, one CSV row per run, failures recorded
 with their diagnosis and outcome, errors against the exact solution, figures."""
 import csv
+import pathlib
 import subprocess
 import sys
 
@@ -125,3 +126,28 @@ def test_pareto_figure_of_failed_runs_only(tmp_path):
     drawn = pareto_figure([{"status": 0, "wall_s": 1.0, "peak_mb": 10.0, "velocity_L2": 0.0}],
                           str(tmp_path / "zero.png"), "zero")
     assert drawn["wall_s"]["points"] == [(1.0, 0.0)] == drawn["wall_s"]["front"]
+
+
+def test_an_interrupted_study_keeps_the_rows_that_ran(tmp_path):
+    """The CSV is written after every run: a study killed during its second run keeps the
+    first's row, and no temporary case directory is left behind."""
+    import tempfile
+    import time
+    out = tmp_path / "s.csv"
+    before = set(pathlib.Path(tempfile.gettempdir()).glob("parsph-study-*"))
+    p = subprocess.Popen([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--sweep", "resolution=8,64",
+                          "--steps", "3000", "--csv", str(out)], cwd=ROOT, env=mpi_env(),
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(600):
+            if out.exists():
+                break
+            time.sleep(0.1)
+        time.sleep(1.0)
+    finally:
+        p.terminate()
+        p.wait(timeout=60)
+    rows = list(csv.DictReader(open(out)))
+    assert [r["resolution"] for r in rows] == ["8"]
+    time.sleep(0.5)
+    assert set(pathlib.Path(tempfile.gettempdir()).glob("parsph-study-*")) <= before

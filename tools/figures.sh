@@ -21,8 +21,9 @@ fi
 mkdir -p docs/figures
 "$PARSPH_PY" -m parsph.plot "$db" --field pressure --steps last --png-dir "$tmp/plots" --size 3.2 >/dev/null
 cp "$(ls "$tmp"/plots/pressure_*.png | tail -n 1)" docs/figures/dam_break_pressure.png
+# just after the surge hits the far wall (the P1 probe's rise)
 xvfb-run -a pvpython tools/render_paraview.py "$bu/dam_break_buchner.xdmf" docs/figures/postprocessing_paraview.png \
-    --walls --size 1000 360 >/dev/null
+    --walls --time 1.1 --size 1000 360 >/dev/null
 "$PARSPH_PY" -m parsph.plot "$bu" --probe P1 --png-dir "$tmp/plots" --size 3.2 >/dev/null
 cp "$tmp/plots/probe_P1.png" docs/figures/postprocessing_probe.png
 ls docs/figures

@@ -3,7 +3,10 @@ does it by hand: the fluid only (a Threshold on `kind` = 0), coloured by a field
 point Gaussians of the particle spacing, walls in grey beneath.
 
     xvfb-run -a pvpython tools/render_paraview.py OUT/CASE.xdmf image.png [--field pressure]
-        [--step last|first|INDEX] [--walls] [--size 1000 500]
+        [--step last|first|INDEX | --time T] [--walls] [--size 1000 500]
+
+The picture is framed on the fluid (with a margin of a tenth of its extent), not on the
+whole domain, so tall tank walls do not shrink the water to a strip.
 """
 import argparse
 import json
@@ -17,6 +20,7 @@ ap.add_argument("xdmf")
 ap.add_argument("png")
 ap.add_argument("--field", default="pressure")
 ap.add_argument("--step", default="last", help="last, first, or an output index (0, 1, ...)")
+ap.add_argument("--time", type=float, default=None, help="the output step nearest this time (s)")
 ap.add_argument("--walls", action="store_true", help="draw the wall particles in grey")
 ap.add_argument("--size", type=int, nargs=2, default=[1000, 500])
 args = ap.parse_args()
@@ -25,7 +29,10 @@ info = os.path.join(os.path.dirname(os.path.abspath(args.xdmf)), "run.json")
 spacing = json.load(open(info))["case"]["spacing"] if os.path.exists(info) else None
 reader = OpenDataFile(args.xdmf)
 times = list(reader.TimestepValues) or [0.0]
-t = {"last": times[-1], "first": times[0]}.get(args.step) if args.step in ("last", "first") else times[int(args.step)]
+if args.time is not None:
+    t = min(times, key=lambda s: abs(s - args.time))
+else:
+    t = {"last": times[-1], "first": times[0]}.get(args.step) if args.step in ("last", "first") else times[int(args.step)]
 view = GetActiveViewOrCreate("RenderView")
 view.ViewSize = args.size
 view.ViewTime = t
@@ -52,9 +59,11 @@ if args.walls:
     w.ShaderPreset = "Plain circle"
     ColorBy(w, None)
     w.AmbientColor = w.DiffuseColor = [0.6, 0.6, 0.6]
-# the domain fills the picture: a parallel projection scaled to the particles' bounds
-reader.UpdatePipeline(t)
-x0, x1, y0, y1, _, _ = reader.GetDataInformation().GetBounds()
+# the fluid fills the picture: a parallel projection scaled to its bounds at this time
+fluid.UpdatePipeline(t)
+x0, x1, y0, y1, _, _ = fluid.GetDataInformation().GetBounds()
+mx, my = 0.1 * (x1 - x0), 0.1 * (y1 - y0)
+x0, x1, y0, y1 = x0 - mx, x1 + mx, y0 - my, y1 + my
 view.CameraParallelProjection = 1
 view.CameraFocalPoint = [(x0 + x1) / 2, (y0 + y1) / 2, 0]
 view.CameraPosition = [(x0 + x1) / 2, (y0 + y1) / 2, 10]

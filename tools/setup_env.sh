@@ -18,7 +18,7 @@ _parsph_with_tests=0
 [ "${1:-}" = "--with-tests" ] && _parsph_with_tests=1
 
 _parsph_runtime_debs="python3-petsc4py python3-mpi4py python3-h5py-mpi python3-meshio python3-scipy python3-matplotlib python3-venv python3-setuptools openmpi-bin"
-_parsph_test_debs="python3-pytest paraview python3-paraview xvfb xauth"
+_parsph_test_debs="python3-pytest python3-pytest-xdist paraview python3-paraview xvfb xauth"
 
 _parsph_missing_debs() {
     local p missing=""

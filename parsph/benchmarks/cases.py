@@ -39,6 +39,9 @@ CASE_INFO = {
                            ("docs/validation/validation.csv", {"case": "taylor_green_re100", "n": "32"},
                             "velocity_L2", "velocity L2 at 32², t = 1")),
     "taylor_green_3d": ("the 3D workload of the benchmarks", "—", None),
+    "poiseuille": ("a body force along a periodic axis between no-slip walls", "Morris et al. 1997's series solution",
+                   ("docs/validation/poiseuille_validation.csv", {"case": "poiseuille", "n": "20"}, "profile_error",
+                    "max \\|u − u_exact\\| / u_peak, 20 across")),
     "hydrostatic": ("walls, gravity, free surface at rest", "hydrostatic pressure ρ₀ g (H − y)",
                     ("docs/validation/hydrostatic_long.csv", {"targets": "initial", "t": "10.0"}, "bulk_error",
                      "bulk pressure error at t = 10 s")),
@@ -170,12 +173,18 @@ def main(argv=None):
         needs_csv(ap, args)
         from parsph.case import list_cases
         names = args.only.split(",") if args.only else [n for n, _ in list_cases()]
+        # --only: the other cases' rows of the CSV stay (in the order of cases/)
+        kept = [r for r in read_csv(args.csv) if r["case"] not in names] if args.only and os.path.exists(args.csv) else []
+        order = [n for n, _ in list_cases()]
         rows = []
         for name in names:
             for ranks in args.ranks:
                 rows.append(measure(name, ranks, args.budget, args.probe_steps))
                 print(rows[-1], flush=True)
-                write_csv(args.csv, rows)      # what has run survives a later failure
+                every = sorted(kept + rows, key=lambda r: (order.index(r["case"]) if r["case"] in order else 99,
+                                                           int(r["ranks"])))
+                write_csv(args.csv, every)      # what has run survives a later failure
+        rows = every
     publish(markdown(rows), None, None, args.markdown, "SHIPPED_CASES", "parsph.benchmarks.cases", argv,
             render=f"--replot {args.replot or args.csv} --markdown {args.markdown}")
     return 0

@@ -181,11 +181,24 @@ def main(argv=None):
     ap.add_argument("--yes", action="store_true",
                     help=f"run a study of more than {plan.MAX_RUNS} runs or an estimated hour without asking")
     args = ap.parse_args(argv)
+    import signal
+
+    def stop(signum, frame):
+        # unwinds the run under way: subprocess.run kills its child, the temporary case
+        # directory is removed, the rows so far are in --csv
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, stop)
     try:
         return _study(args)
     except plan.StudyError as exc:
         print(f"parsph.studies.study: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("parsph.studies.study: interrupted; the rows of the runs that ended are in "
+              f"{args.csv or '(no --csv)'}", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _known(k):
