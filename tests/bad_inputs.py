@@ -31,6 +31,9 @@ PARALLEL = {"unknown key", "mesh file that does not parse", "mesh that is not cl
             "unknown PETSc option prefix", "bad closure option value", "unknown KSP type",
             "hypre option PETSc rejects", "unknown KSP type in the case file", "bad C1 Jacobian option",
             "negative PETSc tolerance", "a PC type the closure cannot take", "closure options in a case without a closure"}
+# the messages that name the number of ranks (documented as one process prints them; on 2 ranks
+# only their fragments are checked)
+RANK_DEPENDENT = {"a scene that cannot fit in memory"}
 # machine-dependent parts of a message, shown as N in the docs and compared so
 VOLATILE = [(re.compile(r"it has [0-9.]+ GB available"), "it has N GB available"),
             (re.compile(r"and \S+ has [0-9.e+]+ MB free"), "and DIR has N MB free")]
@@ -254,7 +257,8 @@ def round3(work, case, checkpoint):
         ("a PC type the closure cannot take", steps + ["-pressure_pc_type", "fieldsplit"], ["fieldsplit"]),
         ("a PC type for another matrix type", steps + ["-pressure_pc_type", "bddc"], ["bddc", "MATIS"]),
         ("closure options in a case without a closure",
-         [case("none_opts", BASE + '\n[model]\nclosure = "none"\n'), "-pressure_ksp_type", "foo"], ["not a KSP type"]),
+         [case("none_opts", BASE + '\n[model]\nclosure = "none"\n[closure]\npetsc = { ksp_type = "foo" }\n')],
+         ["not a KSP type", "[closure] petsc"]),
         ("filtered targets without a closure",
          [case("none_filter", BASE + '\n[model]\nclosure = "none"\n[closure]\nfilter = 2\n')], ["[closure.filter]"]),
         ("an anti-pairing term without shifting", [case("tensile_off", BASE + "\n[shifting]\ntensile = 0.2\n")],

@@ -9,7 +9,7 @@ import concurrent.futures
 import pytest
 
 from conftest import ROOT, parsph
-from bad_inputs import documented, is_parallel, make_inputs, message, normalize
+from bad_inputs import RANK_DEPENDENT, documented, is_parallel, make_inputs, message, normalize
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def test_each_bad_input_fails_cleanly(inputs, ranks):
         if ok and argv[0].endswith(".toml") and name != "case file that does not exist":
             ok = argv[0] in msg          # a case-file error names its file
         shown = normalize(message(msg), work).replace("|", "\\|")
-        if ok and (name not in docs or docs[name]["message"] != shown):
+        if ok and (ranks == 0 or name not in RANK_DEPENDENT) and (name not in docs or docs[name]["message"] != shown):
             return (name, "differs from docs/errors.md (python tests/bad_inputs.py --write):", shown,
                     docs.get(name, {}).get("message"))
         return None if ok else (name, r.returncode, msg[-500:], out.exists())
@@ -60,8 +60,10 @@ def test_every_bad_input_is_in_the_documented_table(inputs):
     docs = documented()
     assert sorted(names) == sorted(docs), (set(names) ^ set(docs))
     assert all(r["status"] == "2" for r in docs.values())
+    import re
     text = (ROOT / "docs" / "errors.md").read_text()
-    assert all(f"| {name} |" in text for name in names)
+    missing = [name for name in names if not re.search(r"\|\s*" + re.escape(name) + r"\s*\|", text)]
+    assert not missing, missing
 
 
 @pytest.mark.mpi

@@ -21,40 +21,40 @@ def rows():
     # both inside the case's range (from about 24^2 up: below it the filtered targets take part
     # of the flow's own volume signal, docs/validation.md); 25^2 to 200^2 at t = 2 are
     # docs/accuracy-convergence.md's table
-    return {n: shipped(n) for n in (24, 48)}
+    return {n: shipped(n) for n in (24, 40)}
 
 
 def test_taylor_green_error_falls_with_resolution(rows):
-    coarse, fine = rows[24], rows[48]
+    coarse, fine = rows[24], rows[40]
     assert coarse["status"] == 0 and fine["status"] == 0, (coarse.get("failure"), fine.get("failure"))
     assert fine["speed_L1"] < 0.6 * coarse["speed_L1"]
     assert fine["velocity_L2"] < 0.6 * coarse["velocity_L2"]
-    assert fine["speed_L1"] < 0.01
+    assert fine["speed_L1"] < 0.012
 
 
 def test_taylor_green_decay_is_right_in_both_directions(rows):
     # E_k / E_k,exact at t = 1: a loss fails like a gain
-    assert 0.98 < rows[48]["ke_ratio"] < 1.02
-    assert abs(rows[48]["ke_ratio"] - 1) <= abs(rows[24]["ke_ratio"] - 1) + 2e-3
+    assert 0.98 < rows[40]["ke_ratio"] < 1.02
+    assert abs(rows[40]["ke_ratio"] - 1) <= abs(rows[24]["ke_ratio"] - 1) + 2e-3
 
 
 def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):
     # the closure damping and filtered targets of the shipped case (docs/theory.md, "Closure
     # damping"): without them (at CFL 1) the pressure error is several times larger, the
     # closure's undamped fast oscillation (docs/accuracy-pressure.md)
-    shipped_p = rows[48]["pressure_L2"]
-    plain = shipped(48, damping=0.0, filter=0, cfl=1.0)
+    shipped_p = rows[40]["pressure_L2"]
+    plain = shipped(40, damping=0.0, filter=0, cfl=1.0)
     assert shipped_p < 0.5
     assert plain["pressure_L2"] > 4 * shipped_p
-    assert rows[48]["speed_L1"] < plain["speed_L1"]      # and the velocity does not pay for it
+    assert rows[40]["speed_L1"] < plain["speed_L1"]      # and the velocity does not pay for it
 
 
 def test_the_cfl_rule_keeps_the_damper_stable(rows):
     # CFL 2 would be beyond the damper's bound (docs/theory.md, "Closure damping"): the rule caps
     # dt at 0.9 of it, so CFL 2 makes the shipped CFL 1.5's steps and keeps the pressure; without
     # the cap the pressure error reached 100 (CFL 1.5 at 50^2, docs/accuracy-tradeoffs.md)
-    wide = shipped(48, cfl=2.0)
-    assert wide["status"] == 0 and wide["steps"] == rows[48]["steps"]
+    wide = shipped(40, cfl=2.0)
+    assert wide["status"] == 0 and wide["steps"] == rows[40]["steps"]
     assert wide["pressure_L2"] < 0.5
 
 

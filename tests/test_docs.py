@@ -16,6 +16,7 @@ LEGACY = set()
 # with their tests
 REFERENCE = {("cases.md", "key"), ("errors.md", "input"), ("errors.md", "status"), ("errors.md", "criterion"),
              ("solvers.md", "option"), ("stability.md", "check"), ("stability.md", "extreme"),
+             ("writing-a-case.md", "rule"),          # the rules a case keeps (each cost: a generated table)
              ("theory.md", "identity")}
 # any number: integers (1,250 or 205), decimals, exponents, percentages
 NUMBER = re.compile(r"(?<![\w.])[-+−–]?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")

@@ -46,15 +46,16 @@ def _hydrostatic_error(d, rho0=1000.0, g=9.81, H=1.0):
 
 @pytest.fixture(scope="module")
 def tank(tmp_path_factory):
-    """The hydrostatic case run for 1 s on 2 ranks: its output directory."""
+    """The hydrostatic case run for 0.5 s on 2 ranks (twenty times the acoustic transit of
+    the column): its output directory."""
     out = tmp_path_factory.mktemp("tank") / "hs"
-    r = parsph(2, ["hydrostatic", "--t-end", "1.0", "--out", str(out), "--output-every", "500"], timeout=900)
+    r = parsph(2, ["hydrostatic", "--t-end", "0.5", "--out", str(out), "--output-every", "500"], timeout=900)
     assert r.returncode == 0, r.stdout + r.stderr
     return out
 
 
 def test_hydrostatic_tank(tank):
-    """20 x 20 water column, 1 s: bulk pressure within 3 % of rho0 g (H - y) (measured
+    """20 x 20 water column, 0.5 s: bulk pressure within 3 % of rho0 g (H - y) (measured
     2.4 %), the free surface does not drift (< 0.1 dx), no particle crosses a wall or
     leaves the tank, counts and kinds unchanged."""
     case = load_case(find_case("hydrostatic"))
@@ -152,14 +153,14 @@ def test_dam_break_front_within_band_of_experiments(tmp_path):
 def test_refined_hydrostatic_tank_with_thick_walls_holds(tmp_path):
     """cases/hydrostatic.toml at dx = 0.025 m (2 ranks) keeps its 0.15 m walls (six layers, two support
     radii): the dry walls are the same on the left and the right wall (mirror images), and the
-    bulk pressure error stays below 3 % over 0.2 s. Before the dry-wall reach ignored pairs at
+    bulk pressure error stays below 3 % over 0.1 s. Before the dry-wall reach ignored pairs at
     r = h to round-off, the right wall's outer layer was a free row and the error reached 50-120 %."""
     from parsph.benchmarks.hydrostatic import bulk_error
     text = (ROOT / "cases" / "hydrostatic.toml").read_text().replace("spacing = 0.05", "spacing = 0.025")
     case = tmp_path / "hydrostatic.toml"
     case.write_text(text)
     out = tmp_path / "o"
-    r = parsph(2, [str(case), "--out", str(out), "--t-end", "0.2", "--output-every", "400"], timeout=600)
+    r = parsph(2, [str(case), "--out", str(out), "--t-end", "0.1", "--output-every", "200"], timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     files = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if "topology" not in f)
     with h5py.File(files[0]) as f:

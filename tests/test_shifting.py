@@ -123,7 +123,8 @@ def test_shift_stiffness_is_the_lattice_operators_largest_eigenvalue(tmp_path, c
 
 def test_model_step_bounds_of_the_shipped_case():
     """The CFL rule gets its bounds from the model (Model.step_bounds): the shipped viscous
-    Taylor-Green case's closure damping and shift, and C1's long waves on top of C0's."""
+    Taylor-Green case's closure damping (tighter there than the laminar term's) and shift,
+    and C1's long waves on top of C0's."""
     import pathlib
     from mpi4py import MPI
     from parsph.case.loader import load_case
@@ -137,7 +138,12 @@ def test_model_step_bounds_of_the_shipped_case():
     assert b["shift"][:2] == (case.shifting * case.shift_length, case.support_radius)
     model.close()
     c1 = make_model(case.replace(closure="C1", closure_damping=0.0, closure_filter=False), MPI.COMM_SELF)
-    assert set(c1.step_bounds()) == {"shift", "long_wave_h"} and c1.step_bounds()["long_wave_h"] == case.support_radius
+    from parsph.core.kernels import get_kernel
+    from parsph.core.viscosity import step_limit
+    viscous = step_limit(case.viscosity, case.spacing, get_kernel(case.kernel), case.support, 2, case.viscosity_eta)
+    bounds = c1.step_bounds()
+    assert set(bounds) == {"shift", "long_wave_h", "max_dt"} and bounds["long_wave_h"] == case.support_radius
+    assert bounds["max_dt"] == viscous          # without the damping, the laminar term's bound
     c1.close()
 
 

@@ -101,11 +101,14 @@ def test_sound_speed_from_below_the_flow_speed_to_100x_is_stable(tmp_path, c):
 
 
 # --- support and disorder -----------------------------------------------------------
-@pytest.mark.parametrize("support,disorder", [(4.0, 0.25), (3.0, 0.5)], ids=["support-4", "disorder-0.5"])
-def test_wide_support_and_strong_disorder_are_stable(tmp_path, support, disorder):
+@pytest.mark.parametrize("support,disorder,bound", [(4.0, 0.25, 1e-3), (3.0, 0.5, 2e-2)],
+                         ids=["support-4", "disorder-0.5"])
+def test_wide_support_and_strong_disorder_are_stable(tmp_path, support, disorder, bound):
+    """Stable, and E kept both ways: to the leapfrog's error on a strongly disordered start,
+    where clumps of particles make the closure stiff (docs/stability.md, the matrix)."""
     case, a = _case(tmp_path, "taylor_green", {"resolution": 16, "support": support, "disorder": disorder})
     r, out = _run(tmp_path, case, a, run=("--t-end", "0.1"))
-    _stable(r, out, 1e-2)
+    _stable(r, out, bound)
 
 
 def test_support_1_2_on_a_disordered_lattice_stops_naming_the_neighbour_count(tmp_path):

@@ -135,8 +135,8 @@ def test_an_interrupted_study_keeps_the_rows_that_ran(tmp_path):
     import time
     out = tmp_path / "s.csv"
     before = set(pathlib.Path(tempfile.gettempdir()).glob("parsph-study-*"))
-    p = subprocess.Popen([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--sweep", "resolution=8,64",
-                          "--steps", "3000", "--csv", str(out)], cwd=ROOT, env=mpi_env(),
+    p = subprocess.Popen([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--sweep", "resolution=8,96",
+                          "--steps", "200", "--csv", str(out)], cwd=ROOT, env=mpi_env(),
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         for _ in range(600):

@@ -59,7 +59,9 @@ if args.walls:
     w.ShaderPreset = "Plain circle"
     ColorBy(w, None)
     w.AmbientColor = w.DiffuseColor = [0.6, 0.6, 0.6]
-# the fluid fills the picture: a parallel projection scaled to its bounds at this time
+# the fluid fills the picture: a parallel projection scaled to its bounds at this time (after a
+# first render, which would otherwise reset the camera to the whole scene)
+Render()
 fluid.UpdatePipeline(t)
 x0, x1, y0, y1, _, _ = fluid.GetDataInformation().GetBounds()
 mx, my = 0.1 * (x1 - x0), 0.1 * (y1 - y0)
