@@ -294,6 +294,7 @@ def normalize(text, work):
     """A message or command as the docs show it: the input files' directory dropped, output
     directories named OUT, machine-dependent numbers N."""
     text = text.replace(str(pathlib.Path(work) / "files") + "/", "").replace(str(work) + "/", "")
+    text = text.replace(str(ROOT) + "/", "")          # the checkout's own files (cases/...), wherever it is
     text = re.sub(r"out_\d+_\d+", "OUT", text)
     for pattern, shown in VOLATILE:
         text = pattern.sub(shown, text)
