@@ -14,7 +14,7 @@ import numpy as np
 
 from parsph.fields import gresho_pressure, gresho_velocity, taylor_green_pressure, taylor_green_velocity
 
-POISEUILLE_TERMS = 200       # the series' terms: beyond the first few they are below 1e-12 of u_max at t > 0
+POISEUILLE_TERMS = 200       # the series' terms: its tail falls as 1/k^3, and faster once nu t / L^2 > 0
 
 
 def taylor_green(case, x, t):
@@ -50,7 +50,7 @@ def poiseuille(case, x, t):
 def poiseuille_peak(case):
     """The steady centre-line speed F L^2 / (8 nu) (m/s): the scale of the profile error."""
     y0, y1 = case.exact_channel
-    return case.gravity[0] * (y1 - y0) ** 2 / (8 * case.viscosity)
+    return abs(case.gravity[0]) * (y1 - y0) ** 2 / (8 * case.viscosity)
 
 
 SOLUTIONS = {"taylor_green": taylor_green, "gresho": gresho, "poiseuille": poiseuille}

@@ -16,6 +16,9 @@ FUNCTIONS = {name: getattr(np, name) for name in (
     "sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "sinh", "cosh", "tanh",
     "exp", "log", "log10", "sqrt", "abs", "minimum", "maximum", "floor", "ceil", "sign", "hypot")}
 FUNCTIONS |= {"min": np.minimum, "max": np.maximum}
+# each function's number of arguments (numpy's ufuncs take an `out` array positionally after
+# them, which an expression must never reach)
+ARITY = {name: getattr(f, "nin", 1) for name, f in FUNCTIONS.items()}
 CONSTANTS = {"pi": float(np.pi), "e": float(np.e)}
 _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
            ast.Pow: operator.pow, ast.Mod: operator.mod}
@@ -45,6 +48,8 @@ def _check(node, names):
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and not node.keywords:
         if node.func.id not in FUNCTIONS:
             raise ExpressionError(f"unknown function '{node.func.id}' (allowed: {', '.join(sorted(FUNCTIONS))})")
+        if len(node.args) != ARITY[node.func.id]:
+            raise ExpressionError(f"'{ast.unparse(node)}': {node.func.id} takes {ARITY[node.func.id]} argument(s)")
         for a in node.args:
             _check(a, names)
         return
@@ -54,7 +59,7 @@ def _check(node, names):
 
 def _eval(node, env):
     if isinstance(node, ast.Constant):
-        return node.value
+        return np.float64(node.value)          # floats: no arbitrary-precision integer powers
     if isinstance(node, ast.Name):
         return env[node.id] if node.id in env else CONSTANTS[node.id]
     if isinstance(node, ast.BinOp):
@@ -80,8 +85,17 @@ class Expression:
                             - {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call)})
 
     def __call__(self, **values):
+        """The value (a float or an array, numpy's broadcasting) for these names' values; a
+        division by zero or an overflow gives inf or nan as numpy does, not an exception."""
+        missing = [n for n in self.names if n not in values]
+        if missing:
+            raise ExpressionError(f"'{self.text}': no value for {', '.join(missing)}")
         with np.errstate(all="ignore"):
-            return _eval(self._body, values)
+            try:
+                return _eval(self._body, {k: (np.float64(v) if isinstance(v, (int, float)) else v)
+                                          for k, v in values.items()})
+            except (ArithmeticError, ValueError, TypeError) as exc:
+                raise ExpressionError(f"'{self.text}' cannot be evaluated: {exc}") from None
 
     def __repr__(self):
         return f"Expression({self.text!r})"

@@ -239,28 +239,29 @@ def main(argv=None):
 
 def _probes(args):
     """OUT/plots/probe_NAME.png per probe: its pressure and wet share against t."""
-    import csv
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from parsph.io.probes import at_names, read_probes
     path = os.path.join(args.out, "probes.csv")
     try:
-        rows = list(csv.DictReader(open(path)))
+        data = read_probes(path)
     except OSError as exc:
         raise PlotError(f"--probe: cannot read {path} ({exc.strerror}); a run writes it when its case has [[probe]]")
-    have = sorted({k[:-2] for k in (rows[0] if rows else {}) if k.endswith("_p")})
+    except ValueError as exc:
+        raise PlotError(f"--probe: {exc}") from None
+    have = sorted(at_names(list(data)))
     png_dir = args.png_dir or os.path.join(args.out, "plots")
     _check_outputs(args, png_dir)
     for name in args.probe.split(","):
         if name not in have:
-            raise PlotError(f"--probe {name}: {path} has the probes {', '.join(have) or 'none'}")
-        t = np.array([float(r["t"]) for r in rows])
+            raise PlotError(f"--probe {name}: {path} has " + (f"the probes {', '.join(have)}" if have else "no probe"))
         fig, ax = plt.subplots(figsize=(1.6 * args.size, args.size))
-        ax.plot(t, [float(r[f"{name}_p"]) for r in rows], "k-", lw=0.8, label="p")
+        ax.plot(data["t"], data[f"{name}_p"], "k-", lw=0.8, label="p")
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"{name}: pressure [Pa]")
         wet = ax.twinx()
-        wet.plot(t, [float(r[f"{name}_wet"]) for r in rows], "C0-", lw=0.6)
+        wet.plot(data["t"], data[f"{name}_wet"], "C0-", lw=0.6)
         wet.set_ylabel("wet share", color="C0")
         wet.set_ylim(0, 1.05)
         fig.tight_layout()

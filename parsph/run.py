@@ -72,7 +72,8 @@ def _warn_low_c(case, comm, particles):
 
 def case_timestep(case, model):
     """The run's time-step rule: the case's fixed dt, or the CFL rule with the model's own
-    bounds (Model.step_bounds: C1's long waves, the closure damping's, the shift's)."""
+    bounds (Model.step_bounds: C1's long waves, the closure damping's, the laminar
+    viscosity's, the shift's)."""
     if case.dt:
         return FixedStep(case.dt)
     return CFLStep(case.spacing, case.c, case.cfl, case.cfl_force, **model.step_bounds())
@@ -88,6 +89,22 @@ def _warn_damping_dt(case, comm):
               f"= {limit:.3g} s (h = {case.support_radius:g} m, c = {case.c:g} m/s, b = {case.closure_damping:g}): "
               "the closure's fast band grows and the pressure is lost; use a smaller dt or leave it out to use "
               "the CFL rule, which keeps below it (docs/theory.md, \"Closure damping\")", file=sys.stderr, flush=True)
+
+
+def _warn_viscous_dt(case, comm):
+    """A warning on rank 0 when a fixed dt exceeds the laminar term's monotone limit 2 /
+    lambda_max (twice the bound the CFL rule keeps: docs/theory.md, "The viscous step bound")."""
+    if not (case.dt and case.viscosity > 0 and case.closure != "none"):
+        return
+    from parsph.core.kernels import get_kernel
+    from parsph.core.viscosity import step_limit
+    limit = 2.0 * step_limit(case.viscosity, case.spacing, get_kernel(case.kernel), case.support, case.dimension,
+                             case.viscosity_eta)
+    if case.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.dt:g} s is above the laminar viscosity's limit 2 dx^2 / (nu s) = {limit:.3g} s "
+              f"(nu = {case.viscosity:g} m^2/s, dx = {case.spacing:g} m): the shortest waves' decay overshoots, and "
+              "beyond twice that it grows; use a smaller dt or leave it out to use the CFL rule, which keeps below "
+              "half of it (docs/theory.md, \"The viscous step bound\")", file=sys.stderr, flush=True)
 
 
 def _warn_shift_dt(case, comm, particles, model):
@@ -175,6 +192,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
         warn(case, comm, particles)
     _warn_shift_dt(case, comm, particles, model)
     _warn_damping_dt(case, comm)
+    _warn_viscous_dt(case, comm)
     _warn_blind_probes(case, comm)
     on_rank0(comm, lambda: os.makedirs(case.output_directory, exist_ok=True), "the output directory",
              case.output_directory)

@@ -114,15 +114,21 @@ class Simulation:
 
     def _redistribute_now(self, migrate):
         p = self.particles
-        if migrate and self.dist.periodic.any():
-            fluid = p.kind[:p.n_owned] == KIND_FLUID
-            x = p.position[:p.n_owned][fluid]
-            self._wrapped += (p.mass[:p.n_owned][fluid, None] * (x - self.dist.wrap(x))).sum(axis=0)
-        owned = self.dist.migrate(p.owned()) if migrate else {k: v.copy() for k, v in p.owned().items()}
+        owned = self._migrate(p.owned()) if migrate else {k: v.copy() for k, v in p.owned().items()}
         n_own = len(owned["id"])
         if self.model.ghost_width > 0:
             owned, self.halo = self.dist.with_ghosts(owned, self.model.ghost_width)
         self.particles = Particles.from_dict(p.dim, owned, n_owned=n_own)
+
+    def _migrate(self, data):
+        """Distributor.migrate, tallying what the wraps take from a body force's potential
+        (only where one acts along a periodic axis: the potential is exact elsewhere)."""
+        b = self.model.body_force
+        if b is not None and np.any(np.asarray(b)[self.dist.periodic] != 0):
+            fluid = data["kind"] == KIND_FLUID
+            x = data["position"][fluid]
+            self._wrapped += (data["mass"][fluid, None] * (x - self.dist.wrap(x))).sum(axis=0)
+        return self.dist.migrate(data)
 
     def evaluate(self, step, dt=None):
         return self.model.evaluate(self.particles, self.halo, step, dt=dt)
@@ -154,7 +160,7 @@ class Simulation:
         extra = [k for k in rows if k not in Particles.ARRAYS and k != "x_built"]
         data = {k: rows[k] for k in Particles.ARRAYS + tuple(extra)}
         if not same_layout:
-            data = self.dist.migrate(data)
+            data = self._migrate(data)
         n = len(data["id"])
         self.particles = Particles.from_dict(self.particles.dim, data, n_owned=n)
         self._carried = {k: data[k] for k in extra}

@@ -24,7 +24,8 @@ class CFLStep:
     dx per step. long_wave_h: the support radius h (m) of the C1 closure, whose long waves
     are stiffer than C0's by L/h (L: the particles' largest extent, m; its closure Jacobian
     goes as k^4, not k^2: docs/theory.md, "Stiffness of the C1 closure"); None for C0.
-    max_dt: an upper bound (s) whatever the CFL number (the closure damping's, damping_limit).
+    max_dt: an upper bound (s) whatever the CFL number (the closure damping's, damping_limit;
+    the laminar viscosity's, core/viscosity.step_limit).
     shift: (A l, H, stiffness) of particle shifting (m, m, -), whose diffusion dr = -A l |v|max dt
     grad C is explicit: shift_limit (docs/theory.md, "Shift length"); None: off.
     """

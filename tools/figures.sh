@@ -11,6 +11,10 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$here/tools/setup_env.sh"
 cd "$here"
 db="${1:-}" bu="${2:-}"
+if [ -n "$db" ] && [ -z "$bu" ]; then
+    echo "tools/figures.sh: give both runs (DAM_BREAK_RUN BUCHNER_RUN) or none" >&2
+    exit 2
+fi
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 if [ -z "$db" ]; then

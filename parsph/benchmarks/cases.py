@@ -84,10 +84,12 @@ def run(case, ranks, steps=None, timeout=7200):
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
         wall = time.perf_counter() - t0
     if proc.returncode != 0:
-        last = (proc.stderr + proc.stdout).strip().splitlines()[-1:] or ["?"]
-        return {"error": f"exit {proc.returncode}: {last[0]}", "wall": wall}
+        from parsph.benchmarks.report import run_failure
+        return {"error": run_failure(proc), "wall": wall}
     m = re.search(r"done: (\d+) steps to t=([0-9.e+-]+), (\d+) particles on \d+ rank\(s\), ([0-9.]+)s wall",
                   proc.stdout)
+    if m is None:
+        return {"error": "the run's summary line is missing", "wall": wall}
     return {"wall": wall, "steps": int(m.group(1)), "t": float(m.group(2)), "N": int(m.group(3)),
             "loop": float(m.group(4))}
 
@@ -172,11 +174,14 @@ def main(argv=None):
     else:
         needs_csv(ap, args)
         from parsph.case import list_cases
-        names = args.only.split(",") if args.only else [n for n, _ in list_cases()]
+        order = [n for n, _ in list_cases()]
+        names = args.only.split(",") if args.only else order
+        unknown = [n for n in names if n not in order]
+        if unknown:
+            ap.error(f"--only {','.join(unknown)}: no such case in cases/ (there are: {', '.join(order)})")
         # --only: the other cases' rows of the CSV stay (in the order of cases/)
         kept = [r for r in read_csv(args.csv) if r["case"] not in names] if args.only and os.path.exists(args.csv) else []
-        order = [n for n, _ in list_cases()]
-        rows = []
+        rows = every = []
         for name in names:
             for ranks in args.ranks:
                 rows.append(measure(name, ranks, args.budget, args.probe_steps))

@@ -169,6 +169,8 @@ def main(argv=None):
     ap.add_argument("--replot", metavar="CSV")
     ap.add_argument("--snapshots", metavar="PNG", help="the last step's particles coloured by pressure (not with --replot)")
     a = ap.parse_args(argv)
+    if a.markdown and not (a.replot or a.csv):
+        ap.error("--markdown needs --csv: the table in the docs is rendered from that CSV (--replot)")
     if a.replot:
         rows = list(csv.DictReader(open(a.replot)))
     else:
@@ -187,8 +189,6 @@ def main(argv=None):
         figure(rows, a.png)
     text = markdown(rows)
     if a.markdown:
-        if not (a.replot or a.csv):
-            ap.error("--markdown needs --csv: the table in the docs is rendered from that CSV (--replot)")
         from parsph.benchmarks.report import write_generated
         png = f" --png {a.png}" if a.png else ""
         write_generated(a.markdown, a.marker, text, f"python -m parsph.benchmarks.pressure_modes --replot "

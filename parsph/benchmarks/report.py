@@ -70,10 +70,11 @@ def record_measurement(path, argv=None):
     MEASURED.write_text(json.dumps(dict(sorted(notes.items())), indent=1) + "\n")
 
 
-def write_csv(path, rows):
+def write_csv(path, rows, argv=None):
     """The rows (dicts) as a CSV, columns in order of first appearance; a CSV under docs/ is
-    noted in docs/measured.json (record_measurement)."""
-    record_measurement(path)
+    noted in docs/measured.json (record_measurement, with the command's argv: sys.argv's by
+    default)."""
+    record_measurement(path, argv)
     keys = []
     for r in rows:
         keys += [k for k in r if k not in keys]
@@ -114,7 +115,7 @@ def publish(text, rows, csv_path, markdown_path, marker, module, argv, render=No
     arguments; default argv, for a command that only renders)."""
     print(text)
     if csv_path:
-        write_csv(csv_path, rows)
+        write_csv(csv_path, rows, argv)
     if markdown_path:
         args = render if render is not None else " ".join(argv if argv is not None else sys.argv[1:])
         write_generated(markdown_path, marker, text, f"python -m {module} {args}")

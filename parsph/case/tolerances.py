@@ -10,13 +10,11 @@ command line do not set (precedence: command line > case file > preset > schema 
 """
 PRESETS = {
     # CFL 0.75 and a closure solved to 1e-8 (RMS volume error) with inexact linear solves
-    # and the AMG set-up kept for 30 solves: 1.4-1.7x cheaper than medium for -5..+26 % in
-    # the velocity and front errors and up to +76 % in Taylor-Green's pressure. Not CFL 1: it doubled the dam-break front error at 0.0125 m
-    # and quadrupled Taylor-Green's pressure error at 32^2 (docs/accuracy.md)
+    # and the AMG set-up kept for 30 solves; not CFL 1, which cost accuracy on the dam break
+    # and Taylor-Green's pressure (docs/accuracy-tradeoffs.md, "Tolerance presets")
     "loose": {("time", "cfl"): 0.75,
              ("closure", "petsc"): {"volume_tol": 1e-8, "ksp_rtol": 1e-4, "pc_setup_every": 30}},
-    # CFL 0.5 and the default closure (volume_tol 1e-10, ksp_rtol 1e-8, AMG set-up every 10):
-    # within 9 % of tight's velocity error and 2 % of its front error at 2.3-2.6x less cost
+    # CFL 0.5 and the default closure (volume_tol 1e-10, ksp_rtol 1e-8, AMG set-up every 10)
     "medium": {("time", "cfl"): 0.5},
     # the schema's CFL 0.25, the closure to 1e-12 with tight linear solves, AMG every solve
     "tight": {("time", "cfl"): 0.25,

@@ -156,9 +156,12 @@ def at_names(head):
 
 
 def read_probes(path):
-    """probes.csv as {column: (n,) array}."""
+    """probes.csv as {column: (n,) array}; an empty cell (a probe added at a restart, not
+    sampled before it) is NaN. ValueError for a file that is not a probes.csv."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
-        head = next(reader)
-        data = np.array([[float(v) for v in r] for r in reader if r]).reshape(-1, len(head))
+        head = next(reader, None)
+        if not head or head[:2] != ["step", "t"]:
+            raise ValueError(f"{path}: not a probes.csv (its header is {head})")
+        data = np.array([[float(v) if v != "" else np.nan for v in r] for r in reader if r]).reshape(-1, len(head))
     return {k: data[:, i] for i, k in enumerate(head)}

@@ -83,7 +83,9 @@ def _claim(path, case, restart, overwrite):
     info = _run_info(path)
     if info is None:
         return None, None
-    theirs = (info.get("case", {}).get("name"), info.get("fingerprint"))
+    run_case = info.get("case") if isinstance(info, dict) else None
+    theirs = (run_case.get("name") if isinstance(run_case, dict) else None,
+              info.get("fingerprint") if isinstance(info, dict) else None)
     ours = (case.name, case_fingerprint(case))
     same = theirs[0] == ours[0] and theirs[1] in (None, ours[1])     # run.json of before fingerprints: by name
     if restart is not None and same:
@@ -93,7 +95,8 @@ def _claim(path, case, restart, overwrite):
         return (f"output directory '{path}' holds a run of {what} (fingerprint {theirs[1] or 'not recorded'}); "
                 f"this is case '{ours[0]}' (fingerprint {ours[1]}): give another --out, or --overwrite to remove "
                 "that run first"), None
-    removed = _remove_run(path, theirs[0], keep_checkpoints=same)
+    # a restart's own checkpoint may be in there: --overwrite then keeps the checkpoints
+    removed = _remove_run(path, theirs[0], keep_checkpoints=same or restart is not None)
     note = None
     if same and os.path.isdir(os.path.join(path, "checkpoints")):
         note = (f"note: {path} held an earlier run of this case; its output is replaced, its checkpoints are kept "

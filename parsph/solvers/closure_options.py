@@ -31,12 +31,11 @@ DEFAULTS = {
     "pc_hypre_boomeramg_agg_nl": 1,
 }
 
-# BoomerAMG's coarsening per dimension (docs/performance.md, "Strong and weak scaling"). In
-# 2D at 1e5 one rank sets up and iterates the same with both; across a rank boundary
-# Falgout's CLJP keeps the CG iterations near one rank's (2 ranks: 8.4 per step against
-# HMIS's 10, 3 ranks 9.8 against 11.8) at the same cost per V-cycle. In 3D HMIS's
-# iterations are already rank-independent (8.8 -> 9.0) while Falgout (Ruge-Stueben's second
-# pass inside a rank: more coarse points) costs 2.5x as much to set up, a third more per V-cycle.
+# BoomerAMG's coarsening per dimension (docs/performance.md, "Strong and weak scaling", the AMG
+# table): in 2D, across a rank boundary, Falgout's CLJP keeps the CG iterations near one
+# rank's where HMIS's PMIS does not, at the same cost per V-cycle; in 3D HMIS's iterations are
+# already rank-independent while Falgout (Ruge-Stueben's second pass inside a rank: more
+# coarse points) costs more to set up and per V-cycle.
 COARSENING = {2: "Falgout", 3: "HMIS"}
 
 # parsph's own settings under the prefix (read by the closure, never given to PETSc)
@@ -112,7 +111,7 @@ def pc_type_problem(options, ranks):
     pc = options.get("pc_type", "hypre")
     if pc in _PC_CANNOT:
         return f"-pressure_pc_type {pc}: {_PC_CANNOT[pc]}"
-    if pc in _PC_SERIAL and ranks > 1 and not (pc in ("lu", "cholesky") and options.get("pc_factor_mat_solver_type")):
+    if pc in _PC_SERIAL and ranks > 1 and not (pc in ("lu", "cholesky") and options.get("pc_factor_mat_solver_type", None)):
         return (f"-pressure_pc_type {pc}: PETSc's own {pc} runs on one rank only and this run has {ranks}; "
                 f"use {_PC_SERIAL[pc]}")
     return None

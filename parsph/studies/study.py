@@ -66,9 +66,15 @@ def errors_of(case_file, out):
     import h5py
     with h5py.File(files[-1]) as f:
         t = float(f.attrs["time"])
-        x, v, p, m = (f[k][...] for k in ("position", "velocity", "pressure", "mass"))
+        x, v, p, m, kind = (f[k][...] for k in ("position", "velocity", "pressure", "mass", "kind"))
     x, v = x[:, :case.dimension], v[:, :case.dimension]    # written with 3 components for ParaView
     res["t"] = t
+    if case.exact_solution == "poiseuille":
+        from parsph.core.kinds import KIND_FLUID
+        from parsph.exact import exact, poiseuille_peak
+        fluid = kind == KIND_FLUID
+        ve, _ = exact(case, x[fluid], t)
+        res["profile_error"] = float(np.abs(v[fluid] - ve).max() / poiseuille_peak(case))
     if case.exact_solution in ("taylor_green", "gresho"):
         from parsph.exact import exact
         ve, pe = exact(case, x, t)

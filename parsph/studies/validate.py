@@ -92,8 +92,7 @@ def run_one(comm, name, n, t_end, out, shifting=None):
     eu, ep, prof = errors(comm, case, sim.particles, sim.t)
     K = np.array([r["kinetic"] for r in diag.rows])
     t = np.array([r["t"] for r in diag.rows])
-    # energies relative to E_k(0), or to the largest E_k of a flow started at rest
-    K_ref = K[0] if K[0] > 0 else max(K.max(), 1e-300)
+    K_ref = kinetic_scale(K)
     row = {"case": name, "exact": case.exact_solution, "n": n, "N": N, "t_end": sim.t, "steps": sim.step, "c": case.c, "failure": failure,
            "velocity_L2": eu, "pressure_L2": ep, "dEk_over_Ek0": (K[-1] - K[0]) / K_ref,
            "energy_drift": max(abs(r["total"] - diag.rows[0]["total"]) for r in diag.rows) / K_ref,
@@ -112,6 +111,12 @@ def run_one(comm, name, n, t_end, out, shifting=None):
     row["history"] = history
     row["K_history"] = (t, K)
     return row
+
+
+def kinetic_scale(K):
+    """What a run's energies are relative to: E_k(0), or the largest E_k of a flow started at
+    rest."""
+    return K[0] if K[0] > 0 else max(float(np.max(K)), 1e-300)
 
 
 def observed_orders(rows):
@@ -166,7 +171,7 @@ def figures(rows, figdir, prefix=""):
     per_case(prefix + "error_histories.png", "velocity error vs time",
              lambda a, r: a.semilogy(*np.array(r["history"])[:, :2].T, label=f"{r['n']}^2"))
     per_case(prefix + "energy_histories.png", "E_k / E_k(0)",
-             lambda a, r: a.plot(r["K_history"][0], r["K_history"][1] / max(r["K_history"][1][0], r["K_history"][1].max()),
+             lambda a, r: a.plot(r["K_history"][0], r["K_history"][1] / kinetic_scale(r["K_history"][1]),
                                  label=f"{r['n']}^2"))
 
 COLUMNS = ["case", "exact", "n", "N", "t_end", "steps", "c", "shifting", "failure", "velocity_L2", "pressure_L2",
