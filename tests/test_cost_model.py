@@ -1,4 +1,4 @@
-"""The cost model of docs/performance.md and the fit check of parsph/cli.py agree with the
+"""The cost model of docs/performance.md and the fit check of parsph/preflight.py agree with the
 measured memory (docs/performance/*.csv): the check's constants are the model's fit."""
 import pathlib
 from types import SimpleNamespace
@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import pytest
 
 from parsph.benchmarks import cost_model
-from parsph.cli import BYTES_PER_PAIR, BYTES_PER_RANK, BYTES_PER_ROW, bytes_per_particle
+from parsph.preflight import BYTES_PER_PAIR, BYTES_PER_RANK, BYTES_PER_ROW, bytes_per_particle
 
 OUT = pathlib.Path(__file__).resolve().parents[1] / "docs" / "performance"
 

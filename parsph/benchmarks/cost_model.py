@@ -94,7 +94,7 @@ def main(argv=None):
     text = (f"Inputs fitted: fixed {m['F'] / 2 ** 20:.0f} MiB per rank, {m['b2']:,.0f} bytes per particle in 2D, "
             f"{m['b3']:,.0f} in 3D (+ {m['row']:.0f} per ghost row), {m['r3']:.3g} 3D particle-steps/s on one rank, "
             f"2-rank efficiency {m['e']:.2f}; as a rule for any support: {m['per_row']:,.0f} bytes per "
-            f"particle + {m['per_pair']:,.0f} per pair within the support (parsph/cli.py's fit check); nodes of {args.node_gib:g} GiB and {args.node_cores} cores, 80 % of "
+            f"particle + {m['per_pair']:,.0f} per pair within the support (parsph/preflight.py's fit check); nodes of {args.node_gib:g} GiB and {args.node_cores} cores, 80 % of "
             "the memory used.\n\n" +
             table(["3D particles", "ranks", "nodes", "GiB per rank", "s per step", "core-hours per 1,000 steps"],
                   [r[:5] + [f"{float(r[4]) * int(r[1]) * 1000 / 3600:.3g}"] for r in rows]))
