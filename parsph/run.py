@@ -15,7 +15,7 @@ from parsph.parallel import Distributor
 from parsph.scene import count_particles, generate_particles
 from parsph.progress import Progress
 from parsph.simulation import Simulation
-from parsph.timestep import CFLStep, FixedStep, damping_limit
+from parsph.timestep import CFLStep, FixedStep, warn_fixed_dt
 
 
 def petsc_options(model=None):
@@ -79,67 +79,6 @@ def case_timestep(case, model):
     return CFLStep(case.spacing, case.c, case.cfl, case.cfl_force, **model.step_bounds())
 
 
-def _warn_damping_dt(case, comm):
-    """A warning on rank 0 when a fixed dt exceeds the closure damping's stability bound."""
-    if not (case.dt and case.closure_damping > 0):
-        return
-    limit = damping_limit(case.support_radius, case.c, case.closure_damping, safety=1.0)
-    if case.dt > limit and comm.rank == 0:
-        print(f"warning: dt = {case.dt:g} s is above the closure damping's stability limit ~(h/c)(sqrt(b^2 + 1/4) - b) "
-              f"= {limit:.3g} s (h = {case.support_radius:g} m, c = {case.c:g} m/s, b = {case.closure_damping:g}): "
-              "the closure's fast band grows and the pressure is lost; use a smaller dt or leave it out to use "
-              "the CFL rule, which keeps below it (docs/theory.md, \"Closure damping\")", file=sys.stderr, flush=True)
-
-
-def _warn_viscous_dt(case, comm):
-    """A warning on rank 0 when a fixed dt exceeds the laminar term's monotone limit 2 /
-    lambda_max (twice the bound the CFL rule keeps: docs/theory.md, "The viscous step bound")."""
-    if not (case.dt and case.viscosity > 0 and case.closure != "none"):
-        return
-    from parsph.core.kernels import get_kernel
-    from parsph.core.viscosity import step_limit
-    limit = 2.0 * step_limit(case.viscosity, case.spacing, get_kernel(case.kernel), case.support, case.dimension,
-                             case.viscosity_eta)
-    if case.dt > limit and comm.rank == 0:
-        print(f"warning: dt = {case.dt:g} s is above the laminar viscosity's limit 2 dx^2 / (nu s) = {limit:.3g} s "
-              f"(nu = {case.viscosity:g} m^2/s, dx = {case.spacing:g} m): the shortest waves' decay overshoots, and "
-              "beyond twice that it grows; use a smaller dt or leave it out to use the CFL rule, which keeps below "
-              "half of it (docs/theory.md, \"The viscous step bound\")", file=sys.stderr, flush=True)
-
-
-def _warn_shift_dt(case, comm, particles, model):
-    """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound (the
-    model's, Model.step_bounds) at the initial peak speed (collective; docs/theory.md,
-    "Shift length")."""
-    from parsph.parallel import allmax
-    from parsph.timestep import shift_limit
-    bounds = model.step_bounds()
-    if not (case.dt and "shift" in bounds):
-        return
-    vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
-    A_l, H, stiff = bounds["shift"]
-    limit = shift_limit(A_l, H, vmax, stiff, safety=1.0) if vmax > 0 else np.inf
-    if case.dt > limit and comm.rank == 0:
-        print(f"warning: dt = {case.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
-              f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
-              f"|v|max = {vmax:.3g} m/s): the shift can amplify the disorder it should remove; use a smaller dt, "
-              "a smaller [shifting] length, or the CFL rule, which keeps below it", file=sys.stderr, flush=True)
-
-
-def _warn_c1_dt(case, comm, particles):
-    """A warning on rank 0 when a fixed dt exceeds the C1 closure's measured leapfrog limit
-    0.6 h^2 / (c L) (collective; docs/theory.md, "Stiffness of the C1 closure")."""
-    from parsph.timestep import extent
-    if case.closure != "C1" or not case.dt:
-        return
-    L = extent(comm, particles.position, case.spacing)
-    limit = 0.6 * case.support_radius ** 2 / (case.c * L)
-    if case.dt > limit and comm.rank == 0:
-        print(f"warning: dt = {case.dt:g} s is above the C1 closure's stability limit ~0.6 h^2/(c L) = {limit:.3g} s "
-              f"(h = {case.support_radius:g} m, L = {L:g} m: its long waves are stiff); expect an energy stop, "
-              "or leave dt out to use the CFL rule (docs/theory.md)", file=sys.stderr, flush=True)
-
-
 @dataclass
 class Run:
     """An assembled run (assemble()): the Simulation and what reports on it."""
@@ -188,11 +127,8 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     n_global = count_particles(case)
     state = read_checkpoint(restart, case, comm) if restart else None
     model = make_model(case, comm)
-    for warn in (_warn_low_c, _warn_c1_dt):
-        warn(case, comm, particles)
-    _warn_shift_dt(case, comm, particles, model)
-    _warn_damping_dt(case, comm)
-    _warn_viscous_dt(case, comm)
+    _warn_low_c(case, comm, particles)
+    warn_fixed_dt(case, comm, particles, model)
     _warn_blind_probes(case, comm)
     on_rank0(comm, lambda: os.makedirs(case.output_directory, exist_ok=True), "the output directory",
              case.output_directory)

@@ -1,6 +1,9 @@
 """Time-step rules (called by the Simulation before every step, collectively): a fixed dt or
-the CFL rule, and the stability bounds the CFL rule keeps (the closure damping's, particle
-shifting's)."""
+the CFL rule; the stability bounds the CFL rule keeps (the closure damping's, particle
+shifting's, C1's long waves; the laminar viscosity's is core/viscosity.step_limit); and the
+warnings for a fixed dt above any of them. The one home of every time-step bound."""
+import sys
+
 import numpy as np
 
 from parsph.parallel import allmax, allmin
@@ -74,3 +77,83 @@ def shift_limit(A_l, H, vmax, stiffness, safety=SHIFT_SAFETY):
 def extent(comm, x, dx):
     """Largest extent of the particles x (n, d) over all ranks along any axis, plus dx (m)."""
     return float(np.max(allmax(comm, x, axis=0) - allmin(comm, x, axis=0))) + dx
+
+
+C1_LIMIT = 0.6      # the C1 closure's measured leapfrog limit, in h^2 / (c L) (docs/theory.md)
+
+
+def c1_limit(h, c, L):
+    """The C1 closure's measured leapfrog limit (s): its long waves' stiffness grows as L / h
+    (h support radius, c sound speed, L the particles' extent; docs/theory.md, "Stiffness of
+    the C1 closure"). The CFL rule keeps its step below by the factor h / L."""
+    return C1_LIMIT * h * h / (c * L)
+
+
+def warn_fixed_dt(case, comm, particles, model):
+    """Every bound of the model a case's fixed dt exceeds, a warning each on rank 0: the
+    closure damping's, the laminar viscosity's, the shift's and C1's (collective). The CFL rule
+    keeps below all of them; a fixed dt is the user's."""
+    if not case.dt:
+        return
+    _damping_dt(case, comm)
+    _viscous_dt(case, comm)
+    _shift_dt(case, comm, particles, model)
+    _c1_dt(case, comm, particles)
+
+
+def _damping_dt(case, comm):
+    """A warning on rank 0 when a fixed dt exceeds the closure damping's stability bound."""
+    if not (case.dt and case.closure_damping > 0):
+        return
+    limit = damping_limit(case.support_radius, case.c, case.closure_damping, safety=1.0)
+    if case.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.dt:g} s is above the closure damping's stability limit ~(h/c)(sqrt(b^2 + 1/4) - b) "
+              f"= {limit:.3g} s (h = {case.support_radius:g} m, c = {case.c:g} m/s, b = {case.closure_damping:g}): "
+              "the closure's fast band grows and the pressure is lost; use a smaller dt or leave it out to use "
+              "the CFL rule, which keeps below it (docs/theory.md, \"Closure damping\")", file=sys.stderr, flush=True)
+
+
+def _viscous_dt(case, comm):
+    """A warning on rank 0 when a fixed dt exceeds the laminar term's monotone limit 2 /
+    lambda_max (twice the bound the CFL rule keeps: docs/theory.md, "The viscous step bound")."""
+    if not (case.dt and case.viscosity > 0 and case.closure != "none"):
+        return
+    from parsph.core.kernels import get_kernel
+    from parsph.core.viscosity import step_limit
+    limit = 2.0 * step_limit(case.viscosity, case.spacing, get_kernel(case.kernel), case.support, case.dimension,
+                             case.viscosity_eta)
+    if case.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.dt:g} s is above the laminar viscosity's limit 2 dx^2 / (nu s) = {limit:.3g} s "
+              f"(nu = {case.viscosity:g} m^2/s, dx = {case.spacing:g} m): the shortest waves' decay overshoots, and "
+              "beyond twice that it grows; use a smaller dt or leave it out to use the CFL rule, which keeps below "
+              "half of it (docs/theory.md, \"The viscous step bound\")", file=sys.stderr, flush=True)
+
+
+def _shift_dt(case, comm, particles, model):
+    """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound (the
+    model's, Model.step_bounds) at the initial peak speed (collective; docs/theory.md,
+    "Shift length")."""
+    bounds = model.step_bounds()
+    if not (case.dt and "shift" in bounds):
+        return
+    vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
+    A_l, H, stiff = bounds["shift"]
+    limit = shift_limit(A_l, H, vmax, stiff, safety=1.0) if vmax > 0 else np.inf
+    if case.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
+              f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
+              f"|v|max = {vmax:.3g} m/s): the shift can amplify the disorder it should remove; use a smaller dt, "
+              "a smaller [shifting] length, or the CFL rule, which keeps below it", file=sys.stderr, flush=True)
+
+
+def _c1_dt(case, comm, particles):
+    """A warning on rank 0 when a fixed dt exceeds the C1 closure's measured leapfrog limit
+    0.6 h^2 / (c L) (collective; docs/theory.md, "Stiffness of the C1 closure")."""
+    if case.closure != "C1" or not case.dt:
+        return
+    L = extent(comm, particles.position, case.spacing)
+    limit = c1_limit(case.support_radius, case.c, L)
+    if case.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.dt:g} s is above the C1 closure's stability limit ~0.6 h^2/(c L) = {limit:.3g} s "
+              f"(h = {case.support_radius:g} m, L = {L:g} m: its long waves are stiff); expect an energy stop, "
+              "or leave dt out to use the CFL rule (docs/theory.md)", file=sys.stderr, flush=True)
