@@ -119,21 +119,28 @@ class Diagnostics:
         self._emit(self._row(sim, now - self._t))
         self._t = time.perf_counter()
 
+    def totals(self):
+        """The run's conservation and closure effort (for summary.json): energy and momentum
+        errors, E_k at the start and the end, Newton and KSP iterations per step, the largest
+        volume error."""
+        r0, r1 = self.rows[0], self.rows[-1]
+        mom = [k for k in r0 if k in ("px", "py", "pz")]
+        steps = max(len(self.rows) - 1, 1)
+        return {"energy_error_J": max(abs(r["total"] - r0["total"]) for r in self.rows), "energy_initial_J": r0["total"],
+                "kinetic_initial_J": r0["kinetic"], "kinetic_final_J": r1["kinetic"],
+                "momentum_error": max(max(abs(r[k] - r0[k]) for k in mom) for r in self.rows),
+                "newton_per_step": sum(r["newton"] for r in self.rows[1:]) / steps,
+                "ksp_per_step": sum(r["ksp"] for r in self.rows[1:]) / steps,
+                "max_volume_error": max(float(r["max_volume_error"]) for r in self.rows)}
+
     def summary(self):
         """One line: energy and momentum conservation, closure effort."""
-        r0, r1 = self.rows[0], self.rows[-1]
-        E0 = r0["total"]
-        dE = max(abs(r["total"] - E0) for r in self.rows)
-        mom = [k for k in r0 if k in ("px", "py", "pz")]
-        dP = max(max(abs(r[k] - r0[k]) for k in mom) for r in self.rows)
-        steps = max(len(self.rows) - 1, 1)
-        newton = sum(r["newton"] for r in self.rows[1:]) / steps
-        ksp = sum(r["ksp"] for r in self.rows[1:]) / steps
-        K0 = r0["kinetic"]
+        s = self.totals()
+        dE, E0, K0 = s["energy_error_J"], s["energy_initial_J"], s["kinetic_initial_J"]
         rel = f"{dE / K0:.2e} of E_k(0)" if K0 else f"{dE / abs(E0) if E0 else float('nan'):.2e} of |E0|"
         return (f"energy: max|E - E0| = {dE:.3e} J ({rel}), "
-                f"E_k {K0:.6g} -> {r1['kinetic']:.6g}; momentum: max|P - P0| = {dP:.2e}; "
-                f"closure: {newton:.2f} Newton, {ksp:.1f} KSP iterations per step")
+                f"E_k {K0:.6g} -> {s['kinetic_final_J']:.6g}; momentum: max|P - P0| = {s['momentum_error']:.2e}; "
+                f"closure: {s['newton_per_step']:.2f} Newton, {s['ksp_per_step']:.1f} KSP iterations per step")
 
     def finish(self, sim):
         """Close the CSV, draw the figure (rank 0); returns the summary line."""

@@ -53,6 +53,16 @@ def poiseuille_peak(case):
     return abs(case.gravity[0]) * (y1 - y0) ** 2 / (8 * case.viscosity)
 
 
+def speed_l1(x, v, t, nu):
+    """PySPH's Taylor-Green error: mean | |v| - |v_e| | / mean |v_e| (x, v: (n, 2) m, m/s; t s;
+    nu m^2/s), the measure its examples report and parsph is compared with."""
+    X, Y = 2 * np.pi * x[:, 0], 2 * np.pi * x[:, 1]
+    f = np.exp(-8 * np.pi ** 2 * nu * t)
+    ve = np.stack([np.sin(X) * np.cos(Y), -np.cos(X) * np.sin(Y)], axis=1) * f
+    s, se = np.linalg.norm(v, axis=1), np.linalg.norm(ve, axis=1)
+    return float(np.mean(np.abs(s - se)) / np.mean(se))
+
+
 SOLUTIONS = {"taylor_green": taylor_green, "gresho": gresho, "poiseuille": poiseuille}
 
 

@@ -56,7 +56,8 @@ class Progress:
                         f"wall={wall:.2f}s  {rate:.3g} particle-steps/s  ETA {eta:.1f}s{solver_text(sim.model)}")
 
     def summary(self, sim):
-        """The closing lines: speed, and the layout's cost (collective)."""
+        """The closing lines: speed, and the layout's cost (collective); the same numbers in
+        self.totals (summary.json)."""
         wall = time.perf_counter() - self._t0
         done = sim.step - self._step0
         rate = sim.n_global * done / wall if wall > 0 and done else 0.0
@@ -67,6 +68,10 @@ class Progress:
                           traffic[0] / max(done, 1)])
         peak = np.empty(4)
         self.comm.Allreduce(local, peak, op=_mpi_max())
+        self.totals = {"steps": sim.step, "t": sim.t, "particles": sim.n_global, "ranks": self.comm.size,
+                       "loop_s": wall, "particle_steps_per_s": rate, "rebuilds": sim.rebuilds,
+                       "ghost_owned": float(peak[1]), "peak_mb": float(peak[0]), "halo_updates": float(peak[3]),
+                       "halo_kib": float(peak[2])}
         if self.comm.rank == 0:
             self._print(f"done: {sim.step} steps to t={sim.t:.6g}, {sim.n_global} particles on "
                         f"{self.comm.size} rank(s), {wall:.2f}s wall, {rate:.3g} particle-steps/s "

@@ -90,6 +90,7 @@ class Run:
     probes: object = None          # parsph.io.probes.Probes or None
     writer: object = None          # the ParticleWriter, None without output
     signals: object = None         # the SignalFlag, None without output
+    progress: object = None        # the Progress, None without output
 
     def execute(self):
         """Run to the end; the model's solvers are freed on every rank however it ends
@@ -108,7 +109,7 @@ def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     restart: a checkpoint file to continue from. Returns the Simulation."""
     run = assemble(case, comm, n_steps, verbose=verbose, petsc_args=petsc_args, restart=restart)
     sim = run.execute()
-    _report(case, comm, sim, run.diagnostics, run.probes, run.writer)
+    _report(case, comm, sim, run.diagnostics, run.probes, run.writer, run.progress)
     return sim
 
 
@@ -135,7 +136,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     diag, probes, monitors = _monitors(case, comm, state, restart, figure=output)
     guard = EnergyGuard(diag, case.max_energy_growth, case.c, case.gravity, case.lower, case.upper)
     monitors += [Callback(guard.start, stage="start"), Callback(guard, stage="check")]
-    writer = signals = on_blowup = None
+    writer = signals = on_blowup = progress = None
     if output:
         writer = _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args)
         ckpt = (Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
@@ -144,7 +145,8 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
         def checkpointer():
             return ckpt or Checkpointer(comm, case, keep=case.checkpoint_keep)
         signals = SignalFlag(comm, checkpointer)
-        monitors += Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout).callbacks()
+        progress = Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout)
+        monitors += progress.callbacks()
         monitors.append(Callback(signals.check, stage="before_step"))
         if ckpt is not None:
             monitors.append(Callback(ckpt, stage="after_output"))
@@ -158,7 +160,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
                      dt_floor=1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c))
     if state is not None:
         _restore(sim, state, restart, comm)
-    return Run(case, comm, sim, diag, probes, writer, signals)
+    return Run(case, comm, sim, diag, probes, writer, signals, progress)
 
 
 def _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args):
@@ -237,8 +239,9 @@ def _restore(sim, state, restart, comm):
                   flush=True)
 
 
-def _report(case, comm, sim, diag, probes, writer):
-    """The run's closing lines: the summary and where to look (collective: the summary)."""
+def _report(case, comm, sim, diag, probes, writer, progress):
+    """The run's closing lines (the summary and where to look) and OUT/summary.json, the same
+    numbers for programs (collective: the summary)."""
     summary = diag.finish(sim)
     if probes is not None:
         probes.finish()
@@ -247,6 +250,11 @@ def _report(case, comm, sim, diag, probes, writer):
         summary += f"; {retries} closure solve(s) redone with a fresh AMG set-up"
     if comm.rank == 0:
         out = case.output_directory
+        import json
+        from parsph.io.runinfo import atomic_write_text
+        record = {"case": case.name, **(progress.totals if progress is not None else {}), **diag.totals(),
+                  "closure_retries": retries, "output_steps": len(writer.written)}
+        atomic_write_text(os.path.join(out, "summary.json"), json.dumps(record, indent=1) + "\n")
         print(summary, flush=True)
         print(f"diagnostics: {os.path.abspath(diag.path)} and diagnostics.png", flush=True)
         if probes is not None:

@@ -32,6 +32,14 @@ def test_the_engine_imports_no_study_or_benchmark():
     assert not bad, bad
 
 
+def test_studies_import_no_benchmark():
+    """Research code has one direction: benchmarks build on studies (and both on the engine,
+    parsph.reporting for their tables), never the other way round."""
+    bad = [(str(rel), n) for rel, text in modules() if rel.parts[0] == "studies"
+           for n in imported(text) if n.startswith("parsph.benchmarks")]
+    assert not bad, bad
+
+
 def test_core_imports_only_core_and_does_not_communicate():
     bad = []
     for rel, text in modules():

@@ -28,7 +28,7 @@ def test_study_records_runs_and_failures(tmp_path):
         assert 0 < float(row["velocity_L2"]) < 0.15 and float(row["energy_drift"]) < 1e-3
         assert float(row["particle_steps_per_s"]) > 0 and float(row["peak_mb"]) > 0
     # the figure holds the two runs that ran, at their wall time and error, and no failed one
-    from parsph.benchmarks.report import read_csv
+    from parsph.reporting import read_csv
     from parsph.studies.study import pareto_figure
     parsed = read_csv(out, floats=("wall_s", "peak_mb", "velocity_L2"))
     drawn = pareto_figure(parsed, str(tmp_path / "again.png"), "again")
@@ -68,7 +68,7 @@ def test_one_at_a_time_map_and_replot(tmp_path):
     assert [row["outcome"] for row in rows] == ["stable", "stop: energy growth", "stable"]
     assert png.stat().st_size > 10_000
     # the map puts each run on the (resolution, dt) plane under its outcome
-    from parsph.benchmarks.report import read_csv
+    from parsph.reporting import read_csv
     from parsph.studies.study import stability_map
     drawn = stability_map(read_csv(out, floats=("dt",)), str(tmp_path / "again.png"), "resolution", "dt", "again")
     assert drawn == {"stable": [(12, 0.001)], "stop: energy growth": [(12, 0.05)]}
@@ -131,12 +131,11 @@ def test_pareto_figure_of_failed_runs_only(tmp_path):
 def test_an_interrupted_study_keeps_the_rows_that_ran(tmp_path):
     """The CSV is written after every run: a study killed during its second run keeps the
     first's row, and no temporary case directory is left behind."""
-    import tempfile
     import time
-    out = tmp_path / "s.csv"
-    before = set(pathlib.Path(tempfile.gettempdir()).glob("parsph-study-*"))
+    out, scratch = tmp_path / "s.csv", tmp_path / "tmp"
+    scratch.mkdir()
     p = subprocess.Popen([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--sweep", "resolution=8,96",
-                          "--steps", "200", "--csv", str(out)], cwd=ROOT, env=mpi_env(),
+                          "--steps", "200", "--csv", str(out)], cwd=ROOT, env=dict(mpi_env(), TMPDIR=str(scratch)),
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         for _ in range(600):
@@ -149,5 +148,4 @@ def test_an_interrupted_study_keeps_the_rows_that_ran(tmp_path):
         p.wait(timeout=60)
     rows = list(csv.DictReader(open(out)))
     assert [r["resolution"] for r in rows] == ["8"]
-    time.sleep(0.5)
-    assert set(pathlib.Path(tempfile.gettempdir()).glob("parsph-study-*")) <= before
+    assert not list(scratch.glob("parsph-study-*"))          # its temporary case directories are gone

@@ -114,7 +114,7 @@ def main(argv=None):
     for r in rows:
         print(f"{r['case']:<36} {r['method']:<30} {r['boundary']:>8} {r['flagged']:>8} {r['precision']:>9.3f} {r['recall']:>7.3f}")
     if args.csv:
-        from parsph.benchmarks.report import write_csv
+        from parsph.reporting import write_csv
         write_csv(args.csv, rows)
     return 0
 

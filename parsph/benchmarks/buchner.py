@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from parsph.benchmarks.report import run_failure
+from parsph.reporting import run_failure
 
 H, G, RHO0 = 1.0, 9.81, 1000.0
 CASE = "dam_break_buchner"
@@ -100,8 +100,9 @@ def run_parsph(dx, ranks=1):
         from parsph.studies.dambreak import pressure_history
         from parsph.io.probes import read_probes
         d = read_probes(os.path.join(tmp, "out", "probes.csv"))
-        m = re.search(r"done: (\d+) steps .*?, (\d+) particles on \d+ rank\(s\), ([0-9.]+)s wall", proc.stdout)
-        row |= {"N": int(m.group(2)), "steps": int(m.group(1)), "wall_s": float(m.group(3))}
+        from parsph.benchmarks.runner import summary
+        s = summary(os.path.join(tmp, "out"))
+        row |= {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"]}
         hist = pressure_history(os.path.join(tmp, "out"), H)
         before = hist[:, 3] < 5.366 - dx          # the surge has not reached the far wall
         row |= {"wall_p_max_before": float(hist[before, 2].max()), "noise_max": float(hist[:, 1].max()),
@@ -135,7 +136,7 @@ def run_pysph(pysph, dx, scheme="wcsph", pfreq=20):
 
 
 def markdown(rows):
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
     def f(r, k, fmt):
         return fmt.format(r[k]) if k in r and r[k] == r[k] else ""
     return table(["code", "scheme", "dx / H", "particles (parsph: fluid + wall; PySPH: fluid)", "steps", "wall [s]",
@@ -186,9 +187,9 @@ def main(argv=None):
         ap.error("--markdown needs --csv and --series: the table in the docs is rendered from them (--replot)")
     rows, series = [], {}
     if args.replot:
-        from parsph.benchmarks.report import read_csv
+        from parsph.reporting import read_csv
         rows = read_csv(args.replot[0])
-        from parsph.benchmarks.report import read_series
+        from parsph.reporting import read_series
         series = read_series(args.replot[1], SERIES_COLUMNS)
     for dx in [] if args.replot else args.dx:
         runs = [("parsph", lambda: run_parsph(dx, args.ranks))]
@@ -201,14 +202,14 @@ def main(argv=None):
                 series[f"{row['code']} {row['scheme']} dx = {dx:g} H"] = (T, p)
             rows.append(row)
             print(row, flush=True)
-    from parsph.benchmarks.report import publish
+    from parsph.reporting import publish
     files = " ".join(args.replot) if args.replot else f"{args.csv} {args.series}"
     png = f" --png {args.png}" if args.png else ""
     publish(markdown(rows), None if args.replot else rows, None if args.replot else args.csv, args.markdown,
             args.marker, "parsph.benchmarks.buchner", argv,
             render=f"--replot {files}{png} --markdown {args.markdown} --marker {args.marker}")
     if args.series:
-        from parsph.benchmarks.report import write_series
+        from parsph.reporting import write_series
         write_series(args.series, series, SERIES_COLUMNS)
     if args.png:
         figure(series, args.png)

@@ -16,7 +16,6 @@ as a user sees it. The current error is read from the CSV of the validation that
 import argparse
 import os
 import pathlib
-import re
 import subprocess
 import sys
 import tempfile
@@ -83,15 +82,14 @@ def run(case, ranks, steps=None, timeout=7200):
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
         wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        from parsph.benchmarks.report import run_failure
-        return {"error": run_failure(proc), "wall": wall}
-    m = re.search(r"done: (\d+) steps to t=([0-9.e+-]+), (\d+) particles on \d+ rank\(s\), ([0-9.]+)s wall",
-                  proc.stdout)
-    if m is None:
-        return {"error": "the run's summary line is missing", "wall": wall}
-    return {"wall": wall, "steps": int(m.group(1)), "t": float(m.group(2)), "N": int(m.group(3)),
-            "loop": float(m.group(4))}
+        if proc.returncode != 0:
+            from parsph.reporting import run_failure
+            return {"error": run_failure(proc), "wall": wall}
+        if not os.path.exists(os.path.join(tmp, "summary.json")):
+            return {"error": "the run wrote no summary.json", "wall": wall}
+        from parsph.benchmarks.runner import summary
+        s = summary(tmp)
+    return {"wall": wall, "steps": s["steps"], "t": s["t"], "N": s["particles"], "loop": s["loop_s"]}
 
 
 def measure(name, ranks, budget, probe_steps):
@@ -129,7 +127,7 @@ def current_error(name, root=ROOT):
 
 
 def markdown(rows, root=ROOT):
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
     by = {}
     for r in rows:
         by.setdefault(r["case"], {})[int(r["ranks"])] = r
@@ -168,7 +166,7 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None, help="write the table between the SHIPPED_CASES markers")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: the table from an earlier --csv")
     args = ap.parse_args(argv)
-    from parsph.benchmarks.report import needs_csv, publish, read_csv, write_csv
+    from parsph.reporting import needs_csv, publish, read_csv, write_csv
     if args.replot:
         rows = read_csv(args.replot)
     else:

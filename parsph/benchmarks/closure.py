@@ -37,7 +37,7 @@ VARIANTS = [
 
 def markdown(rows):
     """One row per variant, KSP iterations and seconds per (dim, N, ranks) configuration."""
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
     configs = []
     for r in rows:
         c = (int(r["dim"]), int(r["N"]), int(r["ranks"]))
@@ -72,7 +72,7 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None, help="with --replot: write the table between the CLOSURE markers")
     args = ap.parse_args(argv)
     if args.replot:
-        from parsph.benchmarks.report import publish, read_csv
+        from parsph.reporting import publish, read_csv
         rows = read_csv(args.replot)
         publish(markdown(rows), rows, None, args.markdown, "CLOSURE", "parsph.benchmarks.closure", argv)
         return rows
@@ -131,7 +131,7 @@ def main(argv=None):
             else:
                 print(f"{name:<42} {'failed':>6} {err}")
     if args.csv and comm.rank == 0:
-        from parsph.benchmarks.report import read_csv, write_csv
+        from parsph.reporting import read_csv, write_csv
         old = read_csv(args.csv) if os.path.exists(args.csv) else []
         write_csv(args.csv, old + rows)
     return rows

@@ -18,7 +18,7 @@ import argparse
 import pathlib
 
 from parsph.benchmarks.runner import case_text, flat, run
-from parsph.benchmarks.report import publish, read_csv, table
+from parsph.reporting import publish, read_csv, table
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 CASES = (("taylor_green_3d", 1.0 / 46, "3D"), ("taylor_green", 1.0 / 316, "2D"))

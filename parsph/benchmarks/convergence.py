@@ -145,7 +145,7 @@ def table(rows, candidates, resolutions, key="speed_L1"):
                       f"{max(r.get('momentum_error', 0.0) for r in sel.values() if isinstance(r.get('momentum_error'), float)):.1e}"
                       if any(isinstance(r.get("momentum_error"), float) for r in sel.values()) else "–",
                       f"{finest['wall_s']:.0f}"])
-    from parsph.benchmarks.report import table as md
+    from parsph.reporting import table as md
     return md(head, out)
 
 
@@ -197,13 +197,13 @@ def main(argv=None):
     if bad:
         raise SystemExit(f"unknown candidate(s) {', '.join(bad)}: allowed {', '.join(CANDIDATES)}")
     if args.replot:
-        from parsph.benchmarks.report import read_csv
+        from parsph.reporting import read_csv
         rows = read_csv(args.replot, floats=COLUMNS)
     else:
         only = {int(k): v.split(",") for k, _, v in (s.partition("=") for s in args.only_at)}
         rows = run(args.case, args.resolutions, cands, args.t_end, only)
         if args.csv:
-            from parsph.benchmarks.report import write_csv
+            from parsph.reporting import write_csv
             write_csv(args.csv, rows)
     text = table(rows, cands, args.resolutions, args.error)
     print(text)
@@ -212,7 +212,7 @@ def main(argv=None):
         figure(rows, cands, args.png, f"{args.case} to {until}: error and decay against resolution",
                args.error)
     if args.markdown:
-        from parsph.benchmarks.report import write_generated
+        from parsph.reporting import write_generated
         write_generated(args.markdown, f"CONVERGENCE {args.tag}" if args.tag else "CONVERGENCE", text,
                         "python -m parsph.benchmarks.convergence " + " ".join(argv or sys.argv[1:]))
     return rows

@@ -21,7 +21,7 @@ import argparse
 import math
 import pathlib
 
-from parsph.benchmarks.report import read_csv, table, write_generated
+from parsph.reporting import read_csv, table, write_generated
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 

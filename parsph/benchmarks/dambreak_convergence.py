@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from parsph.benchmarks.report import run_failure
+from parsph.reporting import run_failure
 from parsph.core.kinds import KIND_FLUID
 
 G = 9.81
@@ -129,8 +129,9 @@ def run_parsph(n, ranks=1, case="dam_break_2d"):
         row = {"code": "parsph", "scheme": "C0 3D" if three_d else "C0", "n": n, "dx_over_a": 1.0 / n}
         if proc.returncode != 0:
             return row | {"error": run_failure(proc), "wall_s": wall}, None
-        m = re.search(r"done: (\d+) steps .*?, (\d+) particles on \d+ rank\(s\), ([0-9.]+)s wall", proc.stdout)
-        row |= {"N": int(m.group(2)), "steps": int(m.group(1)), "wall_s": float(m.group(3))}
+        from parsph.benchmarks.runner import summary
+        s = summary(os.path.join(tmp, "out"))
+        row |= {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"]}
         h = history(os.path.join(tmp, "out"))
     return row, (h[:, 0] * np.sqrt(2 * G / A), h[:, 1] / A, h[:, 0] * np.sqrt(G / A), h[:, 2] / (2 * A))
 
@@ -184,7 +185,7 @@ def label(row):
 
 
 def markdown(rows):
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
 
     def failed(r):
         import re as _re
@@ -253,7 +254,7 @@ def main(argv=None):
     ap.add_argument("--replot", nargs="+", default=None, metavar="CSV SERIES",
                     help="no runs: the rows and series of earlier runs (pairs of files, merged in order)")
     args = ap.parse_args(argv)
-    from parsph.benchmarks.report import publish, read_csv, read_series, write_csv, write_series
+    from parsph.reporting import publish, read_csv, read_series, write_csv, write_series
     if args.markdown and not args.replot and not (args.csv and args.series):
         ap.error("--markdown needs --csv and --series: the table in the docs is rendered from them (--replot)")
     rows, series = [], {}

@@ -206,7 +206,7 @@ def measure(name, base, knobs, run, test, edits):
 
 
 def markdown(rows):
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
 
     def g(r, k, fmt):
         v = r.get(k, "")
@@ -234,7 +234,7 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None, help="write the table between the EXTREMES markers of this file")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: the table from an earlier --csv")
     args = ap.parse_args(argv)
-    from parsph.benchmarks.report import needs_csv, publish, read_csv
+    from parsph.reporting import needs_csv, publish, read_csv
     if not args.replot:
         needs_csv(ap, args)
     if args.replot:

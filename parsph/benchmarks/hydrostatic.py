@@ -20,7 +20,7 @@ import tempfile
 
 import numpy as np
 
-from parsph.benchmarks.report import run_failure
+from parsph.reporting import run_failure
 from parsph.core.kinds import KIND_FLUID
 
 
@@ -76,7 +76,7 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0)
 
 
 def markdown(rows):
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
     out = []
     for r in rows:
         if "error" in r:
@@ -102,7 +102,7 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
     ap.add_argument("--replot", nargs="+", default=None, metavar="CSV", help="no runs: the table from earlier --csv files")
     args = ap.parse_args(argv)
-    from parsph.benchmarks.report import publish, read_csv
+    from parsph.reporting import publish, read_csv
     if args.replot:
         rows = [r for path in args.replot for r in read_csv(path)]
     else:

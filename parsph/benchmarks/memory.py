@@ -19,7 +19,7 @@ import tempfile
 
 import numpy as np
 
-from parsph.benchmarks.report import read_csv, table as markdown_table
+from parsph.reporting import read_csv, table as markdown_table
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -220,7 +220,7 @@ def main(argv=None):
     print("resident at the end of each phase of the last step: " + ", ".join(f"{k} {v:.0f}" for k, v in phases)
           + " MB")
     if args.csv:
-        from parsph.benchmarks.report import write_csv
+        from parsph.reporting import write_csv
         write_csv(args.csv, [dict(r, case=args.case, N=N, peak_MB=peak) for r in rows])
 
 

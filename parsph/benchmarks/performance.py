@@ -45,7 +45,7 @@ import numpy as np
 
 from parsph.benchmarks.memory import sections as memory, table as memory_table
 from parsph.benchmarks.runner import best_of, case_text, flat, run
-from parsph.benchmarks.report import (publish, read_csv, read_series, run_failure, table,  # noqa: F401
+from parsph.reporting import (publish, read_csv, read_series, run_failure, table,  # noqa: F401
                                       write_csv, write_generated, write_series)
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]

@@ -111,7 +111,7 @@ def summary(rows, after=0.1):
 
 def markdown(rows):
     """The summary table (one row per variant) as markdown."""
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
     header = ["variant", "n", "steps", "t_end", "pressure L2 (mean, t >= 0.1)", "fraction of the error at wave numbers up to 6 (the flow's scale)",
               "domain-scale modes / exact rms (max)", "Shepard-smoothed L2 (mean)", "pressure L2 at t_end"]
     body = []
@@ -179,7 +179,7 @@ def main(argv=None):
         if a.snapshots:
             snapshot_figure(snaps, a.snapshots)
         if a.csv:
-            from parsph.benchmarks.report import record_measurement
+            from parsph.reporting import record_measurement
             record_measurement(a.csv)
             with open(a.csv, "w", newline="") as fh:
                 w = csv.DictWriter(fh, fieldnames=FIELDS)
@@ -189,7 +189,7 @@ def main(argv=None):
         figure(rows, a.png)
     text = markdown(rows)
     if a.markdown:
-        from parsph.benchmarks.report import write_generated
+        from parsph.reporting import write_generated
         png = f" --png {a.png}" if a.png else ""
         write_generated(a.markdown, a.marker, text, f"python -m parsph.benchmarks.pressure_modes --replot "
                         f"{a.replot or a.csv}{png} --markdown {a.markdown} --marker {a.marker}")

@@ -30,15 +30,6 @@ import time
 import numpy as np
 
 
-def speed_l1(x, v, t, nu):
-    """PySPH's Taylor-Green error: mean | |v| - |v_e| | / mean |v_e| (x, v: (n, 2))."""
-    X, Y = 2 * np.pi * x[:, 0], 2 * np.pi * x[:, 1]
-    f = np.exp(-8 * np.pi ** 2 * nu * t)
-    ve = np.stack([np.sin(X) * np.cos(Y), -np.cos(X) * np.sin(Y)], axis=1) * f
-    s, se = np.linalg.norm(v, axis=1), np.linalg.norm(ve, axis=1)
-    return float(np.mean(np.abs(s - se)) / np.mean(se))
-
-
 def run_pysph(pysph, nx, scheme="edac", t_end=2.0):
     """One PySPH run: a dict with code, scheme, N, dt, steps, wall_s, speed_L1."""
     import shutil
@@ -79,7 +70,7 @@ def run_parsph(nx, variant, t_end=2.0):
 
 
 def markdown(rows):
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
     return table(["code", "scheme", "n", "N", "dt [s]", "steps", "wall [s]", "L1 |v| error", "E_k/E_k,exact",
                   "pressure L1 (PySPH's)"],
                  [[r["code"], r["scheme"], f"{r['resolution']}²", r.get("N", ""),
@@ -136,7 +127,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows = []
     if args.replot:
-        from parsph.benchmarks.report import read_csv
+        from parsph.reporting import read_csv
         rows = read_csv(args.replot, floats=("dt", "wall_s", "speed_L1", "ke_ratio", "pressure_L1"))
     for nx in [] if args.replot else args.nx:
         if args.pysph:
@@ -146,7 +137,7 @@ def main(argv=None):
         for variant in args.variants.split(","):
             rows.append(run_parsph(nx, variant, args.t_end))
             print(rows[-1], flush=True)
-    from parsph.benchmarks.report import publish
+    from parsph.reporting import publish
     publish(markdown(rows), rows, args.csv, args.markdown, "PYSPH", "parsph.benchmarks.pysph_compare", argv)
     if args.png:
         figure(rows, args.png)

@@ -5,7 +5,6 @@ mpirun for more than one rank; phases from -log_view).
 best_of: repeated runs of one configuration, interleaved with the others' by the caller,
 the fastest kept with the spread (this machine's timings move by 10-20 % between runs).
 """
-import csv
 import os
 import pathlib
 import re
@@ -47,22 +46,21 @@ def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             return {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1:] or ["?"], "wall": wall}
-        out = proc.stdout
         res = {"wall": wall, "steps": steps, "ranks": ranks}
-        m = re.search(r"done: .* (\d+) particles on .* ([0-9.e+]+) particle-steps/s", out)
-        res["N"], res["rate"] = int(m.group(1)), float(m.group(2))
-        m = re.search(r"layout: (\d+) neighbour rebuilds .* ghost/owned ([0-9.]+) .* peak memory (\d+) MB .* halo "
-                      r"([0-9.]+) updates and ([0-9.]+) KiB", out)
-        res.update(rebuilds=int(m.group(1)), ghost_owned=float(m.group(2)), peak_mb=float(m.group(3)),
-                   halo_updates=float(m.group(4)), halo_kib=float(m.group(5)))
-        m = re.search(r"closure: ([0-9.]+) Newton, ([0-9.]+) KSP", out)
-        if m:
-            res["newton"], res["ksp"] = float(m.group(1)), float(m.group(2))
+        s = summary(pathlib.Path(tmp) / "out")
+        res.update(N=s["particles"], rate=s["particle_steps_per_s"], rebuilds=s["rebuilds"],
+                   ghost_owned=s["ghost_owned"], peak_mb=s["peak_mb"], halo_updates=s["halo_updates"],
+                   halo_kib=s["halo_kib"], newton=s["newton_per_step"], ksp=s["ksp_per_step"],
+                   max_volume_error=s["max_volume_error"])
         res["phases"] = _events(log.read_text(), steps + 1)
-        diag = pathlib.Path(tmp) / "out" / "diagnostics.csv"
-        rows = list(csv.DictReader(open(diag)))
-        res["max_volume_error"] = max(float(r.get("max_volume_error", 0) or 0) for r in rows)
         return res
+
+
+def summary(out):
+    """OUT/summary.json of a finished run (what its closing lines say, for programs)."""
+    import json
+    with open(pathlib.Path(out) / "summary.json") as f:
+        return json.load(f)
 
 
 def _events(text, evaluations):

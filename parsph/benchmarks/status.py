@@ -19,7 +19,7 @@ The targets are docs/targets.toml, one `[[target]]` each:
 ordered by the column `over` (rows without the value's columns are left out), and is met when
 the value falls at every step. A target without
 `csv` is open: set, not yet measured. Which command wrote a CSV, when and on which commit is
-docs/measured.json (benchmarks.report.record_measurement).
+docs/measured.json (parsph.reporting.record_measurement).
 """
 import argparse
 import json
@@ -27,7 +27,7 @@ import operator
 import pathlib
 import tomllib
 
-from parsph.benchmarks.report import read_csv, table, write_generated
+from parsph.reporting import read_csv, table, write_generated
 from parsph.expressions import compile_expression
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]

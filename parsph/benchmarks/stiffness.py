@@ -117,7 +117,7 @@ def main(argv=None):
                   + ", ".join(f"{v:.3g}" for v in J["C0"]) + " | " + ", ".join(f"{v:.3g}" for v in J["C1"]) + " |",
                   flush=True)
     if a.csv:
-        from parsph.benchmarks.report import write_csv
+        from parsph.reporting import write_csv
         write_csv(a.csv, rows)
     return 0
 

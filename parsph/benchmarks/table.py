@@ -120,7 +120,7 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None)
     ap.add_argument("--marker", default=None)
     args = ap.parse_args(argv)
-    from parsph.benchmarks.report import table, write_generated
+    from parsph.reporting import table, write_generated
     rows = [r for path in args.csv for r in csv.DictReader(open(path, newline=""))]
     for w in args.where:
         if "!~" in w:

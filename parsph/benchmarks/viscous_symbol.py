@@ -45,7 +45,7 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None, help="write the table between the VISCOUS SYMBOL markers of this file")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no computation: the table from an earlier --csv")
     args = ap.parse_args(argv)
-    from parsph.benchmarks.report import needs_csv, read_csv, table, write_csv
+    from parsph.reporting import needs_csv, read_csv, table, write_csv
     if args.replot:
         rows = read_csv(args.replot, floats=("support_dx", "eta_H", "decay_ratio"))
         args.kernels = list(dict.fromkeys(r["kernel"] for r in rows))
@@ -63,7 +63,7 @@ def main(argv=None):
     if args.csv and not args.replot:
         write_csv(args.csv, rows)
     if args.markdown:
-        from parsph.benchmarks.report import write_generated
+        from parsph.reporting import write_generated
         write_generated(args.markdown, "VISCOUS SYMBOL", text, "python -m parsph.benchmarks.viscous_symbol "
                         f"--replot {args.replot or args.csv} --markdown {args.markdown}")
     return rows

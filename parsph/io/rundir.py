@@ -19,7 +19,8 @@ import shutil
 from parsph.errors import InputError
 
 LOCK = ".parsph.lock"
-RUN_FILES = ("run.json", "diagnostics.csv", "diagnostics.png", "probes.csv", "probes.csv.before_restart")
+RUN_FILES = ("run.json", "summary.json", "diagnostics.csv", "diagnostics.png", "probes.csv",
+             "probes.csv.before_restart")
 RUN_DIRS = ("data", "plots", "blowup")
 _held = []          # the lock files this process holds (kept open for the run's lifetime)
 

@@ -116,7 +116,7 @@ def main(argv=None):
         print(f"{line}: RMS difference {summary[line + '_rms']:.3f} U, max {summary[line + '_max']:.3f} U "
               f"over {summary[line + '_points']} interior points")
     if args.csv:
-        from parsph.benchmarks.report import read_csv, write_csv
+        from parsph.reporting import read_csv, write_csv
         old = [r for r in read_csv(args.csv) if r.get("case") != summary["case"]] if os.path.exists(args.csv) else []
         write_csv(args.csv, old + [summary])
     if args.png:

@@ -134,7 +134,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.study_csv:
         import sys
-        from parsph.benchmarks.report import table, write_generated
+        from parsph.reporting import table, write_generated
         rows = list(csv.DictReader(open(args.study_csv)))
         knobs = [k for k in ("filter",) if k in rows[0] and any(r[k] != "" for r in rows)]
         text = table(["dx [m]"] + knobs + ["fluid + wall particles", "steps", "front RMS vs Martin & Moyce",
@@ -148,7 +148,7 @@ def main(argv=None):
                             "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
         return 0
     if args.replot:
-        from parsph.benchmarks.report import read_csv
+        from parsph.reporting import read_csv
         records = read_csv(args.replot)
     elif args.directory is None:
         ap.error("give the output directory of a run (or --replot CSV, or --study-csv)")
@@ -157,12 +157,12 @@ def main(argv=None):
             ap.error("--markdown needs --csv: the table in the docs is rendered from that CSV (--replot)")
         records = measure(args.directory, args.a)
         if args.csv:
-            from parsph.benchmarks.report import write_csv
+            from parsph.reporting import write_csv
             write_csv(args.csv, records)
     text = tables(records)
     print(text)
     if args.markdown:
-        from parsph.benchmarks.report import write_generated
+        from parsph.reporting import write_generated
         png = f" --png {args.png}" if args.png else ""
         write_generated(args.markdown, "DAMBREAK", text, f"python -m parsph.studies.dambreak --replot "
                         f"{args.replot or args.csv}{png} --markdown {args.markdown}")

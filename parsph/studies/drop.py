@@ -82,7 +82,7 @@ def study_row(directory, dx, n_particles):
 
 def study(spacings):
     import pathlib
-    import re
+    import json
     import subprocess
     import sys
     import tempfile
@@ -101,14 +101,15 @@ def study(spacings):
             if proc.returncode != 0:
                 rows.append({"dx": dx, "error": (proc.stderr or proc.stdout).strip().splitlines()[-1]})
                 continue
-            n = int(re.search(r"(\d+) particles on", proc.stdout).group(1))
+            with open(os.path.join(tmp, "o", "summary.json")) as f:
+                n = json.load(f)["particles"]
             rows.append(study_row(os.path.join(tmp, "o"), dx, n))
         print(rows[-1], flush=True)
     return rows
 
 
 def study_table(rows):
-    from parsph.benchmarks.report import table
+    from parsph.reporting import table
     body = []
     for r in rows:
         if "error" in r:
@@ -137,7 +138,7 @@ def main(argv=None):
     ap.add_argument("--every", type=int, default=1, help="print every k-th output step")
     args = ap.parse_args(argv)
     if args.spacings or args.replot:
-        from parsph.benchmarks.report import publish, read_csv
+        from parsph.reporting import publish, read_csv
         rows = read_csv(args.replot) if args.replot else study(args.spacings)
         publish(study_table(rows), rows, args.csv, args.markdown, "DROP", "parsph.studies.drop", argv)
         return 0

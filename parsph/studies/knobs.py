@@ -2,6 +2,8 @@
 document edited for one point of a grid, and written back as TOML (parsph.studies.study)."""
 import json
 
+from parsph.reporting import parse_value  # noqa: F401 (a knob's value on the command line is read so)
+
 CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c": ("physics", "c"),
               "viscosity": ("physics", "viscosity"), "cfl": ("time", "cfl"), "dt": ("time", "dt"),
               "integrator": ("time", "integrator"), "shifting": ("shifting", "coefficient"),
@@ -45,16 +47,6 @@ def toml_dump(doc):
             out += [f"{k} = {toml_value(v)}" for k, v in table.items()]
             out.append("")
     return "\n".join(out)
-
-
-def parse_value(text):
-    """'0.5' -> 0.5, '16' -> 16, 'true' -> True, else the string."""
-    for conv in (int, float):
-        try:
-            return conv(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text, text)
 
 
 def apply_knobs(doc, knobs):

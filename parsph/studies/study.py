@@ -42,7 +42,6 @@ import glob
 import itertools
 import json
 import pathlib
-import re
 import subprocess
 import sys
 import tempfile
@@ -59,7 +58,7 @@ from parsph.studies.fronts import outcome, pareto, pareto_figure, stability_map 
 def errors_of(case_file, out):
     """Error metrics from the last output step and diagnostics.csv of a finished run."""
     from parsph.case import load_case
-    from parsph.benchmarks.pysph_compare import speed_l1
+    from parsph.exact import speed_l1
     case = load_case(case_file)
     res = {}
     files = sorted(f for f in glob.glob(str(out / "data" / "*.h5")) if not f.endswith("topology.h5"))
@@ -149,20 +148,12 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
         if proc.returncode != 0:
             row["failure"] = diagnosis(proc.stderr + proc.stdout)
             return row
-        so = proc.stdout
-        m = re.search(r"done: (\d+) steps .* (\d+) particles on .* ([0-9.e+]+) particle-steps/s", so)
-        row.update(steps=int(m.group(1)), N=int(m.group(2)), particle_steps_per_s=float(m.group(3)))
-        m = re.search(r"rank\(s\), ([0-9.]+)s wall", so)
-        row["loop_s"] = float(m.group(1)) if m else float("nan")     # the time loop, without start-up
-        m = re.search(r"peak memory (\d+) MB", so)
-        row["peak_mb"] = float(m.group(1)) if m else float("nan")
-        m = re.search(r"closure: ([0-9.]+) Newton, ([0-9.]+) KSP", so)
-        if m:
-            row["newton"], row["ksp"] = float(m.group(1)), float(m.group(2))
+        with open(out / "summary.json") as f:
+            s = json.load(f)
+        row.update(steps=s["steps"], N=s["particles"], particle_steps_per_s=s["particle_steps_per_s"],
+                   loop_s=s["loop_s"], peak_mb=s["peak_mb"], newton=s["newton_per_step"], ksp=s["ksp_per_step"])
         row.update(errors_of(case_file, out))
     return row
-
-
 
 
 

@@ -181,7 +181,7 @@ COLUMNS = ["case", "exact", "n", "N", "t_end", "steps", "c", "shifting", "failur
 
 def write(rows, csv_path, series_path):
     """The rows (COLUMNS) and their histories (case, n, quantity, t, value) as two CSVs."""
-    from parsph.benchmarks.report import write_csv
+    from parsph.reporting import write_csv
     write_csv(csv_path, [{k: r[k] for k in COLUMNS} for r in rows])
     series = []
     for r in rows:
@@ -194,7 +194,7 @@ def write(rows, csv_path, series_path):
 
 def read(csv_path, series_path):
     """The rows write() wrote, their histories attached."""
-    from parsph.benchmarks.report import read_csv
+    from parsph.reporting import read_csv
     rows = read_csv(csv_path, floats=("t_end", "velocity_L2", "pressure_L2", "profile_error", "dEk_over_Ek0",
                                       "energy_drift", "decay_rate_error", "wall_s", "viscosity"))
     series = read_csv(series_path, floats=("t", "value"))
@@ -326,7 +326,7 @@ def publish(rows, args, csv_path, series_path):
     command = f"python -m parsph.studies.validate --replot {csv_path} {series_path}{tag}{docs}"
     md = markdown(rows, args.tag)
     if args.docs:
-        from parsph.benchmarks.report import write_generated
+        from parsph.reporting import write_generated
         BEGIN, END = markers(args.tag)
         text = open(args.docs).read() if os.path.exists(args.docs) else ""
         if BEGIN not in text or END not in text:

@@ -40,7 +40,7 @@ def write_generated(path, name, text, command):
     pathlib.Path(path).write_text(doc[:m.start()] + block + doc[m.end():])
 
 
-MEASURED = pathlib.Path(__file__).resolve().parents[2] / "docs" / "measured.json"
+MEASURED = pathlib.Path(__file__).resolve().parents[1] / "docs" / "measured.json"
 
 
 def record_measurement(path, argv=None):
@@ -84,10 +84,19 @@ def write_csv(path, rows, argv=None):
         w.writerows(rows)
 
 
+def parse_value(text):
+    """'0.5' -> 0.5, '16' -> 16, 'true' -> True, else the string."""
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text, text)
+
+
 def read_csv(path, floats=()):
     """The rows of a CSV that write_csv wrote (for --replot): values parsed back
-    (parsph.studies.knobs.parse_value), empty cells left out, the `floats` columns as floats."""
-    from parsph.studies.knobs import parse_value
+    (parse_value), empty cells left out, the `floats` columns as floats."""
     with open(path, newline="") as f:
         rows = [{k: parse_value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(f)]
     for r in rows:
