@@ -34,7 +34,6 @@ import time
 
 import numpy as np
 
-from parsph.reporting import run_failure
 
 H, G, RHO0 = 1.0, 9.81, 1000.0
 CASE = "dam_break_buchner"
@@ -76,7 +75,7 @@ def run_parsph(dx, ranks=1):
     """cases/dam_break_buchner.toml at spacing dx: (row, T, p / (rho g H))."""
     import tomllib
     from parsph.case import find_case
-    from parsph.studies.knobs import apply_knobs, toml_dump
+    from parsph.studies.knobs import apply_knobs
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
     # walls (and the domain's margin) a support radius thick at every spacing: 3 layers
     t = doc["kernel"]["support"] * dx if "kernel" in doc else 3.0 * dx
@@ -85,25 +84,17 @@ def run_parsph(dx, ranks=1):
         for k in ("lower", "upper"):
             block[k] = [thick.get(round(v, 6), v) for v in block[k]]
     doc["output"] = dict(doc.get("output", {}), every=100, progress_every=100000)
-    with tempfile.TemporaryDirectory(prefix="parsph-buchner-") as tmp:
-        case = os.path.join(tmp, CASE + ".toml")
-        pathlib.Path(case).write_text(toml_dump(doc))
-        cmd = [sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "out")]
-        if ranks > 1:
-            cmd = ["mpirun", "-n", str(ranks), "--oversubscribe"] + cmd
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        wall = time.perf_counter() - t0
+    from parsph.io.probes import read_probes
+    from parsph.studies.dambreak import pressure_history
+    from parsph.studies.harness import launch
+    with launch(doc, name=CASE, ranks=ranks, prefix="parsph-buchner-") as run:
         row = {"code": "parsph", "scheme": "C0", "dx": dx}
-        if proc.returncode != 0:
-            return row | {"error": run_failure(proc), "wall_s": wall}, None, None
-        from parsph.studies.dambreak import pressure_history
-        from parsph.io.probes import read_probes
-        d = read_probes(os.path.join(tmp, "out", "probes.csv"))
-        from parsph.benchmarks.runner import summary
-        s = summary(os.path.join(tmp, "out"))
+        if not run.ok:
+            return row | {"error": run.failure(), "wall_s": run.wall}, None, None
+        d = read_probes(run.out / "probes.csv")
+        s = run.summary()
         row |= {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"]}
-        hist = pressure_history(os.path.join(tmp, "out"), H)
+        hist = pressure_history(str(run.out), H)
         before = hist[:, 3] < 5.366 - dx          # the surge has not reached the far wall
         row |= {"wall_p_max_before": float(hist[before, 2].max()), "noise_max": float(hist[:, 1].max()),
                 "front_arrival_T": float(hist[~before, 0][0] * T_SCALE) if (~before).any() else float("nan")}

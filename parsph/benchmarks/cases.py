@@ -16,10 +16,6 @@ as a user sees it. The current error is read from the CSV of the validation that
 import argparse
 import os
 import pathlib
-import subprocess
-import sys
-import tempfile
-import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -69,27 +65,15 @@ PROBE_STEPS = {"dam_break_3d_1m": 2}          # its set-up alone takes minutes
 
 def run(case, ranks, steps=None, timeout=7200):
     """Run a shipped case (to `steps`, or to its end); returns {wall, loop, steps, t, N} or {error}."""
-    with tempfile.TemporaryDirectory(prefix="parsph-cases-") as tmp:
-        cmd = [sys.executable, "-m", "parsph", case, "--out", tmp]
-        if steps is not None:
-            cmd += ["--steps", str(steps)]
-        if ranks > 1:
-            cmd = ["mpirun", "-n", str(ranks)] + cmd
-        env = dict(os.environ)
-        if hasattr(os, "geteuid") and os.geteuid() == 0:       # OpenMPI refuses root without these
-            env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
-            env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
-        wall = time.perf_counter() - t0
-        if proc.returncode != 0:
-            from parsph.reporting import run_failure
-            return {"error": run_failure(proc), "wall": wall}
-        if not os.path.exists(os.path.join(tmp, "summary.json")):
-            return {"error": "the run wrote no summary.json", "wall": wall}
-        from parsph.benchmarks.runner import summary
-        s = summary(tmp)
-    return {"wall": wall, "steps": s["steps"], "t": s["t"], "N": s["particles"], "loop": s["loop_s"]}
+    from parsph.studies.harness import launch
+    with launch(case, ranks=ranks, args=["--steps", str(steps)] if steps is not None else [], timeout=timeout,
+                oversubscribe=False, prefix="parsph-cases-") as r:
+        if not r.ok:
+            return {"error": r.failure(), "wall": r.wall}
+        if not (r.out / "summary.json").exists():
+            return {"error": "the run wrote no summary.json", "wall": r.wall}
+        s = r.summary()
+    return {"wall": r.wall, "steps": s["steps"], "t": s["t"], "N": s["particles"], "loop": s["loop_s"]}
 
 
 def measure(name, ranks, budget, probe_steps):

@@ -33,7 +33,6 @@ import time
 
 import numpy as np
 
-from parsph.reporting import run_failure
 from parsph.core.kinds import KIND_FLUID
 
 G = 9.81
@@ -102,7 +101,7 @@ def run_parsph(n, ranks=1, case="dam_break_2d"):
     """cases/dam_break_2d.toml (or dam_break_3d.toml) at a / n: (row, T, Z, tau, H)."""
     import tomllib
     from parsph.case import find_case
-    from parsph.studies.knobs import apply_knobs, toml_dump
+    from parsph.studies.knobs import apply_knobs
     dx = A / n
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(case)).read_text()), {"spacing": dx})
     t = 3.0 * dx                     # three wall layers, and the domain's margin as thick
@@ -117,22 +116,14 @@ def run_parsph(n, ranks=1, case="dam_break_2d"):
                 block[k][2] = max(block[k][2], 7 * dx)
     doc["output"] = dict(doc.get("output", {}), every=max(1, round(50 * 20 / n)), progress_every=10 ** 8)
     doc["time"]["t_end"] = T_END / np.sqrt(2 * G / A)
-    with tempfile.TemporaryDirectory(prefix="parsph-dambreak-") as tmp:
-        case = os.path.join(tmp, case + ".toml")
-        pathlib.Path(case).write_text(toml_dump(doc))
-        cmd = [sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "out")]
-        if ranks > 1:
-            cmd = ["mpirun", "-n", str(ranks), "--oversubscribe"] + cmd
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        wall = time.perf_counter() - t0
+    from parsph.studies.harness import launch
+    with launch(doc, name=case, ranks=ranks, prefix="parsph-dambreak-") as run:
         row = {"code": "parsph", "scheme": "C0 3D" if three_d else "C0", "n": n, "dx_over_a": 1.0 / n}
-        if proc.returncode != 0:
-            return row | {"error": run_failure(proc), "wall_s": wall}, None
-        from parsph.benchmarks.runner import summary
-        s = summary(os.path.join(tmp, "out"))
+        if not run.ok:
+            return row | {"error": run.failure(), "wall_s": run.wall}, None
+        s = run.summary()
         row |= {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"]}
-        h = history(os.path.join(tmp, "out"))
+        h = history(str(run.out))
     return row, (h[:, 0] * np.sqrt(2 * G / A), h[:, 1] / A, h[:, 0] * np.sqrt(G / A), h[:, 2] / (2 * A))
 
 

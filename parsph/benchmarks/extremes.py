@@ -18,9 +18,6 @@ import glob
 import os
 import pathlib
 import re
-import subprocess
-import sys
-import tempfile
 import tomllib
 
 import numpy as np
@@ -161,13 +158,11 @@ def measure(name, base, knobs, run, test, edits):
     from parsph.case import load_case
     text, args, v_lone = _case_text(base, knobs, edits)
     row = {"extreme": name, "test": test}
-    with tempfile.TemporaryDirectory(prefix="parsph-extreme-") as tmp:
-        path = os.path.join(tmp, (base if isinstance(base, str) else "lone") + ".toml")
-        pathlib.Path(path).write_text(text)
-        out = os.path.join(tmp, "o")
-        # every step written: the last output is the last good state, whatever step a run stops at
-        proc = subprocess.run([sys.executable, "-m", "parsph", path, "--out", out, "--output-every", "1", *run, *args],
-                              capture_output=True, text=True, timeout=1800)
+    from parsph.studies.harness import launch
+    # every step written: the last output is the last good state, whatever step a run stops at
+    with launch(text, name=base if isinstance(base, str) else "lone", args=["--output-every", "1", *run, *args],
+                timeout=1800, prefix="parsph-extreme-") as r:
+        proc, path, out = r.proc, str(r.case_file), str(r.out)
         row["status"] = proc.returncode
         row["outcome"] = OUTCOMES.get(proc.returncode, f"failed (exit {proc.returncode})")
         row["message"] = _message(proc.stdout + proc.stderr, out).replace(path, "CASE")
@@ -191,7 +186,7 @@ def measure(name, base, knobs, run, test, edits):
                 finite = all(np.isfinite(h[k][...]).all() for k in ("position", "velocity", "pressure"))
             row["finite_output"] = finite
             if base == TG:                     # 2D: an exact solution (the 3D vortex has none)
-                from parsph.studies.validate import exact
+                from parsph.exact import exact
                 case = load_case(path)
                 dim = case.dimension
                 ve, _ = exact(case, x[:, :dim], t)

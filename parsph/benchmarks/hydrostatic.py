@@ -12,15 +12,10 @@ targets = "reference" (each particle's target the lattice volume, not its initia
 """
 import argparse
 import glob
-import os
 import pathlib
-import subprocess
-import sys
-import tempfile
 
 import numpy as np
 
-from parsph.reporting import run_failure
 from parsph.core.kinds import KIND_FLUID
 
 
@@ -40,7 +35,7 @@ def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
 def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0):
     import tomllib
     from parsph.case import find_case
-    from parsph.studies.knobs import toml_dump
+    from parsph.studies.harness import launch
     doc = tomllib.loads(pathlib.Path(find_case("hydrostatic")).read_text())
     doc["closure"] = dict(doc.get("closure", {}), targets=targets)
     if damping:
@@ -56,14 +51,10 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0)
             for k in ("lower", "upper"):
                 block[k] = [thick.get(round(v, 6), v) for v in block[k]]
     doc["output"] = dict(doc.get("output", {}), every=every, progress_every=100000)
-    with tempfile.TemporaryDirectory(prefix="parsph-hydrostatic-") as tmp:
-        case = os.path.join(tmp, "hydrostatic.toml")
-        pathlib.Path(case).write_text(toml_dump(doc))
-        proc = subprocess.run([sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "o")],
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            return [{"targets": targets, "damping": damping, "error": run_failure(proc)}]
-        files = sorted(f for f in glob.glob(os.path.join(tmp, "o", "data", "*.h5")) if "topology" not in f)
+    with launch(doc, name="hydrostatic", prefix="parsph-hydrostatic-") as run:
+        if not run.ok:
+            return [{"targets": targets, "damping": damping, "error": run.failure()}]
+        files = sorted(f for f in glob.glob(str(run.out / "data" / "*.h5")) if "topology" not in f)
         rows = []
         y0 = None
         for f in files:

@@ -19,9 +19,6 @@ import argparse
 import csv
 import glob
 import pathlib
-import subprocess
-import sys
-import tempfile
 import tomllib
 
 import numpy as np
@@ -69,20 +66,18 @@ def run(n, t_end, variants, snapshots=None):
     from parsph.benchmarks.convergence import knobs_of
     from parsph.case import find_case, load_case
     from parsph.core.kernels import get_kernel
-    from parsph.studies.knobs import apply_knobs, toml_dump
+    from parsph.studies.harness import launch
+    from parsph.studies.knobs import apply_knobs
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
     rows = []
     for name in variants:
         doc, args = apply_knobs(base, knobs_of(name, n))
-        with tempfile.TemporaryDirectory(prefix="parsph-pmodes-") as tmp:
-            f = pathlib.Path(tmp) / "taylor_green_re100.toml"
-            f.write_text(toml_dump(doc))
-            out = pathlib.Path(tmp) / "out"
-            cmd = [sys.executable, "-m", "parsph", str(f), "--out", str(out), "--t-end", str(t_end),
-                   "--output-every", "1", "--progress-every", "1000000"] + args
-            proc = subprocess.run(cmd, capture_output=True, text=True)
-            if proc.returncode:
-                raise SystemExit(f"pressure_modes: {name} failed:\n{proc.stderr[-2000:]}")
+        with launch(doc, name="taylor_green_re100", args=["--t-end", str(t_end), "--output-every", "1",
+                                                          "--progress-every", "1000000", *args],
+                    prefix="parsph-pmodes-") as run:
+            if not run.ok:
+                raise SystemExit(f"pressure_modes: {name} failed:\n{run.proc.stderr[-2000:]}")
+            f, out = run.case_file, run.out
             case = load_case(f)
             for step, h5 in enumerate(sorted(g for g in glob.glob(str(out / "data" / "*.h5"))
                                              if not g.endswith("topology.h5"))):

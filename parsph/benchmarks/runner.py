@@ -5,13 +5,8 @@ mpirun for more than one rank; phases from -log_view).
 best_of: repeated runs of one configuration, interleaved with the others' by the caller,
 the fastest kept with the spread (this machine's timings move by 10-20 % between runs).
 """
-import os
 import pathlib
 import re
-import subprocess
-import sys
-import tempfile
-import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PETSC_EVENTS = ("SNESSolve", "SNESFunctionEval", "KSPSolve", "PCSetUp", "PCApply", "MatMult")
@@ -30,29 +25,21 @@ def case_text(base, spacing, extra=""):
 def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout=7200, tree=None):
     """Run parsph on a case text; returns a dict of what it measured (or 'error'). tree: a
     directory holding another parsph checkout to run instead of this one (a baseline)."""
-    with tempfile.TemporaryDirectory(prefix="parsph-bench-") as tmp:
-        case = pathlib.Path(tmp) / "bench.toml"
-        case.write_text(text)
-        log = pathlib.Path(tmp) / "log_view.txt"
-        cmd = [sys.executable, "-m", "parsph", str(case), "--steps", str(steps), "--out", str(pathlib.Path(tmp) / "out"),
-               "--output-every", str(10 * steps), "--progress-every", str(10 * steps), "-log_view", f":{log}", *args]
-        if ranks > 1 or oversubscribe:
-            cmd = ["mpirun", "-n", str(ranks)] + (["--oversubscribe"] if oversubscribe else []) + cmd
-        t0 = time.perf_counter()
-        env = dict(os.environ, **(env or {}))
-        if tree:
-            env["PYTHONPATH"] = str(tree)
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, cwd=tree or None)
-        wall = time.perf_counter() - t0
-        if proc.returncode != 0:
-            return {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1:] or ["?"], "wall": wall}
-        res = {"wall": wall, "steps": steps, "ranks": ranks}
-        s = summary(pathlib.Path(tmp) / "out")
+    from parsph.studies.harness import launch
+    env = dict(env or {}, **({"PYTHONPATH": str(tree)} if tree else {}))
+    extra = ["--steps", str(steps), "--output-every", str(10 * steps), "--progress-every", str(10 * steps),
+             "-log_view", ":{scratch}/log_view.txt", *args]
+    with launch(text, name="bench", ranks=ranks, args=extra, timeout=timeout, env=env, cwd=tree,
+                oversubscribe=oversubscribe, prefix="parsph-bench-") as r:
+        if not r.ok:
+            return {"error": (r.proc.stdout + r.proc.stderr).strip().splitlines()[-1:] or ["?"], "wall": r.wall}
+        res = {"wall": r.wall, "steps": steps, "ranks": ranks}
+        s = r.summary()
         res.update(N=s["particles"], rate=s["particle_steps_per_s"], rebuilds=s["rebuilds"],
                    ghost_owned=s["ghost_owned"], peak_mb=s["peak_mb"], halo_updates=s["halo_updates"],
                    halo_kib=s["halo_kib"], newton=s["newton_per_step"], ksp=s["ksp_per_step"],
                    max_volume_error=s["max_volume_error"])
-        res["phases"] = _events(log.read_text(), steps + 1)
+        res["phases"] = _events((r.out.parent / "log_view.txt").read_text(), steps + 1)
         return res
 
 

@@ -82,28 +82,19 @@ def study_row(directory, dx, n_particles):
 
 def study(spacings):
     import pathlib
-    import json
-    import subprocess
-    import sys
-    import tempfile
     import tomllib
     from parsph.case import find_case
-    from parsph.studies.knobs import apply_knobs, toml_dump
+    from parsph.studies.harness import launch
+    from parsph.studies.knobs import apply_knobs
     rows = []
     for dx in spacings:
         doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case("elliptic_drop")).read_text()), {"spacing": dx})
         doc["output"] = dict(doc.get("output", {}), every=max(1, round(50 * 0.05 / dx)), progress_every=10 ** 8)
-        with tempfile.TemporaryDirectory(prefix="parsph-drop-") as tmp:
-            case = os.path.join(tmp, "elliptic_drop.toml")
-            pathlib.Path(case).write_text(toml_dump(doc))
-            proc = subprocess.run([sys.executable, "-m", "parsph", case, "--out", os.path.join(tmp, "o")],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
-                rows.append({"dx": dx, "error": (proc.stderr or proc.stdout).strip().splitlines()[-1]})
+        with launch(doc, name="elliptic_drop", prefix="parsph-drop-") as run:
+            if not run.ok:
+                rows.append({"dx": dx, "error": run.failure()})
                 continue
-            with open(os.path.join(tmp, "o", "summary.json")) as f:
-                n = json.load(f)["particles"]
-            rows.append(study_row(os.path.join(tmp, "o"), dx, n))
+            rows.append(study_row(str(run.out), dx, run.summary()["particles"]))
         print(rows[-1], flush=True)
     return rows
 

@@ -42,15 +42,14 @@ import glob
 import itertools
 import json
 import pathlib
-import subprocess
 import sys
 import tempfile
-import time
 import tomllib
 
 import numpy as np
 
 from parsph.studies import plan
+from parsph.studies.harness import launch
 from parsph.studies.knobs import (CASE_KNOBS, KNOB_COLUMNS, PETSC_KNOBS, apply_knobs,  # noqa: F401
                                   parse_value, toml_dump, toml_value)
 from parsph.studies.fronts import outcome, pareto, pareto_figure, stability_map  # noqa: F401 (re-exported)
@@ -128,31 +127,20 @@ def run_point(base_doc, name, knobs, ranks, t_end, steps):
     if "c1_density" in row and doc.get("model", {}).get("closure") != "C1":
         row["c1_density"] = ""          # apply_knobs left it out of the C0 case
     row["dx"] = float(doc["particles"]["spacing"])
-    with tempfile.TemporaryDirectory(prefix="parsph-study-") as tmp:
-        case_file = pathlib.Path(tmp) / f"{name}.toml"
-        case_file.write_text(toml_dump(doc))
-        out = pathlib.Path(tmp) / "out"
-        # the dam-break front is read off every output step; the exact-solution cases need the last
-        every = 10 if name.startswith("dam_break") else 1000000
-        cmd = [sys.executable, "-m", "parsph", str(case_file), "--out", str(out), "--output-every", str(every),
-               "--progress-every", "1000000"]
-        cmd += ["--t-end", str(t_end)] if t_end else []
-        cmd += ["--steps", str(steps)] if steps else []
-        cmd += args
-        if ranks > 1:
-            cmd = ["mpirun", "-n", str(ranks), "--oversubscribe"] + cmd
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        row["wall_s"] = time.perf_counter() - t0
-        row["status"] = proc.returncode
-        if proc.returncode != 0:
-            row["failure"] = diagnosis(proc.stderr + proc.stdout)
+    # the dam-break front is read off every output step; the exact-solution cases need the last
+    every = 10 if name.startswith("dam_break") else 1000000
+    extra = ["--output-every", str(every), "--progress-every", "1000000"]
+    extra += (["--t-end", str(t_end)] if t_end else []) + (["--steps", str(steps)] if steps else []) + list(args)
+    with launch(doc, name=name, ranks=ranks, args=extra, prefix="parsph-study-") as run:
+        row["wall_s"] = run.wall
+        row["status"] = run.proc.returncode
+        if not run.ok:
+            row["failure"] = diagnosis(run.proc.stderr + run.proc.stdout)
             return row
-        with open(out / "summary.json") as f:
-            s = json.load(f)
+        s = run.summary()
         row.update(steps=s["steps"], N=s["particles"], particle_steps_per_s=s["particle_steps_per_s"],
                    loop_s=s["loop_s"], peak_mb=s["peak_mb"], newton=s["newton_per_step"], ksp=s["ksp_per_step"])
-        row.update(errors_of(case_file, out))
+        row.update(errors_of(run.case_file, run.out))
     return row
 
 
