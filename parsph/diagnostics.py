@@ -5,8 +5,13 @@ components px, py[, pz] (kg m/s), angular momentum about the origin (Lz in 2D; L
 in 3D; kg m^2/s, not conserved across periodic boundaries), max and RMS relative volume
 error |V - V0|/V0, Newton and KSP iterations of the closure (summed over its solves),
 closure solves (more than 1 when dry walls change, docs/theory.md), number of free-surface
-particles, wall time of the step (s). Walls are left out of the energy and momenta.
-The potential is the conserved part of U (docs/theory.md, "Energy").
+particles, then the budget's columns, and last the wall time of the step (s). Walls are
+left out of the energy and momenta. The potential is the conserved part of U (docs/theory.md, "Energy"). The energy budget
+(parsph.budget; docs/theory.md, "Energy budget"): energy_<term> of each conservative term
+(they add up to the potential), work_<term> of every term (J done on the fluid since step
+0; together the change of the kinetic energy), budget (J) = E_k + U - E0 - the work of the
+terms without an energy, and budget_relative = budget / (E_k(0) + the most potential energy
+released so far).
 """
 import csv
 import os
@@ -22,16 +27,27 @@ from parsph.core.kinds import KIND_FLUID
 def energies(comm, sim):
     """(kinetic energy of the fluid, the model's conserved potential U) in J (per unit depth
     in 2D), summed over all ranks (collective). Walls are left out."""
+    K, U, _ = term_energies(comm, sim)
+    return K, U
+
+
+def term_energies(comm, sim):
+    """(E_k, U, {conservative term: its energy}) in J, all ranks (collective); the body
+    force's with what the wraps of a periodic axis took from it."""
     p, n = sim.particles, sim.particles.n_owned
     fluid = p.kind[:n] == KIND_FLUID
     m, v = p.mass[:n][fluid], p.velocity[:n][fluid]
     K = allsum(comm, 0.5 * m * (v * v).sum(axis=1))
     U = float(sim.model.diagnostics.get("potential", 0.0))
+    parts = {k: float(d["U"]) for k, d in (sim.model.diagnostics.get("terms") or {}).items() if d.get("U") is not None}
     b = sim.model.body_force
     if b is not None and sim.dist.periodic.any():
         # the body force's potential of the unwrapped positions: -sum m b.x lost b.W to the wraps
-        U -= float(np.dot(b, sim.wrapped_shift()))
-    return K, U
+        lost = float(np.dot(b, sim.wrapped_shift()))
+        U -= lost
+        if "gravity" in parts:
+            parts["gravity"] -= lost
+    return K, U, parts
 
 
 class Diagnostics:
@@ -43,12 +59,13 @@ class Diagnostics:
         self.rows = []
         self._file = None
         self._t = None
+        self._released = 0.0          # J: the most potential energy released so far (the budget's scale)
 
-    def _row(self, sim, wall):
+    def _row(self, sim, wall, live=True):
         p, n, d = sim.particles, sim.particles.n_owned, sim.particles.dim
         fluid = p.kind[:n] == KIND_FLUID     # walls are boundary devices: not part of E, P, L
         m, v, x = p.mass[:n][fluid], p.velocity[:n][fluid], p.position[:n][fluid]
-        K, U = energies(self.comm, sim)
+        K, U, parts = term_energies(self.comm, sim)
         P = np.atleast_1d(allsum(self.comm, m[:, None] * v))
         if d == 2:
             L = np.atleast_1d(allsum(self.comm, m * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0])))
@@ -64,15 +81,35 @@ class Diagnostics:
                    rms_volume_error=md.get("rms_volume_error", float("nan")),
                    newton=md.get("newton_its", 0), ksp=md.get("ksp_its", 0),
                    solves=md.get("closure_solves", 0),
-                   surface=md.get("surface_particles", 0), wall=wall)
+                   surface=md.get("surface_particles", 0))
+        row.update(self._budget(sim, K, U, parts, live))
+        row["wall"] = wall             # the last column: the only one a restart does not reproduce
         return row
 
-    def _open(self, fields, rows=()):
+    def _budget(self, sim, K, U, parts, live=True):
+        """The budget's columns (parsph.budget): each conservative term's energy, each term's
+        work, and budget = E_k + U - E0 - (the work of the terms without an energy), J and
+        relative to the energy that moves, E_k(0) plus the most potential energy released so far."""
+        out = {f"energy_{k}": v for k, v in parts.items()}
+        out.update((f"work_{k}", w) for k, w in sim.budget.work.items())
+        ref = sim.budget.reference
+        if ref is None:      # step 0, or a restart from a checkpoint without it (the CSV's first row)
+            first = self.rows[0] if self.rows else {"kinetic": K, "potential": U}
+            ref = sim.budget.reference = {"kinetic": first["kinetic"], "potential": first["potential"],
+                                          "released": self._released}
+        if live:
+            ref["released"] = max(ref["released"], ref["potential"] - U)
+        residual = K + U - (ref["kinetic"] + ref["potential"]) - sim.budget.nonconservative_work()
+        moved = ref["kinetic"] + ref["released"]
+        out.update(budget=residual, budget_relative=residual / moved if moved > 0 else 0.0)
+        return out
+
+    def _open(self, fields, rows=(), extras="raise"):
         """Rank 0 starts the CSV with its header and `rows` (collective: a failed write is one
         OutputError on every rank)."""
         def write():
             self._file = open(self.path, "w", newline="", buffering=1)
-            self._writer = csv.DictWriter(self._file, fieldnames=fields)
+            self._writer = csv.DictWriter(self._file, fieldnames=fields, restval="nan", extrasaction=extras)
             self._writer.writeheader()
             for r in rows:
                 self._writer.writerow({k: (f"{v:.16g}" if isinstance(v, float) else v) for k, v in r.items()})
@@ -105,7 +142,12 @@ class Diagnostics:
             self.start(sim)
             return
         self.rows = rows
-        self._open(list(rows[0]), rows)
+        # a CSV of an earlier version may lack columns this one writes: its rows get nan there
+        # (and a checkpoint of that version carries no budget: the terms' columns are left out)
+        self._released = max([0.0] + [rows[0]["potential"] - r["potential"] for r in rows])
+        # not live: nothing is re-evaluated at a restart, so the model's potential is not yet known
+        fields = list(rows[0]) + [k for k in self._row(sim, 0.0, live=False) if k not in rows[0]]
+        self._open(fields, rows, extras="ignore")
         self._t = time.perf_counter()
 
     def _emit(self, row):
@@ -131,7 +173,27 @@ class Diagnostics:
                 "momentum_error": max(max(abs(r[k] - r0[k]) for k in mom) for r in self.rows),
                 "newton_per_step": sum(r["newton"] for r in self.rows[1:]) / steps,
                 "ksp_per_step": sum(r["ksp"] for r in self.rows[1:]) / steps,
-                "max_volume_error": max(float(r["max_volume_error"]) for r in self.rows)}
+                "max_volume_error": max(float(r["max_volume_error"]) for r in self.rows),
+                "budget": self.budget_totals()}
+
+    def budget_totals(self):
+        """The energy budget at the end (J): each term's work and, for the conservative ones,
+        the change of their energy and their residue (work + change: the time integration's
+        error, and the closure damping's dissipation in the pressure's); the largest |budget|
+        in J and relative to the energy that moves."""
+        r0, r1 = self.rows[0], self.rows[-1]
+        terms = {}
+        for key in r1:
+            if key.startswith("work_"):
+                k = key[5:]
+                entry = {"work_J": r1[key]}
+                if f"energy_{k}" in r1:
+                    entry["energy_change_J"] = r1[f"energy_{k}"] - r0[f"energy_{k}"]
+                    entry["residue_J"] = entry["work_J"] + entry["energy_change_J"]
+                terms[k] = entry
+        worst = max(self.rows, key=lambda r: abs(float(r.get("budget", 0.0))))
+        return {"terms": terms, "max_abs_J": abs(float(worst.get("budget", 0.0))),
+                "max_abs_relative": max(abs(float(r.get("budget_relative", 0.0))) for r in self.rows)}
 
     def summary(self):
         """One line: energy and momentum conservation, closure effort."""

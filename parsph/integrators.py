@@ -20,18 +20,21 @@ def leapfrog(sim, dt):
     With particle shifting the drift adds the model's shift dr (from the previous
     evaluation) and carries the velocity along it, v += (grad v) dr; with the transport
     velocity it moves by dt (v + dt/2 a_b) and leaves v alone; either step is no longer
-    symplectic (docs/theory.md).
+    symplectic (docs/theory.md). Each kick advances the energy budget (parsph.budget).
     """
     p, n = sim.particles, sim.particles.n_owned
     with phase("integrate"):
+        sim.budget.kick(0.5 * dt)
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
-        sim.model.regularise_drift(p, dt, mobile_rows(p))      # shifting, transport velocity
+        # shifting, transport velocity
+        sim.budget.drifted(sim.comm, sim.model.regularise_drift(p, dt, mobile_rows(p)))
         p.position[:n] += dt * p.velocity[:n] * mobile_rows(p)
     sim.redistribute()
     sim.evaluate(sim.step + 1, dt)
     p = sim.particles
     n = p.n_owned
     with phase("integrate"):
+        sim.budget.kick(0.5 * dt)
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
 
 
@@ -63,6 +66,7 @@ def midpoint(sim, dt):
         raise BlowUp(f"implicit midpoint did not converge at step {sim.step + 1} in "
                           f"{sim.midpoint_max_it} iterations (change {change:.2e}); reduce dt")
     sim.inner_iterations = it
+    sim.budget.midpoint(dt)
     p.position[:n] = x0 + dt * vm * mobile
     p.velocity[:n] = 2 * vm - v0
     sim.redistribute()

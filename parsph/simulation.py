@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from parsph.budget import EnergyBudget
 from parsph.parallel import allmax, allsum
 from parsph.particles import KIND_FLUID, Particles
 from parsph.integrators import INTEGRATORS
@@ -60,6 +61,7 @@ class Simulation:
         # sum over this rank's wraps of m (x before - x after) of fluid particles along periodic
         # axes (kg m): what a body force's potential -sum m b.x lost to the wraps
         self._wrapped = np.zeros(particles.dim)
+        self.budget = EnergyBudget()      # each term's work on the fluid (parsph.budget)
 
     def add_callback(self, callback, schedule=None, stage=None):
         """Call `callback` (a Callback, or a callable f(sim) with `schedule` and `stage`,
@@ -131,7 +133,8 @@ class Simulation:
         return self.dist.migrate(data)
 
     def evaluate(self, step, dt=None):
-        return self.model.evaluate(self.particles, self.halo, step, dt=dt)
+        self.model.evaluate(self.particles, self.halo, step, dt=dt)
+        self.budget.evaluated(self.model.diagnostics)
 
     def _write(self):
         with phase("output"):
@@ -171,6 +174,7 @@ class Simulation:
         self._wrapped = np.zeros(self.particles.dim)
         if self.comm.rank == 0 and meta.get("wrapped"):
             self._wrapped[:] = json.loads(meta["wrapped"])
+        self.budget.restore(json.loads(meta["budget"]) if meta.get("budget") else None)
         self._restored = True
 
     def _rebuild_as_interrupted(self):
@@ -305,7 +309,8 @@ class Simulation:
         if self._x_built is not None and len(self._x_built) == n:
             rows["x_built"] = self._x_built.copy()
         return {"rows": rows, "step": self.step, "t": self.t, "dt": self.dt, "resumable": bool(self.model.resumable(self.step + 1)),
-                "output_steps": [list(w.written) for w in self.writers], "wrapped": self._wrapped.copy()}
+                "output_steps": [list(w.written) for w in self.writers], "wrapped": self._wrapped.copy(),
+                "budget": self.budget.state()}
 
     def wrapped_shift(self):
         """(d,) kg m: sum over every wrap so far of m (x before - x after), fluid particles,

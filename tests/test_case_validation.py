@@ -237,3 +237,20 @@ def test_derived_lengths_follow_the_spacing_and_replace_revalidates(tmp_path):
         case.replace(spacing=0.03)
     with pytest.raises(CaseError, match="time.t_end"):
         case.replace(t_end=-1.0)
+
+
+def test_walls_model_is_selected_by_name_and_needs_walls(tmp_path):
+    """[walls] model names a boundary model of parsph.models.BOUNDARY_MODELS (the schema lists
+    the same names); a case without wall blocks may not set it; the default, "volume", leaves
+    the fingerprint of earlier runs unchanged."""
+    from parsph.case.schema import WALL_MODELS
+    from parsph.io.checkpoint import case_fingerprint
+    from parsph.models import BOUNDARY_MODELS
+    assert tuple(BOUNDARY_MODELS) == WALL_MODELS
+    dam = (ROOT / "cases" / "dam_break_2d.toml").read_text()
+    plain = load_case(write(tmp_path, dam))
+    named = load_case(write(tmp_path, dam + '\n[walls]\nmodel = "volume"\n'))
+    assert plain.wall_model == named.wall_model == "volume"
+    assert case_fingerprint(plain) == case_fingerprint(named)
+    check(tmp_path, dam + '\n[walls]\nmodel = "ghost"\n', "walls.model", '"volume"')
+    check(tmp_path, BASE + '\n[walls]\nmodel = "volume"\n', "walls.model", "does not have", "[[wall]]")

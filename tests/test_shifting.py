@@ -86,7 +86,7 @@ def test_shift_length_sets_the_diffusivity_and_the_step_bound():
     """dr = -A l U dt grad C with l the case's length (the support radius by default), and the
     CFL rule keeps D dt lambda_max below 2: a twice longer length halves the step it allows."""
     from types import SimpleNamespace
-    from parsph.models.regularisation import Shifting
+    from parsph.terms.shifting import Shifting
     from parsph.run import case_timestep
     from parsph.timestep import SHIFT_SAFETY, shift_limit
     g = np.array([[1.0, 0.0]])

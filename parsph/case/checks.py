@@ -61,13 +61,15 @@ def check_exact(file, dim, sect):
                         "viscosity > 0")
 
 
-def check_switched_off(file, sect, raw):
+def check_switched_off(file, sect, raw, has_walls=True):
     """A key the file sets for a feature it leaves off is refused, whatever its value (its
     default may be the value given): the user meant the feature on, or the key is a leftover."""
     def given(section, key):
         return isinstance(raw.get(section), dict) and key in raw[section]
     model = sect["model"]["closure"]
     for section, keys, on, why in (
+            ("walls", ("model",), has_walls, "of walls the case does not have: add [[wall]] or [[wall_mesh]] "
+             "blocks (or remove the key)"),
             ("shifting", ("length", "tensile", "exponent"), sect["shifting"]["coefficient"] > 0,
              "of a shift that is off: set shifting.coefficient > 0 too (or remove the key)"),
             ("transport", ("stress",), sect["transport"]["background"] > 0,
@@ -80,34 +82,14 @@ def check_switched_off(file, sect, raw):
 
 
 def check_regularisation(file, sect):
-    """Shifting, closure damping and transport velocity: the integrator and closure each needs,
-    and the combinations that are refused (docs/errors.md); the time step against t_end."""
-    shf, tim, model, fs = sect["shifting"], sect["time"], sect["model"], sect["free_surface"]
-    shift_on = shf["coefficient"]
-    if shift_on > 0 and tim["integrator"] != "leapfrog":
-        raise CaseError(file, "shifting.coefficient", f"= {shift_on:g} needs time.integrator = \"leapfrog\" "
-                        f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
-    if shift_on > 0 and model["closure"] == "none":
-        raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
-    damp = sect["closure"]["damping"]
-    if damp > 0:
-        for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dp/dt is the change "
-                                                           f"over one step); the case has \"{tim['integrator']}\""),
-                         (model["closure"] != "C0", f"needs model.closure = \"C0\"; the case has "
-                                                    f"\"{model['closure']}\"")):
-            if bad:
-                raise CaseError(file, "closure.damping", f"= {damp:g} {why}")
-    tvf = sect["transport"]
-    if tvf["background"] > 0:
-        for bad, why in ((tim["integrator"] != "leapfrog", f"needs time.integrator = \"leapfrog\" (dv enters the drift); "
-                                                           f"the case has \"{tim['integrator']}\""),
-                         (model["closure"] != "C0", "needs model.closure = \"C0\""),
-                         (shift_on > 0, "and shifting.coefficient > 0 both regularise the particles: use one"),
-                         (fs["detect"], "is not available with free-surface detection (the background pressure "
-                                        "acts on the truncated kernels at the surface; the formulation is measured "
-                                        "on periodic scenes only)")):
-            if bad:
-                raise CaseError(file, "transport.background", f"= {tvf['background']:g} {why}")
+    """What each term needs of the integrator, the closure and the other terms (each term
+    class refuses its own: parsph.terms, check_case); the time step against t_end."""
+    from parsph.terms.damping import ClosureDamping
+    from parsph.terms.shifting import Shifting
+    from parsph.terms.transport import TransportVelocity
+    for term in (Shifting, ClosureDamping, TransportVelocity):
+        term.check_case(file, sect)
+    tim = sect["time"]
     if tim["dt"] is not None and tim["t_end"] < tim["dt"]:
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
 

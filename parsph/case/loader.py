@@ -230,7 +230,7 @@ def load_case(path, tolerances=None):
     mesh_walls = [_mesh_wall(file, i, b, dim, dom["lower"], dom["upper"], dx, h, labelled) for i, b in enumerate(meshes)]
     checks.check_physics(file, dim, sect, blocks, walls, meshes)
     checks.check_regularisation(file, sect)
-    checks.check_switched_off(file, sect, raw)
+    checks.check_switched_off(file, sect, raw, has_walls=bool(walls or meshes))
     checks.check_exact(file, dim, sect)
     name = checks.check_name_and_fluid(file, case_t, sect, blocks)
     return _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, tolerances, preset)
@@ -357,6 +357,7 @@ def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, pro
         shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
         shifting_length=shf["length"],
         transport=tvf["background"], transport_stress=tvf["stress"],
+        wall_model=sect["walls"]["model"],
         wall_repulsion=sect["wall_repulsion"]["strength"], wall_repulsion_radius=sect["wall_repulsion"]["radius"],
         output_directory=out["directory"] or os.path.join("out", name),
         output_every=out["every"], progress_every=out["progress_every"],

@@ -69,6 +69,8 @@ LATTICES = ("square",)
 CLOSURES = ("C0", "C1", "none")
 C1_DENSITIES = ("kernel", "partition", "offset")
 INTEGRATORS = ("leapfrog", "midpoint")
+# the boundary models a case may select ([walls] model): the keys of parsph.models.BOUNDARY_MODELS
+WALL_MODELS = ("volume",)
 
 SCHEMA = {
     "case": Section(doc="What the case is.", required=True, keys={
@@ -241,6 +243,13 @@ SCHEMA = {
                         choices=("taylor_green", "gresho", "poiseuille")),
         "channel_lower": Key("float", None, "poiseuille: y of the lower wall's face.", unit="m"),
         "channel_upper": Key("float", None, "poiseuille: y of the upper wall's face; above channel_lower.", unit="m"),
+    }),
+    "walls": Section(doc="How wall particles act on the fluid: the boundary model (docs/theory.md, \"Bounded "
+                     "scenes\"). Only in cases with [[wall]] or [[wall_mesh]] blocks.", keys={
+        "model": Key("choice", "volume", "volume: wall particles are particles of the closure, each holding its "
+                     "volume (a dry wall only against compression unless free_surface.wall_tension), held in place "
+                     "or moved, with a no-slip velocity for the viscosity and [wall_repulsion] against "
+                     "penetration.", choices=WALL_MODELS),
     }),
     "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, "
                               "as a pair potential; docs/theory.md, \"No penetration\"). Used only in cases "

@@ -39,6 +39,11 @@ def case_fingerprint(case):
               "checkpoint_every", "checkpoint_minutes", "checkpoint_keep", "probes", "probe_every",
               "exact_solution", "exact_channel", "tolerances", "preset"):
         d.pop(k, None)
+    # fields added later are left out at the value that reproduces the earlier behaviour, so
+    # that earlier runs and checkpoints keep their fingerprints
+    for k, earlier in (("wall_model", "volume"),):
+        if d.get(k) == earlier:
+            d.pop(k)
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -124,7 +129,8 @@ class Checkpointer:
                                t=float(snap["t"]), dt=float(snap["dt"]), n_ranks=self.comm.size, dim=dim,
                                case_name=self.case.name, fingerprint=case_fingerprint(self.case),
                                case=text, output_steps=json.dumps(output_steps), offending=False,
-                               resumable=bool(snap.get("resumable", False)), wrapped=wrapped)
+                               resumable=bool(snap.get("resumable", False)), wrapped=wrapped,
+                               budget=json.dumps(snap.get("budget") or {}))
                 for k, v in (extra_attrs or {}).items():
                     f.attrs[k] = v
                 f.create_dataset("rank_counts", data=counts)

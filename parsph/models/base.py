@@ -8,10 +8,10 @@ class Model:
 
     name: the case's [model] closure; ghost_width (m): the depth of ghosts an evaluation
     reads (0: no neighbours); skin (m): the part of ghost_width its pair list may be reused
-    over (0: rebuilt every step); shifting / transport: the regularisation the integrator's
-    drift applies (a state with `displacement(speed, dt)` and `grad_v`, one with
-    `drift_velocity(dt)`), or None; diagnostics: a dict refreshed by every evaluation
-    ("potential" (J), "max_volume_error", ...); solver_retries: closure solves redone;
+    over (0: rebuilt every step); terms: the terms besides its pressure (parsph.terms), in
+    the order their accelerations are added; diagnostics: a dict refreshed by every evaluation
+    ("potential" (J), "max_volume_error", "terms": each term's budget dots and energy,
+    parsph.budget.term_dots, ...); solver_retries: closure solves redone;
     body_force: (d,) m/s^2 the uniform acceleration of every fluid particle (gravity), or
     None. Its potential -sum m b.x is part of diagnostics["potential"]; along a periodic axis,
     where x is wrapped, the Simulation adds the work b.W done across the wraps (W: the
@@ -20,8 +20,7 @@ class Model:
     name = "model"
     ghost_width = 0.0
     skin = 0.0
-    shifting = None
-    transport = None
+    terms = ()
     solver_retries = 0
     body_force = None
 
@@ -36,7 +35,9 @@ class Model:
     def regularise_drift(self, particles, dt, mobile):
         """What the model's regularisation adds to the leapfrog drift of the owned rows
         (positions, and velocities carried along), before the drift by v dt; mobile:
-        (n_owned, 1) 1 for rows the integrator moves. Collective if the model has any."""
+        (n_owned, 1) 1 for rows the integrator moves. Collective if the model has any.
+        Returns {term name: energy put in (J, this rank)} (parsph.budget)."""
+        return {}
 
     def step_bounds(self):
         """The model's own bounds on the time step, as keyword arguments of

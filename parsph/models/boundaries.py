@@ -1,13 +1,21 @@
 """Boundaries of a scene, in one place: walls (held in place or moving, their no-slip velocity
 and repulsion), dry walls (the active set that lets walls resist compression only), and the
-free surface (its detection and the closure rows held at p = 0). C0Model asks this object and
-nothing else about boundaries; a periodic scene's Boundaries computes nothing.
+free surface (its detection and the closure rows held at p = 0); the wall repulsion is a term
+it adds (parsph.terms.repulsion). C0Model asks this object and nothing else about boundaries;
+a periodic scene's Boundaries computes nothing.
+
+This is the "volume" boundary model ([walls] model; parsph.models.BOUNDARY_MODELS): wall
+particles are rows of the closure holding their volumes. Its public attributes and methods are
+the protocol another boundary model implements: terms, has_walls, dry_walls, holds_rows,
+detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, laminar_velocity,
+hold_walls, fluid_only.
 """
 import numpy as np
 
 from parsph.core import boundary, c0
 from parsph.core.kinds import KIND_FLUID
 from parsph.core.viscosity import no_slip_wall_velocity
+from parsph.terms.repulsion import WallRepulsion
 
 
 def surface_weight(divr, threshold, width):
@@ -29,9 +37,11 @@ class Boundaries:
         self.has_walls = len(case.walls) > 0
         self.dry_walls = case.free_surface and self.has_walls and not case.wall_tension
         self.max_active_set_passes = 8
-        # (D, r0) of the fluid-wall repulsion, or None: nothing computed without walls
-        self.repulsion = ((case.wall_repulsion * case.c ** 2, case.wall_repulsion_radius * case.spacing)
-                          if self.has_walls and case.wall_repulsion > 0 else None)
+        # the terms this boundary model adds to the model's (parsph.terms): the fluid-wall
+        # repulsion, D = coefficient c^2 within r0; nothing computed without walls
+        self.terms = []
+        if self.has_walls and case.wall_repulsion > 0:
+            self.terms.append(WallRepulsion(case.wall_repulsion * case.c ** 2, case.wall_repulsion_radius * case.spacing))
         self.near_fluid = None      # dry walls: (n_owned,) some fluid within two supports, this step
 
     @property
@@ -132,20 +142,10 @@ class Boundaries:
         halo.update(v)
         return v
 
-    def accelerations(self, pairs, p, fluid):
-        """Add the wall repulsion to the owned accelerations, then hold the walls (they follow
-        their prescription)."""
-        n = p.n_owned
-        if self.repulsion is not None:
-            p.acceleration[:n] += boundary.repulsion(pairs, p.kind, *self.repulsion)
+    def hold_walls(self, p, fluid):
+        """After every term: the walls follow their prescription (no acceleration)."""
         if self.has_walls:
-            p.acceleration[:n][~fluid] = 0.0
-
-    def energy(self, pairs, p):
-        """The repulsion's potential energy on this rank (J; 0 without it)."""
-        if self.repulsion is None:
-            return 0.0
-        return boundary.repulsion_energy(pairs, p.kind, p.mass, *self.repulsion)
+            p.acceleration[:p.n_owned][~fluid] = 0.0
 
     def fluid_only(self, w, kind_b):
         """Pair weights w with wall neighbours dropped (walls keep out of the fluid's smoothing)."""

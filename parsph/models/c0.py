@@ -5,17 +5,17 @@ import numpy as np
 from parsph.core import backend, c0
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_candidates, find_pairs, within
-from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, trace_scale
-from parsph.core.viscosity import step_limit as viscous_step_limit
 from parsph.parallel import allmax, allmin, allsum
 from parsph.models.base import Model
 from parsph.models.boundaries import Boundaries, surface_weight  # noqa: F401 (surface_weight re-exported)
-from parsph.models.regularisation import Shifting, Transport
 from parsph.models.warm_start import PressureWarmStart
 from parsph.particles import KIND_FLUID
 from parsph.profiling import phase
-from parsph.timestep import damping_limit
 from parsph.solvers.pressure import ClosureError, PressureClosure
+from parsph import terms as term_modules
+from parsph.terms.base import Evaluation
+from parsph.terms.damping import held_rows
+from parsph.budget import term_dots
 
 
 def target_volumes(comm, mass, rho, rho0):
@@ -101,25 +101,22 @@ class C0Model(Model):
         self.skin = case.skin
         self.ghost_width = self.h + self.skin
         self._candidates, self._candidates_epoch = None, None    # pairs within h + skin, and their rebuild epoch
-        self.viscosity = case.viscosity
-        self.alpha = case.artificial_viscosity
         self.closure = self._make_closure(case, comm)
         self.warm_start = PressureWarmStart(self.closure.options.get("warm_start", "extrapolate"))
-        self.shifting = Shifting(case, self.kernel) if case.shifting > 0 else None
-        self.transport = Transport(case) if case.transport > 0 else None
-        self.viscosity_form, self.viscosity_eta = case.viscosity_form, case.viscosity_eta
-        # the laminar term's step bound (s): its fastest lattice mode, computed once
-        self._viscous_limit = (viscous_step_limit(case.viscosity, case.spacing, self.kernel, case.support,
-                                                  self.dim, case.viscosity_eta) if case.viscosity > 0 else None)
         self.filter_targets = case.closure_filter
-        # tau (s) of the closure damping (docs/theory.md, "Closure damping"); 0: off
-        self.damping = case.closure_damping * case.support_radius / case.c
-        self._damping_beta = case.closure_damping
         self._dt = None
-        self.gravity = np.asarray(case.gravity, float) if case.gravity is not None else None
-        self.body_force = self.gravity
+        self.body_force = np.asarray(case.gravity, float) if case.gravity is not None else None
         self.free_surface = case.free_surface
-        self.bounds = Boundaries(case, comm, self.h)      # walls and free surface (models/boundaries.py)
+        from parsph.models import make_boundaries
+        self.bounds = make_boundaries(case, comm, self.h)      # walls and free surface: [walls] model
+        # the terms besides the pressure, in the order their accelerations are added
+        # (parsph.terms); the boundary model's come last
+        self.terms = term_modules.build(case, self.kernel) + self.bounds.terms
+        self.damping = term_modules.build_damping(case)
+        # drift terms change the potential energy by -sum m a.dr: they need the conservative
+        # acceleration of the evaluation before their drift (the budget's estimate)
+        self._keep_conservative = any(t.moves_particles for t in self.terms)
+        self._a_conservative = None
         self.targets = case.targets
         # sum_j W of the perfect lattice (1/m^d): the reference volume m/rho_lattice is its
         # inverse. It is the volume of a particle in that lattice, so that a
@@ -134,18 +131,11 @@ class C0Model(Model):
                                pc_matrix=case.pc_matrix, options=case.closure_petsc, dim=case.dimension)
 
     def step_bounds(self):
-        """The closure damping's step bound, the laminar viscosity's and the shift's
-        (parsph.timestep)."""
+        """The terms' bounds on the step (parsph.timestep; max_dt: the smallest of theirs)."""
         out = {}
-        bounds = []
-        if self.damping > 0:
-            bounds.append(damping_limit(self.h, self.c, self._damping_beta))
-        if self.viscosity > 0:
-            bounds.append(self._viscous_limit)
-        if bounds:
-            out["max_dt"] = min(bounds)
-        if self.shifting is not None:
-            out["shift"] = self.shifting.step_bound()
+        for term in ([self.damping] if self.damping is not None else []) + self.terms:
+            for key, value in term.step_bounds().items():
+                out[key] = min(out[key], value) if key == "max_dt" and key in out else value
         return out
 
     def _density(self, pairs, pk, p, halo):
@@ -251,8 +241,8 @@ class C0Model(Model):
 
     def _closure_and_forces(self, pairs, pk, p, halo, step, fluid):
         n = p.n_owned
-        # the last step's solved pressures (owned and ghost rows), before this solve replaces them
-        p_last = p.pressure.copy() if self.damping > 0 and self._dt else None
+        if self.damping is not None:
+            self.damping.before_solve(p, self._dt)
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
         self.bounds.begin_closure(pairs, p, halo)
@@ -279,58 +269,52 @@ class C0Model(Model):
                 raise
         self.warm_start.solved()
         with phase("forces"):
-            U = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, sol, p_last)
-        self.diagnostics = dict(sol.stats, potential=U, pairs=len(pairs), closure_solves=passes,
+            U, budget = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, sol)
+        self.diagnostics = dict(sol.stats, potential=U, terms=budget, pairs=len(pairs), closure_solves=passes,
                                 newton_its=self._effort[0], ksp_its=self._effort[1],
                                 surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
                                 if self.free_surface else 0)
 
-    def _forces(self, pairs, pk, p, halo, fluid, V0, n_dirichlet, sol, p_last=None):
+    def _forces(self, pairs, pk, p, halo, fluid, V0, n_dirichlet, sol):
         """Accelerations of the owned particles at the closure's solution `sol` (with
-        damping, at p + tau dp/dt); returns U (J)."""
+        damping, at p + tau dp/dt): the pressure's, then each term's in order; the walls are
+        then held. Returns (U (J), the budget's dots: parsph.budget.term_dots)."""
         n = p.n_owned
         p.pressure[:] = sol.pressure_full      # gauge-fixed, ghost rows filled
-        fl = self._fields_at_solution(pairs, pk, p, halo, sol) if p_last is None else \
-            self._damped_fields(pairs, pk, p, halo, sol, p_last)
-        p.acceleration[:n] = fl["force"] / p.mass[:n, None]
-        if self.gravity is not None:
-            p.acceleration[:n] += self.gravity
-        if self.viscosity > 0:
-            v = self.bounds.laminar_velocity(pairs, pk, p, halo)
-            scale = None
-            if self.viscosity_form == "normalised":
-                scale = halo.extend(trace_scale(pairs, pk, p.mass, p.density, self.dim))
-            p.acceleration[:n] += morris_acceleration(pairs, pk, p.mass, p.density, v, self.viscosity, self.h, scale,
-                                                      self.viscosity_eta)
-        if self.alpha > 0:
-            p.acceleration[:n] += monaghan_acceleration(pairs, pk, p.mass, p.density, p.velocity,
-                                                        self.alpha, self.c, self.h)
-        if self.transport is not None:
-            stress = self.transport.update(pairs, pk, p, halo, fluid)
-            if stress is not None:
-                p.acceleration[:n] += stress
-        self.bounds.accelerations(pairs, p, fluid)
-        if self.shifting is not None:
-            self.shifting.update(pairs, pk, p)
-            self.shifting.grad_c[~fluid] = 0.0
+        used = (self.damping.damped(p, self._dt, held_rows(p, self.bounds.holds_rows))
+                if self.damping is not None else None)
+        fl = self._fields_at_solution(pairs, pk, p, halo, sol) if used is None else \
+            self._damped_fields(pairs, pk, p, halo, sol, used)
+        acc = p.acceleration[:n]
+        acc[:] = fl["force"] / p.mass[:n, None]
+        ev = Evaluation(self.comm, pairs, pk, p, halo, fluid, self.bounds)
+        parts = {"pressure": fl["force"] / p.mass[:n, None]}
+        a_cons = parts["pressure"].copy() if self._keep_conservative else None
+        for term in self.terms:
+            a = term.acceleration(ev)
+            if a is None:
+                continue
+            acc += a
+            parts[term.name] = a
+            if a_cons is not None and term.conservative:
+                a_cons += a
+        self.bounds.hold_walls(p, fluid)
+        for term in self.terms:
+            term.after_forces(ev)
+        self._a_conservative = a_cons
         p.volume[:n] = fl["V"]
-        U = fl["U"]
-        if n_dirichlet:
-            # no gauge cancels sum p V0 here (docs/theory.md, "Free surface")
-            U += allsum(self.comm, p.pressure[:n] * V0)
-        U += allsum(self.comm, self.bounds.energy(pairs, p))
-        if self.gravity is not None:
-            U -= allsum(self.comm, (p.mass[:n, None] * p.position[:n] * self.gravity)[fluid].sum())
-        return U
+        local = {"pressure": allsum(self.comm, p.pressure[:n] * V0) if n_dirichlet else 0.0}
+        local.update((t.name, t.energy(ev)) for t in self.terms if t.conservative)
+        # no gauge cancels sum p V0 at a free surface (docs/theory.md, "Free surface"): it is
+        # part of the pressure's energy
+        energies, dots = term_dots(self.comm, p, fluid, parts, local, [t.name for t in self.terms])
+        energies["pressure"] += fl["U"]
+        U = sum(energies.values())
+        return U, {k: dict(dots[k], U=energies.get(k)) for k in dots}
 
-    def _damped_fields(self, pairs, pk, p, halo, sol, p_last):
-        """c0_fields with the forces at p + (tau/dt)(p - p_last), V and U at the solved p
-        (docs/theory.md, "Closure damping"). Rows held at p = 0 (a free surface's, dry walls')
-        are not damped: their pressure is prescribed, not the closure's answer."""
-        n = p.n_owned
-        held = np.clip(p.surface[:n], 0.0, 1.0) if self.bounds.holds_rows else 0.0
-        used = p.pressure.copy()
-        used[:n] += (self.damping / self._dt) * (1.0 - held) * (p.pressure[:n] - p_last[:n])
+    def _damped_fields(self, pairs, pk, p, halo, sol, used):
+        """c0_fields with the forces at the damped pressures `used` (owned rows; ghost rows
+        filled here), V and U at the solved p (docs/theory.md, "Closure damping")."""
         halo.update(used)
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, used, halo, self.c, keep_phi=False)
         fl["V"] = sol.volume
@@ -362,16 +346,17 @@ class C0Model(Model):
         return T
 
     def regularise_drift(self, particles, dt, mobile):
-        """Particle shifting's dr (v carried to the new position, v += (grad v) dr) and the
-        transport velocity's drift dt dv (v itself kept), from the last evaluation."""
+        """The drift terms' moves of the owned rows (particle shifting's dr with v carried
+        along, the transport velocity's dt dv), from the last evaluation; returns {term name:
+        the energy it put in (J, this rank)} (parsph.terms.base.Term.drift)."""
+        movers = [t for t in self.terms if t.moves_particles]
+        if not movers:
+            return {}
         p, n = particles, particles.n_owned
-        if self.shifting is not None:
+        speed = 0.0
+        if any(t.name == "shifting" for t in movers):
             speed = max(allmax(self.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)   # collective
-            dr = self.shifting.displacement(speed, dt)
-            p.velocity[:n] += np.einsum("nkl,nl->nk", self.shifting.grad_v, dr)
-            p.position[:n] += dr
-        if self.transport is not None:
-            p.position[:n] += dt * self.transport.drift_velocity(dt) * mobile
+        return {t.name: t.drift(p, dt, mobile, self._a_conservative, speed) for t in movers}
 
     def close(self):
         """Free the closure's PETSc objects (collective)."""
@@ -395,12 +380,14 @@ class C0Model(Model):
 
     def carried_state(self, n_owned):
         """{name: (n_owned, ...) array} of the model's state between steps beyond the particle
-        arrays (owned rows in their order): the shift's gradients, the transport velocity's a_b."""
+        arrays (owned rows in their order): the terms' (the shift's gradients, the transport
+        velocity's a_b), the conservative acceleration the drift terms' energy reads, the warm
+        start's."""
         out = {}
-        if self.shifting is not None and self.shifting.grad_c is not None:
-            out["shift_grad_c"], out["shift_grad_v"] = self.shifting.grad_c.copy(), self.shifting.grad_v.copy()
-        if self.transport is not None and self.transport.a_b is not None:
-            out["transport_a_b"] = self.transport.a_b.copy()
+        for term in self.terms:
+            out.update(term.carried_state())
+        if self._a_conservative is not None:
+            out["a_conservative"] = self._a_conservative.copy()
         out.update(self.warm_start.carried_state(n_owned))
         return out
 
@@ -408,10 +395,10 @@ class C0Model(Model):
         """Take back what carried_state() gave (owned rows of this rank, after any migration);
         halo: the ghosts rebuilt exactly as the interrupted run had them (same layout), which
         warm starts kept per halo may then reuse; None otherwise."""
-        if self.shifting is not None and "shift_grad_c" in data:
-            self.shifting.grad_c, self.shifting.grad_v = data["shift_grad_c"], data["shift_grad_v"]
-        if self.transport is not None and "transport_a_b" in data:
-            self.transport.a_b, self.transport.dt = data["transport_a_b"], float(dt)
+        for term in self.terms:
+            term.restore_carried_state(data, dt)
+        if "a_conservative" in data:
+            self._a_conservative = data["a_conservative"]
         self.warm_start.restore(data, halo)
 
     def rebuilt(self, particles, halo):

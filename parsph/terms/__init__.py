@@ -1,0 +1,34 @@
+"""Physics as terms a model composes (parsph.terms.base): each module holds one term.
+
+The model's own term is the pressure of its closure (parsph.models); these are the others,
+built from the case by `build`, in the order the model adds their accelerations.
+"""
+
+
+def build(case, kernel):
+    """The terms the case asks for, in the model's order (the order accelerations are
+    summed in fixes the results to the last bit): the body force, the laminar and the
+    artificial viscosity, the transport velocity, particle shifting. The boundary model adds
+    its own (wall repulsion) after these; closure damping is separate (build_damping)."""
+    from parsph.terms.gravity import BodyForce
+    from parsph.terms.shifting import Shifting
+    from parsph.terms.transport import TransportVelocity
+    from parsph.terms.viscosity import Artificial, Laminar
+    out = []
+    if case.gravity is not None:
+        out.append(BodyForce(case.gravity))
+    if case.viscosity > 0:
+        out.append(Laminar(case, kernel))
+    if case.artificial_viscosity > 0:
+        out.append(Artificial(case))
+    if case.transport > 0:
+        out.append(TransportVelocity(case))
+    if case.shifting > 0:
+        out.append(Shifting(case, kernel))
+    return out
+
+
+def build_damping(case):
+    """The closure damping the case asks for, or None."""
+    from parsph.terms.damping import ClosureDamping
+    return ClosureDamping(case) if case.closure_damping > 0 else None

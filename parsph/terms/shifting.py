@@ -1,0 +1,76 @@
+"""Particle shifting (docs/theory.md, "Particle shifting", "Shift length"): the concentration
+and velocity gradients of one evaluation move the particles in the next drift by
+dr = -A l |v|max dt grad C, carrying the velocity along, v += (grad v) dr. It has no force:
+its energy is what the drift puts in (kinetic, exact; potential, to first order in dr)."""
+import numpy as np
+
+from parsph.core import shifting
+from parsph.terms.base import Term, fluid_rows
+
+
+class Shifting(Term):
+    name = "shifting"
+    moves_particles = True
+
+    def __init__(self, case, kernel):
+        self.A, self.R, self.n = case.shifting, case.shifting_tensile, case.shifting_exponent
+        self.H = case.support_radius
+        self.length = case.shift_length
+        self.kernel, self.ratio, self.dim = kernel, case.support_radius / case.spacing, case.dimension
+        self.W_dx = float(kernel.value(np.array([case.spacing]), self.H, case.dimension)[0])
+        self.cap = 0.1 * case.spacing      # at most a tenth of the spacing per step
+        self.grad_c = self.grad_v = None
+
+    @staticmethod
+    def check_case(file, sect):
+        """CaseError for the settings the shift cannot run with (leapfrog and a kernel model)."""
+        from parsph.errors import CaseError
+        shift_on, tim, model = sect["shifting"]["coefficient"], sect["time"], sect["model"]
+        if shift_on > 0 and tim["integrator"] != "leapfrog":
+            raise CaseError(file, "shifting.coefficient", f"= {shift_on:g} needs time.integrator = \"leapfrog\" "
+                            f"(the shift is applied in the drift); the case has \"{tim['integrator']}\"")
+        if shift_on > 0 and model["closure"] == "none":
+            raise CaseError(file, "shifting.coefficient", "needs model.closure = \"C0\" (free flight has no kernel sums)")
+
+    def after_forces(self, ev):
+        """Concentration and velocity gradients at the owned particles (ghost rows of
+        density and velocity valid); walls are not shifted."""
+        p = ev.p
+        self.grad_c = shifting.concentration_gradient(ev.pairs, ev.pk, p.mass, p.density, self.W_dx, self.R, self.n)
+        self.grad_v = shifting.velocity_gradient(ev.pairs, ev.pk, p.mass, p.density, p.velocity)
+        self.grad_c[~ev.fluid] = 0.0
+
+    def step_bound(self):
+        """(A l (m), H (m), lambda_max H^2) of the shift's explicit diffusion, the `shift` of
+        parsph.timestep.CFLStep (docs/theory.md, "Shift length")."""
+        return self.A * self.length, self.H, shifting.stiffness(self.kernel, self.ratio, self.dim)
+
+    def step_bounds(self):
+        return {"shift": self.step_bound()}
+
+    def displacement(self, speed, dt):
+        """(n_owned, d) shift for a step of dt with the largest speed `speed` (all ranks)."""
+        return shifting.displacement(self.grad_c, self.A * self.length * speed, dt, self.cap)
+
+    def drift(self, p, dt, mobile, a_conservative, speed):
+        n = p.n_owned
+        dr = self.displacement(speed, dt)
+        dv = np.einsum("nkl,nl->nk", self.grad_v, dr)
+        v = p.velocity[:n]
+        fluid = fluid_rows(p)
+        m = p.mass[:n][fluid]
+        put_in = (m * ((v[fluid] + 0.5 * dv[fluid]) * dv[fluid]).sum(axis=1)).sum()
+        if a_conservative is not None:
+            put_in -= (m[:, None] * a_conservative[fluid] * dr[fluid]).sum()
+        p.velocity[:n] += dv
+        p.position[:n] += dr
+        return put_in
+
+    def carried_state(self):
+        if self.grad_c is None:
+            return {}
+        return {"shift_grad_c": self.grad_c.copy(), "shift_grad_v": self.grad_v.copy()}
+
+    def restore_carried_state(self, data, dt):
+        if "shift_grad_c" in data:
+            self.grad_c, self.grad_v = data["shift_grad_c"], data["shift_grad_v"]

@@ -1,0 +1,42 @@
+"""Viscous terms (non-conservative: they only take energy out of the flow):
+
+- Laminar: the laminar term of Morris, Fox and Zhu with kinematic viscosity nu (its no-slip
+  wall velocities from the boundary model, optionally normalised by the trace scale); its
+  explicit step bound dt <= dx^2 / (nu s) (parsph.core.viscosity.step_limit);
+- Artificial: Monaghan's artificial viscosity alpha h c (pairs approaching only).
+"""
+from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, trace_scale
+from parsph.core.viscosity import step_limit
+from parsph.terms.base import Term
+
+
+class Laminar(Term):
+    name = "viscosity"
+
+    def __init__(self, case, kernel):
+        self.nu, self.h, self.dim = case.viscosity, case.support_radius, case.dimension
+        self.form, self.eta = case.viscosity_form, case.viscosity_eta
+        # the term's fastest lattice mode, computed once
+        self._limit = step_limit(case.viscosity, case.spacing, kernel, case.support, self.dim, case.viscosity_eta)
+
+    def acceleration(self, ev):
+        p = ev.p
+        v = ev.walls.laminar_velocity(ev.pairs, ev.pk, p, ev.halo)
+        scale = None
+        if self.form == "normalised":
+            scale = ev.halo.extend(trace_scale(ev.pairs, ev.pk, p.mass, p.density, self.dim))
+        return morris_acceleration(ev.pairs, ev.pk, p.mass, p.density, v, self.nu, self.h, scale, self.eta)
+
+    def step_bounds(self):
+        return {"max_dt": self._limit}
+
+
+class Artificial(Term):
+    name = "artificial_viscosity"
+
+    def __init__(self, case):
+        self.alpha, self.c, self.h = case.artificial_viscosity, case.c, case.support_radius
+
+    def acceleration(self, ev):
+        p = ev.p
+        return monaghan_acceleration(ev.pairs, ev.pk, p.mass, p.density, p.velocity, self.alpha, self.c, self.h)
