@@ -23,9 +23,13 @@ import sys
 import numpy as np
 from parsph.core.kinds import KIND_FLUID
 
-FIELDS = ("pressure", "speed", "vorticity", "surface", "density", "volume", "kind")
-UNITS = {"pressure": "Pa", "speed": "m/s", "vorticity": "1/s", "surface": "", "density": "kg/m^3",
-         "volume": "m^d", "kind": "0 fluid, 1 wall, 2 moving wall"}
+from parsph.io.fields import FIELDS as REGISTRY
+
+# the scalar fields of the output-field registry (parsph.io.fields); speed and vorticity are
+# computed here when a run did not write them
+_FIRST = ("pressure", "speed", "vorticity")
+FIELDS = _FIRST + tuple(k for k, f in REGISTRY.items() if f.shape == "scalar" and k not in _FIRST + ("id", "mass"))
+UNITS = {k: REGISTRY[k].unit for k in FIELDS} | {"kind": "0 fluid, 1 wall, 2 moving wall"}
 
 
 class PlotError(Exception):
@@ -97,44 +101,24 @@ def _periodic_images(x, lower, upper, periodic, reach):
 
 
 def vorticity(x, v, vol, H, kernel, lower=None, upper=None, periodic=None):
-    """SPH vorticity at every particle, corrected to first order: (n,) in 2D (dv_y/dx - dv_x/dy),
-    (n,) |curl v| in 3D, 1/s. x, v: (n, d) m, m/s; vol: (n,) m^d; H: support radius (m);
-    kernel: a parsph.core.kernels.Kernel; periodic images are used where `periodic` says."""
-    from scipy.spatial import cKDTree
-    n, d = x.shape
+    """SPH vorticity at every particle (parsph.core.vorticity): (n,) in 2D, |curl v| in 3D,
+    1/s; x, v: (n, d); vol: (n,); periodic images are used where `periodic` says."""
+    from parsph.core.vorticity import vorticity as at_points
+    n = len(x)
     if periodic is not None and any(periodic):
         xa, src = _periodic_images(x, np.asarray(lower, float), np.asarray(upper, float), periodic, H)
     else:
         xa, src = x, np.arange(n)
-    pairs = cKDTree(xa).query_ball_point(x, H, return_sorted=False)
-    i = np.repeat(np.arange(n), [len(p) for p in pairs])
-    ja = np.concatenate([np.asarray(p, dtype=np.int64) for p in pairs]) if n else np.zeros(0, np.int64)
-    j = src[ja]
-    keep = ja != i
-    i, ja, j = i[keep], ja[keep], j[keep]
-    rij = x[i] - xa[ja]                                 # x_i - x_j
-    r = np.sqrt((rij * rij).sum(axis=1))
-    gradW = (kernel.derivative(r, H, d) / np.maximum(r, 1e-300))[:, None] * rij
-    w = vol[j][:, None] * gradW
-    # grad v_i = sum_j V_j (v_j - v_i) (x) grad W_ij, corrected by the inverse of
-    # sum_j V_j (x_j - x_i) (x) grad W_ij (the identity for a full support)
-    G = np.zeros((n, d, d))
-    M = np.zeros((n, d, d))
-    np.add.at(G, i, (v[j] - v[i])[:, :, None] * w[:, None, :])
-    np.add.at(M, i, (-rij)[:, :, None] * w[:, None, :])
-    ok = np.abs(np.linalg.det(M)) > 1e-6
-    M[~ok] = np.eye(d)
-    grad = np.einsum("nkl,nlm->nkm", G, np.linalg.inv(M))
-    if d == 2:
-        return grad[:, 1, 0] - grad[:, 0, 1]
-    w3 = np.stack([grad[:, 2, 1] - grad[:, 1, 2], grad[:, 0, 2] - grad[:, 2, 0], grad[:, 1, 0] - grad[:, 0, 1]], 1)
-    return np.sqrt((w3 * w3).sum(axis=1))
+    return at_points(xa, v[src], vol[src], n, H, kernel)
 
 
 def field_of(data, name, case):
     """(values (n,), mask of the particles it is defined on) of field `name` in one step."""
     kind = data["kind"]
     fluid = kind == KIND_FLUID
+    on = fluid if REGISTRY[name].fluid_only or name in ("pressure", "density", "volume") else np.ones(len(kind), bool)
+    if name in data and name not in ("kind", "surface"):       # a field the run wrote
+        return data[name], on
     if name == "speed":
         v = data["velocity"]
         return np.sqrt((v * v).sum(axis=1)), np.ones(len(kind), bool)
@@ -156,7 +140,10 @@ def field_of(data, name, case):
         om[fluid] = vorticity(x[fluid], v[fluid], vol[fluid], H, kern,
                               case and case["lower"], case and case["upper"], case and case["periodic"])
         return om, fluid
-    return data[name], (fluid if name in ("pressure", "density", "volume") else np.ones(len(kind), bool))
+    if name not in data:
+        raise PlotError(f"--field {name}: this run did not write it (a case asks for it with [output] fields = "
+                        f"[\"{name}\"])")
+    return data[name], on
 
 
 def choose_steps(steps, spec):

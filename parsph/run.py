@@ -9,6 +9,7 @@ from parsph.callbacks import Callback, IterationInterval
 from parsph.diagnostics import Diagnostics
 from parsph.guards import EnergyGuard
 from parsph.io import ParticleWriter, write_run_info
+from parsph.io import fields as output_fields
 from parsph.io.checkpoint import case_fingerprint
 from parsph.models import make_model
 from parsph.parallel import Distributor
@@ -158,6 +159,8 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
                      callbacks=monitors + list(callbacks), on_blowup=on_blowup,
                      max_volume_error=case.max_volume_error,
                      dt_floor=1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c))
+    if writer is not None:
+        writer.bind(sim, case)         # the derived output fields are computed from the run
     if state is not None:
         _restore(sim, state, restart, comm)
     return Run(case, comm, sim, diag, probes, writer, signals, progress)
@@ -167,7 +170,7 @@ def _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args):
     """The particle writer of a run and its run.json (collective)."""
     from parsph.io.space import on_rank0
     out = case.output_directory
-    writer = ParticleWriter(out, case.name, comm, dist, n_global, extra=("surface",) if case.free_surface else (),
+    writer = ParticleWriter(out, case.name, comm, dist, n_global, fields=output_fields.written(case),
                             resume=_kept_output_steps(case, comm, state))
     on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(model),
                                           extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,

@@ -254,3 +254,19 @@ def test_walls_model_is_selected_by_name_and_needs_walls(tmp_path):
     assert case_fingerprint(plain) == case_fingerprint(named)
     check(tmp_path, dam + '\n[walls]\nmodel = "ghost"\n', "walls.model", '"volume"')
     check(tmp_path, BASE + '\n[walls]\nmodel = "volume"\n', "walls.model", "does not have", "[[wall]]")
+
+
+def test_output_fields(tmp_path):
+    """[output] fields names fields of the registry (parsph.io.fields), each once; pbar only
+    where the C0 model derives it."""
+    case = load_case(write(tmp_path, BASE.replace("progress_every = 100", 'progress_every = 100\nfields = ["vorticity", "pbar"]')))
+    assert case.output_fields == ("vorticity", "pbar")
+    assert load_case(write(tmp_path, BASE)).output_fields == ()
+    check(tmp_path, BASE.replace("progress_every = 100", 'progress_every = 100\nfields = ["curl"]'), "output.fields",
+          "'curl'", '"vorticity"')
+    check(tmp_path, BASE.replace("progress_every = 100", 'progress_every = 100\nfields = "speed"'), "output.fields",
+          "a list of names")
+    check(tmp_path, BASE.replace("progress_every = 100", 'progress_every = 100\nfields = ["speed", "speed"]'),
+          "output.fields", "twice")
+    text = BASE.replace("progress_every = 100", 'progress_every = 100\nfields = ["pbar"]') + '\n[model]\nclosure = "C1"\n'
+    check(tmp_path, text, "output.fields", "pbar", "C1")

@@ -53,9 +53,10 @@ PHASES = ("pairs", "density", "surface", "closure", "forces", "redistribute", "o
 
 
 # -- sections ---------------------------------------------------------------------------------
-def throughput(steps, quick, baseline=None):
+def throughput(steps, quick, baseline=None, repeats=1):
     """The throughput rows; with `baseline` (another checkout's directory) the 10^5 cases
-    also run from there, each right before the same case from here (rows tree=baseline)."""
+    also run from there, each right before the same case from here (rows tree=baseline),
+    `repeats` times interleaved, the fastest of each tree kept (best_of: rate_min the slowest)."""
     sizes = [("taylor_green", 100), ("taylor_green", 316), ("taylor_green_3d", 46)]
     if not quick:
         sizes.insert(2, ("taylor_green", 1000))
@@ -63,10 +64,15 @@ def throughput(steps, quick, baseline=None):
     for base, n in sizes:
         s = max(3, steps // 5) if n >= 1000 else steps
         trees = [("baseline", baseline)] if baseline and n in (316, 46) else []
-        for label, tree in trees + [("current", None)]:
-            res = run(case_text(base, 1.0 / n), steps=s, tree=tree)
-            rows.append(flat(res, case=base, n_side=n, tree=label))
-            print(f"  {label} {base} {n}: {res.get('rate', res.get('error'))}", flush=True)
+        times = repeats if trees else 1
+        results = {label: [] for label, _ in trees + [("current", None)]}
+        for _ in range(times):
+            for label, tree in trees + [("current", None)]:
+                res = run(case_text(base, 1.0 / n), steps=s, tree=tree)
+                results[label].append(res)
+                print(f"  {label} {base} {n}: {res.get('rate', res.get('error'))}", flush=True)
+        for label, res in results.items():
+            rows.append(flat(best_of(res) if times > 1 else res[0], case=base, n_side=n, tree=label))
     return rows
 
 
@@ -339,7 +345,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="skip the 1e6 run")
     ap.add_argument("--million-steps", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=3,
-                    help="runs per 1- and 2-rank configuration of scaling and amg (interleaved; the fastest kept)")
+                    help="runs per 1- and 2-rank configuration of scaling and amg, and per tree with --baseline (interleaved; the fastest kept)")
     ap.add_argument("--baseline", default=None, metavar="DIR",
                     help="another parsph checkout (e.g. git worktree add /tmp/base <commit>): its throughput at 1e5 "
                          "in 2D and 3D measured beside this one's, in the same invocation")
@@ -353,7 +359,7 @@ def main(argv=None):
     tp = sc = []
     if "throughput" in only or "pairloop" in only:
         print("throughput", flush=True)
-        tp = throughput(args.steps, args.quick, args.baseline)
+        tp = throughput(args.steps, args.quick, args.baseline, args.repeats if args.baseline else 1)
         write_csv(out / "throughput.csv", tp)
         ok = [r for r in tp if "rate" in r]
         print(table(["tree", "case", "N", "particle-steps/s", "pairs", "density", "closure", "forces", "redistribute",

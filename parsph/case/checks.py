@@ -68,6 +68,8 @@ def check_switched_off(file, sect, raw, has_walls=True):
         return isinstance(raw.get(section), dict) and key in raw[section]
     model = sect["model"]["closure"]
     for section, keys, on, why in (
+            ("output", ("fields",), model == "C0" or "pbar" not in (sect["output"]["fields"] or ()),
+             f"naming \"pbar\", the C0 model's smoothed pressure, but model.closure = \"{model}\" has none"),
             ("walls", ("model",), has_walls, "of walls the case does not have: add [[wall]] or [[wall_mesh]] "
              "blocks (or remove the key)"),
             ("shifting", ("length", "tensile", "exponent"), sect["shifting"]["coefficient"] > 0,

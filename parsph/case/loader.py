@@ -120,6 +120,15 @@ def _check_value(file, where, k: Key, v, dim):
         if not isinstance(v, str) or v not in k.choices:
             bad(f"= {v!r} is not allowed; allowed: {k.allowed()}")
         return v
+    if k.kind == "choices":
+        if not isinstance(v, list) or not all(isinstance(e, str) for e in v):
+            bad(f"is {_typename(v)} ({v!r}); allowed: {k.allowed()}")
+        wrong = [e for e in v if e not in k.choices]
+        if wrong:
+            bad(f"names {wrong[0]!r}; allowed: {k.allowed()}")
+        if len(set(v)) != len(v):
+            bad(f"= {v!r} names a field twice")
+        return tuple(v)
     if k.kind == "vec":
         out = vector(v, is_num, "numbers")
         for i, x in enumerate(out):
@@ -360,7 +369,7 @@ def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, pro
         wall_model=sect["walls"]["model"],
         wall_repulsion=sect["wall_repulsion"]["strength"], wall_repulsion_radius=sect["wall_repulsion"]["radius"],
         output_directory=out["directory"] or os.path.join("out", name),
-        output_every=out["every"], progress_every=out["progress_every"],
+        output_every=out["every"], progress_every=out["progress_every"], output_fields=tuple(out["fields"] or ()),
         checkpoint_every=sect["checkpoint"]["every"], checkpoint_minutes=sect["checkpoint"]["minutes"],
         checkpoint_keep=sect["checkpoint"]["keep"],
         max_energy_growth=sect["checks"]["max_energy_growth"], max_volume_error=sect["checks"]["max_volume_error"],

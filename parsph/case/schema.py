@@ -14,7 +14,8 @@ REQUIRED = object()  # marker: the key has no default
 class Key:
     """One key of a section.
 
-    kind: "float", "int", "bool", "str", "choice", "vec" (floats, one per axis), "options"
+    kind: "float", "int", "bool", "str", "choice", "choices" (a list of distinct choices), "vec"
+    (floats, one per axis), "options"
     (a table of PETSc option names to scalar values),
     "bvec" (booleans, one per axis), "vfield" (velocity field: name or vector),
     "sfield" (scalar field: name or number).
@@ -34,6 +35,8 @@ class Key:
         """Human text of what is allowed, used in messages and docs."""
         if self.kind in ("choice",):
             return "one of " + ", ".join(f'"{c}"' for c in self.choices)
+        if self.kind == "choices":
+            return "a list of names, each one of " + ", ".join(f'"{c}"' for c in self.choices)
         if self.kind == "vfield":
             return "one of " + ", ".join(f'"{c}"' for c in self.choices) + ", or a vector of numbers (one per axis)"
         if self.kind == "sfield":
@@ -69,6 +72,9 @@ LATTICES = ("square",)
 CLOSURES = ("C0", "C1", "none")
 C1_DENSITIES = ("kernel", "partition", "offset")
 INTEGRATORS = ("leapfrog", "midpoint")
+# the output fields a case may ask for beyond the default ones ([output] fields): the
+# optional names of parsph.io.fields.FIELDS (a test keeps the two lists equal)
+OUTPUT_FIELDS = ("target", "speed", "vorticity", "pbar")
 # the boundary models a case may select ([walls] model): the keys of parsph.models.BOUNDARY_MODELS
 WALL_MODELS = ("volume",)
 
@@ -293,6 +299,12 @@ SCHEMA = {
                      unit="steps", ge=1),
         "progress_every": Key("int", 10, "Rank 0 prints a progress line every this many steps.",
                               unit="steps", ge=1),
+        "fields": Key("choices", None, "Fields written beside the default ones (id, kind, mass, position, "
+                      "velocity, acceleration, pressure, density, volume, and surface where a free surface is "
+                      "detected): target (the closure's target volume of a wall), speed (|v|), vorticity (the "
+                      "corrected SPH vorticity of the fluid; 2D: dv_y/dx - dv_x/dy, 3D: |curl v|), pbar (the C0 "
+                      "model's smoothed pressure of the forces). Derived fields cost their computation at each "
+                      "output step only (docs/postprocessing.md).", choices=OUTPUT_FIELDS),
         "probe_every": Key("int", 1, "Sample the [[probe]] points every this many steps (and at the first and "
                            "last step); used only with probes.", unit="steps", ge=1),
     }),

@@ -36,7 +36,7 @@ def case_fingerprint(case):
     """Hash of what defines the physics of a case (not its t_end or output settings)."""
     d = case.to_dict()
     for k in ("t_end", "output_directory", "output_every", "progress_every", "file", "description",
-              "checkpoint_every", "checkpoint_minutes", "checkpoint_keep", "probes", "probe_every",
+              "checkpoint_every", "checkpoint_minutes", "checkpoint_keep", "probes", "probe_every", "output_fields",
               "exact_solution", "exact_channel", "tolerances", "preset"):
         d.pop(k, None)
     # fields added later are left out at the value that reproduces the earlier behaviour, so

@@ -11,11 +11,12 @@ import h5py
 import numpy as np
 
 import parsph
+from parsph.io.fields import FIELDS
 from parsph.io.space import FILE_OVERHEAD, HINT, agree, ensure_space, on_rank0
 from parsph.io.xdmf import XdmfIndex
 
-DATASETS = ("id", "kind", "mass", "position", "velocity", "acceleration", "pressure", "density", "volume")
-OPTIONAL = ("surface",)   # written only when the scene computes it (extra=...)
+# the fields every run writes (parsph.io.fields: the default ones, surface where it is computed)
+DATASETS = tuple(k for k, f in FIELDS.items() if f.default and k != "surface")
 
 
 def parallel_hdf5_available(comm):
@@ -34,12 +35,16 @@ class ParticleWriter:
     """Writes output steps and keeps the XDMF index (an output writer of the Simulation).
 
     directory: output dir (must exist); name: case name; comm; distributor (for the
-    id-block redistribution); n_global: number of particles (ids are 0..n_global-1).
+    id-block redistribution); n_global: number of particles (ids are 0..n_global-1);
+    fields: the names of parsph.io.fields.FIELDS to write (default: DATASETS, plus `extra`);
+    derived ones need bind(sim, case) before the first write.
     """
 
-    def __init__(self, directory, name, comm, distributor, n_global, parallel=None, extra=(), resume=None):
+    def __init__(self, directory, name, comm, distributor, n_global, parallel=None, extra=(), resume=None,
+                 fields=None):
         self.directory, self.name, self.comm = str(directory), name, comm
-        self.datasets = DATASETS + tuple(k for k in extra if k in OPTIONAL)
+        self.datasets = tuple(fields) if fields is not None else DATASETS + tuple(k for k in extra if k in FIELDS)
+        self._sim = self._case = None
         self.dist, self.n_global = distributor, int(n_global)
         self.parallel = parallel_hdf5_available(comm) if parallel is None else parallel
         self.datadir = os.path.join(self.directory, "data")
@@ -65,7 +70,7 @@ class ParticleWriter:
                 rel = f"data/{name}_{step:08d}.h5"
                 with h5py.File(os.path.join(self.directory, rel), "r") as f:
                     self.index.steps.append((float(f.attrs["time"]), rel, self.n_global,
-                                             {k: f[k].dtype.str[1:] for k in self.datasets}))
+                                             {k: f[k].dtype.str[1:] for k in self.datasets if k in f}))
             self.index.write()
 
     def _write_topology(self):
@@ -79,17 +84,20 @@ class ParticleWriter:
                 os.remove(path + ".tmp")
             raise
 
+    def bind(self, sim, case):
+        """The Simulation and case the derived fields are computed from."""
+        self._sim, self._case = sim, case
+
     def write(self, particles, step, t):
         """Write one output step (collective). particles: Particles (owned rows used)."""
-        owned = {k: getattr(particles, k)[:particles.n_owned] for k in self.datasets}
+        owned = {k: FIELDS[k].values(particles, self._sim, self._case) for k in self.datasets}
         # between neighbour rebuilds positions are not wrapped (a Verlet skin); the file
         # always holds them inside the periodic box
         owned["position"] = self.dist.wrap(owned["position"])
         rel = f"data/{self.name}_{step:08d}.h5"
         path = os.path.join(self.directory, rel)
         tmp = path + ".tmp"
-        row = sum(np.dtype(particles_dtype(particles, k)).itemsize
-                  * (3 if k in ("position", "velocity", "acceleration") else 1) for k in self.datasets)
+        row = sum(np.dtype(FIELDS[k].dtype).itemsize * FIELDS[k].components for k in self.datasets)
         ensure_space(self.comm, self.datadir, self.n_global * row + FILE_OVERHEAD, f"output step {step}", HINT)
         err = None
         try:
@@ -99,7 +107,7 @@ class ParticleWriter:
                 with h5py.File(tmp, "w", driver="mpio", comm=self.comm) as f:
                     self._attrs(f, step, t)
                     for k in self.datasets:
-                        a = _as3(blk[k]) if k in ("position", "velocity", "acceleration") else blk[k]
+                        a = _as3(blk[k]) if FIELDS[k].shape == "vector" else blk[k]
                         ds = f.create_dataset(k, shape=(self.n_global,) + a.shape[1:], dtype=a.dtype)
                         with ds.collective:
                             _write_rows(ds, s, e, a)
@@ -109,12 +117,12 @@ class ParticleWriter:
                     with h5py.File(tmp, "w") as f:
                         self._attrs(f, step, t)
                         for k in self.datasets:
-                            a = _as3(allb[k]) if k in ("position", "velocity", "acceleration") else allb[k]
+                            a = _as3(allb[k]) if FIELDS[k].shape == "vector" else allb[k]
                             f.create_dataset(k, data=a)
         except Exception as exc:      # OSError, h5py's RuntimeError: the disk filled meanwhile
             err = exc
         agree(self.comm, err, f"output step {step} ({rel})", self.directory, tmp, HINT)
-        dtypes = {k: np.dtype(particles_dtype(particles, k)).str[1:] for k in self.datasets}
+        dtypes = {k: np.dtype(owned[k].dtype).str[1:] for k in self.datasets}
 
         def publish():
             os.replace(tmp, path)
@@ -149,6 +157,3 @@ def _step_of(path):
     m = re.search(r"_(\d+)\.h5(\.tmp)?$", path)
     return int(m.group(1)) if m else None
 
-
-def particles_dtype(particles, k):
-    return getattr(particles, k).dtype

@@ -6,14 +6,11 @@ never names a step that is not on disk, even if the job is killed mid-write.
 import os
 from xml.sax.saxutils import quoteattr
 
+from parsph.io.fields import FIELDS
 from parsph.io.runinfo import atomic_write_text
 
-# dataset -> (XDMF AttributeType, components)
-ATTRIBUTES = {
-    "id": ("Scalar", 1), "kind": ("Scalar", 1), "mass": ("Scalar", 1),
-    "velocity": ("Vector", 3), "acceleration": ("Vector", 3),
-    "pressure": ("Scalar", 1), "density": ("Scalar", 1), "volume": ("Scalar", 1), "surface": ("Scalar", 1),
-}
+# dataset -> (XDMF AttributeType, components), from the field registry (position is the geometry)
+ATTRIBUTES = {k: (f.shape.capitalize(), f.components) for k, f in FIELDS.items() if k != "position"}
 _NUMBER = {"f8": ('Float', 8), "i8": ('Int', 8), "i4": ('Int', 4)}
 
 

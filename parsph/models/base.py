@@ -32,6 +32,11 @@ class Model:
         model computes them) from owned + ghost rows; dt: the step the integrator takes next."""
         raise NotImplementedError
 
+    def output_field(self, name):
+        """(n_owned, ...) values of an output field the model derives during an evaluation
+        (parsph.io.fields: "pbar"), kept only when the case asks for it; None otherwise."""
+        return None
+
     def regularise_drift(self, particles, dt, mobile):
         """What the model's regularisation adds to the leapfrog drift of the owned rows
         (positions, and velocities carried along), before the drift by v dt; mobile:

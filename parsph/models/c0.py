@@ -117,6 +117,8 @@ class C0Model(Model):
         # acceleration of the evaluation before their drift (the budget's estimate)
         self._keep_conservative = any(t.moves_particles for t in self.terms)
         self._a_conservative = None
+        # derived output fields the case asks for ([output] fields), kept per evaluation
+        self._kept = {k: None for k in case.output_fields if k in ("pbar",)}
         self.targets = case.targets
         # sum_j W of the perfect lattice (1/m^d): the reference volume m/rho_lattice is its
         # inverse. It is the volume of a particle in that lattice, so that a
@@ -285,6 +287,8 @@ class C0Model(Model):
                 if self.damping is not None else None)
         fl = self._fields_at_solution(pairs, pk, p, halo, sol) if used is None else \
             self._damped_fields(pairs, pk, p, halo, sol, used)
+        if "pbar" in self._kept:
+            self._kept["pbar"] = np.array(fl["pbar"][:n])
         acc = p.acceleration[:n]
         acc[:] = fl["force"] / p.mass[:n, None]
         ev = Evaluation(self.comm, pairs, pk, p, halo, fluid, self.bounds)
@@ -311,6 +315,9 @@ class C0Model(Model):
         energies["pressure"] += fl["U"]
         U = sum(energies.values())
         return U, {k: dict(dots[k], U=energies.get(k)) for k in dots}
+
+    def output_field(self, name):
+        return self._kept.get(name)
 
     def _damped_fields(self, pairs, pk, p, halo, sol, used):
         """c0_fields with the forces at the damped pressures `used` (owned rows; ghost rows
