@@ -50,11 +50,11 @@ def rows_of(out):
     return list(csv.DictReader(open(out / "diagnostics.csv")))
 
 
-def run_case(tmp_path, name, text, *args):
+def run_case(tmp_path, name, text, *args, ranks=2):
     case = tmp_path / f"{name}.toml"
     case.write_text(text)
     out = tmp_path / name
-    r = parsph(2, [str(case), "--out", str(out), *args], timeout=600)
+    r = parsph(ranks, [str(case), "--out", str(out), *args], timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     return rows_of(out)
 
@@ -107,6 +107,12 @@ def test_walls_gravity_and_repulsion_keep_the_split(tmp_path):
     assert works["gravity"] > 0
     assert works["gravity"] + dUg == pytest.approx(0.0, abs=1e-3 * works["gravity"])
     assert works["viscosity"] < 0 and works["artificial_viscosity"] < 0
+    # the same on one rank: every energy and work is summed over ranks once (a free surface's
+    # sum p V0 included), to the closure's tolerance
+    one = run_case(tmp_path, "db1", text, "--steps", "20", ranks=1)
+    for r1_, r2_ in zip(one, rows[:21]):
+        for k in ("potential", "energy_pressure", "energy_gravity", "work_pressure", "budget"):
+            assert float(r1_[k]) == pytest.approx(float(r2_[k]), rel=1e-6, abs=1e-6 * works["gravity"]), k
 
 
 def test_shifting_budget_accounts_for_the_shift(tmp_path):

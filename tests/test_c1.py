@@ -263,12 +263,12 @@ def test_exact_c1_jacobian_matches_finite_differences(tmp_path):
     s = Setup(case, COMM)
     V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
     shapes = C1Shapes(case.support_radius, case.dimension, exact_jacobian=True)
-    cl = PressureClosure(COMM, case.c, case.rho0, jacobian="matrix_free", shapes=shapes, dim=case.dimension)
-    cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
+    closure = PressureClosure(COMM, case.c, case.rho0, jacobian="matrix_free", shapes=shapes, dim=case.dimension)
+    cl = closure.problem_for(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)     # one solve's VolumeProblem
     cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
     phat = np.random.default_rng(1).normal(0, 0.3, s.n)
-    cl._fields(phat)
-    cl._matrices()
+    cl.fields(phat)
+    cl.matrices()
     J = PETSc.Mat().createPython(cl.sizes, cl.mf_ctx, comm=COMM)
     J.setUp()
 
@@ -292,8 +292,8 @@ def test_exact_c1_jacobian_matches_finite_differences(tmp_path):
     assert np.abs(dense - fd).max() < 1e-6 * np.abs(fd).max()
     assert np.abs(dense - dense.T).max() < 1e-13 * np.abs(dense).max()
     assert np.abs(dense.sum(axis=1)).max() < 1e-12 * np.abs(dense).max()
-    cl._fields(phat)
-    cl._matrices()
+    cl.fields(phat)
+    cl.matrices()
     cl.mf_ctx.R = None                                   # C0's form with the C1 shape functions
     assert np.abs(dense_of(J) - fd).max() > 1e-2 * np.abs(fd).max()
 

@@ -17,8 +17,8 @@ def closure_at(tmp_path, jacobian="assembled", pc_matrix="auto", n=10):
     case = lattice_case(tmp_path, n=n, disorder=0.25)
     s = Setup(case, COMM)
     V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
-    cl = PressureClosure(COMM, case.c, case.rho0, jacobian=jacobian, pc_matrix=pc_matrix, dim=case.dimension)
-    cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
+    closure = PressureClosure(COMM, case.c, case.rho0, jacobian=jacobian, pc_matrix=pc_matrix, dim=case.dimension)
+    cl = closure.problem_for(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)     # one solve's VolumeProblem
     cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
     return s, cl, V0
 
@@ -32,8 +32,8 @@ def test_jacobian_matches_finite_differences(tmp_path, jacobian):
     s, cl, V0 = closure_at(tmp_path, jacobian=jacobian)
     rng = np.random.default_rng(1)
     phat = rng.normal(0, 0.3, s.n)
-    cl._fields(phat)
-    cl._matrices()
+    cl.fields(phat)
+    cl.matrices()
     if jacobian == "assembled":
         J = cl.C
     else:
@@ -63,8 +63,8 @@ def test_jacobian_matches_finite_differences(tmp_path, jacobian):
 def test_pairs_preconditioner_is_a_laplacian(tmp_path):
     s, cl, V0 = closure_at(tmp_path, pc_matrix="pairs")
     cl.pc_shift = 0.0
-    cl._fields(np.random.default_rng(2).normal(0, 0.3, s.n))
-    cl._matrices()
+    cl.fields(np.random.default_rng(2).normal(0, 0.3, s.n))
+    cl.matrices()
     P = cl.P.convert("dense").getDenseArray()
     assert np.abs(P - P.T).max() < 1e-14 * np.abs(P).max()
     assert np.abs(P.sum(axis=1)).max() < 1e-13 * np.abs(P).max()
@@ -82,9 +82,9 @@ def test_q_on_the_pairs_is_the_petsc_q(tmp_path, name):
     backend.use(name)
     try:
         s, cl, V0 = closure_at(tmp_path)
-        cl._fields(np.random.default_rng(3).normal(0, 0.3, s.n))
-        qvals = cl._q_values()[1].copy()
-        cl._assemble_Q(qvals)
+        cl.fields(np.random.default_rng(3).normal(0, 0.3, s.n))
+        qvals = cl.q_values()[1].copy()
+        cl.assemble_Q(qvals)
         Q = PairMatrix(cl.pairs, qvals, cl.halo)
         x = np.random.default_rng(4).normal(size=s.n)
         X, W = cl.Q.createVecRight(), cl.Q.createVecLeft()
@@ -107,8 +107,8 @@ def test_sparser_preconditioner_drops_weak_pairs_and_stays_a_laplacian(tmp_path)
     for drop in (0.0, 0.003):
         s, cl, V0 = closure_at(tmp_path, pc_matrix="pairs")
         cl.pc_shift, cl.pc_drop = 0.0, drop
-        cl._fields(np.random.default_rng(2).normal(0, 0.3, s.n))
-        cl._matrices()
+        cl.fields(np.random.default_rng(2).normal(0, 0.3, s.n))
+        cl.matrices()
         full[drop] = cl.P.convert("dense").getDenseArray()
     P0, P = full[0.0], full[0.003]
     assert np.count_nonzero(P) < 0.8 * np.count_nonzero(P0)
@@ -228,7 +228,7 @@ def test_a_solve_returns_its_fields_and_keeps_no_pair_arrays(tmp_path):
     assert sol.pressure.shape == sol.volume.shape == (s.n,) and len(sol.pressure_full) == s.p.n
     assert np.array_equal(sol.pressure_full[:s.n], sol.pressure)
     assert np.abs(sol.volume - V0).max() / V0.max() < 1e-8 and sol.stats["newton_its"] >= 1
-    assert all(getattr(cl, name) is None for name in cl.SOLVE_ARRAYS)
+    assert cl.problem is None        # the solve's arrays went with its VolumeProblem
     again = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, sol.pressure_full)
     assert again.stats["newton_its"] <= 1 and np.allclose(again.pressure, sol.pressure, atol=1e-8 * case.c ** 2)
     cl.close()

@@ -81,8 +81,9 @@ def petsc_bytes(closure):
     from petsc4py import PETSc
     per_nz = 8 + PETSc.IntType(0).itemsize
     out = {}
+    holder = closure.problem if closure.problem is not None else closure      # during a solve: its problem's
     for name in ("Q", "R", "RR", "C", "P"):
-        mat = getattr(closure, name, None)
+        mat = getattr(holder, name, None)
         if mat is not None and mat.getType() != "python":
             info = mat.getInfo(PETSc.Mat.InfoType.LOCAL)
             out[name] = float(info["nz_allocated"]) * per_nz + 8.0 * mat.getLocalSize()[0]

@@ -72,10 +72,10 @@ def long_wave_response(side, support, ks=(1, 2, 4)):
     for name in ("C0", "C1"):
         extra = {"shapes": C1Shapes(case.support_radius, case.dimension)} if name == "C1" else {}
         cl = PressureClosure(comm, case.c, case.rho0, jacobian="matrix_free", dim=case.dimension, **extra)
-        cl._setup(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
-        cl._fields(np.zeros(s.n))
-        cl._matrices()
-        J = PETSc.Mat().createPython(cl.sizes, cl.mf_ctx, comm=comm)
+        prob = cl.problem_for(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
+        prob.fields(np.zeros(s.n))
+        prob.matrices()
+        J = PETSc.Mat().createPython(prob.sizes, prob.mf_ctx, comm=comm)
         J.setUp()
         X, Y = J.createVecRight(), J.createVecLeft()
         vals = []

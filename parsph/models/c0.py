@@ -307,7 +307,8 @@ class C0Model(Model):
             term.after_forces(ev)
         self._a_conservative = a_cons
         p.volume[:n] = fl["V"]
-        local = {"pressure": allsum(self.comm, p.pressure[:n] * V0) if n_dirichlet else 0.0}
+        # this rank's parts: term_dots sums them over ranks (once)
+        local = {"pressure": float((p.pressure[:n] * V0).sum()) if n_dirichlet else 0.0}
         local.update((t.name, t.energy(ev)) for t in self.terms if t.conservative)
         # no gauge cancels sum p V0 at a free surface (docs/theory.md, "Free surface"): it is
         # part of the pressure's energy

@@ -21,6 +21,7 @@ from parsph.core import c0, c1
 from parsph.models.c0 import C0Model
 from parsph.parallel import allsum
 from parsph.solvers.pressure import PressureClosure
+from parsph.solvers.shapes import ShapeFunctions
 
 
 def c1_jacobian_mode(case):
@@ -36,7 +37,7 @@ def c1_jacobian_mode(case):
     return mode
 
 
-class C1Shapes:
+class C1Shapes(ShapeFunctions):
     """The closure's C1 shape functions (the `shapes` of a PressureClosure): lam (owned +
     ghost rows) at the closure's current pressures. Every method takes what it reads as
     arguments (pairs, the kernel on them, p and log Z with ghost rows in Pa and 1, the
@@ -47,6 +48,10 @@ class C1Shapes:
         self.lam_full, self._epoch = None, None      # lam with ghost rows, and its rebuild epoch
         self.bounded = None
         self.exact_jacobian = exact_jacobian
+
+    @property
+    def has_r(self):
+        return self.exact_jacobian
 
     def r_values(self, pairs, phi_at, sqrt_s, order):
         """Values of R, (P, d) in the CSR order `order`: sqrt(s_a) phi_b(r_a) C_a^-1 (r_b - r_a)

@@ -39,14 +39,16 @@ from dataclasses import dataclass
 import numpy as np
 from petsc4py import PETSc
 
-from parsph.core import backend
 from parsph.errors import BlowUp
 from parsph.parallel import allsum
 from parsph.profiling import phase
 from parsph.solvers import petsc_c
+from parsph.solvers.amg_schedule import AMGSchedule
 from parsph.solvers.closure_options import (COARSENING, DEFAULTS, OWN, PREFIX,  # noqa: F401 (re-exported)
                                             closure_choices, closure_options)
-from parsph.solvers.volume_problem import VolumeProblem, _MatrixFreeJacobian, _max  # noqa: F401 (re-exported)
+from parsph.solvers.shapes import C0Shapes
+from parsph.solvers.volume_problem import (ProblemSettings, VolumeProblem, _MatrixFreeJacobian,  # noqa: F401
+                                           _max)
 
 _REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
 
@@ -83,32 +85,33 @@ class ClosureError(BlowUp):
     """The pressure Newton solve failed (the SNES reason is the same on every rank)."""
 
 
-class PressureClosure(VolumeProblem):
-    """Solves V(p) = V0 for the pressures of the owned particles.
+class PressureClosure:
+    """Solves V(p) = V0 for the pressures of the owned particles: the solver, which holds the
+    SNES and its options, the AMG schedule, the preconditioning matrix kept between solves,
+    and one VolumeProblem per solve (parsph.solvers.volume_problem).
 
     comm; c: sound speed (m/s); rho0: reference density; background_pressure: the gauge
     p_b (Pa); options: {name: value} defaults for the options database under `pressure_`
-    (the case's [closure.petsc] table); the command line overrides them.
+    (the case's [closure.petsc] table); the command line overrides them; shapes: the shape
+    functions (parsph.solvers.shapes; C0Shapes by default, the C1 model's C1Shapes).
     dim: 2 or 3 (BoomerAMG's default coarsening, COARSENING).
     """
 
     def __init__(self, comm, c, rho0, background_pressure=0.0, jacobian="matrix_free", pc_matrix="auto",
                  options=None, shapes=None, dim=2):
         self.comm, self.c, self.rho0, self.pb = comm, float(c), float(rho0), float(background_pressure)
-        # shapes: None for the C0 shape functions, or an object giving other ones (the C1
-        # closure, parsph.models.c1): fields(closure), shape_at(closure), shape_of(closure)
-        self.shapes = shapes
+        self.shapes = shapes if shapes is not None else C0Shapes()
         self.options = closure_options(options, dim)
         self.jacobian, self.pc_matrix, self.pc_setup_every = closure_choices(jacobian, pc_matrix, self.options)
+        self.schedule = AMGSchedule(self.pc_setup_every)
         self.last = {}
         self.snes = None
-        self._built_at = None     # the unknowns the matrices were built at (warm start)
-        self._fields_at = self._V = None    # the unknowns p_full, logZ_full (and V) are at
-        self._rows = None                            # (rebuild epoch, no surface rows) of the last solve
-        self._solves_on_rows = 0                     # solves since the last fresh AMG set-up
-        self._last_step = None                       # the step of the last solve
+        self.problem = None                          # the solve's VolumeProblem (kept until the next set-up)
+        self.P = None                                # the preconditioning matrix, kept while its set-up is reused
+        self._held = None                            # the last problem's PETSc objects, destroyed at the next set-up
         self._reuse_pc = False                       # this solve keeps the previous AMG set-up
         self._gidx = None                            # (rebuild epoch, global numbers of its rows)
+        self._newton_rebuild = False                 # the last solve rebuilt P at every Newton iteration
         self.pc_retries = 0                          # solves redone with a fresh AMG set-up
         self._force_rebuild = False                  # a retry rebuilds P at every Newton iteration
         self._pc_ready = False                       # the PC holds a set-up a solve may reuse
@@ -120,11 +123,54 @@ class PressureClosure(VolumeProblem):
         the rows: the closure then carries nothing into it that a checkpoint lacks (its warm
         start is the particles' pressure), so a restart from the step before repeats the run
         bitwise."""
-        return not self._pc_ready or (step != self._last_step and (step - 1) % self.pc_setup_every == 0)
+        return self.schedule.next_solve_fresh(step, self._pc_ready)
+
+    def _release(self):
+        """Destroy the previous solve's PETSc objects explicitly (P too unless its set-up is
+        reused): dropping the Python references alone leaked about 1 MB per solve at
+        N = 1,024 (measured)."""
+        if self._held is not None:
+            objects, ctx = self._held
+            for obj in objects:
+                if obj is not None:
+                    obj.destroy()
+            if ctx is not None:
+                ctx.forget()
+                ctx.free()
+        self._held = None
+        if not self._reuse_pc and self.P is not None:
+            self.P.destroy()
+            self.P = None
+
+    def problem_for(self, pairs, pk, mass, rho, halo, V0, surface=None):
+        """The VolumeProblem of a solve on these inputs (the previous one's PETSc objects
+        destroyed first); the solve's matrices are then built on it."""
+        if self.problem is not None:      # a solve that failed: its objects go like a finished one's
+            self.P, self._held = self.problem.P, self.problem.petsc_objects()
+            self.problem = None
+        self._release()
+        comm, n = self.comm, pairs.n_owned
+        if self._gidx is None or self._gidx[0] != halo.epoch:
+            # global row numbers, owned and ghost: fixed while the halo is (every rank
+            # rebuilds its halo at the same step, so the branch is the same everywhere)
+            rstart = comm.exscan(n) or 0
+            gidx = np.zeros(pairs.n_total, dtype=np.int64)
+            gidx[:n] = rstart + np.arange(n)
+            self._gidx = (halo.epoch, halo.update(gidx).astype(PETSc.IntType))
+        settings = ProblemSettings(self.c, self.rho0, self.jacobian, self.pc_matrix,
+                                   self.options.get("pc_shift", 1e-8, float), self.options.get("pc_drop", 0.0, float),
+                                   bool(self.options.get("pc_newton_rebuild", 0, int)) or self._force_rebuild)
+        self._newton_rebuild = settings.newton_rebuild      # of the last solve (its retry reads it)
+        self.problem = VolumeProblem(comm, settings, self.shapes, pairs, pk, mass, rho, halo, V0, surface,
+                                     self._gidx[1], self.P, self._reuse_pc)
+        return self.problem
 
     def close(self):
         """Free the PETSc objects (SNES, matrices); the closure can still solve again."""
         self._reuse_pc = self._pc_ready = self._p_dropped = False
+        if self.problem is not None:
+            self._held = self.problem.petsc_objects()
+            self.problem = None
         self._release()
         if self.snes is not None:
             self.snes.destroy()
@@ -145,7 +191,7 @@ class PressureClosure(VolumeProblem):
         try:
             return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface)
         except ClosureError:
-            if not self._reuse_pc and self.pc_newton_rebuild:
+            if not self._reuse_pc and self._newton_rebuild:
                 raise
             # the kept AMG set-up may have gone stale (e.g. dry walls switching rows; or, in a
             # fresh solve, the warm start's P far from the solution's): the same solve once
@@ -164,19 +210,20 @@ class PressureClosure(VolumeProblem):
                 self._force_rebuild = False
 
     def _solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=False):
-        same_rows = self._schedule(halo, surface, step, fresh_pc)
-        self._setup(pairs, pk, mass, rho, halo, V0, surface)
+        self._reuse_pc, same_rows = self.schedule.decide(halo.epoch, surface is not None, step, self._pc_ready,
+                                                         fresh_pc)
+        prob = self.problem_for(pairs, pk, mass, rho, halo, V0, surface)
         snes = self._snes(same_rows)
-        x = PETSc.Vec().createMPI(self.sizes[0], comm=self.comm)
+        x = PETSc.Vec().createMPI(prob.sizes[0], comm=self.comm)
         f = x.duplicate()
-        snes.setFunction(self._residual, f)
+        snes.setFunction(prob.residual, f)
         # matrices exist before SNES set-up: build them at the warm start
-        guess = np.asarray(p_guess[:self.n], dtype=float) / self.scale_p
-        if self.s is not None:
-            guess = np.where(self.s >= 1.0, 0.0, guess)
+        guess = np.asarray(p_guess[:prob.n], dtype=float) / prob.scale_p
+        if prob.s is not None:
+            guess = np.where(prob.s >= 1.0, 0.0, guess)
         x.setArray(guess)
-        self._fields(x.getArray(readonly=True))
-        snes.getKSP().setType("gmres" if self.s is not None else "cg")   # blended rows: not symmetric
+        prob.fields(x.getArray(readonly=True))
+        snes.getKSP().setType("gmres" if prob.s is not None else "cg")   # blended rows: not symmetric
         self._pc_ready = False
         if self._drops_p(first=True):
             # a fresh AMG set-up on the pairs matrix: P is built, set up from and dropped
@@ -184,22 +231,22 @@ class PressureClosure(VolumeProblem):
             with self.options.inserted():
                 snes.setFromOptions()
             self._preconditioner_first(snes)
-        self._matrices()
-        self._built_at = x.getArray(readonly=True).copy()
+        prob.matrices()
+        prob._built_at = x.getArray(readonly=True).copy()
         Jmat = self._operator()
-        snes.setJacobian(self._jacobian, Jmat, self.P)
+        snes.setJacobian(prob.jacobian_callback, Jmat, prob.P)
         # the solver's options are in the database while it reads them (set-up, and the
         # -*_view / monitor options a solve reads), and taken out again after
         with self.options.inserted() as opt:
             snes.setFromOptions()
             if Jmat is not None and self._drops_p():
                 self._set_up_pc_and_drop_p(snes)
-                snes.setJacobian(self._jacobian, Jmat, self.P)
+                snes.setJacobian(prob.jacobian_callback, Jmat, prob.P)
             # absolute tolerance: -pressure_volume_tol, the RMS of (V - V0)/Vbar Newton stops at
             # (parsph's option, 1e-10; an explicit -pressure_snes_atol wins); the linear solves
             # need not go below a hundredth of it (asking for more, near a warm start, drives CG
             # into round-off, where it reports an indefinite operator)
-            atol = opt.get("snes_atol", opt.get("volume_tol", 1e-10, float) * np.sqrt(self.N), float)
+            atol = opt.get("snes_atol", opt.get("volume_tol", 1e-10, float) * np.sqrt(prob.N), float)
             snes.setTolerances(atol=atol)
             if "ksp_atol" not in opt:
                 snes.getKSP().setTolerances(atol=1e-2 * atol)
@@ -209,7 +256,7 @@ class PressureClosure(VolumeProblem):
         if reason <= 0:       # the reason is the same on every rank
             raise ClosureError(f"pressure closure failed at step {step}: SNES {_REASONS.get(reason, reason)} "
                                f"after {snes.getIterationNumber()} Newton iterations, |V - V0|/Vbar = "
-                               f"{snes.getFunctionNorm():.3e} (2-norm over {self.N} particles); try "
+                               f"{snes.getFunctionNorm():.3e} (2-norm over {prob.N} particles); try "
                                "-pressure_snes_monitor -pressure_ksp_converged_reason")
         self._pc_ready = True
         p, V = self._gauge_and_record(snes, x.getArray(readonly=True).copy(), V0)
@@ -217,8 +264,12 @@ class PressureClosure(VolumeProblem):
             obj.destroy()
         if Jmat is not None and self.jacobian == "matrix_free":
             Jmat.destroy()
-        sol = ClosureSolution(p, V, self.p_full, self.logZ_full, dict(self.last))
-        self._drop_rows()
+        sol = ClosureSolution(p, V, prob.p_full, prob.logZ_full, dict(self.last))
+        # the solve's arrays go with the problem; its PETSc objects stay until the next set-up
+        self.P = prob.P
+        self._held = prob.petsc_objects()
+        prob.forget_pairs()
+        self.problem = None
         return sol
 
     def _drops_p(self, first=False):
@@ -231,31 +282,26 @@ class PressureClosure(VolumeProblem):
         for the C0 pairs matrix (built then from the fields alone); else after them, for a
         P that is there (the C1 closure's)."""
         opt = self.options
-        common = (not self._reuse_pc and not self.pc_newton_rebuild and not self._p_dropped
+        common = (not self._reuse_pc and not self._newton_rebuild and not self._p_dropped
                   and opt.get("pc_type", "hypre") == "hypre" and opt.get("pc_hypre_type", "boomeramg") == "boomeramg"
                   and "snes_lag_preconditioner" not in opt)
         if first:
-            return common and self.shapes is None and self.pc_matrix == "pairs"
-        return common and self.P is not None
+            return common and self.shapes.forms_p_first and self.pc_matrix == "pairs"
+        return common and self.problem.P is not None
 
     def _preconditioner_first(self, snes):
         """The pairs matrix P at the current fields (the C0 closure), its AMG set-up, and P
         dropped (_set_up_pc_and_drop_p); the Newton iterations then reuse the set-up
         (frozen), as -pressure_pc_newton_rebuild 0 has them do."""
-        jit = backend.compiled()
-        phi_at = None
+        prob = self.problem
         with phase("jacobian"):
-            if jit is not None:
-                self._selfphi = jit.self_shape(self.pairs.self_index, self.pk.logW, self.p_full, self.rho,
-                                               self.logZ_full, self.c ** 2)
-            else:
-                phi_at, _ = self._q_values()        # the numpy pairs matrix reads phi_b(r_a)
-            self._preconditioning_matrix(None, phi_at)
+            phi_at = prob.self_shape()       # None, or phi_b(r_a) where the pairs matrix reads it (numpy)
+            prob.preconditioning_matrix(None, phi_at)
         del phi_at
-        self._pc_frozen = True
+        prob._pc_frozen = True
         # the set-up reads P only: log W (8 bytes per pair) goes for it and comes back after,
         # from the distances (themselves formed for it, then freed again if they were)
-        pairs, pk = self.pairs, self.pk
+        pairs, pk = prob.pairs, prob.pk
         had_r = pairs._r is not None
         pk.release_log()
         self._set_up_pc_and_drop_p(snes)
@@ -272,45 +318,28 @@ class PressureClosure(VolumeProblem):
         entry per row) is what the SNES and KSP hold as the preconditioning matrix; were it
         ever set up from, the result would be a weaker preconditioner (more iterations), not
         a dense conversion (PCHYPRE converts a shell matrix column by column)."""
+        prob = self.problem
         ksp = snes.getKSP()
-        ksp.setOperators(self.P, self.P)
+        ksp.setOperators(prob.P, prob.P)
         ksp.getPC().setUp()
         if not petsc_c.snes_set_lag_preconditioner(snes, -1):
             return
-        diagonal = self.P.getDiagonal()
-        stand_in = PETSc.Mat().createAIJ(self.sizes, nnz=(1, 0), comm=self.comm)
+        diagonal = prob.P.getDiagonal()
+        stand_in = PETSc.Mat().createAIJ(prob.sizes, nnz=(1, 0), comm=self.comm)
         stand_in.setDiagonal(diagonal)
         stand_in.assemble()
         diagonal.destroy()
         ksp.setOperators(stand_in, stand_in)       # the KSP's references to P go with it
-        self.P.destroy()
-        self.P = stand_in
+        prob.P.destroy()
+        prob.P = stand_in
         self._p_dropped = True
-
-    def _schedule(self, halo, surface, step, fresh_pc):
-        """Decide whether this solve sets the AMG preconditioner up afresh: when the rows
-        change and on the first solve of steps 1, 1 + k, 1 + 2k, ... (k = pc_setup_every), a
-        schedule fixed by the step numbers and the rebuilds, so that a checkpoint written at a
-        multiple of k carries everything (next_solve_fresh). Returns whether the rows are the
-        last solve's."""
-        rows = (halo.epoch, surface is None)      # the row layout, and whether rows are blended
-        same_rows = self._rows == rows
-        fresh = (fresh_pc or not same_rows or not self._pc_ready
-                 or (step != self._last_step and (step - 1) % self.pc_setup_every == 0))
-        self._solves_on_rows = 0 if fresh else self._solves_on_rows + 1
-        self._last_step = step
-        self._rows = rows
-        # an unchanged preconditioning matrix (same object, same state) makes PCSetUp keep
-        # the AMG hierarchy: the matrix is then neither rebuilt nor touched in this solve
-        self._reuse_pc = not fresh
-        return same_rows
 
     def _snes(self, same_rows):
         """The run's one SNES (reset when the rows change: a new SNES per step leaked about
         0.25 MB per solve inside hypre's set-up/destroy, measured; none with jacobi), and the
         null space when no row is held."""
-        if not self.n_dirichlet:
-            self.nullspace = PETSc.NullSpace().create(constant=True, comm=self.comm)
+        if not self.problem.n_dirichlet:
+            self.problem.nullspace = PETSc.NullSpace().create(constant=True, comm=self.comm)
         if self.snes is None:
             self.snes = PETSc.SNES().create(comm=self.comm)
             self.snes.setOptionsPrefix(PREFIX)
@@ -326,37 +355,38 @@ class PressureClosure(VolumeProblem):
 
     def _operator(self):
         """The Jacobian operator the SNES gets (None: PETSc's finite-difference action)."""
-        if self.shapes is not None and not self.shapes.exact_jacobian:
+        prob = self.problem
+        if not self.shapes.exact_jacobian:
             # other shape functions: the operator is PETSc's finite-difference action of the
             # residual (-pressure_snes_mf_operator, set by the model); a matrix of our own
             # passed here would replace it from the second solve of a kept SNES on
             return None
         if self.jacobian == "matrix_free":
-            Jmat = PETSc.Mat().createPython(self.sizes, self.mf_ctx, comm=self.comm)
+            Jmat = PETSc.Mat().createPython(prob.sizes, prob.mf_ctx, comm=self.comm)
             Jmat.setUp()
-            if not self.n_dirichlet:
-                Jmat.setNullSpace(self.nullspace)
+            if not prob.n_dirichlet:
+                Jmat.setNullSpace(prob.nullspace)
             return Jmat
-        return self.C
+        return prob.C
 
     def _gauge_and_record(self, snes, phat, V0):
         """(p (Pa), V) at the solution with the gauge fixed, and self.last (the solve's effort
         and volume errors)."""
-        comm = self.comm
-        V = self.volumes(phat).copy()   # p_full, logZ_full at the solution (usually cached)
-        if not self.n_dirichlet:
+        comm, prob = self.comm, self.problem
+        V = prob.volumes(phat).copy()   # p_full, logZ_full at the solution (usually cached)
+        if not prob.n_dirichlet:
             # gauge: sum_i w_i p_i = p_background. p -> p + C leaves every phi and V as
             # they are and adds C / (rho c^2) to log Z, ghost rows included
             w = V0 / allsum(comm, V0)
-            shift = self.pb / self.scale_p - allsum(comm, w * phat)
+            shift = self.pb / prob.scale_p - allsum(comm, w * phat)
             phat += shift
-            self.p_full[:self.n] = phat * self.scale_p     # bitwise the returned pressures,
-            self.halo.update(self.p_full)                  # and the ghosts their owners' (every rank)
-            self.logZ_full += shift * self.scale_p / (self.rho * self.c ** 2)
-            self._fields_at, self._V = phat.copy(), V
+            prob.p_full[:prob.n] = phat * prob.scale_p     # bitwise the returned pressures,
+            prob.halo.update(prob.p_full)                  # and the ghosts their owners' (every rank)
+            prob.logZ_full += shift * prob.scale_p / (prob.rho * self.c ** 2)
+            prob._fields_at, prob._V = phat.copy(), V
         err = np.abs(V - V0) / V0
-        if self.s is not None:
-            err = np.where(self.s > 0, 0.0, err)    # blended rows trade V - V0 for p by design
+        if prob.s is not None:
+            err = np.where(prob.s > 0, 0.0, err)    # blended rows trade V - V0 for p by design
         reason = snes.getConvergedReason()
         self.last = {"newton_its": snes.getIterationNumber(), "ksp_its": snes.getLinearSolveIterations(),
                      "reason": _REASONS.get(reason, reason), "fnorm": snes.getFunctionNorm(),
@@ -365,5 +395,5 @@ class PressureClosure(VolumeProblem):
                      # NaN compares false with the limit)
                      "max_volume_error": float(comm.allreduce(
                          np.inf if np.isnan(err).any() else (err.max() if len(err) else 0.0), op=_max())),
-                     "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / self.N))}
-        return phat * self.scale_p, V
+                     "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / prob.N))}
+        return phat * prob.scale_p, V

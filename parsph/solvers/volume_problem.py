@@ -1,6 +1,7 @@
-"""The volume problem of the closure: residual, Jacobian pieces and preconditioning matrix
-of V_i(p) = V0_i for the C0 shape functions (or another model's, through `shapes`), with the
-free-surface blend; no solver logic (parsph.solvers.pressure drives it with a PETSc SNES).
+"""The volume problem of one closure solve: residual, Jacobian pieces and preconditioning
+matrix of V_i(p) = V0_i for the shape functions of a strategy (parsph.solvers.shapes), with
+the free-surface blend; no solver logic (parsph.solvers.pressure builds one per solve from
+immutable inputs and drives it with a PETSc SNES).
 
 Unknowns and residual are made dimensionless with scalars (so the Jacobian stays
 symmetric): phat = p / (rho0 c^2), F_i = (V_i(p) - V0_i) / Vbar, Vbar the mean target
@@ -12,10 +13,12 @@ volume. The Jacobian is the weighted graph Laplacian of docs/theory.md,
 assembled from the pair list without off-process entries (one row per owned point);
 PETSc's MatTransposeMatMult forms C across ranks.
 """
+from dataclasses import dataclass
+
 import numpy as np
 from petsc4py import PETSc
 
-from parsph.core import backend, c0
+from parsph.core import closure_sums
 from parsph.core.neighbours import row_order
 from parsph.parallel import allsum
 from parsph.profiling import phase
@@ -36,20 +39,13 @@ class PairMatrix:
         xf = np.empty(pairs.n_total)
         xf[:pairs.n_owned] = x
         self.halo.update(xf)
-        jit = backend.compiled()
-        if jit is not None:
-            return jit.pair_pass(pairs.start, pairs.b, self.values, xf)
-        return c0.group_sum(pairs, self.values * xf[pairs.b])
+        return closure_sums.pair_pass(pairs, self.values, xf)
 
     def rmult(self, w):
         """Q^T w: w (n_owned,) -> (n_owned,), ghost columns summed into their owners
         (collective: one reverse halo exchange)."""
         pairs = self.pairs
-        jit = backend.compiled()
-        if jit is not None:
-            yf = jit.pair_pass_transpose(pairs.start, pairs.b, self.values, w, pairs.n_total)
-        else:
-            yf = np.bincount(pairs.b, weights=self.values * w[pairs.a], minlength=pairs.n_total)
+        yf = closure_sums.pair_pass_transpose(pairs, self.values, w)
         return self.halo.reverse_add(yf)[:pairs.n_owned]
 
 
@@ -95,66 +91,53 @@ class _MatrixFreeJacobian:
         y.setArray(out)
 
 
+@dataclass(frozen=True)
+class ProblemSettings:
+    """What a solve's problem reads of its closure: c (m/s), rho0, the Jacobian mode and
+    preconditioning matrix, the relative diagonal shift and drop tolerance of P, and
+    whether P (and its AMG set-up) is rebuilt at every Newton iteration."""
+    c: float
+    rho0: float
+    jacobian: str
+    pc_matrix: str
+    pc_shift: float
+    pc_drop: float
+    newton_rebuild: bool
+
+
 class VolumeProblem:
-    """The residual and Jacobian of the closure on one step's pairs (a base of
-    PressureClosure, which owns the solver, the options and the PETSc objects' lifetime)."""
+    """The residual and Jacobian of the closure on one solve's pairs, built from the solve's
+    inputs (which it does not change) and dropped when the solve ends; its PETSc matrices
+    are handed to the solver (petsc_objects) to be destroyed at the next set-up, P to be kept
+    while its AMG set-up is reused.
 
-    # -- per-step set-up ---------------------------------------------------------------
-    def _release(self):
-        """Destroy the previous step's PETSc objects explicitly: dropping the Python
-        references alone leaked about 1 MB per solve at N = 1,024 (measured)."""
-        for name in ("Q", "R", "RR", "C", "nullspace") + (() if self._reuse_pc else ("P",)):
-            obj = getattr(self, name, None)
-            if obj is not None:
-                obj.destroy()
-            setattr(self, name, None)
-        ctx = getattr(self, "mf_ctx", None)
-        if ctx is not None:
-            ctx.forget()
-            ctx.free()
-        self.mf_ctx = None
+    settings: ProblemSettings; shapes: a parsph.solvers.shapes strategy; pairs, pk: the pair
+    list and the kernel on it; mass, rho: (n_total,); halo; V0: (n_owned,) targets; surface:
+    None or (n_owned,) weights of p = 0; gidx: (n_total,) global row numbers; P: the
+    preconditioning matrix kept from the last solve (reuse) or None; reuse_pc: P and its
+    set-up serve this solve unchanged."""
 
-    # what only one solve reads: the pair data and the arrays of its rows, dropped after the
-    # solve so that the next evaluation's pairs are not built beside them (in 3D they are
-    # ~100 pairs per particle, ~1 GB at 1e5 particles)
-    SOLVE_ARRAYS = ("pairs", "pk", "mass", "rho", "V0", "order", "cols", "indptr", "sqrt_s", "s_full",
-                    "p_full", "logZ_full", "s", "_fields_at", "_V", "_built_at", "_pc_keep",
-                    "_selfphi")
-
-    def _drop_rows(self):
-        """Forget the finished solve's arrays (the PETSc objects stay until the next set-up,
-        which reuses or destroys them)."""
-        for name in self.SOLVE_ARRAYS:
-            setattr(self, name, None)
-        if self.mf_ctx is not None:
-            self.mf_ctx.forget()
-
-    def _setup(self, pairs, pk, mass, rho, halo, V0, surface=None):
-        self._release()
-        comm = self.comm
+    def __init__(self, comm, settings, shapes, pairs, pk, mass, rho, halo, V0, surface, gidx, P, reuse_pc):
+        self.comm, self.settings, self.shapes = comm, settings, shapes
+        self.c, self.rho0 = settings.c, settings.rho0
+        self.jacobian, self.pc_matrix = settings.jacobian, settings.pc_matrix
+        self.pc_shift, self.pc_drop = settings.pc_shift, settings.pc_drop
+        self.pc_newton_rebuild = settings.newton_rebuild
+        self.P, self._reuse_pc = P, reuse_pc
+        self.Q = self.R = self.RR = self.C = self.nullspace = self.mf_ctx = None
         n, N = pairs.n_owned, int(comm.allreduce(pairs.n_owned))
         self.pairs, self.pk, self.mass, self.rho, self.halo, self.V0 = pairs, pk, mass, rho, halo, V0
-        self.R = None
         self._fields_at = self._V = self._built_at = None
         self.n, self.N = n, N
         self.Vbar = allsum(comm, V0) / N
         self.scale_p = self.rho0 * self.c ** 2
-        if self._gidx is None or self._gidx[0] != halo.epoch:
-            # global row numbers, owned and ghost: fixed while the halo is (every rank
-            # rebuilds its halo at the same step, so the branch is the same everywhere)
-            rstart = comm.exscan(n) or 0
-            gidx = np.zeros(pairs.n_total, dtype=np.int64)
-            gidx[:n] = rstart + np.arange(n)
-            self._gidx = (halo.epoch, halo.update(gidx).astype(PETSc.IntType))
+        self._gidx = gidx
         self.order = self.cols = None             # the CSR order, formed when a PETSc matrix is filled
         self.indptr = pairs.start.astype(PETSc.IntType)
         self.sqrt_s = np.sqrt(self.rho0 / self.Vbar * mass[:n] / rho[:n] ** 2)
         self.p_full = np.zeros(pairs.n_total)
         self.logZ_full = np.zeros(pairs.n_total)
         self.sizes = ((n, N), (n, N))
-        self.pc_shift = self.options.get("pc_shift", 1e-8, float)
-        self.pc_drop = self.options.get("pc_drop", 0.0, float)
-        self.pc_newton_rebuild = bool(self.options.get("pc_newton_rebuild", 0, int)) or self._force_rebuild
         self._pc_frozen = False
         self._pc_keep = None
         # m/rho^2 weights with ghost rows, for the pairs preconditioner (fixed within a step)
@@ -167,13 +150,23 @@ class VolumeProblem:
             self.n_dirichlet = int(comm.allreduce(int((sw > 0).sum())))
             self.s = sw if self.n_dirichlet else None
 
+    def petsc_objects(self):
+        """The PETSc objects of this solve but P (and the matrix-free context), which the
+        solver destroys at the next set-up (the SNES may hold them until then)."""
+        return [self.Q, self.R, self.RR, self.C, self.nullspace], self.mf_ctx
+
+    def forget_pairs(self):
+        """Let the matrix-free context go of the solve's pair data (at the solve's end)."""
+        if self.mf_ctx is not None:
+            self.mf_ctx.forget()
+
     def _csr(self):
         """(order, cols): the permutation of the pairs into PETSc's CSR rows (row a: owned
         point, columns: nodes b with sorted global numbers) and those columns, int32 per
         pair each. Kept for the solve only when a PETSc Q is assembled every Newton
         iteration; the pairs preconditioner forms them when it is filled and frees them."""
         if self.order is None:
-            cols = self._gidx[1][self.pairs.b]
+            cols = self._gidx[self.pairs.b]
             order = row_order(self.pairs, cols)
             cols = cols[order]
             self.order, self.cols = order, cols
@@ -189,7 +182,7 @@ class VolumeProblem:
         same = at is not None and len(at) == len(x) and np.array_equal(x, at)
         return bool(self.comm.allreduce(int(same), op=_min()))
 
-    def _fields(self, phat):
+    def fields(self, phat):
         """log Z (owned + ghost) and p (owned + ghost) for the dimensionless unknowns; the
         previous ones are kept when phat has not changed (the SNES evaluates the residual
         at the warm start, where the matrices were just built)."""
@@ -198,25 +191,20 @@ class VolumeProblem:
         pairs, n = self.pairs, self.n
         self.p_full[:n] = phat * self.scale_p
         self.halo.update(self.p_full)
-        if self.shapes is not None:
-            self.logZ_full[:n] = self.shapes.log_partition(pairs, self.pk, self.p_full, self.rho, self.c, self.halo)
-        else:
-            self.logZ_full[:n] = c0.log_partition(pairs, self.pk, self.p_full, self.rho, self.c)
+        self.logZ_full[:n] = self.shapes.log_partition(pairs, self.pk, self.p_full, self.rho, self.c, self.halo)
         self.halo.update(self.logZ_full)
         self._fields_at, self._V = np.array(phat, copy=True), None
 
     def volumes(self, phat):
         """V (owned, (n,)) at the dimensionless pressures phat (cached per phat)."""
-        self._fields(phat)
-        if self._V is None and self.shapes is not None:
-            phi_of = self.shapes.shape_of(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
-            self._V = c0.volumes(self.pairs, phi_of, self.mass, self.rho)
-        elif self._V is None:
-            self._V = c0.volumes_at(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.mass, self.c)
+        self.fields(phat)
+        if self._V is None:
+            self._V = self.shapes.volumes(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.mass,
+                                          self.c)
         return self._V
 
     # -- SNES callbacks ----------------------------------------------------------------
-    def _residual(self, snes, X, F):
+    def residual(self, snes, X, F):
         x = X.getArray(readonly=True)
         V = self.volumes(x)
         r = (V - self.V0) / self.Vbar
@@ -224,20 +212,22 @@ class VolumeProblem:
             r = (1.0 - self.s) * r + self.s * x
         F.setArray(r)
 
-    def _q_values(self):
-        pairs = self.pairs
-        if self.shapes is not None:
-            phi_at = self.shapes.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
-        else:
-            phi_at = c0.shape_at(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
-        self._selfphi = phi_at[pairs.self_index]
-        if self.shapes is None and backend.compiled() is not None:
-            # nothing else reads phi_a(r_b): Q's values are formed in its place (one P array less)
-            backend.compiled().row_scale(pairs.start, phi_at, self.sqrt_s)
-            return None, phi_at
-        return phi_at, self.sqrt_s[pairs.a] * phi_at
+    def q_values(self):
+        """(phi_a(r_b) or None, Q's values), and phi_a(r_a) kept for the pairs matrix."""
+        phi_at, qvals, self._selfphi = self.shapes.q_values(self.pairs, self.pk, self.p_full, self.rho,
+                                                            self.logZ_full, self.c, self.sqrt_s)
+        return phi_at, qvals
 
-    def _assemble_Q(self, qvals):
+    def self_shape(self):
+        """phi_a(r_a) for a pairs matrix formed before Q (the C0 shortcut); returns phi_a(r_b)
+        where the strategy needs it for that (numpy), else None."""
+        selfphi = self.shapes.self_shape(self.pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
+        if selfphi is not None:
+            self._selfphi = selfphi
+            return None
+        return self.q_values()[0]
+
+    def assemble_Q(self, qvals):
         """The PETSc Q (qvals: (P,) in pair order)."""
         order, cols = self._csr()
         vals = qvals[order]
@@ -251,7 +241,7 @@ class VolumeProblem:
         """R (d rows per owned point, CSR: each point's row pattern of Q repeated d times)."""
         d = self.pairs.rab.shape[1]
         cols = self._csr()[1]     # kept for the solve with R (as with a PETSc Q)
-        if getattr(self, "R", None) is None:
+        if self.R is None:
             n, start = self.n, self.pairs.start
             counts = np.diff(start)
             self.R_indptr = np.concatenate([[0], np.cumsum(np.repeat(counts, d))]).astype(PETSc.IntType)
@@ -262,7 +252,7 @@ class VolumeProblem:
             self.R_cols[self.R_pos.ravel()] = np.repeat(cols, d)
         flat = np.empty(d * len(cols))
         flat[self.R_pos.ravel()] = vals.ravel()
-        if getattr(self, "R", None) is None:
+        if self.R is None:
             sizes = ((d * self.n, d * self.N), self.sizes[1])
             self.R = PETSc.Mat().createAIJ(sizes, csr=(self.R_indptr, self.R_cols, flat), comm=self.comm)
         else:
@@ -278,7 +268,7 @@ class VolumeProblem:
             self.Q.transposeMatMult(self.Q, result=self.C)
         if self._with_R():
             # R's row pattern per point is Q's repeated d times: R^T R's pattern lies in Q^T Q's
-            if getattr(self, "RR", None) is None:
+            if self.RR is None:
                 self.RR = self.R.transposeMatMult(self.R)
             else:
                 self.R.transposeMatMult(self.R, result=self.RR)
@@ -314,19 +304,8 @@ class VolumeProblem:
         selfphi = np.zeros(pairs.n_total)
         selfphi[:n] = self._selfphi
         self.halo.update(selfphi)
-        jit = backend.compiled() if self.shapes is None else None
-        if jit is not None:
-            args = (pairs.start, pairs.b, pairs.self_index, self.pk.logW, self.p_full, self.rho,
-                    self.logZ_full, s_full, selfphi, self.c ** 2, self.pc_shift)
-            return jit.laplacian_pairs(*args) if order is None else jit.laplacian_rows(*args, order)
-        shape_of = self.shapes.shape_of if self.shapes is not None else c0.shape_of
-        phi_of = shape_of(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c)
-        a, b = pairs.a, pairs.b
-        w = s_full[b] * phi_of * selfphi[b] + s_full[a] * selfphi[a] * phi_at
-        w[pairs.self_index] = 0.0
-        vals = -w
-        vals[pairs.self_index] = c0.group_sum(pairs, w) * (1.0 + self.pc_shift)
-        return vals if order is None else vals[order]
+        return self.shapes.laplacian(pairs, self.pk, self.p_full, self.rho, self.logZ_full, self.c, s_full,
+                                     selfphi, self.pc_shift, phi_at, order)
 
     def _strong(self, vals):
         """(P,) bool: the pairs the pairs preconditioner keeps, w_ab >= drop sqrt(D_a D_b)
@@ -337,14 +316,9 @@ class VolumeProblem:
         D = np.zeros(pairs.n_total)
         D[:n] = vals[pairs.self_index] / (1.0 + self.pc_shift)
         self.halo.update(D)
-        jit = backend.compiled()
-        if jit is not None:
-            return jit.strong_pairs(pairs.start, pairs.b, vals, D, self.pc_drop)
-        keep = -vals >= self.pc_drop * np.sqrt(D[pairs.a] * D[pairs.b])
-        keep[pairs.self_index] = True
-        return keep
+        return closure_sums.strong_pairs(pairs, vals, D, self.pc_drop)
 
-    def _preconditioning_matrix(self, J, phi_at):
+    def preconditioning_matrix(self, J, phi_at):
         """P: the assembled Jacobian J with its diagonal shifted, or (J None) the
         pair-stencil Laplacian; blended on surface rows."""
         if J is not None:
@@ -382,7 +356,7 @@ class VolumeProblem:
             if self.s is not None:
                 self._blend(self.P)
 
-    def _matrices(self):
+    def matrices(self):
         """Rebuild Q, the assembled Jacobian (if used) and the preconditioning matrix at the
         current fields (PETSc event parsph:jacobian). The preconditioning matrix has its
         diagonal raised by the relative shift -pressure_pc_shift, so that AMG sees a
@@ -392,22 +366,22 @@ class VolumeProblem:
             self._matrices_now()
 
     def _with_R(self):
-        return self.shapes is not None and self.shapes.exact_jacobian
+        return self.shapes.has_r
 
     def _matrices_now(self):
         if self.mf_ctx is not None:
             self.mf_ctx.forget()      # the previous iterate's pair values go before the new ones come
-        phi_at, qvals = self._q_values()
+        phi_at, qvals = self.q_values()
         J = None
         if self._with_R():
             self._assemble_R(self.shapes.r_values(self.pairs, phi_at, self.sqrt_s, self._csr()[0]))
         rebuild_pc = not (self._reuse_pc or self._pc_frozen)
         # the assembled J: the operator, or (matrix-free, full PC) only when P is rebuilt from it
         if self.jacobian == "assembled" or (self.pc_matrix == "full" and rebuild_pc):
-            self._assemble_Q(qvals)
+            self.assemble_Q(qvals)
             J = self._full_matrix()
         if rebuild_pc:
-            self._preconditioning_matrix(J if self.pc_matrix == "full" else None, phi_at)
+            self.preconditioning_matrix(J if self.pc_matrix == "full" else None, phi_at)
             # -pressure_pc_newton_rebuild 0 (default): the AMG set-up of the warm start
             # serves the whole solve (one set-up per fresh solve, not one per Newton step)
             self._pc_frozen = not self.pc_newton_rebuild
@@ -418,19 +392,18 @@ class VolumeProblem:
             self.mf_ctx.R = self.R if self._with_R() else None
             self.mf_ctx.set_q(PairMatrix(self.pairs, qvals, self.halo))
 
-    def _jacobian(self, snes, X, J, P):
+    def jacobian_callback(self, snes, X, J, P):
         x = X.getArray(readonly=True)
         # Newton's first Jacobian is at the warm start, where solve() built the matrices
         if not self._same(x, self._built_at):
-            self._fields(x)
-            self._matrices()
+            self.fields(x)
+            self.matrices()
         self._built_at = None
         if J.getType() == PETSc.Mat.Type.MFFD:
             J.assemble()
             if not self.n_dirichlet:
                 J.setNullSpace(self.nullspace)
 
-    # -- the solve -----------------------------------------------------------------------
 
 
 def _max():
