@@ -18,11 +18,17 @@ POISEUILLE_TERMS = 200       # the series' terms: its tail falls as 1/k^3, and f
 
 
 def taylor_green(case, x, t):
+    """the vortex on the periodic unit square, decaying with [physics] viscosity
+
+    (v (n, 2) m/s, p (n,) Pa) at x (n, 2) m and t s."""
     f = np.exp(-8 * np.pi ** 2 * case.viscosity * t)
     return taylor_green_velocity(x) * f, taylor_green_pressure(x, case.rho0) * f * f
 
 
 def gresho(case, x, t):
+    """the steady inviscid vortex
+
+    (v, p) at x, t as taylor_green's."""
     return gresho_velocity(x), gresho_pressure(x, case.rho0)
 
 
@@ -40,6 +46,10 @@ def poiseuille_velocity(y, t, force, nu, y0, y1, terms=POISEUILLE_TERMS):
 
 
 def poiseuille(case, x, t):
+    """plane Poiseuille flow from rest, driven by [physics] gravity along x between no-slip
+    walls at y = channel_lower and channel_upper: Morris, Fox & Zhu 1997
+
+    (v, p) at x, t as taylor_green's; the pressure is a gauge (0)."""
     y0, y1 = case.exact_channel
     u = poiseuille_velocity(x[:, 1], t, case.gravity[0], case.viscosity, y0, y1)
     v = np.zeros_like(x)

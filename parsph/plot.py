@@ -23,9 +23,9 @@ import sys
 import numpy as np
 from parsph.core.kinds import KIND_FLUID
 
-from parsph.io.fields import FIELDS as REGISTRY
+from parsph.output_fields import FIELDS as REGISTRY
 
-# the scalar fields of the output-field registry (parsph.io.fields); speed and vorticity are
+# the scalar fields of the output-field registry (parsph.output_fields); speed and vorticity are
 # computed here when a run did not write them
 _FIRST = ("pressure", "speed", "vorticity")
 FIELDS = _FIRST + tuple(k for k, f in REGISTRY.items() if f.shape == "scalar" and k not in _FIRST + ("id", "mass"))

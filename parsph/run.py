@@ -9,7 +9,7 @@ from parsph.callbacks import Callback, IterationInterval
 from parsph.diagnostics import Diagnostics
 from parsph.guards import EnergyGuard
 from parsph.io import ParticleWriter, write_run_info
-from parsph.io import fields as output_fields
+from parsph import output_fields
 from parsph.io.checkpoint import case_fingerprint
 from parsph.models import make_model
 from parsph.parallel import Distributor

@@ -240,13 +240,18 @@ def test_derived_lengths_follow_the_spacing_and_replace_revalidates(tmp_path):
 
 
 def test_walls_model_is_selected_by_name_and_needs_walls(tmp_path):
-    """[walls] model names a boundary model of parsph.models.BOUNDARY_MODELS (the schema lists
-    the same names); a case without wall blocks may not set it; the default, "volume", leaves
-    the fingerprint of earlier runs unchanged."""
+    """[walls] model names a boundary model of the schema's WALL_MODELS (each a class with
+    the protocol of parsph.models.boundaries.Boundaries); a case without wall blocks may not
+    set it; the default, "volume", leaves the fingerprint of earlier runs unchanged."""
+    import importlib
     from parsph.case.schema import WALL_MODELS
     from parsph.io.checkpoint import case_fingerprint
-    from parsph.models import BOUNDARY_MODELS
-    assert tuple(BOUNDARY_MODELS) == WALL_MODELS
+    from parsph.models.boundaries import Boundaries
+    protocol = [k for k in vars(Boundaries) if not k.startswith("_")]
+    for name, (where, doc) in WALL_MODELS.items():
+        module, cls = where.split(":")
+        model = getattr(importlib.import_module(module), cls)
+        assert all(hasattr(model, k) for k in protocol) and doc, name
     dam = (ROOT / "cases" / "dam_break_2d.toml").read_text()
     plain = load_case(write(tmp_path, dam))
     named = load_case(write(tmp_path, dam + '\n[walls]\nmodel = "volume"\n'))
@@ -257,7 +262,7 @@ def test_walls_model_is_selected_by_name_and_needs_walls(tmp_path):
 
 
 def test_output_fields(tmp_path):
-    """[output] fields names fields of the registry (parsph.io.fields), each once; pbar only
+    """[output] fields names fields of the registry (parsph.output_fields), each once; pbar only
     where the C0 model derives it."""
     case = load_case(write(tmp_path, BASE.replace("progress_every = 100", 'progress_every = 100\nfields = ["vorticity", "pbar"]')))
     assert case.output_fields == ("vorticity", "pbar")

@@ -1,4 +1,4 @@
-"""The output-field registry (parsph.io.fields): what a case asks for in [output] fields is
+"""The output-field registry (parsph.output_fields): what a case asks for in [output] fields is
 written by the HDF5 writer, indexed by the XDMF file and read by the plot command; the
 derived fields agree with their definitions and across rank counts."""
 import glob
@@ -11,7 +11,7 @@ import pytest
 
 from conftest import ROOT, parsph
 from parsph.case.schema import OUTPUT_FIELDS
-from parsph.io.fields import FIELDS, OPTIONAL
+from parsph.output_fields import FIELDS, OPTIONAL
 from parsph.io.hdf5 import DATASETS
 from parsph.io.xdmf import ATTRIBUTES
 from parsph.particles import Particles
@@ -20,7 +20,7 @@ from parsph.particles import Particles
 def test_the_registry_is_the_one_list():
     """The schema's optional names are the registry's; every array field is a Particles array;
     the XDMF attributes and the default datasets come from the registry."""
-    assert OPTIONAL == OUTPUT_FIELDS
+    assert OPTIONAL == OUTPUT_FIELDS and OPTIONAL
     assert all(f.array in Particles.ARRAYS for f in FIELDS.values() if f.array is not None)
     assert all((f.array is None) != (f.compute is None) for f in FIELDS.values())
     assert set(ATTRIBUTES) == set(FIELDS) - {"position"}

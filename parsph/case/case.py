@@ -97,7 +97,7 @@ class Case:
     max_energy_growth: float  # multiple of the energy scale; 0: off
     max_volume_error: float
     probes: Tuple[Probe, ...] = ()
-    output_fields: Tuple[str, ...] = ()    # [output] fields: parsph.io.fields beyond the default ones
+    output_fields: Tuple[str, ...] = ()    # [output] fields: parsph.output_fields beyond the default ones
     probe_every: int = 1
     exact_solution: Optional[str] = None    # [exact] solution (parsph/exact.py), if the case declares one
     exact_channel: Optional[Tuple[float, float]] = None   # y of the Poiseuille channel's walls (m)

@@ -7,6 +7,9 @@ a test keeps the two in step).
 from dataclasses import dataclass
 from typing import Any, Optional, Tuple
 
+from parsph.exact import SOLUTIONS
+from parsph.output_fields import FIELDS as OUTPUT_FIELD_REGISTRY, OPTIONAL as OPTIONAL_FIELDS
+
 REQUIRED = object()  # marker: the key has no default
 
 
@@ -64,6 +67,11 @@ class Section:
     required: bool = False    # must appear (at least once if many)
 
 
+def _first_paragraph(func):
+    """The first paragraph of a registered function's docstring, on one line: its doc here."""
+    return " ".join((func.__doc__ or "").strip().split("\n\n")[0].split())
+
+
 KERNELS = ("wendland_c2", "wendland_c4", "wendland_c6")
 VELOCITY_FIELDS = ("zero", "taylor_green", "gresho", "elliptic_drop", "taylor_green_3d")
 PRESSURE_FIELDS = ("zero", "taylor_green", "gresho", "hydrostatic", "elliptic_drop", "taylor_green_3d")
@@ -73,10 +81,15 @@ CLOSURES = ("C0", "C1", "none")
 C1_DENSITIES = ("kernel", "partition", "offset")
 INTEGRATORS = ("leapfrog", "midpoint")
 # the output fields a case may ask for beyond the default ones ([output] fields): the
-# optional names of parsph.io.fields.FIELDS (a test keeps the two lists equal)
-OUTPUT_FIELDS = ("target", "speed", "vorticity", "pbar")
-# the boundary models a case may select ([walls] model): the keys of parsph.models.BOUNDARY_MODELS
-WALL_MODELS = ("volume",)
+# registry's optional ones
+OUTPUT_FIELDS = OPTIONAL_FIELDS
+# the boundary models a case may select ([walls] model): name -> ("module:class", what it does)
+WALL_MODELS = {
+    "volume": ("parsph.models.boundaries:Boundaries",
+               "wall particles are particles of the closure, each holding its volume (a dry wall only against "
+               "compression unless free_surface.wall_tension), held in place or moved, with a no-slip velocity for "
+               "the viscosity and [wall_repulsion] against penetration"),
+}
 
 SCHEMA = {
     "case": Section(doc="What the case is.", required=True, keys={
@@ -242,20 +255,15 @@ SCHEMA = {
     "exact": Section(doc="The exact solution of the case's flow, which `python -m parsph.studies.validate` and "
                      "the study command's error measures compare with (parsph/exact.py); none by default. A case "
                      "is compared with the solution it declares here, never by its name.", keys={
-        "solution": Key("choice", None, "taylor_green (the vortex on the periodic unit square, decaying with "
-                        "[physics] viscosity), gresho (the steady inviscid vortex), poiseuille (plane Poiseuille "
-                        "flow from rest, driven by [physics] gravity along x between no-slip walls at y = "
-                        "channel_lower and channel_upper: Morris, Fox & Zhu 1997).",
-                        choices=("taylor_green", "gresho", "poiseuille")),
+        "solution": Key("choice", None, ", ".join(f"{k} ({_first_paragraph(f)})" for k, f in SOLUTIONS.items()) + ".",
+                        choices=tuple(SOLUTIONS)),
         "channel_lower": Key("float", None, "poiseuille: y of the lower wall's face.", unit="m"),
         "channel_upper": Key("float", None, "poiseuille: y of the upper wall's face; above channel_lower.", unit="m"),
     }),
     "walls": Section(doc="How wall particles act on the fluid: the boundary model (docs/theory.md, \"Bounded "
                      "scenes\"). Only in cases with [[wall]] or [[wall_mesh]] blocks.", keys={
-        "model": Key("choice", "volume", "volume: wall particles are particles of the closure, each holding its "
-                     "volume (a dry wall only against compression unless free_surface.wall_tension), held in place "
-                     "or moved, with a no-slip velocity for the viscosity and [wall_repulsion] against "
-                     "penetration.", choices=WALL_MODELS),
+        "model": Key("choice", "volume", "; ".join(f"{k}: {doc}" for k, (_, doc) in WALL_MODELS.items()) + ".",
+                     choices=tuple(WALL_MODELS)),
     }),
     "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, "
                               "as a pair potential; docs/theory.md, \"No penetration\"). Used only in cases "
@@ -299,12 +307,12 @@ SCHEMA = {
                      unit="steps", ge=1),
         "progress_every": Key("int", 10, "Rank 0 prints a progress line every this many steps.",
                               unit="steps", ge=1),
-        "fields": Key("choices", None, "Fields written beside the default ones (id, kind, mass, position, "
-                      "velocity, acceleration, pressure, density, volume, and surface where a free surface is "
-                      "detected): target (the closure's target volume of a wall), speed (|v|), vorticity (the "
-                      "corrected SPH vorticity of the fluid; 2D: dv_y/dx - dv_x/dy, 3D: |curl v|), pbar (the C0 "
-                      "model's smoothed pressure of the forces). Derived fields cost their computation at each "
-                      "output step only (docs/postprocessing.md).", choices=OUTPUT_FIELDS),
+        "fields": Key("choices", None, "Fields written beside the default ones ("
+                      + ", ".join(k for k, f in OUTPUT_FIELD_REGISTRY.items() if f.default) + "; surface only "
+                      "where a free surface is detected): " + "; ".join(f"{k} ({OUTPUT_FIELD_REGISTRY[k].doc})"
+                                                              for k in OUTPUT_FIELDS)
+                      + ". Derived fields cost their computation at each output step only "
+                      "(docs/postprocessing.md).", choices=OUTPUT_FIELDS),
         "probe_every": Key("int", 1, "Sample the [[probe]] points every this many steps (and at the first and "
                            "last step); used only with probes.", unit="steps", ge=1),
     }),

@@ -11,11 +11,11 @@ import h5py
 import numpy as np
 
 import parsph
-from parsph.io.fields import FIELDS
+from parsph.output_fields import FIELDS
 from parsph.io.space import FILE_OVERHEAD, HINT, agree, ensure_space, on_rank0
 from parsph.io.xdmf import XdmfIndex
 
-# the fields every run writes (parsph.io.fields: the default ones, surface where it is computed)
+# the fields every run writes (parsph.output_fields: the default ones, surface where it is computed)
 DATASETS = tuple(k for k, f in FIELDS.items() if f.default and k != "surface")
 
 
@@ -36,7 +36,7 @@ class ParticleWriter:
 
     directory: output dir (must exist); name: case name; comm; distributor (for the
     id-block redistribution); n_global: number of particles (ids are 0..n_global-1);
-    fields: the names of parsph.io.fields.FIELDS to write (default: DATASETS, plus `extra`);
+    fields: the names of parsph.output_fields.FIELDS to write (default: DATASETS, plus `extra`);
     derived ones need bind(sim, case) before the first write.
     """
 

@@ -6,7 +6,7 @@ never names a step that is not on disk, even if the job is killed mid-write.
 import os
 from xml.sax.saxutils import quoteattr
 
-from parsph.io.fields import FIELDS
+from parsph.output_fields import FIELDS
 from parsph.io.runinfo import atomic_write_text
 
 # dataset -> (XDMF AttributeType, components), from the field registry (position is the geometry)

@@ -9,16 +9,13 @@ from parsph.models.base import Model  # noqa: F401
 from parsph.models.free_flight import FreeFlight
 from parsph.models.c0 import C0Model
 
-# the boundary models a case selects by name ([walls] model; parsph.case.schema.WALL_MODELS
-# lists the same names): name -> (module, class), each implementing the protocol of
-# parsph.models.boundaries.Boundaries, the first of them
-BOUNDARY_MODELS = {"volume": ("parsph.models.boundaries", "Boundaries")}
-
-
 def make_boundaries(case, comm, h):
-    """The boundary model the case selects ([walls] model), for a support radius h (m)."""
+    """The boundary model the case selects ([walls] model: parsph.case.schema.WALL_MODELS,
+    each implementing the protocol of parsph.models.boundaries.Boundaries), for a support
+    radius h (m)."""
     import importlib
-    module, cls = BOUNDARY_MODELS[case.wall_model]
+    from parsph.case.schema import WALL_MODELS
+    module, cls = WALL_MODELS[case.wall_model][0].split(":")
     return getattr(importlib.import_module(module), cls)(case, comm, h)
 
 

@@ -34,7 +34,7 @@ class Model:
 
     def output_field(self, name):
         """(n_owned, ...) values of an output field the model derives during an evaluation
-        (parsph.io.fields: "pbar"), kept only when the case asks for it; None otherwise."""
+        (parsph.output_fields: "pbar"), kept only when the case asks for it; None otherwise."""
         return None
 
     def regularise_drift(self, particles, dt, mobile):
