@@ -60,6 +60,7 @@ class Diagnostics:
         self._file = None
         self._t = None
         self._released = 0.0          # J: the most potential energy released so far (the budget's scale)
+        self._reference = None        # the budget's start (parsph.budget.EnergyBudget.reference)
 
     def _row(self, sim, wall, live=True):
         p, n, d = sim.particles, sim.particles.n_owned, sim.particles.dim
@@ -96,9 +97,11 @@ class Diagnostics:
         if ref is None:      # step 0, or a restart from a checkpoint without it (the CSV's first row)
             first = self.rows[0] if self.rows else {"kinetic": K, "potential": U}
             ref = sim.budget.reference = {"kinetic": first["kinetic"], "potential": first["potential"],
-                                          "released": self._released}
+                                          "released": self._released,
+                                          "energies": {k: first.get(f"energy_{k}", v) for k, v in parts.items()}}
         if live:
             ref["released"] = max(ref["released"], ref["potential"] - U)
+        self._reference = ref
         residual = K + U - (ref["kinetic"] + ref["potential"]) - sim.budget.nonconservative_work()
         moved = ref["kinetic"] + ref["released"]
         out.update(budget=residual, budget_relative=residual / moved if moved > 0 else 0.0)
@@ -142,6 +145,12 @@ class Diagnostics:
             self.start(sim)
             return
         self.rows = rows
+        if sim.budget.reference is None:
+            # a checkpoint of a version without the budget: it starts at the restart (its works
+            # count from there), so that it still closes
+            last = rows[-1]
+            sim.budget.reference = {"kinetic": last["kinetic"], "potential": last["potential"], "released": 0.0,
+                                    "energies": None}
         # a CSV of an earlier version may lack columns this one writes: its rows get nan there
         # (and a checkpoint of that version carries no budget: the terms' columns are left out)
         self._released = max([0.0] + [rows[0]["potential"] - r["potential"] for r in rows])
@@ -181,19 +190,23 @@ class Diagnostics:
         the change of their energy and their residue (work + change: the time integration's
         error, and the closure damping's dissipation in the pressure's); the largest |budget|
         in J and relative to the energy that moves."""
-        r0, r1 = self.rows[0], self.rows[-1]
+        r1 = self.rows[-1]
+        # the energies where the budget starts (step 0; none after a restart from a checkpoint
+        # of a version without the budget, which starts it at the restart)
+        start = (self._reference or {}).get("energies") or {}
         terms = {}
         for key in r1:
             if key.startswith("work_"):
                 k = key[5:]
                 entry = {"work_J": r1[key]}
-                if f"energy_{k}" in r1:
-                    entry["energy_change_J"] = r1[f"energy_{k}"] - r0[f"energy_{k}"]
+                if f"energy_{k}" in r1 and k in start:
+                    entry["energy_change_J"] = r1[f"energy_{k}"] - start[k]
                     entry["residue_J"] = entry["work_J"] + entry["energy_change_J"]
                 terms[k] = entry
-        worst = max(self.rows, key=lambda r: abs(float(r.get("budget", 0.0))))
-        return {"terms": terms, "max_abs_J": abs(float(worst.get("budget", 0.0))),
-                "max_abs_relative": max(abs(float(r.get("budget_relative", 0.0))) for r in self.rows)}
+        budget = [abs(float(r.get("budget", float("nan")))) for r in self.rows]
+        relative = [abs(float(r.get("budget_relative", float("nan")))) for r in self.rows]
+        return {"terms": terms, "max_abs_J": max([b for b in budget if np.isfinite(b)], default=0.0),
+                "max_abs_relative": max([b for b in relative if np.isfinite(b)], default=0.0)}
 
     def summary(self):
         """One line: energy and momentum conservation, closure effort."""
