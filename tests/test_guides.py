@@ -60,4 +60,9 @@ def test_the_guide_commands_run_as_written(guide, tmp_path):
             continue
         r = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env, capture_output=True,
                            text=True, timeout=600, stdin=subprocess.DEVNULL)
+        if r.returncode != 0 and "xvfb-run" in script:
+            # an offscreen X server started beside another test's can abort ParaView at start-up
+            # (SIGABRT before it reads a file): a render gets one more try, a real failure fails twice
+            r = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env, capture_output=True,
+                               text=True, timeout=600, stdin=subprocess.DEVNULL)
         assert r.returncode == 0, f"{guide}: this block failed ({r.returncode}):\n{script}\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}"
