@@ -21,22 +21,22 @@ def term_dots(comm, p, fluid, parts, local_energies, names):
     part). parts: {name: (n_owned, d) acceleration or (d,) uniform}; p.acceleration holds the
     total; fluid: (n_owned,) bool."""
     n = p.n_owned
-    m = p.mass[:n][fluid]
-    v, a = p.velocity[:n][fluid], p.acceleration[:n][fluid]
+    # walls weigh 0 (no copies of the fluid rows: this runs every evaluation)
+    m = p.mass[:n] if fluid.all() else p.mass[:n] * fluid
+    mv, ma = m[:, None] * p.velocity[:n], m[:, None] * p.acceleration[:n]
     order = ["pressure"] + [k for k in names if k != "pressure"]
-    mv, ma = None, None
+    total_mv = total_ma = None
     local = []
     for k in order:
         part = parts.get(k)
         if part is None:
             local += [0.0, 0.0]
         elif np.ndim(part) == 1:             # uniform: b . sum m v, b . sum m a
-            if mv is None:
-                mv, ma = (m[:, None] * v).sum(axis=0), (m[:, None] * a).sum(axis=0)
-            local += [float(np.dot(part, mv)), float(np.dot(part, ma))]
+            if total_mv is None:
+                total_mv, total_ma = mv.sum(axis=0), ma.sum(axis=0)
+            local += [float(np.dot(part, total_mv)), float(np.dot(part, total_ma))]
         else:
-            ak = part[fluid]
-            local += [float((m * (v * ak).sum(axis=1)).sum()), float((m * (a * ak).sum(axis=1)).sum())]
+            local += [float(np.vdot(mv, part)), float(np.vdot(ma, part))]
     keys = list(local_energies)
     local += [float(local_energies[k]) for k in keys]
     out = np.empty(len(local))

@@ -222,13 +222,22 @@ def test_a_solve_returns_its_fields_and_keeps_no_pair_arrays(tmp_path):
     case = lattice_case(tmp_path, n=10, disorder=0.25)
     s = Setup(case, COMM)
     V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    import gc
+    from parsph.solvers.volume_problem import VolumeProblem
+
+    def problems():         # alive anywhere in this process (other tests' closures hold theirs)
+        return sum(isinstance(o, VolumeProblem) for o in gc.get_objects())
     cl = PressureClosure(COMM, case.c, case.rho0, dim=case.dimension)
+    gc.collect()
+    before = problems()
     sol = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
     assert isinstance(sol, ClosureSolution)
     assert sol.pressure.shape == sol.volume.shape == (s.n,) and len(sol.pressure_full) == s.p.n
     assert np.array_equal(sol.pressure_full[:s.n], sol.pressure)
     assert np.abs(sol.volume - V0).max() / V0.max() < 1e-8 and sol.stats["newton_its"] >= 1
-    assert cl.problem is None        # the solve's arrays went with its VolumeProblem
+    gc.collect()
+    # the solve's arrays went with its VolumeProblem: nothing (the SNES's callbacks included) keeps it
+    assert cl.problem is None and problems() == before
     again = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, sol.pressure_full)
     assert again.stats["newton_its"] <= 1 and np.allclose(again.pressure, sol.pressure, atol=1e-8 * case.c ** 2)
     cl.close()

@@ -290,10 +290,11 @@ class C0Model(Model):
         if "pbar" in self._kept:
             self._kept["pbar"] = np.array(fl["pbar"][:n])
         acc = p.acceleration[:n]
-        acc[:] = fl["force"] / p.mass[:n, None]
+        a_pressure = fl["force"] / p.mass[:n, None]
+        acc[:] = a_pressure
         ev = Evaluation(self.comm, pairs, pk, p, halo, fluid, self.bounds)
-        parts = {"pressure": fl["force"] / p.mass[:n, None]}
-        a_cons = parts["pressure"].copy() if self._keep_conservative else None
+        parts = {"pressure": a_pressure}
+        a_cons = a_pressure.copy() if self._keep_conservative else None
         for term in self.terms:
             a = term.acceleration(ev)
             if a is None:

@@ -216,7 +216,7 @@ class PressureClosure:
         snes = self._snes(same_rows)
         x = PETSc.Vec().createMPI(prob.sizes[0], comm=self.comm)
         f = x.duplicate()
-        snes.setFunction(prob.residual, f)
+        snes.setFunction(self._residual, f)
         # matrices exist before SNES set-up: build them at the warm start
         guess = np.asarray(p_guess[:prob.n], dtype=float) / prob.scale_p
         if prob.s is not None:
@@ -234,14 +234,14 @@ class PressureClosure:
         prob.matrices()
         prob._built_at = x.getArray(readonly=True).copy()
         Jmat = self._operator()
-        snes.setJacobian(prob.jacobian_callback, Jmat, prob.P)
+        snes.setJacobian(self._jacobian, Jmat, prob.P)
         # the solver's options are in the database while it reads them (set-up, and the
         # -*_view / monitor options a solve reads), and taken out again after
         with self.options.inserted() as opt:
             snes.setFromOptions()
             if Jmat is not None and self._drops_p():
                 self._set_up_pc_and_drop_p(snes)
-                snes.setJacobian(prob.jacobian_callback, Jmat, prob.P)
+                snes.setJacobian(self._jacobian, Jmat, prob.P)
             # absolute tolerance: -pressure_volume_tol, the RMS of (V - V0)/Vbar Newton stops at
             # (parsph's option, 1e-10; an explicit -pressure_snes_atol wins); the linear solves
             # need not go below a hundredth of it (asking for more, near a warm start, drives CG
@@ -271,6 +271,15 @@ class PressureClosure:
         prob.forget_pairs()
         self.problem = None
         return sol
+
+    # the SNES calls these, which pass the call on to the solve's problem: a callback bound to
+    # the problem would keep it (and its pairs) alive in the SNES until the next solve, beside
+    # the next evaluation's pairs
+    def _residual(self, snes, X, F):
+        self.problem.residual(snes, X, F)
+
+    def _jacobian(self, snes, X, J, P):
+        self.problem.jacobian_callback(snes, X, J, P)
 
     def _drops_p(self, first=False):
         """True when this solve's P can go once the AMG hierarchy is built from it: a fresh
