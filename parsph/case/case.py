@@ -85,7 +85,7 @@ class Case:
     transport: float          # p_b / (rho0 c^2) of the transport velocity; 0: off
     transport_stress: bool    # the artificial stress term of the transport velocity
     wall_repulsion: float     # D / c^2; used only with walls
-    wall_model: str           # [walls] model: a key of parsph.models.BOUNDARY_MODELS
+    wall_model: str           # [walls] model: a key of parsph.case.schema.WALL_MODELS
     wall_repulsion_radius: float   # r0 / dx
     t_end: float
     output_directory: str

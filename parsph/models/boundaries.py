@@ -4,7 +4,7 @@ free surface (its detection and the closure rows held at p = 0); the wall repuls
 it adds (parsph.terms.repulsion). C0Model asks this object and nothing else about boundaries;
 a periodic scene's Boundaries computes nothing.
 
-This is the "volume" boundary model ([walls] model; parsph.models.BOUNDARY_MODELS): wall
+This is the "volume" boundary model ([walls] model; parsph.case.schema.WALL_MODELS): wall
 particles are rows of the closure holding their volumes. Its public attributes and methods are
 the protocol another boundary model implements: terms, has_walls, dry_walls, holds_rows,
 detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, laminar_velocity,
