@@ -12,8 +12,6 @@ W_k = sum m (v + h a / 2) . h a_k = h (A_k + h B_k / 2) exactly, after which A_k
 import numpy as np
 from mpi4py import MPI
 
-from parsph.terms.base import Term  # noqa: F401 (the terms' protocol, for readers)
-
 
 def term_dots(comm, p, fluid, parts, local_energies, names):
     """One reduction over ranks: ({name: energy (J)} of `local_energies` summed over ranks,

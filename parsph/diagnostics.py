@@ -59,7 +59,6 @@ class Diagnostics:
         self.rows = []
         self._file = None
         self._t = None
-        self._released = 0.0          # J: the most potential energy released so far (the budget's scale)
         self._reference = None        # the budget's start (parsph.budget.EnergyBudget.reference)
 
     def _row(self, sim, wall, live=True):
@@ -94,11 +93,8 @@ class Diagnostics:
         out = {f"energy_{k}": v for k, v in parts.items()}
         out.update((f"work_{k}", w) for k, w in sim.budget.work.items())
         ref = sim.budget.reference
-        if ref is None:      # step 0, or a restart from a checkpoint without it (the CSV's first row)
-            first = self.rows[0] if self.rows else {"kinetic": K, "potential": U}
-            ref = sim.budget.reference = {"kinetic": first["kinetic"], "potential": first["potential"],
-                                          "released": self._released,
-                                          "energies": {k: first.get(f"energy_{k}", v) for k, v in parts.items()}}
+        if ref is None:      # step 0 (a restart has it from its checkpoint, or from resume())
+            ref = sim.budget.reference = {"kinetic": K, "potential": U, "released": 0.0, "energies": dict(parts)}
         if live:
             ref["released"] = max(ref["released"], ref["potential"] - U)
         self._reference = ref
@@ -153,7 +149,6 @@ class Diagnostics:
                                     "energies": None}
         # a CSV of an earlier version may lack columns this one writes: its rows get nan there
         # (and a checkpoint of that version carries no budget: the terms' columns are left out)
-        self._released = max([0.0] + [rows[0]["potential"] - r["potential"] for r in rows])
         # not live: nothing is re-evaluated at a restart, so the model's potential is not yet known
         fields = list(rows[0]) + [k for k in self._row(sim, 0.0, live=False) if k not in rows[0]]
         self._open(fields, rows, extras="ignore")

@@ -107,5 +107,5 @@ OPTIONAL = tuple(k for k, f in FIELDS.items() if not f.default)
 def written(case):
     """The names of the fields a run of `case` writes, in the registry's order: the default
     ones its case can have, then those it asks for."""
-    asked = set(getattr(case, "output_fields", ()) or ())
+    asked = set(case.output_fields)
     return tuple(k for k, f in FIELDS.items() if f.available(case) and (f.default or k in asked))

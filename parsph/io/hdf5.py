@@ -36,14 +36,13 @@ class ParticleWriter:
 
     directory: output dir (must exist); name: case name; comm; distributor (for the
     id-block redistribution); n_global: number of particles (ids are 0..n_global-1);
-    fields: the names of parsph.output_fields.FIELDS to write (default: DATASETS, plus `extra`);
+    fields: the names of parsph.output_fields.FIELDS to write (default: DATASETS);
     derived ones need bind(sim, case) before the first write.
     """
 
-    def __init__(self, directory, name, comm, distributor, n_global, parallel=None, extra=(), resume=None,
-                 fields=None):
+    def __init__(self, directory, name, comm, distributor, n_global, parallel=None, resume=None, fields=None):
         self.directory, self.name, self.comm = str(directory), name, comm
-        self.datasets = tuple(fields) if fields is not None else DATASETS + tuple(k for k in extra if k in FIELDS)
+        self.datasets = tuple(fields) if fields is not None else DATASETS
         self._sim = self._case = None
         self.dist, self.n_global = distributor, int(n_global)
         self.parallel = parallel_hdf5_available(comm) if parallel is None else parallel

@@ -106,7 +106,7 @@ class PressureClosure:
         self.schedule = AMGSchedule(self.pc_setup_every)
         self.last = {}
         self.snes = None
-        self.problem = None                          # the solve's VolumeProblem (kept until the next set-up)
+        self.problem = None                          # the VolumeProblem of the solve under way
         self.P = None                                # the preconditioning matrix, kept while its set-up is reused
         self._held = None                            # the last problem's PETSc objects, destroyed at the next set-up
         self._reuse_pc = False                       # this solve keeps the previous AMG set-up
@@ -142,12 +142,18 @@ class PressureClosure:
             self.P.destroy()
             self.P = None
 
+    def _retire(self):
+        """The solve's problem goes (its arrays with it); its P is kept for a later reuse and its
+        other PETSc objects until the next set-up (the SNES may hold them until then)."""
+        if self.problem is not None:
+            self.P, self._held = self.problem.P, self.problem.petsc_objects()
+            self.problem.forget_pairs()
+            self.problem = None
+
     def problem_for(self, pairs, pk, mass, rho, halo, V0, surface=None):
         """The VolumeProblem of a solve on these inputs (the previous one's PETSc objects
         destroyed first); the solve's matrices are then built on it."""
-        if self.problem is not None:      # a solve that failed: its objects go like a finished one's
-            self.P, self._held = self.problem.P, self.problem.petsc_objects()
-            self.problem = None
+        self._retire()                    # a solve that failed: its objects go like a finished one's
         self._release()
         comm, n = self.comm, pairs.n_owned
         if self._gidx is None or self._gidx[0] != halo.epoch:
@@ -168,9 +174,7 @@ class PressureClosure:
     def close(self):
         """Free the PETSc objects (SNES, matrices); the closure can still solve again."""
         self._reuse_pc = self._pc_ready = self._p_dropped = False
-        if self.problem is not None:
-            self._held = self.problem.petsc_objects()
-            self.problem = None
+        self._retire()
         self._release()
         if self.snes is not None:
             self.snes.destroy()
@@ -265,11 +269,7 @@ class PressureClosure:
         if Jmat is not None and self.jacobian == "matrix_free":
             Jmat.destroy()
         sol = ClosureSolution(p, V, prob.p_full, prob.logZ_full, dict(self.last))
-        # the solve's arrays go with the problem; its PETSc objects stay until the next set-up
-        self.P = prob.P
-        self._held = prob.petsc_objects()
-        prob.forget_pairs()
-        self.problem = None
+        self._retire()
         return sol
 
     # the SNES calls these, which pass the call on to the solve's problem: a callback bound to
