@@ -201,7 +201,7 @@ def _main(comm, ours, petsc_args):
     if ended:
         if comm.rank == 0:
             print(f"nothing to run: the checkpoint {restart} is at step {ended[0]}, t = {ended[1]:.6g}, already the end "
-                  f"of this run ({f'--steps {args.steps}' if args.steps is not None else f't_end = {case.t_end:g} s'}); "
+                  f"of this run ({f'--steps {args.steps}' if args.steps is not None else f't_end = {case.time.t_end:g} s'}); "
                   "give a larger --steps or --t-end to continue it", flush=True)
         return 0
     _check_closure_options(case, petsc_args, comm.size)
@@ -226,16 +226,16 @@ def _overrides(args):
         raise InputError("--out '': give a directory (leave --out out to use the case's, out/<name>)")
     changes = {}
     if args.out:
-        changes["output_directory"] = args.out
+        changes["output.directory"] = args.out
     if args.t_end is not None:
-        changes["t_end"] = args.t_end
+        changes["time.t_end"] = args.t_end
     if args.output_every:
-        changes["output_every"] = args.output_every
+        changes["output.every"] = args.output_every
     if args.progress_every:
-        changes["progress_every"] = args.progress_every
-    for key in ("checkpoint_every", "checkpoint_minutes", "checkpoint_keep"):
-        if getattr(args, key) is not None:
-            changes[key] = getattr(args, key)
+        changes["output.progress_every"] = args.progress_every
+    for key in ("every", "minutes", "keep"):
+        if getattr(args, f"checkpoint_{key}") is not None:
+            changes[f"checkpoint.{key}"] = getattr(args, f"checkpoint_{key}")
     return changes
 
 
@@ -244,10 +244,10 @@ def _restart_file(comm, case, args):
     before anything is written (collective)."""
     from parsph.io.checkpoint import check_checkpoint, list_checkpoints
     if args.restart == "latest":
-        found = list_checkpoints(case.output_directory, case.name)
+        found = list_checkpoints(case.output.directory, case.name)
         if not found:
             raise InputError(f"--restart: no checkpoint of case \"{case.name}\" in "
-                             f"{os.path.join(case.output_directory, 'checkpoints')}")
+                             f"{os.path.join(case.output.directory, 'checkpoints')}")
         restart = found[-1][1]
     else:
         restart = args.restart
@@ -262,7 +262,7 @@ def _restart_file(comm, case, args):
                          "--steps counts from the start of the original run, so give a larger N (or leave it out "
                          "to run to t_end)")
     at_end = (int(meta["step"]) >= args.steps if args.steps is not None
-              else float(meta["t"]) >= case.t_end * (1 - 1e-12))
+              else float(meta["t"]) >= case.time.t_end * (1 - 1e-12))
     return restart, (int(meta["step"]), float(meta["t"])) if at_end else None
 
 
@@ -274,18 +274,18 @@ def _check_closure_options(case, petsc_args, ranks):
     from parsph.solvers.options import check_options
     from parsph.solvers.closure_options import PREFIX, closure_choices, closure_options, pc_type_problem
     # what the closure will read: its defaults, the case's, the command line winning
-    options = closure_options(case.closure_petsc, case.dimension)
-    closure_choices(case.jacobian, case.pc_matrix, options)
+    options = closure_options(case.closure.petsc, case.dimension)
+    closure_choices(case.closure.jacobian, case.closure.pc_matrix, options)
     problem = pc_type_problem(options, ranks)
     if problem:
         raise InputError(problem)
     c1_jacobian_mode(case)                             # checked with C0 too: a typo is an error anywhere
-    given = set(case.closure_petsc) | {a.lstrip("-")[len(PREFIX):] for a in petsc_args
+    given = set(case.closure.petsc) | {a.lstrip("-")[len(PREFIX):] for a in petsc_args
                                         if a.lstrip("-").startswith(PREFIX)}
     with options.inserted(include_own=True):          # only while they are checked
         problem = check_options(PREFIX, given)
     if problem:
         from petsc4py import PETSc
         PETSc.Options().delValue("options_left")       # the one message is ours
-        where = [k for k in case.closure_petsc if problem.startswith(f"-{PREFIX}{k} ")]
+        where = [k for k in case.closure.petsc if problem.startswith(f"-{PREFIX}{k} ")]
         raise InputError(f"{problem}" + (f" (from [closure] petsc in {case.file})" if where else ""))

@@ -21,15 +21,15 @@ def taylor_green(case, x, t):
     """the vortex on the periodic unit square, decaying with [physics] viscosity
 
     (v (n, 2) m/s, p (n,) Pa) at x (n, 2) m and t s."""
-    f = np.exp(-8 * np.pi ** 2 * case.viscosity * t)
-    return taylor_green_velocity(x) * f, taylor_green_pressure(x, case.rho0) * f * f
+    f = np.exp(-8 * np.pi ** 2 * case.physics.viscosity * t)
+    return taylor_green_velocity(x) * f, taylor_green_pressure(x, case.physics.rho0) * f * f
 
 
 def gresho(case, x, t):
     """the steady inviscid vortex
 
     (v, p) at x, t as taylor_green's."""
-    return gresho_velocity(x), gresho_pressure(x, case.rho0)
+    return gresho_velocity(x), gresho_pressure(x, case.physics.rho0)
 
 
 def poiseuille_velocity(y, t, force, nu, y0, y1, terms=POISEUILLE_TERMS):
@@ -50,8 +50,8 @@ def poiseuille(case, x, t):
     walls at y = channel_lower and channel_upper: Morris, Fox & Zhu 1997
 
     (v, p) at x, t as taylor_green's; the pressure is a gauge (0)."""
-    y0, y1 = case.exact_channel
-    u = poiseuille_velocity(x[:, 1], t, case.gravity[0], case.viscosity, y0, y1)
+    y0, y1 = case.exact.channel
+    u = poiseuille_velocity(x[:, 1], t, case.physics.gravity[0], case.physics.viscosity, y0, y1)
     v = np.zeros_like(x)
     v[:, 0] = u
     return v, np.zeros(len(x))       # the pressure is uniform (a gauge)
@@ -59,8 +59,8 @@ def poiseuille(case, x, t):
 
 def poiseuille_peak(case):
     """The steady centre-line speed F L^2 / (8 nu) (m/s): the scale of the profile error."""
-    y0, y1 = case.exact_channel
-    return abs(case.gravity[0]) * (y1 - y0) ** 2 / (8 * case.viscosity)
+    y0, y1 = case.exact.channel
+    return abs(case.physics.gravity[0]) * (y1 - y0) ** 2 / (8 * case.physics.viscosity)
 
 
 def speed_l1(x, v, t, nu):
@@ -79,6 +79,6 @@ SOLUTIONS = {"taylor_green": taylor_green, "gresho": gresho, "poiseuille": poise
 def exact(case, x, t):
     """(velocity (n, d) m/s, pressure (n,) Pa) of the solution the case declares, at the
     positions x (n, d) and time t (s); KeyError if it declares none."""
-    if case.exact_solution not in SOLUTIONS:
+    if case.exact.solution not in SOLUTIONS:
         raise KeyError(f"case '{case.name}' declares no exact solution ([exact] solution)")
-    return SOLUTIONS[case.exact_solution](case, x, t)
+    return SOLUTIONS[case.exact.solution](case, x, t)

@@ -65,7 +65,7 @@ def _vorticity(sim, case):
     n_fluid = int(fluid[:n].sum())
     om = np.full(n, np.nan)
     om[fluid[:n]] = vorticity(p.position[rows], v[rows], (p.mass / p.density)[rows], n_fluid,
-                              case.support_radius, get_kernel(case.kernel))
+                              case.support_radius, get_kernel(case.kernel.name))
     return om
 
 
@@ -90,14 +90,14 @@ FIELDS = {f.name: f for f in (
     Field("density", "scalar", "f8", "kg/m^d", "kernel density", array="density", default=True),
     Field("volume", "scalar", "f8", "m^d", "the closure's volume V", array="volume", default=True),
     Field("surface", "scalar", "f8", "", "free-surface weight (1 on the surface, 0 in the bulk)", array="surface",
-          default=True, available=lambda case: case.free_surface),
+          default=True, available=lambda case: case.free_surface.detect),
     Field("target", "scalar", "f8", "m^d", "the closure's target volume where it is a particle's (walls), NaN "
           "elsewhere", array="target"),
     Field("speed", "scalar", "f8", "m/s", "|v|", compute=_speed),
     Field("vorticity", "scalar", "f8", "1/s", "corrected SPH vorticity of the fluid (2D: dv_y/dx - dv_x/dy, "
           "3D: |curl v|), NaN on walls", compute=_vorticity, fluid_only=True),
     Field("pbar", "scalar", "f8", "Pa", "the C0 model's smoothed pressure p-bar of the forces (at p + tau dp/dt "
-          "with closure damping)", compute=_model_field("pbar"), available=lambda case: case.closure == "C0"),
+          "with closure damping)", compute=_model_field("pbar"), available=lambda case: case.model.closure == "C0"),
 )}
 
 # what a case may ask for in [output] fields (the others are always written)
@@ -107,5 +107,5 @@ OPTIONAL = tuple(k for k, f in FIELDS.items() if not f.default)
 def written(case):
     """The names of the fields a run of `case` writes, in the registry's order: the default
     ones its case can have, then those it asks for."""
-    asked = set(case.output_fields)
+    asked = set(case.output.fields)
     return tuple(k for k, f in FIELDS.items() if f.available(case) and (f.default or k in asked))

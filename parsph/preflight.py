@@ -16,11 +16,11 @@ BYTES_PER_ROW, BYTES_PER_PAIR = 291, 42
 BYTES_PER_RANK = 226e6
 
 
-def bytes_per_particle(case):
-    """Estimated peak bytes per particle of `case` (its pairs per particle from the support)."""
+def bytes_per_particle(dimension, support):
+    """Estimated peak bytes per particle in `dimension` at a support radius of `support` dx
+    (its pairs per particle from the support)."""
     import math
-    ratio = case.support_radius / case.spacing
-    pairs = math.pi * ratio ** 2 if case.dimension == 2 else 4.0 / 3.0 * math.pi * ratio ** 3
+    pairs = math.pi * support ** 2 if dimension == 2 else 4.0 / 3.0 * math.pi * support ** 3
     return BYTES_PER_ROW + BYTES_PER_PAIR * pairs
 MAX_STEPS = 1e9
 
@@ -50,7 +50,7 @@ def refuse_what_cannot_run(comm, case, n_steps):
     avail = node.bcast(avail, root=0)
     node.Free()
     problem = None
-    bpp = int(bytes_per_particle(case))
+    bpp = int(bytes_per_particle(case.dimension, case.kernel.support))
     need = local * BYTES_PER_RANK + n * local / comm.size * bpp
     if avail is not None and need > avail:
         problem = (f"the scene has {n:.3g} particles ({n / comm.size:.3g} per rank); at about {bpp:,} bytes per "
@@ -58,10 +58,10 @@ def refuse_what_cannot_run(comm, case, n_steps):
                    f"{need / 1e9:.3g} GB and it has {avail / 1e9:.3g} GB available: use a larger spacing, or more "
                    "nodes (docs/performance.md projects the ranks a size needs)")
     if problem is None and n_steps is None:
-        steps = case.t_end / case.dt if case.dt else case.t_end * case.c / (case.cfl * case.spacing)
+        steps = case.time.t_end / case.time.dt if case.time.dt else case.time.t_end * case.physics.c / (case.time.cfl * case.particles.spacing)
         if not steps < MAX_STEPS:
-            problem = (f"the run would take {steps:.3g} steps (t_end = {case.t_end:g} s with "
-                       + (f"dt = {case.dt:g} s" if case.dt else f"dt about cfl dx / c = {case.cfl * case.spacing / case.c:.3g} s")
+            problem = (f"the run would take {steps:.3g} steps (t_end = {case.time.t_end:g} s with "
+                       + (f"dt = {case.time.dt:g} s" if case.time.dt else f"dt about cfl dx / c = {case.time.cfl * case.particles.spacing / case.physics.c:.3g} s")
                        + f"), more than {MAX_STEPS:.0e}: no run finishes that; check dt, t_end and the spacing, or give --steps")
     if problem is None:
         problem = _disk_problem(case, n, n_steps)
@@ -83,7 +83,7 @@ def _disk_problem(case, n, n_steps):
     keeps) cannot fit in the free space of the output directory's file system; None if it
     fits or the free space cannot be told. Rank 0's view (the caller broadcasts)."""
     from parsph.io.space import free_bytes
-    where = os.path.abspath(case.output_directory)
+    where = os.path.abspath(case.output.directory)
     while not os.path.exists(where) and os.path.dirname(where) != where:
         where = os.path.dirname(where)
     try:
@@ -91,9 +91,9 @@ def _disk_problem(case, n, n_steps):
     except OSError:
         return None
     steps = n_steps if n_steps is not None else (
-        case.t_end / case.dt if case.dt else case.t_end * case.c / (case.cfl * case.spacing))
-    outputs = int(steps // max(case.output_every, 1)) + 1
-    keep = case.checkpoint_keep if (case.checkpoint_every or case.checkpoint_minutes) else 0
+        case.time.t_end / case.time.dt if case.time.dt else case.time.t_end * case.physics.c / (case.time.cfl * case.particles.spacing))
+    outputs = int(steps // max(case.output.every, 1)) + 1
+    keep = case.checkpoint.keep if (case.checkpoint.every or case.checkpoint.minutes) else 0
     need = outputs * (n * OUTPUT_BYTES + FILE_BYTES) + (keep + 1) * (n * CHECKPOINT_BYTES + FILE_BYTES)
     if need <= free:
         return None

@@ -32,7 +32,7 @@ def petsc_options(model=None):
 def _on_blowup(case, comm, ckpt, sim, good):
     """Write the offending state (marked, for inspection) and a checkpoint of the last good
     one (collective); returns the lines that end the error message."""
-    bad = ckpt.write(sim, path=os.path.join(case.output_directory, "blowup", f"{case.name}_{sim.step:08d}_offending.h5"),
+    bad = ckpt.write(sim, path=os.path.join(case.output.directory, "blowup", f"{case.name}_{sim.step:08d}_offending.h5"),
                      extra_attrs={"offending": True})
     last = ckpt.write_state(good, sim.particles.dim) if good is not None else None
     lines = [f"offending state (for inspection, not for restart): {bad}"]
@@ -50,7 +50,7 @@ def _warn_blind_probes(case, comm):
     h = case.support_radius
     for q in case.probes:
         x = np.asarray(q.position, float)
-        for k, w in enumerate(b for b in case.walls if b.mesh is None):
+        for k, w in enumerate(b for b in case.walls.blocks if b.mesh is None):
             depth = float(np.min(np.minimum(x - np.asarray(w.lower), np.asarray(w.upper) - x)))
             if depth > h:
                 print(f"warning: probe {q.name} at {list(q.position)} lies {depth:.3g} m inside wall#{k + 1}, more "
@@ -64,8 +64,8 @@ def _warn_low_c(case, comm, particles):
     run is stable there but its error grows as c/U falls (docs/stability.md)."""
     from parsph.parallel import allmax
     vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
-    if case.closure != "none" and vmax > case.c / 3 and comm.rank == 0:
-        print(f"warning: c = {case.c:g} m/s is {case.c / vmax:.2g} times the initial peak speed {vmax:.3g} m/s; "
+    if case.model.closure != "none" and vmax > case.physics.c / 3 and comm.rank == 0:
+        print(f"warning: c = {case.physics.c:g} m/s is {case.physics.c / vmax:.2g} times the initial peak speed {vmax:.3g} m/s; "
               "below ~3 the error grows (Taylor-Green at 16^2, t = 0.5: velocity error 0.53 at c = 10 U, "
               "0.82 at c = U, 1.28 at c = U/2; docs/stability.md)",
               file=sys.stderr, flush=True)
@@ -75,9 +75,9 @@ def case_timestep(case, model):
     """The run's time-step rule: the case's fixed dt, or the CFL rule with the model's own
     bounds (Model.step_bounds: C1's long waves, the closure damping's, the laminar
     viscosity's, the shift's)."""
-    if case.dt:
-        return FixedStep(case.dt)
-    return CFLStep(case.spacing, case.c, case.cfl, case.cfl_force, **model.step_bounds())
+    if case.time.dt:
+        return FixedStep(case.time.dt)
+    return CFLStep(case.particles.spacing, case.physics.c, case.time.cfl, case.time.cfl_force, **model.step_bounds())
 
 
 @dataclass
@@ -106,7 +106,7 @@ class Run:
 
 
 def run_case(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=None):
-    """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output_directory;
+    """Run `case` to its t_end (or for n_steps) on `comm`, writing into case.output.directory;
     restart: a checkpoint file to continue from. Returns the Simulation."""
     run = assemble(case, comm, n_steps, verbose=verbose, petsc_args=petsc_args, restart=restart)
     sim = run.execute()
@@ -122,7 +122,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     from parsph.io.checkpoint import Checkpointer, read_checkpoint
     from parsph.io.space import on_rank0
     from parsph.signals import SignalFlag
-    dist = Distributor(comm, case.lower, case.upper, case.periodic)
+    dist = Distributor(comm, case.domain.lower, case.domain.upper, case.domain.periodic)
     # the layout always comes from the initial scene, so that a restart has the same boxes
     particles = generate_particles(case, comm)
     dist.partition(particles.position)
@@ -132,21 +132,21 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     _warn_low_c(case, comm, particles)
     warn_fixed_dt(case, comm, particles, model)
     _warn_blind_probes(case, comm)
-    on_rank0(comm, lambda: os.makedirs(case.output_directory, exist_ok=True), "the output directory",
-             case.output_directory)
+    on_rank0(comm, lambda: os.makedirs(case.output.directory, exist_ok=True), "the output directory",
+             case.output.directory)
     diag, probes, monitors = _monitors(case, comm, state, restart, figure=output)
-    guard = EnergyGuard(diag, case.max_energy_growth, case.c, case.gravity, case.lower, case.upper)
+    guard = EnergyGuard(diag, case.checks.max_energy_growth, case.physics.c, case.physics.gravity, case.domain.lower, case.domain.upper)
     monitors += [Callback(guard.start, stage="start"), Callback(guard, stage="check")]
     writer = signals = on_blowup = progress = None
     if output:
         writer = _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args)
-        ckpt = (Checkpointer(comm, case, every=case.checkpoint_every, minutes=case.checkpoint_minutes,
-                             keep=case.checkpoint_keep) if case.checkpoint_every or case.checkpoint_minutes else None)
+        ckpt = (Checkpointer(comm, case, every=case.checkpoint.every, minutes=case.checkpoint.minutes,
+                             keep=case.checkpoint.keep) if case.checkpoint.every or case.checkpoint.minutes else None)
 
         def checkpointer():
-            return ckpt or Checkpointer(comm, case, keep=case.checkpoint_keep)
+            return ckpt or Checkpointer(comm, case, keep=case.checkpoint.keep)
         signals = SignalFlag(comm, checkpointer)
-        progress = Progress(comm, case.progress_every, verbose=verbose, out=sys.stdout)
+        progress = Progress(comm, case.output.progress_every, verbose=verbose, out=sys.stdout)
         monitors += progress.callbacks()
         monitors.append(Callback(signals.check, stage="before_step"))
         if ckpt is not None:
@@ -154,11 +154,11 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
 
         def on_blowup(s, exc, good):
             return _on_blowup(case, comm, checkpointer(), s, good)
-    sim = Simulation(comm, dist, particles, model, case_timestep(case, model), n_global, t_end=case.t_end, n_steps=n_steps,
-                     integrator=case.integrator, writers=[writer] if writer else [], output_every=case.output_every,
+    sim = Simulation(comm, dist, particles, model, case_timestep(case, model), n_global, t_end=case.time.t_end, n_steps=n_steps,
+                     integrator=case.time.integrator, writers=[writer] if writer else [], output_every=case.output.every,
                      callbacks=monitors + list(callbacks), on_blowup=on_blowup,
-                     max_volume_error=case.max_volume_error,
-                     dt_floor=1e-6 * (case.dt if case.dt else case.cfl * case.spacing / case.c))
+                     max_volume_error=case.checks.max_volume_error,
+                     dt_floor=1e-6 * (case.time.dt if case.time.dt else case.time.cfl * case.particles.spacing / case.physics.c))
     if writer is not None:
         writer.bind(sim, case)         # the derived output fields are computed from the run
     if state is not None:
@@ -169,7 +169,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
 def _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args):
     """The particle writer of a run and its run.json (collective)."""
     from parsph.io.space import on_rank0
-    out = case.output_directory
+    out = case.output.directory
     writer = ParticleWriter(out, case.name, comm, dist, n_global, fields=output_fields.written(case),
                             resume=_kept_output_steps(case, comm, state))
     on_rank0(comm, lambda: write_run_info(os.path.join(out, "run.json"), case, comm.size, petsc_options(model),
@@ -190,7 +190,7 @@ def _kept_output_steps(case, comm, state):
     import json
     if state is None:
         return None
-    out = case.output_directory
+    out = case.output.directory
     kept = [s for s in json.loads(state[1]["output_steps"]) if s <= int(state[1]["step"])]
     # restarted into another --out: continue there with the output steps it holds (none:
     # a fresh index from the checkpoint's step on), not with files that are elsewhere
@@ -208,7 +208,7 @@ def _kept_output_steps(case, comm, state):
 def _monitors(case, comm, state, restart, figure=True):
     """(Diagnostics, Probes or None, their callbacks) of a run; a restart resumes the
     diagnostics and probes of the checkpoint's run."""
-    out = case.output_directory
+    out = case.output.directory
     diag = Diagnostics(comm, out, figure=figure)
     if state is not None:
         # restarted into another directory: the diagnostics of the checkpoint's own run
@@ -222,10 +222,10 @@ def _monitors(case, comm, state, restart, figure=True):
         from parsph.core.kernels import get_kernel
         from parsph.io.probes import Probes
         probes = Probes(comm, out, [q.name for q in case.probes], [q.position for q in case.probes],
-                        get_kernel(case.kernel), case.support_radius, case.lower, case.upper, case.periodic,
+                        get_kernel(case.kernel.name), case.support_radius, case.domain.lower, case.domain.upper, case.domain.periodic,
                         walls=[q.walls for q in case.probes])
         callbacks += [Callback(probes.resume if state is not None else probes.start, stage="start"),
-                      Callback(probes, IterationInterval(case.probe_every))]
+                      Callback(probes, IterationInterval(case.output.probe_every))]
     return diag, probes, callbacks
 
 
@@ -252,7 +252,7 @@ def _report(case, comm, sim, diag, probes, writer, progress):
     if retries:
         summary += f"; {retries} closure solve(s) redone with a fresh AMG set-up"
     if comm.rank == 0:
-        out = case.output_directory
+        out = case.output.directory
         import json
         from parsph.io.runinfo import atomic_write_text
         record = {"case": case.name, **(progress.totals if progress is not None else {}), **diag.totals(),

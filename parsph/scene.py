@@ -12,7 +12,7 @@ from parsph.particles import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL, Particles
 
 def block_shape(case, block):
     """Lattice points per axis of a fluid block (cell-centred, spacing dx)."""
-    dx = case.spacing
+    dx = case.particles.spacing
     return tuple(int(np.floor((u - l) / dx + 1e-9)) for l, u in zip(block.lower, block.upper))
 
 
@@ -37,7 +37,7 @@ def block_count(case, block):
 
 def count_particles(case):
     """Total number of particles of the scene (fluid and walls)."""
-    return int(sum(block_count(case, b) for b in case.fluid + case.walls))
+    return int(sum(block_count(case, b) for b in case.fluid + case.walls.blocks))
 
 
 def hash_uniform(seed, ids, stream):
@@ -55,21 +55,21 @@ def _hydrostatic_surface(case):
     """The surface point of the hydrostatic initial pressure: the upper corner, along -g,
     of the highest fluid block that asks for it (None if none does)."""
     blocks = [(b.lower, b.upper) for b in case.fluid if b.pressure == "hydrostatic"]
-    return hydrostatic_surface(blocks, case.gravity)[0] if blocks else None
+    return hydrostatic_surface(blocks, case.physics.gravity)[0] if blocks else None
 
 
 def _hydrostatic(case, x):
-    return hydrostatic_pressure(x, case.rho0, case.gravity, _hydrostatic_surface(case))
+    return hydrostatic_pressure(x, case.physics.rho0, case.physics.gravity, _hydrostatic_surface(case))
 
 
 def generate_particles(case, comm):
     """This rank's slice of the scene's particles (not yet partitioned): a Particles."""
-    d, dx = case.dimension, case.spacing
+    d, dx = case.dimension, case.particles.spacing
     n_total = count_particles(case)
     start, stop = (comm.rank * n_total) // comm.size, ((comm.rank + 1) * n_total) // comm.size
     ids, pos, vel, prs, kinds = [], [], [], [], []
     offset = 0
-    for b in case.fluid + case.walls:
+    for b in case.fluid + case.walls.blocks:
         wall = isinstance(b, WallBlock)
         meshed = wall and b.points is not None
         shape = block_shape(case, b)
@@ -93,7 +93,7 @@ def generate_particles(case, comm):
                     for a in range(d):
                         x[:, a] += (2 * hash_uniform(b.seed, gid, a) - 1) * b.disorder * dx
                 v = velocity_field(b.velocity, x)
-                pr = _hydrostatic(case, x) if b.pressure == "hydrostatic" else pressure_field(b.pressure, x, case.rho0)
+                pr = _hydrostatic(case, x) if b.pressure == "hydrostatic" else pressure_field(b.pressure, x, case.physics.rho0)
             ids.append(gid)
             pos.append(x)
             vel.append(v)
@@ -108,7 +108,7 @@ def generate_particles(case, comm):
     return Particles(dim=d, n_owned=n, id=np.concatenate(ids), kind=np.concatenate(kinds),
                      mass=np.full(n, case.mass), position=x, velocity=np.concatenate(vel),
                      acceleration=np.zeros((n, d)), pressure=np.concatenate(prs),
-                     density=np.full(n, case.rho0), volume=np.full(n, case.mass / case.rho0),
+                     density=np.full(n, case.physics.rho0), volume=np.full(n, case.mass / case.physics.rho0),
                      target=np.full(n, np.nan), surface=np.zeros(n))
 
 
@@ -118,11 +118,11 @@ def estimate_particles(case):
     check can afford before the scene is built."""
     import math
     n = 0.0
-    for b in case.fluid + case.walls:
+    for b in case.fluid + case.walls.blocks:
         if getattr(b, "points", None) is not None:
             n += len(b.points)
             continue
-        box = float(np.prod([max(int(round((hi - lo) / case.spacing)), 1) for lo, hi in zip(b.lower, b.upper)]))
+        box = float(np.prod([max(int(round((hi - lo) / case.particles.spacing)), 1) for lo, hi in zip(b.lower, b.upper)]))
         if getattr(b, "shape", "box") == "ellipsoid":
             box *= math.pi / 4 if case.dimension == 2 else math.pi / 6
         n += box

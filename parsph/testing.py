@@ -48,8 +48,8 @@ class Setup:
 
     def __init__(self, case, comm):
         self.case, self.comm = case, comm
-        self.kernel = get_kernel(case.kernel)
-        self.dist = Distributor(comm, case.lower, case.upper, case.periodic)
+        self.kernel = get_kernel(case.kernel.name)
+        self.dist = Distributor(comm, case.domain.lower, case.domain.upper, case.domain.periodic)
         p = generate_particles(case, comm)
         self.dist.partition(p.position)
         self.owned = self.dist.migrate(p.owned())

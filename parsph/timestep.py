@@ -93,7 +93,7 @@ def warn_fixed_dt(case, comm, particles, model):
     """Every bound of the model a case's fixed dt exceeds, a warning each on rank 0: the
     closure damping's, the laminar viscosity's, the shift's and C1's (collective). The CFL rule
     keeps below all of them; a fixed dt is the user's."""
-    if not case.dt:
+    if not case.time.dt:
         return
     _damping_dt(case, comm)
     _viscous_dt(case, comm)
@@ -103,12 +103,12 @@ def warn_fixed_dt(case, comm, particles, model):
 
 def _damping_dt(case, comm):
     """A warning on rank 0 when a fixed dt exceeds the closure damping's stability bound."""
-    if not (case.dt and case.closure_damping > 0):
+    if not (case.time.dt and case.closure.damping > 0):
         return
-    limit = damping_limit(case.support_radius, case.c, case.closure_damping, safety=1.0)
-    if case.dt > limit and comm.rank == 0:
-        print(f"warning: dt = {case.dt:g} s is above the closure damping's stability limit ~(h/c)(sqrt(b^2 + 1/4) - b) "
-              f"= {limit:.3g} s (h = {case.support_radius:g} m, c = {case.c:g} m/s, b = {case.closure_damping:g}): "
+    limit = damping_limit(case.support_radius, case.physics.c, case.closure.damping, safety=1.0)
+    if case.time.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.time.dt:g} s is above the closure damping's stability limit ~(h/c)(sqrt(b^2 + 1/4) - b) "
+              f"= {limit:.3g} s (h = {case.support_radius:g} m, c = {case.physics.c:g} m/s, b = {case.closure.damping:g}): "
               "the closure's fast band grows and the pressure is lost; use a smaller dt or leave it out to use "
               "the CFL rule, which keeps below it (docs/theory.md, \"Closure damping\")", file=sys.stderr, flush=True)
 
@@ -116,15 +116,15 @@ def _damping_dt(case, comm):
 def _viscous_dt(case, comm):
     """A warning on rank 0 when a fixed dt exceeds the laminar term's monotone limit 2 /
     lambda_max (twice the bound the CFL rule keeps: docs/theory.md, "The viscous step bound")."""
-    if not (case.dt and case.viscosity > 0 and case.closure != "none"):
+    if not (case.time.dt and case.physics.viscosity > 0 and case.model.closure != "none"):
         return
     from parsph.core.kernels import get_kernel
     from parsph.core.viscosity import step_limit
-    limit = 2.0 * step_limit(case.viscosity, case.spacing, get_kernel(case.kernel), case.support, case.dimension,
-                             case.viscosity_eta)
-    if case.dt > limit and comm.rank == 0:
-        print(f"warning: dt = {case.dt:g} s is above the laminar viscosity's limit 2 dx^2 / (nu s) = {limit:.3g} s "
-              f"(nu = {case.viscosity:g} m^2/s, dx = {case.spacing:g} m): the shortest waves' decay overshoots, and "
+    limit = 2.0 * step_limit(case.physics.viscosity, case.particles.spacing, get_kernel(case.kernel.name), case.kernel.support, case.dimension,
+                             case.physics.viscosity_eta)
+    if case.time.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.time.dt:g} s is above the laminar viscosity's limit 2 dx^2 / (nu s) = {limit:.3g} s "
+              f"(nu = {case.physics.viscosity:g} m^2/s, dx = {case.particles.spacing:g} m): the shortest waves' decay overshoots, and "
               "beyond twice that it grows; use a smaller dt or leave it out to use the CFL rule, which keeps below "
               "half of it (docs/theory.md, \"The viscous step bound\")", file=sys.stderr, flush=True)
 
@@ -134,13 +134,13 @@ def _shift_dt(case, comm, particles, model):
     model's, Model.step_bounds) at the initial peak speed (collective; docs/theory.md,
     "Shift length")."""
     bounds = model.step_bounds()
-    if not (case.dt and "shift" in bounds):
+    if not (case.time.dt and "shift" in bounds):
         return
     vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
     A_l, H, stiff = bounds["shift"]
     limit = shift_limit(A_l, H, vmax, stiff, safety=1.0) if vmax > 0 else np.inf
-    if case.dt > limit and comm.rank == 0:
-        print(f"warning: dt = {case.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
+    if case.time.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.time.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
               f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
               f"|v|max = {vmax:.3g} m/s): the shift can amplify the disorder it should remove; use a smaller dt, "
               "a smaller [shifting] length, or the CFL rule, which keeps below it", file=sys.stderr, flush=True)
@@ -149,11 +149,11 @@ def _shift_dt(case, comm, particles, model):
 def _c1_dt(case, comm, particles):
     """A warning on rank 0 when a fixed dt exceeds the C1 closure's measured leapfrog limit
     0.6 h^2 / (c L) (collective; docs/theory.md, "Stiffness of the C1 closure")."""
-    if case.closure != "C1" or not case.dt:
+    if case.model.closure != "C1" or not case.time.dt:
         return
-    L = extent(comm, particles.position, case.spacing)
-    limit = c1_limit(case.support_radius, case.c, L)
-    if case.dt > limit and comm.rank == 0:
-        print(f"warning: dt = {case.dt:g} s is above the C1 closure's stability limit ~0.6 h^2/(c L) = {limit:.3g} s "
+    L = extent(comm, particles.position, case.particles.spacing)
+    limit = c1_limit(case.support_radius, case.physics.c, L)
+    if case.time.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.time.dt:g} s is above the C1 closure's stability limit ~0.6 h^2/(c L) = {limit:.3g} s "
               f"(h = {case.support_radius:g} m, L = {L:g} m: its long waves are stiff); expect an energy stop, "
               "or leave dt out to use the CFL rule (docs/theory.md)", file=sys.stderr, flush=True)

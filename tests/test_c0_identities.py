@@ -13,7 +13,7 @@ def fields(s, p_owned):
     p = np.zeros(s.p.n)
     p[:s.n] = p_owned
     s.halo.update(p)
-    return c0_fields(COMM, s.pairs, s.pk, s.p.mass, s.p.density, p, s.halo, s.case.c), p
+    return c0_fields(COMM, s.pairs, s.pk, s.p.mass, s.p.density, p, s.halo, s.case.physics.c), p
 
 
 @pytest.fixture(params=[("wendland_c2", 2), ("wendland_c4", 2), ("wendland_c6", 2), ("wendland_c2", 3)],
@@ -24,7 +24,7 @@ def setup(request, tmp_path):
                         support=3.0 if dim == 2 else 2.6)
     s = Setup(case, COMM)
     rng = np.random.default_rng(3)
-    p = rng.normal(0, 0.2, s.n) * case.rho0 * case.c ** 2
+    p = rng.normal(0, 0.2, s.n) * case.physics.rho0 * case.physics.c ** 2
     return s, p
 
 
@@ -54,9 +54,9 @@ def test_forces_are_minus_gradient_of_potential(setup):
     def U_terms(x):
         s.rebuild(x)
         G, pf = fields(s, p)
-        return c0.potential_terms(s.pairs, s.p.mass, s.p.density, G["logZ"], s.case.c)
+        return c0.potential_terms(s.pairs, s.p.mass, s.p.density, G["logZ"], s.case.physics.c)
 
-    eps = 1e-4 * s.case.spacing
+    eps = 1e-4 * s.case.particles.spacing
     worst = 0.0
     for k in (0, 7, s.n // 2):
         for a in range(s.case.dimension):
@@ -80,14 +80,14 @@ def test_momentum_forces_sum_to_zero(setup):
 def test_forces_vanish_at_zero_pressure(setup):
     s, _ = setup
     F, _ = fields(s, np.zeros(s.n))
-    scale = s.case.c ** 2 * s.p.mass[0] ** 2 / s.p.density[0] / s.case.support_radius
+    scale = s.case.physics.c ** 2 * s.p.mass[0] ** 2 / s.p.density[0] / s.case.support_radius
     assert np.abs(F["force"]).max() < 1e-12 * scale
 
 
 def test_constant_pressure_shift_leaves_phi_and_V(setup):
     s, p = setup
     F, _ = fields(s, p)
-    G, _ = fields(s, p + 12.345 * s.case.rho0 * s.case.c ** 2)
+    G, _ = fields(s, p + 12.345 * s.case.physics.rho0 * s.case.physics.c ** 2)
     assert np.abs(G["phi_at"] - F["phi_at"]).max() < 1e-12
     assert np.abs(G["V"] - F["V"]).max() < 1e-12 * F["V"].max()
 
@@ -96,7 +96,7 @@ def test_constant_pressure_shift_leaves_phi_and_V(setup):
 def test_no_overflow_at_extreme_pressures(setup, level):
     s, _ = setup
     rng = np.random.default_rng(5)
-    p = rng.choice([-1.0, 1.0], s.n) * level * s.p.density[:s.n] * s.case.c ** 2
+    p = rng.choice([-1.0, 1.0], s.n) * level * s.p.density[:s.n] * s.case.physics.c ** 2
     F, _ = fields(s, p)
     for k, v in F.items():
         assert np.all(np.isfinite(v)), k

@@ -13,7 +13,7 @@ COMM = MPI.COMM_SELF
 def c1_fields(s, p_owned, density="kernel"):
     """Every C1 quantity at given owned pressures, ghost rows filled as a model would;
     density: a [model] c1_density choice."""
-    n, pairs, c = s.n, s.pairs, s.case.c
+    n, pairs, c = s.n, s.pairs, s.case.physics.c
     p = np.zeros(s.p.n)
     p[:n] = p_owned
     s.halo.update(p)
@@ -48,7 +48,7 @@ def setup(request, tmp_path):
     case = lattice_case(tmp_path, n=12 if dim == 2 else 6, dim=dim, disorder=0.25, kernel=kernel,
                         support=3.0 if dim == 2 else 2.6)
     s = Setup(case, COMM)
-    p = np.random.default_rng(3).normal(0, 0.2, s.n) * case.rho0 * case.c ** 2
+    p = np.random.default_rng(3).normal(0, 0.2, s.n) * case.physics.rho0 * case.physics.c ** 2
     return s, p
 
 
@@ -72,9 +72,9 @@ def test_linear_fields_are_reproduced_exactly(setup):
     assert np.abs(c0.smooth(s.pairs, F["phi_at"], f) - f[:s.n]).max() < 1e-10 * np.abs(f).max()
     # C0 does not: the same field smoothed with the C0 shape functions is off by O(h) somewhere
     logZ = np.zeros(s.p.n)
-    logZ[:s.n] = c0.log_partition(s.pairs, s.pk, F["p"], s.p.density, s.case.c)
+    logZ[:s.n] = c0.log_partition(s.pairs, s.pk, F["p"], s.p.density, s.case.physics.c)
     s.halo.update(logZ)
-    phi0 = c0.shape_at(s.pairs, s.pk, F["p"], s.p.density, logZ, s.case.c)
+    phi0 = c0.shape_at(s.pairs, s.pk, F["p"], s.p.density, logZ, s.case.physics.c)
     assert np.abs(c0.smooth(s.pairs, phi0, f) - f[:s.n]).max() > 1e-3 * np.abs(f).max()
 
 
@@ -91,7 +91,7 @@ def test_forces_are_minus_gradient_of_potential(setup, density):
         s.rebuild(x)
         return c1_fields(s, p, density)["U"]
 
-    eps = 1e-4 * s.case.spacing
+    eps = 1e-4 * s.case.particles.spacing
     scale = np.abs(F["force"]).max()
     worst = 0.0
     for k in (0, 7, s.n // 2):
@@ -113,9 +113,9 @@ def test_momentum_is_conserved_and_the_spring_term_sums_to_zero(setup):
     F = c1_fields(s, p)
     f = F["force"]
     assert np.abs(f.sum(0)).max() < 1e-11 * np.abs(f).sum()
-    n, c2 = s.n, s.case.c ** 2
+    n, c2 = s.n, s.case.physics.c ** 2
     lam, logZ = F["lam"], F["logZ"]
-    phi_of = c1.shape_of(s.pairs, s.pk, F["p"], s.p.density, logZ, s.case.c, lam)
+    phi_of = c1.shape_of(s.pairs, s.pk, F["p"], s.p.density, logZ, s.case.physics.c, lam)
     mb = s.p.mass[s.pairs.b]
     f4 = c2 * (c0.group_sum(s.pairs, (mb * phi_of)[:, None] * lam[s.pairs.b]) - s.p.mass[:n, None] * lam[:n])
     assert np.abs(f4).max() > 0 and np.abs(f4.sum(0)).max() < 1e-11 * np.abs(f4).sum()
@@ -127,7 +127,7 @@ def test_forces_do_not_vanish_at_zero_pressure_where_lambda_does_not(setup):
     s, _ = setup
     F = c1_fields(s, np.zeros(s.n))
     assert np.abs(F["lam"][:s.n]).max() * s.case.support_radius > 1e-3
-    scale = s.case.c ** 2 * s.p.mass[0] ** 2 / s.p.density[0] / s.case.support_radius
+    scale = s.case.physics.c ** 2 * s.p.mass[0] ** 2 / s.p.density[0] / s.case.support_radius
     assert np.abs(F["force"]).max() > 1e-3 * scale
     # the partition density (rho = m Z0) and the offset potential remove them: to round-off
     for density in ("partition", "offset"):
@@ -261,9 +261,9 @@ def test_exact_c1_jacobian_matches_finite_differences(tmp_path):
     from parsph.solvers.pressure import PressureClosure
     case = lattice_case(tmp_path, n=10, disorder=0.25)
     s = Setup(case, COMM)
-    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.physics.rho0)
     shapes = C1Shapes(case.support_radius, case.dimension, exact_jacobian=True)
-    closure = PressureClosure(COMM, case.c, case.rho0, jacobian="matrix_free", shapes=shapes, dim=case.dimension)
+    closure = PressureClosure(COMM, case.physics.c, case.physics.rho0, jacobian="matrix_free", shapes=shapes, dim=case.dimension)
     cl = closure.problem_for(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)     # one solve's VolumeProblem
     cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
     phat = np.random.default_rng(1).normal(0, 0.3, s.n)

@@ -13,7 +13,7 @@ FREE = ROOT / "tests" / "cases" / "free_flight.toml"
 
 
 def _case(tmp_path, **changes):
-    return load_case(FREE).replace(output_directory=str(tmp_path / "out"), **changes)
+    return load_case(FREE).replace(**{"output.directory": str(tmp_path / "out")}, **changes)
 
 
 def test_stages_and_schedules(tmp_path):

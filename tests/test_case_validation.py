@@ -37,11 +37,32 @@ def test_shipped_cases_are_valid():
         load_case(find_case(name))
 
 
+def test_case_sections_mirror_the_schema():
+    """Every [section] of the schema is a section object of Case with the file's key names
+    (walls also holds its blocks), and replace() takes "section.key" names only."""
+    import dataclasses
+    from parsph.case.case import SECTIONS, FLAT, Case
+    from parsph.case.schema import SCHEMA
+    plain = {s for s, sec in SCHEMA.items() if not sec.many and s != "case"}
+    assert set(SECTIONS) == plain
+    for s, cls in SECTIONS.items():
+        fields = [f.name for f in dataclasses.fields(cls)]
+        assert fields == list(SCHEMA[s].keys) + (["blocks"] if s == "walls" else []), s
+    assert [f.name for f in dataclasses.fields(Case)][4:4 + len(SECTIONS)] == list(SECTIONS)
+    c = load_case(find_case("taylor_green"))
+    assert c.get("shifting.length") == c.shifting.length and c.kernel.support * c.particles.spacing == c.support_radius
+    assert c.replace(**{"time.t_end": 0.5}).time.t_end == 0.5
+    with pytest.raises(TypeError, match="no key"):
+        c.replace(**{"time.tend": 0.5})
+    flat = c.to_flat()
+    assert all(flat[k] == c.get(v) for k, v in FLAT.items() if k not in ("closure_petsc", "output_fields"))
+
+
 def test_defaults_filled_and_resolved():
     c = load_case(find_case("taylor_green"))
-    assert c.name == "taylor_green" and c.kernel == "wendland_c2"
+    assert c.name == "taylor_green" and c.kernel.name == "wendland_c2"
     assert c.support_radius == pytest.approx(3.0 * 0.03125)
-    assert c.periodic == (True, True) and c.output_directory.endswith("taylor_green")
+    assert c.domain.periodic == (True, True) and c.output.directory.endswith("taylor_green")
     assert c.mass == pytest.approx(0.03125 ** 2)
 
 
@@ -197,7 +218,7 @@ def test_closure_damping_needs_leapfrog_and_c0(tmp_path):
     check(tmp_path, text, "closure.damping", "leapfrog", "midpoint")
     check(tmp_path, BASE + '\n[model]\nclosure = "C1"\n[closure]\ndamping = 0.2\n', "closure.damping", "C0", "C1")
     check(tmp_path, BASE + "\n[closure]\ndamping = -0.1\n", "closure.damping", ">= 0")
-    assert load_case(write(tmp_path, BASE)).closure_damping == 0.0
+    assert load_case(write(tmp_path, BASE)).closure.damping == 0.0
 
 
 def test_c1_refuses_free_surfaces_and_walls(tmp_path):
@@ -213,30 +234,34 @@ def test_c1_density_needs_the_c1_closure(tmp_path):
 
 def test_shifting_off_by_default(tmp_path):
     case = load_case(write(tmp_path, BASE))
-    assert case.shifting == 0.0
+    assert case.shifting.coefficient == 0.0
     case = load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\ntensile = 0.2\n"))
-    assert (case.shifting, case.shifting_tensile, case.shifting_exponent) == (2.0, 0.2, 4)
+    assert (case.shifting.coefficient, case.shifting.tensile, case.shifting.exponent) == (2.0, 0.2, 4)
 
 
 def test_shift_length(tmp_path):
+    from parsph.core.kernels import get_kernel
+    from parsph.terms.shifting import Shifting
     case = load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\n"))
-    assert case.shifting_length == 0.0 and case.shift_length == case.support_radius     # H by default
+    term = Shifting(case.shifting, case.scales, get_kernel(case.kernel.name))
+    assert case.shifting.length == 0.0 and term.length == case.support_radius     # H by default
     case = load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\nlength = 0.035\n"))
-    assert case.shifting_length == 0.035 and case.shift_length == 0.035
+    term = Shifting(case.shifting, case.scales, get_kernel(case.kernel.name))
+    assert case.shifting.length == 0.035 and term.length == 0.035
     check(tmp_path, BASE + "\n[shifting]\nlength = 0.035\n", "shifting.length", "off", "coefficient")
     check(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\nlength = -1.0\n", "shifting.length", ">= 0")
 
 
 def test_derived_lengths_follow_the_spacing_and_replace_revalidates(tmp_path):
     case = load_case(write(tmp_path, BASE))
-    fine = case.replace(spacing=case.spacing / 2)
+    fine = case.replace(**{"particles.spacing": case.particles.spacing / 2})
     assert fine.support_radius == pytest.approx(case.support_radius / 2)
-    assert fine.skin == pytest.approx(case.skin / 2)
-    assert fine.to_dict()["support_radius"] == fine.support_radius
+    assert fine.skin_width == pytest.approx(case.skin_width / 2)
+    assert fine.to_flat()["support_radius"] == fine.support_radius
     with pytest.raises(CaseError, match="particles.spacing.*does not tile"):
-        case.replace(spacing=0.03)
+        case.replace(**{"particles.spacing": 0.03})
     with pytest.raises(CaseError, match="time.t_end"):
-        case.replace(t_end=-1.0)
+        case.replace(**{"time.t_end": -1.0})
 
 
 def test_walls_model_is_selected_by_name_and_needs_walls(tmp_path):
@@ -255,7 +280,7 @@ def test_walls_model_is_selected_by_name_and_needs_walls(tmp_path):
     dam = (ROOT / "cases" / "dam_break_2d.toml").read_text()
     plain = load_case(write(tmp_path, dam))
     named = load_case(write(tmp_path, dam + '\n[walls]\nmodel = "volume"\n'))
-    assert plain.wall_model == named.wall_model == "volume"
+    assert plain.walls.model == named.walls.model == "volume"
     assert case_fingerprint(plain) == case_fingerprint(named)
     check(tmp_path, dam + '\n[walls]\nmodel = "ghost"\n', "walls.model", '"volume"')
     check(tmp_path, BASE + '\n[walls]\nmodel = "volume"\n', "walls.model", "does not have", "[[wall]]")
@@ -265,8 +290,8 @@ def test_output_fields(tmp_path):
     """[output] fields names fields of the registry (parsph.output_fields), each once; pbar only
     where the C0 model derives it."""
     case = load_case(write(tmp_path, BASE.replace("progress_every = 100", 'progress_every = 100\nfields = ["vorticity", "pbar"]')))
-    assert case.output_fields == ("vorticity", "pbar")
-    assert load_case(write(tmp_path, BASE)).output_fields == ()
+    assert case.output.fields == ("vorticity", "pbar")
+    assert load_case(write(tmp_path, BASE)).output.fields == ()
     check(tmp_path, BASE.replace("progress_every = 100", 'progress_every = 100\nfields = ["curl"]'), "output.fields",
           "'curl'", '"vorticity"')
     check(tmp_path, BASE.replace("progress_every = 100", 'progress_every = 100\nfields = "speed"'), "output.fields",
@@ -275,3 +300,12 @@ def test_output_fields(tmp_path):
           "output.fields", "twice")
     text = BASE.replace("progress_every = 100", 'progress_every = 100\nfields = ["pbar"]') + '\n[model]\nclosure = "C1"\n'
     check(tmp_path, text, "output.fields", "pbar", "C1")
+
+
+def test_fingerprints_of_the_flat_case_are_kept():
+    """Checkpoints and run directories of the version before the nested Case (ee291a7) keep
+    matching: the fingerprints of shipped cases are the ones that version wrote."""
+    from parsph.io.checkpoint import case_fingerprint
+    earlier = {"taylor_green": "67b79acf26119665", "dam_break_2d": "e385c9ce3c365342",
+               "poiseuille": "5b7e9be18d4b9a0a"}      # (a changed case file changes its own)
+    assert {k: case_fingerprint(load_case(find_case(k))) for k in earlier} == earlier

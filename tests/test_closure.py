@@ -16,8 +16,8 @@ COMM = MPI.COMM_SELF
 def closure_at(tmp_path, jacobian="assembled", pc_matrix="auto", n=10):
     case = lattice_case(tmp_path, n=n, disorder=0.25)
     s = Setup(case, COMM)
-    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
-    closure = PressureClosure(COMM, case.c, case.rho0, jacobian=jacobian, pc_matrix=pc_matrix, dim=case.dimension)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.physics.rho0)
+    closure = PressureClosure(COMM, case.physics.c, case.physics.rho0, jacobian=jacobian, pc_matrix=pc_matrix, dim=case.dimension)
     cl = closure.problem_for(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)     # one solve's VolumeProblem
     cl.nullspace = PETSc.NullSpace().create(constant=True, comm=COMM)
     return s, cl, V0
@@ -201,10 +201,10 @@ def test_solver_options_stay_out_of_the_global_database(tmp_path):
     different case options do not see each other's."""
     case = lattice_case(tmp_path, n=10, disorder=0.25)
     s = Setup(case, COMM)
-    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.physics.rho0)
     before = PETSc.Options().getAll()
     for rtol in (1e-5, 1e-7):
-        cl = PressureClosure(COMM, case.c, case.rho0, options={"ksp_rtol": rtol, "pc_setup_every": 3}, dim=case.dimension)
+        cl = PressureClosure(COMM, case.physics.c, case.physics.rho0, options={"ksp_rtol": rtol, "pc_setup_every": 3}, dim=case.dimension)
         assert PETSc.Options().getAll() == before
         cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
         assert cl.snes.getKSP().getTolerances()[0] == pytest.approx(rtol)
@@ -221,13 +221,13 @@ def test_a_solve_returns_its_fields_and_keeps_no_pair_arrays(tmp_path):
     from parsph.solvers.pressure import ClosureSolution
     case = lattice_case(tmp_path, n=10, disorder=0.25)
     s = Setup(case, COMM)
-    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.physics.rho0)
     import gc
     from parsph.solvers.volume_problem import VolumeProblem
 
     def problems():         # alive anywhere in this process (other tests' closures hold theirs)
         return sum(isinstance(o, VolumeProblem) for o in gc.get_objects())
-    cl = PressureClosure(COMM, case.c, case.rho0, dim=case.dimension)
+    cl = PressureClosure(COMM, case.physics.c, case.physics.rho0, dim=case.dimension)
     gc.collect()
     before = problems()
     sol = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
@@ -239,7 +239,7 @@ def test_a_solve_returns_its_fields_and_keeps_no_pair_arrays(tmp_path):
     # the solve's arrays went with its VolumeProblem: nothing (the SNES's callbacks included) keeps it
     assert cl.problem is None and problems() == before
     again = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, sol.pressure_full)
-    assert again.stats["newton_its"] <= 1 and np.allclose(again.pressure, sol.pressure, atol=1e-8 * case.c ** 2)
+    assert again.stats["newton_its"] <= 1 and np.allclose(again.pressure, sol.pressure, atol=1e-8 * case.physics.c ** 2)
     cl.close()
 
 

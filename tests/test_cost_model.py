@@ -1,7 +1,6 @@
 """The cost model of docs/performance.md and the fit check of parsph/preflight.py agree with the
 measured memory (docs/performance/*.csv): the check's constants are the model's fit."""
 import pathlib
-from types import SimpleNamespace
 
 import pytest
 
@@ -17,8 +16,7 @@ def test_fit_check_constants_are_the_measured_fit():
     assert BYTES_PER_ROW == pytest.approx(m["per_row"], rel=0.15)
     assert BYTES_PER_RANK == pytest.approx(m["F"], rel=0.1)
     for dim, key in ((2, "b2"), (3, "b3")):
-        case = SimpleNamespace(dimension=dim, support_radius=3.0, spacing=1.0)
-        assert bytes_per_particle(case) == pytest.approx(m[key], rel=0.05)
+        assert bytes_per_particle(dim, 3.0) == pytest.approx(m[key], rel=0.05)
 
 
 def test_projection_grows_with_the_run():

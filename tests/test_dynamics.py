@@ -152,7 +152,7 @@ def test_viscous_stiffness_is_the_laminar_operators_largest_decay_rate(tmp_path,
     n = 12 if dim == 2 else 8
     case = lattice_case(tmp_path, n=n, dim=dim, disorder=0.0, support=support)
     s = Setup(case, MPI.COMM_SELF)
-    p, dx, nu = s.p, case.spacing, 1e-3
+    p, dx, nu = s.p, case.particles.spacing, 1e-3
 
     def rate(v_owned):
         v = np.zeros((p.n, dim))
@@ -160,7 +160,7 @@ def test_viscous_stiffness_is_the_laminar_operators_largest_decay_rate(tmp_path,
         s.halo.update(v)
         return -morris_acceleration(s.pairs, s.pk, p.mass, p.density, v, nu, case.support_radius)
 
-    sigma = stiffness(get_kernel(case.kernel), support, dim)
+    sigma = stiffness(get_kernel(case.kernel.name), support, dim)
     v = np.random.default_rng(1).standard_normal((s.n, dim))
     for _ in range(200):
         w = rate(v)

@@ -45,7 +45,7 @@ def test_h5_contents_and_free_flight(runs):
             assert np.array_equal(f["id"][()], np.arange(1024))
             assert f["position"].shape == (1024, 3) and np.all(f["position"][:, 2] == 0)
             t = f.attrs["time"]
-            assert t == pytest.approx(step * CASE.dt)
+            assert t == pytest.approx(step * CASE.time.dt)
             # until the model lands particles fly freely: x = x0 + v t, wrapped periodically
             want = x0 + v0 * t
             want = (want + 0.5) % 1.0 - 0.5

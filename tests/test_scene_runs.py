@@ -47,7 +47,7 @@ def steps(out):
 def fluid_inside_walls(case, x):
     """Number of fluid positions x (n, d) inside a wall block or a wall mesh."""
     bad = 0
-    for w in case.walls:
+    for w in case.walls.blocks:
         if w.mesh is not None:
             bad += int(inside(x, *read_surface(w.mesh, case.dimension)).sum())
         else:
@@ -72,7 +72,7 @@ def test_scene_bookkeeping_and_ranks(tmp_path, name):
         assert r.returncode == 0, r.stdout + r.stderr
         runs.append(steps(out))
     first = runs[0][0]
-    lo, hi = np.asarray(case.lower), np.asarray(case.upper)
+    lo, hi = np.asarray(case.domain.lower), np.asarray(case.domain.upper)
     for st in runs[0] + runs[1]:
         assert np.array_equal(st["id"], first["id"]) and np.array_equal(st["kind"], first["kind"])
         assert st["mass"].sum() == pytest.approx(first["mass"].sum(), rel=1e-14)
@@ -153,7 +153,7 @@ def test_stl_obstacle_in_3d_case(tmp_path):
     p = tmp_path / "obstacle.toml"
     p.write_text(text)
     case = load_case(p)
-    w = case.walls[-1]
+    w = case.walls.blocks[-1]
     assert w.mesh.endswith("box_3d.stl")
     # 0.2 x 0.2 x 0.15 box at spacing 0.05 on the lattice -0.15 + (i + 1/2) 0.05: 4 x 4 x 3 points
     assert len(w.points) == 48
@@ -210,4 +210,4 @@ motion = "translate"''')
     x = last["position"][fl]
     assert x[:, 0].min() > 0.2 * last["t"] and x[:, 0].max() < 1.0 and x[:, 1].min() > 0.0
     assert x[x[:, 0] > 0.8, 1].max() > first["position"][first["kind"] == 0, 1].max()
-    assert case.walls[1].motion == "translate"
+    assert case.walls.blocks[1].motion == "translate"

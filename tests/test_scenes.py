@@ -63,7 +63,7 @@ def test_hydrostatic_tank(tank):
     fl = d["kind"] == 0
     assert fl.sum() == 400 and len(d["id"]) == 646
     x = d["position"][fl]
-    dx = case.spacing
+    dx = case.particles.spacing
     assert x[:, 0].min() > 0.0 and x[:, 0].max() < 1.0 and x[:, 1].min() > 0.0   # inside the walls
     assert abs(x[:, 1].max() - (1.0 - dx / 2)) < 0.1 * dx                       # surface at rest
     err = _hydrostatic_error(d)

@@ -17,21 +17,21 @@ def comm():
 
 
 def W_dx(s):
-    return float(s.kernel.value(np.array([s.case.spacing]), s.case.support_radius, 2)[0])
+    return float(s.kernel.value(np.array([s.case.particles.spacing]), s.case.support_radius, 2)[0])
 
 
 def test_uniform_lattice_has_no_concentration_gradient(tmp_path, comm):
     s = Setup(lattice_case(tmp_path, n=16, disorder=0.0), comm)
     for R in (0.0, 0.2):
         g = shifting.concentration_gradient(s.pairs, s.pk, s.p.mass, s.p.density, W_dx(s), R, 4)
-        assert np.abs(g).max() * s.case.spacing < 1e-12
+        assert np.abs(g).max() * s.case.particles.spacing < 1e-12
 
 
 def test_shift_moves_a_displaced_particle_back(tmp_path, comm):
     """One particle moved by 0.2 dx off its site: its shift points back towards the site."""
     s = Setup(lattice_case(tmp_path, n=16, disorder=0.0), comm)
     x = s.owned["position"].copy()
-    dx = s.case.spacing
+    dx = s.case.particles.spacing
     k = 37
     offset = np.array([0.2, 0.1]) * dx
     x[k] += offset
@@ -91,11 +91,12 @@ def test_shift_length_sets_the_diffusivity_and_the_step_bound():
     from parsph.timestep import SHIFT_SAFETY, shift_limit
     g = np.array([[1.0, 0.0]])
     assert np.isclose(shifting.displacement(g, 2.0 * 0.07 * 1.0, 1e-3, cap=1.0)[0, 0], -2.0 * 0.07 * 1e-3)
-    base = dict(dt=None, spacing=0.02, c=3.5, cfl=100.0, cfl_force=0.25, closure="C0", support_radius=0.07,
-                closure_damping=0.0, shifting=2.0, shift_length=0.14, kernel="wendland_c2", dimension=2,
-                shifting_tensile=0.0, shifting_exponent=4)
-    case = SimpleNamespace(**base)
-    model = SimpleNamespace(step_bounds=lambda: {"shift": Shifting(case, get_kernel("wendland_c2")).step_bound()})
+    from parsph.case.case import Scales, ShiftingSettings
+    case = SimpleNamespace(time=SimpleNamespace(dt=None, cfl=100.0, cfl_force=0.25),
+                           particles=SimpleNamespace(spacing=0.02), physics=SimpleNamespace(c=3.5))
+    term = Shifting(ShiftingSettings(coefficient=2.0, tensile=0.0, exponent=4, length=0.14),
+                    Scales(dimension=2, dx=0.02, H=0.07, support=3.5, rho0=1.0, c=3.5), get_kernel("wendland_c2"))
+    model = SimpleNamespace(step_bounds=lambda: {"shift": term.step_bound()})
     rule = case_timestep(case, model)
     A_l, H, lam = rule.shift
     assert (A_l, H) == (2.0 * 0.14, 0.07) and 7.2 < lam < 7.7
@@ -109,7 +110,7 @@ def test_shift_stiffness_is_the_lattice_operators_largest_eigenvalue(tmp_path, c
     grad C under small displacements of the lattice (summation density recomputed)."""
     s = Setup(lattice_case(tmp_path, n=24 if dim == 2 else 10, dim=dim, disorder=0.0, support=support,
                            kernel=kernel), comm)
-    x0, dx, H = s.owned["position"].copy(), s.case.spacing, s.case.support_radius
+    x0, dx, H = s.owned["position"].copy(), s.case.particles.spacing, s.case.support_radius
     W = float(s.kernel.value(np.array([dx]), H, dim)[0])
     d = np.random.default_rng(1).standard_normal(x0.shape)
     for _ in range(40 if dim == 2 else 25):
@@ -134,13 +135,14 @@ def test_model_step_bounds_of_the_shipped_case():
     model = make_model(case, MPI.COMM_SELF)
     b = model.step_bounds()
     assert set(b) == {"max_dt", "shift"}
-    assert b["max_dt"] == damping_limit(case.support_radius, case.c, case.closure_damping)
-    assert b["shift"][:2] == (case.shifting * case.shift_length, case.support_radius)
+    assert b["max_dt"] == damping_limit(case.support_radius, case.physics.c, case.closure.damping)
+    length = case.shifting.length or case.support_radius        # [shifting] length, 0: the support radius
+    assert b["shift"][:2] == (case.shifting.coefficient * length, case.support_radius)
     model.close()
-    c1 = make_model(case.replace(closure="C1", closure_damping=0.0, closure_filter=False), MPI.COMM_SELF)
+    c1 = make_model(case.replace(**{"model.closure": "C1", "model.c1_density": "kernel", "closure.damping": 0.0, "closure.filter": 0}), MPI.COMM_SELF)
     from parsph.core.kernels import get_kernel
     from parsph.core.viscosity import step_limit
-    viscous = step_limit(case.viscosity, case.spacing, get_kernel(case.kernel), case.support, 2, case.viscosity_eta)
+    viscous = step_limit(case.physics.viscosity, case.particles.spacing, get_kernel(case.kernel.name), case.kernel.support, 2, case.physics.viscosity_eta)
     bounds = c1.step_bounds()
     assert set(bounds) == {"shift", "long_wave_h", "max_dt"} and bounds["long_wave_h"] == case.support_radius
     assert bounds["max_dt"] == viscous          # without the damping, the laminar term's bound

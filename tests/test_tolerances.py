@@ -14,10 +14,10 @@ from parsph.case.tolerances import PRESETS
 def test_preset_fills_the_keys_the_case_does_not_set(name):
     plain = load_case(ROOT / "cases" / "taylor_green.toml")
     case = load_case(ROOT / "cases" / "taylor_green.toml", tolerances=name)
-    assert plain.cfl == 0.25 and plain.tolerances is None and plain.preset == ()
-    assert case.cfl == PRESETS[name][("time", "cfl")]
-    assert case.closure_petsc == PRESETS[name].get(("closure", "petsc"), {})
-    assert case.tolerances == name and f"time.cfl = {case.cfl}" in case.preset
+    assert plain.time.cfl == 0.25 and plain.tolerances is None and plain.preset == ()
+    assert case.time.cfl == PRESETS[name][("time", "cfl")]
+    assert case.closure.petsc == PRESETS[name].get(("closure", "petsc"), {})
+    assert case.tolerances == name and f"time.cfl = {case.time.cfl}" in case.preset
 
 
 def test_case_file_keys_win_over_the_preset(tmp_path):
@@ -26,8 +26,8 @@ def test_case_file_keys_win_over_the_preset(tmp_path):
     path = tmp_path / "tg.toml"
     path.write_text(text)
     case = load_case(path, tolerances="loose")
-    assert case.cfl == 0.3
-    assert case.closure_petsc == {"ksp_rtol": 1e-9, "volume_tol": 1e-8, "pc_setup_every": 30}
+    assert case.time.cfl == 0.3
+    assert case.closure.petsc == {"ksp_rtol": 1e-9, "volume_tol": 1e-8, "pc_setup_every": 30}
     assert case.preset == ("closure.petsc.volume_tol = 1e-08", "closure.petsc.pc_setup_every = 30")
 
 

@@ -77,11 +77,11 @@ def measure(name, thresholds=(2.0, 5.0, 10.0, 49.9), evolved=None, alpha=1.5):
     fluid = kind == KIND_FLUID
     x = s.p.position[:n]
     if evolved is None:
-        truth = _truth(x[fluid], x[fluid], x[~fluid], case.spacing)
+        truth = _truth(x[fluid], x[fluid], x[~fluid], case.particles.spacing)
     else:
-        truth = _alpha_truth(x[fluid], x[fluid], x[~fluid], case.spacing, alpha=alpha)
+        truth = _alpha_truth(x[fluid], x[fluid], x[~fluid], case.particles.spacing, alpha=alpha)
     p = np.zeros(s.p.n)
-    lam, _, bounded, _ = c1.solve_lambda(s.pairs, s.pk, p, s.p.density, case.c, case.support_radius)
+    lam, _, bounded, _ = c1.solve_lambda(s.pairs, s.pk, p, s.p.density, case.physics.c, case.support_radius)
     lamh = np.sqrt((lam ** 2).sum(1))[fluid] * case.support_radius
     divr = divergence_of_position(s.pairs, s.pk, s.p.mass, s.p.density)[fluid]
     rows = []
@@ -90,7 +90,7 @@ def measure(name, thresholds=(2.0, 5.0, 10.0, 49.9), evolved=None, alpha=1.5):
         tp, fp, fn = int((flag & truth).sum()), int((flag & ~truth).sum()), int((~flag & truth).sum())
         rows.append({"case": name + (f" (evolved, alpha {alpha:g} dx)" if evolved is not None else ""), "method": method, "boundary": int(truth.sum()), "fluid": int(fluid.sum()),
                      "flagged": int(flag.sum()), "precision": tp / max(tp + fp, 1), "recall": tp / max(tp + fn, 1)})
-    score(divr < case.surface_threshold, f"C0 div r < {case.surface_threshold:g}")
+    score(divr < case.free_surface.threshold, f"C0 div r < {case.free_surface.threshold:g}")
     for t in thresholds:
         score(lamh >= t, f"C1 |lam| h >= {t:g}")
     score(bounded[fluid], "C1 lam at the cap (bounded)")

@@ -80,13 +80,13 @@ def measure(name, ranks, budget, probe_steps):
     """One row: the case on `ranks`, run to its end or projected from a probe."""
     from parsph.case import find_case, load_case
     case = load_case(find_case(name))
-    row = {"case": name, "ranks": ranks, "t_end": case.t_end}
+    row = {"case": name, "ranks": ranks, "t_end": case.time.t_end}
     probe = run(name, ranks, PROBE_STEPS.get(name, probe_steps))
     if "error" in probe:
         return row | probe
     startup = probe["wall"] - probe["loop"]
     per_step = probe["loop"] / max(probe["steps"], 1)
-    steps = probe["steps"] * case.t_end / probe["t"] if probe["t"] > 0 else float("nan")
+    steps = probe["steps"] * case.time.t_end / probe["t"] if probe["t"] > 0 else float("nan")
     projected = startup + per_step * steps
     row |= {"N": probe["N"], "startup_s": startup, "step_s": per_step}
     if projected <= budget:

@@ -89,12 +89,12 @@ def main(argv=None):
     case = lattice_case(pathlib.Path(tempfile.mkdtemp()), n=args.n, dim=args.dim, disorder=args.disorder,
                         support=3.0 if args.dim == 2 else 2.6)
     s = Setup(case, comm)
-    V0 = target_volumes(comm, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    V0 = target_volumes(comm, s.p.mass[:s.n], s.p.density[:s.n], case.physics.rho0)
     N = comm.allreduce(s.n)
     n_pairs = comm.allreduce(len(s.pairs))
     if comm.rank == 0:
         print(f"closure benchmark: N = {N} particles ({args.dim}D, disorder {args.disorder} dx, "
-              f"{case.kernel}, support {case.support} dx), {comm.size} rank(s), pairs/particle "
+              f"{case.kernel.name}, support {case.kernel.support} dx), {comm.size} rank(s), pairs/particle "
               f"{n_pairs / N:.1f}")
         print(f"{'variant':<42} {'Newton':>6} {'KSP':>5} {'solve [s]':>10} {'max dV/V':>10}")
     rows = []
@@ -107,7 +107,7 @@ def main(argv=None):
                 given[o[1:][len("pressure_"):]] = val
         best = np.inf
         for _ in range(args.repeat):
-            cl = PressureClosure(comm, case.c, case.rho0, options=given, dim=case.dimension)
+            cl = PressureClosure(comm, case.physics.c, case.physics.rho0, options=given, dim=case.dimension)
             comm.Barrier()
             t0 = time.perf_counter()
             try:

@@ -155,7 +155,7 @@ def measure(base, n_side, steps=3, petsc_args=()):
     text = re.sub(r"(?m)^spacing = .*$", f"spacing = {1.0 / n_side!r}", text)
     with tempfile.TemporaryDirectory(prefix="parsph-mem-") as tmp:
         (pathlib.Path(tmp) / "case.toml").write_text(text)
-        case = load_case(pathlib.Path(tmp) / "case.toml").replace(output_directory=str(pathlib.Path(tmp) / "out"))
+        case = load_case(pathlib.Path(tmp) / "case.toml").replace(**{"output.directory": str(pathlib.Path(tmp) / "out")})
         run = assemble(case, MPI.COMM_SELF, n_steps=steps, output=False)
         state.update(sim=run.sim, N=run.sim.n_global)
         run.execute()

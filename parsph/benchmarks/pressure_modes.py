@@ -84,11 +84,11 @@ def run(n, t_end, variants, snapshots=None):
                 with h5py.File(h5) as d:
                     t, x, p = float(d.attrs["time"]), d["position"][:, :2], d["pressure"][...]
                 rows.append({"variant": name, "n": n, "step": step, "t": t,
-                             **split(x, p, t, case.viscosity, case.support_radius, get_kernel(case.kernel))})
+                             **split(x, p, t, case.physics.viscosity, case.support_radius, get_kernel(case.kernel.name))})
             if snapshots is not None:
                 from parsph.fields import taylor_green_pressure
                 snapshots[name] = (t, x, p - p.mean(), taylor_green_pressure(x) * np.exp(-16 * np.pi ** 2
-                                                                                        * case.viscosity * t))
+                                                                                        * case.physics.viscosity * t))
         last = [r for r in rows if r["variant"] == name]
         print(name, summary(last), flush=True)
     return rows

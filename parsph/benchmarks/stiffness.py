@@ -43,7 +43,7 @@ def omega_max(case, max_it=80, rtol=1e-4):
         return s.p.acceleration[:s.n].copy()
     v = np.random.default_rng(1).normal(size=x0.shape)
     v /= np.linalg.norm(v)
-    eps, rayleigh, it = 1e-6 * case.spacing, 0.0, 0
+    eps, rayleigh, it = 1e-6 * case.particles.spacing, 0.0, 0
     for it in range(1, max_it + 1):
         Kv = -(acc(x0 + eps * v) - acc(x0 - eps * v)) / (2 * eps)
         new = float(v.ravel() @ Kv.ravel())
@@ -66,12 +66,12 @@ def long_wave_response(side, support, ks=(1, 2, 4)):
     comm = MPI.COMM_SELF
     case = _case(side, support, "C0")
     s = Setup(case, comm)
-    V0 = target_volumes(comm, s.p.mass[:s.n], s.p.density[:s.n], case.rho0)
+    V0 = target_volumes(comm, s.p.mass[:s.n], s.p.density[:s.n], case.physics.rho0)
     x = s.p.position[:s.n, 0]
     out = {}
     for name in ("C0", "C1"):
         extra = {"shapes": C1Shapes(case.support_radius, case.dimension)} if name == "C1" else {}
-        cl = PressureClosure(comm, case.c, case.rho0, jacobian="matrix_free", dim=case.dimension, **extra)
+        cl = PressureClosure(comm, case.physics.c, case.physics.rho0, jacobian="matrix_free", dim=case.dimension, **extra)
         prob = cl.problem_for(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0)
         prob.fields(np.zeros(s.n))
         prob.matrices()
@@ -80,7 +80,7 @@ def long_wave_response(side, support, ks=(1, 2, 4)):
         X, Y = J.createVecRight(), J.createVecLeft()
         vals = []
         for k in ks:
-            v = np.cos(2 * np.pi * k * (x - case.lower[0]) / (case.upper[0] - case.lower[0]))
+            v = np.cos(2 * np.pi * k * (x - case.domain.lower[0]) / (case.domain.upper[0] - case.domain.lower[0]))
             X.setArray(v)
             J.mult(X, Y)
             vals.append(float(v @ Y.getArray() / (v @ v)))
@@ -105,7 +105,7 @@ def main(argv=None):
         for support in a.supports:
             w = {cl: omega_max(_case(side, support, cl))[0] for cl in ("C0", "C1")}
             case = _case(side, support, "C0")
-            dx, c, h, L = case.spacing, case.c, case.support_radius, case.upper[0] - case.lower[0]
+            dx, c, h, L = case.particles.spacing, case.physics.c, case.support_radius, case.domain.upper[0] - case.domain.lower[0]
             J = long_wave_response(side, support)
             row = dict(side=side, support=support, L_over_h=L / h, C0_omega_dx_c=w["C0"] * dx / c,
                        C1_omega_dx_c=w["C1"] * dx / c, ratio=w["C1"] / w["C0"],

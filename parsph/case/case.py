@@ -1,5 +1,13 @@
 """The resolved case: immutable dataclasses of what a run needs, every default filled in
-(made by parsph.case.loader from a case file)."""
+(made by parsph.case.loader from a case file).
+
+`Case` mirrors the case file: one frozen section object per `[section]` of the schema
+(`case.shifting.length` is the file's `[shifting] length`), each with the file's key names,
+plus the scene's arrays (`case.fluid`, `case.walls.blocks`, `case.probes`). A component is
+handed the section it owns. Values are as the file gives them (dimensionless multiples of dx
+stay multiples); lengths derived from several sections are properties of `Case`.
+"""
+import dataclasses
 from dataclasses import asdict, dataclass, field
 from typing import Optional, Tuple
 
@@ -36,122 +44,287 @@ class Probe:
     walls: bool = False           # wall particles' pressures in the sum
 
 
+# -- the sections: field names are the case file's keys (docs/cases.md has their meaning) --
+
+@dataclass(frozen=True)
+class DomainSettings:
+    lower: Tuple[float, ...]      # m
+    upper: Tuple[float, ...]      # m
+    periodic: Tuple[bool, ...]    # per axis (resolved: all False when the file has none)
+
+
+@dataclass(frozen=True)
+class ParticlesSettings:
+    spacing: float                # dx (m)
+    lattice: str
+
+
+@dataclass(frozen=True)
+class PhysicsSettings:
+    rho0: float                   # kg/m^d
+    c: float                      # m/s
+    viscosity: float              # nu (m^2/s); 0: inviscid
+    viscosity_eta: float          # eta / h of the laminar term
+    viscosity_form: str           # "normalised" or "morris"
+    artificial_viscosity: float   # Monaghan alpha; 0: off
+    gravity: Optional[Tuple[float, ...]]   # m/s^2; None: no body force
+
+
+@dataclass(frozen=True)
+class FreeSurfaceSettings:
+    detect: bool
+    threshold: float              # resolved: dimension - 1/2 when the file has none
+    width: float
+    wall_tension: bool            # walls may hold negative pressure
+
+
+@dataclass(frozen=True)
+class KernelSettings:
+    name: str
+    support: float                # H / dx
+    skin: float                   # Verlet skin / dx
+
+
+@dataclass(frozen=True)
+class ModelSettings:
+    closure: str                  # C0, C1 or none
+    c1_density: Optional[str]     # C1 only (resolved: partition when unset); None otherwise
+
+
+@dataclass(frozen=True)
+class ClosureSettings:
+    targets: str
+    background_pressure: float    # Pa
+    filter: int                   # Shepard passes of the filtered targets; 0: off
+    damping: float                # tau c / h of the closure damping; 0: off
+    jacobian: str
+    pc_matrix: str
+    petsc: dict                   # PETSc options under the prefix pressure_ (without it)
+
+
+@dataclass(frozen=True)
+class ShiftingSettings:
+    coefficient: float            # A; 0: off
+    tensile: float                # R
+    exponent: int                 # n
+    length: float                 # l (m) in dr = -A l U dt grad C; 0: the support radius
+
+
+@dataclass(frozen=True)
+class TransportSettings:
+    background: float             # p_b / (rho0 c^2); 0: off
+    stress: bool                  # the artificial stress term
+
+
+@dataclass(frozen=True)
+class ExactSettings:
+    solution: Optional[str]       # a key of parsph.exact.SOLUTIONS, or None
+    channel_lower: Optional[float] = None   # poiseuille: y of the walls' faces (m)
+    channel_upper: Optional[float] = None
+
+    @property
+    def channel(self):
+        """(y_lower, y_upper) (m) of the Poiseuille channel, or None."""
+        return (self.channel_lower, self.channel_upper) if self.solution == "poiseuille" else None
+
+
+@dataclass(frozen=True)
+class WallsSettings:
+    model: str                    # a key of parsph.case.schema.WALL_MODELS
+    blocks: Tuple[WallBlock, ...] = ()   # the [[wall]] then the [[wall_mesh]] blocks
+
+
+@dataclass(frozen=True)
+class WallRepulsionSettings:
+    strength: float               # D / c^2; used only with walls
+    radius: float                 # r0 / dx
+
+
+@dataclass(frozen=True)
+class TimeSettings:
+    dt: Optional[float]           # s; None: the CFL rule
+    cfl: float
+    cfl_force: float
+    integrator: str
+    t_end: float                  # s
+
+
+@dataclass(frozen=True)
+class ChecksSettings:
+    max_energy_growth: float      # multiple of the energy scale; 0: off
+    max_volume_error: float
+
+
+@dataclass(frozen=True)
+class CheckpointSettings:
+    every: Optional[int]          # steps
+    minutes: Optional[float]      # wall minutes
+    keep: int
+
+
+@dataclass(frozen=True)
+class OutputSettings:
+    directory: str                # resolved: out/<name> when the file has none
+    every: int
+    progress_every: int
+    fields: Tuple[str, ...] = ()  # parsph.output_fields beyond the default ones
+    probe_every: int = 1
+
+
+@dataclass(frozen=True)
+class Scales:
+    """The model's own scales: what a dimensionless parameter is made dimensional with."""
+    dimension: int
+    dx: float                     # spacing (m)
+    H: float                      # support radius (m)
+    support: float                # H / dx
+    rho0: float                   # kg/m^d
+    c: float                      # m/s
+
+
+# section name (the case file's) -> its class
+SECTIONS = {"domain": DomainSettings, "particles": ParticlesSettings, "physics": PhysicsSettings,
+            "free_surface": FreeSurfaceSettings, "kernel": KernelSettings, "model": ModelSettings,
+            "closure": ClosureSettings, "shifting": ShiftingSettings, "transport": TransportSettings,
+            "exact": ExactSettings, "walls": WallsSettings, "wall_repulsion": WallRepulsionSettings,
+            "time": TimeSettings, "checks": ChecksSettings, "checkpoint": CheckpointSettings,
+            "output": OutputSettings}
+
+# the flat names of the cases before sections (run.json's "case" and the fingerprints of earlier
+# checkpoints are written with them): flat name -> "section.key"
+FLAT = {"lower": "domain.lower", "upper": "domain.upper", "periodic": "domain.periodic",
+        "spacing": "particles.spacing", "lattice": "particles.lattice", "rho0": "physics.rho0", "c": "physics.c",
+        "kernel": "kernel.name", "support": "kernel.support", "skin_dx": "kernel.skin",
+        "closure": "model.closure", "c1_density": "model.c1_density",
+        "targets": "closure.targets", "background_pressure": "closure.background_pressure",
+        "jacobian": "closure.jacobian", "pc_matrix": "closure.pc_matrix", "closure_petsc": "closure.petsc",
+        "dt": "time.dt", "cfl": "time.cfl", "cfl_force": "time.cfl_force", "integrator": "time.integrator",
+        "viscosity": "physics.viscosity", "gravity": "physics.gravity",
+        "artificial_viscosity": "physics.artificial_viscosity", "viscosity_form": "physics.viscosity_form",
+        "viscosity_eta": "physics.viscosity_eta", "closure_filter": "closure.filter",
+        "closure_damping": "closure.damping", "free_surface": "free_surface.detect",
+        "surface_threshold": "free_surface.threshold", "surface_width": "free_surface.width",
+        "wall_tension": "free_surface.wall_tension", "shifting": "shifting.coefficient",
+        "shifting_tensile": "shifting.tensile", "shifting_exponent": "shifting.exponent",
+        "shifting_length": "shifting.length", "transport": "transport.background",
+        "transport_stress": "transport.stress", "wall_repulsion": "wall_repulsion.strength",
+        "wall_model": "walls.model", "wall_repulsion_radius": "wall_repulsion.radius", "t_end": "time.t_end",
+        "output_directory": "output.directory", "checkpoint_every": "checkpoint.every",
+        "checkpoint_minutes": "checkpoint.minutes", "checkpoint_keep": "checkpoint.keep",
+        "output_every": "output.every", "progress_every": "output.progress_every",
+        "max_energy_growth": "checks.max_energy_growth", "max_volume_error": "checks.max_volume_error",
+        "output_fields": "output.fields", "probe_every": "output.probe_every",
+        "exact_solution": "exact.solution", "exact_channel": "exact.channel"}
+# the order of the flat fields (that of the cases before sections; the fingerprint's JSON is sorted)
+_FLAT_HEAD = ("file", "name", "description", "dimension")
+
+
 @dataclass(frozen=True)
 class Case:
-    """A validated case with every default filled in. Lengths in m, times in s."""
+    """A validated case with every default filled in: the file's sections. Lengths in m, times in s."""
 
     file: str
     name: str
     description: str
     dimension: int
-    lower: Tuple[float, ...]
-    upper: Tuple[float, ...]
-    periodic: Tuple[bool, ...]
-    spacing: float
-    lattice: str
-    fluid: Tuple[FluidBlock, ...]
-    walls: Tuple[WallBlock, ...]
-    rho0: float
-    c: float
-    kernel: str
-    support: float            # multiple of spacing
-    skin_dx: float            # Verlet skin, multiple of spacing
-    closure: str
-    c1_density: Optional[str]      # C1 only: partition (default), kernel, offset
-    targets: str
-    background_pressure: float
-    jacobian: str
-    pc_matrix: str
-    closure_petsc: dict
-    dt: Optional[float]      # None: CFL rule
-    cfl: float
-    cfl_force: float
-    integrator: str
-    viscosity: float
-    gravity: Optional[Tuple[float, ...]]   # None: no body force
-    artificial_viscosity: float            # Monaghan alpha; 0: off
-    viscosity_form: str                    # "normalised" or "morris"
-    viscosity_eta: float                   # eta / h of the laminar term
-    closure_filter: int                    # Shepard passes of the filtered targets; 0: off
-    closure_damping: float                 # tau c / h of the closure damping; 0: off
-    free_surface: bool
-    surface_threshold: float
-    surface_width: float
-    wall_tension: bool                     # walls may hold negative pressure (free-surface scenes)
-    shifting: float           # A; 0: off
-    shifting_tensile: float   # R
-    shifting_exponent: int    # n
-    shifting_length: float    # l (m) in dr = -A l U dt grad C; 0: the support radius H
-    transport: float          # p_b / (rho0 c^2) of the transport velocity; 0: off
-    transport_stress: bool    # the artificial stress term of the transport velocity
-    wall_repulsion: float     # D / c^2; used only with walls
-    wall_model: str           # [walls] model: a key of parsph.case.schema.WALL_MODELS
-    wall_repulsion_radius: float   # r0 / dx
-    t_end: float
-    output_directory: str
-    checkpoint_every: Optional[int]
-    checkpoint_minutes: Optional[float]
-    checkpoint_keep: int
-    output_every: int
-    progress_every: int
-    max_energy_growth: float  # multiple of the energy scale; 0: off
-    max_volume_error: float
+    domain: DomainSettings
+    particles: ParticlesSettings
+    physics: PhysicsSettings
+    free_surface: FreeSurfaceSettings
+    kernel: KernelSettings
+    model: ModelSettings
+    closure: ClosureSettings
+    shifting: ShiftingSettings
+    transport: TransportSettings
+    exact: ExactSettings
+    walls: WallsSettings
+    wall_repulsion: WallRepulsionSettings
+    time: TimeSettings
+    checks: ChecksSettings
+    checkpoint: CheckpointSettings
+    output: OutputSettings
+    fluid: Tuple[FluidBlock, ...] = ()
     probes: Tuple[Probe, ...] = ()
-    output_fields: Tuple[str, ...] = ()    # [output] fields: parsph.output_fields beyond the default ones
-    probe_every: int = 1
-    exact_solution: Optional[str] = None    # [exact] solution (parsph/exact.py), if the case declares one
-    exact_channel: Optional[Tuple[float, float]] = None   # y of the Poiseuille channel's walls (m)
     tolerances: Optional[str] = None        # the --tolerances preset, if any
     preset: Tuple[str, ...] = ()            # "section.key = value" the preset set (the case did not)
 
-    # -- derived from the input (never stored, so that replace() cannot leave them stale) --
+    # -- derived from several sections (never stored, so that replace() cannot leave them stale) --
     @property
     def mass(self):
         """Particle mass rho0 dx^d (kg, per unit depth in 2D)."""
-        return self.rho0 * self.spacing ** self.dimension
+        return self.physics.rho0 * self.particles.spacing ** self.dimension
 
     @property
     def support_radius(self):
         """H = support dx (m)."""
-        return self.support * self.spacing
+        return self.kernel.support * self.particles.spacing
 
     @property
-    def shift_length(self):
-        """l (m) of particle shifting's diffusivity A l |v|max: [shifting] length, or H."""
-        return self.shifting_length if self.shifting_length > 0 else self.support_radius
+    def scales(self):
+        """The model's own scales (Scales), handed to a component with its section."""
+        return Scales(self.dimension, self.particles.spacing, self.support_radius, self.kernel.support,
+                      self.physics.rho0, self.physics.c)
 
     @property
-    def skin(self):
+    def skin_width(self):
         """The Verlet skin (m)."""
-        return self.skin_dx * self.spacing
+        return self.kernel.skin * self.particles.spacing
 
-    def to_dict(self):
-        """JSON-ready resolved case (for run.json), derived lengths included."""
-        d = asdict(self)
-        d["support_radius"], d["skin"] = self.support_radius, self.skin
+    def get(self, key):
+        """The value of "section.key" (a case file's key name) or of a top-level field."""
+        if "." not in key:
+            return getattr(self, key)
+        sec, k = key.split(".", 1)
+        return getattr(getattr(self, sec), k)
+
+    def to_flat(self):
+        """The resolved case as the flat dict of the cases before sections (run.json's "case";
+        the fingerprint's input), derived lengths included; JSON-ready."""
+        d = {k: getattr(self, k) for k in _FLAT_HEAD}
+        d.update({flat: self.get(path) for flat, path in FLAT.items()})
+        d["closure_petsc"] = dict(d["closure_petsc"])
         d["fluid"] = [asdict(b) for b in self.fluid]
         d["walls"] = [{k: v for k, v in asdict(b).items() if k != "points"} | (
-            {"particles": len(b.points)} if b.points is not None else {}) for b in self.walls]
+            {"particles": len(b.points)} if b.points is not None else {}) for b in self.walls.blocks]
+        d["probes"] = [asdict(p) for p in self.probes]
+        d["tolerances"], d["preset"] = self.tolerances, list(self.preset)
+        d["support_radius"], d["skin"] = self.support_radius, self.skin_width
         return d
 
+
     def replace(self, **changes):
-        """A copy with `changes` (field names), checked again as the loader checks a file."""
-        import dataclasses
-        new = dataclasses.replace(self, **changes)
+        """A copy with `changes`, checked again as the loader checks a file. Keys are the case
+        file's "section.key" names (pass them as **{"time.t_end": 2.0}) or top-level fields."""
+        top, nested = {}, {}
+        for key, value in changes.items():
+            if "." in key:
+                sec, k = key.split(".", 1)
+                if sec not in SECTIONS or k not in {f.name for f in dataclasses.fields(SECTIONS[sec])}:
+                    raise TypeError(f"Case.replace: no key {key!r}")
+                nested.setdefault(sec, {})[k] = value
+            else:
+                top[key] = value
+        for sec, kv in nested.items():
+            top[sec] = dataclasses.replace(top.get(sec, getattr(self, sec)), **kv)
+        new = dataclasses.replace(self, **top)
         new.check()
         return new
 
     def check(self):
         """CaseError (naming the case's file and key) if the resolved values contradict each
         other: what load_case checks across keys, for a case changed after loading."""
-        for key, value in (("particles.spacing", self.spacing), ("physics.c", self.c), ("time.t_end", self.t_end)):
+        for key in ("particles.spacing", "physics.c", "time.t_end"):
+            value = self.get(key)
             if not value > 0:
                 raise CaseError(self.file, key, f"= {value:g} is out of range; allowed: a number > 0")
-        if self.support <= 1:
-            raise CaseError(self.file, "kernel.support", f"= {self.support:g} dx is out of range; allowed: > 1 dx")
-        check_periodic(self.file, self.lower, self.upper, self.periodic, self.spacing, self.support_radius)
-        if self.dt is not None and self.t_end < self.dt:
-            raise CaseError(self.file, "time.t_end", f"= {self.t_end:g} is shorter than one time step dt = {self.dt:g}")
+        if self.kernel.support <= 1:
+            raise CaseError(self.file, "kernel.support",
+                            f"= {self.kernel.support:g} dx is out of range; allowed: > 1 dx")
+        check_periodic(self.file, self.domain.lower, self.domain.upper, self.domain.periodic,
+                       self.particles.spacing, self.support_radius)
+        dt, t_end = self.time.dt, self.time.t_end
+        if dt is not None and t_end < dt:
+            raise CaseError(self.file, "time.t_end", f"= {t_end:g} is shorter than one time step dt = {dt:g}")
 
 
 def check_periodic(file, lower, upper, periodic, dx, h):

@@ -12,7 +12,7 @@ import tomllib
 import numpy as np
 
 from parsph.case import checks
-from parsph.case.case import Case, FluidBlock, Probe, WallBlock, check_periodic
+from parsph.case.case import SECTIONS, Case, FluidBlock, Probe, WallBlock, check_periodic
 from parsph.case.tolerances import apply_preset
 from parsph.case.schema import SCHEMA, REQUIRED, Key
 from parsph.errors import CaseError
@@ -337,46 +337,25 @@ def _check_probes(file, dim, dom, probes):
 
 
 def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, tolerances, preset):
-    """The Case of checked sections."""
-    dom, par, ker, tim = sect["domain"], sect["particles"], sect["kernel"], sect["time"]
-    phys, fs, shf, tvf, out = sect["physics"], sect["free_surface"], sect["shifting"], sect["transport"], sect["output"]
-    model, clo = sect["model"], sect["closure"]
+    """The Case of checked sections: each section's keys as the file gives them, the defaults
+    that depend on other sections resolved."""
+    s = {k: dict(v) for k, v in sect.items()}
+    s["domain"]["periodic"] = tuple(s["domain"]["periodic"] or (False,) * dim)
+    s["physics"]["gravity"] = tuple(s["physics"]["gravity"]) if s["physics"]["gravity"] is not None else None
+    if s["free_surface"]["threshold"] is None:
+        s["free_surface"]["threshold"] = dim - 0.5
+    s["model"]["c1_density"] = (s["model"]["c1_density"] or "partition") if s["model"]["closure"] == "C1" else None
+    s["closure"]["petsc"] = dict(s["closure"]["petsc"] or {})
+    s["output"]["directory"] = s["output"]["directory"] or os.path.join("out", name)
+    s["output"]["fields"] = tuple(s["output"]["fields"] or ())
+    s["walls"]["blocks"] = tuple(
+        WallBlock(lower=b["lower"], upper=b["upper"], motion=b["motion"],
+                  velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim)
+        for b in walls) + tuple(mesh_walls)
     return Case(
         file=str(file), name=name, description=case_t["description"], dimension=dim,
-        lower=dom["lower"], upper=dom["upper"],
-        periodic=tuple(dom["periodic"] if dom["periodic"] is not None else (False,) * dim),
-        spacing=par["spacing"], lattice=par["lattice"],
+        **{sec: cls(**s[sec]) for sec, cls in SECTIONS.items()},
         fluid=tuple(FluidBlock(**b) for b in blocks),
-        walls=tuple(WallBlock(lower=b["lower"], upper=b["upper"], motion=b["motion"],
-                              velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim)
-                    for b in walls) + tuple(mesh_walls),
-        rho0=phys["rho0"], c=phys["c"],
-        kernel=ker["name"], support=ker["support"], skin_dx=ker["skin"],
-        closure=model["closure"], c1_density=(model["c1_density"] or "partition") if model["closure"] == "C1" else None,
-        targets=clo["targets"], background_pressure=clo["background_pressure"],
-        jacobian=clo["jacobian"], pc_matrix=clo["pc_matrix"], closure_petsc=dict(clo["petsc"] or {}),
-        dt=tim["dt"], cfl=tim["cfl"], cfl_force=tim["cfl_force"], integrator=tim["integrator"],
-        viscosity=phys["viscosity"], t_end=tim["t_end"],
-        viscosity_form=phys["viscosity_form"], viscosity_eta=phys["viscosity_eta"],
-        closure_filter=clo["filter"], closure_damping=clo["damping"],
-        gravity=tuple(phys["gravity"]) if phys["gravity"] is not None else None,
-        artificial_viscosity=phys["artificial_viscosity"],
-        free_surface=fs["detect"], surface_threshold=fs["threshold"] if fs["threshold"] is not None else dim - 0.5,
-        surface_width=fs["width"], wall_tension=fs["wall_tension"],
-        shifting=shf["coefficient"], shifting_tensile=shf["tensile"], shifting_exponent=shf["exponent"],
-        shifting_length=shf["length"],
-        transport=tvf["background"], transport_stress=tvf["stress"],
-        wall_model=sect["walls"]["model"],
-        wall_repulsion=sect["wall_repulsion"]["strength"], wall_repulsion_radius=sect["wall_repulsion"]["radius"],
-        output_directory=out["directory"] or os.path.join("out", name),
-        output_every=out["every"], progress_every=out["progress_every"], output_fields=tuple(out["fields"] or ()),
-        checkpoint_every=sect["checkpoint"]["every"], checkpoint_minutes=sect["checkpoint"]["minutes"],
-        checkpoint_keep=sect["checkpoint"]["keep"],
-        max_energy_growth=sect["checks"]["max_energy_growth"], max_volume_error=sect["checks"]["max_volume_error"],
         probes=tuple(Probe(name=nm, position=tuple(b["position"]), walls=b["walls"]) for nm, b in zip(probe_names, probes)),
-        probe_every=out["probe_every"],
-        exact_solution=sect["exact"]["solution"],
-        exact_channel=((sect["exact"]["channel_lower"], sect["exact"]["channel_upper"])
-                       if sect["exact"]["solution"] == "poiseuille" else None),
         tolerances=tolerances, preset=tuple(preset),
     )

@@ -34,7 +34,7 @@ FORMAT = 1
 
 def case_fingerprint(case):
     """Hash of what defines the physics of a case (not its t_end or output settings)."""
-    d = case.to_dict()
+    d = case.to_flat()
     for k in ("t_end", "output_directory", "output_every", "progress_every", "file", "description",
               "checkpoint_every", "checkpoint_minutes", "checkpoint_keep", "probes", "probe_every", "output_fields",
               "exact_solution", "exact_channel", "tolerances", "preset"):
@@ -77,7 +77,7 @@ class Checkpointer:
     def __init__(self, comm, case, every=None, minutes=None, keep=2):
         self.comm, self.case = comm, case
         self.every, self.minutes, self.keep = every, minutes, int(keep)
-        self.directory = checkpoint_dir(case.output_directory)
+        self.directory = checkpoint_dir(case.output.directory)
         self._last = time.monotonic()
         self.pending, self._due_at = False, 0
         if comm.rank == 0:
@@ -117,8 +117,8 @@ class Checkpointer:
             path = os.path.join(self.directory, f"{self.case.name}_{snap['step']:08d}.h5")
         n_all = self.comm.allreduce(len(rows["id"]))
         wrapped = json.dumps([float(v) for v in self.comm.allreduce(np.asarray(snap.get("wrapped", [0.0] * dim)))])
-        text = json.dumps(self.case.to_dict(), default=str)
-        ensure_space(self.comm, self.case.output_directory,
+        text = json.dumps(self.case.to_flat(), default=str)
+        ensure_space(self.comm, self.case.output.directory,
                      rows_bytes(n_all, rows) + len(text) + FILE_OVERHEAD, f"the checkpoint at step {snap['step']}", HINT)
         tmp = path + ".tmp"
 
@@ -140,7 +140,7 @@ class Checkpointer:
                 os.fsync(f.id.get_vfd_handle())
             os.replace(tmp, path)
             if os.path.dirname(path) == self.directory:
-                done = list_checkpoints(self.case.output_directory, self.case.name)
+                done = list_checkpoints(self.case.output.directory, self.case.name)
                 for _, old in done[:-self.keep] if self.keep > 0 else []:
                     os.remove(old)
         on_rank0(self.comm, write, f"the checkpoint {path}", os.path.dirname(path), tmp)
@@ -220,7 +220,7 @@ def _defect(path, meta, case):
             if "x_built" in f and (f["x_built"].shape != f["position"].shape or not np.isfinite(f["x_built"][:]).all()):
                 return "dataset 'x_built' (positions at the last neighbour rebuild) is not finite or not shaped as 'position'"
             x = f["position"][:]
-            lo, hi = np.asarray(case.lower), np.asarray(case.upper)
+            lo, hi = np.asarray(case.domain.lower), np.asarray(case.domain.upper)
             L = hi - lo
             out = ((x < lo - L) | (x > hi + L)).any(axis=1)
             if out.any():

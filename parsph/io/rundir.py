@@ -26,9 +26,9 @@ _held = []          # the lock files this process holds (kept open for the run's
 
 
 def prepare(comm, case, restart=None, overwrite=False):
-    """Create, check and lock case.output_directory for this run (collective): the verdict of
+    """Create, check and lock case.output.directory for this run (collective): the verdict of
     rank 0 is broadcast, so every rank raises the same InputError."""
-    path = case.output_directory
+    path = case.output.directory
     problem, note = None, None
     if comm.rank == 0:
         problem = _usable(path)

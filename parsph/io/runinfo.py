@@ -45,7 +45,7 @@ def write_run_info(path, case, comm_size, petsc_options, extra=None):
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "ranks": comm_size,
         "petsc_options": petsc_options,
-        "case": case.to_dict(),
+        "case": case.to_flat(),
     }
     if extra:
         info.update(extra)

@@ -15,15 +15,15 @@ def make_boundaries(case, comm, h):
     radius h (m)."""
     import importlib
     from parsph.case.schema import WALL_MODELS
-    module, cls = WALL_MODELS[case.wall_model][0].split(":")
+    module, cls = WALL_MODELS[case.walls.model][0].split(":")
     return getattr(importlib.import_module(module), cls)(case, comm, h)
 
 
 def make_model(case, comm):
     """The model the case asks for ([model] closure)."""
-    if case.closure == "none":
+    if case.model.closure == "none":
         return FreeFlight()
-    if case.closure == "C1":
+    if case.model.closure == "C1":
         from parsph.models.c1 import C1Model
         return C1Model(case, comm)
     return C0Model(case, comm)

@@ -29,19 +29,19 @@ class Boundaries:
 
     def __init__(self, case, comm, h):
         self.comm, self.h = comm, h
-        self.rho0, self.c = case.rho0, case.c
-        self.free_surface, self.surface_threshold = case.free_surface, case.surface_threshold
-        self.surface_width = case.surface_width
+        self.rho0, self.c = case.physics.rho0, case.physics.c
+        self.free_surface, self.surface_threshold = case.free_surface.detect, case.free_surface.threshold
+        self.surface_width = case.free_surface.width
         # walls that may not pull: only where p = 0 at a free surface fixes the pressure level
         # (in a closed box the level is a gauge and a negative wall pressure means nothing)
-        self.has_walls = len(case.walls) > 0
-        self.dry_walls = case.free_surface and self.has_walls and not case.wall_tension
+        self.has_walls = len(case.walls.blocks) > 0
+        self.dry_walls = case.free_surface.detect and self.has_walls and not case.free_surface.wall_tension
         self.max_active_set_passes = 8
         # the terms this boundary model adds to the model's (parsph.terms): the fluid-wall
         # repulsion, D = coefficient c^2 within r0; nothing computed without walls
         self.terms = []
-        if self.has_walls and case.wall_repulsion > 0:
-            self.terms.append(WallRepulsion(case.wall_repulsion * case.c ** 2, case.wall_repulsion_radius * case.spacing))
+        if self.has_walls and case.wall_repulsion.strength > 0:
+            self.terms.append(WallRepulsion(case.wall_repulsion.strength * case.physics.c ** 2, case.wall_repulsion.radius * case.particles.spacing))
         self.near_fluid = None      # dry walls: (n_owned,) some fluid within two supports, this step
 
     @property

@@ -94,19 +94,19 @@ class C0Model(Model):
     def __init__(self, case, comm):
         super().__init__()
         self.comm = comm
-        self.kernel = get_kernel(case.kernel)
+        self.kernel = get_kernel(case.kernel.name)
         self.h = case.support_radius
-        self.spacing = case.spacing
-        self.dim, self.c, self.rho0 = case.dimension, case.c, case.rho0
-        self.skin = case.skin
+        self.spacing = case.particles.spacing
+        self.dim, self.c, self.rho0 = case.dimension, case.physics.c, case.physics.rho0
+        self.skin = case.skin_width
         self.ghost_width = self.h + self.skin
         self._candidates, self._candidates_epoch = None, None    # pairs within h + skin, and their rebuild epoch
         self.closure = self._make_closure(case, comm)
         self.warm_start = PressureWarmStart(self.closure.options.get("warm_start", "extrapolate"))
-        self.filter_targets = case.closure_filter
+        self.filter_targets = case.closure.filter
         self._dt = None
-        self.body_force = np.asarray(case.gravity, float) if case.gravity is not None else None
-        self.free_surface = case.free_surface
+        self.body_force = np.asarray(case.physics.gravity, float) if case.physics.gravity is not None else None
+        self.free_surface = case.free_surface.detect
         from parsph.models import make_boundaries
         self.bounds = make_boundaries(case, comm, self.h)      # walls and free surface: [walls] model
         # the terms besides the pressure, in the order their accelerations are added
@@ -118,19 +118,19 @@ class C0Model(Model):
         self._keep_conservative = any(t.moves_particles for t in self.terms)
         self._a_conservative = None
         # derived output fields the case asks for ([output] fields), kept per evaluation
-        self._kept = {k: None for k in case.output_fields if k in ("pbar",)}
-        self.targets = case.targets
+        self._kept = {k: None for k in case.output.fields if k in ("pbar",)}
+        self.targets = case.closure.targets
         # sum_j W of the perfect lattice (1/m^d): the reference volume m/rho_lattice is its
         # inverse. It is the volume of a particle in that lattice, so that a
         # lattice at rest needs p = 0 also where nothing rescales the targets
-        self.n_lattice = lattice_density(self.kernel, self.h, case.spacing, self.dim, case.mass) / case.mass
+        self.n_lattice = lattice_density(self.kernel, self.h, case.particles.spacing, self.dim, case.mass) / case.mass
         # a kernel sum this far above rho0 means the particles have clumped: the pair
         # sums (and the memory they take) would explode, so the run stops with a diagnosis
         self.max_density_ratio = 4.0
 
     def _make_closure(self, case, comm):
-        return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
-                               pc_matrix=case.pc_matrix, options=case.closure_petsc, dim=case.dimension)
+        return PressureClosure(comm, case.physics.c, case.physics.rho0, case.closure.background_pressure, jacobian=case.closure.jacobian,
+                               pc_matrix=case.closure.pc_matrix, options=case.closure.petsc, dim=case.dimension)
 
     def step_bounds(self):
         """The terms' bounds on the step (parsph.timestep; max_dt: the smallest of theirs)."""

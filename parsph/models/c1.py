@@ -30,7 +30,7 @@ def c1_jacobian_mode(case):
     from parsph.errors import InputError
     from parsph.solvers.options import get_option
     from parsph.solvers.pressure import PREFIX
-    mode = get_option(PREFIX, "c1_jacobian", str((case.closure_petsc or {}).get("c1_jacobian", "exact")))
+    mode = get_option(PREFIX, "c1_jacobian", str((case.closure.petsc or {}).get("c1_jacobian", "exact")))
     if mode not in ("exact", "fd"):
         raise InputError(f"-pressure_c1_jacobian {mode}: allowed: exact (D - Q^T Q - R^T R, matrix-free), "
                          "fd (PETSc's finite-difference operator)")
@@ -91,7 +91,7 @@ class C1Model(C0Model):
     closure_reads_offsets = True
 
     def __init__(self, case, comm):
-        self.c1_density = case.c1_density
+        self.c1_density = case.model.c1_density
         self.lam0_full = self.logZ0_full = self._zero_epoch = None
         super().__init__(case, comm)
 
@@ -152,12 +152,12 @@ class C1Model(C0Model):
         return c0.volumes(pairs, phi_of, mass, rho)
 
     def _make_closure(self, case, comm):
-        given = dict(case.closure_petsc or {})
+        given = dict(case.closure.petsc or {})
         mode = c1_jacobian_mode(case)
         self.shapes = C1Shapes(case.support_radius, case.dimension, exact_jacobian=mode == "exact")
         options = ({"snes_mf_operator": True} if mode == "fd" else {}) | given
-        return PressureClosure(comm, case.c, case.rho0, case.background_pressure, jacobian=case.jacobian,
-                               pc_matrix=case.pc_matrix, options=options, shapes=self.shapes,
+        return PressureClosure(comm, case.physics.c, case.physics.rho0, case.closure.background_pressure, jacobian=case.closure.jacobian,
+                               pc_matrix=case.closure.pc_matrix, options=options, shapes=self.shapes,
                                dim=case.dimension)
 
     def _fields_at_solution(self, pairs, pk, p, halo, sol):

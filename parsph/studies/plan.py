@@ -71,5 +71,5 @@ def check_writable(paths):
 def estimate(case):
     """Seconds the run of a resolved Case takes at RATE (its particles times its steps)."""
     from parsph.scene import count_particles
-    steps = case.t_end / case.dt if case.dt else case.t_end * case.c / (case.cfl * case.spacing)
+    steps = case.time.t_end / case.time.dt if case.time.dt else case.time.t_end * case.physics.c / (case.time.cfl * case.particles.spacing)
     return count_particles(case) * steps / RATE

@@ -67,21 +67,21 @@ def errors_of(case_file, out):
         x, v, p, m, kind = (f[k][...] for k in ("position", "velocity", "pressure", "mass", "kind"))
     x, v = x[:, :case.dimension], v[:, :case.dimension]    # written with 3 components for ParaView
     res["t"] = t
-    if case.exact_solution == "poiseuille":
+    if case.exact.solution == "poiseuille":
         from parsph.core.kinds import KIND_FLUID
         from parsph.exact import exact, poiseuille_peak
         fluid = kind == KIND_FLUID
         ve, _ = exact(case, x[fluid], t)
         res["profile_error"] = float(np.abs(v[fluid] - ve).max() / poiseuille_peak(case))
-    if case.exact_solution in ("taylor_green", "gresho"):
+    if case.exact.solution in ("taylor_green", "gresho"):
         from parsph.exact import exact
         ve, pe = exact(case, x, t)
-        vol = m / case.rho0
+        vol = m / case.physics.rho0
         res["velocity_L2"] = float(np.sqrt((vol * ((v - ve) ** 2).sum(1)).sum() / (vol * (ve ** 2).sum(1)).sum()))
         dp, dpe = p - (vol * p).sum() / vol.sum(), pe - (vol * pe).sum() / vol.sum()
         res["pressure_L2"] = float(np.sqrt((vol * (dp - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
-        if case.exact_solution == "taylor_green":
-            res["speed_L1"] = speed_l1(x, v, t, case.viscosity)
+        if case.exact.solution == "taylor_green":
+            res["speed_L1"] = speed_l1(x, v, t, case.physics.viscosity)
             # PySPH's pressure error: mean |p - p_e| / max |p_e|, p with its mean removed
             res["pressure_L1"] = float(np.abs(dp - pe).mean() / np.abs(pe).max())
         # the decay, two-sided: > 1 when the flow keeps too much energy, < 1 when it loses it
@@ -261,10 +261,10 @@ def _estimate(base, name, knobs, args):
         except (CaseError, OSError, ValueError):
             return 0.0
     if args.t_end:
-        case = case.replace(t_end=args.t_end)
+        case = case.replace(**{"time.t_end": args.t_end})
     seconds = plan.estimate(case)
     if args.steps:
-        steps = case.t_end / case.dt if case.dt else case.t_end * case.c / (case.cfl * case.spacing)
+        steps = case.time.t_end / case.time.dt if case.time.dt else case.time.t_end * case.physics.c / (case.time.cfl * case.particles.spacing)
         seconds *= min(1.0, args.steps / max(steps, 1))
     return seconds
 

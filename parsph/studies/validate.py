@@ -41,7 +41,7 @@ def errors(comm, case, particles, t):
     fl = particles.kind[:n] == KIND_FLUID
     x, v, p, m = (a[:n][fl] for a in (particles.position, particles.velocity, particles.pressure, particles.mass))
     ve, pe = exact(case, x, t)
-    vol = m / case.rho0
+    vol = m / case.physics.rho0
     ref = allsum(comm, vol * (ve ** 2).sum(1))
     eu = np.sqrt(allsum(comm, vol * ((v - ve) ** 2).sum(1)) / ref) if ref > 0 else float("nan")
     V = allsum(comm, vol)
@@ -49,7 +49,7 @@ def errors(comm, case, particles, t):
     pref = allsum(comm, vol * (pe - pem) ** 2)
     ep = np.sqrt(allsum(comm, vol * ((p - pm) - (pe - pem)) ** 2) / pref) if pref > 0 else float("nan")
     prof = float("nan")
-    if case.exact_solution == "poiseuille":
+    if case.exact.solution == "poiseuille":
         prof = max(allmax(comm, np.abs(v - ve).max(axis=1)), 0.0) / poiseuille_peak(case)
     return float(eu), float(ep), float(prof)
 
@@ -63,14 +63,14 @@ def run_one(comm, name, n, t_end, out, shifting=None):
 
     case = load_case(find_case(name))
     # n particles across the channel of a Poiseuille case, across the periodic box else
-    L = case.exact_channel[1] - case.exact_channel[0] if case.exact_channel else case.upper[0] - case.lower[0]
+    L = case.exact.channel[1] - case.exact.channel[0] if case.exact.channel else case.domain.upper[0] - case.domain.lower[0]
     dx = L / n
-    case = case.replace(spacing=dx, t_end=t_end or case.t_end,
-                        output_directory=os.path.join(out, f"{name}_{n}"))
+    case = case.replace(**{"particles.spacing": dx, "time.t_end": t_end or case.time.t_end,
+                           "output.directory": os.path.join(out, f"{name}_{n}")})
     if shifting is not None:
-        case = case.replace(shifting=float(shifting))
+        case = case.replace(**{"shifting.coefficient": float(shifting)})
     if comm.rank == 0:
-        os.makedirs(case.output_directory, exist_ok=True)
+        os.makedirs(case.output.directory, exist_ok=True)
     comm.Barrier()
     history = []
 
@@ -93,21 +93,21 @@ def run_one(comm, name, n, t_end, out, shifting=None):
     K = np.array([r["kinetic"] for r in diag.rows])
     t = np.array([r["t"] for r in diag.rows])
     K_ref = kinetic_scale(K)
-    row = {"case": name, "exact": case.exact_solution, "n": n, "N": N, "t_end": sim.t, "steps": sim.step, "c": case.c, "failure": failure,
+    row = {"case": name, "exact": case.exact.solution, "n": n, "N": N, "t_end": sim.t, "steps": sim.step, "c": case.physics.c, "failure": failure,
            "velocity_L2": eu, "pressure_L2": ep, "dEk_over_Ek0": (K[-1] - K[0]) / K_ref,
            "energy_drift": max(abs(r["total"] - diag.rows[0]["total"]) for r in diag.rows) / K_ref,
            "wall_s": wall, "particle_steps_per_s": N * sim.step / wall, "ranks": comm.size,
-           "shifting": case.shifting,
+           "shifting": case.shifting.coefficient,
            # over the run: the largest profile error of the sampled steps
-           "profile_error": max([h[3] for h in history] + [prof]) if case.exact_solution == "poiseuille"
+           "profile_error": max([h[3] for h in history] + [prof]) if case.exact.solution == "poiseuille"
            else float("nan")}
-    if case.exact_solution == "taylor_green" and case.viscosity > 0:
+    if case.exact.solution == "taylor_green" and case.physics.viscosity > 0:
         rate = -np.polyfit(t, np.log(K), 1)[0]
-        exact_rate = 16 * np.pi ** 2 * case.viscosity
+        exact_rate = 16 * np.pi ** 2 * case.physics.viscosity
         row["decay_rate_error"] = (rate - exact_rate) / exact_rate
     else:
         row["decay_rate_error"] = float("nan")
-    row["viscosity"] = case.viscosity
+    row["viscosity"] = case.physics.viscosity
     row["history"] = history
     row["K_history"] = (t, K)
     return row
@@ -248,7 +248,7 @@ def _check_args(args):
             case = load_case(find_case(name))
         except CaseError as exc:
             return str(exc)
-        if case.exact_solution is None:
+        if case.exact.solution is None:
             return f"--cases {name}: the case declares no exact solution ([exact] solution) to validate against"
     bad = [n for n in args.resolutions if n < 2]
     if bad:

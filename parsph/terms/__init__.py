@@ -1,7 +1,8 @@
 """Physics as terms a model composes (parsph.terms.base): each module holds one term.
 
 The model's own term is the pressure of its closure (parsph.models); these are the others,
-built from the case by `build`, in the order the model adds their accelerations.
+built from the case by `build`, in the order the model adds their accelerations; each is
+handed its section of the case and the model's scales (parsph.case.case.Scales).
 """
 
 
@@ -15,20 +16,20 @@ def build(case, kernel):
     from parsph.terms.transport import TransportVelocity
     from parsph.terms.viscosity import Artificial, Laminar
     out = []
-    if case.gravity is not None:
-        out.append(BodyForce(case.gravity))
-    if case.viscosity > 0:
-        out.append(Laminar(case, kernel))
-    if case.artificial_viscosity > 0:
-        out.append(Artificial(case))
-    if case.transport > 0:
-        out.append(TransportVelocity(case))
-    if case.shifting > 0:
-        out.append(Shifting(case, kernel))
+    if case.physics.gravity is not None:
+        out.append(BodyForce(case.physics.gravity))
+    if case.physics.viscosity > 0:
+        out.append(Laminar(case.physics, case.scales, kernel))
+    if case.physics.artificial_viscosity > 0:
+        out.append(Artificial(case.physics, case.scales))
+    if case.transport.background > 0:
+        out.append(TransportVelocity(case.transport, case.scales))
+    if case.shifting.coefficient > 0:
+        out.append(Shifting(case.shifting, case.scales, kernel))
     return out
 
 
 def build_damping(case):
     """The closure damping the case asks for, or None."""
     from parsph.terms.damping import ClosureDamping
-    return ClosureDamping(case) if case.closure_damping > 0 else None
+    return ClosureDamping(case.closure, case.scales) if case.closure.damping > 0 else None

@@ -12,8 +12,9 @@ from parsph.timestep import damping_limit
 class ClosureDamping(Term):
     name = "closure_damping"
 
-    def __init__(self, case):
-        self.beta, self.h, self.c = case.closure_damping, case.support_radius, case.c
+    def __init__(self, closure, scales):
+        """closure: the case's [closure]; scales: parsph.case.case.Scales."""
+        self.beta, self.h, self.c = closure.damping, scales.H, scales.c
         self.tau = self.beta * self.h / self.c          # s
         self.p_last = None
 

@@ -12,13 +12,14 @@ class Shifting(Term):
     name = "shifting"
     moves_particles = True
 
-    def __init__(self, case, kernel):
-        self.A, self.R, self.n = case.shifting, case.shifting_tensile, case.shifting_exponent
-        self.H = case.support_radius
-        self.length = case.shift_length
-        self.kernel, self.ratio, self.dim = kernel, case.support_radius / case.spacing, case.dimension
-        self.W_dx = float(kernel.value(np.array([case.spacing]), self.H, case.dimension)[0])
-        self.cap = 0.1 * case.spacing      # at most a tenth of the spacing per step
+    def __init__(self, shifting_, scales, kernel):
+        """shifting_: the case's [shifting]; scales: parsph.case.case.Scales."""
+        self.A, self.R, self.n = shifting_.coefficient, shifting_.tensile, shifting_.exponent
+        self.H = scales.H
+        self.length = shifting_.length if shifting_.length > 0 else scales.H      # m
+        self.kernel, self.ratio, self.dim = kernel, scales.H / scales.dx, scales.dimension
+        self.W_dx = float(kernel.value(np.array([scales.dx]), self.H, scales.dimension)[0])
+        self.cap = 0.1 * scales.dx      # at most a tenth of the spacing per step
         self.grad_c = self.grad_v = None
 
     @staticmethod

@@ -11,9 +11,10 @@ class TransportVelocity(Term):
     name = "transport"
     moves_particles = True
 
-    def __init__(self, case):
-        self.pb = case.transport * case.rho0 * case.c ** 2       # Pa
-        self.stress = case.transport_stress
+    def __init__(self, transport, scales):
+        """transport: the case's [transport]; scales: parsph.case.case.Scales."""
+        self.pb = transport.background * scales.rho0 * scales.c ** 2       # Pa
+        self.stress = transport.stress
         self.a_b = None
         self.dt = 0.0          # s: set by the drift (the stress term needs dv at the evaluation)
 

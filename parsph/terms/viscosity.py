@@ -13,11 +13,12 @@ from parsph.terms.base import Term
 class Laminar(Term):
     name = "viscosity"
 
-    def __init__(self, case, kernel):
-        self.nu, self.h, self.dim = case.viscosity, case.support_radius, case.dimension
-        self.form, self.eta = case.viscosity_form, case.viscosity_eta
+    def __init__(self, physics, scales, kernel):
+        """physics: the case's [physics]; scales: parsph.case.case.Scales."""
+        self.nu, self.h, self.dim = physics.viscosity, scales.H, scales.dimension
+        self.form, self.eta = physics.viscosity_form, physics.viscosity_eta
         # the term's fastest lattice mode, computed once
-        self._limit = step_limit(case.viscosity, case.spacing, kernel, case.support, self.dim, case.viscosity_eta)
+        self._limit = step_limit(self.nu, scales.dx, kernel, scales.support, self.dim, self.eta)
 
     def acceleration(self, ev):
         p = ev.p
@@ -34,8 +35,8 @@ class Laminar(Term):
 class Artificial(Term):
     name = "artificial_viscosity"
 
-    def __init__(self, case):
-        self.alpha, self.c, self.h = case.artificial_viscosity, case.c, case.support_radius
+    def __init__(self, physics, scales):
+        self.alpha, self.c, self.h = physics.artificial_viscosity, scales.c, scales.H
 
     def acceleration(self, ev):
         p = ev.p

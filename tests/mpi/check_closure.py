@@ -37,8 +37,8 @@ def main():
                         support=3.0 if args.dim == 2 else 2.6)
     s = Setup(case, comm)
     n = s.n
-    V0 = target_volumes(comm, s.p.mass[:n], s.p.density[:n], case.rho0)
-    cl = PressureClosure(comm, case.c, case.rho0, jacobian=args.jacobian, dim=args.dim)
+    V0 = target_volumes(comm, s.p.mass[:n], s.p.density[:n], case.physics.rho0)
+    cl = PressureClosure(comm, case.physics.c, case.physics.rho0, jacobian=args.jacobian, dim=args.dim)
     t0 = time.perf_counter()
     sol = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
     p, V = sol.pressure, sol.volume
@@ -46,7 +46,7 @@ def main():
     pf = np.zeros(s.p.n)
     pf[:n] = p
     s.halo.update(pf)
-    F = c0_fields(comm, s.pairs, s.pk, s.p.mass, s.p.density, pf, s.halo, case.c)
+    F = c0_fields(comm, s.pairs, s.pk, s.p.mass, s.p.density, pf, s.halo, case.physics.c)
     local = {"id": s.p.id[:n], "p": p, "rho": s.p.density[:n], "V": V, "V0": V0, "force": F["force"]}
     gathered = {k: comm.gather(v, root=0) for k, v in local.items()}
     if comm.rank == 0:

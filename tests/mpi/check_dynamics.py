@@ -71,7 +71,7 @@ def main():
                                              c=args.c, dt=args.dt, integrator=args.integrator,
                                              shifting=args.shifting, damping=args.damping))
     case = load_case(d / "case.toml")
-    dist = Distributor(comm, case.lower, case.upper, case.periodic)
+    dist = Distributor(comm, case.domain.lower, case.domain.upper, case.domain.periodic)
     p = generate_particles(case, comm)
     dist.partition(p.position)
     model = make_model(case, comm)
@@ -81,8 +81,8 @@ def main():
     def record_owners(sim):
         first["ids"] = set(sim.particles.id[:sim.particles.n_owned].tolist())
 
-    sim = Simulation(comm, dist, p, model, FixedStep(case.dt), count_particles(case), n_steps=args.steps,
-                     integrator=case.integrator,
+    sim = Simulation(comm, dist, p, model, FixedStep(case.time.dt), count_particles(case), n_steps=args.steps,
+                     integrator=case.time.integrator,
                      callbacks=[diag, Callback(diag.start, stage="start"), Callback(record_owners, stage="start")])
     sim.run()
     q = sim.particles
