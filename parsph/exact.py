@@ -76,9 +76,22 @@ def speed_l1(x, v, t, nu):
 SOLUTIONS = {"taylor_green": taylor_green, "gresho": gresho, "poiseuille": poiseuille}
 
 
+def from_expressions(case, x, t):
+    """The solution the case writes as expressions ([exact] velocity, pressure): (v, p) at x, t
+    as taylor_green's; p is NaN where the case gives no pressure."""
+    from parsph.fields import expression_values, pressure_field, velocity_field
+    values = expression_values(case, x, t)
+    v = velocity_field(case.exact.velocity, x, values)
+    p = (pressure_field(case.exact.pressure, x, case.physics.rho0, values) if case.exact.pressure is not None
+         else np.full(len(x), np.nan))
+    return v, p
+
+
 def exact(case, x, t):
-    """(velocity (n, d) m/s, pressure (n,) Pa) of the solution the case declares, at the
-    positions x (n, d) and time t (s); KeyError if it declares none."""
+    """(velocity (n, d) m/s, pressure (n,) Pa) of the solution the case declares, by name or by
+    expressions, at the positions x (n, d) and time t (s); KeyError if it declares none."""
+    if case.exact.velocity is not None:
+        return from_expressions(case, x, t)
     if case.exact.solution not in SOLUTIONS:
         raise KeyError(f"case '{case.name}' declares no exact solution ([exact] solution)")
     return SOLUTIONS[case.exact.solution](case, x, t)

@@ -61,10 +61,32 @@ PRESSURE = {"zero": lambda x, rho0=1.0: np.zeros(len(x)), "taylor_green": taylor
             "taylor_green_3d": taylor_green_3d_pressure}
 
 
-def velocity_field(spec, x):
-    """spec: a name in VELOCITY or a constant vector; returns (n, d)."""
+def expression_values(case, x, t=None):
+    """The values the case's expressions may use at the positions x (n, d) m: the coordinates
+    x, y, z, [constants], rho0, nu, and the time t (s) if given."""
+    values = dict(case.constants, rho0=case.physics.rho0, nu=case.physics.viscosity)
+    values.update({name: x[:, a] for a, name in enumerate("xyz"[:x.shape[1]])})
+    if t is not None:
+        values["t"] = float(t)
+    return values
+
+
+def _component(e, values, n):
+    """One component (n,) of a field given as a number or an expression's text."""
+    from parsph.expressions import compile_expression
+    if isinstance(e, str):
+        out = compile_expression(e, tuple(values))(**values)
+        return np.broadcast_to(np.asarray(out, float), (n,)).copy()
+    return np.full(n, float(e))
+
+
+def velocity_field(spec, x, values=None):
+    """spec: a name in VELOCITY, or a vector of numbers or expressions' texts evaluated with
+    `values` (expression_values); returns (n, d)."""
     if isinstance(spec, str):
         return VELOCITY[spec](x)
+    if any(isinstance(e, str) for e in spec):
+        return np.stack([_component(e, values, len(x)) for e in spec], axis=1)
     return np.broadcast_to(np.asarray(spec, float), x.shape).copy()
 
 
@@ -85,8 +107,9 @@ def hydrostatic_pressure(x, rho0, gravity, surface_point):
     return np.maximum(rho0 * (np.asarray(x) - np.asarray(surface_point)) @ np.asarray(gravity, float), 0.0)
 
 
-def pressure_field(spec, x, rho0):
-    """spec: a name in PRESSURE or a constant; returns (n,)."""
-    if isinstance(spec, str):
+def pressure_field(spec, x, rho0, values=None):
+    """spec: a name in PRESSURE, a constant, or an expression's text evaluated with `values`
+    (expression_values); returns (n,)."""
+    if isinstance(spec, str) and spec in PRESSURE:
         return PRESSURE[spec](x, rho0)
-    return np.full(len(x), float(spec))
+    return _component(spec, values, len(x))

@@ -6,7 +6,7 @@ Every rank generates a contiguous slice of the global ids; positions follow from
 import numpy as np
 
 from parsph.case.case import WallBlock
-from parsph.fields import hydrostatic_pressure, hydrostatic_surface, pressure_field, velocity_field
+from parsph.fields import expression_values, hydrostatic_pressure, hydrostatic_surface, pressure_field, velocity_field
 from parsph.particles import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL, Particles
 
 
@@ -92,8 +92,10 @@ def generate_particles(case, comm):
                 if b.disorder > 0:
                     for a in range(d):
                         x[:, a] += (2 * hash_uniform(b.seed, gid, a) - 1) * b.disorder * dx
-                v = velocity_field(b.velocity, x)
-                pr = _hydrostatic(case, x) if b.pressure == "hydrostatic" else pressure_field(b.pressure, x, case.physics.rho0)
+                values = expression_values(case, x)
+                v = velocity_field(b.velocity, x, values)
+                pr = (_hydrostatic(case, x) if b.pressure == "hydrostatic"
+                      else pressure_field(b.pressure, x, case.physics.rho0, values))
             ids.append(gid)
             pos.append(x)
             vel.append(v)

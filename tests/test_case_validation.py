@@ -43,14 +43,14 @@ def test_case_sections_mirror_the_schema():
     import dataclasses
     from parsph.case.case import SECTIONS, FLAT, Case
     from parsph.case.schema import SCHEMA
-    plain = {s for s, sec in SCHEMA.items() if not sec.many and s != "case"}
+    plain = {s for s, sec in SCHEMA.items() if not sec.many and not sec.names and s != "case"}
     assert set(SECTIONS) == plain
     for s, cls in SECTIONS.items():
         fields = [f.name for f in dataclasses.fields(cls)]
         assert fields == list(SCHEMA[s].keys) + (["blocks"] if s == "walls" else []), s
     assert [f.name for f in dataclasses.fields(Case)][4:4 + len(SECTIONS)] == list(SECTIONS)
     c = load_case(find_case("taylor_green"))
-    assert c.get("shifting.length") == c.shifting.length and c.kernel.support * c.particles.spacing == c.support_radius
+    assert c.get("shifting.coefficient") == c.shifting.coefficient and c.kernel.support * c.particles.spacing == c.support_radius
     assert c.replace(**{"time.t_end": 0.5}).time.t_end == 0.5
     with pytest.raises(TypeError, match="no key"):
         c.replace(**{"time.tend": 0.5})
@@ -242,14 +242,13 @@ def test_shifting_off_by_default(tmp_path):
 def test_shift_length(tmp_path):
     from parsph.core.kernels import get_kernel
     from parsph.terms.shifting import Shifting
+    """The shift's length is the model's own, the support radius; the length in metres of
+    earlier versions is refused with what to write instead."""
     case = load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\n"))
     term = Shifting(case.shifting, case.scales, get_kernel(case.kernel.name))
-    assert case.shifting.length == 0.0 and term.length == case.support_radius     # H by default
-    case = load_case(write(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\nlength = 0.035\n"))
-    term = Shifting(case.shifting, case.scales, get_kernel(case.kernel.name))
-    assert case.shifting.length == 0.035 and term.length == 0.035
-    check(tmp_path, BASE + "\n[shifting]\nlength = 0.035\n", "shifting.length", "off", "coefficient")
-    check(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\nlength = -1.0\n", "shifting.length", ">= 0")
+    assert term.length == case.support_radius
+    check(tmp_path, BASE + "\n[shifting]\ncoefficient = 2.0\nlength = 0.035\n", "shifting.length",
+          "tuned on one case", "coefficient = A l / H")
 
 
 def test_derived_lengths_follow_the_spacing_and_replace_revalidates(tmp_path):

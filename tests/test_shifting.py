@@ -83,8 +83,8 @@ def test_shifting_keeps_taylor_green_particles_apart(tmp_path):
 
 
 def test_shift_length_sets_the_diffusivity_and_the_step_bound():
-    """dr = -A l U dt grad C with l the case's length (the support radius by default), and the
-    CFL rule keeps D dt lambda_max below 2: a twice longer length halves the step it allows."""
+    """dr = -A H U dt grad C with H the support radius (the model's own length), and the CFL
+    rule keeps D dt lambda_max below 2: the step it allows is SHIFT_SAFETY 2 H^2 / (lambda A H U)."""
     from types import SimpleNamespace
     from parsph.terms.shifting import Shifting
     from parsph.run import case_timestep
@@ -94,12 +94,12 @@ def test_shift_length_sets_the_diffusivity_and_the_step_bound():
     from parsph.case.case import Scales, ShiftingSettings
     case = SimpleNamespace(time=SimpleNamespace(dt=None, cfl=100.0, cfl_force=0.25),
                            particles=SimpleNamespace(spacing=0.02), physics=SimpleNamespace(c=3.5))
-    term = Shifting(ShiftingSettings(coefficient=2.0, tensile=0.0, exponent=4, length=0.14),
+    term = Shifting(ShiftingSettings(coefficient=2.0, tensile=0.0, exponent=4),
                     Scales(dimension=2, dx=0.02, H=0.07, support=3.5, rho0=1.0, c=3.5), get_kernel("wendland_c2"))
     model = SimpleNamespace(step_bounds=lambda: {"shift": term.step_bound()})
     rule = case_timestep(case, model)
     A_l, H, lam = rule.shift
-    assert (A_l, H) == (2.0 * 0.14, 0.07) and 7.2 < lam < 7.7
+    assert (A_l, H) == (2.0 * 0.07, 0.07) and 7.2 < lam < 7.7
     assert np.isclose(shift_limit(A_l, H, 1.0, lam), SHIFT_SAFETY * 2 * H * H / (lam * A_l))
     assert case_timestep(case, SimpleNamespace(step_bounds=dict)).shift is None
 
@@ -136,7 +136,7 @@ def test_model_step_bounds_of_the_shipped_case():
     b = model.step_bounds()
     assert set(b) == {"max_dt", "shift"}
     assert b["max_dt"] == damping_limit(case.support_radius, case.physics.c, case.closure.damping)
-    length = case.shifting.length or case.support_radius        # [shifting] length, 0: the support radius
+    length = case.support_radius        # the shift's length is the support radius
     assert b["shift"][:2] == (case.shifting.coefficient * length, case.support_radius)
     model.close()
     c1 = make_model(case.replace(**{"model.closure": "C1", "model.c1_density": "kernel", "closure.damping": 0.0, "closure.filter": 0}), MPI.COMM_SELF)

@@ -2,7 +2,7 @@
 (made by parsph.case.loader from a case file).
 
 `Case` mirrors the case file: one frozen section object per `[section]` of the schema
-(`case.shifting.length` is the file's `[shifting] length`), each with the file's key names,
+(`case.shifting.coefficient` is the file's `[shifting] coefficient`), each with the file's key names,
 plus the scene's arrays (`case.fluid`, `case.walls.blocks`, `case.probes`). A component is
 handed the section it owns. Values are as the file gives them (dimensionless multiples of dx
 stay multiples); lengths derived from several sections are properties of `Case`.
@@ -107,7 +107,6 @@ class ShiftingSettings:
     coefficient: float            # A; 0: off
     tensile: float                # R
     exponent: int                 # n
-    length: float                 # l (m) in dr = -A l U dt grad C; 0: the support radius
 
 
 @dataclass(frozen=True)
@@ -121,6 +120,13 @@ class ExactSettings:
     solution: Optional[str]       # a key of parsph.exact.SOLUTIONS, or None
     channel_lower: Optional[float] = None   # poiseuille: y of the walls' faces (m)
     channel_upper: Optional[float] = None
+    velocity: Optional[tuple] = None        # instead of a solution: expressions (or numbers), one per axis
+    pressure: object = None                 # with velocity: an expression or a number; None: not compared
+
+    @property
+    def declared(self):
+        """True if the case declares an exact solution (by name or by expressions)."""
+        return self.solution is not None or self.velocity is not None
 
     @property
     def channel(self):
@@ -206,7 +212,7 @@ FLAT = {"lower": "domain.lower", "upper": "domain.upper", "periodic": "domain.pe
         "surface_threshold": "free_surface.threshold", "surface_width": "free_surface.width",
         "wall_tension": "free_surface.wall_tension", "shifting": "shifting.coefficient",
         "shifting_tensile": "shifting.tensile", "shifting_exponent": "shifting.exponent",
-        "shifting_length": "shifting.length", "transport": "transport.background",
+        "transport": "transport.background",
         "transport_stress": "transport.stress", "wall_repulsion": "wall_repulsion.strength",
         "wall_model": "walls.model", "wall_repulsion_radius": "wall_repulsion.radius", "t_end": "time.t_end",
         "output_directory": "output.directory", "checkpoint_every": "checkpoint.every",
@@ -243,6 +249,7 @@ class Case:
     checks: ChecksSettings
     checkpoint: CheckpointSettings
     output: OutputSettings
+    constants: dict = field(default_factory=dict)   # [constants]: name -> number, for the expressions
     fluid: Tuple[FluidBlock, ...] = ()
     probes: Tuple[Probe, ...] = ()
     tolerances: Optional[str] = None        # the --tolerances preset, if any
@@ -289,6 +296,12 @@ class Case:
         d["probes"] = [asdict(p) for p in self.probes]
         d["tolerances"], d["preset"] = self.tolerances, list(self.preset)
         d["support_radius"], d["skin"] = self.support_radius, self.skin_width
+        d["shifting_length"] = 0.0      # the removed [shifting] length at the value that is l = H
+        # keys added later appear only when set, so that earlier cases keep their dicts
+        if self.constants:
+            d["constants"] = dict(self.constants)
+        if self.exact.velocity is not None:
+            d["exact_velocity"], d["exact_pressure"] = list(self.exact.velocity), self.exact.pressure
         return d
 
 

@@ -72,7 +72,7 @@ def check_switched_off(file, sect, raw, has_walls=True):
              f"naming \"pbar\", the C0 model's smoothed pressure, but model.closure = \"{model}\" has none"),
             ("walls", ("model",), has_walls, "of walls the case does not have: add [[wall]] or [[wall_mesh]] "
              "blocks (or remove the key)"),
-            ("shifting", ("length", "tensile", "exponent"), sect["shifting"]["coefficient"] > 0,
+            ("shifting", ("tensile", "exponent"), sect["shifting"]["coefficient"] > 0,
              "of a shift that is off: set shifting.coefficient > 0 too (or remove the key)"),
             ("transport", ("stress",), sect["transport"]["background"] > 0,
              "of a transport velocity that is off: set transport.background > 0 too (or remove the key)"),
@@ -110,12 +110,14 @@ def check_name_and_fluid(file, case_t, sect, blocks):
                         "rename the file or set [case] name")
     c, rho0 = sect["physics"]["c"], sect["physics"]["rho0"]
     for i, b in enumerate(blocks):
-        if not isinstance(b["velocity"], str) and math.hypot(*b["velocity"]) >= c:
+        _check_sampled(file, i, b, sect, c, rho0)
+        if not isinstance(b["velocity"], str) and not any(isinstance(e, str) for e in b["velocity"]) \
+                and math.hypot(*b["velocity"]) >= c:
             raise CaseError(file, f"fluid#{i + 1}.velocity", f"= {list(b['velocity'])}: a speed of "
                             f"{math.hypot(*b['velocity']):g} m/s is not below physics.c = {c:g} m/s: the model holds "
                             "volumes with c as its sound speed and needs flows well below it (c at least 3 times the "
                             "speed, docs/stability.md)")
-        if not isinstance(b["pressure"], str) and abs(b["pressure"]) > 1e4 * rho0 * c * c:
+        if isinstance(b["pressure"], float) and abs(b["pressure"]) > 1e4 * rho0 * c * c:
             raise CaseError(file, f"fluid#{i + 1}.pressure", f"= {b['pressure']:g} Pa is above 1e4 rho0 c^2 = "
                             f"{1e4 * rho0 * c * c:g} Pa in size: no flow of this c has it (the initial pressure is the "
                             "closure's warm start; 300 rho0 c^2 is recovered from, docs/stability.md)")
@@ -129,3 +131,101 @@ def check_name_and_fluid(file, case_t, sect, blocks):
                             f"{1e4 * rho0 * c * c:g} Pa: no flow of this c holds that column (c must be well above "
                             "sqrt(2 |g| H), docs/writing-a-case.md)")
     return name
+
+
+def _check_sampled(file, i, b, sect, c, rho0, n=17):
+    """A block's expression fields sampled on n points per axis of it: finite, the speed
+    below c, the pressure within 1e4 rho0 c^2 (what the constant fields are held to)."""
+    from types import SimpleNamespace
+    import numpy as np
+    from parsph.case.schema import PRESSURE_FIELDS as PRESSURE
+    from parsph.fields import expression_values, pressure_field, velocity_field
+    vel, prs = b["velocity"], b["pressure"]
+    vexpr = isinstance(vel, tuple) and any(isinstance(e, str) for e in vel)
+    pexpr = isinstance(prs, str) and prs not in PRESSURE
+    if not (vexpr or pexpr):
+        return
+    axes = [np.linspace(lo, hi, n) for lo, hi in zip(b["lower"], b["upper"])]
+    x = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    case = SimpleNamespace(constants=sect["constants"], physics=SimpleNamespace(rho0=rho0, viscosity=sect["physics"]["viscosity"]))
+    values = expression_values(case, x)
+    where = f"fluid#{i + 1}"
+    if vexpr:
+        v = velocity_field(vel, x, values)
+        bad = ~np.isfinite(v).all(axis=1)
+        if bad.any():
+            raise CaseError(file, f"{where}.velocity", f"is not finite at x = {x[bad][0].tolist()}")
+        speed = np.linalg.norm(v, axis=1)
+        if speed.max() >= c:
+            raise CaseError(file, f"{where}.velocity", f"reaches a speed of {speed.max():g} m/s at x = "
+                            f"{x[speed.argmax()].tolist()}, not below physics.c = {c:g} m/s: the model holds volumes "
+                            "with c as its sound speed and needs flows well below it (c at least 3 times the speed, "
+                            "docs/stability.md)")
+    if pexpr:
+        p = pressure_field(prs, x, rho0, values)
+        bad = ~np.isfinite(p)
+        if bad.any():
+            raise CaseError(file, f"{where}.pressure", f"is not finite at x = {x[bad][0].tolist()}")
+        if np.abs(p).max() > 1e4 * rho0 * c * c:
+            raise CaseError(file, f"{where}.pressure", f"reaches {np.abs(p).max():g} Pa in size, above 1e4 rho0 c^2 = "
+                            f"{1e4 * rho0 * c * c:g} Pa: no flow of this c has it")
+
+
+# the names an expression of a case may use besides [constants] (parsph.fields.expression_values)
+COORDINATES = ("x", "y", "z")
+PHYSICS_NAMES = ("rho0", "nu")
+
+
+def check_names(file, sname, table):
+    """The [constants] table checked: {name: float}; a name is an identifier that is none of
+    the expressions' own names (coordinates, t, rho0, nu, pi, e, functions)."""
+    from parsph.expressions import CONSTANTS, FUNCTIONS
+    reserved = set(COORDINATES) | set(PHYSICS_NAMES) | {"t"} | set(CONSTANTS) | set(FUNCTIONS)
+    out = {}
+    for name, value in table.items():
+        where = f"{sname}.{name}"
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,63}", name):
+            raise CaseError(file, where, "is not a name: letters, digits and _, not starting with a digit")
+        if name in reserved:
+            raise CaseError(file, where, f"is a name expressions already have (allowed: any name but "
+                            f"{', '.join(sorted(reserved))})")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise CaseError(file, where, f"= {value!r}; allowed: a finite number")
+        out[name] = float(value)
+    return out
+
+
+def check_expressions(file, dim, sect, blocks):
+    """Every expression of the initial fields and the exact solution compiled against the
+    names it may use; the first that does not compile stops the case with its key and reason."""
+    from parsph.expressions import ExpressionError, compile_expression
+    from parsph.case.schema import PRESSURE_FIELDS as PRESSURE, VELOCITY_FIELDS as VELOCITY
+    names = set(COORDINATES[:dim]) | set(PHYSICS_NAMES) | set(sect["constants"])
+
+    def compile_one(where, text, allowed, named=()):
+        try:
+            compile_expression(text, allowed)
+        except ExpressionError as exc:
+            known = f"neither a named field ({', '.join(named)}) nor " if named else "not "
+            raise CaseError(file, where, f"= {text!r} is {known}an expression: {exc}") from None
+
+    for i, b in enumerate(blocks):
+        for key, value in (("velocity", b["velocity"]), ("pressure", b["pressure"])):
+            where = f"fluid#{i + 1}.{key}"
+            if isinstance(value, str) and value not in (VELOCITY if key == "velocity" else PRESSURE):
+                compile_one(where, value, names, tuple(PRESSURE))
+            elif isinstance(value, tuple):
+                for a, e in enumerate(value):
+                    if isinstance(e, str):
+                        compile_one(f"{where}[{a}]", e, names)
+    ex = sect["exact"]
+    if ex["velocity"] is None and ex["pressure"] is not None:
+        raise CaseError(file, "exact.pressure", "needs exact.velocity (the pressure alone is not a solution)")
+    if ex["velocity"] is not None and ex["solution"] is not None:
+        raise CaseError(file, "exact.velocity", f"and exact.solution = \"{ex['solution']}\" both declare the "
+                        "solution: give one")
+    for a, e in enumerate(ex["velocity"] or ()):
+        if isinstance(e, str):
+            compile_one(f"exact.velocity[{a}]", e, names | {"t"})
+    if isinstance(ex["pressure"], str):
+        compile_one("exact.pressure", ex["pressure"], names | {"t"})

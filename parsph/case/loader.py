@@ -14,7 +14,7 @@ import numpy as np
 from parsph.case import checks
 from parsph.case.case import SECTIONS, Case, FluidBlock, Probe, WallBlock, check_periodic
 from parsph.case.tolerances import apply_preset
-from parsph.case.schema import SCHEMA, REQUIRED, Key
+from parsph.case.schema import REMOVED, SCHEMA, REQUIRED, Key
 from parsph.errors import CaseError
 
 CASES_DIR = pathlib.Path(__file__).resolve().parents[2] / "cases"
@@ -139,7 +139,7 @@ def _check_value(file, where, k: Key, v, dim):
         return vector(v, lambda e: isinstance(e, bool), "true/false")
     if k.kind == "options":
         return _check_options_table(bad, k, v)
-    if k.kind in ("vfield", "sfield"):
+    if k.kind in ("vfield", "sfield", "vexpr", "sexpr"):
         return _check_field(bad, k, v, vector, is_num)
     raise AssertionError(k.kind)
 
@@ -159,15 +159,19 @@ def _check_options_table(bad, k, v):
 
 
 def _check_field(bad, k, v, vector, is_num):
-    """An initial field: a known field's name, or a constant (a vector for vfield, a number
-    for sfield), finite."""
+    """A field: a known field's name (vfield, sfield), a constant (a vector for vfield and
+    vexpr, a number for sfield and sexpr), finite, or expressions (strings, one per component
+    of a vector; compiled by checks.check_expressions once the names are known)."""
     if isinstance(v, str):
-        if v not in k.choices:
+        if not v.strip():
+            bad(f"is an empty string; allowed: {k.allowed()}")
+        if k.kind in ("vfield", "vexpr") and v not in k.choices:
             bad(f"= {v!r} is not a known field; allowed: {k.allowed()}")
         return v
-    if k.kind == "vfield":
-        out = tuple(float(x) for x in vector(v, is_num, "numbers"))
-        if not all(math.isfinite(x) for x in out):
+    if k.kind in ("vfield", "vexpr"):
+        out = vector(v, lambda e: is_num(e) or (isinstance(e, str) and e.strip() != ""), "numbers or expressions")
+        out = tuple(float(x) if is_num(x) else x for x in out)
+        if not all(isinstance(x, str) or math.isfinite(x) for x in out):
             bad(f"= {v}: components must be finite")
         return out
     if not is_num(v):
@@ -183,7 +187,11 @@ def _section(file, sname, table, dim, index=None):
     label = f"{sname}" if index is None else f"{sname}#{index + 1}"
     if not isinstance(table, dict):
         raise CaseError(file, label, f"must be a table, got {_typename(table)}")
+    if sec.names:
+        return checks.check_names(file, sname, table)
     for key in table:
+        if (sname, key) in REMOVED:
+            raise CaseError(file, f"{label}.{key}", REMOVED[(sname, key)])
         if key not in sec.keys:
             raise CaseError(file, f"{label}.{key}",
                             f"unknown key '{key}'; allowed keys in [{sname}]: {', '.join(sec.keys)}")
@@ -241,6 +249,7 @@ def load_case(path, tolerances=None):
     checks.check_regularisation(file, sect)
     checks.check_switched_off(file, sect, raw, has_walls=bool(walls or meshes))
     checks.check_exact(file, dim, sect)
+    checks.check_expressions(file, dim, sect, blocks)
     name = checks.check_name_and_fluid(file, case_t, sect, blocks)
     return _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, tolerances, preset)
 
@@ -340,6 +349,7 @@ def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, pro
     """The Case of checked sections: each section's keys as the file gives them, the defaults
     that depend on other sections resolved."""
     s = {k: dict(v) for k, v in sect.items()}
+    constants = s.pop("constants")
     s["domain"]["periodic"] = tuple(s["domain"]["periodic"] or (False,) * dim)
     s["physics"]["gravity"] = tuple(s["physics"]["gravity"]) if s["physics"]["gravity"] is not None else None
     if s["free_surface"]["threshold"] is None:
@@ -355,7 +365,7 @@ def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, pro
     return Case(
         file=str(file), name=name, description=case_t["description"], dimension=dim,
         **{sec: cls(**s[sec]) for sec, cls in SECTIONS.items()},
-        fluid=tuple(FluidBlock(**b) for b in blocks),
+        constants=constants, fluid=tuple(FluidBlock(**b) for b in blocks),
         probes=tuple(Probe(name=nm, position=tuple(b["position"]), walls=b["walls"]) for nm, b in zip(probe_names, probes)),
         tolerances=tolerances, preset=tuple(preset),
     )

@@ -8,9 +8,19 @@ from dataclasses import dataclass
 from typing import Any, Optional, Tuple
 
 from parsph.exact import SOLUTIONS
+from parsph.expressions import FUNCTIONS as EXPRESSION_FUNCTIONS
 from parsph.output_fields import FIELDS as OUTPUT_FIELD_REGISTRY, OPTIONAL as OPTIONAL_FIELDS
 
 REQUIRED = object()  # marker: the key has no default
+
+# keys of earlier versions a case file may still have: (section, key) -> why they are gone and
+# what to write instead (the message of the refusal)
+REMOVED = {
+    ("shifting", "length"): "was a length in metres (dr = -A l |v|max dt grad C), tuned on one case: the shift "
+                            "now has the model's own scale only, l = H (the support radius); remove the key and "
+                            "set coefficient (what length = l gave at one spacing is coefficient = A l / H there; "
+                            "docs/theory.md, \"Shift length\")",
+}
 
 
 @dataclass(frozen=True)
@@ -41,9 +51,14 @@ class Key:
         if self.kind == "choices":
             return "a list of names, each one of " + ", ".join(f'"{c}"' for c in self.choices)
         if self.kind == "vfield":
-            return "one of " + ", ".join(f'"{c}"' for c in self.choices) + ", or a vector of numbers (one per axis)"
+            return ("one of " + ", ".join(f'"{c}"' for c in self.choices) + ", or a list of numbers or expressions "
+                    "(one per axis)")
         if self.kind == "sfield":
-            return "one of " + ", ".join(f'"{c}"' for c in self.choices) + ", or a number"
+            return "one of " + ", ".join(f'"{c}"' for c in self.choices) + ", a number, or an expression"
+        if self.kind == "vexpr":
+            return "a list of expressions or numbers, one per axis"
+        if self.kind == "sexpr":
+            return "an expression or a number"
         base = {"options": "a table of option = value (strings, numbers, booleans)", "float": "a number", "int": "an integer", "bool": "true or false",
                 "str": "a string", "vec": "a list of numbers, one per axis",
                 "bvec": "a list of true/false, one per axis"}[self.kind]
@@ -65,6 +80,7 @@ class Section:
     doc: str = ""
     many: bool = False        # an array of tables, [[name]]
     required: bool = False    # must appear (at least once if many)
+    names: bool = False       # a table of names the case defines (each = a finite number), no fixed keys
 
 
 def _first_paragraph(func):
@@ -97,6 +113,13 @@ SCHEMA = {
         "description": Key("str", "", "One line shown by `--list`."),
         "dimension": Key("int", REQUIRED, "Number of space dimensions.", choices=("2", "3")),
     }),
+    "constants": Section(doc="Named numbers the case's expressions use (`L = 2.0`, `U = 0.5`): the initial "
+                         "fields of [[fluid]] and the exact solution of [exact] may be written as "
+                         "expressions of the position x, y, z, of these names, of rho0 and nu ([physics] rho0 "
+                         "and viscosity) and, in [exact], of the time t; with pi, e and the functions "
+                         + ", ".join(sorted(EXPRESSION_FUNCTIONS)) + " (parsph/expressions.py: arithmetic "
+                         "only, nothing of Python is reached). A name is letters, digits and _, and may not "
+                         "be one of those.", names=True, keys={}),
     "domain": Section(doc="The box that holds the scene.", required=True, keys={
         "lower": Key("vec", REQUIRED, "Lower corner of the box.", unit="m"),
         "upper": Key("vec", REQUIRED, "Upper corner of the box; every component > lower.", unit="m"),
@@ -113,10 +136,12 @@ SCHEMA = {
         "upper": Key("vec", REQUIRED, "Upper corner of the block; every component > lower.", unit="m"),
         "shape": Key("choice", "box", "box: every lattice point of the block; ellipsoid: those inside the "
                      "ellipse (ellipsoid in 3D) inscribed in it (a drop).", choices=SHAPES),
-        "velocity": Key("vfield", "zero", "Initial velocity: a named field or a constant vector.", unit="m/s",
-                        choices=VELOCITY_FIELDS),
-        "pressure": Key("sfield", "zero", "Initial pressure (the closure's first warm start): named field or number.",
-                        unit="Pa", choices=PRESSURE_FIELDS),
+        "velocity": Key("vfield", "zero", "Initial velocity: a named field (on the periodic unit square or cube, "
+                        "unit speed), a constant vector, or one expression per axis of x, y, z and [constants] "
+                        "(`[\"U*sin(2*pi*x/L)*cos(2*pi*y/L)\", \"-U*cos(2*pi*x/L)*sin(2*pi*y/L)\"]`).",
+                        unit="m/s", choices=VELOCITY_FIELDS),
+        "pressure": Key("sfield", "zero", "Initial pressure (the closure's first warm start): a named field, a "
+                        "number, or an expression of x, y, z and [constants].", unit="Pa", choices=PRESSURE_FIELDS),
         "disorder": Key("float", 0.0, "Uniform random displacement of each particle, as a fraction of dx per axis.",
                         unit="dx", ge=0.0, le=0.5),
         "seed": Key("int", 0, "Seed of the disorder (results do not depend on the number of ranks).", ge=0),
@@ -238,9 +263,6 @@ SCHEMA = {
         "tensile": Key("float", 0.0, "R: weight of the anti-pairing term (W_ij/W(dx))^n; 0.2 in delta+-SPH.",
                        ge=0.0, le=5.0),
         "exponent": Key("int", 4, "n of the anti-pairing term.", ge=1, le=12),
-        "length": Key("float", 0.0, "l (m): the shift's length scale in dr = -A l |v|max dt grad C instead of the "
-                      "support radius H, fixed in metres so that the shift does not weaken as dx falls "
-                      "(docs/theory.md, \"Shift length\"); 0: H.", ge=0.0, le=1e6),
     }),
     "transport": Section(doc="Transport-velocity formulation (Adami, Hu & Adams 2013; off unless a case sets "
                          "background > 0; docs/theory.md, \"Transport velocity\"): particles drift with v + dv, "
@@ -259,6 +281,10 @@ SCHEMA = {
                         choices=tuple(SOLUTIONS)),
         "channel_lower": Key("float", None, "poiseuille: y of the lower wall's face.", unit="m"),
         "channel_upper": Key("float", None, "poiseuille: y of the upper wall's face; above channel_lower.", unit="m"),
+        "velocity": Key("vexpr", None, "Instead of a named solution: the exact velocity, one expression per axis "
+                        "of x, y, z, t and [constants] (a number for a constant component).", unit="m/s"),
+        "pressure": Key("sexpr", None, "With velocity: the exact pressure, an expression as velocity's (default "
+                        "none: only the velocity is compared).", unit="Pa"),
     }),
     "walls": Section(doc="How wall particles act on the fluid: the boundary model (docs/theory.md, \"Bounded "
                      "scenes\"). Only in cases with [[wall]] or [[wall_mesh]] blocks.", keys={
@@ -345,8 +371,11 @@ def markdown():
     for sname, sec in SCHEMA.items():
         head = f"[[{sname}]]" if sec.many else f"[{sname}]"
         req = " (required)" if sec.required else " (optional)"
-        out += [f"## `{head}`{req}", "", sec.doc, "",
-                "| key | type / allowed | unit | default | meaning |", "|---|---|---|---|---|"]
+        out += [f"## `{head}`{req}", "", sec.doc, ""]
+        if sec.names:
+            out += ["Keys: any name = a number.", ""]
+            continue
+        out += ["| key | type / allowed | unit | default | meaning |", "|---|---|---|---|---|"]
         for kname, k in sec.keys.items():
             allowed = k.allowed() if k.kind != "int" or not k.choices else "one of " + ", ".join(k.choices)
             out.append(f"| `{kname}` | {allowed} | {k.unit or '-'} | {_default_text(k)} | {k.doc} |")

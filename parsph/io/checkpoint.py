@@ -37,7 +37,7 @@ def case_fingerprint(case):
     d = case.to_flat()
     for k in ("t_end", "output_directory", "output_every", "progress_every", "file", "description",
               "checkpoint_every", "checkpoint_minutes", "checkpoint_keep", "probes", "probe_every", "output_fields",
-              "exact_solution", "exact_channel", "tolerances", "preset"):
+              "exact_solution", "exact_channel", "exact_velocity", "exact_pressure", "tolerances", "preset"):
         d.pop(k, None)
     # fields added later are left out at the value that reproduces the earlier behaviour, so
     # that earlier runs and checkpoints keep their fingerprints

@@ -10,7 +10,6 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
               "closure": ("model", "closure"), "c1_density": ("model", "c1_density"),
               "kernel": ("kernel", "name"), "tensile": ("shifting", "tensile"),
-              "shift_length": ("shifting", "length"),
               "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
               "filter": ("closure", "filter"), "damping": ("closure", "damping"),
               "viscosity_form": ("physics", "viscosity_form"),
@@ -69,15 +68,28 @@ def apply_knobs(doc, knobs):
             doc.setdefault(sec, {})[key] = v
         elif k in PETSC_KNOBS or k.startswith("petsc."):
             args += [f"-pressure_{k.removeprefix('petsc.')}", str(v)]
+        elif k == "shift_length":
+            continue        # below, once the spacing and the support are set
         elif k in ("backend", "tolerances"):
             args += [f"--{k}", str(v)]
         else:
             raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
                              f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, tolerances")
+    if knobs.get("shift_length"):
+        # the removed [shifting] length l (m), as the coefficient it amounts to at this spacing:
+        # D = A l |v|max = (A l / H) H |v|max
+        from parsph.case.schema import SCHEMA
+        support = doc.get("kernel", {}).get("support", SCHEMA["kernel"].keys["support"].default)
+        doc.setdefault("shifting", {})
+        doc["shifting"]["coefficient"] = doc["shifting"].get("coefficient", 0.0) * float(knobs["shift_length"]) / (
+            support * doc["particles"]["spacing"])
     if doc.get("model", {}).get("closure", "C0") != "C1":
         # a grid over closure = C0, C1 with c1_density fixed: the C0 runs have no C1 density
         doc.get("model", {}).pop("c1_density", None)
     return doc, args
 
 
-KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *CASE_KNOBS, *PETSC_KNOBS, "backend", "tolerances"]
+_COLUMN_ORDER = list(CASE_KNOBS)
+_COLUMN_ORDER.insert(_COLUMN_ORDER.index("tensile") + 1, "shift_length")      # where the CSVs have it
+KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *_COLUMN_ORDER, *PETSC_KNOBS, "backend",
+                "tolerances"]

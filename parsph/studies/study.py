@@ -16,7 +16,8 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   c, viscosity                  [physics]
   cfl, dt, integrator           [time]
   shifting, tensile             [shifting] coefficient, tensile
-  shift_length                  [shifting] length (m)
+  shift_length                  l (m): shifting's coefficient times l / H at each spacing (the removed
+                                [shifting] length)
   kernel                        [kernel] name
   transport, transport_stress   [transport] background, stress
   filter                        [closure] filter

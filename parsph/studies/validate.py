@@ -248,8 +248,8 @@ def _check_args(args):
             case = load_case(find_case(name))
         except CaseError as exc:
             return str(exc)
-        if case.exact.solution is None:
-            return f"--cases {name}: the case declares no exact solution ([exact] solution) to validate against"
+        if not case.exact.declared:
+            return f"--cases {name}: the case declares no exact solution ([exact] solution or velocity) to validate against"
     bad = [n for n in args.resolutions if n < 2]
     if bad:
         return f"--resolutions {bad[0]}: a resolution is a whole number of particles across, at least 2"

@@ -16,7 +16,7 @@ class Shifting(Term):
         """shifting_: the case's [shifting]; scales: parsph.case.case.Scales."""
         self.A, self.R, self.n = shifting_.coefficient, shifting_.tensile, shifting_.exponent
         self.H = scales.H
-        self.length = shifting_.length if shifting_.length > 0 else scales.H      # m
+        self.length = scales.H      # m: l of dr = -A l |v|max dt grad C, the support radius
         self.kernel, self.ratio, self.dim = kernel, scales.H / scales.dx, scales.dimension
         self.W_dx = float(kernel.value(np.array([scales.dx]), self.H, scales.dimension)[0])
         self.cap = 0.1 * scales.dx      # at most a tenth of the spacing per step
