@@ -30,7 +30,7 @@ class CFLStep:
     max_dt: an upper bound (s) whatever the CFL number (the closure damping's, damping_limit;
     the laminar viscosity's, core/viscosity.step_limit).
     shift: (A l, H, stiffness) of particle shifting (m, m, -), whose diffusion dr = -A l |v|max dt
-    grad C is explicit: shift_limit (docs/theory.md, "Shift length"); None: off.
+    grad C is explicit: shift_limit (docs/theory.md, "The shift's length, and its step bound"); None: off.
     """
 
     def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None, shift=None):
@@ -132,7 +132,7 @@ def _viscous_dt(case, comm):
 def _shift_dt(case, comm, particles, model):
     """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound (the
     model's, Model.step_bounds) at the initial peak speed (collective; docs/theory.md,
-    "Shift length")."""
+    "The shift's length, and its step bound")."""
     bounds = model.step_bounds()
     if not (case.time.dt and "shift" in bounds):
         return

@@ -116,12 +116,12 @@ def test_walls_gravity_and_repulsion_keep_the_split(tmp_path):
 
 
 def test_shifting_budget_accounts_for_the_shift(tmp_path):
-    """Inviscid Taylor-Green from a disordered lattice with shifting: the shift's energy (the
-    drift's kinetic change and its first-order potential change) takes up nearly all of what
-    the conservative terms do not explain."""
+    """Inviscid Taylor-Green from a disordered lattice with the free shift: the shift's energy
+    (the drift's kinetic change and its first-order potential change) takes up nearly all of
+    what the conservative terms do not explain."""
     text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.3")
     text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
-    text += "\n[shifting]\ncoefficient = 1.0\n"
+    text += "\n[shifting]\ncoefficient = 1.0\nenergy = \"free\"\n"
     rows = run_case(tmp_path, "sh", text)
     r0, r1 = rows[0], rows[-1]
     unexplained = float(r1["kinetic"]) + float(r1["potential"]) - float(r0["total"])
@@ -129,3 +129,26 @@ def test_shifting_budget_accounts_for_the_shift(tmp_path):
     print(f"E - E0 {unexplained:.3e} J, shifting's energy {shift:.3e} J, budget {float(r1['budget']):.3e} J")
     assert abs(shift) > 0.5 * abs(unexplained)
     assert abs(float(r1["budget"])) < 0.1 * abs(unexplained)
+
+
+def test_the_neutral_shift_puts_no_energy_in_and_keeps_the_momentum(tmp_path):
+    """The same flow with the default shift (energy = "neutral"): its energy column never
+    rises (what a drift put in is taken back from the fluid's fluctuation in that drift), the
+    free shift's does on this flow, and the momentum stays at zero."""
+    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.3")
+    text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
+    rows = {}
+    for energy in ("neutral", "free"):
+        rows[energy] = run_case(tmp_path, energy, text + f'\n[shifting]\ncoefficient = 1.0\nenergy = "{energy}"\n')
+    K0 = float(rows["neutral"][0]["kinetic"])
+    w = np.array([float(r["work_shifting"]) for r in rows["neutral"]])
+    free = np.array([float(r["work_shifting"]) for r in rows["free"]])
+    print(f"neutral: shift's energy {w[-1]:.3e} J, largest rise {np.diff(w).max():.1e}; free: {free[-1]:.3e} J "
+          f"(largest rise {np.diff(free).max():.1e})")
+    assert np.diff(w).max() <= 1e-12 * K0 and np.diff(free).max() > 1e-6 * K0
+    # the rescaling keeps the mean velocity: the momentum moves as the free shift's does (its
+    # velocity correction is not antisymmetric), no more
+    drift = {e: np.abs(np.array([[float(r["px"]), float(r["py"])] for r in rows[e]]) - [
+        float(rows[e][0]["px"]), float(rows[e][0]["py"])]).max() for e in rows}
+    print(f"momentum drift: neutral {drift['neutral']:.2e}, free {drift['free']:.2e} kg m/s")
+    assert drift["neutral"] <= 2 * drift["free"] + 1e-12

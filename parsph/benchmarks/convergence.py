@@ -51,6 +51,10 @@ CANDIDATES = {
                                    "as shipped since 2026-12-17, run with --tolerances loose",
                                    dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", damping=0.2,
                                         filter=2, cfl=1.5, shift_length=0.035)),
+    "neutral": ("damped_filter_cfl15 with the energy-neutral shift (docs/theory.md, \"The shift's length, and its "
+                "step bound\"): cases/taylor_green_re100.toml as shipped since 2026-12-23, run with --tolerances loose",
+                dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", damping=0.2, filter=2, cfl=1.5,
+                     shift_energy="neutral")),
     "filter_fast": ("fast, with filtered targets (2 Shepard passes), no damping",
                     dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", filter=2)),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
@@ -84,7 +88,7 @@ CANDIDATES = {
 
 # knobs every candidate pins unless it sets them (a case file that ships them would
 # otherwise change the older candidates)
-PINNED = {"damping": 0.0, "filter": 0, "shift_length": 0.0}
+PINNED = {"damping": 0.0, "filter": 0, "shift_length": 0.0, "shift_energy": "free"}
 
 
 def knobs_of(cand, n):
@@ -191,6 +195,8 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None)
     ap.add_argument("--tag", default="", help="names the generated block of --markdown (several cases in one file)")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: table and figure from an earlier --csv")
+    ap.add_argument("--merge", action="store_true", help="keep the rows of the existing --csv that this run does "
+                    "not measure again (other candidates or resolutions)")
     args = ap.parse_args(argv)
     cands = args.candidates.split(",")
     bad = [c for c in cands if c not in CANDIDATES]
@@ -203,7 +209,10 @@ def main(argv=None):
         only = {int(k): v.split(",") for k, _, v in (s.partition("=") for s in args.only_at)}
         rows = run(args.case, args.resolutions, cands, args.t_end, only)
         if args.csv:
-            from parsph.reporting import write_csv
+            from parsph.reporting import read_csv, write_csv
+            if args.merge and pathlib.Path(args.csv).exists():
+                again = {(r["candidate"], int(r["resolution"])) for r in rows}
+                rows = [r for r in read_csv(args.csv) if (r["candidate"], int(r["resolution"])) not in again] + rows
             write_csv(args.csv, rows)
     text = table(rows, cands, args.resolutions, args.error)
     print(text)

@@ -107,6 +107,7 @@ class ShiftingSettings:
     coefficient: float            # A; 0: off
     tensile: float                # R
     exponent: int                 # n
+    energy: str = "neutral"       # neutral: the energy a shift puts in is taken back from the fluctuation
 
 
 @dataclass(frozen=True)
@@ -298,6 +299,8 @@ class Case:
         d["support_radius"], d["skin"] = self.support_radius, self.skin_width
         d["shifting_length"] = 0.0      # the removed [shifting] length at the value that is l = H
         # keys added later appear only when set, so that earlier cases keep their dicts
+        if self.shifting.coefficient > 0 and self.shifting.energy != "free":
+            d["shifting_energy"] = self.shifting.energy      # runs before it had the free shift
         if self.constants:
             d["constants"] = dict(self.constants)
         if self.exact.velocity is not None:

@@ -72,7 +72,7 @@ def check_switched_off(file, sect, raw, has_walls=True):
              f"naming \"pbar\", the C0 model's smoothed pressure, but model.closure = \"{model}\" has none"),
             ("walls", ("model",), has_walls, "of walls the case does not have: add [[wall]] or [[wall_mesh]] "
              "blocks (or remove the key)"),
-            ("shifting", ("tensile", "exponent"), sect["shifting"]["coefficient"] > 0,
+            ("shifting", ("tensile", "exponent", "energy"), sect["shifting"]["coefficient"] > 0,
              "of a shift that is off: set shifting.coefficient > 0 too (or remove the key)"),
             ("transport", ("stress",), sect["transport"]["background"] > 0,
              "of a transport velocity that is off: set transport.background > 0 too (or remove the key)"),

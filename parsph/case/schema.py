@@ -263,6 +263,11 @@ SCHEMA = {
         "tensile": Key("float", 0.0, "R: weight of the anti-pairing term (W_ij/W(dx))^n; 0.2 in delta+-SPH.",
                        ge=0.0, le=5.0),
         "exponent": Key("int", 4, "n of the anti-pairing term.", ge=1, le=12),
+        "energy": Key("choice", "neutral", "neutral: the energy a shift puts in (its velocity correction's kinetic "
+                      "energy and the potential energy of the moved particles) is taken back from the fluid's "
+                      "velocity fluctuation about its mean in the same drift, so that a shift never adds energy "
+                      "(momentum kept; docs/theory.md, \"An energy-neutral shift\"); free: what it puts in stays (the formulation before 2026-12-23).",
+                      choices=("neutral", "free")),
     }),
     "transport": Section(doc="Transport-velocity formulation (Adami, Hu & Adams 2013; off unless a case sets "
                          "background > 0; docs/theory.md, \"Transport velocity\"): particles drift with v + dv, "

@@ -57,7 +57,7 @@ def stiffness(kernel, support, dim, nk=16):
     its symbol is L(k) = sum_j V H_j (1 - cos k.r_j) - G G^T, H_j the Hessian of W at r_j,
     G = sum_j V grad W_j sin(k.r_j) (the second part: the summation density's own response),
     V = 1 / sum_j W_j. A mode of wave vector k changes by 1 - D dt lambda(k) per step, so the
-    step is stable while D dt lambda_max < 2 (docs/theory.md, "Shift length"). Measured by
+    step is stable while D dt lambda_max < 2 (docs/theory.md, "The shift's length, and its step bound"). Measured by
     finite displacements on the lattice (tests/test_shifting.py): 7.9, 7.4, 7.2 for Wendland
     C2 at 3, 3.5, 4 dx in 2D, 9.5 for C4 at 4 dx, 7.7 for C2 at 3 dx in 3D.
     """

@@ -10,6 +10,7 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
               "closure": ("model", "closure"), "c1_density": ("model", "c1_density"),
               "kernel": ("kernel", "name"), "tensile": ("shifting", "tensile"),
+              "shift_energy": ("shifting", "energy"),
               "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
               "filter": ("closure", "filter"), "damping": ("closure", "damping"),
               "viscosity_form": ("physics", "viscosity_form"),
@@ -83,6 +84,9 @@ def apply_knobs(doc, knobs):
         doc.setdefault("shifting", {})
         doc["shifting"]["coefficient"] = doc["shifting"].get("coefficient", 0.0) * float(knobs["shift_length"]) / (
             support * doc["particles"]["spacing"])
+    if not doc.get("shifting", {}).get("coefficient", 0.0):
+        # a grid over the shift with its energy fixed: the runs without a shift have none
+        doc.get("shifting", {}).pop("energy", None)
     if doc.get("model", {}).get("closure", "C0") != "C1":
         # a grid over closure = C0, C1 with c1_density fixed: the C0 runs have no C1 density
         doc.get("model", {}).pop("c1_density", None)

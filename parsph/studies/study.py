@@ -16,6 +16,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   c, viscosity                  [physics]
   cfl, dt, integrator           [time]
   shifting, tensile             [shifting] coefficient, tensile
+  shift_energy                  [shifting] energy: neutral, free
   shift_length                  l (m): shifting's coefficient times l / H at each spacing (the removed
                                 [shifting] length)
   kernel                        [kernel] name

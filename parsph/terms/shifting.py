@@ -1,4 +1,4 @@
-"""Particle shifting (docs/theory.md, "Particle shifting", "Shift length"): the concentration
+"""Particle shifting (docs/theory.md, "Particle shifting", "The shift's length, and its step bound"): the concentration
 and velocity gradients of one evaluation move the particles in the next drift by
 dr = -A l |v|max dt grad C, carrying the velocity along, v += (grad v) dr. It has no force:
 its energy is what the drift puts in (kinetic, exact; potential, to first order in dr)."""
@@ -15,6 +15,7 @@ class Shifting(Term):
     def __init__(self, shifting_, scales, kernel):
         """shifting_: the case's [shifting]; scales: parsph.case.case.Scales."""
         self.A, self.R, self.n = shifting_.coefficient, shifting_.tensile, shifting_.exponent
+        self.neutral = shifting_.energy == "neutral"
         self.H = scales.H
         self.length = scales.H      # m: l of dr = -A l |v|max dt grad C, the support radius
         self.kernel, self.ratio, self.dim = kernel, scales.H / scales.dx, scales.dimension
@@ -43,7 +44,7 @@ class Shifting(Term):
 
     def step_bound(self):
         """(A l (m), H (m), lambda_max H^2) of the shift's explicit diffusion, the `shift` of
-        parsph.timestep.CFLStep (docs/theory.md, "Shift length")."""
+        parsph.timestep.CFLStep (docs/theory.md, "The shift's length, and its step bound")."""
         return self.A * self.length, self.H, shifting.stiffness(self.kernel, self.ratio, self.dim)
 
     def step_bounds(self):
@@ -66,6 +67,29 @@ class Shifting(Term):
         p.velocity[:n] += dv
         p.position[:n] += dr
         return put_in
+
+    @staticmethod
+    def neutralise(p, fluid, put_in, sums):
+        """Take the energy put in back from the fluid's velocity fluctuation: v <- vbar +
+        s (v - vbar) on the owned fluid rows, s^2 = (K_f - put_in) / K_f, which keeps the
+        momentum and removes exactly put_in (J, all ranks) of kinetic energy when it is > 0;
+        sums: the all-rank (mass, momentum (d,), kinetic energy) of the fluid. Returns this
+        rank's kinetic energy change (J). Pure: the reductions are the caller's."""
+        if not put_in > 0:
+            return 0.0
+        M, P, K = sums[0], sums[1:-1], sums[-1]
+        vbar = P / M
+        Kf = K - 0.5 * M * float(vbar @ vbar)
+        if not Kf > 0:
+            return 0.0
+        s = np.sqrt(max(Kf - put_in, 0.0) / Kf)
+        n = p.n_owned
+        rows = np.flatnonzero(fluid)
+        v = p.velocity[:n][rows]
+        new = vbar + s * (v - vbar)
+        m = p.mass[:n][rows]
+        p.velocity[rows] = new
+        return float(0.5 * (m * ((new ** 2).sum(axis=1) - (v ** 2).sum(axis=1))).sum())
 
     def carried_state(self):
         if self.grad_c is None:
