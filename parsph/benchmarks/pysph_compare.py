@@ -30,13 +30,18 @@ import time
 import numpy as np
 
 
-def run_pysph(pysph, nx, scheme="edac", t_end=2.0):
-    """One PySPH run: a dict with code, scheme, N, dt, steps, wall_s, speed_L1."""
+# PySPH's example divides by nu: its inviscid run is this Reynolds number (nu = 1e-12 U L)
+INVISCID_RE = 1e12
+
+
+def run_pysph(pysph, nx, scheme="edac", t_end=2.0, reynolds=100.0):
+    """One PySPH run: a dict with code, scheme, N, dt, steps, wall_s, speed_L1 (reynolds: its
+    U L / nu, inf: inviscid)."""
     import shutil
     pysph = os.path.abspath(shutil.which(pysph) or pysph)      # it runs in a temporary directory
     with tempfile.TemporaryDirectory(prefix="pysph-tg-") as tmp:
         cmd = [pysph, "run", "taylor_green", "--nx", str(nx), "--scheme", scheme, "--tf", str(t_end),
-               "-d", tmp, "--pfreq", "100000"]
+               "-d", tmp, "--pfreq", "100000"] + (["--re", repr(min(float(reynolds), INVISCID_RE))] if reynolds != 100.0 else [])
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
         wall = time.perf_counter() - t0
@@ -54,13 +59,16 @@ def run_pysph(pysph, nx, scheme="edac", t_end=2.0):
                       "ke_ratio": float(d["ke"][-1] / d["ke_ex"][-1]), "pressure_L1": float(d["p_l1"][-1])}
 
 
-def run_parsph(nx, variant, t_end=2.0):
+def run_parsph(nx, variant, t_end=2.0, reynolds=100.0):
+    """One parsph run of cases/taylor_green_re100.toml at spacing 1/nx with the knobs of
+    `variant` (parsph.benchmarks.convergence.CANDIDATES) and nu = 1/reynolds (inf: 0)."""
     import tomllib
     from parsph.benchmarks.convergence import knobs_of
     from parsph.case import find_case
     from parsph.studies.study import run_point
     base = tomllib.loads(pathlib.Path(find_case("taylor_green_re100")).read_text())
-    r = run_point(base, "taylor_green_re100", knobs_of(variant, nx), 1, t_end, None)
+    knobs = knobs_of(variant, nx) | ({"viscosity": 1.0 / reynolds} if reynolds != 100.0 else {})
+    r = run_point(base, "taylor_green_re100", knobs, 1, t_end, None)
     row = {"code": "parsph", "scheme": variant, "resolution": nx}
     if r.get("status"):
         return row | {"error": r.get("failure", "?"), "wall_s": r["wall_s"]}

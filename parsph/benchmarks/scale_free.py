@@ -98,7 +98,7 @@ def main(argv=None):
             rows.append({"s": s, "u": u, "powers_of_two": bool(np.log2(s) % 1 == 0 and np.log2(u) % 1 == 0),
                          "steps": args.steps, **{f"diff_{k}": v for k, v in d.items()}})
     text = table(["lengths x", "speeds x", "powers of two", "steps", "x / L", "v / U", "p / (rho0 U²)", "t U / L"],
-                 [[f"{r['s']:g}", f"{r['u']:g}", "yes" if r["powers_of_two"] else "no", r["steps"],
+                 [[f"{r['s']:g}", f"{r['u']:g}", "yes" if str(r["powers_of_two"]).lower() == "true" else "no", r["steps"],
                    *(f"{float(r[f'diff_{k}']):.1e}" for k in ("x", "v", "p", "t"))] for r in rows])
     publish(text, rows, None if args.replot else args.csv, args.markdown, "SCALE FREE", "parsph.benchmarks.scale_free",
             argv, render=f"--replot {args.replot or args.csv}" + (f" --markdown {args.markdown}" if args.markdown else ""))
