@@ -367,22 +367,9 @@ class C0Model(Model):
             speed = max(allmax(self.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1))), 0.0)   # collective
         out = {t.name: t.drift(p, dt, mobile, self._a_conservative, speed) for t in movers}
         for t in movers:
-            if getattr(t, "neutral", False):
-                out[t.name] += self._neutralise(t, p, out[t.name])
+            if getattr(t, "neutral", False):        # the energy-neutral shift (collective)
+                out[t.name] += t.take_back(self.comm, p, out[t.name])
         return out
-
-    def _neutralise(self, term, p, put_in):
-        """The drift term's energy-neutral correction (Shifting.neutralise) with its
-        reductions: one Allreduce of the energy put in and the fluid's mass, momentum and
-        kinetic energy (collective)."""
-        from mpi4py import MPI
-        n = p.n_owned
-        fluid = p.kind[:n] == KIND_FLUID
-        m, v = p.mass[:n][fluid], p.velocity[:n][fluid]
-        local = np.concatenate([[put_in, m.sum()], m @ v, [0.5 * float(m @ (v ** 2).sum(axis=1))]])
-        total = np.empty_like(local)
-        self.comm.Allreduce(local, total, op=MPI.SUM)
-        return term.neutralise(p, fluid, float(total[0]), total[1:])
 
     def close(self):
         """Free the closure's PETSc objects (collective)."""

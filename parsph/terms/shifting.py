@@ -68,6 +68,20 @@ class Shifting(Term):
         p.position[:n] += dr
         return put_in
 
+    @classmethod
+    def take_back(cls, comm, p, put_in):
+        """The energy-neutral correction of this rank's drift that put in `put_in` (J, this
+        rank): one Allreduce of it and of the fluid's mass, momentum and kinetic energy, then
+        neutralise; returns this rank's kinetic energy change (J). Collective."""
+        from mpi4py import MPI
+        n = p.n_owned
+        fluid = fluid_rows(p)
+        m, v = p.mass[:n][fluid], p.velocity[:n][fluid]
+        local = np.concatenate([[put_in, m.sum()], m @ v, [0.5 * float(m @ (v ** 2).sum(axis=1))]])
+        total = np.empty_like(local)
+        comm.Allreduce(local, total, op=MPI.SUM)
+        return cls.neutralise(p, fluid, float(total[0]), total[1:])
+
     @staticmethod
     def neutralise(p, fluid, put_in, sums):
         """Take the energy put in back from the fluid's velocity fluctuation: v <- vbar +
