@@ -86,7 +86,10 @@ class Shifting(Term):
     def neutralise(p, fluid, put_in, sums):
         """Take the energy put in back from the fluid's velocity fluctuation: v <- vbar +
         s (v - vbar) on the owned fluid rows, s^2 = (K_f - put_in) / K_f, which keeps the
-        momentum and removes exactly put_in (J, all ranks) of kinetic energy when it is > 0;
+        momentum and removes exactly put_in (J, all ranks) of kinetic energy when it is > 0,
+        at most half of the fluctuation's K_f in one drift (a flow barely moving, whose
+        fluctuation holds less than the shift put in, is not stopped; the rest stays in the
+        budget);
         sums: the all-rank (mass, momentum (d,), kinetic energy) of the fluid. Returns this
         rank's kinetic energy change (J). Pure: the reductions are the caller's."""
         if not put_in > 0:
@@ -96,7 +99,7 @@ class Shifting(Term):
         Kf = K - 0.5 * M * float(vbar @ vbar)
         if not Kf > 0:
             return 0.0
-        s = np.sqrt(max(Kf - put_in, 0.0) / Kf)
+        s = np.sqrt(max(Kf - put_in, 0.5 * Kf) / Kf)
         n = p.n_owned
         rows = np.flatnonzero(fluid)
         v = p.velocity[:n][rows]
