@@ -64,7 +64,12 @@ PRESSURE = {"zero": lambda x, rho0=1.0: np.zeros(len(x)), "taylor_green": taylor
 def expression_values(case, x, t=None):
     """The values the case's expressions may use at the positions x (n, d) m: the coordinates
     x, y, z, [constants], rho0, nu, and the time t (s) if given."""
-    values = dict(case.constants, rho0=case.physics.rho0, nu=case.physics.viscosity)
+    return values_of(case.constants, case.physics.rho0, case.physics.viscosity, x, t)
+
+
+def values_of(constants, rho0, nu, x, t=None):
+    """expression_values from the parts (a case file's checked tables before the Case exists)."""
+    values = dict(constants, rho0=rho0, nu=nu)
     values.update({name: x[:, a] for a, name in enumerate("xyz"[:x.shape[1]])})
     if t is not None:
         values["t"] = float(t)

@@ -136,10 +136,9 @@ def check_name_and_fluid(file, case_t, sect, blocks):
 def _check_sampled(file, i, b, sect, c, rho0, n=17):
     """A block's expression fields sampled on n points per axis of it: finite, the speed
     below c, the pressure within 1e4 rho0 c^2 (what the constant fields are held to)."""
-    from types import SimpleNamespace
     import numpy as np
     from parsph.case.schema import PRESSURE_FIELDS as PRESSURE
-    from parsph.fields import expression_values, pressure_field, velocity_field
+    from parsph.fields import pressure_field, values_of, velocity_field
     vel, prs = b["velocity"], b["pressure"]
     vexpr = isinstance(vel, tuple) and any(isinstance(e, str) for e in vel)
     pexpr = isinstance(prs, str) and prs not in PRESSURE
@@ -147,8 +146,7 @@ def _check_sampled(file, i, b, sect, c, rho0, n=17):
         return
     axes = [np.linspace(lo, hi, n) for lo, hi in zip(b["lower"], b["upper"])]
     x = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
-    case = SimpleNamespace(constants=sect["constants"], physics=SimpleNamespace(rho0=rho0, viscosity=sect["physics"]["viscosity"]))
-    values = expression_values(case, x)
+    values = values_of(sect["constants"], rho0, sect["physics"]["viscosity"], x)
     where = f"fluid#{i + 1}"
     if vexpr:
         v = velocity_field(vel, x, values)
