@@ -176,8 +176,13 @@ def _writer(case, comm, dist, n_global, model, state, n_steps, petsc_args):
                                           extra={"model": model.name, "n_particles": n_global, "n_steps": n_steps,
                                                  "fingerprint": case_fingerprint(case),
                                                  "petsc_command_line": list(petsc_args), "tolerances": case.tolerances,
-                                                 "tolerances_set": list(case.preset)}),
+                                                 "tolerances_set": list(case.preset),
+                                                 "regularisation": case.model.regularisation}),
              "run.json", out)
+    if comm.rank == 0 and case.model.regularisation == "standard":
+        print(f"regularisation \"standard\" (docs/theory.md): support {case.kernel.support:g} dx, shifting "
+              f"{case.shifting.coefficient:g} ({case.shifting.energy}), closure damping {case.closure.damping:g}, "
+              f"cfl {case.time.cfl:g}; [model] regularisation = \"none\" for the plain model", flush=True)
     if comm.rank == 0 and case.tolerances:
         print(f"tolerances \"{case.tolerances}\": " + (", ".join(case.preset) if case.preset else
               "nothing set (the case file sets every knob of the preset)"), flush=True)

@@ -143,7 +143,7 @@ def _shift_dt(case, comm, particles, model):
         print(f"warning: dt = {case.time.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
               f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
               f"|v|max = {vmax:.3g} m/s): the shift can amplify the disorder it should remove; use a smaller dt, "
-              "a smaller [shifting] length, or the CFL rule, which keeps below it", file=sys.stderr, flush=True)
+              "a smaller shifting.coefficient, or the CFL rule, which keeps below it", file=sys.stderr, flush=True)
 
 
 def _c1_dt(case, comm, particles):

@@ -37,7 +37,9 @@ RANK_DEPENDENT = {"a scene that cannot fit in memory"}
 # machine-dependent parts of a message, shown as N in the docs and compared so
 VOLATILE = [(re.compile(r"it has [0-9.]+ GB available"), "it has N GB available"),
             (re.compile(r"and \S+ has [0-9.e+]+ MB free"), "and DIR has N MB free")]
-BASE = (ROOT / "cases" / "taylor_green.toml").read_text()
+# the inviscid Taylor-Green case with its support written out (the refusals below edit it)
+BASE = (ROOT / "cases" / "taylor_green.toml").read_text().replace(
+    "[exact]", '[kernel]\nname = "wendland_c2"\nsupport = 3.0\n\n[exact]', 1)
 WEDGE = (ROOT / "cases" / "dam_break_wedge_2d.toml").read_text()
 TANK = (ROOT / "cases" / "hydrostatic.toml").read_text()
 POIS = (ROOT / "cases" / "poiseuille.toml").read_text()
@@ -289,7 +291,7 @@ def round3(work, case, checkpoint):
          ["not a KSP type", "[closure] petsc"]),
         ("filtered targets without a closure",
          [case("none_filter", BASE + '\n[model]\nclosure = "none"\n[closure]\nfilter = 2\n')], ["[closure.filter]"]),
-        ("an anti-pairing term without shifting", [case("tensile_off", BASE + "\n[shifting]\ntensile = 0.2\n")],
+        ("an anti-pairing term without shifting", [case("tensile_off", BASE + "\n[model]\nregularisation = \"none\"\n[shifting]\ntensile = 0.2\n")],
          ["[shifting.tensile]", "coefficient"]),
         ("a transport stress without the transport velocity",
          [case("stress_off", BASE + "\n[transport]\nstress = true\n")], ["[transport.stress]"]),

@@ -60,8 +60,10 @@ def run_case(tmp_path, name, text, *args, ranks=2):
 
 
 def tg(spacing="0.0625", extra=""):
+    """The inviscid Taylor-Green case as the plain Lagrangian model (a term a test adds is its only
+    departure)."""
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", f"spacing = {spacing}")
-    return text.replace("c = 10.0", "c = 10.0" + extra)
+    return text.replace("c = 10.0", "c = 10.0" + extra) + '\n[model]\nregularisation = "none"\n'
 
 
 def test_viscous_budget_closes_to_second_order(tmp_path):
@@ -132,15 +134,19 @@ def test_shifting_budget_accounts_for_the_shift(tmp_path):
 
 
 def test_the_neutral_shift_puts_no_energy_in_and_keeps_the_momentum(tmp_path):
-    """The same flow with the default shift (energy = "neutral"): its energy column never
+    """The same flow with the one-sided shift (energy = "neutral"): its energy column never
     rises (what a drift put in is taken back from the fluid's fluctuation in that drift), the
     free shift's does on this flow, and the momentum stays at zero."""
     text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.3")
     text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
     rows = {}
-    for energy in ("neutral", "free"):
+    for energy in ("neutral", "free", "conserving"):
         rows[energy] = run_case(tmp_path, energy, text + f'\n[shifting]\ncoefficient = 1.0\nenergy = "{energy}"\n')
     K0 = float(rows["neutral"][0]["kinetic"])
+    kept = np.array([float(r["work_shifting"]) for r in rows["conserving"]])
+    print(f"conserving: the shift's energy stays within {np.abs(kept).max():.1e} J")
+    assert np.abs(kept).max() <= 1e-12 * K0            # neither in nor out (the default)
+    rows.pop("conserving")
     w = np.array([float(r["work_shifting"]) for r in rows["neutral"]])
     free = np.array([float(r["work_shifting"]) for r in rows["free"]])
     print(f"neutral: shift's energy {w[-1]:.3e} J, largest rise {np.diff(w).max():.1e}; free: {free[-1]:.3e} J "

@@ -373,7 +373,7 @@ def test_c1_closure_failure_names_the_points_lambda_sees_as_boundaries(tmp_path)
     diagnosis says how many particles lambda treats as boundary points and what to do."""
     from conftest import ROOT, parsph
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
-    text = text.replace("support = 3.0", "support = 2.0").replace("[[fluid]]", "[[fluid]]\ndisorder = 0.5")
+    text = text.replace("[exact]", "[kernel]\nsupport = 2.0\n\n[exact]").replace("[[fluid]]", "[[fluid]]\ndisorder = 0.5")
     case = tmp_path / "tg_c1_disordered.toml"
     case.write_text(text + '\n[model]\nclosure = "C1"\n')
     r = parsph(1, [str(case), "--out", str(tmp_path / "out"), "--steps", "5"], timeout=300)

@@ -52,7 +52,7 @@ def test_bad_case_value_exits_2_on_every_rank(tmp_path, n):
 @pytest.mark.mpi
 def test_unknown_key_under_mpi(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text(BASE.replace("[kernel]", "[kernel]\nsupport_radius = 0.1"))
+    bad.write_text(BASE + "\n[kernel]\nsupport_radius = 0.1\n")
     out = tmp_path / "out"
     _assert_clean_failure(parsph(3, [str(bad), "--out", str(out)], timeout=60), out,
                           "[kernel.support_radius]", "unknown key")

@@ -68,7 +68,7 @@ def test_the_cfl_rule_keeps_the_damper_stable(rows):
 
 def test_fixed_dt_above_the_damping_limit_is_warned(tmp_path):
     from conftest import ROOT, parsph
-    text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("cfl = 1.5", "dt = 0.02")
+    text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("t_end = 2.0", "dt = 0.02\nt_end = 2.0")
     case = tmp_path / "tg_dt.toml"
     case.write_text(text)
     r = parsph(1, [str(case), "--out", str(tmp_path / "o"), "--steps", "1"], timeout=120)

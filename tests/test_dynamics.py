@@ -132,7 +132,7 @@ def test_initial_targets_in_a_periodic_scene(tmp_path, closure):
     from conftest import parsph
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     case = tmp_path / "tg_initial.toml"
-    case.write_text(text + f'\n[model]\nclosure = "{closure}"\n[closure]\ntargets = "initial"\n')
+    case.write_text(text + f'\n[model]\nclosure = "{closure}"\nregularisation = "none"\n[closure]\ntargets = "initial"\n')
     r = parsph(1, [str(case), "--out", str(tmp_path / "out"), "--steps", "30"], timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "(initial closure)  newton=0" in r.stdout

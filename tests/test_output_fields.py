@@ -50,7 +50,7 @@ def test_requested_fields_are_written_indexed_and_plotted(tmp_path):
     with _last(tmp_path / "o1", "tgf") as a, _last(tmp_path / "o2", "tgf") as b:
         assert {"speed", "vorticity", "pbar", "target"} <= set(a) and set(a) == set(b)
         x, v = a["position"][:, :2], a["velocity"][:, :2]
-        om = vorticity(x, v, a["mass"][:] / a["density"][:], 3 * 0.0625, get_kernel("wendland_c2"),
+        om = vorticity(x, v, a["mass"][:] / a["density"][:], 3.5 * 0.0625, get_kernel("wendland_c2"),
                        [-0.5, -0.5], [0.5, 0.5], [True, True])
         assert np.abs(a["vorticity"][:] - om).max() < 1e-12 * np.abs(om).max()
         assert np.allclose(a["speed"][:], np.linalg.norm(v, axis=1), rtol=0, atol=1e-14)

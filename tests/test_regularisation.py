@@ -101,20 +101,18 @@ def test_transport_background_is_the_gauge_force_and_vanishes_on_a_lattice():
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("variant", ["shipped", "transport", "undamped"])
+@pytest.mark.parametrize("variant", ["shipped", "transport", "filtered"])
 def test_regularised_runs_equal_on_1_2_3_ranks(tmp_path, variant):
-    """taylor_green_re100 as shipped (shifting, normalised viscosity, disorder, closure damping,
-    filtered targets), with the transport velocity instead of shifting, and without the damping
-    and the filter: 30 steps at 16^2 give the same state on 1, 2 and 3 ranks (to the solver's
-    tolerance)."""
+    """taylor_green_re100 as shipped (the standard regularisation: shifting with its conserving
+    take-back, the closure damping; normalised viscosity, disorder), with the transport velocity
+    instead (the plain model and the transport term), and with filtered targets added: 30 steps
+    at 16^2 give the same state on 1, 2 and 3 ranks (to the solver's tolerance)."""
     from conftest import ROOT, last_state, parsph
     text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     if variant == "transport":
-        text = text.replace("[shifting]", "[transport]\nbackground = 1.0\n").replace(
-            "\ncoefficient = ", "\n# coefficient = ").replace("\nlength = ", "\n# length = ")
-    if variant == "undamped":
-        assert "damping = 0.2" in text and "filter = 2" in text
-        text = text.replace("damping = 0.2", "damping = 0.0").replace("filter = 2", "filter = 0")
+        text += "\n[transport]\nbackground = 1.0\n"
+    if variant == "filtered":
+        text += "\n[closure]\nfilter = 2\n"
     case = tmp_path / f"{variant}.toml"
     case.write_text(text)
     states = {}

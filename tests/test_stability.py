@@ -15,8 +15,10 @@ from parsph.studies.knobs import apply_knobs, toml_dump
 
 
 def _case(tmp_path, base, knobs, name="x"):
+    """The case `base` with `knobs`, as the plain Lagrangian model unless the knobs say otherwise
+    (these extremes are the model's; the standard regularisation's are test_default_formulation's)."""
     doc = tomllib.loads((ROOT / "cases" / f"{base}.toml").read_text())
-    doc, args = apply_knobs(doc, knobs)
+    doc, args = apply_knobs(doc, {"regularisation": "none"} | knobs)
     doc.setdefault("fluid", [{}])
     path = tmp_path / f"{name}.toml"
     path.write_text(toml_dump(doc))

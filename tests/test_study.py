@@ -58,7 +58,7 @@ def test_one_at_a_time_map_and_replot(tmp_path):
     from the CSV without running."""
     out, png, png2 = tmp_path / "s.csv", tmp_path / "map.png", tmp_path / "map2.png"
     r = subprocess.run([sys.executable, "-m", "parsph.studies.study", "taylor_green", "--set", "resolution=12",
-                        "--one-at-a-time", "--sweep", "dt=0.001,0.05", "--sweep", "c=10", "--steps", "5",
+                        "--set", "regularisation=none", "--one-at-a-time", "--sweep", "dt=0.001,0.05", "--sweep", "c=10", "--steps", "5",
                         "--csv", str(out), "--map", "resolution,dt", str(png)],
                        capture_output=True, text=True, timeout=300, cwd=ROOT, env=mpi_env())
     assert r.returncode == 0, r.stdout + r.stderr

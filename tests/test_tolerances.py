@@ -10,19 +10,28 @@ from parsph.case import load_case
 from parsph.case.tolerances import PRESETS
 
 
+PLAIN = (ROOT / "cases" / "taylor_green.toml").read_text() + '\n[model]\nregularisation = "none"\n'
+
+
 @pytest.mark.parametrize("name", sorted(PRESETS))
-def test_preset_fills_the_keys_the_case_does_not_set(name):
-    plain = load_case(ROOT / "cases" / "taylor_green.toml")
-    case = load_case(ROOT / "cases" / "taylor_green.toml", tolerances=name)
+def test_preset_fills_the_keys_the_case_does_not_set(tmp_path, name):
+    path = tmp_path / "tg.toml"
+    path.write_text(PLAIN)
+    plain = load_case(path)
+    case = load_case(path, tolerances=name)
     assert plain.time.cfl == 0.25 and plain.tolerances is None and plain.preset == ()
     assert case.time.cfl == PRESETS[name][("time", "cfl")]
     assert case.closure.petsc == PRESETS[name].get(("closure", "petsc"), {})
     assert case.tolerances == name and f"time.cfl = {case.time.cfl}" in case.preset
+    # the standard regularisation's step (the damping's bound) is not a preset's to change:
+    # its solver tolerances apply, its CFL does not
+    std = load_case(ROOT / "cases" / "taylor_green.toml", tolerances=name)
+    assert std.time.cfl == 1.5 and not any(line.startswith("time.cfl") for line in std.preset)
+    assert std.closure.petsc == case.closure.petsc
 
 
 def test_case_file_keys_win_over_the_preset(tmp_path):
-    text = (ROOT / "cases" / "taylor_green.toml").read_text().replace(
-        "[time]", "[time]\ncfl = 0.3").replace("[kernel]", "[closure]\npetsc = { ksp_rtol = 1e-9 }\n\n[kernel]")
+    text = PLAIN.replace("[time]", "[time]\ncfl = 0.3") + "\n[closure]\npetsc = { ksp_rtol = 1e-9 }\n"
     path = tmp_path / "tg.toml"
     path.write_text(text)
     case = load_case(path, tolerances="loose")
@@ -35,7 +44,8 @@ def test_tolerances_on_the_command_line_and_petsc_options_win(tmp_path):
     """loose: CFL 0.75 sets dt = 0.75 dx / (c + |v|max); -pressure_ksp_rtol on the command line wins
     over the preset's; run.json records what the preset set."""
     out = tmp_path / "o"
-    r = parsph(0, ["taylor_green", "--tolerances", "loose", "--steps", "3", "--out", str(out),
+    (tmp_path / "taylor_green.toml").write_text(PLAIN)
+    r = parsph(0, [str(tmp_path / "taylor_green.toml"), "--tolerances", "loose", "--steps", "3", "--out", str(out),
                    "-pressure_ksp_rtol", "1e-6"])
     assert r.returncode == 0, r.stderr
     assert 'tolerances "loose": time.cfl = 0.75' in r.stdout

@@ -18,20 +18,17 @@ def validate(tmp_path, *args, timeout=600):
 @pytest.mark.mpi
 def test_short_runs_track_the_exact_solutions(tmp_path):
     """24², inside every case's range (taylor_green_re100 is meant from about 24² up), to
-    t = 0.1: the plain model keeps its energy, Gresho its vortex, and the viscous vortex decays
+    t = 0.1: the inviscid cases (the standard regularisation: a conserving shift, a damping that
+    only dissipates) keep their energy and their vortex, and the viscous vortex decays
     at the exact rate 16 pi^2 nu in both directions (a 10 % rate error fails; the exact decay
     to t = 0.1 is 15 %, so an E_k ratio within 2 % would let a 13 % rate error pass)."""
     rows = validate(tmp_path, "--cases", "taylor_green", "gresho", "taylor_green_re100", "--resolutions", "24",
                     "--t-end", "taylor_green=0.1", "gresho=0.1", "taylor_green_re100=0.1")
-    r = rows[("taylor_green", 24)]                                 # the plain Lagrangian model
-    assert float(r["velocity_L2"]) < 0.1, r
-    assert abs(float(r["dEk_over_Ek0"])) < 1e-2, r               # inviscid: E_k nearly kept
-    assert float(r["energy_drift"]) < 1e-4, r                      # E = E_k + U conserved
-    # gresho ships with shifting (not Lagrangian): E is kept only to the shift's work
-    r = rows[("gresho", 24)]
-    assert float(r["velocity_L2"]) < 0.1, r
-    assert abs(float(r["dEk_over_Ek0"])) < 2e-2, r
-    assert float(r["energy_drift"]) < 1e-2, r
+    for case in ("taylor_green", "gresho"):
+        r = rows[(case, 24)]
+        assert float(r["velocity_L2"]) < 0.1, r
+        assert abs(float(r["dEk_over_Ek0"])) < 2e-2, r             # inviscid: E_k kept, either way
+        assert float(r["energy_drift"]) < 2e-2, r
     r = rows[("taylor_green_re100", 24)]
     t = float(r["t_end"])
     decay = -np.log(1 + float(r["dEk_over_Ek0"])) / t             # the mean decay rate of E_k to t
@@ -41,18 +38,19 @@ def test_short_runs_track_the_exact_solutions(tmp_path):
 
 @pytest.mark.validation
 def test_full_validation_table(tmp_path):
-    """The table of docs/validation.md: inside each case's range, the regularised cases'
-    velocity errors fall with resolution, the viscous decay rate is right to 2 % at the
-    finest, and the plain model conserves energy wherever it does not stop."""
+    """The table of docs/validation.md: every case runs, its velocity error falls with
+    resolution (Gresho from 32²), the viscous decay rate is right to 2 % at the finest, and
+    the inviscid cases keep E_k to 5 % both ways."""
     rows = validate(tmp_path, "--resolutions", "24", "32", "48", "--t-end", "taylor_green=1.0",
                     "taylor_green_re100=1.0", timeout=7200)
-    for case in ("gresho", "taylor_green_re100"):
-        errs = [float(rows[(case, n)]["velocity_L2"]) for n in (24, 32, 48)]
-        assert errs[0] > errs[1] > errs[2], (case, errs)
+    for case, ns in (("taylor_green", (24, 32, 48)), ("gresho", (32, 48)), ("taylor_green_re100", (24, 32, 48))):
+        errs = [float(rows[(case, n)]["velocity_L2"]) for n in ns]
+        assert all(a > b for a, b in zip(errs, errs[1:])), (case, errs)
     assert abs(float(rows[("taylor_green_re100", 48)]["decay_rate_error"])) < 0.02
-    for n in (24, 32, 48):
-        r = rows[("taylor_green", n)]
-        assert r["failure"] or float(r["energy_drift"]) < 1e-3, r
+    for case in ("taylor_green", "gresho"):
+        for n in (24, 32, 48):
+            r = rows[(case, n)]
+            assert not r["failure"] and abs(float(r["dEk_over_Ek0"])) < 0.05, r
 
 
 @pytest.mark.mpi

@@ -22,14 +22,14 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 # what each shipped case validates, against what, and where its current error is measured:
 # (validates, reference, (csv, where, value expression, what the number is) or None)
 CASE_INFO = {
-    "taylor_green": ("the model as derived, without regularisation: energy and momentum conservation",
+    "taylor_green": ("the inviscid sheet with the standard regularisation (the plain model: regularisation = \"none\")",
                      "exact inviscid Taylor–Green sheet",
                      ("docs/validation/validation.csv", {"case": "taylor_green", "n": "32"}, "velocity_L2",
                       "velocity L2 at 32², t = 1")),
     "gresho": ("a steady inviscid vortex held by the pressure", "exact Gresho vortex",
                ("docs/validation/validation.csv", {"case": "gresho", "n": "32"}, "velocity_L2",
                 "velocity L2 at 32², one turn")),
-    "taylor_green_re100": ("viscous decay at Re = 100 (the shipped regularisation; tuned on this case)",
+    "taylor_green_re100": ("viscous decay at Re = 100 (the standard regularisation, as every periodic case)",
                            "exact decay; PySPH EDAC/SISPH beside it",
                            ("docs/validation/validation.csv", {"case": "taylor_green_re100", "n": "32"},
                             "velocity_L2", "velocity L2 at 32², t = 1")),

@@ -55,6 +55,16 @@ CANDIDATES = {
                 "step bound\"): cases/taylor_green_re100.toml as shipped since 2026-12-23, run with --tolerances loose",
                 dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", damping=0.2, filter=2, cfl=1.5,
                      shift_energy="neutral")),
+    "standard": ("the standard regularisation from the defaults (docs/theory.md, \"The standard regularisation\"): "
+                 "cases/taylor_green_re100.toml as shipped since 2026-12-23 (evening; no [shifting], [closure] or "
+                 "[kernel] keys), run with --tolerances loose; nothing pinned",
+                 {"tolerances": "loose"}),
+    "standard_filter": ("standard with filtered targets (2 Shepard passes: the viscous case's until 2026-12-23)",
+                        {"tolerances": "loose", "filter": 2}),
+    "standard_support3": ("standard with support 3 dx (the schema's default for the plain model)",
+                          {"tolerances": "loose", "support": 3.0}),
+    "standard_neutral": ("standard with the one-sided neutral shift (what it puts in is taken back, what it "
+                         "dissipates stays)", {"tolerances": "loose", "shift_energy": "neutral"}),
     "filter_fast": ("fast, with filtered targets (2 Shepard passes), no damping",
                     dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", filter=2)),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
@@ -91,9 +101,13 @@ CANDIDATES = {
 PINNED = {"damping": 0.0, "filter": 0, "shift_length": 0.0, "shift_energy": "free"}
 
 
+# candidates that are the case as shipped: their numerics come from the defaults, not PINNED
+SHIPPED = ("standard", "standard_filter", "standard_support3", "standard_neutral")
+
+
 def knobs_of(cand, n):
     """The study knobs of candidate `cand` at n particles per side."""
-    return dict(PINNED, **CANDIDATES[cand][1], resolution=n)
+    return dict({} if cand in SHIPPED else PINNED, **CANDIDATES[cand][1], resolution=n)
 
 
 COLUMNS = ("speed_L1", "velocity_L2", "pressure_L2", "ke_ratio", "energy_drift", "momentum_error", "wall_s")

@@ -134,7 +134,8 @@ def _case_text(base, knobs, edits):
                            plo=[3.0] * dim, pup=[3.1] * dim, vel=v,
                            surface="[free_surface]\ndetect = true" if surface else "")
         return text, [], np.array(v)
-    doc, args = apply_knobs(tomllib.loads(pathlib.Path(find_case(base)).read_text()), knobs)
+    # the plain model's extremes (measured so before the standard regularisation; docs/stability.md)
+    doc, args = apply_knobs(tomllib.loads(pathlib.Path(find_case(base)).read_text()), {"regularisation": "none"} | knobs)
     text = toml_dump(doc)
     for a, b in edits.items():
         if a not in text:

@@ -151,8 +151,8 @@ def measure(base, n_side, steps=3, petsc_args=()):
             state["rows"] = account(state["sim"], state["N"], self)
         return out
     pressure.PressureClosure._gauge_and_record = at_solution
-    text = (ROOT / "cases" / f"{base}.toml").read_text()
-    text = re.sub(r"(?m)^spacing = .*$", f"spacing = {1.0 / n_side!r}", text)
+    from parsph.benchmarks.runner import case_text
+    text = case_text(base, 1.0 / n_side)
     with tempfile.TemporaryDirectory(prefix="parsph-mem-") as tmp:
         (pathlib.Path(tmp) / "case.toml").write_text(text)
         case = load_case(pathlib.Path(tmp) / "case.toml").replace(**{"output.directory": str(pathlib.Path(tmp) / "out")})

@@ -339,7 +339,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--targets", default=None, metavar="MARKDOWN",
                     help="no runs: the targets table from the CSVs in --out, between the TARGETS markers of this file")
-    ap.add_argument("--out", default=str(ROOT / "docs" / "performance"))
+    ap.add_argument("--out", default=None, help="default docs/performance (plain), docs/performance/standard")
+    ap.add_argument("--formulation", choices=("plain", "standard"), default="plain",
+                    help="the workloads' formulation: plain (the Lagrangian model the targets of issues 7 and 20 "
+                         "are of) or standard (the shipped cases' standard regularisation)")
     ap.add_argument("--only", default="throughput,pairloop,memory,knobs,scaling")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="skip the 1e6 run")
@@ -350,7 +353,9 @@ def main(argv=None):
                     help="another parsph checkout (e.g. git worktree add /tmp/base <commit>): its throughput at 1e5 "
                          "in 2D and 3D measured beside this one's, in the same invocation")
     args = ap.parse_args(argv)
-    out = pathlib.Path(args.out)
+    from parsph.benchmarks.runner import FORMULATION
+    FORMULATION["name"] = args.formulation
+    out = pathlib.Path(args.out or ROOT / "docs" / "performance" / ("standard" if args.formulation == "standard" else ""))
     if args.targets:
         _publish(out, args.targets, argv)
         return

@@ -12,13 +12,22 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 PETSC_EVENTS = ("SNESSolve", "SNESFunctionEval", "KSPSolve", "PCSetUp", "PCApply", "MatMult")
 
 
+# the formulation the benchmark workloads run: "plain" (the Lagrangian model, what issues 7 and
+# 20 measured and target) or "standard" (the shipped cases as they are, the standard
+# regularisation from the defaults); parsph.benchmarks.performance --formulation sets it
+FORMULATION = {"name": "plain"}
+
+
 def case_text(base, spacing, extra=""):
-    """A case file from cases/<base>.toml with the spacing replaced (and lines appended to
-    its [kernel] table, e.g. a skin)."""
+    """A case file from cases/<base>.toml with the spacing replaced (and lines in its [kernel]
+    table, e.g. a skin), as the plain model unless FORMULATION says "standard"."""
     text = (ROOT / "cases" / f"{base}.toml").read_text()
     text = re.sub(r"(?m)^spacing = .*$", f"spacing = {spacing!r}", text)
     if extra:
-        text = text.replace("[kernel]\n", "[kernel]\n" + extra + "\n")
+        text = text.replace("[kernel]\n", "[kernel]\n" + extra + "\n") if "[kernel]\n" in text \
+            else text + "\n[kernel]\n" + extra + "\n"
+    if FORMULATION["name"] == "plain":
+        text += '\n[model]\nregularisation = "none"\n'
     return text
 
 

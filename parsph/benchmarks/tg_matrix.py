@@ -3,7 +3,7 @@ each at several resolutions, parsph's shipped formulation beside PySPH 1.0b2's s
 invocation (every run on one core, one after another; parsph.benchmarks.pysph_compare runs each).
 
     python -m parsph.benchmarks.tg_matrix --pysph pysph-env/bin/pysph [--re 100 400 1000 10000 inf]
-        [--nx 25 50 100] [--schemes edac,sisph] [--variant neutral] [--csv FILE] [--merge]
+        [--nx 25 50 100] [--schemes edac,sisph] [--variant standard] [--csv FILE] [--merge]
         [--png FILE] [--markdown FILE] [--replot CSV]
 
 parsph runs cases/taylor_green_re100.toml with only the viscosity changed (nu = 1/Re; the
@@ -86,10 +86,11 @@ def main(argv=None):
     ap.add_argument("--re", type=float, nargs="+", default=[100.0, 400.0, 1000.0, 1e4, math.inf])
     ap.add_argument("--nx", type=int, nargs="+", default=[25, 50, 100])
     ap.add_argument("--schemes", default="edac,sisph")
-    ap.add_argument("--variant", default="neutral", help="parsph's formulation: a candidate of "
-                    "parsph.benchmarks.convergence (neutral: the shipped one)")
+    ap.add_argument("--variant", default="standard", help="parsph's formulation: a candidate of "
+                    "parsph.benchmarks.convergence (standard: the shipped one)")
     ap.add_argument("--csv", default=None)
-    ap.add_argument("--merge", action="store_true", help="keep the rows of the existing --csv at other (Re, n)")
+    ap.add_argument("--merge", action="store_true", help="keep the rows of the existing --csv at other (Re, n), "
+                    "and of a code this run does not run (parsph's rows alone without --pysph)")
     ap.add_argument("--png", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the TG MATRIX markers of this file")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: table and figure from an earlier --csv")
@@ -104,9 +105,12 @@ def main(argv=None):
         if args.csv and args.merge:
             import os
             if os.path.exists(args.csv):
+                # a run without --pysph replaces parsph's rows only
                 again = {(float(r["re"]), int(r["resolution"])) for r in rows}
-                rows = [r for r in read_csv(args.csv, floats=FLOATS)
-                        if (float(r["re"]), int(r["resolution"])) not in again] + rows
+                codes = {r["code"] for r in rows}
+                rows = [r for r in read_csv(args.csv, floats=FLOATS) if r["code"] not in codes
+                        or (float(r["re"]), int(r["resolution"])) not in again] + rows
+                rows.sort(key=lambda r: (float(r["re"]), int(r["resolution"]), r["code"] != "PySPH"))
     publish(markdown(rows), rows, csv_path, args.markdown, "TG MATRIX", "parsph.benchmarks.tg_matrix", argv,
             render=f"--replot {args.replot or args.csv}" + (f" --png {args.png}" if args.png else "")
             + (f" --markdown {args.markdown}" if args.markdown else ""))

@@ -87,6 +87,7 @@ class KernelSettings:
 
 @dataclass(frozen=True)
 class ModelSettings:
+    regularisation: str           # resolved: standard or none (parsph.case.regularisation)
     closure: str                  # C0, C1 or none
     c1_density: Optional[str]     # C1 only (resolved: partition when unset); None otherwise
 

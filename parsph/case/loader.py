@@ -11,7 +11,7 @@ import tomllib
 
 import numpy as np
 
-from parsph.case import checks
+from parsph.case import checks, regularisation
 from parsph.case.case import SECTIONS, Case, FluidBlock, Probe, WallBlock, check_periodic
 from parsph.case.tolerances import apply_preset
 from parsph.case.schema import REMOVED, SCHEMA, REQUIRED, Key
@@ -238,13 +238,17 @@ def load_case(path, tolerances=None):
 
     tolerances: a preset of parsph.case.tolerances; it fills the keys the file does not set."""
     file = pathlib.Path(path)
-    raw, preset = apply_preset(_read(file), tolerances)
+    given = _read(file)
+    raw, preset = apply_preset(given, tolerances)
     case_t, dim, sect, arrays = _sections(file, raw)
     blocks, walls, meshes, probes = arrays["fluid"], arrays["wall"], arrays["wall_mesh"], arrays["probe"]
     labelled, h = _check_geometry(file, dim, sect, blocks, walls)
     probe_names = _check_probes(file, dim, sect["domain"], probes)
     dom, dx = sect["domain"], sect["particles"]["spacing"]
     mesh_walls = [_mesh_wall(file, i, b, dim, dom["lower"], dom["upper"], dx, h, labelled) for i, b in enumerate(meshes)]
+    # the formulation's keys win over a preset's (its CFL is for a step the acoustic bound sets)
+    sect["model"]["regularisation"], filled = regularisation.resolve(sect, given, has_walls=bool(walls or meshes))
+    preset = [line for line in preset if line.split(" = ")[0] not in filled]
     checks.check_physics(file, dim, sect, blocks, walls, meshes)
     checks.check_regularisation(file, sect)
     checks.check_switched_off(file, sect, raw, has_walls=bool(walls or meshes))

@@ -7,6 +7,7 @@ a test keeps the two in step).
 from dataclasses import dataclass
 from typing import Any, Optional, Tuple
 
+from parsph.case.regularisation import CHOICES as REGULARISATIONS, STANDARD as REGULARISATION
 from parsph.exact import SOLUTIONS
 from parsph.expressions import FUNCTIONS as EXPRESSION_FUNCTIONS
 from parsph.output_fields import FIELDS as OUTPUT_FIELD_REGISTRY, OPTIONAL as OPTIONAL_FIELDS
@@ -219,6 +220,12 @@ SCHEMA = {
                     "every step (docs/performance.md has the cost of each).", unit="dx", ge=0.0, le=4.0),
     }),
     "model": Section(doc="Which model moves the particles.", keys={
+        "regularisation": Key("choice", "auto", "The numerical terms a case gets for the keys it leaves unset "
+                              "(docs/theory.md, \"The standard regularisation\"): standard: "
+                              + ", ".join(f"{s}.{k} = {v:g}" for (s, k), v in REGULARISATION.items())
+                              + "; none: the plain Lagrangian model (every term off unless set); auto: standard in "
+                              "a scene without walls or free surface with C0, the leapfrog and no transport velocity, "
+                              "none elsewhere. A key the file sets wins.", choices=REGULARISATIONS),
         "closure": Key("choice", "C0", "C0: the information-theoretic model with its volume closure; "
                        "C1: the same with first-order consistent shape functions (docs/theory.md, \"C1 "
                        "extension\"; periodic scenes only: no walls or free surface); none: no forces (free flight, a check of the "
@@ -263,11 +270,13 @@ SCHEMA = {
         "tensile": Key("float", 0.0, "R: weight of the anti-pairing term (W_ij/W(dx))^n; 0.2 in delta+-SPH.",
                        ge=0.0, le=5.0),
         "exponent": Key("int", 4, "n of the anti-pairing term.", ge=1, le=12),
-        "energy": Key("choice", "neutral", "neutral: the energy a shift puts in (its velocity correction's kinetic "
-                      "energy and the potential energy of the moved particles) is taken back from the fluid's "
-                      "velocity fluctuation about its mean in the same drift, so that a shift never adds energy "
-                      "(momentum kept; docs/theory.md, \"An energy-neutral shift\"); free: what it puts in stays (the formulation before 2026-12-23).",
-                      choices=("neutral", "free")),
+        "energy": Key("choice", "conserving", "conserving: the kinetic energy a drift's shift changes (its velocity "
+                      "correction's and the potential energy of the moved particles) is given back or taken back "
+                      "from the fluid's velocity fluctuation about its mean in the same drift, so that a shift "
+                      "neither adds nor removes energy (momentum kept; docs/theory.md, \"An energy-neutral shift\"); "
+                      "neutral: only what it puts in is taken back (the shift's own dissipation stays; the default "
+                      "before 2026-12-23 evening); free: nothing is corrected (before 2026-12-23).",
+                      choices=("neutral", "conserving", "free")),
     }),
     "transport": Section(doc="Transport-velocity formulation (Adami, Hu & Adams 2013; off unless a case sets "
                          "background > 0; docs/theory.md, \"Transport velocity\"): particles drift with v + dv, "

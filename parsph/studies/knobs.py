@@ -10,7 +10,7 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "jacobian": ("closure", "jacobian"), "pc_matrix": ("closure", "pc_matrix"),
               "closure": ("model", "closure"), "c1_density": ("model", "c1_density"),
               "kernel": ("kernel", "name"), "tensile": ("shifting", "tensile"),
-              "shift_energy": ("shifting", "energy"),
+              "shift_energy": ("shifting", "energy"), "regularisation": ("model", "regularisation"),
               "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
               "filter": ("closure", "filter"), "damping": ("closure", "damping"),
               "viscosity_form": ("physics", "viscosity_form"),
@@ -84,7 +84,7 @@ def apply_knobs(doc, knobs):
         doc.setdefault("shifting", {})
         doc["shifting"]["coefficient"] = doc["shifting"].get("coefficient", 0.0) * float(knobs["shift_length"]) / (
             support * doc["particles"]["spacing"])
-    if not doc.get("shifting", {}).get("coefficient", 0.0):
+    if not _shift_on(doc):
         # a grid over the shift with its energy fixed: the runs without a shift have none
         doc.get("shifting", {}).pop("energy", None)
     if doc.get("model", {}).get("closure", "C0") != "C1":
@@ -97,3 +97,17 @@ _COLUMN_ORDER = list(CASE_KNOBS)
 _COLUMN_ORDER.insert(_COLUMN_ORDER.index("tensile") + 1, "shift_length")      # where the CSVs have it
 KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *_COLUMN_ORDER, *PETSC_KNOBS, "backend",
                 "tolerances"]
+
+
+def _shift_on(doc):
+    """Whether the case document runs a shift: its coefficient where it sets one, else the
+    default formulation's (parsph.case.regularisation)."""
+    from parsph.case.regularisation import why_not_standard
+    from parsph.case.schema import SCHEMA
+    if "coefficient" in doc.get("shifting", {}):
+        return bool(doc["shifting"]["coefficient"])
+    choice = doc.get("model", {}).get("regularisation", "auto")
+    sect = {name: {k: doc.get(name, {}).get(k, key.default) for k, key in SCHEMA[name].keys.items()}
+            for name in ("free_surface", "model", "time", "transport")}
+    return choice == "standard" or (choice == "auto" and why_not_standard(
+        sect, has_walls=bool(doc.get("wall") or doc.get("wall_mesh"))) is None)

@@ -15,7 +15,8 @@ class Shifting(Term):
     def __init__(self, shifting_, scales, kernel):
         """shifting_: the case's [shifting]; scales: parsph.case.case.Scales."""
         self.A, self.R, self.n = shifting_.coefficient, shifting_.tensile, shifting_.exponent
-        self.neutral = shifting_.energy == "neutral"
+        self.neutral = shifting_.energy in ("neutral", "conserving")
+        self.both_ways = shifting_.energy == "conserving"
         self.H = scales.H
         self.length = scales.H      # m: l of dr = -A l |v|max dt grad C, the support radius
         self.kernel, self.ratio, self.dim = kernel, scales.H / scales.dx, scales.dimension
@@ -68,8 +69,7 @@ class Shifting(Term):
         p.position[:n] += dr
         return put_in
 
-    @classmethod
-    def take_back(cls, comm, p, put_in):
+    def take_back(self, comm, p, put_in):
         """The energy-neutral correction of this rank's drift that put in `put_in` (J, this
         rank): one Allreduce of it and of the fluid's mass, momentum and kinetic energy, then
         neutralise; returns this rank's kinetic energy change (J). Collective."""
@@ -80,10 +80,10 @@ class Shifting(Term):
         local = np.concatenate([[put_in, m.sum()], m @ v, [0.5 * float(m @ (v ** 2).sum(axis=1))]])
         total = np.empty_like(local)
         comm.Allreduce(local, total, op=MPI.SUM)
-        return cls.neutralise(p, fluid, float(total[0]), total[1:])
+        return self.neutralise(p, fluid, float(total[0]), total[1:], both_ways=self.both_ways)
 
     @staticmethod
-    def neutralise(p, fluid, put_in, sums):
+    def neutralise(p, fluid, put_in, sums, both_ways=False):
         """Take the energy put in back from the fluid's velocity fluctuation: v <- vbar +
         s (v - vbar) on the owned fluid rows, s^2 = (K_f - put_in) / K_f, which keeps the
         momentum and removes exactly put_in (J, all ranks) of kinetic energy when it is > 0,
@@ -92,14 +92,14 @@ class Shifting(Term):
         budget);
         sums: the all-rank (mass, momentum (d,), kinetic energy) of the fluid. Returns this
         rank's kinetic energy change (J). Pure: the reductions are the caller's."""
-        if not put_in > 0:
+        if not (put_in > 0 or (both_ways and put_in < 0)):
             return 0.0
         M, P, K = sums[0], sums[1:-1], sums[-1]
         vbar = P / M
         Kf = K - 0.5 * M * float(vbar @ vbar)
         if not Kf > 0:
             return 0.0
-        s = np.sqrt(max(Kf - put_in, 0.5 * Kf) / Kf)
+        s = np.sqrt(min(max(Kf - put_in, 0.5 * Kf), 1.5 * Kf) / Kf)
         n = p.n_owned
         rows = np.flatnonzero(fluid)
         v = p.velocity[:n][rows]
