@@ -42,7 +42,7 @@ def test_skin_changes_rebuilds_not_results(tmp_path, ranks):
     b, rb, _ = _run(tmp_path, "s5", ranks, "skin = 0.5", ["-pressure_pc_setup_every", "1"])
     assert ra == 41                       # the initial one and one per step
     assert rb <= ra // 2
-    _close(a, b, 1e-11, 1e-9, 1e-7)
+    _close(a, b, 1e-10, 1e-9, 1e-7)      # (the shift's and the take-back's sums in another order too)
     # positions are not wrapped between rebuilds, but the output always is
     assert np.all(b["position"][:, :2] >= -0.5) and np.all(b["position"][:, :2] < 0.5)
 
