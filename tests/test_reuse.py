@@ -12,7 +12,8 @@ from conftest import ROOT, parsph
 
 
 def _run(tmp_path, tag, ranks, extra_case="", args=()):
-    text = (ROOT / "cases" / "taylor_green.toml").read_text()
+    # the machinery's knobs on the plain model (the standard's own terms: test_regularisation's rank test)
+    text = (ROOT / "cases" / "taylor_green.toml").read_text() + '\n[model]\nregularisation = "none"\n'
     if extra_case:
         text += "\n[kernel]\n" + extra_case + "\n"
     case = tmp_path / f"{tag}.toml"
