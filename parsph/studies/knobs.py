@@ -79,8 +79,7 @@ def apply_knobs(doc, knobs):
     if knobs.get("shift_length"):
         # the removed [shifting] length l (m), as the coefficient it amounts to at this spacing:
         # D = A l |v|max = (A l / H) H |v|max
-        from parsph.case.schema import SCHEMA
-        support = doc.get("kernel", {}).get("support", SCHEMA["kernel"].keys["support"].default)
+        support = doc.get("kernel", {}).get("support", _default(doc, "kernel", "support"))
         doc.setdefault("shifting", {})
         doc["shifting"]["coefficient"] = doc["shifting"].get("coefficient", 0.0) * float(knobs["shift_length"]) / (
             support * doc["particles"]["spacing"])
@@ -99,15 +98,29 @@ KNOB_COLUMNS = ["resolution", "spacing", "disorder", "background_pressure", *_CO
                 "tolerances"]
 
 
-def _shift_on(doc):
-    """Whether the case document runs a shift: its coefficient where it sets one, else the
-    default formulation's (parsph.case.regularisation)."""
+def _standard(doc):
+    """Whether the case document gets the standard regularisation (parsph.case.regularisation)."""
     from parsph.case.regularisation import why_not_standard
     from parsph.case.schema import SCHEMA
-    if "coefficient" in doc.get("shifting", {}):
-        return bool(doc["shifting"]["coefficient"])
     choice = doc.get("model", {}).get("regularisation", "auto")
     sect = {name: {k: doc.get(name, {}).get(k, key.default) for k, key in SCHEMA[name].keys.items()}
             for name in ("free_surface", "model", "time", "transport")}
     return choice == "standard" or (choice == "auto" and why_not_standard(
         sect, has_walls=bool(doc.get("wall") or doc.get("wall_mesh"))) is None)
+
+
+def _default(doc, section, key):
+    """The value a key the document leaves unset takes: the standard regularisation's or the schema's."""
+    from parsph.case.regularisation import STANDARD
+    from parsph.case.schema import SCHEMA
+    if (section, key) in STANDARD and _standard(doc):
+        return STANDARD[(section, key)]
+    return SCHEMA[section].keys[key].default
+
+
+def _shift_on(doc):
+    """Whether the case document runs a shift: its coefficient where it sets one, else the
+    default formulation's."""
+    if "coefficient" in doc.get("shifting", {}):
+        return bool(doc["shifting"]["coefficient"])
+    return bool(_default(doc, "shifting", "coefficient"))
