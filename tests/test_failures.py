@@ -53,9 +53,12 @@ def test_particle_leaving_the_domain_is_named(tmp_path):
     assert "left the domain" in r.stderr and "id " in r.stderr and "enlarge it" in r.stderr
 
 
-def _start(ranks, args, out_log):
+def _start(ranks, args, out_log, sigkill_timeout=None):
     cmd = ["mpirun", "-n", str(ranks), "--oversubscribe", PY, "-m", "parsph"] + args
-    return subprocess.Popen(cmd, stdout=open(out_log, "w"), stderr=subprocess.STDOUT, cwd=ROOT, env=mpi_env(),
+    env = mpi_env()
+    if sigkill_timeout is not None:
+        env["OMPI_MCA_odls_base_sigkill_timeout"] = str(sigkill_timeout)
+    return subprocess.Popen(cmd, stdout=open(out_log, "w"), stderr=subprocess.STDOUT, cwd=ROOT, env=env,
                             start_new_session=True)
 
 
@@ -72,9 +75,13 @@ def _wait_for_steps(out, n, proc, timeout=120):
 def test_signal_checkpoints_and_exits(tmp_path, sig):
     """SIGTERM / SIGINT to mpirun mid-run: the step finishes, a checkpoint and the index are
     written, the job exits non-zero (each rank with 128 + signal); the restart completes the
-    run. Without mpirun the status is 128 + signal itself."""
+    run. Without mpirun the status is 128 + signal itself. mpirun passes the signal on after
+    odls_base_sigkill_timeout seconds and kills the ranks as long after that (OpenMPI's
+    default, 1 s, can be shorter than the wait for a resumable step on a loaded machine):
+    the test gives them longer, as run_mpi.sh does (docs/errors.md)."""
     out = tmp_path / "o"
-    p = _start(2, ["taylor_green", "--out", str(out), "--output-every", "5", "--t-end", "3"], str(out) + ".log")
+    p = _start(2, ["taylor_green", "--out", str(out), "--output-every", "5", "--t-end", "20"], str(out) + ".log",
+               sigkill_timeout=5)
     _wait_for_steps(out, 3, p)
     os.kill(p.pid, sig)
     rc = p.wait(timeout=120)
