@@ -74,6 +74,7 @@ def run_parsph(nx, variant, t_end=2.0, reynolds=100.0):
         return row | {"error": r.get("failure", "?"), "wall_s": r["wall_s"]}
     return row | {"N": r["N"], "dt": t_end / r["steps"], "steps": r["steps"], "t": r["t"], "wall_s": r["loop_s"],
                   "speed_L1": r["speed_L1"], "ke_ratio": r["ke_ratio"], "pressure_L2": r["pressure_L2"],
+                  "ke_ratio_max": r.get("ke_ratio_max", float("nan")), "ke_ratio_min": r.get("ke_ratio_min", float("nan")),
                   "pressure_L1": r.get("pressure_L1", float("nan"))}
 
 

@@ -73,6 +73,8 @@ def evaluate(t, root=ROOT):
         v /= _value(_one(rel.get("csv", t["csv"]), rel["where"], root, t["what"]), rel["value"])
     op, bound = t["target"].split()
     bound = float(bound)
+    if v != v:            # the CSV says it could not be measured from its runs (a NaN): still open
+        return "not measurable yet", "open"
     if COMPARE[op](v, bound):
         verdict = "met"
     elif t.get("noise") and abs(v - bound) <= t["noise"] * abs(bound):

@@ -17,7 +17,7 @@ import math
 
 from parsph.benchmarks.pysph_compare import run_parsph, run_pysph
 
-FLOATS = ("re", "dt", "wall_s", "speed_L1", "ke_ratio", "pressure_L1", "pressure_L2")
+FLOATS = ("re", "dt", "wall_s", "speed_L1", "ke_ratio", "pressure_L1", "pressure_L2", "ke_ratio_max", "ke_ratio_min")
 
 
 def t_end_of(re):
@@ -57,6 +57,92 @@ def markdown(rows):
                  + [f"wall [s] {n}²" for n in nxs], body)
 
 
+def front(rows):
+    """[(L1, wall s)] of one code's runs at one Re, resolution ascending, keeping a run only
+    when its L1 is below every coarser run's (a finer run that is less accurate buys nothing)."""
+    out = []
+    for r in sorted((r for r in rows if "speed_L1" in r and r["speed_L1"] == r["speed_L1"]),
+                    key=lambda r: int(r["resolution"])):
+        if not out or r["speed_L1"] < out[-1][0]:
+            out.append((float(r["speed_L1"]), float(r["wall_s"])))
+    return out
+
+
+def time_at(points, error):
+    """The wall time at which a front reaches L1 = error, interpolated on log-log axes between
+    its runs; None outside the errors it measured (no extrapolation)."""
+    for (e0, t0), (e1, t1) in zip(points, points[1:]):
+        if e1 <= error <= e0:
+            f = math.log(e0 / error) / math.log(e0 / e1) if e0 > e1 else 0.0
+            return t0 * (t1 / t0) ** f
+    return points[0][1] if len(points) == 1 and points[0][0] == error else None
+
+
+def equal_error_ratio(rows, re):
+    """(ratio, L1, scheme): the largest over the errors both sides measured of parsph's wall time
+    over the fastest PySPH scheme's at that L1 (each side's time interpolated on its own front,
+    the errors tried: every run's L1 of either side); None without a common range."""
+    sel = [r for r in rows if float(r["re"]) == float(re)]
+    mine = front([r for r in sel if r["code"] == "parsph"])
+    theirs = {s: front([r for r in sel if r["code"] == "PySPH" and r["scheme"] == s])
+              for s in sorted({r["scheme"] for r in sel if r["code"] == "PySPH"})}
+    worst = None
+    for error in sorted({e for e, _ in mine} | {e for f in theirs.values() for e, _ in f}):
+        tp = time_at(mine, error)
+        ts = {s: time_at(f, error) for s, f in theirs.items()}
+        ts = {s: t for s, t in ts.items() if t is not None}
+        if tp is None or not ts:
+            continue
+        s = min(ts, key=ts.get)
+        if worst is None or tp / ts[s] > worst[0]:
+            worst = (tp / ts[s], error, s)
+    return worst
+
+
+def summary(rows):
+    """The matrix's targets (issue 35) as rows of quantity, value, where."""
+    mine = [r for r in rows if r["code"] == "parsph" and "speed_L1" in r]
+    out = []
+    fine = [r for r in mine if int(r["resolution"]) >= 50]
+    if fine:
+        hi = max(fine, key=lambda r: r.get("ke_ratio_max", r["ke_ratio"]) if r.get("ke_ratio_max") == r.get("ke_ratio_max")
+                 else r["ke_ratio"])
+        lo = min(fine, key=lambda r: r.get("ke_ratio_min", r["ke_ratio"]) if r.get("ke_ratio_min") == r.get("ke_ratio_min")
+                 else r["ke_ratio"])
+        def ke(r, k):
+            v = r.get(k, float("nan"))
+            return v if v == v else r["ke_ratio"]
+        out.append({"quantity": "ke_ratio_max", "value": ke(hi, "ke_ratio_max"),
+                    "where": f"Re {re_label(hi['re'])}, {int(hi['resolution'])}²"})
+        out.append({"quantity": "ke_ratio_min", "value": ke(lo, "ke_ratio_min"),
+                    "where": f"Re {re_label(lo['re'])}, {int(lo['resolution'])}²"})
+    edac = {(float(r["re"]), int(r["resolution"])): r["speed_L1"] for r in rows
+            if r["code"] == "PySPH" and r["scheme"] == "EDAC" and "speed_L1" in r}
+    pairs = [(r["speed_L1"] / edac[(float(r["re"]), int(r["resolution"]))], r) for r in mine
+             if (float(r["re"]), int(r["resolution"])) in edac]
+    if pairs:
+        q, r = max(pairs, key=lambda p: p[0])
+        out.append({"quantity": "L1_over_EDAC_max", "value": q,
+                    "where": f"Re {re_label(r['re'])}, {int(r['resolution'])}² (of {len(pairs)} pairs)"})
+    rises = []
+    for re in sorted({float(r["re"]) for r in mine}):
+        seq = sorted((r for r in mine if float(r["re"]) == re), key=lambda r: int(r["resolution"]))
+        rises += [f"Re {re_label(re)} {int(a['resolution'])}²→{int(b['resolution'])}²" for a, b in zip(seq, seq[1:])
+                  if b["speed_L1"] >= a["speed_L1"]]
+    out.append({"quantity": "L1_rises", "value": float(len(rises)), "where": "; ".join(rises) or "none"})
+    for re in (100.0, 1000.0):
+        w = equal_error_ratio(rows, re)
+        out.append({"quantity": f"time_at_equal_L1_re{int(re)}", "value": w[0] if w else float("nan"),
+                    "where": f"at L1 {w[1]:.4g} against {w[2]} (the largest ratio over the common errors)" if w
+                    else "no error both codes measured: no common range of their refinements"})
+    return out
+
+
+def summary_markdown(rows):
+    from parsph.reporting import table
+    return table(["quantity", "value", "where"], [[s["quantity"], f"{s['value']:.3g}", s["where"]] for s in summary(rows)])
+
+
 def figure(rows, png):
     import matplotlib
     matplotlib.use("Agg")
@@ -92,6 +178,8 @@ def main(argv=None):
     ap.add_argument("--merge", action="store_true", help="keep the rows of the existing --csv at other (Re, n), "
                     "and of a code this run does not run (parsph's rows alone without --pysph)")
     ap.add_argument("--png", default=None)
+    ap.add_argument("--summary", default=None, metavar="CSV", help="write the matrix's targets (worst E_k ratio at "
+                    "N >= 50, worst L1 over EDAC's, L1 rises, time at equal L1) to this CSV (docs/status.md reads it)")
     ap.add_argument("--markdown", default=None, help="write the table between the TG MATRIX markers of this file")
     ap.add_argument("--replot", default=None, metavar="CSV", help="no runs: table and figure from an earlier --csv")
     args = ap.parse_args(argv)
@@ -111,9 +199,13 @@ def main(argv=None):
                 rows = [r for r in read_csv(args.csv, floats=FLOATS) if r["code"] not in codes
                         or (float(r["re"]), int(r["resolution"])) not in again] + rows
                 rows.sort(key=lambda r: (float(r["re"]), int(r["resolution"]), r["code"] != "PySPH"))
-    publish(markdown(rows), rows, csv_path, args.markdown, "TG MATRIX", "parsph.benchmarks.tg_matrix", argv,
+    publish(markdown(rows) + "\n\n" + summary_markdown(rows), rows, csv_path, args.markdown, "TG MATRIX",
+            "parsph.benchmarks.tg_matrix", argv,
             render=f"--replot {args.replot or args.csv}" + (f" --png {args.png}" if args.png else "")
             + (f" --markdown {args.markdown}" if args.markdown else ""))
+    if args.summary:
+        from parsph.reporting import write_csv
+        write_csv(args.summary, summary(rows), argv)
     if args.png:
         figure(rows, args.png)
     return rows

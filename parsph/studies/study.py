@@ -97,6 +97,14 @@ def errors_of(case_file, out):
             res[key] = float(np.sqrt((d ** 2).mean())) if len(d) else float("nan")
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
     E0, K = float(rows[0]["total"]), [float(r["kinetic"]) for r in rows]
+    if case.exact.solution in ("taylor_green", "gresho") and K[0] > 0:
+        # E_k(t) / E_k,exact(t) at every step from 0.1 t on (both directions): the exact decay
+        # is the exact field's energy on the particles' last positions, relative to t = 0
+        from parsph.exact import exact
+        e0 = (m * (exact(case, x, 0.0)[0] ** 2).sum(1)).sum()
+        ratio = [Ki / (K[0] * (m * (exact(case, x, float(r["t"]))[0] ** 2).sum(1)).sum() / e0)
+                 for Ki, r in zip(K, rows) if float(r["t"]) >= 0.1 * t]
+        res["ke_ratio_max"], res["ke_ratio_min"] = float(max(ratio)), float(min(ratio))
     # relative to E_k(0), or, for a flow starting at rest (a dam break), to the largest E_k
     scale = K[0] if K[0] > 0 else max(max(K), 1e-300)
     res["energy_drift"] = max(abs(float(r["total"]) - E0) for r in rows) / scale
