@@ -20,6 +20,9 @@ from parsph.benchmarks.pysph_compare import run_parsph, run_pysph
 FLOATS = ("re", "dt", "wall_s", "speed_L1", "ke_ratio", "pressure_L1", "pressure_L2", "ke_ratio_max", "ke_ratio_min")
 
 
+MATRIX_FROM = 25       # issue 35's matrix is 25² ... 200²
+
+
 def t_end_of(re):
     return 1.0 if math.isinf(re) else 2.0
 
@@ -100,8 +103,10 @@ def equal_error_ratio(rows, re):
 
 
 def summary(rows):
-    """The matrix's targets (issue 35) as rows of quantity, value, where."""
-    mine = [r for r in rows if r["code"] == "parsph" and "speed_L1" in r]
+    """The matrix's targets (issue 35) as rows of quantity, value, where: the error targets over
+    the issue's resolutions (MATRIX_FROM² up); coarser runs only widen the errors the
+    time-to-solution comparison can use."""
+    mine = [r for r in rows if r["code"] == "parsph" and "speed_L1" in r and int(r["resolution"]) >= MATRIX_FROM]
     out = []
     fine = [r for r in mine if int(r["resolution"]) >= 50]
     if fine:
