@@ -25,13 +25,39 @@ class EnergyGuard:
     drop). Dissipation only lowers E, so only growth is checked.
     """
 
-    def __init__(self, diagnostics, growth, c, gravity=None, lower=None, upper=None):
+    def __init__(self, diagnostics, growth, c, gravity=None, lower=None, upper=None, warn=0.0):
         self.diagnostics, self.growth, self.c = diagnostics, float(growth), float(c)
+        self.warn, self.warned, self.moving_walls = float(warn), False, False
         self.gravity = None if gravity is None else np.asarray(gravity, float)
         self.lower, self.upper = lower, upper
         self.scale = None
         self.E0 = None
         self.why = ""
+
+    def _warn(self, sim, dE):
+        """Once, on rank 0, in a scene whose walls stand still: the energy grew, or the fluid's
+        kinetic energy rose beyond what gravity supplied, by more than `warn` times the scale.
+        Not a stop: the run may settle, but what it shows is then the release of a mismatch,
+        not the physics asked for (a pool at rest with lattice targets turns the mismatch into
+        kinetic energy within a few steps; the budget's last row, identical on every rank)."""
+        import sys
+        rows = self.diagnostics.rows
+        if self.moving_walls or not rows:
+            return                      # a moving wall is a source whose work is the physics
+        r0, r1 = rows[0], rows[-1]
+        rise = float(r1["kinetic"]) - float(r0["kinetic"]) - float(r1.get("work_gravity", 0.0))
+        if max(dE, rise) <= self.warn * self.scale:
+            return
+        self.warned = True
+        if sim.comm.rank != 0:
+            return
+        what = (f"the energy has risen by {dE:.4g} J" if dE >= rise else
+                f"the kinetic energy has risen by {rise:.4g} J more than gravity supplied")
+        print(f"warning: at step {sim.step} (t = {sim.t:.6g}) {what}, {max(dE, rise) / self.scale:.3g} of the run's "
+              f"energy scale {self.scale:.4g} J ({self.why}), with nothing in the scene that supplies it: the start "
+              "is far from the closure's equilibrium (targets the initial state does not meet: [closure] targets = "
+              "\"initial\", the default with a free surface) or the step is unstable (reduce cfl); [checks] "
+              "energy_warning sets this threshold (docs/stability.md)", file=sys.stderr, flush=True)
 
     def start(self, sim):
         """Energy scale and E0 (collective; after the Diagnostics' start or resume)."""
@@ -47,6 +73,7 @@ class EnergyGuard:
             if g > 0:
                 ext = np.asarray(self.upper, float) - np.asarray(self.lower, float)
                 terms["M |g| L"] = M * g * float(np.abs(ext @ (self.gravity / g)))
+        self.moving_walls = uw > 0      # a moving wall works on the fluid through the pressures
         self.why = max(terms, key=terms.get)
         self.scale = terms[self.why]
         self.E0 = float(row0["total"])
@@ -57,6 +84,8 @@ class EnergyGuard:
             return
         K, U = energies(sim.comm, sim)
         dE = K + U - self.E0
+        if self.warn > 0 and not self.warned:
+            self._warn(sim, dE)
         if dE > self.growth * self.scale:
             raise BlowUp(f"blow-up at step {sim.step}, t = {sim.t:.6g}: the energy grew by {dE:.4g} J, "
                          f"{dE / self.scale:.3g} times the run's energy scale {self.scale:.4g} J ({self.why}), "

@@ -135,7 +135,8 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     on_rank0(comm, lambda: os.makedirs(case.output.directory, exist_ok=True), "the output directory",
              case.output.directory)
     diag, probes, monitors = _monitors(case, comm, state, restart, figure=output)
-    guard = EnergyGuard(diag, case.checks.max_energy_growth, case.physics.c, case.physics.gravity, case.domain.lower, case.domain.upper)
+    guard = EnergyGuard(diag, case.checks.max_energy_growth, case.physics.c, case.physics.gravity, case.domain.lower,
+                        case.domain.upper, warn=case.checks.energy_warning)
     monitors += [Callback(guard.start, stage="start"), Callback(guard, stage="check")]
     writer = signals = on_blowup = progress = None
     if output:

@@ -161,6 +161,7 @@ class TimeSettings:
 class ChecksSettings:
     max_energy_growth: float      # multiple of the energy scale; 0: off
     max_volume_error: float
+    energy_warning: float = 0.01  # fraction of the energy scale; 0: off (not in the fingerprint)
 
 
 @dataclass(frozen=True)

@@ -238,10 +238,13 @@ SCHEMA = {
     }),
     "closure": Section(doc="The pressure closure V(p) = V0 (a PETSc SNES, options prefix `pressure_`; "
                        "see docs/solvers.md).", keys={
-        "targets": Key("choice", "reference", "Target volumes V0 of the fluid: reference (m/rho0, rescaled "
+        "targets": Key("choice", "auto", "Target volumes V0 of the fluid: reference (m/rho0, rescaled "
                        "to sum m/rho when the closure has a null space) or initial (each particle's own "
-                       "zero-pressure volume in the initial scene; walls always use initial).",
-                       choices=("reference", "initial")),
+                       "volume in the initial scene at its initial pressure, so the initial state is the "
+                       "closure's solution; walls always use initial); auto: initial in a scene with "
+                       "[free_surface] detect (a start at rest, hydrostatic or not, is then in equilibrium), "
+                       "reference otherwise (docs/theory.md, \"Bounded scenes\").",
+                       choices=("auto", "reference", "initial")),
         "background_pressure": Key("float", 0.0, "Gauge: the volume-weighted mean pressure, sum w_i p_i "
                                    "with w_i = V0_i / sum V0 (the closure fixes p only up to a constant).",
                                    unit="Pa"),
@@ -334,6 +337,11 @@ SCHEMA = {
                                  "0 switches the check off.", ge=0.0),
         "max_volume_error": Key("float", 1e-6, "Stop when the closure leaves some particle's max |V - V0|/V0 "
                                 "above this.", gt=0.0, lt=1.0),
+        "energy_warning": Key("float", 0.01, "Warn (once, the run goes on; scenes whose walls stand still) when "
+                              "E has grown above its initial value, or the fluid's kinetic energy has risen beyond "
+                              "what gravity supplied, by this fraction of the same energy scale: a start the closure does not hold in equilibrium, "
+                              "or an unstable step, shows here long before max_energy_growth; 0 switches the "
+                              "warning off.", ge=0.0),
     }),
     "checkpoint": Section(doc="Checkpoints for restart (`--restart`); none unless asked for here or on the "
                           "command line (`--checkpoint-every`, `--checkpoint-minutes`, `--checkpoint-keep`).", keys={
