@@ -59,6 +59,8 @@ CANDIDATES = {
                  "cases/taylor_green_re100.toml as shipped since 2026-12-23 (evening; no [shifting], [closure] or "
                  "[kernel] keys), run with --tolerances loose; nothing pinned",
                  {"tolerances": "loose"}),
+    "standard_defaults": ("standard without the loose preset: the case exactly as `python -m parsph CASE` runs it "
+                          "(the closure's default tolerances)", {}),
     "standard_filter": ("standard with filtered targets (2 Shepard passes: the viscous case's until 2026-12-23)",
                         {"tolerances": "loose", "filter": 2}),
     "standard_support3": ("standard with support 3 dx (the schema's default for the plain model)",
