@@ -81,10 +81,11 @@ def time_at(points, error):
     return points[0][1] if len(points) == 1 and points[0][0] == error else None
 
 
-def equal_error_ratio(rows, re):
+def equal_error_ratio(rows, re, finest=False):
     """(ratio, L1, scheme): the largest over the errors both sides measured of parsph's wall time
     over the fastest PySPH scheme's at that L1 (each side's time interpolated on its own front,
-    the errors tried: every run's L1 of either side); None without a common range."""
+    the errors tried: every run's L1 of either side); finest: the ratio at the smallest such L1
+    instead; None without a common range."""
     sel = [r for r in rows if float(r["re"]) == float(re)]
     mine = front([r for r in sel if r["code"] == "parsph"])
     theirs = {s: front([r for r in sel if r["code"] == "PySPH" and r["scheme"] == s])
@@ -97,6 +98,8 @@ def equal_error_ratio(rows, re):
         if tp is None or not ts:
             continue
         s = min(ts, key=ts.get)
+        if finest:
+            return (tp / ts[s], error, s)
         if worst is None or tp / ts[s] > worst[0]:
             worst = (tp / ts[s], error, s)
     return worst
@@ -136,9 +139,10 @@ def summary(rows):
                   if b["speed_L1"] >= a["speed_L1"]]
     out.append({"quantity": "L1_rises", "value": float(len(rises)), "where": "; ".join(rises) or "none"})
     for re in (100.0, 1000.0):
-        w = equal_error_ratio(rows, re)
+        w, f = equal_error_ratio(rows, re), equal_error_ratio(rows, re, finest=True)
         out.append({"quantity": f"time_at_equal_L1_re{int(re)}", "value": w[0] if w else float("nan"),
-                    "where": f"at L1 {w[1]:.4g} against {w[2]} (the largest ratio over the common errors)" if w
+                    "where": f"at L1 {w[1]:.4g} against {w[2]} (the largest ratio over the common errors; "
+                    f"at the smallest, L1 {f[1]:.4g}: {f[0]:.3g} against {f[2]})" if w
                     else "no error both codes measured: no common range of their refinements"})
     return out
 
