@@ -17,9 +17,6 @@ def mpi_env():
     env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
     env.setdefault("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
     env["OMPI_MCA_rmaps_base_oversubscribe"] = "1"
-    # two test workers each start jobs of up to 3 ranks on 2 cores: a rank waiting in a
-    # collective gives its core up instead of spinning on it
-    env.setdefault("OMPI_MCA_mpi_yield_when_idle", "1")
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
