@@ -112,14 +112,13 @@ def summary(rows):
     mine = [r for r in rows if r["code"] == "parsph" and "speed_L1" in r and int(r["resolution"]) >= MATRIX_FROM]
     out = []
     fine = [r for r in mine if int(r["resolution"]) >= 50]
+    def ke(r, k):
+        """E_k/E_k,exact over the run (k: ke_ratio_max or _min), the end's where a row lacks it."""
+        v = r.get(k, float("nan"))
+        return v if v == v else r["ke_ratio"]
     if fine:
-        hi = max(fine, key=lambda r: r.get("ke_ratio_max", r["ke_ratio"]) if r.get("ke_ratio_max") == r.get("ke_ratio_max")
-                 else r["ke_ratio"])
-        lo = min(fine, key=lambda r: r.get("ke_ratio_min", r["ke_ratio"]) if r.get("ke_ratio_min") == r.get("ke_ratio_min")
-                 else r["ke_ratio"])
-        def ke(r, k):
-            v = r.get(k, float("nan"))
-            return v if v == v else r["ke_ratio"]
+        hi = max(fine, key=lambda r: ke(r, "ke_ratio_max"))
+        lo = min(fine, key=lambda r: ke(r, "ke_ratio_min"))
         out.append({"quantity": "ke_ratio_max", "value": ke(hi, "ke_ratio_max"),
                     "where": f"Re {re_label(hi['re'])}, {int(hi['resolution'])}²"})
         out.append({"quantity": "ke_ratio_min", "value": ke(lo, "ke_ratio_min"),
