@@ -67,7 +67,7 @@ def record_measurement(path, argv=None):
     notes = json.loads(MEASURED.read_text()) if MEASURED.exists() else {}
     notes[key] = {"date": str(datetime.date.today()), "commit": commit + ("+changes" if dirty else ""),
                   "command": " ".join(["python -m", module] + list(sys.argv[1:] if argv is None else argv))}
-    MEASURED.write_text(json.dumps(dict(sorted(notes.items())), indent=1) + "\n")
+    MEASURED.write_text(json.dumps(dict(sorted(notes.items())), indent=1, ensure_ascii=False) + "\n")
 
 
 def write_csv(path, rows, argv=None):

@@ -31,13 +31,15 @@ class CFLStep:
     the laminar viscosity's, core/viscosity.step_limit).
     shift: (A l, H, stiffness) of particle shifting (m, m, -), whose diffusion dr = -A l |v|max dt
     grad C is explicit: shift_limit (docs/theory.md, "The shift's length, and its step bound"); None: off.
+    hyper: (B H^3 (m^3), sigma_max (1/m^2)) of the hyperviscosity, explicit too: hyper_limit; None: off.
     """
 
-    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None, shift=None):
+    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None, shift=None, hyper=None):
         self.dx, self.c, self.cfl, self.cfl_force = float(dx), float(c), float(cfl), float(cfl_force)
         self.long_wave_h = long_wave_h
         self.max_dt = max_dt
         self.shift = shift
+        self.hyper = hyper
 
     def __call__(self, sim):
         p, n = sim.particles, sim.particles.n_owned
@@ -53,6 +55,8 @@ class CFLStep:
         if self.shift and vmax > 0:
             A_l, H, stiffness = self.shift
             dt = min(dt, shift_limit(A_l, H, vmax, stiffness))
+        if self.hyper and vmax > 0:
+            dt = min(dt, hyper_limit(*self.hyper, vmax))
         return dt
 
 
@@ -72,6 +76,13 @@ def shift_limit(A_l, H, vmax, stiffness, safety=SHIFT_SAFETY):
     (m^2/s) over a support radius H (m), stays stable: D dt lambda_max < 2 with lambda_max =
     stiffness / H^2 (parsph.core.shifting.stiffness), `safety` below that."""
     return safety * 2.0 * H * H / (stiffness * A_l * vmax)
+
+
+def hyper_limit(BH3, sigma_max, vmax, safety=SHIFT_SAFETY):
+    """The largest step (s) at which the hyperviscosity's fastest lattice mode, decaying at
+    lambda = nu4 sigma_max^2 (nu4 = B H^3 |v|max, m^4/s), stays monotone under the kick-drift-kick
+    ((1 - dt lambda / 2)^2 per step: dt lambda < 2), `safety` below that."""
+    return safety * 2.0 / (BH3 * vmax * sigma_max * sigma_max)
 
 
 def extent(comm, x, dx):

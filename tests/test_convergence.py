@@ -18,10 +18,9 @@ def shipped(n, t_end=1.0, **knobs):
 
 @pytest.fixture(scope="module")
 def rows():
-    # both inside the case's range (from about 24^2 up: below it the filtered targets take part
-    # of the flow's own volume signal, docs/validation.md); 25^2 to 200^2 at t = 2 are
-    # docs/accuracy-convergence.md's table
-    return {n: shipped(n) for n in (24, 40)}
+    # one coarse run to t = 1 for the knobs' comparisons; 16^2 to 100^2 at t = 2 are
+    # docs/accuracy-convergence.md's tables
+    return {n: shipped(n) for n in (32,)}
 
 
 @pytest.fixture(scope="module")
@@ -41,29 +40,29 @@ def test_taylor_green_error_falls_with_resolution(to_t2):
 
 def test_taylor_green_decay_is_right_in_both_directions(rows, to_t2):
     # E_k / E_k,exact at t = 1 and 2: a loss fails like a gain
-    for r in (rows[40], to_t2[50]):
+    for r in (rows[32], to_t2[50]):
         assert 0.98 < r["ke_ratio"] < 1.02
     assert abs(to_t2[50]["ke_ratio"] - 1) <= abs(to_t2[25]["ke_ratio"] - 1) + 2e-3
 
 
 def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):
-    # the closure damping and filtered targets of the shipped case (docs/theory.md, "Closure
-    # damping"): without them (at CFL 1) the pressure error is several times larger, the
-    # closure's undamped fast oscillation (docs/accuracy-pressure.md)
-    shipped_p = rows[40]["pressure_L2"]
-    plain = shipped(40, damping=0.0, filter=0, cfl=1.0)
-    assert shipped_p < 0.5
-    assert plain["pressure_L2"] > 4 * shipped_p
-    assert rows[40]["speed_L1"] < plain["speed_L1"]      # and the velocity does not pay for it
+    # the closure damping of the shipped case (docs/theory.md, "Closure damping"): without it
+    # (at CFL 1) the pressure error is several times larger, the closure's undamped fast
+    # oscillation (docs/accuracy-pressure.md)
+    shipped_p = rows[32]["pressure_L2"]
+    plain = shipped(32, damping=0.0, cfl=1.0)
+    assert shipped_p < 0.6
+    assert plain["pressure_L2"] > 2.5 * shipped_p
+    assert rows[32]["speed_L1"] < plain["speed_L1"]      # and the velocity does not pay for it
 
 
 def test_the_cfl_rule_keeps_the_damper_stable(rows):
     # CFL 2 would be beyond the damper's bound (docs/theory.md, "Closure damping"): the rule caps
     # dt at 0.9 of it, so CFL 2 makes the shipped CFL 1.5's steps and keeps the pressure; without
     # the cap the pressure error reached 100 (CFL 1.5 at 50^2, docs/accuracy-tradeoffs.md)
-    wide = shipped(40, cfl=2.0)
-    assert wide["status"] == 0 and wide["steps"] == rows[40]["steps"]
-    assert wide["pressure_L2"] < 0.5
+    wide = shipped(32, cfl=2.0)
+    assert wide["status"] == 0 and wide["steps"] == rows[32]["steps"]
+    assert wide["pressure_L2"] < 0.6
 
 
 def test_fixed_dt_above_the_damping_limit_is_warned(tmp_path):

@@ -8,32 +8,35 @@ import numpy as np
 import pytest
 
 from parsph.case.loader import load_case
-from parsph.case.regularisation import STANDARD
+from parsph.case.regularisation import STANDARD, STANDARD_FLUID
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PERIODIC = ("taylor_green", "taylor_green_re100", "gresho", "taylor_green_3d")
 NUMERICS = ("kernel.support", "kernel.name", "shifting.coefficient", "shifting.energy", "shifting.tensile",
-            "closure.damping", "closure.filter", "time.cfl", "time.cfl_force", "time.integrator")
+            "closure.damping", "closure.filter", "time.cfl", "time.cfl_force", "time.integrator",
+            "physics.hyperviscosity")
 
 
 def numerics(case):
-    return {k: case.get(k) for k in NUMERICS}
+    return {k: case.get(k) for k in NUMERICS} | {f"fluid.{k}": {getattr(b, k) for b in case.fluid} for k in STANDARD_FLUID}
 
 
 def test_the_periodic_cases_set_physics_only_and_share_one_formulation():
-    """No shipped periodic case sets a [shifting], [closure] filter/damping or [kernel] support key
-    or a CFL number; all resolve to the same numerics, the standard's."""
+    """No shipped periodic case sets a [shifting], [closure] filter/damping, [kernel] support,
+    hyperviscosity or disorder key or a CFL number; all resolve to the same numerics, the standard's."""
     got = {}
     for name in PERIODIC:
         text = (ROOT / "cases" / f"{name}.toml").read_text()
         body = "\n".join(line.split("#")[0] for line in text.splitlines())
-        assert "[shifting]" not in body and not re.search(r"^\s*(filter|damping|support|cfl)\s*=", body, re.M), name
+        assert "[shifting]" not in body and not re.search(r"^\s*(filter|damping|support|cfl|hyperviscosity|disorder)\s*=", body, re.M), name
         case = load_case(ROOT / "cases" / f"{name}.toml")
         assert case.model.regularisation == "standard", name
         got[name] = numerics(case)
     assert all(g == got[PERIODIC[0]] for g in got.values()), got
     for (section, key), value in STANDARD.items():
         assert got[PERIODIC[0]][f"{section}.{key}"] == value
+    for key, value in STANDARD_FLUID.items():
+        assert got[PERIODIC[0]][f"fluid.{key}"] == {value}
 
 
 def test_no_default_depends_on_the_cases_name(tmp_path):
@@ -61,7 +64,7 @@ def test_bounded_scenes_keep_the_plain_model_unless_they_ask():
 
 @pytest.mark.parametrize("extra, expect", [
     ('[model]\nregularisation = "none"\n', {"shifting.coefficient": 0.0, "closure.damping": 0.0,
-                                            "kernel.support": 3.0, "time.cfl": 0.25}),
+                                            "kernel.support": 3.0, "time.cfl": 0.25, "physics.hyperviscosity": 0.0}),
     ('[closure]\ndamping = 0.5\n', {"closure.damping": 0.5, "shifting.coefficient": 2.0}),
     ('[shifting]\ncoefficient = 1.0\nenergy = "neutral"\n', {"shifting.coefficient": 1.0,
                                                              "shifting.energy": "neutral", "closure.damping": 0.2}),

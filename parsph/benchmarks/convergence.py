@@ -56,8 +56,8 @@ CANDIDATES = {
                 dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", damping=0.2, filter=2, cfl=1.5,
                      shift_energy="neutral")),
     "standard": ("the standard regularisation from the defaults (docs/theory.md, \"The standard regularisation\"): "
-                 "cases/taylor_green_re100.toml as shipped since 2026-12-23 (evening; no [shifting], [closure] or "
-                 "[kernel] keys), run with --tolerances loose; nothing pinned",
+                 "the case as shipped (no [shifting], [closure], [kernel] or disorder keys; since 2026-12-24 with the "
+                 "hyperviscosity and the start off the lattice), run with --tolerances loose; nothing pinned",
                  {"tolerances": "loose"}),
     "standard_defaults": ("standard without the loose preset: the case exactly as `python -m parsph CASE` runs it "
                           "(the closure's default tolerances)", {}),
@@ -67,6 +67,13 @@ CANDIDATES = {
                           {"tolerances": "loose", "support": 3.0}),
     "standard_neutral": ("standard with the one-sided neutral shift (what it puts in is taken back, what it "
                          "dissipates stays)", {"tolerances": "loose", "shift_energy": "neutral"}),
+    "standard_lattice": ("standard from the lattice itself (disorder 0)", {"tolerances": "loose", "disorder": 0.0}),
+    "standard_nohyper": ("standard without the hyperviscosity", {"tolerances": "loose", "hyperviscosity": 0.0}),
+    "standard_disorder10": ("standard with the start disordered by 0.1 dx", {"tolerances": "loose", "disorder": 0.1}),
+    "standard_hyper4": ("standard with the hyperviscosity B = 0.004", {"tolerances": "loose", "hyperviscosity": 0.004}),
+    "standard_before": ("the standard until 2026-12-24: no hyperviscosity, the lattice start (cases/taylor_green.toml's; "
+                        "Gresho and Taylor-Green at Re = 100 shipped disorder 0.01 then)",
+                        {"tolerances": "loose", "hyperviscosity": 0.0, "disorder": 0.0}),
     "filter_fast": ("fast, with filtered targets (2 Shepard passes), no damping",
                     dict(_C10, c=3.5, support=3.5, disorder=0.01, tolerances="loose", filter=2)),
     "regularised": ("shifting A = 2, support 4 dx, disorder 0.01 dx, CFL 1, set explicitly (for the inviscid cases)",
@@ -104,7 +111,8 @@ PINNED = {"damping": 0.0, "filter": 0, "shift_length": 0.0, "shift_energy": "fre
 
 
 # candidates that are the case as shipped: their numerics come from the defaults, not PINNED
-SHIPPED = ("standard", "standard_filter", "standard_support3", "standard_neutral")
+SHIPPED = ("standard", "standard_defaults", "standard_filter", "standard_support3", "standard_neutral",
+           "standard_lattice", "standard_nohyper", "standard_disorder10", "standard_hyper4", "standard_before")
 
 
 def knobs_of(cand, n):
@@ -112,7 +120,7 @@ def knobs_of(cand, n):
     return dict({} if cand in SHIPPED else PINNED, **CANDIDATES[cand][1], resolution=n)
 
 
-COLUMNS = ("speed_L1", "velocity_L2", "pressure_L2", "ke_ratio", "energy_drift", "momentum_error", "wall_s")
+COLUMNS = ("speed_L1", "velocity_L2", "velocity_L2_rough", "pressure_L2", "ke_ratio", "energy_drift", "momentum_error", "wall_s")
 
 
 def run(case, resolutions, candidates, t_end, only_at):
@@ -146,6 +154,9 @@ def table(rows, candidates, resolutions, key="speed_L1"):
     name = {"speed_L1": "L1", "velocity_L2": "velocity L2"}.get(key, key)
     head = ["candidate", "what it is"] + [f"{name} {n}²" for n in resolutions] + ["orders"] + \
         [f"E_k/E_k,exact {n}²" for n in resolutions] + ["pressure L2 (finest)", "momentum error (max)", "wall [s] (finest)"]
+    rough = key == "velocity_L2" and any(isinstance(r.get("velocity_L2_rough"), float) for r in rows)
+    if rough:
+        head.insert(len(resolutions) + 3, "of it below 4 dx (finest)")
     out = []
     for cand in candidates:
         sel = {r["resolution"]: r for r in rows if r["candidate"] == cand}
@@ -160,6 +171,8 @@ def table(rows, candidates, resolutions, key="speed_L1"):
             return fmt.format(r[k]) if isinstance(r.get(k), float) else r.get("outcome", "?")
         out.append([cand, CANDIDATES[cand][0]] + [cell(n, key, "{:.4f}") for n in resolutions]
                    + [", ".join(f"{o:+.2f}" for o in orders(rows, cand, key)) or "–"]
+                   + ([f"{finest['velocity_L2_rough']:.4f}" if isinstance(finest.get("velocity_L2_rough"), float) else "–"]
+                      if rough else [])
                    + [cell(n, "ke_ratio", "{:.3f}") for n in resolutions]
                    + [f"{finest['pressure_L2']:.3g}" if isinstance(finest.get("pressure_L2"), float) else "–",
                       f"{max(r.get('momentum_error', 0.0) for r in sel.values() if isinstance(r.get('momentum_error'), float)):.1e}"

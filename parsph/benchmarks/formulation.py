@@ -8,10 +8,11 @@ cases (keys set by their files, distinct formulations among them). Reads the cas
 import argparse
 import tomllib
 
-from parsph.case.regularisation import STANDARD
+from parsph.case.regularisation import STANDARD, STANDARD_FLUID
 
 NUMERICS = ("kernel.name", "kernel.support", "shifting.coefficient", "shifting.energy", "shifting.tensile",
-            "closure.damping", "closure.filter", "time.cfl", "time.cfl_force", "time.integrator")
+            "closure.damping", "closure.filter", "time.cfl", "time.cfl_force", "time.integrator",
+            "physics.hyperviscosity")
 
 
 def rows():
@@ -22,10 +23,13 @@ def rows():
         path = find_case(name)
         case, raw = load_case(path), tomllib.loads(open(path).read())
         own = [f"{s}.{k}" for s, k in STANDARD if k in raw.get(s, {})]
+        own += [f"fluid.{k}" for k in STANDARD_FLUID if any(k in b for b in raw.get("fluid", []))]
         periodic = all(case.domain.periodic) and not case.walls.blocks and not case.free_surface.detect
         out.append({"case": name, "periodic": periodic, "regularisation": case.model.regularisation,
                     "keys_set": len(own), "set_by_file": " ".join(own),
-                    "numerics": "; ".join(f"{k}={case.get(k)}" for k in NUMERICS)})
+                    "numerics": "; ".join([f"{k}={case.get(k)}" for k in NUMERICS]
+                                          + [f"fluid.{k}={sorted({getattr(b, k) for b in case.fluid})}"
+                                             for k in STANDARD_FLUID])})
     per = [r for r in out if r["periodic"]]
     out.append({"case": "all periodic", "periodic": True, "regularisation": ",".join(sorted({r["regularisation"] for r in per})),
                 "keys_set": sum(r["keys_set"] for r in per), "set_by_file": "",

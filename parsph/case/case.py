@@ -67,6 +67,7 @@ class PhysicsSettings:
     viscosity_eta: float          # eta / h of the laminar term
     viscosity_form: str           # "normalised" or "morris"
     artificial_viscosity: float   # Monaghan alpha; 0: off
+    hyperviscosity: float         # B of nu4 = B H^3 |v|max; 0: off
     gravity: Optional[Tuple[float, ...]]   # m/s^2; None: no body force
 
 
@@ -303,6 +304,8 @@ class Case:
         # keys added later appear only when set, so that earlier cases keep their dicts
         if self.shifting.coefficient > 0 and self.shifting.energy != "free":
             d["shifting_energy"] = self.shifting.energy      # runs before it had the free shift
+        if self.physics.hyperviscosity > 0:
+            d["hyperviscosity"] = self.physics.hyperviscosity
         if self.constants:
             d["constants"] = dict(self.constants)
         if self.exact.velocity is not None:

@@ -247,14 +247,15 @@ def load_case(path, tolerances=None):
     dom, dx = sect["domain"], sect["particles"]["spacing"]
     mesh_walls = [_mesh_wall(file, i, b, dim, dom["lower"], dom["upper"], dx, h, labelled) for i, b in enumerate(meshes)]
     # the formulation's keys win over a preset's (its CFL is for a step the acoustic bound sets)
-    sect["model"]["regularisation"], filled = regularisation.resolve(sect, given, has_walls=bool(walls or meshes))
+    sect["model"]["regularisation"], filled = regularisation.resolve(sect, given, has_walls=bool(walls or meshes),
+                                                                        blocks=blocks)
     if sect["closure"]["targets"] == "auto":
         # a free-surface scene's volumes at rest are not the lattice's (the truncated supports at
         # the surface, the walls'): only its own initial volumes make the start an equilibrium
         sect["closure"]["targets"] = "initial" if sect["free_surface"]["detect"] else "reference"
     preset = [line for line in preset if line.split(" = ")[0] not in filled]
     checks.check_physics(file, dim, sect, blocks, walls, meshes)
-    checks.check_regularisation(file, sect)
+    checks.check_regularisation(file, sect, has_walls=bool(walls or meshes))
     checks.check_switched_off(file, sect, raw, has_walls=bool(walls or meshes))
     checks.check_exact(file, dim, sect)
     checks.check_expressions(file, dim, sect, blocks)

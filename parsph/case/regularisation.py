@@ -11,7 +11,11 @@ STANDARD = {
     ("closure", "damping"): 0.2,        # tau = 0.2 h / c on the closure's fast band (dissipative)
     ("kernel", "support"): 3.5,         # dx: the shifted inviscid sheet disorders at 3 dx (docs/theory.md)
     ("time", "cfl"): 1.5,               # the acoustic bound above the damping's, which then decides the step
+    ("physics", "hyperviscosity"): 0.001,   # B of nu4 = B H^3 |v|max: the particle-scale noise's sink (dissipative)
 }
+# [[fluid]] keys of the standard regularisation, per block: the start off the lattice, so that a
+# straining flow has no homogeneously strained lattice to collapse (docs/theory.md)
+STANDARD_FLUID = {"disorder": 0.05}     # dx
 CHOICES = ("auto", "standard", "none")
 
 
@@ -32,10 +36,11 @@ def why_not_standard(sect, has_walls):
     return None
 
 
-def resolve(sect, raw, has_walls):
-    """Fill `sect` (the checked sections, defaults and a --tolerances preset in) with the
-    formulation's values for the keys the file `raw` (as written, without the preset) leaves
-    unset; returns (the resolved name, "standard" or "none"; the "section.key" names filled)."""
+def resolve(sect, raw, has_walls, blocks=()):
+    """Fill `sect` (the checked sections, defaults and a --tolerances preset in) and the fluid
+    `blocks` (their checked dicts, in the file's order) with the formulation's values for the
+    keys the file `raw` (as written, without the preset) leaves unset; returns (the resolved
+    name, "standard" or "none"; the "section.key" names filled)."""
     choice = sect["model"]["regularisation"]
     if choice == "auto":
         choice = "none" if why_not_standard(sect, has_walls) else "standard"
@@ -43,8 +48,17 @@ def resolve(sect, raw, has_walls):
     if choice == "none":
         return choice, filled
     for (section, key), value in STANDARD.items():
+        if (section, key) == ("physics", "hyperviscosity") and has_walls:
+            continue        # not derived with walls (an explicit standard in a walled scene runs without it)
         if not (isinstance(raw.get(section), dict) and key in raw[section]):
             sect[section][key] = value
             filled.append(f"{section}.{key}")
+    given = raw.get("fluid") if isinstance(raw.get("fluid"), list) else []
+    for key, value in STANDARD_FLUID.items():
+        for i, block in enumerate(blocks):
+            if not (i < len(given) and isinstance(given[i], dict) and key in given[i]):
+                block[key] = value
+                if f"fluid.{key}" not in filled:
+                    filled.append(f"fluid.{key}")
     return choice, filled
 

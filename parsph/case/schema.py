@@ -195,6 +195,11 @@ SCHEMA = {
                               "docs/accuracy-convergence.md.", choices=("normalised", "morris")),
         "artificial_viscosity": Key("float", 0.0, "Monaghan's alpha (dissipates approaching pairs, "
                                     "nu_eff ~ alpha c h/(4(d+2))); 0: off (not computed).", ge=0.0, le=10.0),
+        "hyperviscosity": Key("float", 0.0, "B of the bi-Laplacian velocity dissipation a = -nu4 L(L v), "
+                              "nu4 = B H^3 |v|max (L the laminar term's pair Laplacian, H the support radius): "
+                              "it takes the particle-scale velocity noise out at a rate ~B |v|max/H and the flow's "
+                              "own scale k at nu4 k^4, third order in H (docs/theory.md, \"Hyperviscosity\"); "
+                              "0: off (not computed). Not with walls.", ge=0.0, le=1.0),
         "gravity": Key("vec", None, "Body acceleration g on the fluid, e.g. [0, -9.81]; default none "
                        "(not computed).", unit="m/s^2"),
     }),

@@ -80,6 +80,10 @@ def errors_of(case_file, out):
         ve, pe = exact(case, x, t)
         vol = m / case.physics.rho0
         res["velocity_L2"] = float(np.sqrt((vol * ((v - ve) ** 2).sum(1)).sum() / (vol * (ve ** 2).sum(1)).sum()))
+        # the part of the error at the particle scale: what its mean over 4 dx around each
+        # particle does not hold (docs/theory.md, "Hyperviscosity")
+        rough = rough_part(x, v - ve, vol, 4.0 * case.particles.spacing, case.domain)
+        res["velocity_L2_rough"] = float(np.sqrt((vol * (rough ** 2).sum(1)).sum() / (vol * (ve ** 2).sum(1)).sum()))
         dp, dpe = p - (vol * p).sum() / vol.sum(), pe - (vol * pe).sum() / vol.sum()
         res["pressure_L2"] = float(np.sqrt((vol * (dp - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
         if case.exact.solution == "taylor_green":
@@ -113,6 +117,24 @@ def errors_of(case_file, out):
     P = max(np.sqrt(sum((float(r[k]) - float(rows[0][k])) ** 2 for k in axes)) for r in rows)
     res["momentum_error"] = float(P / max(m.sum() * np.sqrt(2 * K[0] / m.sum()) if K[0] > 0 else 1.0, 1e-300))
     return res
+
+
+def rough_part(x, e, vol, radius, domain):
+    """(n, d) e minus its volume-weighted mean over the particles within `radius` (m) of each
+    (periodic axes wrapped when every axis is periodic). x: (n, d) positions, e: (n, d), vol: (n,)."""
+    from scipy.spatial import cKDTree
+    lo, hi = np.asarray(domain.lower, float), np.asarray(domain.upper, float)
+    if all(domain.periodic):
+        box = hi - lo
+        tree = cKDTree(np.minimum(np.mod(x - lo, box), np.nextafter(box, 0)), boxsize=box)
+    else:
+        tree = cKDTree(x)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    a, b = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(len(x))]), \
+        np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(len(x))])
+    w = np.bincount(a, weights=vol[b], minlength=len(x))
+    mean = np.stack([np.bincount(a, weights=vol[b] * e[b, k], minlength=len(x)) for k in range(e.shape[1])], 1)
+    return e - mean / w[:, None]
 
 
 def diagnosis(text):

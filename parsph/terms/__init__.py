@@ -9,7 +9,7 @@ handed its section of the case and the model's scales (parsph.case.case.Scales).
 def build(case, kernel):
     """The terms the case asks for, in the model's order (the order accelerations are
     summed in fixes the results to the last bit): the body force, the laminar and the
-    artificial viscosity, the transport velocity, particle shifting. The boundary model adds
+    artificial viscosity, the hyperviscosity, the transport velocity, particle shifting. The boundary model adds
     its own (wall repulsion) after these; closure damping is separate (build_damping)."""
     from parsph.terms.gravity import BodyForce
     from parsph.terms.shifting import Shifting
@@ -22,6 +22,9 @@ def build(case, kernel):
         out.append(Laminar(case.physics, case.scales, kernel))
     if case.physics.artificial_viscosity > 0:
         out.append(Artificial(case.physics, case.scales))
+    if case.physics.hyperviscosity > 0:
+        from parsph.terms.hyperviscosity import Hyperviscosity
+        out.append(Hyperviscosity(case.physics, case.scales, kernel))
     if case.transport.background > 0:
         out.append(TransportVelocity(case.transport, case.scales))
     if case.shifting.coefficient > 0:
