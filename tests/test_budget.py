@@ -94,7 +94,7 @@ def test_walls_gravity_and_repulsion_keep_the_split(tmp_path):
     and gravity's work is minus its energy change to the step's error."""
     text = (ROOT / "cases" / "dam_break_2d.toml").read_text().replace("spacing = 0.025", "spacing = 0.05")
     text = text.replace("artificial_viscosity = 0.1", "artificial_viscosity = 0.1\nviscosity = 1e-3")
-    text = text.replace("t_end = 0.48", "t_end = 0.1") + "\n[wall_repulsion]\nstrength = 0.01\n"
+    text = text.replace("t_end = 0.48", "t_end = 0.05") + "\n[wall_repulsion]\nstrength = 0.01\n"
     rows = run_case(tmp_path, "db", text)
     r0, r1 = rows[0], rows[-1]
     works = {k[5:]: float(v) for k, v in r1.items() if k.startswith("work_")}

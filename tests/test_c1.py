@@ -147,6 +147,8 @@ lower = [1.0, 1.0]
 upper = [2.0, 2.0]
 [physics]
 c = 10.0
+[model]
+regularisation = "none"
 [time]
 dt = 0.001
 t_end = 0.01

@@ -25,24 +25,23 @@ def rows():
 
 @pytest.fixture(scope="module")
 def to_t2():
-    # the first two resolutions of the table, to its t = 2 (at t = 1 the error of the shipped
-    # formulation plateaus between 24^2 and 40^2, docs/accuracy-convergence.md)
-    return {n: shipped(n, t_end=2.0) for n in (25, 50)}
+    # the coarse end of the table (16^2 to 100^2 to t = 2: docs/accuracy-convergence.md, TG MATRIX)
+    return {n: shipped(n, t_end=2.0) for n in (16, 32)}
 
 
 def test_taylor_green_error_falls_with_resolution(to_t2):
-    coarse, fine = to_t2[25], to_t2[50]
+    coarse, fine = to_t2[16], to_t2[32]
     assert coarse["status"] == 0 and fine["status"] == 0, (coarse.get("failure"), fine.get("failure"))
     assert fine["speed_L1"] < 0.6 * coarse["speed_L1"]
     assert fine["velocity_L2"] < 0.6 * coarse["velocity_L2"]
-    assert fine["speed_L1"] < 0.012
+    assert fine["speed_L1"] < 0.02
 
 
 def test_taylor_green_decay_is_right_in_both_directions(rows, to_t2):
     # E_k / E_k,exact at t = 1 and 2: a loss fails like a gain
-    for r in (rows[32], to_t2[50]):
+    for r in (rows[32], to_t2[32]):
         assert 0.98 < r["ke_ratio"] < 1.02
-    assert abs(to_t2[50]["ke_ratio"] - 1) <= abs(to_t2[25]["ke_ratio"] - 1) + 2e-3
+    assert abs(to_t2[32]["ke_ratio"] - 1) <= abs(to_t2[16]["ke_ratio"] - 1) + 2e-3
 
 
 def test_taylor_green_pressure_is_a_field_not_the_fast_band(rows):

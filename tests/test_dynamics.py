@@ -178,6 +178,8 @@ def test_a_body_force_along_a_periodic_axis_keeps_the_energy_across_wraps(tmp_pa
     text = text.replace('velocity = "taylor_green"', "velocity = [0.0, 0.0]").replace('pressure = "taylor_green"',
                                                                                       "pressure = 0.0")
     text = text.replace("c = 10.0", "c = 30.0\ngravity = [10.0, 0.0]")
+    # the lattice start: a disordered one would release the closure's start-up energy to the damping
+    text = text.replace("pressure = 0.0", "pressure = 0.0\ndisorder = 0.0")
     case = tmp_path / "fall.toml"
     case.write_text(text)
     out = tmp_path / "o"

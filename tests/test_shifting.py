@@ -124,8 +124,8 @@ def test_shift_stiffness_is_the_lattice_operators_largest_eigenvalue(tmp_path, c
 
 def test_model_step_bounds_of_the_shipped_case():
     """The CFL rule gets its bounds from the model (Model.step_bounds): the shipped viscous
-    Taylor-Green case's closure damping (tighter there than the laminar term's) and shift,
-    and C1's long waves on top of C0's."""
+    Taylor-Green case's closure damping (tighter there than the laminar term's), shift and
+    hyperviscosity, and C1's long waves on top of C0's."""
     import pathlib
     from mpi4py import MPI
     from parsph.case.loader import load_case
@@ -134,7 +134,8 @@ def test_model_step_bounds_of_the_shipped_case():
     case = load_case(pathlib.Path(__file__).resolve().parents[1] / "cases" / "taylor_green_re100.toml")
     model = make_model(case, MPI.COMM_SELF)
     b = model.step_bounds()
-    assert set(b) == {"max_dt", "shift"}
+    assert set(b) == {"max_dt", "shift", "hyper"}
+    assert b["hyper"][0] == case.physics.hyperviscosity * case.support_radius ** 3   # B H^3 of nu4 = B H^3 |v|max
     assert b["max_dt"] == damping_limit(case.support_radius, case.physics.c, case.closure.damping)
     length = case.support_radius        # the shift's length is the support radius
     assert b["shift"][:2] == (case.shifting.coefficient * length, case.support_radius)
@@ -144,7 +145,7 @@ def test_model_step_bounds_of_the_shipped_case():
     from parsph.core.viscosity import step_limit
     viscous = step_limit(case.physics.viscosity, case.particles.spacing, get_kernel(case.kernel.name), case.kernel.support, 2, case.physics.viscosity_eta)
     bounds = c1.step_bounds()
-    assert set(bounds) == {"shift", "long_wave_h", "max_dt"} and bounds["long_wave_h"] == case.support_radius
+    assert set(bounds) == {"shift", "long_wave_h", "max_dt", "hyper"} and bounds["long_wave_h"] == case.support_radius
     assert bounds["max_dt"] == viscous          # without the damping, the laminar term's bound
     c1.close()
 

@@ -53,6 +53,7 @@ velocity = "{field}"
 disorder = {disorder}
 [physics]
 c = {c}
+hyperviscosity = 0.0
 [time]
 dt = {dt}
 t_end = 1.0
