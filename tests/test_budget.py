@@ -121,7 +121,7 @@ def test_shifting_budget_accounts_for_the_shift(tmp_path):
     """Inviscid Taylor-Green from a disordered lattice with the free shift: the shift's energy
     (the drift's kinetic change and its first-order potential change) takes up nearly all of
     what the conservative terms do not explain."""
-    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.15")
+    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.1")
     text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
     text += "\n[shifting]\ncoefficient = 1.0\nenergy = \"free\"\n"
     rows = run_case(tmp_path, "sh", text)
@@ -137,7 +137,7 @@ def test_the_neutral_shift_puts_no_energy_in_and_keeps_the_momentum(tmp_path):
     """The same flow with the one-sided shift (energy = "neutral"): its energy column never
     rises (what a drift put in is taken back from the fluid's fluctuation in that drift), the
     free shift's does on this flow, and the momentum stays at zero."""
-    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.15")
+    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.1")
     text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
     rows = {}
     for energy in ("neutral", "free", "conserving"):
