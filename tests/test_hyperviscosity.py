@@ -108,3 +108,12 @@ def test_walls_are_refused(tmp_path):
     f.write_text(src)
     with pytest.raises(CaseError, match="physics.hyperviscosity"):
         load_case(f)
+
+
+def test_free_flight_is_refused(tmp_path):
+    src = (__import__("pathlib").Path(__file__).parent.parent / "cases" / "taylor_green.toml").read_text()
+    f = tmp_path / "ff.toml"
+    f.write_text(src.replace("c = 10.0", "c = 10.0\nhyperviscosity = 0.001", 1)
+                 + '\n[model]\nclosure = "none"\nregularisation = "none"\n')
+    with pytest.raises(CaseError, match="free flight"):
+        load_case(f)

@@ -23,11 +23,14 @@ class Hyperviscosity(Term):
     @staticmethod
     def check_case(file, sect, has_walls):
         """CaseError for the scenes the term is not derived for (walls: L's no-slip rows are
-        not symmetric with the fluid's)."""
+        not symmetric with the fluid's) and for free flight (no pairs)."""
         from parsph.errors import CaseError
         if sect["physics"]["hyperviscosity"] > 0 and has_walls:
             raise CaseError(file, "physics.hyperviscosity", "is derived for scenes without walls (a periodic or "
                             "free-surface fluid); remove it or the walls")
+        if sect["physics"]["hyperviscosity"] > 0 and sect["model"]["closure"] == "none":
+            raise CaseError(file, "physics.hyperviscosity", "needs model.closure = \"C0\" or \"C1\" (free flight "
+                            "has no kernel sums)")
 
     def nu4(self, speed):
         """m^4/s at the largest speed `speed` (m/s, all ranks)."""
