@@ -102,13 +102,14 @@ def c1_limit(h, c, L):
 
 def warn_fixed_dt(case, comm, particles, model):
     """Every bound of the model a case's fixed dt exceeds, a warning each on rank 0: the
-    closure damping's, the laminar viscosity's, the shift's and C1's (collective). The CFL rule
-    keeps below all of them; a fixed dt is the user's."""
+    closure damping's, the laminar viscosity's, the shift's, the hyperviscosity's and C1's
+    (collective). The CFL rule keeps below all of them; a fixed dt is the user's."""
     if not case.time.dt:
         return
     _damping_dt(case, comm)
     _viscous_dt(case, comm)
     _shift_dt(case, comm, particles, model)
+    _hyper_dt(case, comm, particles, model)
     _c1_dt(case, comm, particles)
 
 
@@ -155,6 +156,21 @@ def _shift_dt(case, comm, particles, model):
               f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
               f"|v|max = {vmax:.3g} m/s): the shift can amplify the disorder it should remove; use a smaller dt, "
               "a smaller shifting.coefficient, or the CFL rule, which keeps below it", file=sys.stderr, flush=True)
+
+
+def _hyper_dt(case, comm, particles, model):
+    """A warning on rank 0 when a fixed dt exceeds the hyperviscosity's monotone limit (the
+    model's, Model.step_bounds) at the initial peak speed (collective; docs/theory.md,
+    "Hyperviscosity")."""
+    bounds = model.step_bounds()
+    if not (case.time.dt and "hyper" in bounds):
+        return
+    vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
+    limit = hyper_limit(*bounds["hyper"], vmax, safety=1.0) if vmax > 0 else np.inf
+    if case.time.dt > limit and comm.rank == 0:
+        print(f"warning: dt = {case.time.dt:g} s is above the hyperviscosity's limit 2/(nu4 sigma_max^2) = {limit:.3g} s "
+              f"(nu4 = B H^3 |v|max, B = {case.physics.hyperviscosity:g}, |v|max = {vmax:.3g} m/s): the shortest waves' "
+              "decay overshoots; use a smaller dt or the CFL rule, which keeps below it", file=sys.stderr, flush=True)
 
 
 def _c1_dt(case, comm, particles):

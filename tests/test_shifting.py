@@ -161,5 +161,6 @@ def test_fixed_dt_above_the_shift_bound_warns(tmp_path):
     r = parsph(1, [str(tmp_path / "big.toml"), "--steps", "0", "--out", str(tmp_path / "o1")])
     assert r.returncode == 0, r.stderr
     assert "above particle shifting's diffusion limit" in r.stderr
+    assert "above the hyperviscosity's limit" in r.stderr
     r = parsph(1, [str(root / "cases" / "taylor_green_re100.toml"), "--steps", "0", "--out", str(tmp_path / "o2")])
-    assert r.returncode == 0 and "diffusion limit" not in r.stderr
+    assert r.returncode == 0 and "diffusion limit" not in r.stderr and "hyperviscosity's limit" not in r.stderr
