@@ -141,16 +141,25 @@ def _viscous_dt(case, comm):
               "half of it (docs/theory.md, \"The viscous step bound\")", file=sys.stderr, flush=True)
 
 
-def _shift_dt(case, comm, particles, model):
-    """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound (the
-    model's, Model.step_bounds) at the initial peak speed (collective; docs/theory.md,
-    "The shift's length, and its step bound")."""
+def _initial_speed_limit(case, comm, particles, model, key, limit_of):
+    """(limit (s), |v|max (m/s), the bound's parameters) of the model's speed-dependent bound
+    `key` (Model.step_bounds) at the initial peak speed, or None without a fixed dt or that
+    bound (collective). limit_of(parameters, vmax): the limit at safety 1."""
     bounds = model.step_bounds()
-    if not (case.time.dt and "shift" in bounds):
-        return
+    if not (case.time.dt and key in bounds):
+        return None
     vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
-    A_l, H, stiff = bounds["shift"]
-    limit = shift_limit(A_l, H, vmax, stiff, safety=1.0) if vmax > 0 else np.inf
+    return (limit_of(bounds[key], vmax) if vmax > 0 else np.inf), vmax, bounds[key]
+
+
+def _shift_dt(case, comm, particles, model):
+    """A warning on rank 0 when a fixed dt exceeds particle shifting's diffusion bound at the
+    initial peak speed (collective; docs/theory.md, "The shift's length, and its step bound")."""
+    got = _initial_speed_limit(case, comm, particles, model, "shift",
+                               lambda b, v: shift_limit(b[0], b[1], v, b[2], safety=1.0))
+    if got is None:
+        return
+    limit, vmax, (A_l, H, stiff) = got
     if case.time.dt > limit and comm.rank == 0:
         print(f"warning: dt = {case.time.dt:g} s is above particle shifting's diffusion limit 2 H^2/(lambda A l |v|max) = "
               f"{limit:.3g} s (A l = {A_l:g} m, H = {case.support_radius:g} m, "
@@ -159,14 +168,13 @@ def _shift_dt(case, comm, particles, model):
 
 
 def _hyper_dt(case, comm, particles, model):
-    """A warning on rank 0 when a fixed dt exceeds the hyperviscosity's monotone limit (the
-    model's, Model.step_bounds) at the initial peak speed (collective; docs/theory.md,
-    "Hyperviscosity")."""
-    bounds = model.step_bounds()
-    if not (case.time.dt and "hyper" in bounds):
+    """A warning on rank 0 when a fixed dt exceeds the hyperviscosity's monotone limit at the
+    initial peak speed (collective; docs/theory.md, "Hyperviscosity")."""
+    got = _initial_speed_limit(case, comm, particles, model, "hyper",
+                               lambda b, v: hyper_limit(*b, v, safety=1.0))
+    if got is None:
         return
-    vmax = max(allmax(comm, np.sqrt((particles.velocity ** 2).sum(axis=1))), 0.0)
-    limit = hyper_limit(*bounds["hyper"], vmax, safety=1.0) if vmax > 0 else np.inf
+    limit, vmax, _ = got
     if case.time.dt > limit and comm.rank == 0:
         print(f"warning: dt = {case.time.dt:g} s is above the hyperviscosity's limit 2/(nu4 sigma_max^2) = {limit:.3g} s "
               f"(nu4 = B H^3 |v|max, B = {case.physics.hyperviscosity:g}, |v|max = {vmax:.3g} m/s): the shortest waves' "
