@@ -71,12 +71,14 @@ def scores(T, p):
     return {"impact_T": Ti, "impact_T_exp": Ti_e, "impact_rel": (Ti - Ti_e) / Ti_e, "rms_2_7": rms}
 
 
-def run_parsph(dx, ranks=1):
-    """cases/dam_break_buchner.toml at spacing dx: (row, T, p / (rho g H))."""
+def run_parsph(dx, ranks=1, walls=None):
+    """cases/dam_break_buchner.toml at spacing dx, with the boundary model `walls` ([walls]
+    model; None: the case's): (row, T, p / (rho g H))."""
     import tomllib
     from parsph.case import find_case
     from parsph.studies.knobs import apply_knobs
-    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
+    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()),
+                         {"spacing": dx} | ({"walls": walls} if walls else {}))
     # walls (and the domain's margin) a support radius thick at every spacing: 3 layers
     t = doc["kernel"]["support"] * dx if "kernel" in doc else 3.0 * dx
     thick = {-0.12: -t, 5.486: 5.366 + t}
@@ -88,7 +90,7 @@ def run_parsph(dx, ranks=1):
     from parsph.studies.dambreak import pressure_history
     from parsph.studies.harness import launch
     with launch(doc, name=CASE, ranks=ranks, prefix="parsph-buchner-") as run:
-        row = {"code": "parsph", "scheme": "C0", "dx": dx}
+        row = {"code": "parsph", "scheme": f"C0, {walls} walls" if walls else "C0", "dx": dx}
         if not run.ok:
             return row | {"error": run.failure(), "wall_s": run.wall}, None, None
         d = read_probes(run.out / "probes.csv")
@@ -167,6 +169,8 @@ def main(argv=None):
     ap.add_argument("--pysph-scheme", default="wcsph")
     ap.add_argument("--pysph-pfreq", type=int, default=20, help="PySPH output every this many steps")
     ap.add_argument("--ranks", type=int, default=1, help="parsph's ranks")
+    ap.add_argument("--walls", nargs="+", default=[None], metavar="MODEL",
+                    help="parsph's boundary models ([walls] model), one run each (default: the case's)")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None, help="CSV of every run's P1 series (for --replot)")
     ap.add_argument("--png", default=None)
@@ -183,7 +187,7 @@ def main(argv=None):
         from parsph.reporting import read_series
         series = read_series(args.replot[1], SERIES_COLUMNS)
     for dx in [] if args.replot else args.dx:
-        runs = [("parsph", lambda: run_parsph(dx, args.ranks))]
+        runs = [("parsph", lambda w=w: run_parsph(dx, args.ranks, w)) for w in args.walls]
         if args.pysph:
             runs.append(("PySPH", lambda: run_pysph(args.pysph, dx, args.pysph_scheme, args.pysph_pfreq)))
         for _, fn in runs:

@@ -98,6 +98,15 @@ def check_regularisation(file, sect, has_walls=False):
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")
 
 
+def check_walls_model(file, sect, has_walls=False):
+    """The boundary model against the scene: extrapolated walls need a free surface (their
+    rows carry no pressure level of their own; a closed box would lose its gauge)."""
+    if has_walls and sect["walls"]["model"] == "extrapolated" and not sect["free_surface"]["detect"]:
+        raise CaseError(file, "walls.model", "= \"extrapolated\" needs [free_surface] detect = true: the walls' "
+                        "pressures are extrapolated from the fluid, and only a free surface (p = 0) fixes the "
+                        "pressure level then; in a closed box use the \"volume\" model")
+
+
 def check_name_and_fluid(file, case_t, sect, blocks):
     """The case's name (a plain file name; the file's stem by default), and initial fields the
     sound speed can carry; returns the name."""

@@ -257,6 +257,7 @@ def load_case(path, tolerances=None):
     checks.check_physics(file, dim, sect, blocks, walls, meshes)
     checks.check_regularisation(file, sect, has_walls=bool(walls or meshes))
     checks.check_switched_off(file, sect, raw, has_walls=bool(walls or meshes))
+    checks.check_walls_model(file, sect, has_walls=bool(walls or meshes))
     checks.check_exact(file, dim, sect)
     checks.check_expressions(file, dim, sect, blocks)
     name = checks.check_name_and_fluid(file, case_t, sect, blocks)

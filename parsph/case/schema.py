@@ -106,6 +106,10 @@ WALL_MODELS = {
                "wall particles are particles of the closure, each holding its volume (a dry wall only against "
                "compression unless free_surface.wall_tension), held in place or moved, with a no-slip velocity for "
                "the viscosity and [wall_repulsion] against penetration"),
+    "extrapolated": ("parsph.models.extrapolated_walls:ExtrapolatedWalls",
+                     "wall particles carry pressures extrapolated from the fluid around them along the "
+                     "hydrostatic gradient (Adami, Hu & Adams 2012; clipped at 0), not closure unknowns of their "
+                     "own; needs [free_surface] detect = true (docs/theory.md, \"The extrapolated wall model\")"),
 }
 
 SCHEMA = {

@@ -60,7 +60,7 @@ class Boundaries:
             p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width),
                                      p.surface[:n] if self.dry_walls else 0.0)
 
-    def begin_closure(self, pairs, p, halo):
+    def begin_closure(self, pairs, pk, p, halo):
         """Per step, before the targets: which dry walls the fluid can reach (collective)."""
         if self.dry_walls:
             self.near_fluid = self._within_two_supports_of_fluid(pairs, p, halo)

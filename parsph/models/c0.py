@@ -247,7 +247,7 @@ class C0Model(Model):
             self.damping.before_solve(p, self._dt)
         surface = p.surface[:n]
         n_dirichlet = int(self.comm.allreduce(int((surface > 0).sum()))) if self.free_surface else 0
-        self.bounds.begin_closure(pairs, p, halo)
+        self.bounds.begin_closure(pairs, pk, p, halo)
         self._set_fixed_targets(pairs, pk, p, halo, fluid)
         V0 = closure_targets(self.comm, p.mass[:n], p.density[:n], p.target[:n],
                              np.full(n, 1.0 / self.n_lattice), rescale=n_dirichlet == 0)   # m / rho_lattice

@@ -150,7 +150,7 @@ class PressureClosure:
             self.problem.forget_pairs()
             self.problem = None
 
-    def problem_for(self, pairs, pk, mass, rho, halo, V0, surface=None):
+    def problem_for(self, pairs, pk, mass, rho, halo, V0, surface=None, coupling=None):
         """The VolumeProblem of a solve on these inputs (the previous one's PETSc objects
         destroyed first); the solve's matrices are then built on it."""
         self._retire()                    # a solve that failed: its objects go like a finished one's
@@ -168,7 +168,7 @@ class PressureClosure:
                                    bool(self.options.get("pc_newton_rebuild", 0, int)) or self._force_rebuild)
         self._newton_rebuild = settings.newton_rebuild      # of the last solve (its retry reads it)
         self.problem = VolumeProblem(comm, settings, self.shapes, pairs, pk, mass, rho, halo, V0, surface,
-                                     self._gidx[1], self.P, self._reuse_pc)
+                                     self._gidx[1], self.P, self._reuse_pc, coupling)
         return self.problem
 
     def close(self):
@@ -180,10 +180,11 @@ class PressureClosure:
             self.snes.destroy()
             self.snes = None
 
-    def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0, surface=None):
+    def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0, surface=None, coupling=None):
         """Solve for the owned pressures (Pa), (n_owned,), from the warm start p_guess;
-        surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition. Returns a
-        ClosureSolution.
+        surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition; coupling:
+        optional RowCoupling (parsph.solvers.volume_problem) that holds those rows at a
+        function of other pressures instead. Returns a ClosureSolution.
 
         While `halo` is the one of the previous solve, the rows are the same particles in
         the same order (no migration in between: a Verlet skin), so the SNES is kept and
@@ -193,7 +194,7 @@ class PressureClosure:
         neighbour rebuilds, so a restart repeats it. A solve
         that fails with a reused set-up is redone once with a fresh one (pc_retries)."""
         try:
-            return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface)
+            return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface, coupling=coupling)
         except ClosureError:
             if not self._reuse_pc and self._newton_rebuild:
                 raise
@@ -209,14 +210,15 @@ class PressureClosure:
             self.snes = None
             self._pc_ready = self._p_dropped = False
             try:
-                return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=True)
+                return self._solve(pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=True,
+                                   coupling=coupling)
             finally:
                 self._force_rebuild = False
 
-    def _solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=False):
+    def _solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=False, coupling=None):
         self._reuse_pc, same_rows = self.schedule.decide(halo.epoch, surface is not None, step, self._pc_ready,
                                                          fresh_pc)
-        prob = self.problem_for(pairs, pk, mass, rho, halo, V0, surface)
+        prob = self.problem_for(pairs, pk, mass, rho, halo, V0, surface, coupling)
         snes = self._snes(same_rows)
         x = PETSc.Vec().createMPI(prob.sizes[0], comm=self.comm)
         f = x.duplicate()
@@ -224,7 +226,11 @@ class PressureClosure:
         # matrices exist before SNES set-up: build them at the warm start
         guess = np.asarray(p_guess[:prob.n], dtype=float) / prob.scale_p
         if prob.s is not None:
-            guess = np.where(prob.s >= 1.0, 0.0, guess)
+            # held rows start at p = 0, coupled ones (RowCoupling) at their warm start
+            held = prob.s >= 1.0
+            if prob.coupling is not None:
+                held &= ~prob.coupled_rows
+            guess = np.where(held, 0.0, guess)
         x.setArray(guess)
         prob.fields(x.getArray(readonly=True))
         snes.getKSP().setType("gmres" if prob.s is not None else "cg")   # blended rows: not symmetric

@@ -49,16 +49,33 @@ class PairMatrix:
         return self.halo.reverse_add(yf)[:pairs.n_owned]
 
 
+@dataclass(frozen=True)
+class RowCoupling:
+    """Rows held at a linear function of other unknowns instead of p = 0: on a row with
+    surface weight s_i the blended residual's s_i phat_i becomes s_i (phat_i - g_i), with
+
+        g_i = sum_b E_ib phat_b + offset_i,   clipped at 0 if `clip`,
+
+    E given per pair of the solve's pair list (rows: owned points a, columns: nodes b, zero
+    where a row has no coupling) and dimensionless (phat = p / (rho0 c^2)). The extrapolated
+    wall model's rows (parsph.models.extrapolated_walls)."""
+    weights: np.ndarray         # (P,) E_ab in pair order
+    offset: np.ndarray          # (n_owned,) dimensionless
+    clip: bool
+
+
 class _MatrixFreeJacobian:
     """Python context of the matrix-free Jacobian: y = D x - Q^T (Q x) [- R^T (R x)], Q a
     PairMatrix, the last term for shape functions with multipliers (C1; R, a PETSc matrix,
-    set by the Jacobian callback); surface rows blended towards x."""
+    set by the Jacobian callback); surface rows blended towards x, and coupled rows
+    (RowCoupling) towards x - E x where their extrapolation is active."""
 
     def __init__(self, Q, surface=None):
         self.Q = Q
         self.R, self.wR, self.yR = None, None, None
         self.s = surface          # None, or the (n_owned,) surface weights s_i
         self.D = None             # (n_owned,) Q^T Q 1, set with Q (set_q)
+        self.E, self.sE = None, None   # coupled rows: PairMatrix of E, and s * active (n_owned,)
 
     def set_q(self, Q):
         """Take the pair values of the current Newton iterate, and D = Q^T Q 1."""
@@ -88,6 +105,8 @@ class _MatrixFreeJacobian:
             out -= self.yR.getArray(readonly=True)
         if self.s is not None:
             out = out * (1.0 - self.s) + xa * self.s
+        if self.E is not None:
+            out -= self.sE * self.E.mult(xa)
         y.setArray(out)
 
 
@@ -115,9 +134,10 @@ class VolumeProblem:
     list and the kernel on it; mass, rho: (n_total,); halo; V0: (n_owned,) targets; surface:
     None or (n_owned,) weights of p = 0; gidx: (n_total,) global row numbers; P: the
     preconditioning matrix kept from the last solve (reuse) or None; reuse_pc: P and its
-    set-up serve this solve unchanged."""
+    set-up serve this solve unchanged; coupling: None or a RowCoupling of the surface rows."""
 
-    def __init__(self, comm, settings, shapes, pairs, pk, mass, rho, halo, V0, surface, gidx, P, reuse_pc):
+    def __init__(self, comm, settings, shapes, pairs, pk, mass, rho, halo, V0, surface, gidx, P, reuse_pc,
+                 coupling=None):
         self.comm, self.settings, self.shapes = comm, settings, shapes
         self.c, self.rho0 = settings.c, settings.rho0
         self.jacobian, self.pc_matrix = settings.jacobian, settings.pc_matrix
@@ -149,6 +169,10 @@ class VolumeProblem:
             sw = np.asarray(surface[:n], float)
             self.n_dirichlet = int(comm.allreduce(int((sw > 0).sum())))
             self.s = sw if self.n_dirichlet else None
+        self.coupling = coupling if self.s is not None else None
+        self._ex = self._active = None     # coupled rows: g (n_owned,) and where it is not clipped
+        self.coupled_rows = (closure_sums.pair_pass(pairs, np.abs(coupling.weights), np.ones(pairs.n_total)) > 0
+                             if self.coupling is not None else None)
 
     def petsc_objects(self):
         """The PETSc objects of this solve but P (and the matrix-free context), which the
@@ -194,6 +218,11 @@ class VolumeProblem:
         self.logZ_full[:n] = self.shapes.log_partition(pairs, self.pk, self.p_full, self.rho, self.c, self.halo)
         self.halo.update(self.logZ_full)
         self._fields_at, self._V = np.array(phat, copy=True), None
+        if self.coupling is not None:
+            cp = self.coupling
+            ex = closure_sums.pair_pass(pairs, cp.weights, self.p_full) / self.scale_p + cp.offset
+            self._active = (ex > 0.0) if cp.clip else np.ones(n, bool)
+            self._ex = np.where(self._active, ex, 0.0)
 
     def volumes(self, phat):
         """V (owned, (n,)) at the dimensionless pressures phat (cached per phat)."""
@@ -209,7 +238,7 @@ class VolumeProblem:
         V = self.volumes(x)
         r = (V - self.V0) / self.Vbar
         if self.s is not None:
-            r = (1.0 - self.s) * r + self.s * x
+            r = (1.0 - self.s) * r + self.s * (x if self._ex is None else x - self._ex)
         F.setArray(r)
 
     def q_values(self):
@@ -287,14 +316,37 @@ class VolumeProblem:
             self.C.setNullSpace(self.nullspace)
         return self.C
 
-    def _blend(self, M):
-        """M <- (1 - s) M + diag(s), rows blended towards p = 0 on the surface."""
+    def _blend(self, M, subset=True):
+        """M <- (1 - s) M + diag(s), rows blended towards p = 0 on the surface; coupled rows
+        then - diag(s active) E (subset: E's pattern lies in M's)."""
         left = M.createVecLeft()
         left.array[:] = 1.0 - self.s
         M.diagonalScale(L=left)
         left.array[:] = self.s
         M.setDiagonal(left, addv=PETSc.InsertMode.ADD_VALUES)
         left.destroy()
+        if self.coupling is not None:
+            E = self._coupling_matrix()
+            M.axpy(-1.0, E, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN if subset
+                   else PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            E.destroy()
+
+    def _coupling_matrix(self):
+        """diag(s active) E as a PETSc matrix (rows: owned points; only the coupled pairs)."""
+        pairs = self.pairs
+        vals = (self.s * self._active)[pairs.a] * self.coupling.weights
+        k = np.flatnonzero(vals != 0.0)
+        cols = self._gidx[pairs.b[k]]
+        order = np.lexsort((cols, pairs.a[k]))
+        k, cols = k[order], cols[order]
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(pairs.a[k], minlength=self.n))]).astype(PETSc.IntType)
+        return PETSc.Mat().createAIJ(self.sizes, csr=(indptr, cols.astype(PETSc.IntType), vals[k]), comm=self.comm)
+
+    def coupled_operator(self):
+        """(PairMatrix of E, s active) for the matrix-free product, or (None, None)."""
+        if self.coupling is None:
+            return None, None
+        return PairMatrix(self.pairs, self.coupling.weights, self.halo), self.s * self._active
 
     def _pairs_values(self, phi_at, order=None):
         """Graph Laplacian on the pair stencil (reach of one support): the j = i and j = k
@@ -354,7 +406,7 @@ class VolumeProblem:
             if not (self._petsc_q() or self._with_R()):
                 self.order = self.cols = None    # formed again for the next Newton iteration's P
             if self.s is not None:
-                self._blend(self.P)
+                self._blend(self.P, subset=self.pc_drop <= 0)
 
     def matrices(self):
         """Rebuild Q, the assembled Jacobian (if used) and the preconditioning matrix at the
@@ -391,6 +443,7 @@ class VolumeProblem:
                 self.mf_ctx = _MatrixFreeJacobian(None, self.s)
             self.mf_ctx.R = self.R if self._with_R() else None
             self.mf_ctx.set_q(PairMatrix(self.pairs, qvals, self.halo))
+            self.mf_ctx.E, self.mf_ctx.sE = self.coupled_operator()
 
     def jacobian_callback(self, snes, X, J, P):
         x = X.getArray(readonly=True)

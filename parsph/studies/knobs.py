@@ -14,7 +14,8 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "transport": ("transport", "background"), "transport_stress": ("transport", "stress"),
               "filter": ("closure", "filter"), "damping": ("closure", "damping"),
               "viscosity_form": ("physics", "viscosity_form"),
-              "viscosity_eta": ("physics", "viscosity_eta"), "hyperviscosity": ("physics", "hyperviscosity")}
+              "viscosity_eta": ("physics", "viscosity_eta"), "hyperviscosity": ("physics", "hyperviscosity"),
+              "walls": ("walls", "model")}
 PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
 
 

@@ -1,0 +1,79 @@
+"""The "extrapolated" boundary model ([walls] model; parsph.case.schema.WALL_MODELS): wall
+particles are nodes of the shape functions like the fluid's, but their pressures are not
+closure unknowns holding their volumes: each is the Shepard average of the fluid around it
+carried along the hydrostatic gradient (Adami, Hu & Adams 2012; parsph.core.extrapolation),
+clipped at 0 (a wall does not pull). Walls the fluid reaches within one support take it from
+the fluid, the layer behind them from those walls: the fluid's volumes read every wall within
+two supports (docs/theory.md, "The extrapolated wall model"). In the closure each wall row is
+p_w - g_w(p) = 0 (parsph.solvers.volume_problem.RowCoupling), so the fluid's rows see the
+walls' pressures follow their own in the Jacobian.
+
+Everything else (no-slip velocity, repulsion, held walls) is the volume model's
+(parsph.models.boundaries.Boundaries), whose protocol this implements.
+"""
+import numpy as np
+
+from parsph.core.extrapolation import extrapolate, extrapolation_weights
+from parsph.core.kinds import KIND_FLUID
+from parsph.models.boundaries import Boundaries
+from parsph.solvers.volume_problem import RowCoupling
+
+
+class ExtrapolatedWalls(Boundaries):
+    """Walls whose pressures are extrapolated from the fluid. h: support radius (m)."""
+
+    def __init__(self, case, comm, h):
+        super().__init__(case, comm, h)
+        self.dry_walls = False       # no active set: the clip at 0 is the no-pull condition
+        self.gravity = None if case.physics.gravity is None else np.asarray(case.physics.gravity, float)
+        self.clip = case.free_surface.detect
+        self.coupling = None         # this step's RowCoupling (begin_closure)
+        self._pairs = None           # the pairs it is on, while the step's closure runs
+
+    @property
+    def holds_rows(self):
+        return True
+
+    def detect_surface(self, pairs, pk, p, fluid):
+        """Fluid rows get their surface weights; wall rows are coupled rows, weight 1."""
+        super().detect_surface(pairs, pk, p, fluid)
+        p.surface[:p.n_owned][~fluid] = 1.0
+
+    def begin_closure(self, pairs, pk, p, halo):
+        """The step's extrapolation weights (collective: one halo exchange)."""
+        n = p.n_owned
+        fluid_all = p.kind == KIND_FLUID
+        wall = ~fluid_all[:n]
+        # pairs at r = h to round-off count for nothing (docs/theory.md, "Reach counted on
+        # pairs inside the support")
+        inside = pairs.r < (1.0 - 1e-6) * self.h
+        w1, b1, first = extrapolation_weights(pairs, pk, wall, fluid_all, self.rho0, self.gravity, inside)
+        w2, b2, _ = extrapolation_weights(pairs, pk, wall & ~first, halo.extend(first), self.rho0, self.gravity,
+                                          inside)
+        self.coupling = RowCoupling(w1 + w2, (b1 + b2) / (self.rho0 * self.c ** 2), self.clip)
+        self._pairs = pairs
+
+    def wall_pressures(self, p, halo, wall):
+        """The walls' pressures from the fluid's in p.pressure (ghost rows valid), written in
+        place, ghosts updated: two passes, the first layer's then the one behind it."""
+        cp, n = self.coupling, p.n_owned
+        for _ in range(2):
+            ex = extrapolate(self._pairs, cp.weights, cp.offset * self.rho0 * self.c ** 2, p.pressure, cp.clip)
+            p.pressure[:n][wall] = ex[wall]
+            halo.update(p.pressure)
+
+    def prepare_fixed_targets(self, p, halo, fluid):
+        """The initial scene's wall pressures are the extrapolation of its fluid's: the fluid's
+        targets taken then make it a solution of the closure."""
+        self.wall_pressures(p, halo, ~fluid)
+
+    def fixed_targets(self, V, fluid, lattice_volume):
+        return V
+
+    def solve(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
+        """One closure solve with the wall rows coupled to the fluid's."""
+        surface[wall] = 1.0
+        sol = closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface,
+                            coupling=self.coupling)
+        self._pairs = None
+        return sol, 1, [sol.stats["newton_its"], sol.stats["ksp_its"]]
