@@ -64,6 +64,10 @@ class EnergyBudget:
             self.work.setdefault(k, 0.0)
             if d.get("U") is not None:
                 self.conservative.add(k)
+        # work a model does at its evaluations rather than through a kick (J, all ranks): the
+        # extrapolated walls' power sum (V0_w - V_w) dp_w/dt between the last evaluation and this
+        for k, w in (diagnostics.get("work_events") or {}).items():
+            self.work[k] = self.work.get(k, 0.0) + float(w)
 
     def kick(self, h):
         """A kick v -> v + h a of every fluid particle (h: s, half a leapfrog step)."""

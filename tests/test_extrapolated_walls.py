@@ -186,3 +186,20 @@ def test_extrapolated_walls_run_equal_on_1_and_2_ranks_and_never_pull(tmp_path):
     assert np.abs(a["pressure"] - b["pressure"]).max() < 1e-6 * np.abs(a["pressure"]).max()
     wall = a["kind"] != 0
     assert a["pressure"][wall].min() >= -1e-3 and a["pressure"][wall].max() > 0.0
+
+
+def test_the_walls_power_closes_the_budget_of_the_tank(tmp_path):
+    """cases/hydrostatic.toml with extrapolated walls, 0.1 s: the walls' power sum (V0_w - V_w)
+    dp_w/dt (diagnostics' work_walls, the model's departure from the Lagrangian's energy) is
+    what E - E0 misses beside the artificial viscosity's work: the budget stays below a
+    twentieth of the largest |work_walls|, which itself is no round-off."""
+    text = (ROOT / "cases" / "hydrostatic.toml").read_text() + '\n[walls]\nmodel = "extrapolated"\n'
+    path = tmp_path / "tank.toml"
+    path.write_text(text)
+    out = tmp_path / "tank"
+    r = parsph(1, [str(path), "--t-end", "0.1", "--out", str(out), "--output-every", "1000"], timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    g = np.genfromtxt(out / "diagnostics.csv", delimiter=",", names=True)
+    walls = np.abs(g["work_walls"]).max()
+    print("max |work_walls|", walls, "max |budget|", np.abs(g["budget"]).max())
+    assert walls > 1e-3 and np.abs(g["budget"]).max() < 0.05 * walls

@@ -1,7 +1,7 @@
 """The hydrostatic tank at rest over a long time: bulk pressure error against rho0 g (H - y)
 with each target rule, to t = 10 s by default.
 
-    python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference] [--spacing DX]
+    python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference] [--spacing DX] [--walls MODEL ...]
            [--damping 0 0.2] [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
 
 Runs cases/hydrostatic.toml (20 x 20, a free surface, three wall layers) with `[closure]
@@ -32,12 +32,14 @@ def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
     return t, float(np.sqrt(((p - exact)[bulk] ** 2).mean()) / exact[bulk].mean()), float(v.max()), float(y.max())
 
 
-def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0):
+def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0, walls=None):
     import tomllib
     from parsph.case import find_case
     from parsph.studies.harness import launch
     doc = tomllib.loads(pathlib.Path(find_case("hydrostatic")).read_text())
     doc["closure"] = dict(doc.get("closure", {}), targets=targets)
+    if walls:
+        doc["walls"] = {"model": walls}
     if damping:
         doc["closure"]["damping"] = damping
     doc["time"]["t_end"] = t_end
@@ -53,14 +55,14 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0)
     doc["output"] = dict(doc.get("output", {}), every=every, progress_every=100000)
     with launch(doc, name="hydrostatic", prefix="parsph-hydrostatic-") as run:
         if not run.ok:
-            return [{"targets": targets, "damping": damping, "error": run.failure()}]
+            return [{"targets": targets, "damping": damping, "walls": walls or "", "error": run.failure()}]
         files = sorted(f for f in glob.glob(str(run.out / "data" / "*.h5")) if "topology" not in f)
         rows = []
         y0 = None
         for f in files:
             t, err, vmax, top = bulk_error(f)
             y0 = top if y0 is None else y0
-            rows.append({"targets": targets, "damping": damping, "spacing": doc["particles"]["spacing"],
+            rows.append({"targets": targets, "damping": damping, "walls": walls or "", "spacing": doc["particles"]["spacing"],
                          "wall_layers": wall_layers or round(0.15 / doc["particles"]["spacing"]), "t": t, "bulk_error": err,
                          "v_max": vmax, "surface_change": top - y0})
         return rows
@@ -69,6 +71,7 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0)
 def markdown(rows):
     from parsph.reporting import table
     out = []
+    walls = any(r.get("walls") for r in rows)
     for r in rows:
         if "error" in r:
             out.append([r["targets"], r.get("damping", 0), r.get("spacing", ""), r.get("wall_layers", ""), "", r["error"][:80], "", ""])
@@ -76,7 +79,9 @@ def markdown(rows):
             out.append([r["targets"], f"{r.get('damping', 0):g}", f"{r.get('spacing', 0.05):g}", r.get("wall_layers", round(0.15 / r.get("spacing", 0.05))),
                         f"{r['t']:.2f}", f"{100 * r['bulk_error']:.2f} %", f"{r['v_max']:.2e}",
                         f"{r['surface_change']:+.1e}"])
-    return table(["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error", "max \\|v\\| [m/s]", "surface height change [m]"], out)
+    if walls:
+        out = [[r.get("walls") or "volume"] + o for r, o in zip(rows, out)]
+    return table((["walls"] if walls else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error", "max \\|v\\| [m/s]", "surface height change [m]"], out)
 
 
 def main(argv=None):
@@ -88,6 +93,8 @@ def main(argv=None):
     ap.add_argument("--wall-layers", type=int, default=None, help="walls this many spacings thick (the case: 0.15 m)")
     ap.add_argument("--damping", type=float, nargs="+", default=[0.0],
                     help="[closure] damping values (each target rule runs with each)")
+    ap.add_argument("--walls", nargs="+", default=[None], metavar="MODEL",
+                    help="boundary models ([walls] model), one run each (default: the case's)")
     ap.add_argument("--marker", default="HYDROSTATIC", help="the markers of --markdown to write between")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
@@ -98,7 +105,7 @@ def main(argv=None):
         rows = [r for path in args.replot for r in read_csv(path)]
     else:
         rows = [r for tg in args.targets for b in args.damping
-                for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers, b)]
+                for w in args.walls for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers, b, w)]
     publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.hydrostatic", argv)
     return rows
 

@@ -7,8 +7,8 @@ a periodic scene's Boundaries computes nothing.
 This is the "volume" boundary model ([walls] model; parsph.case.schema.WALL_MODELS): wall
 particles are rows of the closure holding their volumes. Its public attributes and methods are
 the protocol another boundary model implements: terms, has_walls, dry_walls, holds_rows,
-detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, laminar_velocity,
-hold_walls, fluid_only.
+detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, work_events,
+laminar_velocity, hold_walls, fluid_only.
 """
 import numpy as np
 
@@ -131,6 +131,11 @@ class Boundaries:
         return sol, k, effort
 
     # -- after the closure -----------------------------------------------------------------
+    def work_events(self):
+        """{name: J (all ranks)} of work the boundary model did on the energy at this
+        evaluation, outside the forces' kicks (parsph.budget); {}: none."""
+        return {}
+
     def laminar_velocity(self, pairs, pk, p, halo):
         """The velocities the laminar term sees (n_total, d): with walls, wall rows carry the
         velocity that puts v_w at their face (no slip), not v_w itself."""

@@ -272,7 +272,8 @@ class C0Model(Model):
         self.warm_start.solved()
         with phase("forces"):
             U, budget = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, sol)
-        self.diagnostics = dict(sol.stats, potential=U, terms=budget, pairs=len(pairs), closure_solves=passes,
+        self.diagnostics = dict(sol.stats, potential=U, terms=budget, work_events=self.bounds.work_events(),
+                                pairs=len(pairs), closure_solves=passes,
                                 newton_its=self._effort[0], ksp_its=self._effort[1],
                                 surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
                                 if self.free_surface else 0)

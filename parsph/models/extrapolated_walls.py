@@ -29,6 +29,8 @@ class ExtrapolatedWalls(Boundaries):
         self.clip = case.free_surface.detect
         self.coupling = None         # this step's RowCoupling (begin_closure)
         self._pairs = None           # the pairs it is on, while the step's closure runs
+        self._before = None          # walls' (p, V0 - V) of the last evaluation (the particles carry them)
+        self._work = 0.0             # J, all ranks: the walls' power over the last interval
 
     @property
     def holds_rows(self):
@@ -52,6 +54,9 @@ class ExtrapolatedWalls(Boundaries):
                                           inside)
         self.coupling = RowCoupling(w1 + w2, (b1 + b2) / (self.rho0 * self.c ** 2), self.clip)
         self._pairs = pairs
+        # the last evaluation's wall pressures and volume defects, before the warm start
+        # overwrites the pressures (the particles carry them, so a restart has them too)
+        self._before = (p.pressure[:n][wall].copy(), (p.target[:n] - p.volume[:n])[wall])
 
     def wall_pressures(self, p, halo, wall):
         """The walls' pressures from the fluid's in p.pressure (ghost rows valid), written in
@@ -76,4 +81,15 @@ class ExtrapolatedWalls(Boundaries):
         sol = closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface,
                             coupling=self.coupling)
         self._pairs = None
+        # the walls' power sum (V0_w - V_w) dp_w/dt over the interval since the last
+        # evaluation, by the trapezoid rule (docs/theory.md: the model's only departure from the
+        # Lagrangian's energy); none at the first evaluation
+        p_before, defect_before = self._before
+        defect = (V0 - sol.volume)[wall]
+        local = 0.5 * float(((defect_before + defect) * (sol.pressure[wall] - p_before)).sum()) if step > 0 else 0.0
+        self._work = self.comm.allreduce(local)
         return sol, 1, [sol.stats["newton_its"], sol.stats["ksp_its"]]
+
+    def work_events(self):
+        """{"walls": J}: the walls' power over the last interval (parsph.budget)."""
+        return {"walls": self._work}
