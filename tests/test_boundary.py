@@ -1,6 +1,7 @@
 """Wall treatments as pair sums: the repulsion is the gradient of its potential, vanishes
 at r0, and the no-slip wall velocity mirrors a shear flow across the wall face."""
 import numpy as np
+import pytest
 
 from parsph.core import boundary, c0
 from parsph.core.kernels import get_kernel
@@ -63,3 +64,49 @@ def test_no_slip_wall_velocity_mirrors_a_shear_flow():
     assert np.all(vw[first, 0] < 0) and np.allclose(vw[first, 1], 0.0)
     # the fluid's kernel average seen from y = -dx/2 lies between the first and third layers
     assert np.all((-vw[first, 0] > 0.05) & (-vw[first, 0] < 0.25))
+
+
+def test_free_slip_walls_take_no_viscous_stress():
+    """Fluid sliding at u over a wall at rest, with an approaching component: with the
+    default (no slip) the artificial and the laminar viscosity brake the first fluid layers;
+    with [walls] slip = "free" (the walls' masses zero in the viscous pair sums) the fluid
+    moving uniformly feels no viscous force at all, and the fluid-fluid pairs are unchanged."""
+    from parsph.core.viscosity import monaghan_acceleration, morris_acceleration
+    dx = 0.1
+    x, kind = _scene(dx, n=10)
+    fluid = kind == 0
+    v = np.zeros_like(x)
+    v[fluid] = [1.0, -0.2]
+    m = np.full(len(x), 1000.0 * dx * dx)
+    pairs = find_pairs(x, len(x), 3 * dx)
+    pk = c0.kernel_on_pairs(pairs, get_kernel("wendland_c2"), 3 * dx, 2)
+    rho = c0.density(pairs, pk, m)
+    free = np.where(fluid, m, 0.0)
+    for term in (lambda mass: monaghan_acceleration(pairs, pk, mass, rho, v, 0.1, 30.0, 3 * dx),
+                 lambda mass: morris_acceleration(pairs, pk, mass, rho, v, 1e-3, 3 * dx)):
+        braked, slipping = term(m)[fluid], term(free)[fluid]
+        assert np.abs(braked[:, 0]).max() > 0.0 and braked[:, 0].min() < 0.0
+        assert np.abs(slipping).max() < 1e-12 * np.abs(braked).max()
+
+
+def test_the_boundary_model_gives_the_viscous_terms_the_masses_of_its_slip(tmp_path):
+    """[walls] slip = "free" zeroes the walls' masses the viscous terms read; the default keeps
+    them; a slip key without walls is refused."""
+    from conftest import ROOT
+    from mpi4py import MPI
+    from parsph.case import load_case
+    from parsph.errors import CaseError
+    from parsph.models.boundaries import Boundaries
+    from types import SimpleNamespace
+    text = (ROOT / "cases" / "hydrostatic.toml").read_text()
+    for slip, expect in (("no_slip", 1.0), ("free", 0.0)):
+        path = tmp_path / f"{slip}.toml"
+        path.write_text(text + f'\n[walls]\nslip = "{slip}"\n')
+        case = load_case(path)
+        b = Boundaries(case, MPI.COMM_SELF, case.support_radius)
+        p = SimpleNamespace(kind=np.array([0, 1], np.int32), mass=np.array([2.0, 3.0]))
+        assert list(b.viscous_mass(p)) == [2.0, 3.0 * expect]
+    path = tmp_path / "none.toml"
+    path.write_text((ROOT / "cases" / "taylor_green.toml").read_text() + '\n[walls]\nslip = "free"\n')
+    with pytest.raises(CaseError, match="walls.slip"):
+        load_case(path)

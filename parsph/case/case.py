@@ -140,6 +140,7 @@ class ExactSettings:
 @dataclass(frozen=True)
 class WallsSettings:
     model: str                    # a key of parsph.case.schema.WALL_MODELS
+    slip: str = "no_slip"         # the viscous terms' fluid-wall pairs: "no_slip" (kept) or "free" (dropped)
     blocks: Tuple[WallBlock, ...] = ()   # the [[wall]] then the [[wall_mesh]] blocks
 
 
@@ -306,6 +307,8 @@ class Case:
             d["shifting_energy"] = self.shifting.energy      # runs before it had the free shift
         if self.physics.hyperviscosity > 0:
             d["hyperviscosity"] = self.physics.hyperviscosity
+        if self.walls.slip != "no_slip":
+            d["wall_slip"] = self.walls.slip
         if self.constants:
             d["constants"] = dict(self.constants)
         if self.exact.velocity is not None:

@@ -70,7 +70,7 @@ def check_switched_off(file, sect, raw, has_walls=True):
     for section, keys, on, why in (
             ("output", ("fields",), model == "C0" or "pbar" not in (sect["output"]["fields"] or ()),
              f"naming \"pbar\", the C0 model's smoothed pressure, but model.closure = \"{model}\" has none"),
-            ("walls", ("model",), has_walls, "of walls the case does not have: add [[wall]] or [[wall_mesh]] "
+            ("walls", ("model", "slip"), has_walls, "of walls the case does not have: add [[wall]] or [[wall_mesh]] "
              "blocks (or remove the key)"),
             ("shifting", ("tensile", "exponent", "energy"), sect["shifting"]["coefficient"] > 0,
              "of a shift that is off: set shifting.coefficient > 0 too (or remove the key)"),

@@ -8,7 +8,7 @@ This is the "volume" boundary model ([walls] model; parsph.case.schema.WALL_MODE
 particles are rows of the closure holding their volumes. Its public attributes and methods are
 the protocol another boundary model implements: terms, has_walls, dry_walls, holds_rows,
 detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, work_events,
-laminar_velocity, hold_walls, fluid_only.
+laminar_velocity, viscous_mass, hold_walls, fluid_only.
 """
 import numpy as np
 
@@ -43,6 +43,7 @@ class Boundaries:
         if self.has_walls and case.wall_repulsion.strength > 0:
             self.terms.append(WallRepulsion(case.wall_repulsion.strength * case.physics.c ** 2, case.wall_repulsion.radius * case.particles.spacing))
         self.near_fluid = None      # dry walls: (n_owned,) some fluid within two supports, this step
+        self.free_slip = self.has_walls and case.walls.slip == "free"
 
     @property
     def holds_rows(self):
@@ -146,6 +147,13 @@ class Boundaries:
         v[:n] = no_slip_wall_velocity(pairs, pk, p.kind, p.velocity)
         halo.update(v)
         return v
+
+    def viscous_mass(self, p):
+        """(n_total,) the masses the viscous terms weight their pairs by: the walls' zero
+        with free slip ([walls] slip = "free": the fluid-wall pairs dropped), else p.mass."""
+        if self.free_slip:
+            return np.where(p.kind == KIND_FLUID, p.mass, 0.0)
+        return p.mass
 
     def hold_walls(self, p, fluid):
         """After every term: the walls follow their prescription (no acceleration)."""

@@ -22,6 +22,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   kernel                        [kernel] name
   transport, transport_stress   [transport] background, stress
   filter                        [closure] filter
+  walls, slip                   [walls] model (volume, extrapolated), slip (no_slip, free)
   viscosity_form, viscosity_eta [physics] viscosity_form, viscosity_eta
   jacobian, pc_matrix           [closure]
   closure                       [model] closure: C0, C1
@@ -121,6 +122,9 @@ def errors_of(case_file, out):
     # relative to E_k(0), or, for a flow starting at rest (a dam break), to the largest E_k
     scale = K[0] if K[0] > 0 else max(max(K), 1e-300)
     res["energy_drift"] = max(abs(float(r["total"]) - E0) for r in rows) / scale
+    if "budget_relative" in rows[0]:
+        # what no term's work accounts for, relative to the energy that moves (parsph.budget)
+        res["budget_max"] = max(abs(float(r["budget_relative"])) for r in rows)
     # the change of linear momentum against the fluid's mass times its rms initial speed
     axes = [k for k in ("px", "py", "pz") if k in rows[0]]
     P = max(np.sqrt(sum((float(r[k]) - float(rows[0][k])) ** 2 for k in axes)) for r in rows)

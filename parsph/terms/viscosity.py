@@ -26,7 +26,8 @@ class Laminar(Term):
         scale = None
         if self.form == "normalised":
             scale = ev.halo.extend(trace_scale(ev.pairs, ev.pk, p.mass, p.density, self.dim))
-        return morris_acceleration(ev.pairs, ev.pk, p.mass, p.density, v, self.nu, self.h, scale, self.eta)
+        return morris_acceleration(ev.pairs, ev.pk, ev.walls.viscous_mass(p), p.density, v, self.nu, self.h, scale,
+                                   self.eta)
 
     def step_bounds(self):
         return {"max_dt": self._limit}
@@ -40,4 +41,5 @@ class Artificial(Term):
 
     def acceleration(self, ev):
         p = ev.p
-        return monaghan_acceleration(ev.pairs, ev.pk, p.mass, p.density, p.velocity, self.alpha, self.c, self.h)
+        return monaghan_acceleration(ev.pairs, ev.pk, ev.walls.viscous_mass(p), p.density, p.velocity, self.alpha,
+                                     self.c, self.h)
