@@ -3,7 +3,8 @@ wall at 0.2 H, parsph (cases/dam_break_buchner.toml) and PySPH's `db_2d_buchner`
 the same spacings, in one invocation, one core each, one after another.
 
     python -m parsph.benchmarks.buchner [--dx 0.04 0.02] [--pysph PATH/bin/pysph]
-           [--pysph-scheme wcsph] [--csv FILE] [--series FILE] [--png FILE] [--markdown FILE]
+           [--pysph-scheme wcsph] [--walls MODEL ...] [--slip SLIP ...] [--csv FILE] [--series FILE]
+           [--png FILE] [--markdown FILE]
            [--replot CSV SERIES]
 
 Measures per run: the impact time T_i, the first time p/(rho g H) at P1 reaches 0.25
@@ -71,14 +72,14 @@ def scores(T, p):
     return {"impact_T": Ti, "impact_T_exp": Ti_e, "impact_rel": (Ti - Ti_e) / Ti_e, "rms_2_7": rms}
 
 
-def run_parsph(dx, ranks=1, walls=None):
-    """cases/dam_break_buchner.toml at spacing dx, with the boundary model `walls` ([walls]
-    model; None: the case's): (row, T, p / (rho g H))."""
+def run_parsph(dx, ranks=1, walls=None, slip=None):
+    """cases/dam_break_buchner.toml at spacing dx, with the boundary model `walls` and the
+    wall slip `slip` ([walls] model and slip; None: the case's): (row, T, p / (rho g H))."""
     import tomllib
     from parsph.case import find_case
     from parsph.studies.knobs import apply_knobs
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()),
-                         {"spacing": dx} | ({"walls": walls} if walls else {}))
+                         {"spacing": dx} | ({"walls": walls} if walls else {}) | ({"slip": slip} if slip else {}))
     # walls (and the domain's margin) a support radius thick at every spacing: 3 layers
     t = doc["kernel"]["support"] * dx if "kernel" in doc else 3.0 * dx
     thick = {-0.12: -t, 5.486: 5.366 + t}
@@ -90,7 +91,8 @@ def run_parsph(dx, ranks=1, walls=None):
     from parsph.studies.dambreak import pressure_history
     from parsph.studies.harness import launch
     with launch(doc, name=CASE, ranks=ranks, prefix="parsph-buchner-") as run:
-        row = {"code": "parsph", "scheme": f"C0, {walls} walls" if walls else "C0", "dx": dx}
+        scheme = ", ".join(["C0"] + ([f"{walls} walls"] if walls else []) + ([f"{slip} slip"] if slip else []))
+        row = {"code": "parsph", "scheme": scheme, "dx": dx}
         if not run.ok:
             return row | {"error": run.failure(), "wall_s": run.wall}, None, None
         d = read_probes(run.out / "probes.csv")
@@ -171,6 +173,8 @@ def main(argv=None):
     ap.add_argument("--ranks", type=int, default=1, help="parsph's ranks")
     ap.add_argument("--walls", nargs="+", default=[None], metavar="MODEL",
                     help="parsph's boundary models ([walls] model), one run each (default: the case's)")
+    ap.add_argument("--slip", nargs="+", default=[None], metavar="SLIP",
+                    help="parsph's wall slips ([walls] slip), one run each with every model (default: the case's)")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None, help="CSV of every run's P1 series (for --replot)")
     ap.add_argument("--png", default=None)
@@ -187,7 +191,7 @@ def main(argv=None):
         from parsph.reporting import read_series
         series = read_series(args.replot[1], SERIES_COLUMNS)
     for dx in [] if args.replot else args.dx:
-        runs = [("parsph", lambda w=w: run_parsph(dx, args.ranks, w)) for w in args.walls]
+        runs = [("parsph", lambda w=w, s=s: run_parsph(dx, args.ranks, w, s)) for w in args.walls for s in args.slip]
         if args.pysph:
             runs.append(("PySPH", lambda: run_pysph(args.pysph, dx, args.pysph_scheme, args.pysph_pfreq)))
         for _, fn in runs:
