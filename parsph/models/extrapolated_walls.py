@@ -16,7 +16,7 @@ import numpy as np
 from parsph.core.extrapolation import extrapolate, extrapolation_weights
 from parsph.core.kinds import KIND_FLUID
 from parsph.models.boundaries import Boundaries
-from parsph.solvers.volume_problem import RowCoupling
+from parsph.solvers.matrix_free import RowCoupling
 
 
 class ExtrapolatedWalls(Boundaries):
