@@ -265,7 +265,7 @@ def _report(case, comm, sim, diag, probes, writer, progress):
                   "closure_retries": retries, "output_steps": len(writer.written)}
         atomic_write_text(os.path.join(out, "summary.json"), json.dumps(record, indent=1) + "\n")
         print(summary, flush=True)
-        print(f"diagnostics: {os.path.abspath(diag.path)} and diagnostics.png", flush=True)
+        print(f"diagnostics: {os.path.abspath(diag.path)}" + (" and diagnostics.png" if diag.figure else ""), flush=True)
         if probes is not None:
             print(f"probes: {os.path.abspath(probes.path)}", flush=True)
         print(f"ParaView file: {os.path.abspath(writer.index.path)}  "

@@ -117,14 +117,22 @@ def test_walls_gravity_and_repulsion_keep_the_split(tmp_path):
             assert float(r1_[k]) == pytest.approx(float(r2_[k]), rel=1e-6, abs=1e-6 * works["gravity"]), k
 
 
-def test_shifting_budget_accounts_for_the_shift(tmp_path):
+@pytest.fixture(scope="module")
+def shifted(tmp_path_factory):
+    """Inviscid Taylor-Green from a disordered lattice, 32^2 to t = 0.1 on 2 ranks, with each
+    shift energy rule: {rule: diagnostics rows}."""
+    tmp = tmp_path_factory.mktemp("shift")
+    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.1")
+    text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
+    return {energy: run_case(tmp, energy, text + f'\n[shifting]\ncoefficient = 1.0\nenergy = "{energy}"\n')
+            for energy in ("neutral", "free", "conserving")}
+
+
+def test_shifting_budget_accounts_for_the_shift(shifted):
     """Inviscid Taylor-Green from a disordered lattice with the free shift: the shift's energy
     (the drift's kinetic change and its first-order potential change) takes up nearly all of
     what the conservative terms do not explain."""
-    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.1")
-    text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
-    text += "\n[shifting]\ncoefficient = 1.0\nenergy = \"free\"\n"
-    rows = run_case(tmp_path, "sh", text)
+    rows = shifted["free"]
     r0, r1 = rows[0], rows[-1]
     unexplained = float(r1["kinetic"]) + float(r1["potential"]) - float(r0["total"])
     shift = float(r1["work_shifting"])
@@ -133,15 +141,11 @@ def test_shifting_budget_accounts_for_the_shift(tmp_path):
     assert abs(float(r1["budget"])) < 0.1 * abs(unexplained)
 
 
-def test_the_neutral_shift_puts_no_energy_in_and_keeps_the_momentum(tmp_path):
+def test_the_neutral_shift_puts_no_energy_in_and_keeps_the_momentum(shifted):
     """The same flow with the one-sided shift (energy = "neutral"): its energy column never
     rises (what a drift put in is taken back from the fluid's fluctuation in that drift), the
     free shift's does on this flow, and the momentum stays at zero."""
-    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.1")
-    text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
-    rows = {}
-    for energy in ("neutral", "free", "conserving"):
-        rows[energy] = run_case(tmp_path, energy, text + f'\n[shifting]\ncoefficient = 1.0\nenergy = "{energy}"\n')
+    rows = dict(shifted)
     K0 = float(rows["neutral"][0]["kinetic"])
     kept = np.array([float(r["work_shifting"]) for r in rows["conserving"]])
     print(f"conserving: the shift's energy stays within {np.abs(kept).max():.1e} J")

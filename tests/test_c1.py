@@ -193,14 +193,14 @@ def _c1_run(tmp_path, ranks, steps=10, density="kernel", extra="", stderr=False)
 @pytest.mark.mpi
 def test_c1_model_runs_conserves_momentum_and_is_rank_invariant(tmp_path):
     """Taylor-Green 16^2 with the C1 closure: the closure converges every step, momentum is
-    kept to round-off, the energy error stays small, and 1, 2 and 3 ranks agree to the
-    closure tolerance."""
+    kept to round-off, the energy error stays small, and 1 and 3 ranks agree to the closure
+    tolerance (2 ranks: the density choices' test)."""
     a, rows = _c1_run(tmp_path, 1)
     P = np.array([[float(r["px"]), float(r["py"])] for r in rows])
     E = np.array([float(r["total"]) for r in rows])
     assert np.abs(P - P[0]).max() < 1e-12
     assert np.abs(E - E[0]).max() < 1e-4 * float(rows[0]["kinetic"])
-    for ranks in (2, 3):
+    for ranks in (3,):
         b, _ = _c1_run(tmp_path, ranks)
         assert np.abs(a["position"] - b["position"]).max() < 1e-10
         assert np.abs(a["velocity"] - b["velocity"]).max() < 1e-7

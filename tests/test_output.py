@@ -127,3 +127,15 @@ def test_paraview_opens_time_series(runs, pvpython, tmp_path):
         assert s[4] == "3"
     with h5py.File(runs[2] / "data" / "free_flight_00000020.h5", "r") as f:
         assert float(steps[-1][5]) == pytest.approx(f["position"][0, 0])
+
+
+def test_the_diagnostics_figure_is_drawn_unless_switched_off(tmp_path):
+    """A run draws diagnostics.png beside diagnostics.csv and says so; PARSPH_FIGURES=0 (the
+    test suite's and the study harness's setting) leaves it out and says that too."""
+    from conftest import PY, mpi_env
+    for value, drawn in (("1", True), ("0", False)):
+        out = tmp_path / f"f{value}"
+        r = run([PY, "-m", "parsph", FREE, "--steps", "3", "--out", str(out)], env=dict(mpi_env(), PARSPH_FIGURES=value))
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert (out / "diagnostics.png").exists() == drawn and (out / "diagnostics.csv").exists()
+        assert ("and diagnostics.png" in r.stdout) == drawn

@@ -102,11 +102,11 @@ def test_transport_background_is_the_gauge_force_and_vanishes_on_a_lattice():
 
 @pytest.mark.mpi
 @pytest.mark.parametrize("variant", ["shipped", "transport", "filtered"])
-def test_regularised_runs_equal_on_1_2_3_ranks(tmp_path, variant):
+def test_regularised_runs_equal_on_1_and_3_ranks(tmp_path, variant):
     """taylor_green_re100 as shipped (the standard regularisation: shifting with its conserving
     take-back, the closure damping; normalised viscosity, disorder), with the transport velocity
     instead (the plain model and the transport term), and with filtered targets added: 30 steps
-    at 16^2 give the same state on 1, 2 and 3 ranks (to the solver's tolerance)."""
+    at 16^2 give the same state on 1 and 3 ranks (to the solver's tolerance)."""
     from conftest import ROOT, last_state, parsph
     text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     if variant == "transport":
@@ -116,7 +116,7 @@ def test_regularised_runs_equal_on_1_2_3_ranks(tmp_path, variant):
     case = tmp_path / f"{variant}.toml"
     case.write_text(text)
     states = {}
-    ranks = (1, 2, 3) if variant == "shipped" else (1, 3)      # 2 ranks: the shipped variant's
+    ranks = (1, 3)          # 2 ranks: tests/test_dynamics.py's layouts
     for n in ranks:
         out = tmp_path / f"r{n}"
         r = parsph(n, [str(case), "--steps", "30", "--out", str(out), "--output-every", "30"], timeout=300)

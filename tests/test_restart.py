@@ -28,8 +28,10 @@ def _xdmf_files(out, name):
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("ranks", [1, 2])
-@pytest.mark.parametrize("case", ["taylor_green", "dam_break_2d", "transport", "c1"])
+# 1 and 2 ranks for the plain and the walled case; the transport velocity and C1 add carried
+# state, not layouts: 2 ranks
+@pytest.mark.parametrize("case,ranks", [("taylor_green", 1), ("taylor_green", 2), ("dam_break_2d", 1),
+                                        ("dam_break_2d", 2), ("transport", 2), ("c1", 2)])
 def test_checkpoints_and_restart_leave_the_trajectory_bitwise_unchanged(tmp_path, ranks, case):
     """Run A: 30 steps, no checkpoint. Run B: the same with checkpoints falling due every 7
     steps: its final state is A's byte for byte (writing a checkpoint changes nothing).

@@ -23,8 +23,10 @@ from dataclasses import dataclass
 
 def mpi_env(env=None):
     """The environment a run gets: this one, OpenMPI allowed to run as root (it refuses
-    without being told), and `env` on top."""
+    without being told), no diagnostics.png (PARSPH_FIGURES=0: the run's directory is scratch,
+    and the figure costs about a second), and `env` on top."""
     out = dict(os.environ)
+    out.setdefault("PARSPH_FIGURES", "0")
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         out.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
         out.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
