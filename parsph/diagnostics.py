@@ -54,8 +54,8 @@ class Diagnostics:
     """Callback of the Simulation; call start(sim) before the loop and finish(sim) after."""
 
     def __init__(self, comm, directory, figure=True):
-        # PARSPH_FIGURES=0 in the environment: no diagnostics.png (batch runs: drawing it costs
-        # about a second, more than a short run's steps; the study harness and the tests set it)
+        # PARSPH_FIGURES=0 in the environment: no diagnostics.png (batch runs: drawing it
+        # takes longer than a short run's steps; the study harness and the tests set it)
         figure = figure and os.environ.get("PARSPH_FIGURES", "1") != "0"
         self.comm, self.directory, self.figure = comm, str(directory), figure
         self.path = os.path.join(self.directory, "diagnostics.csv")

@@ -18,8 +18,8 @@ def mpi_env():
     env.setdefault("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
     env["OMPI_MCA_rmaps_base_oversubscribe"] = "1"
     env["PYTHONUNBUFFERED"] = "1"
-    # no diagnostics.png: drawing it takes about a second per run, more than most test runs'
-    # steps (test_output.py draws one)
+    # no diagnostics.png: drawing it takes longer than most test runs' steps (test_output.py
+    # draws one)
     env.setdefault("PARSPH_FIGURES", "0")
     return env
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 def mpi_env(env=None):
     """The environment a run gets: this one, OpenMPI allowed to run as root (it refuses
     without being told), no diagnostics.png (PARSPH_FIGURES=0: the run's directory is scratch,
-    and the figure costs about a second), and `env` on top."""
+    and drawing the figure takes longer than a short run), and `env` on top."""
     out = dict(os.environ)
     out.setdefault("PARSPH_FIGURES", "0")
     if hasattr(os, "geteuid") and os.geteuid() == 0:
