@@ -5,7 +5,7 @@ carried along the hydrostatic gradient (Adami, Hu & Adams 2012; parsph.core.extr
 clipped at 0 (a wall does not pull). Walls the fluid reaches within one support take it from
 the fluid, the layer behind them from those walls: the fluid's volumes read every wall within
 two supports (docs/theory.md, "The extrapolated wall model"). In the closure each wall row is
-p_w - g_w(p) = 0 (parsph.solvers.volume_problem.RowCoupling), so the fluid's rows see the
+p_w - g_w(p) = 0 (parsph.solvers.matrix_free.RowCoupling), so the fluid's rows see the
 walls' pressures follow their own in the Jacobian.
 
 Everything else (no-slip velocity, repulsion, held walls) is the volume model's
