@@ -29,13 +29,24 @@ def _guess_petsc_dir():
                 return
 
 
+# pure-Python modules only needed by some runs (a mesh file): found, not imported (meshio's
+# import, all of its format plugins, costs more than a short run's start-up otherwise)
+FOUND_ONLY = ("meshio",)
+
+
 def check_stack():
-    """Import every required module; raise StackError listing all that fail."""
+    """Import every required module (find the pure-Python ones); raise StackError listing all
+    that fail."""
+    import importlib.util
     _guess_petsc_dir()
     missing = []
     for mod, pkgs in REQUIRED.items():
         try:
-            importlib.import_module(mod)
+            if mod in FOUND_ONLY:
+                if importlib.util.find_spec(mod) is None:
+                    raise ImportError(f"No module named '{mod}'")
+            else:
+                importlib.import_module(mod)
         except Exception as exc:  # an ImportError, or a broken shared library
             missing.append((mod, pkgs, exc))
     if not missing:

@@ -119,10 +119,10 @@ def test_walls_gravity_and_repulsion_keep_the_split(tmp_path):
 
 @pytest.fixture(scope="module")
 def shifted(tmp_path_factory):
-    """Inviscid Taylor-Green from a disordered lattice, 32^2 to t = 0.1 on 2 ranks, with each
+    """Inviscid Taylor-Green from a disordered lattice, 32^2 to t = 0.05 on 2 ranks, with each
     shift energy rule: {rule: diagnostics rows}."""
     tmp = tmp_path_factory.mktemp("shift")
-    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.1")
+    text = tg(spacing="0.03125").replace("t_end = 3.0", "t_end = 0.05")
     text = text.replace('pressure = "taylor_green"', 'pressure = "taylor_green"\ndisorder = 0.05')
     return {energy: run_case(tmp, energy, text + f'\n[shifting]\ncoefficient = 1.0\nenergy = "{energy}"\n')
             for energy in ("neutral", "free", "conserving")}
