@@ -47,7 +47,11 @@ def test_each_bad_input_fails_cleanly(inputs, ranks):
                     docs.get(name, {}).get("message"))
         return None if ok else (name, r.returncode, msg[-500:], out.exists())
 
-    chosen = [k for k, (name, argv, _) in enumerate(rows) if ranks == 0 or is_parallel(name, argv)]
+    # one process: the inputs refused before the ranks start (a rank-independent message, so
+    # one process shows it as two would); two ranks: those refused after, where every rank must
+    # agree (and a one-process run's message is the two ranks' but for RANK_DEPENDENT's)
+    chosen = [k for k, (name, argv, _) in enumerate(rows)
+              if (ranks == 0) != is_parallel(name, argv) or (ranks == 0 and name in RANK_DEPENDENT)]
     # Each process waits on mpirun and imports more than it computes: 6 at once on 2 cores
     # take 64 s where 2 took 99 s.
     with concurrent.futures.ThreadPoolExecutor(max_workers=6) as pool:
