@@ -203,3 +203,27 @@ def test_the_walls_power_closes_the_budget_of_the_tank(tmp_path):
     walls = np.abs(g["work_walls"]).max()
     print("max |work_walls|", walls, "max |budget|", np.abs(g["budget"]).max())
     assert walls > 1e-3 and np.abs(g["budget"]).max() < 0.05 * walls
+
+
+def test_a_restart_continues_the_extrapolated_walls_bitwise(tmp_path):
+    """The small moving tank: 30 steps straight through, and restarted from a checkpoint
+    written on the way, end in the same particles byte for byte, and with the same walls'
+    work and budget (their power reads the last evaluation's wall pressures and volumes,
+    which the particles, and so the checkpoint, carry)."""
+    import csv
+    from conftest import last_state
+    text = SCENE.replace("t_end = 0.01", "t_end = 1.0").replace('pressure = "hydrostatic"', 'pressure = "hydrostatic"\nvelocity = [0.5, 0.0]')
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    for name, extra in (("a", []), ("b", ["--checkpoint-every", "7"])):
+        r = parsph(0, [str(path), "--steps", "30", "--out", str(tmp_path / name), "--output-every", "30"] + extra)
+        assert r.returncode == 0, r.stdout + r.stderr
+    ck = sorted((tmp_path / "b" / "checkpoints").glob("*.h5"))[0]
+    r = parsph(0, [str(path), "--steps", "30", "--restart", str(ck), "--out", str(tmp_path / "c"), "--output-every", "30"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    keys = ("position", "velocity", "pressure")
+    a, c = last_state(tmp_path / "a", keys), last_state(tmp_path / "c", keys)
+    assert all(np.array_equal(a[k], c[k]) for k in keys)
+    last = [list(csv.DictReader(open(tmp_path / d / "diagnostics.csv")))[-1] for d in ("a", "c")]
+    assert last[0]["work_walls"] == last[1]["work_walls"] and float(last[0]["work_walls"]) != 0.0
+    assert last[0]["budget"] == last[1]["budget"]
