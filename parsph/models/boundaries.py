@@ -83,6 +83,12 @@ class Boundaries:
             return np.where(~fluid & ~self.near_fluid, lattice_volume, V)
         return V
 
+    def inside(self, pairs):
+        """(P,) bool: the pairs inside the support by more than round-off (a pair at r = h to
+        round-off has W = 0 to 1e-60 and must reach nothing; docs/theory.md, "Reach counted on
+        pairs inside the support")."""
+        return pairs.r < (1.0 - 1e-6) * self.h
+
     def _within_two_supports_of_fluid(self, pairs, p, halo):
         """(n_owned,) bool: some fluid particle lies within two supports (one halo exchange),
         each step inside the support by more than round-off. A pair at r = h to round-off
@@ -91,7 +97,7 @@ class Boundaries:
         differed, and a wall coupled to the fluid only through such pairs became a free
         row of the closure (the refined hydrostatic tank's bulk error reached 50-120 %)."""
         fluid_all = p.kind == KIND_FLUID
-        inside = pairs.r < (1.0 - 1e-6) * self.h
+        inside = self.inside(pairs)
         near = boundary.neighbour_flagged(pairs, fluid_all, inside)
         return boundary.neighbour_flagged(pairs, fluid_all | halo.extend(near), inside)
 

@@ -46,9 +46,7 @@ class ExtrapolatedWalls(Boundaries):
         n = p.n_owned
         fluid_all = p.kind == KIND_FLUID
         wall = ~fluid_all[:n]
-        # pairs at r = h to round-off count for nothing (docs/theory.md, "Reach counted on
-        # pairs inside the support")
-        inside = pairs.r < (1.0 - 1e-6) * self.h
+        inside = self.inside(pairs)
         w1, b1, first = extrapolation_weights(pairs, pk, wall, fluid_all, self.rho0, self.gravity, inside)
         w2, b2, _ = extrapolation_weights(pairs, pk, wall & ~first, halo.extend(first), self.rho0, self.gravity,
                                           inside)

@@ -183,7 +183,7 @@ class PressureClosure:
     def solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step=0, surface=None, coupling=None):
         """Solve for the owned pressures (Pa), (n_owned,), from the warm start p_guess;
         surface: optional (n_owned,) weights s_i in [0, 1] of the p = 0 condition; coupling:
-        optional RowCoupling (parsph.solvers.volume_problem) that holds those rows at a
+        optional RowCoupling (parsph.solvers.matrix_free) that holds those rows at a
         function of other pressures instead. Returns a ClosureSolution.
 
         While `halo` is the one of the previous solve, the rows are the same particles in

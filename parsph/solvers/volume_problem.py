@@ -19,6 +19,8 @@ import numpy as np
 from petsc4py import PETSc
 
 from parsph.core import closure_sums
+from parsph.core.c0 import group_sum
+from parsph.core.extrapolation import extrapolate
 from parsph.core.neighbours import row_order
 from parsph.solvers.matrix_free import PairMatrix, RowCoupling, _MatrixFreeJacobian  # noqa: F401 (re-exported)
 from parsph.parallel import allsum
@@ -86,8 +88,9 @@ class VolumeProblem:
             self.s = sw if self.n_dirichlet else None
         self.coupling = coupling if self.s is not None else None
         self._ex = self._active = None     # coupled rows: g (n_owned,) and where it is not clipped
-        self.coupled_rows = (closure_sums.pair_pass(pairs, np.abs(coupling.weights), np.ones(pairs.n_total)) > 0
+        self.coupled_rows = (group_sum(pairs, coupling.weights) > 0
                              if self.coupling is not None else None)
+        self._coupling_csr = None          # (pairs, indptr, cols) of E's nonzeros, formed once per solve
 
     def petsc_objects(self):
         """The PETSc objects of this solve but P (and the matrix-free context), which the
@@ -135,7 +138,7 @@ class VolumeProblem:
         self._fields_at, self._V = np.array(phat, copy=True), None
         if self.coupling is not None:
             cp = self.coupling
-            ex = closure_sums.pair_pass(pairs, cp.weights, self.p_full) / self.scale_p + cp.offset
+            ex = extrapolate(pairs, cp.weights, cp.offset * self.scale_p, self.p_full, clip=False) / self.scale_p
             self._active = (ex > 0.0) if cp.clip else np.ones(n, bool)
             self._ex = np.where(self._active, ex, 0.0)
 
@@ -247,15 +250,19 @@ class VolumeProblem:
             E.destroy()
 
     def _coupling_matrix(self):
-        """diag(s active) E as a PETSc matrix (rows: owned points; only the coupled pairs)."""
+        """diag(s active) E as a PETSc matrix (rows: owned points; the pattern of E's nonzero
+        pairs, formed once per solve: the clip only changes values)."""
         pairs = self.pairs
-        vals = (self.s * self._active)[pairs.a] * self.coupling.weights
-        k = np.flatnonzero(vals != 0.0)
-        cols = self._gidx[pairs.b[k]]
-        order = np.lexsort((cols, pairs.a[k]))
-        k, cols = k[order], cols[order]
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(pairs.a[k], minlength=self.n))]).astype(PETSc.IntType)
-        return PETSc.Mat().createAIJ(self.sizes, csr=(indptr, cols.astype(PETSc.IntType), vals[k]), comm=self.comm)
+        if self._coupling_csr is None:
+            k = np.flatnonzero(self.coupling.weights != 0.0)
+            cols = self._gidx[pairs.b[k]]
+            order = np.lexsort((cols, pairs.a[k]))
+            k, cols = k[order], cols[order].astype(PETSc.IntType)
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(pairs.a[k], minlength=self.n))]).astype(PETSc.IntType)
+            self._coupling_csr = (k, indptr, cols)
+        k, indptr, cols = self._coupling_csr
+        vals = (self.s * self._active)[pairs.a[k]] * self.coupling.weights[k]
+        return PETSc.Mat().createAIJ(self.sizes, csr=(indptr, cols, vals), comm=self.comm)
 
     def coupled_operator(self):
         """(PairMatrix of E, s active) for the matrix-free product, or (None, None)."""
