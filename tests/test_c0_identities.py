@@ -54,7 +54,7 @@ def test_forces_are_minus_gradient_of_potential(setup):
     def U_terms(x):
         s.rebuild(x)
         G, pf = fields(s, p)
-        return c0.potential_terms(s.pairs, s.p.mass, s.p.density, G["logZ"], s.case.physics.c)
+        return c0.potential_terms(s.pairs, s.pk, s.p.mass, s.p.density, G["logZ"], s.case.physics.c)
 
     eps = 1e-4 * s.case.particles.spacing
     worst = 0.0

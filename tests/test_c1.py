@@ -25,12 +25,12 @@ def c1_fields(s, p_owned, density="kernel"):
         lam0, logZ0, _ = c1.zero_pressure(pairs, s.pk, s.case.support_radius)
         lam0, logZ0 = full(lam0), full(logZ0)
         if density == "partition":
-            rho = full(s.p.mass[:n] * np.exp(logZ0[:n]))
+            rho = full(s.p.mass[:n] * np.exp(logZ0[:n]) / s.pk.hd)
     lam_o, logZ_o, bounded, its = c1.solve_lambda(pairs, s.pk, p, rho, c, s.case.support_radius)
     lam, logZ = full(lam_o), full(logZ_o)
     phi_at = c1.shape_at(pairs, s.pk, p, rho, logZ, c, lam)
     pbar = full(c0.smooth(pairs, phi_at, p))
-    U = c0.potential_terms(pairs, s.p.mass, rho, logZ, c)
+    U = c0.potential_terms(pairs, s.pk, s.p.mass, rho, logZ, c)
     if density == "partition":
         f = c1.forces_partition(pairs, s.pk, s.p.mass, rho, p, logZ, pbar, c, lam, logZ0, lam0)
     else:
@@ -38,7 +38,7 @@ def c1_fields(s, p_owned, density="kernel"):
     if density == "offset":
         zero = np.zeros(s.p.n)
         f = f - c1.forces(pairs, s.pk, s.p.mass, rho, zero, logZ0, zero, c, lam0)
-        U = U - c0.potential_terms(pairs, s.p.mass, rho, logZ0, c)
+        U = U - c0.potential_terms(pairs, s.pk, s.p.mass, rho, logZ0, c)
     return dict(p=p, lam=lam, logZ=logZ, bounded=bounded, its=its, phi_at=phi_at, force=f, U=U, rho=rho)
 
 

@@ -185,7 +185,7 @@ def test_loops_that_form_kernel_values_per_pair_equal_the_stored_form_bitwise(di
     m, rho = 1.0 + 0.1 * rng.random(len(x)), 1.0 + 0.1 * rng.random(len(x))
     p, logZ, pbar = rng.standard_normal(len(x)), rng.standard_normal(len(x)), rng.standard_normal(len(x))
     fused = c0.forces(pairs, pk, m, rho, p, logZ, pbar, 10.0)
-    stored = backend.compiled().forces(pairs.start, pairs.b, pk.g, pairs.x, m, rho, p, logZ, pbar, 100.0)
+    stored = backend.compiled().forces(pairs.start, pairs.b, pk.g, pairs.x, m, rho, p, logZ, pbar, 100.0, pk.hd)
     assert np.array_equal(fused, stored)
 
 

@@ -4,11 +4,10 @@ the same dimensionless fields x / L, v / U, p / (rho0 U^2) at the same step.
 
     python -m parsph.benchmarks.scale_free [--steps 12] [--csv FILE] [--markdown FILE] [--replot CSV]
 
-The flow is the Taylor-Green vortex at Re = 100 with cases/taylor_green_re100.toml's
-formulation (the shift, the closure damping, filtered targets, support 3.5 dx, CFL 1.5, a
-disorder of 0.01 dx), 16^2, written with [constants] L and U and expressions. Each row is one
-unit system against (s, u) = (1, 1): the largest difference of each field over its largest
-value.
+The flow is the Taylor-Green vortex at Re = 100 as cases/taylor_green_re100.toml poses it
+(physics only: the numerics are the standard regularisation's defaults, its disordered start
+included), 16^2, written with [constants] L and U and expressions. Each row is one unit system
+against (s, u) = (1, 1): the largest difference of each field over its largest value.
 """
 import argparse
 
@@ -32,19 +31,10 @@ lower = [{lo!r}, {lo!r}]
 upper = [{hi!r}, {hi!r}]
 velocity = ["U*sin(2*pi*x/L)*cos(2*pi*y/L)", "-U*cos(2*pi*x/L)*sin(2*pi*y/L)"]
 pressure = "rho0*U**2*(cos(4*pi*x/L) + cos(4*pi*y/L))/4"
-disorder = 0.01
 [physics]
 c = {c!r}
 viscosity = {nu!r}
-[kernel]
-support = 3.5
-[closure]
-damping = 0.2
-filter = 2
-[shifting]
-coefficient = 2.0
 [time]
-cfl = 1.5
 t_end = {t_end!r}
 [output]
 every = 1000

@@ -24,12 +24,17 @@ class PairKernel:
     (the closure); each is computed again from the distances when next read, alone
     (bitwise the same: `compute` is the function that made them). wendland: (h, sigma,
     order, dim) of a compiled Wendland kernel, with which the density's sum and the C0
-    forces form W and g per pair inside their loops (no (P,) array), else None."""
+    forces form W and g per pair inside their loops (no (P,) array), else None.
 
-    def __init__(self, W, logW, g, pairs, compute=None, wendland=None):
+    log W is the log of the dimensionless kernel W h^d (hd = h^d, m^d), and so is every
+    log Z formed from it: a log of a dimensional value would differ between unit systems
+    by a constant, which cancels in phi but not in rounding (docs/theory.md,
+    "Scale-free parameters")."""
+
+    def __init__(self, W, logW, g, pairs, compute=None, wendland=None, hd=1.0):
         self._W, self._logW, self._g = W, logW, g
         self._pairs, self._gradW, self._compute = pairs, None, compute
-        self.wendland = wendland
+        self.wendland, self.hd = wendland, hd
 
     def row_sum_W(self):
         """sum_b W_ab per owned row (n_owned,), without storing W when it is not stored."""
@@ -85,7 +90,8 @@ def kernel_on_pairs(pairs, kernel, h, dim):
         def compute(W=True, log=True, g=True):
             return jit.wendland(pairs.r, float(h), kernel.norm[dim], kernel.order, dim, W, log, g)
         _, logW, _ = compute(W=False, g=False)
-        return PairKernel(None, logW, None, pairs, compute, (float(h), float(kernel.norm[dim]), kernel.order, dim))
+        return PairKernel(None, logW, None, pairs, compute, (float(h), float(kernel.norm[dim]), kernel.order, dim),
+                          hd=float(h) ** dim)
 
     def compute(W=True, log=True, g=True):
         val = kernel.value(pairs.r, h, dim) if (W or log) else None
@@ -94,9 +100,10 @@ def kernel_on_pairs(pairs, kernel, h, dim):
             dW = kernel.derivative(pairs.r, h, dim)
             with np.errstate(divide="ignore", invalid="ignore"):
                 grad = np.where(pairs.r > 0, dW / pairs.r, 0.0)
-        return val, np.log(val) if log else None, grad
+        return val, np.log(val * hd) if log else None, grad
+    hd = float(h) ** dim
     W, logW, _ = compute(g=False)
-    return PairKernel(W, logW, None, pairs, compute)
+    return PairKernel(W, logW, None, pairs, compute, hd=hd)
 
 
 def group_sum(pairs, values):
@@ -184,12 +191,13 @@ def forces(pairs, pk, mass, rho, p, logZ, pbar, c, extra_ab=0.0, extra_ba=0.0):
     jit = backend.compiled()
     if jit is not None and np.isscalar(extra_ab) and np.isscalar(extra_ba) and extra_ab == extra_ba == 0.0:
         if pk._g is None and pk.wendland is not None:        # g formed per pair: no (P,) r or g
-            return jit.forces_wendland(pairs.start, pairs.b, pairs.x, *pk.wendland[:3], mass, rho, p, logZ, pbar, c * c)
-        return jit.forces(pairs.start, pairs.b, pk.g, pairs.x, mass, rho, p, logZ, pbar, c * c)
+            return jit.forces_wendland(pairs.start, pairs.b, pairs.x, *pk.wendland[:3], mass, rho, p, logZ, pbar, c * c,
+                                       pk.hd)
+        return jit.forces(pairs.start, pairs.b, pk.g, pairs.x, mass, rho, p, logZ, pbar, c * c, pk.hd)
     a, b = pairs.a, pairs.b
     c2 = c * c
-    # delta = log(rho/m) - log Z: zero at p = 0, where Z = sum W = rho/m
-    delta = np.log(rho / mass) - logZ
+    # delta = log(rho h^d/m) - log Z: zero at p = 0, where Z = sum W h^d = rho h^d/m
+    delta = np.log(rho * pk.hd / mass) - logZ
     ma, mb, ra, rb = mass[a], mass[b], rho[a], rho[b]
     with np.errstate(over="ignore"):
         e_ab = np.expm1(p[a] / (rb * c2) + extra_ab + delta[b])   # (m_b phi_a(r_b)/W_ab) / (m_b/rho_b) - 1
@@ -199,9 +207,10 @@ def forces(pairs, pk, mass, rho, p, logZ, pbar, c, extra_ab=0.0, extra_ba=0.0):
     return group_sum(pairs, coef[:, None] * pk.gradW)
 
 
-def potential_terms(pairs, mass, rho, logZ, c):
+def potential_terms(pairs, pk, mass, rho, logZ, c):
     """Per owned particle c^2 m [log(rho/m^2) - log Z - 1] (J); their sum over all ranks is U
-    without the sum p V0 term (see docs/theory.md for why that is the conserved part)."""
+    without the sum p V0 term (see docs/theory.md for why that is the conserved part).
+    logZ: of the dimensionless kernel (PairKernel), so rho/m^2 carries the h^d."""
     n = pairs.n_owned
     m = mass[:n]
-    return c * c * m * (np.log(rho[:n] / (m * m)) - logZ[:n] - 1.0)
+    return c * c * m * (np.log(rho[:n] * pk.hd / (m * m)) - logZ[:n] - 1.0)

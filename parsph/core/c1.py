@@ -134,11 +134,12 @@ def _shape_spring(pairs, pk, w, q_ab, q_ba, lam):
 
 
 def _q(pairs, pk, p, rho, logZ, c, lam):
-    """phi_a(r_b)/W_ab and phi_b(r_a)/W_ab per pair (P,) each, without forming W/W."""
+    """phi_a(r_b)/W_ab and phi_b(r_a)/W_ab per pair (P,) each, without forming W/W (logZ of
+    the dimensionless kernel W h^d: the h^d returns as a factor)."""
     a, b = pairs.a, pairs.b
     rab = pairs.rab
-    q_ab = np.exp(p[a] / (rho[b] * c * c) + np.einsum("pk,pk->p", lam[b], rab) - logZ[b])
-    q_ba = np.exp(p[b] / (rho[a] * c * c) - np.einsum("pk,pk->p", lam[a], rab) - logZ[a])
+    q_ab = np.exp(p[a] / (rho[b] * c * c) + np.einsum("pk,pk->p", lam[b], rab) - logZ[b]) * pk.hd
+    q_ba = np.exp(p[b] / (rho[a] * c * c) - np.einsum("pk,pk->p", lam[a], rab) - logZ[a]) * pk.hd
     return q_ab, q_ba
 
 

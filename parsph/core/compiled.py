@@ -199,7 +199,7 @@ def wendland(r, h, sigma, order, d, want_W=True, want_log=True, want_g=True):
         if want_W:
             W[q] = s0 * f
         if want_log:
-            logW[q] = np.log(s0 * f)
+            logW[q] = np.log(sigma * f)
         if want_g and r[q] > 0:
             g[q] = s1 * df / r[q]
     return W, logW, g
@@ -277,16 +277,17 @@ def volumes(start, b, logW, p, rho, logZ, mass, c2):
 
 
 @_jit
-def force_factors(mass, rho, logZ, pbar, c2):
+def force_factors(mass, rho, logZ, pbar, c2, hd):
     """The C0 forces' per-particle factors (n_total,) each, formed once, not per pair:
-    log(rho/m) - log Z, 1/(rho c^2), c^2 m^2/rho, m^2 pbar/rho^2."""
+    log(rho h^d/m) - log Z (log Z of the dimensionless kernel W h^d), 1/(rho c^2),
+    c^2 m^2/rho, m^2 pbar/rho^2."""
     nt = len(rho)
     delta = np.empty(nt)
     inv = np.empty(nt)
     m2r = np.empty(nt)
     m2p = np.empty(nt)
     for j in range(nt):
-        delta[j] = np.log(rho[j] / mass[j]) - logZ[j]
+        delta[j] = np.log(rho[j] * hd / mass[j]) - logZ[j]
         inv[j] = 1.0 / (rho[j] * c2)
         m2r[j] = c2 * mass[j] * mass[j] / rho[j]
         m2p[j] = mass[j] * mass[j] * pbar[j] / (rho[j] * rho[j])
@@ -294,13 +295,13 @@ def force_factors(mass, rho, logZ, pbar, c2):
 
 
 @_jit
-def forces(start, b, g, x, mass, rho, p, logZ, pbar, c2):
+def forces(start, b, g, x, mass, rho, p, logZ, pbar, c2, hd):
     """f1 + f2 + f3 on the owned particles (n_owned, d), as parsph.core.c0.forces; the kernel
     gradient g_ab (x_a - x_b) is formed per pair (g: (P,) W'(r)/r, x: (n_total, d)), the
     same products as PairKernel.gradW, without its (P, d) array."""
     n = len(start) - 1
     d = x.shape[1]
-    delta, inv, m2r, m2p = force_factors(mass, rho, logZ, pbar, c2)
+    delta, inv, m2r, m2p = force_factors(mass, rho, logZ, pbar, c2, hd)
     out = np.zeros((n, d))
     for a in range(n):
         for q in range(start[a], start[a + 1]):

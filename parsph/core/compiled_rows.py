@@ -95,13 +95,13 @@ def wendland_row_sum(start, r, h, sigma, order, d):
 
 
 @_jit
-def forces_wendland(start, b, x, h, sigma, order, mass, rho, p, logZ, pbar, c2):
+def forces_wendland(start, b, x, h, sigma, order, mass, rho, p, logZ, pbar, c2, hd):
     """parsph.core.compiled.forces with g = W'(r)/r of the Wendland kernel formed per pair
     from the positions x (n_total, d) (the arithmetic of distances and wendland): no (P,)
     distance or g array is read."""
     n = len(start) - 1
     d = x.shape[1]
-    delta, inv, m2r, m2p = force_factors(mass, rho, logZ, pbar, c2)
+    delta, inv, m2r, m2p = force_factors(mass, rho, logZ, pbar, c2, hd)
     s1 = sigma / h ** (d + 1)
     out = np.zeros((n, d))
     for a in range(n):

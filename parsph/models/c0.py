@@ -81,7 +81,7 @@ def c0_fields(comm, pairs, pk, mass, rho, p, halo, c, logZ=None, V=None, keep_ph
                 else c0.smooth(pairs, phi_at, p))
     halo.update(pbar)
     f = c0.forces(pairs, pk, mass, rho, p, logZ, pbar, c)
-    U = allsum(comm, c0.potential_terms(pairs, mass, rho, logZ, c))
+    U = allsum(comm, c0.potential_terms(pairs, pk, mass, rho, logZ, c))
     return {"logZ": logZ, "phi_at": phi_at, "V": V, "pbar": pbar, "force": f, "U": U}
 
 
@@ -328,7 +328,7 @@ class C0Model(Model):
         halo.update(used)
         fl = c0_fields(self.comm, pairs, pk, p.mass, p.density, used, halo, self.c, keep_phi=False)
         fl["V"] = sol.volume
-        fl["U"] = allsum(self.comm, c0.potential_terms(pairs, p.mass, p.density, sol.logZ_full, self.c))
+        fl["U"] = allsum(self.comm, c0.potential_terms(pairs, pk, p.mass, p.density, sol.logZ_full, self.c))
         return fl
 
     def _filtered_targets(self, pairs, pk, p, halo, V0, rescale):

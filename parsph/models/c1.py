@@ -128,7 +128,7 @@ class C1Model(C0Model):
         self.lam0_full, self.logZ0_full = halo.extend(lam0), halo.extend(logZ0)
         self._zero_epoch = halo.epoch
         if self.c1_density == "partition":
-            return p.mass[:pairs.n_owned] * np.exp(logZ0)
+            return p.mass[:pairs.n_owned] * np.exp(logZ0) / pk.hd
         return super()._density(pairs, pk, p, halo)
 
     def _closure_hint(self, p, neighbours):
@@ -164,7 +164,7 @@ class C1Model(C0Model):
         n, lam, logZ = pairs.n_owned, self.shapes.lam_full, sol.logZ_full
         phi_at = c1.shape_at(pairs, pk, p.pressure, p.density, logZ, self.c, lam)
         pbar = halo.extend(c0.smooth(pairs, phi_at, p.pressure))
-        U = c0.potential_terms(pairs, p.mass, p.density, logZ, self.c)
+        U = c0.potential_terms(pairs, pk, p.mass, p.density, logZ, self.c)
         if self.c1_density == "partition":
             f = c1.forces_partition(pairs, pk, p.mass, p.density, p.pressure, logZ, pbar, self.c, lam,
                                     self.logZ0_full, self.lam0_full)
@@ -173,7 +173,7 @@ class C1Model(C0Model):
         if self.c1_density == "offset":
             zero = np.zeros(pairs.n_total)
             f -= c1.forces(pairs, pk, p.mass, p.density, zero, self.logZ0_full, zero, self.c, self.lam0_full)
-            U -= c0.potential_terms(pairs, p.mass, p.density, self.logZ0_full, self.c)
+            U -= c0.potential_terms(pairs, pk, p.mass, p.density, self.logZ0_full, self.c)
         U = allsum(self.comm, U)
         self.boundary, self.normal = c1.boundary(lam[:n], self.shapes.h)
         return {"V": sol.volume, "force": f, "U": U, "pbar": pbar}
