@@ -85,6 +85,8 @@ class Diagnostics:
                    newton=md.get("newton_its", 0), ksp=md.get("ksp_its", 0),
                    solves=md.get("closure_solves", 0),
                    surface=md.get("surface_particles", 0))
+        if sim.outflow is not None:      # removed through open sides so far (parsph.outflow)
+            row.update(outflow=sim.outflow.count, outflow_mass=sim.outflow.mass)
         row.update(self._budget(sim, K, U, parts, live))
         row["wall"] = wall             # the last column: the only one a restart does not reproduce
         return row
@@ -94,7 +96,6 @@ class Diagnostics:
         work, and budget = E_k + U - E0 - (the work of the terms without an energy), J and
         relative to the energy that moves, E_k(0) plus the most potential energy released so far."""
         out = {f"energy_{k}": v for k, v in parts.items()}
-        out.update((f"work_{k}", w) for k, w in sim.budget.work.items())
         ref = sim.budget.reference
         if ref is None:      # step 0 (a restart has it from its checkpoint, or from resume())
             ref = sim.budget.reference = {"kinetic": K, "potential": U, "released": 0.0, "energies": dict(parts)}
@@ -102,6 +103,15 @@ class Diagnostics:
             ref["released"] = max(ref["released"], ref["potential"] - U)
         self._reference = ref
         residual = K + U - (ref["kinetic"] + ref["potential"]) - sim.budget.nonconservative_work()
+        if live and sim.outflow is not None and self.rows and sim.outflow.count != int(self.rows[-1]["outflow"]):
+            # a row after a removal: what it did to the energy of the fluid that stays (the cut
+            # it made in a body of fluid astride the open side) is the budget's change since the
+            # last row, less the removed particles' own energy (work_outflow): booked as a work
+            # (docs/theory.md, "Outflow")
+            jump = residual - float(self.rows[-1]["budget"])
+            sim.budget.work["outflow_cut"] = sim.budget.work.get("outflow_cut", 0.0) + jump
+            residual -= jump
+        out.update((f"work_{k}", w) for k, w in sim.budget.work.items())
         moved = ref["kinetic"] + ref["released"]
         out.update(budget=residual, budget_relative=residual / moved if moved > 0 else 0.0)
         return out
@@ -181,7 +191,9 @@ class Diagnostics:
                 "newton_per_step": sum(r["newton"] for r in self.rows[1:]) / steps,
                 "ksp_per_step": sum(r["ksp"] for r in self.rows[1:]) / steps,
                 "max_volume_error": max(float(r["max_volume_error"]) for r in self.rows),
-                "budget": self.budget_totals()}
+                "budget": self.budget_totals(),
+                **({"outflow_particles": int(r1["outflow"]), "outflow_mass_kg": float(r1["outflow_mass"])}
+                   if "outflow" in r1 else {})}
 
     def budget_totals(self):
         """The energy budget at the end (J): each term's work and, for the conservative ones,
@@ -211,9 +223,11 @@ class Diagnostics:
         s = self.totals()
         dE, E0, K0 = s["energy_error_J"], s["energy_initial_J"], s["kinetic_initial_J"]
         rel = f"{dE / K0:.2e} of E_k(0)" if K0 else f"{dE / abs(E0) if E0 else float('nan'):.2e} of |E0|"
+        out = s.get("outflow_particles", 0)
+        gone = f"; {out} fluid particle(s), {s['outflow_mass_kg']:.4g} kg, left through open sides" if out else ""
         return (f"energy: max|E - E0| = {dE:.3e} J ({rel}), "
                 f"E_k {K0:.6g} -> {s['kinetic_final_J']:.6g}; momentum: max|P - P0| = {s['momentum_error']:.2e}; "
-                f"closure: {s['newton_per_step']:.2f} Newton, {s['ksp_per_step']:.1f} KSP iterations per step")
+                f"closure: {s['newton_per_step']:.2f} Newton, {s['ksp_per_step']:.1f} KSP iterations per step{gone}")
 
     def finish(self, sim):
         """Close the CSV, draw the figure (rank 0); returns the summary line."""

@@ -12,7 +12,8 @@ from parsph.io import ParticleWriter, write_run_info
 from parsph import output_fields
 from parsph.io.checkpoint import case_fingerprint
 from parsph.models import make_model
-from parsph.parallel import Distributor
+from parsph.parallel import Distributor, allsum
+from parsph.particles import KIND_FLUID
 from parsph.scene import count_particles, generate_particles
 from parsph.progress import Progress
 from parsph.simulation import Simulation
@@ -158,7 +159,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
     sim = Simulation(comm, dist, particles, model, case_timestep(case, model), n_global, t_end=case.time.t_end, n_steps=n_steps,
                      integrator=case.time.integrator, writers=[writer] if writer else [], output_every=case.output.every,
                      callbacks=monitors + list(callbacks), on_blowup=on_blowup,
-                     max_volume_error=case.checks.max_volume_error,
+                     max_volume_error=case.checks.max_volume_error, outflow=_outflow(case, comm, particles),
                      dt_floor=1e-6 * (case.time.dt if case.time.dt else case.time.cfl * case.particles.spacing / case.physics.c))
     if writer is not None:
         writer.bind(sim, case)         # the derived output fields are computed from the run
@@ -233,6 +234,18 @@ def _monitors(case, comm, state, restart, figure=True):
         callbacks += [Callback(probes.resume if state is not None else probes.start, stage="start"),
                       Callback(probes, IterationInterval(case.output.probe_every))]
     return diag, probes, callbacks
+
+
+def _outflow(case, comm, particles):
+    """The Outflow of a case with a side that is not periodic and `[domain] outflow =
+    "remove"`, else None (collective). particles: this rank's slice of the initial scene."""
+    from parsph.outflow import Outflow
+    if case.domain.outflow != "remove" or all(case.domain.periodic):
+        return None
+    fluid = particles.kind == KIND_FLUID
+    return Outflow(comm, case.domain.lower, case.domain.upper, case.domain.periodic, case.particles.spacing,
+                   case.support_radius, particles.position[~fluid], allsum(comm, particles.mass[fluid]),
+                   case.checks.max_outflow)
 
 
 def _restore(sim, state, restart, comm):

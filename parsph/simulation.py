@@ -26,12 +26,14 @@ class Simulation:
     iterations to midpoint_tol); writers: objects with write(particles, step, t), called
     every output_every steps and at the first and last step; callbacks: Callbacks with a
     schedule and a stage, or plain callables f(sim) called after every step
-    (parsph.callbacks); on_blowup(sim, exc, last_good_snapshot): the text a BlowUp ends with.
+    (parsph.callbacks); on_blowup(sim, exc, last_good_snapshot): the text a BlowUp ends with;
+    outflow: a parsph.outflow.Outflow, which removes the fluid particles that leave through
+    open sides at each migration, or None (every exit a blow-up).
     """
 
     def __init__(self, comm, distributor, particles, model, timestep, n_global, t_end=None, n_steps=None,
                  integrator="leapfrog", writers=(), output_every=10, callbacks=(), midpoint_tol=1e-10,
-                 midpoint_max_it=30, on_blowup=None, max_volume_error=1e-6, dt_floor=0.0):
+                 midpoint_max_it=30, on_blowup=None, max_volume_error=1e-6, dt_floor=0.0, outflow=None):
         if t_end is None and n_steps is None:
             raise ValueError("give t_end or n_steps")
         self.comm, self.dist, self.particles, self.model = comm, distributor, particles, model
@@ -62,6 +64,10 @@ class Simulation:
         # axes (kg m): what a body force's potential -sum m b.x lost to the wraps
         self._wrapped = np.zeros(particles.dim)
         self.budget = EnergyBudget()      # each term's work on the fluid (parsph.budget)
+        self.outflow = outflow
+        if outflow is not None:
+            # columns from step 0: the removed particles' own energy, what the cut did to the rest
+            self.budget.work.update(outflow=0.0, outflow_cut=0.0)
 
     def add_callback(self, callback, schedule=None, stage=None):
         """Call `callback` (a Callback, or a callable f(sim) with `schedule` and `stage`,
@@ -82,6 +88,8 @@ class Simulation:
         while the model's Verlet skin allows it, keep the owners and the ghost list and
         only refresh the ghost rows from their owners."""
         with phase("redistribute"):
+            if migrate and self.outflow is not None:
+                self._remove_outflow()
             if self._ghosts_still_valid():
                 self._refresh_ghosts()
             else:
@@ -92,6 +100,14 @@ class Simulation:
                 self._x_built = self.particles.position[:self.particles.n_owned].copy()
                 self._rebuild = False
                 self.rebuilds += 1
+
+    def _remove_outflow(self):
+        """Remove the fluid particles that left through open sides (collective); the ghosts
+        are then built anew, and the budget books the energy they took (parsph.outflow)."""
+        kept, count = self.outflow.remove(self.particles, self.model.body_force)
+        if count:
+            self.particles, self._rebuild = kept, True
+            self.budget.work["outflow"] = -self.outflow.energy
 
     def _ghosts_still_valid(self):
         """True (on every rank) if no particle has moved half the skin since the ghosts and
@@ -175,6 +191,9 @@ class Simulation:
         if self.comm.rank == 0 and meta.get("wrapped"):
             self._wrapped[:] = json.loads(meta["wrapped"])
         self.budget.restore(json.loads(meta["budget"]) if meta.get("budget") else None)
+        if self.outflow is not None and meta.get("outflow"):
+            self.outflow.restore(json.loads(meta["outflow"]))
+            self.budget.work.setdefault("outflow", -self.outflow.energy)
         self._restored = True
 
     def _rebuild_as_interrupted(self):
@@ -279,7 +298,10 @@ class Simulation:
         bad = ~(np.isfinite(p.position[:n]).all(1) & np.isfinite(p.velocity[:n]).all(1)
                 & np.isfinite(p.acceleration[:n]).all(1) & np.isfinite(p.pressure[:n]))
         lo, hi, per = self.dist.lower, self.dist.upper, self.dist.periodic
-        out = ~bad & np.any(((p.position[:n] < lo) | (p.position[:n] > hi)) & ~per, axis=1)
+        if self.outflow is not None:       # open sides excused (parsph.outflow)
+            out = ~bad & self.outflow.escaped(p.position[:n], p.kind[:n])
+        else:
+            out = ~bad & np.any(((p.position[:n] < lo) | (p.position[:n] > hi)) & ~per, axis=1)
         counts = self.comm.allreduce(np.array([int(bad.sum()), int(out.sum())]))
         verr = float(self.model.diagnostics.get("max_volume_error", 0.0))
         for what, mask, count in (("non-finite state", bad, counts[0]), ("left the domain", out, counts[1])):
@@ -290,7 +312,9 @@ class Simulation:
                 txt = ", ".join(f"id {i} at ({', '.join(f'{c:.4g}' for c in x)})" for i, x in first)
                 hint = ("reduce dt or raise the resolution" if what == "non-finite state" else
                         f"the domain is [{', '.join(f'{a:g}' for a in lo)}] - [{', '.join(f'{a:g}' for a in hi)}]; "
-                        "enlarge it or close the scene with walls")
+                        + ("through a side that walls cover: the particles went through the wall (reduce dt, "
+                           "thicken the wall)" if self.outflow is not None else
+                           "enlarge it or close the scene with walls ([domain] outflow = \"stop\": no side is open)"))
                 raise BlowUp(f"blow-up at step {self.step}, t = {self.t:.6g}: {count} particle(s) {what} "
                              f"({txt}); {hint}")
         if not verr <= self.max_volume_error:        # NaN included
@@ -310,7 +334,7 @@ class Simulation:
             rows["x_built"] = self._x_built.copy()
         return {"rows": rows, "step": self.step, "t": self.t, "dt": self.dt, "resumable": bool(self.model.resumable(self.step + 1)),
                 "output_steps": [list(w.written) for w in self.writers], "wrapped": self._wrapped.copy(),
-                "budget": self.budget.state()}
+                "budget": self.budget.state(), "outflow": self.outflow.state() if self.outflow is not None else None}
 
     def wrapped_shift(self):
         """(d,) kg m: sum over every wrap so far of m (x before - x after), fluid particles,

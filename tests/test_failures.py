@@ -43,8 +43,9 @@ def test_blowup_stops_with_diagnosis_and_keeps_last_good_state(tmp_path):
 
 
 def test_particle_leaving_the_domain_is_named(tmp_path):
+    """With `[domain] outflow = "stop"` (elsewhere the outflow removes them: tests/test_outflow.py)."""
     text = (ROOT / "tests" / "cases" / "free_flight.toml").read_text()
-    text = text.replace("periodic = [true, true]", "periodic = [true, false]").replace(
+    text = text.replace("periodic = [true, true]", 'periodic = [true, false]\noutflow = "stop"').replace(
         'velocity = "taylor_green"', "velocity = [0.0, 1.0]")
     case = tmp_path / "leave.toml"
     case.write_text(text)

@@ -51,6 +51,7 @@ class DomainSettings:
     lower: Tuple[float, ...]      # m
     upper: Tuple[float, ...]      # m
     periodic: Tuple[bool, ...]    # per axis (resolved: all False when the file has none)
+    outflow: str = "remove"       # "remove" or "stop": a fluid particle leaving through an open side
 
 
 @dataclass(frozen=True)
@@ -164,6 +165,7 @@ class ChecksSettings:
     max_energy_growth: float      # multiple of the energy scale; 0: off
     max_volume_error: float
     energy_warning: float = 0.01  # fraction of the energy scale; 0: off (not in the fingerprint)
+    max_outflow: float = 0.05     # fraction of the initial fluid mass
 
 
 @dataclass(frozen=True)
@@ -309,6 +311,10 @@ class Case:
             d["hyperviscosity"] = self.physics.hyperviscosity
         if self.walls.slip != "no_slip":
             d["wall_slip"] = self.walls.slip
+        if self.domain.outflow != "remove":
+            d["outflow"] = self.domain.outflow
+        if self.checks.max_outflow != 0.05:
+            d["max_outflow"] = self.checks.max_outflow
         if self.constants:
             d["constants"] = dict(self.constants)
         if self.exact.velocity is not None:

@@ -129,6 +129,11 @@ SCHEMA = {
         "lower": Key("vec", REQUIRED, "Lower corner of the box.", unit="m"),
         "upper": Key("vec", REQUIRED, "Upper corner of the box; every component > lower.", unit="m"),
         "periodic": Key("bvec", None, "Which axes are periodic (default: none)."),
+        "outflow": Key("choice", "remove", "A fluid particle that leaves the box through a part of a side no "
+                       "wall covers: remove it and count it (remove; the mass and energy it takes are in "
+                       "diagnostics.csv and summary.json, [checks] max_outflow bounds them), or stop the run "
+                       "(stop, exit 4). Leaving through a side that walls cover is always a blow-up "
+                       "(docs/theory.md, \"Outflow\").", choices=("remove", "stop")),
     }),
     "particles": Section(doc="How fluid blocks are discretised.", required=True, keys={
         "spacing": Key("float", REQUIRED, "Lattice spacing dx; mass m = rho0 dx^d.", unit="m", gt=0.0),
@@ -357,6 +362,9 @@ SCHEMA = {
                               "what gravity supplied, by this fraction of the same energy scale: a start the closure does not hold in equilibrium, "
                               "or an unstable step, shows here long before max_energy_growth; 0 switches the "
                               "warning off.", ge=0.0),
+        "max_outflow": Key("float", 0.05, "Stop when the fluid removed through open sides ([domain] outflow) "
+                           "passes this fraction of the initial fluid mass: a splash leaves a little, a "
+                           "scene that drains or leaks more.", ge=0.0, le=1.0),
     }),
     "checkpoint": Section(doc="Checkpoints for restart (`--restart`); none unless asked for here or on the "
                           "command line (`--checkpoint-every`, `--checkpoint-minutes`, `--checkpoint-keep`).", keys={

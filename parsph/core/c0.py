@@ -208,9 +208,12 @@ def forces(pairs, pk, mass, rho, p, logZ, pbar, c, extra_ab=0.0, extra_ba=0.0):
 
 
 def potential_terms(pairs, pk, mass, rho, logZ, c):
-    """Per owned particle c^2 m [log(rho/m^2) - log Z - 1] (J); their sum over all ranks is U
-    without the sum p V0 term (see docs/theory.md for why that is the conserved part).
-    logZ: of the dimensionless kernel (PairKernel), so rho/m^2 carries the h^d."""
+    """Per owned particle c^2 m [log(rho/m^2) - log Z - 1] + c^2 m (log m + 1) (J): their sum
+    over all ranks is U without the sum p V0 term (see docs/theory.md for why that is the
+    conserved part) and without the constant -c^2 sum m (log m + 1), U at p = 0, so that each
+    particle's share is 0 at p = 0 (an isolated particle's always): removing one (outflow)
+    takes only its own energy away. logZ: of the dimensionless kernel (PairKernel), so
+    rho/m carries the h^d."""
     n = pairs.n_owned
     m = mass[:n]
-    return c * c * m * (np.log(rho[:n] * pk.hd / (m * m)) - logZ[:n] - 1.0)
+    return c * c * m * (np.log(rho[:n] * pk.hd / m) - logZ[:n])

@@ -130,7 +130,8 @@ class Checkpointer:
                                case_name=self.case.name, fingerprint=case_fingerprint(self.case),
                                case=text, output_steps=json.dumps(output_steps), offending=False,
                                resumable=bool(snap.get("resumable", False)), wrapped=wrapped,
-                               budget=json.dumps(snap.get("budget") or {}))
+                               budget=json.dumps(snap.get("budget") or {}),
+                               outflow=json.dumps(snap.get("outflow") or {}))
                 for k, v in (extra_attrs or {}).items():
                     f.attrs[k] = v
                 f.create_dataset("rank_counts", data=counts)
@@ -187,6 +188,7 @@ def _defect(path, meta, case):
     add up, ids not unique and complete, unknown kinds, non-finite values, positions far
     outside the domain, non-positive masses."""
     from parsph.particles import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL
+    from parsph.scene import count_particles
     try:
         with h5py.File(path, "r") as f:
             missing = [k for k in ("id", "kind") + _FINITE if k not in f]
@@ -201,11 +203,16 @@ def _defect(path, meta, case):
                 if k != "rank_counts" and len(f[k]) != n:
                     return f"dataset {k!r} has {len(f[k])} rows, 'id' has {n}"
             ids = f["id"][:]
-            if not np.array_equal(np.sort(ids), np.arange(n)):
-                u, c = np.unique(ids, return_counts=True)
+            # the outflow removes particles: the ids are a subset of the scene's 0..N-1
+            removed = int(json.loads(meta.get("outflow") or "{}").get("count", 0))
+            n_scene = count_particles(case)
+            u, c = np.unique(ids, return_counts=True)
+            if (c > 1).any():
                 dup = u[c > 1]
-                return (f"its particle ids are not unique (id {int(dup[0])} appears {int(c[c > 1][0])} times)" if len(dup)
-                        else f"its particle ids are not 0..{n - 1}")
+                return f"its particle ids are not unique (id {int(dup[0])} appears {int(c[c > 1][0])} times)"
+            if n + removed != n_scene or (len(u) and (u[0] < 0 or u[-1] >= n_scene)):
+                return (f"its particle ids are not those of the case's scene (0..{n_scene - 1}, "
+                        f"{removed} removed by the outflow)")
             kinds = np.unique(f["kind"][:])
             bad = [int(k) for k in kinds if k not in (KIND_FLUID, KIND_WALL, KIND_MOVING_WALL)]
             if bad:

@@ -68,8 +68,10 @@ class ParticleWriter:
             for step in sorted(resume):
                 rel = f"data/{name}_{step:08d}.h5"
                 with h5py.File(os.path.join(self.directory, rel), "r") as f:
-                    self.index.steps.append((float(f.attrs["time"]), rel, self.n_global,
-                                             {k: f[k].dtype.str[1:] for k in self.datasets if k in f}))
+                    n = len(f["position"])
+                    self.index.steps.append((float(f.attrs["time"]), rel, n,
+                                             {k: f[k].dtype.str[1:] for k in self.datasets if k in f},
+                                             rel if "connectivity" in f else None))
             self.index.write()
 
     def _write_topology(self):
@@ -97,17 +99,24 @@ class ParticleWriter:
         path = os.path.join(self.directory, rel)
         tmp = path + ".tmp"
         row = sum(np.dtype(FIELDS[k].dtype).itemsize * FIELDS[k].components for k in self.datasets)
-        ensure_space(self.comm, self.datadir, self.n_global * row + FILE_OVERHEAD, f"output step {step}", HINT)
+        # fewer than the scene's particles once the outflow has removed some: the step then
+        # carries its own connectivity (the shared topology.h5 numbers all n_global)
+        n = self.comm.allreduce(len(owned["id"]))
+        own_topology = n != self.n_global
+        ensure_space(self.comm, self.datadir, n * (row + 8 * own_topology) + FILE_OVERHEAD, f"output step {step}", HINT)
         err = None
         try:
             if self.parallel:
                 blk = self.dist.to_id_blocks(owned, self.n_global)
-                s, e = self.dist.id_block(self.n_global)
+                s = self.comm.exscan(len(blk["id"])) or 0
+                e = s + len(blk["id"])
+                if own_topology:
+                    blk["connectivity"] = np.arange(s, e, dtype=np.int64).reshape(-1, 1)
                 with h5py.File(tmp, "w", driver="mpio", comm=self.comm) as f:
                     self._attrs(f, step, t)
-                    for k in self.datasets:
-                        a = _as3(blk[k]) if FIELDS[k].shape == "vector" else blk[k]
-                        ds = f.create_dataset(k, shape=(self.n_global,) + a.shape[1:], dtype=a.dtype)
+                    for k in self.datasets + (("connectivity",) if own_topology else ()):
+                        a = _as3(blk[k]) if k in FIELDS and FIELDS[k].shape == "vector" else blk[k]
+                        ds = f.create_dataset(k, shape=(n,) + a.shape[1:], dtype=a.dtype)
                         with ds.collective:
                             _write_rows(ds, s, e, a)
             else:
@@ -118,6 +127,8 @@ class ParticleWriter:
                         for k in self.datasets:
                             a = _as3(allb[k]) if FIELDS[k].shape == "vector" else allb[k]
                             f.create_dataset(k, data=a)
+                        if own_topology:
+                            f.create_dataset("connectivity", data=np.arange(n, dtype=np.int64).reshape(-1, 1))
         except Exception as exc:      # OSError, h5py's RuntimeError: the disk filled meanwhile
             err = exc
         agree(self.comm, err, f"output step {step} ({rel})", self.directory, tmp, HINT)
@@ -125,7 +136,7 @@ class ParticleWriter:
 
         def publish():
             os.replace(tmp, path)
-            self.index.add(t, rel, self.n_global, dtypes)
+            self.index.add(t, rel, n, dtypes, rel if own_topology else None)
         on_rank0(self.comm, publish, f"the XDMF index ({self.name}.xdmf) after step {step}", self.directory)
         self.written.append(step)
         return path

@@ -24,10 +24,11 @@ class XdmfIndex:
     def __init__(self, directory, name, topology):
         self.directory, self.name, self.topology = str(directory), name, topology
         self.path = os.path.join(self.directory, f"{name}.xdmf")
-        self.steps = []   # (time, relative h5 path, n, {dataset: dtype str})
+        # (time, relative h5 path, n, {dataset: dtype str}, the file of its connectivity or None: topology)
+        self.steps = []
 
-    def add(self, t, h5path, n, dtypes):
-        self.steps.append((float(t), h5path, int(n), dict(dtypes)))
+    def add(self, t, h5path, n, dtypes, topology=None):
+        self.steps.append((float(t), h5path, int(n), dict(dtypes), topology))
         self.write()
 
     def _item(self, h5, ds, n, comps, dtype):
@@ -39,11 +40,11 @@ class XdmfIndex:
     def xml(self):
         out = ['<?xml version="1.0"?>', '<Xdmf Version="3.0">', "<Domain>",
                '<Grid Name="particles" GridType="Collection" CollectionType="Temporal">']
-        for k, (t, h5, n, dtypes) in enumerate(self.steps):
+        for k, (t, h5, n, dtypes, topology) in enumerate(self.steps):
             out.append(f'<Grid Name={quoteattr(f"step{k}")} GridType="Uniform">')
             out.append(f'<Time Value="{t!r}"/>')
             out.append(f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1">')
-            out.append(self._item(self.topology, "connectivity", n, 1, "i8").replace(f'Dimensions="{n}"', f'Dimensions="{n} 1"'))
+            out.append(self._item(topology or self.topology, "connectivity", n, 1, "i8").replace(f'Dimensions="{n}"', f'Dimensions="{n} 1"'))
             out.append("</Topology>")
             out.append('<Geometry GeometryType="XYZ">')
             out.append(self._item(h5, "position", n, 3, "f8"))
