@@ -153,8 +153,11 @@ def main(argv=None):
     except StackError as exc:
         print(exc, file=sys.stderr)
         return exc.status
-    from mpi4py import MPI
     ours, petsc_args = split_argv(argv)
+    refused = _refused_before_mpi(ours, petsc_args)
+    if refused is not None:
+        return refused
+    from mpi4py import MPI
     import petsc4py
     # -options_left: PETSc reports, at the end, every option nothing used (a typo, say)
     petsc4py.init([sys.argv[0] or "parsph"] + petsc_args + (["-options_left"] if petsc_args else []))
@@ -165,15 +168,62 @@ def main(argv=None):
     return run_collectively(comm, lambda: _main(comm, ours, petsc_args))
 
 
-def _main(comm, ours, petsc_args):
-    import parsph
-    from parsph.case import find_case, list_cases, load_case
+def _launcher_rank():
+    """This process's rank as the MPI launcher numbers it (0 without one), read before MPI starts."""
+    for var in ("OMPI_COMM_WORLD_RANK", "PMIX_RANK", "PMI_RANK", "SLURM_PROCID"):
+        if os.environ.get(var, "").isdigit():
+            return int(os.environ[var])
+    return 0
 
-    args = build_parser(comm.rank).parse_args(ours)
+
+def _parsed(rank, ours, petsc_args):
+    """The parsed command line, its options checked (InputError)."""
+    args = build_parser(rank).parse_args(ours)
     if args.fidelity is not None:
         raise InputError(f"--fidelity {args.fidelity}: renamed --tolerances loose|medium|tight (it sets the time step "
                          "and the solver tolerances, not the accuracy of the spacing, support or c)")
     check_petsc_options(petsc_args)
+    if not (args.case or args.version or args.list):
+        raise InputError("no CASE given: name a case from `python -m parsph --list` or a .toml path"
+                         " (PETSc options go after CASE)")
+    return args
+
+
+def _case_of(args):
+    """The case the command line names, with its overrides (InputError)."""
+    from parsph.case import find_case, load_case
+    case = load_case(find_case(args.case), tolerances=args.tolerances)
+    if args.backend:
+        from parsph.core import backend
+        try:
+            backend.use(args.backend)
+        except ImportError as exc:
+            raise InputError(f"--backend {args.backend}: {exc}") from None
+    return case.replace(**_overrides(args))
+
+
+def _refused_before_mpi(ours, petsc_args):
+    """The exit status of a command line or case file refused before MPI and PETSc start, or
+    None. They read the same on every rank, so each rank refuses them alone (rank 0 saying
+    why, as run_collectively would), without the second it takes to start MPI and PETSc;
+    what only the ranks can decide is refused after they start."""
+    rank = _launcher_rank()
+    try:
+        args = _parsed(rank, ours, petsc_args)
+        if args.case and not (args.version or args.list):
+            _case_of(args)
+    except InputError as exc:
+        if rank == 0:
+            print(f"parsph: error: {exc}", file=sys.stderr, flush=True)
+        return exc.status
+    return None
+
+
+def _main(comm, ours, petsc_args):
+    import parsph
+    from parsph.case import list_cases
+
+    args = _parsed(comm.rank, ours, petsc_args)
     if args.version:
         if comm.rank == 0:
             print(f"parsph {parsph.__version__}")
@@ -185,17 +235,7 @@ def _main(comm, ours, petsc_args):
             for n, d in cases:
                 print(f"{n:<{w}}  {d}")
         return 0
-    if not args.case:
-        raise InputError("no CASE given: name a case from `python -m parsph --list` or a .toml path"
-                         " (PETSc options go after CASE)")
-    case = load_case(find_case(args.case), tolerances=args.tolerances)
-    if args.backend:
-        from parsph.core import backend
-        try:
-            backend.use(args.backend)
-        except ImportError as exc:
-            raise InputError(f"--backend {args.backend}: {exc}") from None
-    case = case.replace(**_overrides(args))
+    case = _case_of(args)
     refuse_what_cannot_run(comm, case, args.steps)
     restart, ended = _restart_file(comm, case, args) if args.restart is not None else (None, None)
     if ended:

@@ -1,8 +1,8 @@
 """Outflow: fluid particles that leave the domain through a side no wall covers are removed
 and counted (DualSPHysics and PySPH do the same), so that a splash over an open top is not a
-blow-up. A particle is removed once it is more than one support radius beyond the side: until
-then it still interacts with the fluid inside, and removing it there would cut the fluid the
-domain holds. A particle that leaves through a part of a side that walls cover went through the
+blow-up. A particle is removed once it is more than two support radii beyond the side: then
+none of its neighbours is inside the domain, so its removal does not change the volume of a
+particle the domain holds (closer, it would). A particle that leaves through a part of a side that walls cover went through the
 wall: that stays a blow-up (parsph.simulation's state checks), as does every exit when the case
 sets `[domain] outflow = "stop"`.
 
@@ -15,7 +15,8 @@ face counts as covered, so a floor stays covered to the corners): a wall that li
 side closes it, a wall that stands on it and ends there (no thicker than two support radii)
 does not, so that fluid running up beside it and over its end leaves.
 The removed particles take their kinetic energy and their body force's potential with them:
-the energy budget books that as the term `outflow` (docs/theory.md, "Outflow").
+the energy budget books that as the work `outflow`, and what their removal does to the
+particles beside them as `outflow_cut` (docs/theory.md, "Outflow").
 """
 import numpy as np
 from mpi4py import MPI
@@ -27,8 +28,9 @@ class Outflow:
     """The open sides of a domain and the tally of what left through them.
 
     lower, upper: (d,) m; periodic: (d,) bool; dx: the spacing (m), the face cells' size;
-    reach: m, how far from a face a wall particle may lie and still cover it, and how far
-    beyond an open side a fluid particle goes before it is removed (the support radius); walls: (k, d) this rank's wall positions (the initial scene: collective);
+    reach: m, the support radius: how far from a face a wall particle may lie and still cover
+    it, and half how far beyond an open side a fluid particle goes before it is removed;
+    walls: (k, d) this rank's wall positions (the initial scene: collective);
     fluid_mass: kg, the initial fluid mass, all ranks; limit: the fraction of it that may
     leave before the run stops (BlowUp)."""
 

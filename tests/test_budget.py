@@ -98,6 +98,7 @@ def test_walls_gravity_and_repulsion_keep_the_split(tmp_path):
     rows = run_case(tmp_path, "db", text)
     r0, r1 = rows[0], rows[-1]
     works = {k[5:]: float(v) for k, v in r1.items() if k.startswith("work_")}
+    assert works.pop("outflow") == works.pop("outflow_cut") == 0.0      # the tank's top is open; nothing left
     assert set(works) == {"pressure", "gravity", "viscosity", "artificial_viscosity", "wall_repulsion"}
     dK = float(r1["kinetic"]) - float(r0["kinetic"])
     assert sum(works.values()) == pytest.approx(dK, abs=1e-11 * works["gravity"])

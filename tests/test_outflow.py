@@ -128,3 +128,18 @@ def test_what_stops_a_run(tmp_path, stop):
     r = parsph(0, [str(tmp_path / "s.toml"), "--out", str(tmp_path / "o")], timeout=300)
     assert r.returncode == 4, r.stdout + r.stderr
     assert expect in r.stdout + r.stderr
+
+
+@pytest.mark.paraview
+def test_paraview_opens_the_steps_of_fewer_particles(splash, pvpython, tmp_path):
+    """Every step of the index opens, each with the particles its file holds."""
+    from conftest import run
+    from test_output import PV_SCRIPT
+    a = splash[0]
+    script = tmp_path / "pv.py"
+    script.write_text(PV_SCRIPT)
+    r = run([pvpython, str(script), str(a / "splash.xdmf")], timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    counts = [int(s.split()[2]) for s in r.stdout.splitlines() if s.startswith("STEP")]
+    files = sorted(f for f in glob.glob(str(a / "data" / "*.h5")) if "topology" not in f)
+    assert counts == [len(h5py.File(f)["id"]) for f in files] and counts[-1] < counts[0]

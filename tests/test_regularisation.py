@@ -89,7 +89,7 @@ def test_transport_background_is_the_gauge_force_and_vanishes_on_a_lattice():
     pairs, pk, mass, rho, h = sums_on(x, dx, 3)
     pb = 100.0
     zero = np.zeros(n)
-    f = c0.forces(pairs, pk, mass, rho, zero, np.log(rho / mass), np.full(n, pb), 10.0)
+    f = c0.forces(pairs, pk, mass, rho, zero, np.log(rho * pk.hd / mass), np.full(n, pb), 10.0)   # log Z at p = 0
     ab = transport.background_acceleration(pairs, pk, mass, rho, pb)
     assert np.abs(ab - f / mass[:, None]).max() <= 1e-10 * np.abs(ab).max()
     # momentum: the pair sums are antisymmetric (an isolated set: every pair seen from both ends)
@@ -101,18 +101,17 @@ def test_transport_background_is_the_gauge_force_and_vanishes_on_a_lattice():
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("variant", ["shipped", "transport", "filtered"])
+@pytest.mark.parametrize("variant", ["shipped", "transport_filtered"])
 def test_regularised_runs_equal_on_1_and_3_ranks(tmp_path, variant):
     """taylor_green_re100 as shipped (the standard regularisation: shifting with its conserving
-    take-back, the closure damping; normalised viscosity, disorder), with the transport velocity
-    instead (the plain model and the transport term), and with filtered targets added: 30 steps
-    at 16^2 give the same state on 1 and 3 ranks (to the solver's tolerance)."""
+    take-back, the closure damping; normalised viscosity, disorder), and with the transport
+    velocity instead (the plain model and the transport term) and filtered targets added (one
+    run holds both carried states): 30 steps at 16^2 give the same state on 1 and 3 ranks (to
+    the solver's tolerance)."""
     from conftest import ROOT, last_state, parsph
     text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
-    if variant == "transport":
-        text += "\n[transport]\nbackground = 1.0\n"
-    if variant == "filtered":
-        text += "\n[closure]\nfilter = 2\n"
+    if variant == "transport_filtered":
+        text += "\n[transport]\nbackground = 1.0\n[closure]\nfilter = 2\n"
     case = tmp_path / f"{variant}.toml"
     case.write_text(text)
     states = {}
