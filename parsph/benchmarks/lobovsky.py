@@ -3,14 +3,15 @@ p4 on the downstream wall at 3, 30 and 80 mm, parsph (cases/dam_break_lobovsky_3
 PySPH's `dam_break.dam_break_3d_lobovsky` (WCSPH) at the same spacing, in one invocation, one
 after another.
 
-    python -m parsph.benchmarks.lobovsky [--dx 0.025] [--ranks 2] [--pysph PATH/bin/pysph]
+    python -m parsph.benchmarks.lobovsky [--dx 0.025] [--ranks 2] [--pysph PATH/bin/pysph] [--T-end 7]
            [--csv FILE] [--series FILE] [--png FILE] [--markdown FILE]
            [--replot CSV SERIES]
 
 Per code and sensor: the impact time (the first T at which p/(rho g H) reaches 0.25), the first
 peak (the largest p over T <= 4: the impact's) and its time, their differences from the
 experiment's median curve (parsph/studies/data/lobovsky_2014_pressure.csv), and the RMS
-difference from it over T = 2-7; the run's particles, steps and wall time. T = t sqrt(g / H).
+difference from it over T = 2 to the end (T = 7, or --T-end: 4 holds every sensor's first
+peak); the run's particles, steps and wall time. T = t sqrt(g / H).
 parsph's sensors are the case's probes (the Shepard mean of the fluid's pressure within one
 support radius: at H/12 p1, 3 mm above the floor, averages over 7.5 cm); PySPH's are its
 example's own post-processing (Shepard interpolation over fluid and boundary particles of every
@@ -34,7 +35,7 @@ T_SCALE = np.sqrt(G / H)
 T_END = 7.0
 SENSORS = ("p1", "p3", "p4")
 LEVEL = 0.25
-FLOATS = ("dx", "impact_T", "impact_T_exp", "peak_T", "peak_T_exp", "peak_T_rel", "peak", "peak_exp", "peak_rel",
+FLOATS = ("dx", "T_end", "impact_T", "impact_T_exp", "peak_T", "peak_T_exp", "peak_T_rel", "peak", "peak_exp", "peak_rel",
           "rms_2_7", "wall_s")
 
 
@@ -48,8 +49,9 @@ def experiment(sensor):
     return d[order, 0], d[order, 1]
 
 
-def scores(sensor, T, p):
-    """The sensor's impact time, first peak and RMS difference, each beside the experiment's."""
+def scores(sensor, T, p, T_end=T_END):
+    """The sensor's impact time, first peak and RMS difference (T = 2 to T_end), each beside the
+    experiment's."""
     from parsph.benchmarks.buchner import impact_time
     Te, pe = experiment(sensor)
     out = {"impact_T": impact_time(T, p, LEVEL), "impact_T_exp": impact_time(Te, pe, LEVEL)}
@@ -59,13 +61,13 @@ def scores(sensor, T, p):
         out["peak_T" + key], out["peak" + key] = float(t[i]), float(q[i])
     out["peak_T_rel"] = (out["peak_T"] - out["peak_T_exp"]) / out["peak_T_exp"]
     out["peak_rel"] = (out["peak"] - out["peak_exp"]) / out["peak_exp"]
-    sel = (Te >= 2.0) & (Te <= min(T_END, float(np.max(T))))
+    sel = (Te >= 2.0) & (Te <= min(T_end, float(np.max(T))))
     out["rms_2_7"] = float(np.sqrt(np.mean((np.interp(Te[sel], T, p) - pe[sel]) ** 2))) if sel.any() else float("nan")
     return out
 
 
-def run_parsph(dx, ranks):
-    """The case at spacing dx (walls, margins, probes unchanged): (row, T, {sensor: p/(rho g H)})."""
+def run_parsph(dx, ranks, T_end=T_END):
+    """The case at spacing dx (walls, margins, probes unchanged) to T_end: (row, T, {sensor: p/(rho g H)})."""
     import tomllib
     from parsph.case import find_case
     from parsph.io.probes import read_probes
@@ -73,6 +75,7 @@ def run_parsph(dx, ranks):
     from parsph.studies.knobs import apply_knobs
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
     doc["output"] = dict(doc.get("output", {}), every=100000, progress_every=100000)
+    doc["time"]["t_end"] = T_end / T_SCALE
     with launch(doc, name=CASE, ranks=ranks, prefix="parsph-lobovsky-") as run:
         row = {"code": "parsph", "scheme": f"C0, {ranks} ranks", "dx": dx}
         if not run.ok:
@@ -104,13 +107,13 @@ _PYSPH_SENSORS = textwrap.dedent("""
 """)
 
 
-def run_pysph(pysph, dx, pfreq=20):
+def run_pysph(pysph, dx, pfreq=20, T_end=T_END):
     """PySPH's dam_break_3d_lobovsky at spacing dx (m, of this H = 0.3 m: the example is posed
     with H = 1, so it runs at dx / H and to T_END / sqrt(g)), one core, to the same T."""
     pysph = os.path.abspath(shutil.which(pysph) or pysph)
     python = os.path.join(os.path.dirname(pysph), "python")
     with tempfile.TemporaryDirectory(prefix="pysph-lobovsky-") as tmp:
-        cmd = [pysph, "run", "dam_break.dam_break_3d_lobovsky", "--dx", f"{dx / H:.8g}", "--tf", f"{T_END / np.sqrt(G):.6g}",
+        cmd = [pysph, "run", "dam_break.dam_break_3d_lobovsky", "--dx", f"{dx / H:.8g}", "--tf", f"{T_end / np.sqrt(G):.6g}",
                "-d", tmp, "--pfreq", str(pfreq)]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
@@ -141,7 +144,7 @@ def markdown(rows):
         v = r.get(k)
         return "" if v in (None, "") else format(float(v), fmt)
     return table(["code", "scheme", "dx [m]", "N", "steps", "wall [s]", "sensor", "impact T (exp.)", "first peak T (exp.)",
-                  "peak T rel.", "first peak (exp.)", "peak rel.", "RMS T = 2–7"],
+                  "peak T rel.", "first peak (exp.)", "peak rel.", "RMS T = 2 – end"],
                  [[r["code"], r["scheme"], f(r, "dx", "g"), r.get("N", ""), r.get("steps", ""), f(r, "wall_s", ".0f"),
                    r.get("sensor", ""), r.get("error") or f"{f(r, 'impact_T', '.3f')} ({f(r, 'impact_T_exp', '.3f')})",
                    f"{f(r, 'peak_T', '.3f')} ({f(r, 'peak_T_exp', '.3f')})" if "peak_T" in r else "",
@@ -160,7 +163,7 @@ def figure(series, png):
         for label, (T, p) in series.items():
             if s in p:
                 ax.plot(T, p[s], lw=1, label=label)
-        ax.set_xlim(0, T_END)
+        ax.set_xlim(0, max(float(np.max(T)) for T, _ in series.values()))
         ax.set_title(s)
         ax.set_xlabel("T = t sqrt(g/H)")
         ax.set_ylabel("p / (rho g H)")
@@ -170,17 +173,19 @@ def figure(series, png):
 
 
 def _write_series(path, series):
-    with open(path, "w") as f:
-        f.write("label,sensor,T,p\n")
+    import csv
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["label", "sensor", "T", "p"])
         for label, (T, p) in series.items():
             for s, v in p.items():
-                f.writelines(f"{label},{s},{a:.6g},{b:.6g}\n" for a, b in zip(T, v))
+                w.writerows([label, s, f"{a:.6g}", f"{b:.6g}"] for a, b in zip(T, v))
 
 
 def _read_series(path):
+    import csv
     out = {}
-    for ln in list(open(path))[1:]:
-        label, s, a, b = ln.rstrip("\n").split(",")
+    for label, s, a, b in list(csv.reader(open(path, newline="")))[1:]:
         T, p = out.setdefault(label, ({}, {}))
         T.setdefault(s, []).append(float(a))
         p.setdefault(s, []).append(float(b))
@@ -192,6 +197,7 @@ def main(argv=None):
     ap.add_argument("--dx", type=float, default=0.025)
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--pysph", default=None, help="PySPH's `pysph` command (none: parsph only)")
+    ap.add_argument("--T-end", type=float, default=T_END, dest="T_end", help="run to this T = t sqrt(g/H)")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None, help="the sensors' time series (CSV)")
     ap.add_argument("--png", default=None)
@@ -203,16 +209,16 @@ def main(argv=None):
         rows, series, csv_path = read_csv(args.replot[0], floats=FLOATS), _read_series(args.replot[1]), None
     else:
         rows, series, csv_path = [], {}, args.csv
-        runs = [("parsph", lambda: run_parsph(args.dx, args.ranks))]
+        runs = [("parsph", lambda: run_parsph(args.dx, args.ranks, args.T_end))]
         if args.pysph:
-            runs.append(("PySPH", lambda: run_pysph(args.pysph, args.dx)))
+            runs.append(("PySPH", lambda: run_pysph(args.pysph, args.dx, T_end=args.T_end)))
         for label, go in runs:
             row, T, p = go()
             if T is None:
                 rows.append(row)
                 continue
             series[f"{label} {row['scheme']}, dx = {args.dx:g}"] = (T, p)
-            rows += [row | {"sensor": s} | scores(s, T, p[s]) for s in SENSORS]
+            rows += [row | {"sensor": s, "T_end": args.T_end} | scores(s, T, p[s], args.T_end) for s in SENSORS]
         if args.series:
             _write_series(args.series, series)
     if args.png and series:
