@@ -94,13 +94,16 @@ class Diagnostics:
     def _budget(self, sim, K, U, parts, live=True):
         """The budget's columns (parsph.budget): each conservative term's energy, each term's
         work, and budget = E_k + U - E0 - (the work of the terms without an energy), J and
-        relative to the energy that moves, E_k(0) plus the most potential energy released so far."""
+        relative to the energy that moves, E_k(0) plus the most potential energy released so far
+        plus the most work moving walls have put in so far."""
         out = {f"energy_{k}": v for k, v in parts.items()}
         ref = sim.budget.reference
         if ref is None:      # step 0 (a restart has it from its checkpoint, or from resume())
             ref = sim.budget.reference = {"kinetic": K, "potential": U, "released": 0.0, "energies": dict(parts)}
         if live:
             ref["released"] = max(ref["released"], ref["potential"] - U)
+            if "moving_walls" in sim.budget.work:
+                ref["walls_in"] = max(ref.get("walls_in", 0.0), sim.budget.work["moving_walls"])
         self._reference = ref
         residual = K + U - (ref["kinetic"] + ref["potential"]) - sim.budget.nonconservative_work()
         if live and sim.outflow is not None and self.rows and sim.outflow.count != int(self.rows[-1]["outflow"]):
@@ -112,7 +115,7 @@ class Diagnostics:
             sim.budget.work["outflow_cut"] = sim.budget.work.get("outflow_cut", 0.0) + jump
             residual -= jump
         out.update((f"work_{k}", w) for k, w in sim.budget.work.items())
-        moved = ref["kinetic"] + ref["released"]
+        moved = ref["kinetic"] + ref["released"] + ref.get("walls_in", 0.0)
         out.update(budget=residual, budget_relative=residual / moved if moved > 0 else 0.0)
         return out
 

@@ -73,7 +73,8 @@ class EnergyGuard:
             if g > 0:
                 ext = np.asarray(self.upper, float) - np.asarray(self.lower, float)
                 terms["M |g| L"] = M * g * float(np.abs(ext @ (self.gravity / g)))
-        self.moving_walls = uw > 0      # a moving wall works on the fluid through the pressures
+        # a moving wall works on the fluid through the pressures
+        self.moving_walls = uw > 0 or getattr(sim, "motion", None) is not None
         self.why = max(terms, key=terms.get)
         self.scale = terms[self.why]
         self.E0 = float(row0["total"])
@@ -83,7 +84,8 @@ class EnergyGuard:
         if self.growth <= 0 or self.scale is None:
             return
         K, U = energies(sim.comm, sim)
-        dE = K + U - self.E0
+        # what moving walls put in is the physics (parsph.budget's column), not a growth
+        dE = K + U - self.E0 - sim.budget.work.get("moving_walls", 0.0)
         if self.warn > 0 and not self.warned:
             self._warn(sim, dE)
         if dE > self.growth * self.scale:

@@ -8,10 +8,14 @@ from parsph.parallel import allmax
 from parsph.profiling import phase
 
 
-def mobile_rows(p):
-    """(n_owned, 1) 1.0 for particles the integrator moves (fluid, and moving walls, which
-    keep their prescribed velocity), 0.0 for fixed and sliding walls, which stay in place."""
-    return (p.kind[:p.n_owned] != KIND_WALL).astype(float)[:, None]
+def mobile_rows(p, motion=None):
+    """(n_owned, 1) 1.0 for particles the integrator moves (fluid, and walls translating at
+    their velocity), 0.0 for fixed and sliding walls, which stay in place, and for walls that
+    a prescribed motion (parsph.wall_motion) carries instead."""
+    mobile = p.kind[:p.n_owned] != KIND_WALL
+    if motion is not None:
+        mobile &= ~motion.rows(p)
+    return mobile.astype(float)[:, None]
 
 
 def leapfrog(sim, dt):
@@ -27,10 +31,13 @@ def leapfrog(sim, dt):
         sim.budget.kick(0.5 * dt)
         p.velocity[:n] += 0.5 * dt * p.acceleration[:n]
         # shifting, transport velocity
-        sim.budget.drifted(sim.comm, sim.model.regularise_drift(p, dt, mobile_rows(p)))
-        p.position[:n] += dt * p.velocity[:n] * mobile_rows(p)
+        mobile = mobile_rows(p, sim.motion)
+        sim.budget.drifted(sim.comm, sim.model.regularise_drift(p, dt, mobile))
+        p.position[:n] += dt * p.velocity[:n] * mobile
+        if sim.motion is not None:
+            sim.motion.move(p, sim.t, sim.t + dt)
     sim.redistribute()
-    sim.evaluate(sim.step + 1, dt)
+    sim.evaluate(sim.step + 1, dt, t=sim.t + dt)
     p = sim.particles
     n = p.n_owned
     with phase("integrate"):
@@ -47,14 +54,16 @@ def midpoint(sim, dt):
     """
     p, n = sim.particles, sim.particles.n_owned
     x0, v0 = p.position[:n].copy(), p.velocity[:n].copy()
-    mobile = mobile_rows(p)
+    mobile = mobile_rows(p, sim.motion)
     vm = v0 + 0.5 * dt * p.acceleration[:n]
     for it in range(1, sim.midpoint_max_it + 1):
         p = sim.particles
         p.position[:n] = x0 + 0.5 * dt * vm * mobile
         p.velocity[:n] = vm
+        if sim.motion is not None:
+            sim.motion.move(p, sim.t, sim.t + 0.5 * dt)
         sim.redistribute(migrate=False)
-        sim.evaluate(sim.step + 1)
+        sim.evaluate(sim.step + 1, t=sim.t + 0.5 * dt)
         p = sim.particles
         vm_new = v0 + 0.5 * dt * p.acceleration[:n]
         change = allmax(sim.comm, np.abs(vm_new - vm).ravel())
@@ -69,8 +78,10 @@ def midpoint(sim, dt):
     sim.budget.midpoint(dt)
     p.position[:n] = x0 + dt * vm * mobile
     p.velocity[:n] = 2 * vm - v0
+    if sim.motion is not None:
+        sim.motion.move(p, sim.t, sim.t + dt)
     sim.redistribute()
-    sim.evaluate(sim.step + 1)
+    sim.evaluate(sim.step + 1, t=sim.t + dt)
 
 
 INTEGRATORS = {"leapfrog": leapfrog, "midpoint": midpoint}

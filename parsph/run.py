@@ -18,6 +18,7 @@ from parsph.scene import count_particles, generate_particles
 from parsph.progress import Progress
 from parsph.simulation import Simulation
 from parsph.timestep import CFLStep, FixedStep, warn_fixed_dt
+from parsph.wall_motion import WallMotion
 
 
 def petsc_options(model=None):
@@ -160,6 +161,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
                      integrator=case.time.integrator, writers=[writer] if writer else [], output_every=case.output.every,
                      callbacks=monitors + list(callbacks), on_blowup=on_blowup,
                      max_volume_error=case.checks.max_volume_error, outflow=_outflow(case, comm, particles),
+                     motion=WallMotion.of_case(case),
                      dt_floor=1e-6 * (case.time.dt if case.time.dt else case.time.cfl * case.particles.spacing / case.physics.c))
     if writer is not None:
         writer.bind(sim, case)         # the derived output fields are computed from the run

@@ -8,6 +8,7 @@ import numpy as np
 from parsph.case.case import WallBlock
 from parsph.fields import expression_values, hydrostatic_pressure, hydrostatic_surface, pressure_field, velocity_field
 from parsph.particles import KIND_FLUID, KIND_MOVING_WALL, KIND_WALL, Particles
+from parsph.wall_motion import WallMotion
 
 
 def block_shape(case, block):
@@ -100,18 +101,22 @@ def generate_particles(case, comm):
             pos.append(x)
             vel.append(v)
             prs.append(pr)
-            kind = (KIND_MOVING_WALL if b.motion == "translate" else KIND_WALL) if wall else KIND_FLUID
+            kind = (KIND_MOVING_WALL if b.motion in ("translate", "prescribed") else KIND_WALL) if wall else KIND_FLUID
             kinds.append(np.full(len(x), kind, np.int32))
         offset += nb
     if not ids:
         return Particles.empty(d)
     x = np.concatenate(pos)
     n = len(x)
-    return Particles(dim=d, n_owned=n, id=np.concatenate(ids), kind=np.concatenate(kinds),
+    out = Particles(dim=d, n_owned=n, id=np.concatenate(ids), kind=np.concatenate(kinds),
                      mass=np.full(n, case.mass), position=x, velocity=np.concatenate(vel),
                      acceleration=np.zeros((n, d)), pressure=np.concatenate(prs),
                      density=np.full(n, case.physics.rho0), volume=np.full(n, case.mass / case.physics.rho0),
                      target=np.full(n, np.nan), surface=np.zeros(n))
+    motion = WallMotion.of_case(case)
+    if motion is not None:
+        motion.place(out, 0.0)
+    return out
 
 
 def estimate_particles(case):

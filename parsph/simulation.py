@@ -28,12 +28,14 @@ class Simulation:
     schedule and a stage, or plain callables f(sim) called after every step
     (parsph.callbacks); on_blowup(sim, exc, last_good_snapshot): the text a BlowUp ends with;
     outflow: a parsph.outflow.Outflow, which removes the fluid particles that leave through
-    open sides at each migration, or None (every exit a blow-up).
+    open sides at each migration, or None (every exit a blow-up); motion: a
+    parsph.wall_motion.WallMotion, which carries the walls moved by a prescription, or None.
     """
 
     def __init__(self, comm, distributor, particles, model, timestep, n_global, t_end=None, n_steps=None,
                  integrator="leapfrog", writers=(), output_every=10, callbacks=(), midpoint_tol=1e-10,
-                 midpoint_max_it=30, on_blowup=None, max_volume_error=1e-6, dt_floor=0.0, outflow=None):
+                 midpoint_max_it=30, on_blowup=None, max_volume_error=1e-6, dt_floor=0.0, outflow=None,
+                 motion=None):
         if t_end is None and n_steps is None:
             raise ValueError("give t_end or n_steps")
         self.comm, self.dist, self.particles, self.model = comm, distributor, particles, model
@@ -64,7 +66,7 @@ class Simulation:
         # axes (kg m): what a body force's potential -sum m b.x lost to the wraps
         self._wrapped = np.zeros(particles.dim)
         self.budget = EnergyBudget()      # each term's work on the fluid (parsph.budget)
-        self.outflow = outflow
+        self.outflow, self.motion = outflow, motion
         if outflow is not None:
             # columns from step 0: the removed particles' own energy, what the cut did to the rest
             self.budget.work.update(outflow=0.0, outflow_cut=0.0)
@@ -148,8 +150,9 @@ class Simulation:
             self._wrapped += (data["mass"][fluid, None] * (x - self.dist.wrap(x))).sum(axis=0)
         return self.dist.migrate(data)
 
-    def evaluate(self, step, dt=None):
-        self.model.evaluate(self.particles, self.halo, step, dt=dt)
+    def evaluate(self, step, dt=None, t=None):
+        """The model at the particles' positions, which are those of time t (default self.t)."""
+        self.model.evaluate(self.particles, self.halo, step, dt=dt, t=self.t if t is None else t)
         self.budget.evaluated(self.model.diagnostics)
 
     def _write(self):

@@ -32,7 +32,12 @@ class WallBlock:
     lower: Tuple[float, ...]
     upper: Tuple[float, ...]
     velocity: Tuple[float, ...]   # prescribed, constant
-    motion: str = "slide"         # slide: stays in place; translate: moves with its velocity
+    motion: str = "slide"         # slide: stays in place; translate: moves with its velocity;
+    #                               prescribed: rigid motion by expressions of t (parsph.wall_motion)
+    displacement: Optional[Tuple[object, ...]] = None   # expressions (str) or numbers, per axis, m
+    rotation: object = None       # expression (str) or number, rad
+    centre: Optional[Tuple[float, ...]] = None          # m
+    axis: Optional[Tuple[float, ...]] = None            # 3D
     mesh: Optional[str] = None    # a [[wall_mesh]]: the resolved mesh file
     points: Optional[np.ndarray] = field(default=None, compare=False, repr=False)   # its particles (k, d), m
 

@@ -238,3 +238,66 @@ def check_expressions(file, dim, sect, blocks):
             compile_one(f"exact.velocity[{a}]", e, names | {"t"})
     if isinstance(ex["pressure"], str):
         compile_one("exact.pressure", ex["pressure"], names | {"t"})
+
+
+def check_wall_motion(file, dim, sect, walls, samples=2001):
+    """[[wall]] motion = "prescribed": its keys where they belong, its expressions compiled
+    against t and [constants], and sampled over [0, t_end] (with the derivatives the walls'
+    velocity and acceleration are): finite, the block's corners inside the domain, below c."""
+    import numpy as np
+    from parsph.expressions import ExpressionError, compile_expression
+    from parsph.wall_motion import RigidMotion
+    keys = ("displacement", "rotation", "centre", "axis")
+    names = {"t"} | set(PHYSICS_NAMES) | set(sect["constants"])
+    env = dict(sect["constants"], rho0=sect["physics"]["rho0"], nu=sect["physics"]["viscosity"])
+    dom, c, t_end = sect["domain"], sect["physics"]["c"], sect["time"]["t_end"]
+    for i, b in enumerate(walls):
+        where = f"wall#{i + 1}"
+        if b["motion"] != "prescribed":
+            for k in keys:
+                if b[k] is not None:
+                    raise CaseError(file, f"{where}.{k}", f"is used only with motion = \"prescribed\" (the block has "
+                                    f"motion = \"{b['motion']}\")")
+            continue
+        if b["velocity"] is not None:
+            raise CaseError(file, f"{where}.velocity", "is set, but with motion = \"prescribed\" the velocity is the "
+                            "derivative of displacement and rotation: remove it")
+        if b["displacement"] is None and b["rotation"] is None:
+            raise CaseError(file, f"{where}.motion", "= \"prescribed\" needs displacement or rotation (expressions "
+                            "of t)")
+        if b["rotation"] is not None and b["centre"] is None:
+            raise CaseError(file, f"{where}.centre", "is missing: a rotation needs its centre")
+        if b["axis"] is not None and (dim == 2 or not np.any(b["axis"])):
+            raise CaseError(file, f"{where}.axis", "is for 3D rotations only" if dim == 2 else "must not be zero")
+
+        def compiled(key, e):
+            if not isinstance(e, str):
+                return e
+            try:
+                return compile_expression(e, names)
+            except ExpressionError as exc:
+                raise CaseError(file, f"{where}.{key}", f"= {e!r} is not an expression of t: {exc}") from None
+        disp = None if b["displacement"] is None else tuple(compiled(f"displacement[{a}]", e)
+                                                             for a, e in enumerate(b["displacement"]))
+        rot = None if b["rotation"] is None else compiled("rotation", b["rotation"])
+        m = RigidMotion(dim, disp, rot, b["centre"], b["axis"], env)
+        corners = np.array(np.meshgrid(*zip(b["lower"], b["upper"]), indexing="ij")).reshape(dim, -1).T
+        for t in np.linspace(0.0, t_end, samples):
+            try:
+                x = m.place(corners, t)
+                v, a = m.velocity(x, t), m.acceleration(x, t)
+            except ExpressionError as exc:
+                raise CaseError(file, f"{where}.motion", f"cannot be evaluated at t = {t:g} s: {exc}") from None
+            if not (np.isfinite(x).all() and np.isfinite(v).all() and np.isfinite(a).all()):
+                raise CaseError(file, f"{where}.motion", f"is not finite at t = {t:g} s (the displacement, the "
+                                "rotation or their first two derivatives)")
+            out = (x < np.asarray(dom["lower"]) - 1e-12) | (x > np.asarray(dom["upper"]) + 1e-12)
+            per = np.asarray(dom["periodic"] or (False,) * dim)
+            if (out & ~per).any():
+                raise CaseError(file, f"{where}.motion", f"carries the block's corner to {x[(out & ~per).any(1)][0].tolist()}"
+                                f" at t = {t:g} s, outside the domain [{list(dom['lower'])}, {list(dom['upper'])}]: "
+                                "enlarge the domain")
+            speed = float(np.sqrt((v ** 2).sum(1)).max())
+            if speed >= c:
+                raise CaseError(file, f"{where}.motion", f"moves the block's corner at {speed:g} m/s at t = {t:g} s, "
+                                f"not below physics.c = {c:g} m/s")

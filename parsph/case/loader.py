@@ -259,6 +259,7 @@ def load_case(path, tolerances=None):
     checks.check_switched_off(file, sect, raw, has_walls=bool(walls or meshes))
     checks.check_walls_model(file, sect, has_walls=bool(walls or meshes))
     checks.check_exact(file, dim, sect)
+    checks.check_wall_motion(file, dim, sect, walls)
     checks.check_expressions(file, dim, sect, blocks)
     name = checks.check_name_and_fluid(file, case_t, sect, blocks)
     return _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, tolerances, preset)
@@ -370,7 +371,8 @@ def _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, pro
     s["output"]["fields"] = tuple(s["output"]["fields"] or ())
     s["walls"]["blocks"] = tuple(
         WallBlock(lower=b["lower"], upper=b["upper"], motion=b["motion"],
-                  velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim)
+                  velocity=tuple(b["velocity"]) if b["velocity"] is not None else (0.0,) * dim,
+                  displacement=b["displacement"], rotation=b["rotation"], centre=b["centre"], axis=b["axis"])
         for b in walls) + tuple(mesh_walls)
     return Case(
         file=str(file), name=name, description=case_t["description"], dimension=dim,

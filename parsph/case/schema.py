@@ -14,8 +14,7 @@ from parsph.output_fields import FIELDS as OUTPUT_FIELD_REGISTRY, OPTIONAL as OP
 
 REQUIRED = object()  # marker: the key has no default
 
-# keys of earlier versions a case file may still have: (section, key) -> why they are gone and
-# what to write instead (the message of the refusal)
+# keys of earlier versions a case file may still have: (section, key) -> why they are gone
 REMOVED = {
     ("shifting", "length"): "was a length in metres (dr = -A l |v|max dt grad C), tuned on one case: the shift "
                             "now has the model's own scale only, l = H (the support radius); remove the key and "
@@ -97,8 +96,7 @@ LATTICES = ("square",)
 CLOSURES = ("C0", "C1", "none")
 C1_DENSITIES = ("kernel", "partition", "offset")
 INTEGRATORS = ("leapfrog", "midpoint")
-# the output fields a case may ask for beyond the default ones ([output] fields): the
-# registry's optional ones
+# the output fields a case may ask for beyond the default ones ([output] fields)
 OUTPUT_FIELDS = OPTIONAL_FIELDS
 # the boundary models a case may select ([walls] model): name -> ("module:class", what it does)
 WALL_MODELS = {
@@ -162,9 +160,18 @@ SCHEMA = {
         "lower": Key("vec", REQUIRED, "Lower corner of the block.", unit="m"),
         "upper": Key("vec", REQUIRED, "Upper corner of the block; every component > lower.", unit="m"),
         "velocity": Key("vec", None, "Prescribed constant velocity; default at rest.", unit="m/s"),
-        "motion": Key("choice", "slide", "slide: the wall stays in place and its velocity is only a boundary "
-                      "condition (a lid sliding along itself); translate: the wall moves with its velocity "
-                      "(a piston, kind 2 in the output).", choices=("slide", "translate")),
+        "motion": Key("choice", "slide", "slide: the wall stays in place, its velocity only a boundary condition "
+                      "(a lid sliding along itself); translate: it moves with its velocity (a piston); prescribed: "
+                      "a rigid motion by `displacement` and `rotation`, expressions of the time t (a sloshing tank, "
+                      "a wave maker; docs/theory.md, \"Walls that move in time\"). Moving walls are kind 2.",
+                      choices=("slide", "translate", "prescribed")),
+        "displacement": Key("vexpr", None, "prescribed: the translation d(t), per axis an expression of t and "
+                            "[constants] (`[\"A*(cos(w*t) - 1)\", \"0\"]`); the block is written at d = 0, "
+                            "rotation 0; velocity and acceleration are exact derivatives. Default 0.", unit="m"),
+        "rotation": Key("sexpr", None, "prescribed: the angle theta(t) about `centre` (carried by the displacement),"
+                        " counter-clockwise in x-y (2D), right-handed about `axis` (3D). Default 0.", unit="rad"),
+        "centre": Key("vec", None, "The centre of `rotation` at displacement 0 (needed with rotation).", unit="m"),
+        "axis": Key("vec", None, "3D: the axis of `rotation` (normalised; default z)."),
     }),
     "wall_mesh": Section(doc="Wall particles filling a closed surface mesh read with meshio (an obstacle): "
                          "a triangle surface (STL, OBJ, ...) in 3D, a closed polygon of line cells in the "
@@ -260,8 +267,7 @@ SCHEMA = {
                        "reference otherwise (docs/theory.md, \"Bounded scenes\").",
                        choices=("auto", "reference", "initial")),
         "background_pressure": Key("float", 0.0, "Gauge: the volume-weighted mean pressure, sum w_i p_i "
-                                   "with w_i = V0_i / sum V0 (the closure fixes p only up to a constant).",
-                                   unit="Pa"),
+                                   "with w_i = V0_i / sum V0 (the closure fixes p only up to a constant).", unit="Pa"),
         "filter": Key("int", 0, "Filtered targets: the closure holds V = V(0) - S^k[V(0) - V0], S the Shepard "
                       "smoothing over the support applied k times, so that only the smooth part of the volume "
                       "error makes pressure (docs/theory.md, \"Filtered targets\"); 0: V = V0. With walls, only fluid "
@@ -334,8 +340,7 @@ SCHEMA = {
         "strength": Key("float", 0.02, "D / c^2: the potential's depth per unit mass as a fraction of c^2; "
                         "0 switches it off.", ge=0.0, le=10.0),
         "radius": Key("float", 0.75, "r0: the distance below which a wall particle repels, as a multiple "
-                      "of the spacing (the rest distance of the first fluid layer is 1).", unit="dx",
-                      gt=0.0, le=1.0),
+                      "of the spacing (the rest distance of the first fluid layer is 1).", unit="dx", gt=0.0, le=1.0),
     }),
     "time": Section(doc="Time stepping.", required=True, keys={
         "dt": Key("float", None, "Fixed time step; without it dt follows the CFL rule (docs/cases.md).",
@@ -376,8 +381,7 @@ SCHEMA = {
         "directory": Key("str", None, "Output directory (default: out/<name>, relative to the working directory)."),
         "every": Key("int", 10, "Write an output step every this many steps (and always the first and last).",
                      unit="steps", ge=1),
-        "progress_every": Key("int", 10, "Rank 0 prints a progress line every this many steps.",
-                              unit="steps", ge=1),
+        "progress_every": Key("int", 10, "Rank 0 prints a progress line every this many steps.", unit="steps", ge=1),
         "fields": Key("choices", None, "Fields written beside the default ones ("
                       + ", ".join(k for k, f in OUTPUT_FIELD_REGISTRY.items() if f.default) + "; surface only "
                       "where a free surface is detected): " + "; ".join(f"{k} ({OUTPUT_FIELD_REGISTRY[k].doc})"

@@ -19,8 +19,8 @@ def extrapolation_weights(pairs, pk, rows, source, rho0, gravity, inside=None):
     """(weights (P,), offset (n_owned,) Pa, reached (n_owned,) bool) of the extrapolation of
     the owned rows `rows` ((n_owned,) bool) from the neighbours flagged in `source`
     ((n_total,) bool with ghost rows); inside: (P,) bool, the pairs that count (all if None).
-    gravity: (d,) m/s^2 or None. A row with no source neighbour gets no weights (reached
-    False)."""
+    gravity: (d,) or per row (n_owned, d) m/s^2, or None. A row with no source neighbour gets
+    no weights (reached False)."""
     n = pairs.n_owned
     take = rows[pairs.a] & source[pairs.b] & (pairs.a != pairs.b)
     if inside is not None:
@@ -33,7 +33,8 @@ def extrapolation_weights(pairs, pk, rows, source, rho0, gravity, inside=None):
     offset = np.zeros(n)
     if gravity is not None and np.any(gravity):
         lever = group_sum(pairs, weights[:, None] * pairs.rab)        # sum_b E_wb (r_w - r_b), (n, d)
-        offset = rho0 * (lever @ np.asarray(gravity, float))
+        g = np.asarray(gravity, float)        # (d,), or (n_owned, d) per row
+        offset = rho0 * (lever @ g if g.ndim == 1 else (lever * g).sum(axis=1))
         offset[~reached] = 0.0
     return weights, offset, reached
 

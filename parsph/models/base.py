@@ -27,9 +27,10 @@ class Model:
     def __init__(self):
         self.diagnostics = {}
 
-    def evaluate(self, particles, halo, step, dt=None):
+    def evaluate(self, particles, halo, step, dt=None, t=None):
         """Fill the owned rows of acceleration (and of density, volume and pressure where the
-        model computes them) from owned + ghost rows; dt: the step the integrator takes next."""
+        model computes them) from owned + ghost rows; dt: the step the integrator takes next;
+        t: the time of the positions (s)."""
         raise NotImplementedError
 
     def output_field(self, name):

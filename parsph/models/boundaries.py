@@ -13,9 +13,10 @@ laminar_velocity, viscous_mass, hold_walls, fluid_only.
 import numpy as np
 
 from parsph.core import boundary, c0
-from parsph.core.kinds import KIND_FLUID
+from parsph.core.kinds import KIND_FLUID, KIND_MOVING_WALL
 from parsph.core.viscosity import no_slip_wall_velocity
 from parsph.terms.repulsion import WallRepulsion
+from parsph.wall_motion import WallMotion
 
 
 def surface_weight(divr, threshold, width):
@@ -44,6 +45,11 @@ class Boundaries:
             self.terms.append(WallRepulsion(case.wall_repulsion.strength * case.physics.c ** 2, case.wall_repulsion.radius * case.particles.spacing))
         self.near_fluid = None      # dry walls: (n_owned,) some fluid within two supports, this step
         self.free_slip = self.has_walls and case.walls.slip == "free"
+        # walls that move: the power of the conservative forces on them is a budget column; a
+        # prescribed motion's acceleration is what the extrapolated model needs
+        self.moving = any(b.motion in ("translate", "prescribed") for b in case.walls.blocks)
+        self.motion = WallMotion.of_case(case)
+        self.time, self.wall_power = 0.0, None     # s: of the evaluation under way; W
 
     @property
     def holds_rows(self):
@@ -143,6 +149,11 @@ class Boundaries:
         evaluation, outside the forces' kicks (parsph.budget); {}: none."""
         return {}
 
+    def budget_dots(self):
+        """{"moving_walls": dots}: the moving walls' power, which the budget's kicks integrate
+        as they do a term's A (the trapezoid rule over a leapfrog step); {} if no wall moves."""
+        return {} if self.wall_power is None else {"moving_walls": {"A": self.wall_power, "B": 0.0, "U": None}}
+
     def laminar_velocity(self, pairs, pk, p, halo):
         """The velocities the laminar term sees (n_total, d): with walls, wall rows carry the
         velocity that puts v_w at their face (no slip), not v_w itself."""
@@ -161,8 +172,17 @@ class Boundaries:
             return np.where(p.kind == KIND_FLUID, p.mass, 0.0)
         return p.mass
 
-    def hold_walls(self, p, fluid):
-        """After every term: the walls follow their prescription (no acceleration)."""
+    def hold_walls(self, p, fluid, parts=None, terms=()):
+        """After every term: the walls follow their prescription (no acceleration). Moving walls
+        first give their power -sum_w m a_w . v_w, a_w the conservative forces' acceleration on
+        them (pressure and the terms with an energy; parts: {name: (n_owned, d) or uniform}):
+        the rate at which they work on the rest of the scene (docs/theory.md)."""
+        if self.moving and parts is not None:
+            a = parts["pressure"] + sum((parts[t.name] for t in terms if t.conservative and t.name in parts
+                                         and np.ndim(parts[t.name]) == 2), 0.0)
+            n = p.n_owned
+            mw = p.kind[:n] == KIND_MOVING_WALL
+            self.wall_power = -self.comm.allreduce(float((p.mass[:n, None] * a * p.velocity[:n])[mw].sum()))
         if self.has_walls:
             p.acceleration[:p.n_owned][~fluid] = 0.0
 

@@ -166,11 +166,12 @@ class C0Model(Model):
             raise BlowUp(f"particles clumped at step {step}: a kernel density {flags[1]:.1f} times rho0; "
                               "the flow has become unstable (see docs/validation.md)")
 
-    def evaluate(self, particles, halo, step, dt=None):
+    def evaluate(self, particles, halo, step, dt=None, t=None):
         """Pairs, density, closure and accelerations at the particles' positions; dt (s): the
-        step since the last evaluation (None for the first), which the closure damping needs."""
+        step since the last evaluation (None for the first), which the closure damping needs;
+        t (s): the time of these positions (walls that move in time)."""
         n, p = particles.n_owned, particles
-        self._dt = dt
+        self._dt, self.bounds.time = dt, t
         self._check_state(p, step)
         with phase("pairs"):
             pairs = self._pairs(p, halo)
@@ -272,7 +273,7 @@ class C0Model(Model):
         self.warm_start.solved()
         with phase("forces"):
             U, budget = self._forces(pairs, pk, p, halo, fluid, V0, n_dirichlet, sol)
-        self.diagnostics = dict(sol.stats, potential=U, terms=budget, work_events=self.bounds.work_events(),
+        self.diagnostics = dict(sol.stats, potential=U, terms=budget | self.bounds.budget_dots(), work_events=self.bounds.work_events(),
                                 pairs=len(pairs), closure_solves=passes,
                                 newton_its=self._effort[0], ksp_its=self._effort[1],
                                 surface_particles=int(self.comm.allreduce(int((p.surface[:n] >= 0.5).sum())))
@@ -304,7 +305,7 @@ class C0Model(Model):
             parts[term.name] = a
             if a_cons is not None and term.conservative:
                 a_cons += a
-        self.bounds.hold_walls(p, fluid)
+        self.bounds.hold_walls(p, fluid, parts, self.terms)
         for term in self.terms:
             term.after_forces(ev)
         self._a_conservative = a_cons

@@ -47,9 +47,11 @@ class ExtrapolatedWalls(Boundaries):
         fluid_all = p.kind == KIND_FLUID
         wall = ~fluid_all[:n]
         inside = self.inside(pairs)
-        w1, b1, first = extrapolation_weights(pairs, pk, wall, fluid_all, self.rho0, self.gravity, inside)
-        w2, b2, _ = extrapolation_weights(pairs, pk, wall & ~first, halo.extend(first), self.rho0, self.gravity,
-                                          inside)
+        g = self.gravity
+        if self.motion is not None:       # along g - a_w in a wall that accelerates (Adami et al. 2012)
+            g = (0.0 if g is None else g) - self.motion.acceleration(p, self.time)
+        w1, b1, first = extrapolation_weights(pairs, pk, wall, fluid_all, self.rho0, g, inside)
+        w2, b2, _ = extrapolation_weights(pairs, pk, wall & ~first, halo.extend(first), self.rho0, g, inside)
         self.coupling = RowCoupling(w1 + w2, (b1 + b2) / (self.rho0 * self.c ** 2), self.clip)
         self._pairs = pairs
         # the last evaluation's wall pressures and volume defects, before the warm start

@@ -9,5 +9,5 @@ from parsph.models.base import Model
 class FreeFlight(Model):
     name = "none"
 
-    def evaluate(self, particles, halo, step, dt=None):
+    def evaluate(self, particles, halo, step, dt=None, t=None):
         particles.acceleration[:particles.n_owned] = 0.0
