@@ -223,6 +223,13 @@ def make_inputs(work, checkpoint):
         ("an expression field above c", [case("expr_fast", (BASE + "\n[constants]\nU = 20.0\n").replace(
             'velocity = "taylor_green"', 'velocity = ["U*sin(2*pi*x)", "0"]'))],
          ["[fluid#1.velocity]", "not below physics.c"]),
+        ("a wall motion that leaves the domain", [case("motion_out", TANK.replace(
+            "[[wall]]          # left\n", '[[wall]]          # left\nmotion = "prescribed"\ndisplacement = ["t", "0"]\n', 1))],
+         ["[wall#2.motion]", "outside the domain"]),
+        ("a wall motion that is not an expression of t", [case("motion_x", TANK.replace(
+            "[[wall]]          # left\n", '[[wall]]          # left\nmotion = "prescribed"\nrotation = "x*t"\n'
+            'centre = [0.0, 0.0]\n', 1))],
+         ["[wall#2.rotation]", "unknown name 'x'"]),
         ("a constant named like a coordinate", [case("const_x", BASE + "\n[constants]\nx = 1.0\n")],
          ["[constants.x]", "a name expressions already have"]),
         ("a constant that is not a number", [case("const_str", BASE + '\n[constants]\nU = "fast"\n')],

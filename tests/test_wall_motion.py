@@ -122,7 +122,8 @@ def slosh_runs(tmp_path_factory):
 
 def test_sloshing_walls_and_budget(slosh_runs):
     """The tank's walls are where d(t) = A (cos(2 pi t / T) - 1) puts them, with its velocity;
-    the moving walls' work is in the budget, which closes to 1 % of what they put in."""
+    the moving walls' work is in the budget, which (the free surface's held rows' power counted)
+    closes to 1e-3 of what they put in."""
     case, outs = slosh_runs
     first, last = steps(outs[2])[0], steps(outs[2])[-1]
     t = last["t"]
@@ -135,7 +136,8 @@ def test_sloshing_walls_and_budget(slosh_runs):
     rows = list(csv.DictReader(open(outs[2] / "diagnostics.csv")))
     put_in = max(float(r["work_moving_walls"]) for r in rows)
     assert put_in > 0
-    assert max(abs(float(r["budget"])) for r in rows) <= 0.01 * put_in
+    assert "work_free_surface" in rows[-1]
+    assert max(abs(float(r["budget"])) for r in rows) <= 1e-3 * put_in
     summary = json.load(open(outs[2] / "summary.json"))
     assert summary["steps"] > 0
 

@@ -72,14 +72,16 @@ def scores(T, p):
     return {"impact_T": Ti, "impact_T_exp": Ti_e, "impact_rel": (Ti - Ti_e) / Ti_e, "rms_2_7": rms}
 
 
-def run_parsph(dx, ranks=1, walls=None, slip=None):
+def run_parsph(dx, ranks=1, walls=None, slip=None, knobs=None):
     """cases/dam_break_buchner.toml at spacing dx, with the boundary model `walls` and the
-    wall slip `slip` ([walls] model and slip; None: the case's): (row, T, p / (rho g H))."""
+    wall slip `slip` ([walls] model and slip; None: the case's) and other study knobs
+    (parsph.studies.knobs: {"cfl": 1.0, "c": 15.7}): (row, T, p / (rho g H))."""
     import tomllib
     from parsph.case import find_case
     from parsph.studies.knobs import apply_knobs
     doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()),
-                         {"spacing": dx} | ({"walls": walls} if walls else {}) | ({"slip": slip} if slip else {}))
+                         {"spacing": dx} | ({"walls": walls} if walls else {}) | ({"slip": slip} if slip else {})
+                         | dict(knobs or {}))
     # walls (and the domain's margin) a support radius thick at every spacing: 3 layers
     t = doc["kernel"]["support"] * dx if "kernel" in doc else 3.0 * dx
     thick = {-0.12: -t, 5.486: 5.366 + t}
@@ -91,8 +93,9 @@ def run_parsph(dx, ranks=1, walls=None, slip=None):
     from parsph.studies.dambreak import pressure_history
     from parsph.studies.harness import launch
     with launch(doc, name=CASE, ranks=ranks, prefix="parsph-buchner-") as run:
-        scheme = ", ".join(["C0"] + ([f"{walls} walls"] if walls else []) + ([f"{slip} slip"] if slip else []))
-        row = {"code": "parsph", "scheme": scheme, "dx": dx}
+        scheme = ", ".join(["C0"] + ([f"{walls} walls"] if walls else []) + ([f"{slip} slip"] if slip else [])
+                           + [f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in (knobs or {}).items()])
+        row = {"code": "parsph", "scheme": scheme, "dx": dx} | dict(knobs or {})
         if not run.ok:
             return row | {"error": run.failure(), "wall_s": run.wall}, None, None
         d = read_probes(run.out / "probes.csv")
@@ -102,6 +105,7 @@ def run_parsph(dx, ranks=1, walls=None, slip=None):
         before = hist[:, 3] < 5.366 - dx          # the surge has not reached the far wall
         row |= {"wall_p_max_before": float(hist[before, 2].max()), "noise_max": float(hist[:, 1].max()),
                 "front_arrival_T": float(hist[~before, 0][0] * T_SCALE) if (~before).any() else float("nan")}
+        row |= _budget(run.out)
         return row, d["t"] * T_SCALE, d["P1_p"] / (RHO0 * G * H)
 
 
@@ -133,14 +137,18 @@ def run_pysph(pysph, dx, scheme="wcsph", pfreq=20):
 def markdown(rows):
     from parsph.reporting import table
     def f(r, k, fmt):
-        return fmt.format(r[k]) if k in r and r[k] == r[k] else ""
+        return fmt.format(r[k]) if k in r and r[k] == r[k] and r[k] != "" else ""
+    budget = any(r.get("budget_max") not in (None, "") for r in rows)     # runs that measured it
     return table(["code", "scheme", "dx / H", "particles (parsph: fluid + wall; PySPH: fluid)", "steps", "wall [s]",
                   "impact T_i (T = t √(g/H))", "T_i vs experiment", "RMS p/(ρgH), T = 2-7", "surge at far wall, T",
-                  "max wall p/(ρgH) before", "max noise p/(ρgH)"],
+                  "max wall p/(ρgH) before", "max noise p/(ρgH)"]
+                 + (["max \\|budget\\| / energy moved", "max \\|free-surface + dry-wall work\\| / energy moved"]
+                    if budget else []),
                  [[r["code"], r["scheme"], f"{r['dx']:g}", r.get("N", ""), r.get("steps", ""), f"{r['wall_s']:.0f}",
                    f(r, "impact_T", "{:.3f}") or r.get("error", "")[:60], f(r, "impact_rel", "{:+.1%}"),
                    f(r, "rms_2_7", "{:.3f}"), f(r, "front_arrival_T", "{:.2f}"), f(r, "wall_p_max_before", "{:.2f}"),
-                   f(r, "noise_max", "{:.3f}")] for r in rows])
+                   f(r, "noise_max", "{:.3f}")]
+                  + ([f(r, "budget_max", "{:.2e}"), f(r, "surface_work_max", "{:.3f}")] if budget else []) for r in rows])
 
 
 def figure(series, png):
@@ -164,6 +172,27 @@ def figure(series, png):
 SERIES_COLUMNS = ("T", "p_over_rho_g_H")
 
 
+def _budget(out):
+    """The run's energy budget (parsph.budget): max |budget| and max |free-surface + dry-wall
+    work| over the energy that moves (parsph.studies.study.held_work)."""
+    import csv
+    from parsph.studies.study import held_work
+    rows = list(csv.DictReader(open(out / "diagnostics.csv")))
+    return {"budget_max": max(abs(float(r["budget_relative"])) for r in rows), "surface_work_max": held_work(rows)}
+
+
+def _knobs(text):
+    """{"cfl": 1.0, ...} of "cfl=1.0,..." (numbers as floats, the rest as text)."""
+    out = {}
+    for item in filter(None, text.split(",")):
+        k, v = item.split("=", 1)
+        try:
+            out[k.strip()] = float(v)
+        except ValueError:
+            out[k.strip()] = v.strip()
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dx", type=float, nargs="+", default=[0.04, 0.02], help="spacings in units of H (= 1 m)")
@@ -175,6 +204,8 @@ def main(argv=None):
                     help="parsph's boundary models ([walls] model), one run each (default: the case's)")
     ap.add_argument("--slip", nargs="+", default=[None], metavar="SLIP",
                     help="parsph's wall slips ([walls] slip), one run each with every model (default: the case's)")
+    ap.add_argument("--variants", nargs="+", default=[""], metavar="KNOBS",
+                    help="parsph runs with these study knobs each (\"cfl=1.0,c=15.7\"; \"\": the case as it is)")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None, help="CSV of every run's P1 series (for --replot)")
     ap.add_argument("--png", default=None)
@@ -191,7 +222,8 @@ def main(argv=None):
         from parsph.reporting import read_series
         series = read_series(args.replot[1], SERIES_COLUMNS)
     for dx in [] if args.replot else args.dx:
-        runs = [("parsph", lambda w=w, s=s: run_parsph(dx, args.ranks, w, s)) for w in args.walls for s in args.slip]
+        runs = [("parsph", lambda w=w, s=s, k=k: run_parsph(dx, args.ranks, w, s, _knobs(k)))
+                for w in args.walls for s in args.slip for k in args.variants]
         if args.pysph:
             runs.append(("PySPH", lambda: run_pysph(args.pysph, dx, args.pysph_scheme, args.pysph_pfreq)))
         for _, fn in runs:

@@ -2,7 +2,7 @@
 0.05 m from the left wall against the experiment, parsph's cases/sloshing_2d.toml and PySPH's
 sloshing_tank_horizontal (WCSPH) at the same spacing, one after the other, in one invocation.
 
-    python -m parsph.benchmarks.sloshing [--n 43] [--t-end 10] [--pysph pysph-env/bin/pysph]
+    python -m parsph.benchmarks.sloshing [--n 43 86] [--t-end 10] [--pysph pysph-env/bin/pysph]
         [--csv docs/validation/sloshing.csv] [--series docs/validation/sloshing_series.csv]
         [--png docs/validation/sloshing.png] [--markdown docs/validation.md]
     python -m parsph.benchmarks.sloshing --replot CSV SERIES [--png ...] [--markdown ...]
@@ -15,6 +15,7 @@ experiment's at the experiment's times (t <= t_end), and the same relative to th
 RMS elevation there.
 """
 import argparse
+import csv
 import os
 import pathlib
 import re
@@ -31,7 +32,7 @@ L, DEPTH = 1.73, 0.6                    # m, the experiment's tank and water dep
 PROBE = 0.05                            # m from the left wall
 HDX = 1.3                               # PySPH's h / dx, the measure's reach
 DATA = pathlib.Path(__file__).resolve().parents[1] / "studies" / "data" / "faltinsen_2000_elevation.csv"
-FLOATS = ("dx", "depth", "wall_s", "t_end", "rms", "rms_rel", "max_abs_exp", "max_abs")
+FLOATS = ("dx", "depth", "wall_s", "t_end", "rms", "rms_rel", "max_abs_exp", "max_abs", "budget_walls")
 
 
 def experiment():
@@ -61,6 +62,7 @@ def parsph_series(directory):
     """(t, eta) of a run's output steps; the left wall's face is where the motion has it."""
     import glob
     import json
+
     import h5py
     from parsph.case import load_case
     from parsph.core.kinds import KIND_FLUID
@@ -100,12 +102,15 @@ def run_parsph(n, ranks, t_end, every):
     doc["output"] = dict(doc.get("output", {}), every=every, progress_every=100000)
     doc["time"]["t_end"] = t_end
     with launch(doc, name=CASE, ranks=ranks, prefix="parsph-sloshing-") as run:
-        row = {"code": "parsph", "scheme": f"C0, {ranks} ranks", "dx": dx, "depth": layers * dx}
+        row = {"code": "parsph", "scheme": f"C0, {ranks} ranks", "n": n, "dx": dx, "depth": layers * dx}
         if not run.ok:
             return row | {"error": run.failure(), "wall_s": run.wall}, None, None
         s = run.summary()
         t, eta = parsph_series(str(run.out))
-        return row | {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"]}, t, eta
+        diag = list(csv.DictReader(open(run.out / "diagnostics.csv")))
+        walls_in = max(float(r["work_moving_walls"]) for r in diag)
+        budget = max(abs(float(r["budget"])) for r in diag) / walls_in
+        return row | {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"], "budget_walls": budget}, t, eta
 
 
 # PySPH's elevation measure (its example's post_process, without the plotting)
@@ -132,7 +137,7 @@ def run_pysph(pysph, dx, t_end, pfreq):
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
         wall = time.perf_counter() - t0
-        row = {"code": "PySPH", "scheme": "WCSPH, 1 core", "dx": dx, "depth": DEPTH}
+        row = {"code": "PySPH", "scheme": "WCSPH, 1 core", "n": int(round(L / dx)), "dx": dx, "depth": DEPTH}
         logs = list(pathlib.Path(tmp).glob("*.log"))
         took = re.search(r"Run took: ([0-9.]+)", logs[0].read_text() if logs else proc.stdout)
         if took is None:
@@ -153,16 +158,18 @@ def run_pysph(pysph, dx, t_end, pfreq):
 def markdown(rows):
     from parsph.reporting import table
     cols = ["code", "scheme", "dx [m]", "water depth [m]", "particles (parsph: fluid + wall; PySPH: all)", "steps",
-            "wall [s]", "elevation RMS error [m]", "… / experiment's RMS", "max |elevation| [m] (experiment's)"]
+            "wall [s]", "elevation RMS error [m]", "… / experiment's RMS", "max |elevation| [m] (experiment's)",
+            "max |budget| / walls' work"]
     body = []
     for r in rows:
         if r.get("error"):
             body.append([r["code"], r["scheme"], f"{float(r['dx']):.4f}", "", "", "", f"{float(r['wall_s']):.0f}",
-                         str(r["error"])[:60], "", ""])
+                         str(r["error"])[:60], "", "", ""])
             continue
         body.append([r["code"], r["scheme"], f"{float(r['dx']):.4f}", f"{float(r['depth']):.4f}", r["N"], r["steps"],
                      f"{float(r['wall_s']):.0f}", f"{float(r['rms']):.4f}", f"{float(r['rms_rel']):.2f}",
-                     f"{float(r['max_abs']):.3f} ({float(r['max_abs_exp']):.3f})"])
+                     f"{float(r['max_abs']):.3f} ({float(r['max_abs_exp']):.3f})",
+                     f"{float(r['budget_walls']):.2e}" if r.get("budget_walls") not in (None, "") else ""])
     return table(cols, body)
 
 
@@ -203,10 +210,10 @@ def _read_series(path):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n", type=int, default=43, help="particles along the tank: dx = 1.73 m / n")
+    ap.add_argument("--n", type=int, nargs="+", default=[43], help="particles along the tank, dx = 1.73 m / n (one run each)")
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--t-end", type=float, default=10.0, dest="t_end")
-    ap.add_argument("--every", type=int, default=40, help="parsph's output interval (steps)")
+    ap.add_argument("--every", type=int, default=40, help="parsph's output interval (steps) at the first n")
     ap.add_argument("--pysph", default=None, help="PySPH's `pysph` command (none: parsph only)")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None)
@@ -220,17 +227,18 @@ def main(argv=None):
         t_end = max(float(r["t_end"]) for r in rows if r.get("t_end") not in (None, ""))
     else:
         rows, series, csv_path, t_end = [], {}, args.csv, args.t_end
-        dx = L / args.n
-        runs = [("parsph", lambda: run_parsph(args.n, args.ranks, t_end, args.every))]
-        if args.pysph:
-            runs.append(("PySPH", lambda: run_pysph(args.pysph, dx, t_end, pfreq=100)))
-        for label, go in runs:
-            row, t, eta = go()
-            if t is None:
-                rows.append(row)
-                continue
-            series[f"{label} {row['scheme']}, dx = {dx:.4f}"] = (t, eta)
-            rows.append(row | scores(t, eta, t_end))
+        for n in args.n:
+            dx, every = L / n, args.every * n // args.n[0]       # the same output interval in time
+            runs = [("parsph", lambda: run_parsph(n, args.ranks, t_end, every))]
+            if args.pysph:
+                runs.append(("PySPH", lambda: run_pysph(args.pysph, dx, t_end, pfreq=100 * n // args.n[0])))
+            for label, go in runs:
+                row, t, eta = go()
+                if t is None:
+                    rows.append(row)
+                    continue
+                series[f"{label} {row['scheme']}, dx = {dx:.4f}"] = (t, eta)
+                rows.append(row | scores(t, eta, t_end))
         if args.series:
             _write_series(args.series, series)
     if args.png and series:

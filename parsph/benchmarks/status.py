@@ -16,7 +16,7 @@ The targets are docs/targets.toml, one `[[target]]` each:
     section = "accuracy-convergence.md#..."   # where the measurement is explained
 
 `relative` divides the value by another row's (of its own `csv`, default the target's). `target = "falls"` takes every row of `where`,
-ordered by the column `over` (rows without the value's columns are left out), and is met when
+ordered by `over` (a column, or an expression of the columns: `1/dx`; rows without the value's columns are left out), and is met when
 the value falls at every step. A target without
 `csv` is open: set, not yet measured. Which command wrote a CSV, when and on which commit is
 docs/measured.json (parsph.reporting.record_measurement).
@@ -62,7 +62,7 @@ def evaluate(t, root=ROOT):
         columns = {k for r in read_csv(root / t["csv"]) for k in r}
         names = compile_expression(t["value"], names=columns).names
         rows = sorted((r for r in _rows(t["csv"], t.get("where"), root) if all(n in r for n in names)),
-                      key=lambda r: float(r[t["over"]]))
+                      key=lambda r: _value(r, t["over"]))
         vals = [_value(r, t["value"]) for r in rows]
         text = " → ".join(format(v, fmt) for v in vals)
         ok = len(vals) > 1 and all(b < a for a, b in zip(vals, vals[1:]))

@@ -42,6 +42,9 @@ class WallBlock:
     points: Optional[np.ndarray] = field(default=None, compare=False, repr=False)   # its particles (k, d), m
 
 
+_MOTION_KEYS = ("displacement", "rotation", "centre", "axis")
+
+
 @dataclass(frozen=True)
 class Probe:
     name: str
@@ -303,7 +306,8 @@ class Case:
         d.update({flat: self.get(path) for flat, path in FLAT.items()})
         d["closure_petsc"] = dict(d["closure_petsc"])
         d["fluid"] = [asdict(b) for b in self.fluid]
-        d["walls"] = [{k: v for k, v in asdict(b).items() if k != "points"} | (
+        # a prescribed motion's keys only where a block has them (the fingerprints of earlier cases stay)
+        d["walls"] = [{k: v for k, v in asdict(b).items() if k != "points" and not (k in _MOTION_KEYS and v is None)} | (
             {"particles": len(b.points)} if b.points is not None else {}) for b in self.walls.blocks]
         d["probes"] = [asdict(p) for p in self.probes]
         d["tolerances"], d["preset"] = self.tolerances, list(self.preset)

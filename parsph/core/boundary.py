@@ -9,7 +9,8 @@ Lagrangian like every other force (docs/theory.md, "No penetration"):
 per unit mass of the fluid particle i, for every wall particle j within r0. Phi and its
 force vanish at r0, so a fluid particle at or beyond r0 from every wall particle (the rest
 state: the first fluid layer sits one spacing from the first wall layer) feels nothing.
-Walls are fixed, so only the fluid side of a pair is moved.
+The walls' side of the pair is not applied (walls follow their prescription); where they
+move, its power is what they put into the scene (repulsion_power).
 """
 import numpy as np
 
@@ -34,6 +35,19 @@ def repulsion(pairs, kind, D, r0):
     coef = D * (q4 ** 3 - q4) / (r * r)
     np.add.at(out, pairs.a[k], coef[:, None] * pairs.offsets(k))
     return out
+
+
+def repulsion_power(pairs, kind, mass, velocity, D, r0):
+    """W, this rank: the power the repulsion's reactions on moving walls put into the scene,
+    sum over pairs (owned fluid a, wall b) of m_a a_ab . v_b (the reaction on b is -m_a a_ab);
+    velocity: (n_total, d) with ghost rows. 0 where the walls stand still."""
+    k = _wall_pairs(pairs, kind, r0)
+    if len(k) == 0:
+        return 0.0
+    r = pairs.r[k]
+    q4 = (r0 / r) ** 4
+    coef = mass[pairs.a[k]] * D * (q4 ** 3 - q4) / (r * r)
+    return float((coef[:, None] * pairs.offsets(k) * velocity[pairs.b[k]]).sum())
 
 
 def repulsion_energy(pairs, kind, mass, D, r0):

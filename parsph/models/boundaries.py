@@ -68,7 +68,11 @@ class Boundaries:
                                      p.surface[:n] if self.dry_walls else 0.0)
 
     def begin_closure(self, pairs, pk, p, halo):
-        """Per step, before the targets: which dry walls the fluid can reach (collective)."""
+        """Per step, before the targets: which dry walls the fluid can reach (collective); the
+        last evaluation's pressures and volumes (the particles carry them), before the warm
+        start overwrites the pressures, for the held rows' power (held_rows_work)."""
+        if self.free_surface:
+            self._held_before = (p.pressure[:p.n_owned].copy(), p.volume[:p.n_owned].copy())
         if self.dry_walls:
             self.near_fluid = self._within_two_supports_of_fluid(pairs, p, halo)
 
@@ -109,6 +113,30 @@ class Boundaries:
 
     # -- the closure -----------------------------------------------------------------------
     def solve(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
+        """The closure (_active_set), then the held rows' power over the interval."""
+        sol, passes, effort = self._active_set(closure, pairs, pk, p, halo, V0, step, surface, wall)
+        self._held_work = self.held_rows_work(sol, V0, step, wall, walls=True)
+        return sol, passes, effort
+
+    def held_rows_work(self, sol, V0, step, wall, walls):
+        """{"free_surface": J, "dry_walls": J (with dry walls and `walls`)}, all ranks: the
+        power sum (V0 - V) dp/dt of the rows that do not hold their volume (the free surface's
+        rows by their weight, dry walls), by the trapezoid rule over the interval since the
+        last evaluation: with dU/dp = V0 - V, what the free-surface treatment and the active
+        set put into the energy beyond the Lagrangian's (docs/theory.md, "Energy budget");
+        {} without a free surface, zeros at the first evaluation."""
+        if not self.free_surface:
+            return {}
+        local = np.zeros(2)
+        if step > 0 and getattr(self, "_held_before", None) is not None:
+            p0, V_before = self._held_before
+            w = 0.5 * ((V0 - V_before) + (V0 - sol.volume)) * (sol.pressure - p0)
+            local[:] = w[~wall].sum(), w[wall].sum()
+        out = np.empty(2)
+        self.comm.Allreduce(local, out)
+        return {"free_surface": float(out[0])} | ({"dry_walls": float(out[1])} if walls and self.dry_walls else {})
+
+    def _active_set(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
         """The closure; with dry walls, an active set on the wall rows (walls resist
         compression, never pull): a wall whose solved pressure is negative gets the row
         p = 0, a dry wall that would be compressed at p = 0 gets V = V0 back, until no wall
@@ -146,8 +174,8 @@ class Boundaries:
     # -- after the closure -----------------------------------------------------------------
     def work_events(self):
         """{name: J (all ranks)} of work the boundary model did on the energy at this
-        evaluation, outside the forces' kicks (parsph.budget); {}: none."""
-        return {}
+        evaluation, outside the forces' kicks (parsph.budget): the held rows' power; {}: none."""
+        return dict(getattr(self, "_held_work", {}))
 
     def budget_dots(self):
         """{"moving_walls": dots}: the moving walls' power, which the budget's kicks integrate
@@ -172,17 +200,20 @@ class Boundaries:
             return np.where(p.kind == KIND_FLUID, p.mass, 0.0)
         return p.mass
 
-    def hold_walls(self, p, fluid, parts=None, terms=()):
+    def hold_walls(self, p, fluid, parts=None, terms=(), ev=None):
         """After every term: the walls follow their prescription (no acceleration). Moving walls
         first give their power -sum_w m a_w . v_w, a_w the conservative forces' acceleration on
-        them (pressure and the terms with an energy; parts: {name: (n_owned, d) or uniform}):
-        the rate at which they work on the rest of the scene (docs/theory.md)."""
+        them (pressure and the terms with an energy; parts: {name: (n_owned, d) or uniform}),
+        with the reactions the terms leave out of the wall rows (Term.reaction_power): the
+        rate at which they work on the rest of the scene (docs/theory.md)."""
         if self.moving and parts is not None:
             a = parts["pressure"] + sum((parts[t.name] for t in terms if t.conservative and t.name in parts
                                          and np.ndim(parts[t.name]) == 2), 0.0)
             n = p.n_owned
             mw = p.kind[:n] == KIND_MOVING_WALL
-            self.wall_power = -self.comm.allreduce(float((p.mass[:n, None] * a * p.velocity[:n])[mw].sum()))
+            local = -float((p.mass[:n, None] * a * p.velocity[:n])[mw].sum())
+            local += sum(t.reaction_power(ev) for t in terms if t.conservative and ev is not None)
+            self.wall_power = self.comm.allreduce(local)
         if self.has_walls:
             p.acceleration[:p.n_owned][~fluid] = 0.0
 

@@ -305,7 +305,7 @@ class C0Model(Model):
             parts[term.name] = a
             if a_cons is not None and term.conservative:
                 a_cons += a
-        self.bounds.hold_walls(p, fluid, parts, self.terms)
+        self.bounds.hold_walls(p, fluid, parts, self.terms, ev)
         for term in self.terms:
             term.after_forces(ev)
         self._a_conservative = a_cons

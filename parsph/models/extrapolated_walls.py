@@ -43,6 +43,7 @@ class ExtrapolatedWalls(Boundaries):
 
     def begin_closure(self, pairs, pk, p, halo):
         """The step's extrapolation weights (collective: one halo exchange)."""
+        super().begin_closure(pairs, pk, p, halo)
         n = p.n_owned
         fluid_all = p.kind == KIND_FLUID
         wall = ~fluid_all[:n]
@@ -88,8 +89,10 @@ class ExtrapolatedWalls(Boundaries):
         defect = (V0 - sol.volume)[wall]
         local = 0.5 * float(((defect_before + defect) * (sol.pressure[wall] - p_before)).sum()) if step > 0 else 0.0
         self._work = self.comm.allreduce(local)
+        self._held_work = self.held_rows_work(sol, V0, step, wall, walls=False)
         return sol, 1, [sol.stats["newton_its"], sol.stats["ksp_its"]]
 
     def work_events(self):
-        """{"walls": J}: the walls' power over the last interval (parsph.budget)."""
-        return {"walls": self._work}
+        """{"walls": J}: the walls' power over the last interval, and the free surface's
+        (Boundaries.held_rows_work; parsph.budget)."""
+        return {"walls": self._work} | dict(getattr(self, "_held_work", {}))

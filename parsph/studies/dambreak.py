@@ -139,7 +139,8 @@ def main(argv=None):
         knobs = [k for k in ("filter", "walls", "slip") if k in rows[0] and any(r[k] != "" for r in rows)]
         extra = [(k, head) for k, head in (("wall_p_max_before", "max wall p / (ρ₀gH) before the far wall"),
                                            ("noise_max", "max noise p / (ρ₀gH)"),
-                                           ("budget_max", "max \\|budget\\| / energy moved"))
+                                           ("budget_max", "max \\|budget\\| / energy moved"),
+                                           ("surface_work_max", "max \\|free-surface + dry-wall work\\| / energy moved"))
                  if k in rows[0] and any(r[k] != "" for r in rows)]
         text = table(["dx [m]"] + knobs + ["fluid + wall particles", "steps", "front RMS vs Martin & Moyce",
                                            "vs Koshizuka & Oka"] + [h for _, h in extra] +

@@ -125,11 +125,24 @@ def errors_of(case_file, out):
     if "budget_relative" in rows[0]:
         # what no term's work accounts for, relative to the energy that moves (parsph.budget)
         res["budget_max"] = max(abs(float(r["budget_relative"])) for r in rows)
+    if "work_free_surface" in rows[0]:
+        res["surface_work_max"] = held_work(rows)
     # the change of linear momentum against the fluid's mass times its rms initial speed
     axes = [k for k in ("px", "py", "pz") if k in rows[0]]
     P = max(np.sqrt(sum((float(r[k]) - float(rows[0][k])) ** 2 for k in axes)) for r in rows)
     res["momentum_error"] = float(P / max(m.sum() * np.sqrt(2 * K[0] / m.sum()) if K[0] > 0 else 1.0, 1e-300))
     return res
+
+
+def held_work(rows):
+    """What the free surface's held rows and the dry walls put in (their budget columns, the
+    largest |sum| over the run), relative to the energy that moves: E_k(0) + the most potential
+    released + the most the moving walls put in. rows: diagnostics.csv's."""
+    U0, K0 = float(rows[0]["potential"]), float(rows[0]["kinetic"])
+    moved = K0 + max(0.0, max(U0 - float(r["potential"]) for r in rows)) + max(
+        [float(r.get("work_moving_walls", 0.0) or 0.0) for r in rows] + [0.0])
+    return max(abs(float(r["work_free_surface"]) + float(r.get("work_dry_walls", 0.0) or 0.0))
+               for r in rows) / max(moved, 1e-300)
 
 
 def rough_part(x, e, vol, radius, domain):

@@ -33,6 +33,13 @@ class Term:
         """The term's potential energy on this rank (J; conservative terms only)."""
         return 0.0
 
+    def reaction_power(self, ev):
+        """W, this rank: the power that the reactions of this term's forces on moving walls
+        put into the scene (-sum_w F_w . v_w), for a conservative term whose acceleration
+        leaves the wall rows out (a pair force applied to the fluid side only); 0 for one
+        whose wall rows carry their forces (the boundary model reads them there)."""
+        return 0.0
+
     def after_forces(self, ev):
         """Per evaluation, after every acceleration: state for the next drift."""
 

@@ -17,3 +17,6 @@ class WallRepulsion(Term):
 
     def energy(self, ev):
         return boundary.repulsion_energy(ev.pairs, ev.p.kind, ev.p.mass, self.D, self.r0)
+
+    def reaction_power(self, ev):
+        return boundary.repulsion_power(ev.pairs, ev.p.kind, ev.p.mass, ev.p.velocity, self.D, self.r0)
