@@ -156,3 +156,10 @@ def read_series(path, columns):
         for lst, k in zip(lists, columns):
             lst.append(float(r[k]))
     return {k: tuple(np.array(c) for c in v) for k, v in out.items()}
+
+
+def replot_args(replot, csv_path, series_path, png=None, markdown=None):
+    """The arguments of the render (`--replot CSV SERIES [--png] [--markdown]`) that draws again
+    what a benchmark with a CSV and a series wrote: the command a generated block names."""
+    files = f"{replot[0]} {replot[1]}" if replot else f"{csv_path} {series_path}"
+    return f"--replot {files}" + (f" --png {png}" if png else "") + (f" --markdown {markdown}" if markdown else "")

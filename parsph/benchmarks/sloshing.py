@@ -221,7 +221,7 @@ def main(argv=None):
     ap.add_argument("--markdown", default=None, help="write the table between the SLOSHING markers of this file")
     ap.add_argument("--replot", nargs=2, default=None, metavar=("CSV", "SERIES"))
     args = ap.parse_args(argv)
-    from parsph.reporting import publish, read_csv
+    from parsph.reporting import publish, read_csv, replot_args
     if args.replot:
         rows, series, csv_path = read_csv(args.replot[0], floats=FLOATS), _read_series(args.replot[1]), None
         t_end = max(float(r["t_end"]) for r in rows if r.get("t_end") not in (None, ""))
@@ -243,8 +243,7 @@ def main(argv=None):
             _write_series(args.series, series)
     if args.png and series:
         figure(series, args.png, t_end)
-    render = (f"--replot {args.replot[0]} {args.replot[1]}" if args.replot else f"--replot {args.csv} {args.series}") \
-        + (f" --png {args.png}" if args.png else "") + (f" --markdown {args.markdown}" if args.markdown else "")
+    render = replot_args(args.replot, args.csv, args.series, args.png, args.markdown)
     publish(markdown(rows), rows, csv_path, args.markdown, "SLOSHING", "parsph.benchmarks.sloshing", argv, render=render)
     return rows
 
