@@ -99,8 +99,9 @@ def test_walls_gravity_and_repulsion_keep_the_split(tmp_path):
     r0, r1 = rows[0], rows[-1]
     works = {k[5:]: float(v) for k, v in r1.items() if k.startswith("work_")}
     assert works.pop("outflow") == works.pop("outflow_cut") == 0.0      # the tank's top is open; nothing left
-    # the held rows' power (the free surface's rows, dry walls): energy, not forces on the fluid
-    held = works.pop("free_surface") + works.pop("dry_walls")
+    # the held rows' power (the free surface's rows, dry walls) and the filtered targets': energy,
+    # not forces on the fluid
+    held = works.pop("free_surface") + works.pop("dry_walls") + works.pop("filtered_targets")
     assert set(works) == {"pressure", "gravity", "viscosity", "artificial_viscosity", "wall_repulsion"}
     dK = float(r1["kinetic"]) - float(r0["kinetic"])
     assert sum(works.values()) == pytest.approx(dK, abs=1e-11 * works["gravity"])
@@ -112,10 +113,9 @@ def test_walls_gravity_and_repulsion_keep_the_split(tmp_path):
     assert works["gravity"] > 0
     assert works["gravity"] + dUg == pytest.approx(0.0, abs=1e-3 * works["gravity"])
     assert works["viscosity"] < 0 and works["artificial_viscosity"] < 0
-    # with the held rows' power counted the budget closes to a per cent of what gravity put in
-    # (the filtered targets' departure is not split out: docs/theory.md, "Energy budget")
+    # with those counted the budget closes to the step's error, against what gravity put in
     assert held != 0.0
-    assert max(abs(float(r["budget"])) for r in rows) <= 1e-2 * works["gravity"]
+    assert max(abs(float(r["budget"])) for r in rows) <= 2e-3 * works["gravity"]
     # the same on one rank: every energy and work is summed over ranks once (a free surface's
     # sum p V0 included), to the closure's tolerance
     one = run_case(tmp_path, "db1", text, "--steps", "20", ranks=1)

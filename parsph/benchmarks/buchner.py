@@ -142,7 +142,7 @@ def markdown(rows):
     return table(["code", "scheme", "dx / H", "particles (parsph: fluid + wall; PySPH: fluid)", "steps", "wall [s]",
                   "impact T_i (T = t √(g/H))", "T_i vs experiment", "RMS p/(ρgH), T = 2-7", "surge at far wall, T",
                   "max wall p/(ρgH) before", "max noise p/(ρgH)"]
-                 + (["max \\|budget\\| / energy moved", "max \\|free-surface + dry-wall work\\| / energy moved"]
+                 + (["max \\|budget\\| / energy moved", "max \\|free-surface + dry-wall + target work\\| / energy moved"]
                     if budget else []),
                  [[r["code"], r["scheme"], f"{r['dx']:g}", r.get("N", ""), r.get("steps", ""), f"{r['wall_s']:.0f}",
                    f(r, "impact_T", "{:.3f}") or r.get("error", "")[:60], f(r, "impact_rel", "{:+.1%}"),
@@ -173,12 +173,12 @@ SERIES_COLUMNS = ("T", "p_over_rho_g_H")
 
 
 def _budget(out):
-    """The run's energy budget (parsph.budget): max |budget| and max |free-surface + dry-wall
-    work| over the energy that moves (parsph.studies.study.held_work)."""
+    """The run's energy budget (parsph.budget): max |budget| and max |free-surface + dry-wall +
+    target work| over the energy that moves in the run (parsph.studies.study)."""
     import csv
-    from parsph.studies.study import held_work
+    from parsph.studies.study import budget_over_run, held_work
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
-    return {"budget_max": max(abs(float(r["budget_relative"])) for r in rows), "surface_work_max": held_work(rows)}
+    return {"budget_max": budget_over_run(rows), "surface_work_max": held_work(rows)}
 
 
 def _knobs(text):

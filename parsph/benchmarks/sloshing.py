@@ -109,7 +109,7 @@ def run_parsph(n, ranks, t_end, every):
         t, eta = parsph_series(str(run.out))
         diag = list(csv.DictReader(open(run.out / "diagnostics.csv")))
         walls_in = max(float(r["work_moving_walls"]) for r in diag)
-        budget = max(abs(float(r["budget"])) for r in diag) / walls_in
+        budget = max(abs(float(r["budget"])) for r in diag) / walls_in   # the energy the walls put in
         return row | {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"], "budget_walls": budget}, t, eta
 
 

@@ -50,6 +50,9 @@ class Boundaries:
         self.moving = any(b.motion in ("translate", "prescribed") for b in case.walls.blocks)
         self.motion = WallMotion.of_case(case)
         self.time, self.wall_power = 0.0, None     # s: of the evaluation under way; W
+        # filtered targets move with the particles: their power is a budget column too
+        self.filtered_targets = case.closure.filter > 0
+        self._held_before, self._held_work = None, {}    # last evaluation's (p, V); J of this one
 
     @property
     def holds_rows(self):
@@ -71,7 +74,7 @@ class Boundaries:
         """Per step, before the targets: which dry walls the fluid can reach (collective); the
         last evaluation's pressures and volumes (the particles carry them), before the warm
         start overwrites the pressures, for the held rows' power (held_rows_work)."""
-        if self.free_surface:
+        if self.free_surface or self.filtered_targets:
             self._held_before = (p.pressure[:p.n_owned].copy(), p.volume[:p.n_owned].copy())
         if self.dry_walls:
             self.near_fluid = self._within_two_supports_of_fluid(pairs, p, halo)
@@ -124,17 +127,23 @@ class Boundaries:
         rows by their weight, dry walls), by the trapezoid rule over the interval since the
         last evaluation: with dU/dp = V0 - V, what the free-surface treatment and the active
         set put into the energy beyond the Lagrangian's (docs/theory.md, "Energy budget");
-        {} without a free surface, zeros at the first evaluation."""
-        if not self.free_surface:
+        with filtered targets also {"filtered_targets": J}, sum p dV0/dt of the fluid rows, V0
+        following the particles (dV0 taken as the change of V, the rows holding V = V0);
+        {} without either, zeros at the first evaluation."""
+        if not (self.free_surface or self.filtered_targets):
             return {}
-        local = np.zeros(2)
-        if step > 0 and getattr(self, "_held_before", None) is not None:
+        local = np.zeros(3)
+        if step > 0 and self._held_before is not None:
             p0, V_before = self._held_before
             w = 0.5 * ((V0 - V_before) + (V0 - sol.volume)) * (sol.pressure - p0)
-            local[:] = w[~wall].sum(), w[wall].sum()
-        out = np.empty(2)
+            local[:2] = w[~wall].sum(), w[wall].sum()
+            if self.filtered_targets:
+                local[2] = (p0 * (sol.volume - V_before))[~wall].sum()
+        out = np.empty(3)
         self.comm.Allreduce(local, out)
-        return {"free_surface": float(out[0])} | ({"dry_walls": float(out[1])} if walls and self.dry_walls else {})
+        return (({"free_surface": float(out[0])} if self.free_surface else {})
+                | ({"dry_walls": float(out[1])} if walls and self.dry_walls else {})
+                | ({"filtered_targets": float(out[2])} if self.filtered_targets else {}))
 
     def _active_set(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
         """The closure; with dry walls, an active set on the wall rows (walls resist
@@ -175,7 +184,7 @@ class Boundaries:
     def work_events(self):
         """{name: J (all ranks)} of work the boundary model did on the energy at this
         evaluation, outside the forces' kicks (parsph.budget): the held rows' power; {}: none."""
-        return dict(getattr(self, "_held_work", {}))
+        return dict(self._held_work)
 
     def budget_dots(self):
         """{"moving_walls": dots}: the moving walls' power, which the budget's kicks integrate

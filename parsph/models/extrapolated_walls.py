@@ -95,4 +95,4 @@ class ExtrapolatedWalls(Boundaries):
     def work_events(self):
         """{"walls": J}: the walls' power over the last interval, and the free surface's
         (Boundaries.held_rows_work; parsph.budget)."""
-        return {"walls": self._work} | dict(getattr(self, "_held_work", {}))
+        return {"walls": self._work} | dict(self._held_work)

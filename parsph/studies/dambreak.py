@@ -136,21 +136,23 @@ def main(argv=None):
         import sys
         from parsph.reporting import table, write_generated
         rows = list(csv.DictReader(open(args.study_csv)))
-        knobs = [k for k in ("filter", "walls", "slip") if k in rows[0] and any(r[k] != "" for r in rows)]
+        knobs = [k for k in ("filter", "walls", "slip", "c", "cfl") if k in rows[0] and any(r[k] != "" for r in rows)]
         extra = [(k, head) for k, head in (("wall_p_max_before", "max wall p / (ρ₀gH) before the far wall"),
                                            ("noise_max", "max noise p / (ρ₀gH)"),
                                            ("budget_max", "max \\|budget\\| / energy moved"),
-                                           ("surface_work_max", "max \\|free-surface + dry-wall work\\| / energy moved"))
+                                           ("surface_work_max", "max \\|free-surface + dry-wall + target work\\| / energy moved"))
                  if k in rows[0] and any(r[k] != "" for r in rows)]
         text = table(["dx [m]"] + knobs + ["fluid + wall particles", "steps", "front RMS vs Martin & Moyce",
                                            "vs Koshizuka & Oka"] + [h for _, h in extra] +
                      ["Newton / KSP per step", "time loop [s]"],
                      [[r["dx"]] + [r[k] for k in knobs] + [r["N"], r["steps"], f"{float(r['front_rms_MM']):.3f}",
-                       f"{float(r['front_rms_KO']):.3f}"] + [f"{float(r[k]):.3f}" for k, _ in extra] +
+                       f"{float(r['front_rms_KO']):.3f}"] + [f"{float(r[k]):.1e}" if k in ("budget_max", "surface_work_max") else f"{float(r[k]):.3f}"
+                                                         for k, _ in extra] +
                       [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}", f"{float(r['loop_s']):.1f}"] for r in rows])
         print(text)
         if args.markdown:
-            marker = "DAMBREAK_WALLS" if {"walls", "slip"} & set(knobs) else "DAMBREAK_FILTER" if knobs else "DAMBREAK_SPACING"
+            marker = ("DAMBREAK_WALLS" if {"walls", "slip"} & set(knobs) else "DAMBREAK_STEP" if {"c", "cfl"} & set(knobs)
+                      else "DAMBREAK_FILTER" if knobs else "DAMBREAK_SPACING")
             write_generated(args.markdown, marker, text,
                             "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
         return 0

@@ -124,8 +124,8 @@ def errors_of(case_file, out):
     res["energy_drift"] = max(abs(float(r["total"]) - E0) for r in rows) / scale
     if "budget_relative" in rows[0]:
         # what no term's work accounts for, relative to the energy that moves (parsph.budget)
-        res["budget_max"] = max(abs(float(r["budget_relative"])) for r in rows)
-    if "work_free_surface" in rows[0]:
+        res["budget_max"] = budget_over_run(rows)
+    if "work_free_surface" in rows[0] or "work_filtered_targets" in rows[0]:
         res["surface_work_max"] = held_work(rows)
     # the change of linear momentum against the fluid's mass times its rms initial speed
     axes = [k for k in ("px", "py", "pz") if k in rows[0]]
@@ -134,15 +134,26 @@ def errors_of(case_file, out):
     return res
 
 
-def held_work(rows):
-    """What the free surface's held rows and the dry walls put in (their budget columns, the
-    largest |sum| over the run), relative to the energy that moves: E_k(0) + the most potential
-    released + the most the moving walls put in. rows: diagnostics.csv's."""
+def energy_moved(rows):
+    """J: the energy that moves over a run (diagnostics.csv's rows): E_k(0) + the most potential
+    energy released + the most work moving walls put in."""
     U0, K0 = float(rows[0]["potential"]), float(rows[0]["kinetic"])
-    moved = K0 + max(0.0, max(U0 - float(r["potential"]) for r in rows)) + max(
+    return K0 + max(0.0, max(U0 - float(r["potential"]) for r in rows)) + max(
         [float(r.get("work_moving_walls", 0.0) or 0.0) for r in rows] + [0.0])
-    return max(abs(float(r["work_free_surface"]) + float(r.get("work_dry_walls", 0.0) or 0.0))
-               for r in rows) / max(moved, 1e-300)
+
+
+def budget_over_run(rows):
+    """max over the run of |budget| over the energy that moves in the whole run (the running
+    budget_relative of diagnostics.csv divides by what has moved so far, which makes its first
+    steps' round-off look large)."""
+    return max(abs(float(r["budget"])) for r in rows) / max(energy_moved(rows), 1e-300)
+
+
+def held_work(rows):
+    """What the free surface's held rows, the dry walls and filtered targets put in (their budget
+    columns, the largest |sum| over the run), relative to the energy that moves (energy_moved)."""
+    keys = ("work_free_surface", "work_dry_walls", "work_filtered_targets")
+    return max(abs(sum(float(r.get(k, 0.0) or 0.0) for k in keys)) for r in rows) / max(energy_moved(rows), 1e-300)
 
 
 def rough_part(x, e, vol, radius, domain):
