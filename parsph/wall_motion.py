@@ -129,14 +129,6 @@ class WallMotion:
             p.position[rows] = m.move(p.position[rows], t0, t1)
             p.velocity[rows] = m.velocity(p.position[rows], t1)
 
-    def velocity(self, p, t):
-        """(n_owned, d) m/s: the prescribed rows' velocity at t, p.velocity elsewhere."""
-        n = p.n_owned
-        out = p.velocity[:n].copy()
-        for rows, m in self._rows(p.id[:n]):
-            out[rows] = m.velocity(p.position[rows], t)
-        return out
-
     def acceleration(self, p, t):
         """(n_owned, d) m/s^2: the prescribed rows' acceleration at t, 0 elsewhere."""
         n = p.n_owned
@@ -144,14 +136,3 @@ class WallMotion:
         for rows, m in self._rows(p.id[:n]):
             out[rows] = m.acceleration(p.position[rows], t)
         return out
-
-    def power(self, comm, p, t):
-        """W (all ranks): sum over the prescribed rows of F . v at t, F = m a the force the
-        evaluation just put on them (p.acceleration before the walls are held): the rate at
-        which the moving walls work on the rest of the scene."""
-        n = p.n_owned
-        local = 0.0
-        for rows, m in self._rows(p.id[:n]):
-            v = m.velocity(p.position[rows], t)
-            local += float((p.mass[rows, None] * p.acceleration[rows] * v).sum())
-        return comm.allreduce(local)
