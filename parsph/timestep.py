@@ -60,6 +60,22 @@ class CFLStep:
         return dt
 
 
+# the closure's fast band: omega h / c, measured (docs/theory.md, "Closure damping")
+FAST_BAND = 4.0
+# the leapfrog's frequency error on the fast band the bounded scenes' rule allows:
+# omega_num dt = 2 arcsin(omega dt / 2), within 10 % of omega dt while omega dt <= 4/3
+FAST_BAND_OMEGA_DT = 4.0 / 3.0
+
+
+def bounded_cfl(support):
+    """The default acoustic CFL number (dt = cfl dx / (c + |v|max)) of a scene with walls or
+    a free surface and no regularisation of its own: the step at which the leapfrog
+    resolves the closure's fast band, omega = FAST_BAND c / h, with omega dt =
+    FAST_BAND_OMEGA_DT (the stability bound is omega dt = 2); support: h / dx. In dx / c
+    units dt = (4/3) / 4 h / c = support / 3 (docs/theory.md, "The step of a bounded scene")."""
+    return FAST_BAND_OMEGA_DT / FAST_BAND * float(support)
+
+
 def damping_limit(h, c, beta, safety=0.9):
     """The largest stable leapfrog step (s) with the closure damping tau = beta h / c: the
     closure's fast band (omega ~ 4 c / h, measured) stays stable while (1 + 2 tau/dt)(omega dt)^2

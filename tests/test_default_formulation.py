@@ -1,6 +1,7 @@
 """The default formulation (parsph/case/regularisation.py; docs/theory.md, "The standard
 regularisation"): one set of numerics for every periodic case, from the defaults, whatever the
 case is called; the plain model on request; the conserving shift's take-back both ways."""
+import csv
 import pathlib
 import re
 
@@ -110,3 +111,35 @@ def test_the_conserving_take_back_restores_the_energy_either_way():
         assert abs(dK + put_in) < 1e-12 and abs(s1[-1] - K0 + put_in) < 1e-12
         assert np.allclose(s1[1:3], s0[1:3], atol=1e-12)
     assert Shifting.neutralise(p, fluid, -0.05, sums(), both_ways=False) == 0.0
+
+
+def test_a_bounded_scene_steps_at_the_fast_band_rule(tmp_path):
+    """Walls or a free surface without a regularisation: cfl = support / 3 (the leapfrog's
+    frequency error on the closure's fast band within 10 %); a file's cfl wins, a preset's does
+    not; the plain periodic model keeps the schema's 0.25 (docs/theory.md, "The step of a
+    bounded scene")."""
+    import math
+    from parsph.timestep import FAST_BAND, FAST_BAND_OMEGA_DT, bounded_cfl
+    text = (ROOT / "cases" / "dam_break_2d.toml").read_text()
+    dam = load_case(ROOT / "cases" / "dam_break_2d.toml")
+    assert dam.time.cfl == pytest.approx(1.0) == bounded_cfl(dam.kernel.support)
+    tight = load_case(ROOT / "cases" / "dam_break_2d.toml", tolerances="tight")
+    assert tight.time.cfl == dam.time.cfl and not any(line.startswith("time.cfl") for line in tight.preset)
+    for extra, cfl in (("[kernel]\nsupport = 4.0\n", 4.0 / 3.0), ("", 0.4)):
+        f = tmp_path / "db.toml"
+        body = text.replace("[time]", "[time]\ncfl = 0.4") if not extra else text + "\n" + extra
+        f.write_text(body)
+        assert load_case(f).time.cfl == pytest.approx(cfl)
+    drop = load_case(ROOT / "cases" / "elliptic_drop.toml")      # a free surface, no walls
+    assert drop.time.cfl == pytest.approx(1.0)
+    f = tmp_path / "tg.toml"
+    f.write_text((ROOT / "cases" / "taylor_green.toml").read_text() + '\n[model]\nregularisation = "none"\n')
+    assert load_case(f).time.cfl == 0.25
+    # the rule's omega dt: the leapfrog's frequency 2 arcsin(omega dt / 2) / dt within 10 %
+    w = FAST_BAND_OMEGA_DT
+    assert 2 * math.asin(w / 2) / w - 1 <= 0.10 < 2 * math.asin(1.05 * w / 2) / (1.05 * w) - 1
+    # and the fast band measured on the lattice (benchmarks.stiffness) is inside the rule's
+    for row in csv.DictReader(open(ROOT / "docs" / "accuracy" / "c1_stiffness.csv")):
+        support = float(row["support"])
+        assert float(row["C0_omega_dx_c"]) * bounded_cfl(support) <= FAST_BAND_OMEGA_DT
+        assert float(row["C0_omega_dx_c"]) <= FAST_BAND / support

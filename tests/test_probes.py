@@ -89,7 +89,8 @@ def test_probes_equal_on_1_and_2_ranks_and_continue_bitwise_after_restart(tmp_pa
     assert r.returncode == 0, r.stderr
     two = np.array([[float(v) for v in x] for x in _rows(b / "probes.csv")[1:]])
     one = np.array([[float(v) for v in x] for x in rows[1:]])
-    assert np.allclose(two, one, rtol=1e-9, atol=1e-6)
+    # equal to the closure's tolerance (its sums run in another order on two ranks), not bitwise
+    assert np.allclose(two, one, rtol=1e-8, atol=1e-6)
     # the dry floor ahead of the column holds no pressure level (docs/theory.md, "Walls away
     # from the water"): before the rule it drifted to 1.8 rho0 g H by T = 0.14
     from conftest import last_state

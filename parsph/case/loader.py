@@ -253,6 +253,7 @@ def load_case(path, tolerances=None):
         # a free-surface scene's volumes at rest are not the lattice's (the truncated supports at
         # the surface, the walls'): only its own initial volumes make the start an equilibrium
         sect["closure"]["targets"] = "initial" if sect["free_surface"]["detect"] else "reference"
+    filled += _bounded_step(sect, given, bounded=bool(walls or meshes) or sect["free_surface"]["detect"])
     preset = [line for line in preset if line.split(" = ")[0] not in filled]
     checks.check_physics(file, dim, sect, blocks, walls, meshes)
     checks.check_regularisation(file, sect, has_walls=bool(walls or meshes))
@@ -263,6 +264,18 @@ def load_case(path, tolerances=None):
     checks.check_expressions(file, dim, sect, blocks)
     name = checks.check_name_and_fluid(file, case_t, sect, blocks)
     return _build(file, name, case_t, dim, sect, blocks, walls, mesh_walls, probes, probe_names, tolerances, preset)
+
+
+def _bounded_step(sect, given, bounded):
+    """A scene with walls or a free surface and no regularisation gets the CFL number of the
+    closure's fast band (parsph.timestep.bounded_cfl) where the file sets none; like the
+    standard formulation's, it wins over a --tolerances preset's. Returns the names filled."""
+    time = given.get("time")
+    if not bounded or sect["model"]["regularisation"] != "none" or (isinstance(time, dict) and "cfl" in time):
+        return []
+    from parsph.timestep import bounded_cfl
+    sect["time"]["cfl"] = bounded_cfl(sect["kernel"]["support"])
+    return ["time.cfl"]
 
 
 def _read(file):

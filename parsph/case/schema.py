@@ -345,7 +345,7 @@ SCHEMA = {
     "time": Section(doc="Time stepping.", required=True, keys={
         "dt": Key("float", None, "Fixed time step; without it dt follows the CFL rule (docs/cases.md).",
                   unit="s", gt=0.0),
-        "cfl": Key("float", 0.25, "Acoustic CFL number: dt <= cfl dx / (c + |v|max).", gt=0.0, le=2.0),
+        "cfl": Key("float", 0.25, "Acoustic CFL number: dt <= cfl dx / (c + |v|max); with walls or a free surface the default is support / 3 (docs/theory.md).", gt=0.0, le=2.0),
         "cfl_force": Key("float", 0.25, "Force CFL number: dt <= cfl_force sqrt(dx / |a|max).", gt=0.0, le=2.0),
         "integrator": Key("choice", "leapfrog", "leapfrog: kick-drift-kick velocity Verlet (one closure per "
                           "step); midpoint: implicit midpoint rule (fixed-point iterations, one closure each).",

@@ -261,7 +261,7 @@ class C0Model(Model):
         if not self.closure_reads_offsets:
             pairs.forget_geometry()
         # Newton's starting point (owned rows; after the targets, which read the last solution)
-        self.warm_start.apply(p.pressure[:n], halo.epoch, self._dt)
+        self.warm_start.apply(p.pressure[:n], p.id[:n], self._dt)
         with phase("closure"):
             try:
                 sol, passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
@@ -414,7 +414,7 @@ class C0Model(Model):
             term.restore_carried_state(data, dt)
         if "a_conservative" in data:
             self._a_conservative = data["a_conservative"]
-        self.warm_start.restore(data, halo)
+        self.warm_start.restore(data)
 
     def rebuilt(self, particles, halo):
         """The ghosts were just rebuilt (a new halo): find the candidate pairs within h + skin
