@@ -26,12 +26,6 @@ interpolation over fluid and boundary particles of every output file, written ev
 import argparse
 import os
 import pathlib
-import re
-import shutil
-import subprocess
-import sys
-import tempfile
-import time
 
 import numpy as np
 
@@ -111,25 +105,17 @@ def run_parsph(dx, ranks=1, walls=None, slip=None, knobs=None):
 
 def run_pysph(pysph, dx, scheme="wcsph", pfreq=20):
     """PySPH's db_2d_buchner at spacing dx to the same end time: (row, T, p / (rho g H))."""
-    pysph = os.path.abspath(shutil.which(pysph) or pysph)
-    with tempfile.TemporaryDirectory(prefix="pysph-buchner-") as tmp:
-        cmd = [pysph, "run", "dam_break.db_2d_buchner", "--dx", str(dx), "--scheme", scheme,
-               "--tf", f"{T_END / T_SCALE:.6g}", "-d", tmp, "--pfreq", str(pfreq)]
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
-        wall = time.perf_counter() - t0
+    from parsph.benchmarks.pysph_run import pysph_run
+    args = ["--dx", dx, "--scheme", scheme, "--tf", f"{T_END / T_SCALE:.6g}", "--pfreq", pfreq]
+    with pysph_run(pysph, "dam_break.db_2d_buchner", args, "pysph-buchner-") as run:
         row = {"code": "PySPH", "scheme": scheme.upper(), "dx": dx}
-        res = os.path.join(tmp, "results.npz")
+        res = os.path.join(run.dir, "results.npz")
         if not os.path.exists(res):
-            last = (proc.stdout + proc.stderr).strip().splitlines()[-1:] or [""]
-            return row | {"error": f"exit {proc.returncode}: {last[0]}", "wall_s": wall}, None, None
+            return row | {"error": run.error(), "wall_s": run.wall}, None, None
         d = np.load(res)
-        logs = list(pathlib.Path(tmp).glob("*.log"))
-        took = re.search(r"Run took: ([0-9.]+)", logs[0].read_text() if logs else proc.stdout)
-        m = re.search(r"dt = ([0-9.e-]+)", proc.stdout)
+        dt = run.search(r"dt = ([0-9.e-]+)")
         nf = int(round(2.0 * H / dx)) * int(round(H / dx))
-        row |= {"N": nf, "steps": int(round(T_END / T_SCALE / float(m.group(1)))) if m else "",
-                "wall_s": float(took.group(1)) if took else wall}
+        row |= {"N": nf, "steps": int(round(T_END / T_SCALE / float(dt))) if dt else "", "wall_s": run.wall_s()}
         # its time axis is t sqrt(g/H) (factor_x in its post_process) and p is / (rho g H)
         return row, np.asarray(d["t"], float), np.asarray(d["p0"], float).ravel()
 

@@ -24,12 +24,6 @@ import argparse
 import json
 import os
 import pathlib
-import re
-import shutil
-import subprocess
-import sys
-import tempfile
-import time
 
 import numpy as np
 
@@ -129,26 +123,19 @@ def run_parsph(n, ranks=1, case="dam_break_2d"):
 
 def run_pysph(pysph, n, scheme="wcsph", pfreq=None):
     """PySPH's dam_break_2d (a = 1 m, column 1 x 2, tank 4 x 4) at dx = 1 / n to T = 3."""
-    pysph = os.path.abspath(shutil.which(pysph) or pysph)
-    python = os.path.join(os.path.dirname(pysph), "python")
+    from parsph.benchmarks.pysph_run import pysph_run
     dx = 1.0 / n
     tf = T_END / np.sqrt(2 * G)
     pfreq = pfreq or max(1, round(100 * n / 20))
     row = {"code": "PySPH", "scheme": scheme.upper(), "n": n, "dx_over_a": dx}
-    with tempfile.TemporaryDirectory(prefix="pysph-dambreak-") as tmp:
-        cmd = [pysph, "run", "dam_break_2d", "--dx", f"{dx:.8g}", "--scheme", scheme, "--tf", f"{tf:.6g}",
-               "-d", tmp, "--pfreq", str(pfreq)]
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
-        wall = time.perf_counter() - t0
-        post = subprocess.run([python, "-c", PYSPH_POST, tmp, str(dx)], capture_output=True, text=True)
-        if proc.returncode != 0 or post.returncode != 0:
-            last = (proc.stdout + proc.stderr + post.stderr).strip().splitlines()[-1:] or [""]
-            return row | {"error": f"exit {proc.returncode}: {last[0]}", "wall_s": wall}, None
-        logs = list(pathlib.Path(tmp).glob("*.log"))
-        took = re.search(r"Run took: ([0-9.]+)", logs[0].read_text() if logs else proc.stdout)
+    args = ["--dx", f"{dx:.8g}", "--scheme", scheme, "--tf", f"{tf:.6g}", "--pfreq", pfreq]
+    with pysph_run(pysph, "dam_break_2d", args, "pysph-dambreak-") as run:
+        post = run.post(PYSPH_POST, run.dir, dx)
+        if run.failed() or post.returncode != 0:
+            return row | {"error": run.error(post.stderr), "wall_s": run.wall}, None
         h = np.array(json.loads(post.stdout))
-    row |= {"N": int(h[0, 3]), "wall_s": float(took.group(1)) if took else wall}
+        wall = run.wall_s()
+    row |= {"N": int(h[0, 3]), "wall_s": wall}
     # a = 1: the front is Z itself, the height / 2 is H
     return row, (h[:, 0] * np.sqrt(2 * G), h[:, 1], h[:, 0] * np.sqrt(G), h[:, 2] / 2.0)
 

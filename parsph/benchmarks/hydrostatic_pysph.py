@@ -13,11 +13,6 @@ pressure against rho0 g (H - y) below 0.7 H (the bulk; parsph.benchmarks.hydrost
 and the largest |v| at the end. Where PySPH stops, its exit status is the row.
 """
 import argparse
-import os
-import pathlib
-import shutil
-import subprocess
-import tempfile
 import textwrap
 import time
 
@@ -60,22 +55,17 @@ def run_parsph():
 
 def run_pysph(pysph, bc_type):
     """PySPH's hydrostatic_tank with --bc-type bc_type: a row (its exit status if it stops)."""
-    pysph = os.path.abspath(shutil.which(pysph) or pysph)
-    python = os.path.join(os.path.dirname(pysph), "python")
+    from parsph.benchmarks.pysph_run import pysph_run
     row = {"code": "PySPH", "scheme": f"WCSPH, --bc-type {bc_type}"}
-    with tempfile.TemporaryDirectory(prefix="pysph-hydrostatic-") as tmp:
-        t0 = time.perf_counter()
-        proc = subprocess.run([pysph, "run", "hydrostatic_tank", "--bc-type", str(bc_type), "-d", tmp,
-                               "--pfreq", "1000000"], capture_output=True, text=True, cwd=tmp)
-        wall = time.perf_counter() - t0
-        post = subprocess.run([python, "-c", _PYSPH_BULK, tmp], capture_output=True, text=True, cwd=tmp)
+    with pysph_run(pysph, "hydrostatic_tank", ["--bc-type", bc_type, "--pfreq", "1000000"], "pysph-hydrostatic-") as run:
+        wall = run.wall
+        post = run.post(_PYSPH_BULK, run.dir)
         out = [ln.split() for ln in post.stdout.splitlines() if ln.startswith("RESULT")]
-        if proc.returncode or not out:
-            last = (proc.stdout + proc.stderr).strip().splitlines()[-1:] or [""]
-            return row | {"error": f"exit {proc.returncode}: {last[0][:120]}", "wall_s": wall}
+        if run.failed() or not out:
+            return row | {"error": run.error()[:128], "wall_s": wall}
         t, err, vmax, n = (float(v) for v in out[0][1:])
         if t < PYSPH_TF * (1 - 1e-6):
-            return row | {"error": f"exit {proc.returncode}: stopped at t = {t:g} s", "wall_s": wall}
+            return row | {"error": f"exit {run.proc.returncode}: stopped at t = {t:g} s", "wall_s": wall}
         return row | {"deep": 45, "T": t * np.sqrt(PYSPH_G / PYSPH_H), "bulk_error": err,
                       "v_max": vmax / np.sqrt(PYSPH_G * PYSPH_H), "wall_s": wall}
 

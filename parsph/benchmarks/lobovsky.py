@@ -20,12 +20,7 @@ output file; run here without its mayavi figures, which this machine lacks).
 import argparse
 import os
 import pathlib
-import re
-import shutil
-import subprocess
-import tempfile
 import textwrap
-import time
 
 import numpy as np
 
@@ -110,29 +105,20 @@ _PYSPH_SENSORS = textwrap.dedent("""
 def run_pysph(pysph, dx, pfreq=20, T_end=T_END):
     """PySPH's dam_break_3d_lobovsky at spacing dx (m, of this H = 0.3 m: the example is posed
     with H = 1, so it runs at dx / H and to T_END / sqrt(g)), one core, to the same T."""
-    pysph = os.path.abspath(shutil.which(pysph) or pysph)
-    python = os.path.join(os.path.dirname(pysph), "python")
-    with tempfile.TemporaryDirectory(prefix="pysph-lobovsky-") as tmp:
-        cmd = [pysph, "run", "dam_break.dam_break_3d_lobovsky", "--dx", f"{dx / H:.8g}", "--tf", f"{T_end / np.sqrt(G):.6g}",
-               "-d", tmp, "--pfreq", str(pfreq)]
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
-        wall = time.perf_counter() - t0
+    from parsph.benchmarks.pysph_run import pysph_run
+    args = ["--dx", f"{dx / H:.8g}", "--tf", f"{T_end / np.sqrt(G):.6g}", "--pfreq", pfreq]
+    with pysph_run(pysph, "dam_break.dam_break_3d_lobovsky", args, "pysph-lobovsky-") as run:
         row = {"code": "PySPH", "scheme": "WCSPH, 1 core", "dx": dx}
-        logs = list(pathlib.Path(tmp).glob("*.log"))
-        took = re.search(r"Run took: ([0-9.]+)", logs[0].read_text() if logs else proc.stdout)
-        if took is None:
-            last = (proc.stdout + proc.stderr).strip().splitlines()[-1:] or [""]
-            return row | {"error": f"exit {proc.returncode}: {last[0]}", "wall_s": wall}, None, None
-        res = os.path.join(tmp, "sensors.npz")
-        post = subprocess.run([python, "-c", _PYSPH_SENSORS, tmp, res], capture_output=True, text=True, cwd=tmp)
+        if run.took() is None:
+            return row | {"error": run.error(), "wall_s": run.wall}, None, None
+        res = os.path.join(run.dir, "sensors.npz")
+        post = run.post(_PYSPH_SENSORS, run.dir, res)
         if post.returncode:
-            return row | {"error": f"sensors: {post.stderr.strip().splitlines()[-1:]}", "wall_s": wall}, None, None
+            return row | {"error": f"sensors: {post.stderr.strip().splitlines()[-1:]}", "wall_s": run.wall}, None, None
         d = np.load(res)
-        n = re.search(r"Total: (\d+)", proc.stdout)
+        n = run.search(r"Total: (\d+)")
         # its output files are named by iteration, the last written at the end
-        steps = max((int(f.stem.rsplit("_", 1)[1]) for f in pathlib.Path(tmp).glob("*_[0-9]*.npz")), default="")
-        row |= {"N": int(n.group(1)) if n else "", "steps": steps, "wall_s": float(took.group(1))}
+        row |= {"N": int(n) if n else "", "steps": run.last_iteration(), "wall_s": run.took()}
         p = np.asarray(d["p0"], float)
         return row, np.asarray(d["t"], float), {k: p[:, i] for i, k in enumerate(SENSORS)}
 

@@ -23,9 +23,6 @@ import argparse
 import os
 import pathlib
 import re
-import subprocess
-import tempfile
-import time
 
 import numpy as np
 
@@ -37,25 +34,19 @@ INVISCID_RE = 1e12
 def run_pysph(pysph, nx, scheme="edac", t_end=2.0, reynolds=100.0):
     """One PySPH run: a dict with code, scheme, N, dt, steps, wall_s, speed_L1 (reynolds: its
     U L / nu, inf: inviscid)."""
-    import shutil
-    pysph = os.path.abspath(shutil.which(pysph) or pysph)      # it runs in a temporary directory
-    with tempfile.TemporaryDirectory(prefix="pysph-tg-") as tmp:
-        cmd = [pysph, "run", "taylor_green", "--nx", str(nx), "--scheme", scheme, "--tf", str(t_end),
-               "-d", tmp, "--pfreq", "100000"] + (["--re", repr(min(float(reynolds), INVISCID_RE))] if reynolds != 100.0 else [])
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
-        wall = time.perf_counter() - t0
-        res = os.path.join(tmp, "results.npz")
+    from parsph.benchmarks.pysph_run import pysph_run
+    args = ["--nx", nx, "--scheme", scheme, "--tf", t_end, "--pfreq", "100000"] + \
+        (["--re", repr(min(float(reynolds), INVISCID_RE))] if reynolds != 100.0 else [])
+    with pysph_run(pysph, "taylor_green", args, "pysph-tg-") as run:
+        res = os.path.join(run.dir, "results.npz")
         row = {"code": "PySPH", "scheme": scheme.upper(), "resolution": nx}
         if not os.path.exists(res):
-            return row | {"error": (proc.stdout + proc.stderr).strip().splitlines()[-1], "wall_s": wall}
+            return row | {"error": (run.proc.stdout + run.proc.stderr).strip().splitlines()[-1], "wall_s": run.wall}
         d = np.load(res)
-        log = pathlib.Path(tmp) / "taylor_green.log"
-        took = re.search(r"Run took: ([0-9.]+)", log.read_text() if log.exists() else proc.stdout)
-        m = re.search(r"nfluid = (\d+), dt = ([0-9.e-]+)", proc.stdout)
+        m = re.search(r"nfluid = (\d+), dt = ([0-9.e-]+)", run.proc.stdout)
         N, dt = int(m.group(1)), float(m.group(2))
         return row | {"N": N, "dt": dt, "steps": int(round(t_end / dt)), "t": float(d["t"][-1]),
-                      "wall_s": float(took.group(1)) if took else wall, "speed_L1": float(d["l1"][-1]),
+                      "wall_s": run.wall_s(), "speed_L1": float(d["l1"][-1]),
                       "ke_ratio": float(d["ke"][-1] / d["ke_ex"][-1]), "pressure_L1": float(d["p_l1"][-1])}
 
 
@@ -121,7 +112,6 @@ def figure(rows, png):
 
 
 def main(argv=None):
-    import sys
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pysph", default=None, help="the pysph command of a PySPH install (skip PySPH without)")
     ap.add_argument("--nx", type=int, nargs="+", default=[25, 50, 100])

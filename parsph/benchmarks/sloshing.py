@@ -18,12 +18,7 @@ import argparse
 import csv
 import os
 import pathlib
-import re
-import shutil
-import subprocess
-import tempfile
 import textwrap
-import time
 
 import numpy as np
 
@@ -129,29 +124,19 @@ _PYSPH_ELEVATION = textwrap.dedent("""
 
 def run_pysph(pysph, dx, t_end, pfreq):
     """PySPH's sloshing_tank_horizontal at spacing dx, one core: (row, t, eta)."""
-    pysph = os.path.abspath(shutil.which(pysph) or pysph)
-    python = os.path.join(os.path.dirname(pysph), "python")
-    with tempfile.TemporaryDirectory(prefix="pysph-sloshing-") as tmp:
-        cmd = [pysph, "run", "sloshing_tank_horizontal", "--dx", f"{dx:.8g}", "--tf", f"{t_end:g}", "-d", tmp,
-               "--pfreq", str(pfreq)]
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
-        wall = time.perf_counter() - t0
+    from parsph.benchmarks.pysph_run import pysph_run
+    args = ["--dx", f"{dx:.8g}", "--tf", f"{t_end:g}", "--pfreq", pfreq]
+    with pysph_run(pysph, "sloshing_tank_horizontal", args, "pysph-sloshing-") as run:
         row = {"code": "PySPH", "scheme": "WCSPH, 1 core", "n": int(round(L / dx)), "dx": dx, "depth": DEPTH}
-        logs = list(pathlib.Path(tmp).glob("*.log"))
-        took = re.search(r"Run took: ([0-9.]+)", logs[0].read_text() if logs else proc.stdout)
-        if took is None:
-            last = (proc.stdout + proc.stderr).strip().splitlines()[-1:] or [""]
-            return row | {"error": f"exit {proc.returncode}: {last[0]}", "wall_s": wall}, None, None
-        res = os.path.join(tmp, "eta.npz")
-        post = subprocess.run([python, "-c", _PYSPH_ELEVATION, tmp, res, f"{dx:.8g}"], capture_output=True,
-                              text=True, cwd=tmp)
+        if run.took() is None:
+            return row | {"error": run.error(), "wall_s": run.wall}, None, None
+        res = os.path.join(run.dir, "eta.npz")
+        post = run.post(_PYSPH_ELEVATION, run.dir, res, f"{dx:.8g}")
         if post.returncode:
-            return row | {"error": f"elevation: {post.stderr.strip().splitlines()[-1:]}", "wall_s": wall}, None, None
+            return row | {"error": f"elevation: {post.stderr.strip().splitlines()[-1:]}", "wall_s": run.wall}, None, None
         d = np.load(res)
-        n = re.search(r"Total: (\d+)", proc.stdout)
-        steps = max((int(f.stem.rsplit("_", 1)[1]) for f in pathlib.Path(tmp).glob("*_[0-9]*.npz")), default="")
-        return (row | {"N": int(n.group(1)) if n else "", "steps": steps, "wall_s": float(took.group(1))},
+        n = run.search(r"Total: (\d+)")
+        return (row | {"N": int(n) if n else "", "steps": run.last_iteration(), "wall_s": run.took()},
                 np.asarray(d["t"], float), np.asarray(d["eta"], float))
 
 
