@@ -150,3 +150,14 @@ def test_an_interrupted_study_keeps_the_rows_that_ran(tmp_path):
     rows = list(csv.DictReader(open(out)))
     assert [r["resolution"] for r in rows] == ["8"]
     assert not list(scratch.glob("parsph-study-*"))          # its temporary case directories are gone
+
+
+def test_output_interval_in_simulated_time_follows_the_step():
+    """output_dx_c: [output] every = it / cfl, the scene's own step (the bounded rule's where the
+    case sets none), so what the outputs sample compares across steps."""
+    import tomllib
+    from parsph.studies.knobs import apply_knobs
+    doc = tomllib.loads((ROOT / "cases" / "dam_break_2d.toml").read_text())
+    every = {c: apply_knobs(doc, {"cfl": c, "output_dx_c": 12.5})[0]["output"]["every"] for c in (0.25, 0.5, 1.0)}
+    assert every == {0.25: 50, 0.5: 25, 1.0: 12}
+    assert apply_knobs(doc, {"output_dx_c": 12.5})[0]["output"]["every"] == 12       # support / 3 = 1.0

@@ -13,7 +13,7 @@ stays below 0.17), its difference from the experiment's, and the RMS difference 
 experiment over T = 2-7 (the run's P1 series interpolated at the experiment's points); for
 parsph also the time its surge reaches the far wall (a fluid particle within dx of it), the
 largest wall-particle pressure before that, and the largest particle-scale pressure noise
-(parsph.studies.dambreak.pressure_history, every 100th step). T =
+(parsph.studies.dambreak.pressure_history, at outputs every 25 dx/c of simulated time). T =
 t sqrt(g / H): the axis PySPH's example plots the data on, Marrone et al. (2011) use, and the
 header of parsph/studies/data/buchner_2002_p1.csv names (an earlier header said sqrt(2 g / H),
 which would put the impact before Ritter's front, 2 sqrt(g H), could reach the wall).
@@ -31,6 +31,7 @@ import numpy as np
 
 
 H, G, RHO0 = 1.0, 9.81, 1000.0
+OUTPUT_DX_C = 25.0      # the output interval in dx / c: every 100th step at CFL 0.25, every 25th at 1
 CASE = "dam_break_buchner"
 T_SCALE = np.sqrt(G / H)       # T = t sqrt(g / H)
 T_END = 7.0
@@ -82,7 +83,11 @@ def run_parsph(dx, ranks=1, walls=None, slip=None, knobs=None):
     for block in [doc["domain"]] + doc["wall"]:
         for k in ("lower", "upper"):
             block[k] = [thick.get(round(v, 6), v) for v in block[k]]
-    doc["output"] = dict(doc.get("output", {}), every=100, progress_every=100000)
+    # the noise and the walls' maxima are sampled at the output steps: a fixed interval of
+    # simulated time (OUTPUT_DX_C dx / c), whatever the step, so that runs at other steps compare
+    from parsph.timestep import bounded_cfl
+    cfl = doc.get("time", {}).get("cfl") or bounded_cfl(doc.get("kernel", {}).get("support", 3.0))
+    doc["output"] = dict(doc.get("output", {}), every=max(1, round(OUTPUT_DX_C / cfl)), progress_every=100000)
     from parsph.io.probes import read_probes
     from parsph.studies.dambreak import pressure_history
     from parsph.studies.harness import launch

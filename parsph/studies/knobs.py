@@ -70,13 +70,13 @@ def apply_knobs(doc, knobs):
             doc.setdefault(sec, {})[key] = v
         elif k in PETSC_KNOBS or k.startswith("petsc."):
             args += [f"-pressure_{k.removeprefix('petsc.')}", str(v)]
-        elif k == "shift_length":
-            continue        # below, once the spacing and the support are set
+        elif k in ("shift_length", "output_dx_c"):
+            continue        # below, once the spacing, the support and the step are set
         elif k in ("backend", "tolerances"):
             args += [f"--{k}", str(v)]
         else:
             raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
-                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, tolerances")
+                             f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, tolerances, shift_length, output_dx_c")
     if knobs.get("shift_length"):
         # the removed [shifting] length l (m), as the coefficient it amounts to at this spacing:
         # D = A l |v|max = (A l / H) H |v|max
@@ -84,6 +84,16 @@ def apply_knobs(doc, knobs):
         doc.setdefault("shifting", {})
         doc["shifting"]["coefficient"] = doc["shifting"].get("coefficient", 0.0) * float(knobs["shift_length"]) / (
             support * doc["particles"]["spacing"])
+    if knobs.get("output_dx_c"):
+        # outputs every so many dx / c of simulated time, whatever the step: what is sampled at
+        # the outputs (the dam break's noise and wall maxima) then compares across steps
+        cfl = doc.get("time", {}).get("cfl")
+        if cfl is None:
+            bounded = bool(doc.get("wall") or doc.get("wall_mesh")) or doc.get("free_surface", {}).get("detect", False)
+            from parsph.timestep import bounded_cfl
+            cfl = (bounded_cfl(doc.get("kernel", {}).get("support", _default(doc, "kernel", "support"))) if bounded
+                   else _default(doc, "time", "cfl"))
+        doc.setdefault("output", {})["every"] = max(1, round(float(knobs["output_dx_c"]) / float(cfl)))
     if not _shift_on(doc):
         # a grid over the shift with its energy fixed: the runs without a shift have none
         doc.get("shifting", {}).pop("energy", None)

@@ -19,6 +19,8 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   shift_energy                  [shifting] energy: neutral, free
   shift_length                  l (m): shifting's coefficient times l / H at each spacing (the removed
                                 [shifting] length)
+  output_dx_c                   the output interval in dx / c of simulated time ([output] every = it / cfl):
+                                what the outputs sample compares across steps
   kernel                        [kernel] name
   transport, transport_stress   [transport] background, stress
   filter                        [closure] filter
