@@ -258,7 +258,8 @@ def main(argv=None):
 
 
 def _known(k):
-    return k in ("resolution", "spacing", "disorder", "background_pressure", "backend", "tolerances") \
+    return k in ("resolution", "spacing", "disorder", "background_pressure", "backend", "tolerances", "output_dx_c",
+                 "shift_length") \
         or k in CASE_KNOBS or k in PETSC_KNOBS or (k.startswith("petsc.") and len(k) > 6)
 
 
