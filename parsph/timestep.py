@@ -32,14 +32,10 @@ class CFLStep:
     shift: (A l, H, stiffness) of particle shifting (m, m, -), whose diffusion dr = -A l |v|max dt
     grad C is explicit: shift_limit (docs/theory.md, "The shift's length, and its step bound"); None: off.
     hyper: (B H^3 (m^3), sigma_max (1/m^2)) of the hyperviscosity, explicit too: hyper_limit; None: off.
-    stiff: terms whose stiffness depends on the state and on the step (the wall repulsion's, as
-    pairs close), each with max_dt(dt, comm): the largest step up to dt they allow (s, collective).
     """
 
-    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None, shift=None, hyper=None,
-                 stiff=()):
+    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None, shift=None, hyper=None):
         self.dx, self.c, self.cfl, self.cfl_force = float(dx), float(c), float(cfl), float(cfl_force)
-        self.stiff = tuple(stiff)
         self.long_wave_h = long_wave_h
         self.max_dt = max_dt
         self.shift = shift
@@ -61,8 +57,6 @@ class CFLStep:
             dt = min(dt, shift_limit(A_l, H, vmax, stiffness))
         if self.hyper and vmax > 0:
             dt = min(dt, hyper_limit(*self.hyper, vmax))
-        for term in self.stiff:
-            dt = term.max_dt(dt, sim.comm)
         return dt
 
 
@@ -105,12 +99,6 @@ def hyper_limit(BH3, sigma_max, vmax, safety=SHIFT_SAFETY):
     lambda = nu4 sigma_max^2 (nu4 = B H^3 |v|max, m^4/s), stays monotone under the kick-drift-kick
     ((1 - dt lambda / 2)^2 per step: dt lambda < 2), `safety` below that."""
     return safety * 2.0 / (BH3 * vmax * sigma_max * sigma_max)
-
-
-def stiff_limit(stiffness, safety=SHIFT_SAFETY):
-    """The largest leapfrog step (s) for an oscillation of squared frequency `stiffness`
-    (1/s^2): omega dt < 2, `safety` below that."""
-    return safety * 2.0 / np.sqrt(stiffness)
 
 
 def extent(comm, x, dx):

@@ -110,39 +110,3 @@ def test_the_boundary_model_gives_the_viscous_terms_the_masses_of_its_slip(tmp_p
     path.write_text((ROOT / "cases" / "taylor_green.toml").read_text() + '\n[walls]\nslip = "free"\n')
     with pytest.raises(CaseError, match="walls.slip"):
         load_case(path)
-
-
-def test_repulsion_stiffness_is_the_radial_derivative_and_the_step_keeps_it():
-    """repulsion_stiffness: -d a_r / dr of a fluid particle's wall pair (a finite-difference
-    check on a head-on approach); the CFL rule's step keeps dt^2 times the stiffness a closing
-    pair reaches within the step below 4 (WallRepulsion.max_dt, timestep.stiff_limit)."""
-    from types import SimpleNamespace
-    from mpi4py import MPI
-    from parsph.terms.repulsion import WallRepulsion
-    from parsph.timestep import CFLStep, stiff_limit
-    D, r0 = 3.0, 0.075
-    x = np.array([[0.5, 0.06], [0.5, -0.0]])            # a fluid particle 0.06 above one wall particle
-    kind = np.array([0, 1], np.int32)
-
-    def accel(y):
-        xx = x.copy()
-        xx[0, 1] = y
-        return boundary.repulsion(find_pairs(xx, 2, 0.3), kind, D, r0)[0, 1]
-    eps = 1e-7
-    k_fd = -(accel(0.06 + eps) - accel(0.06 - eps)) / (2 * eps)
-    v = np.array([[0.0, -2.0], [0.0, 0.0]])             # closing at 2 m/s
-    pairs = find_pairs(x, 2, 0.3)
-    nearest, closing, count = boundary.closing_walls(pairs, kind, v, 2 * r0)
-    assert nearest[0] == pytest.approx(0.06) and closing[0] == pytest.approx(2.0) and count[0] == 1
-    k = boundary.repulsion_stiffness(nearest, count, D, r0)
-    assert k == pytest.approx(k_fd, rel=1e-6) and k > 8 * D / r0 ** 2
-    term = WallRepulsion(D, r0)
-    term.acceleration(SimpleNamespace(pairs=pairs, p=SimpleNamespace(kind=kind, velocity=v)))
-    sim = SimpleNamespace(comm=MPI.COMM_SELF, particles=SimpleNamespace(
-        n_owned=1, velocity=np.zeros((1, 2)), acceleration=np.zeros((1, 2)), position=np.zeros((1, 2))))
-    dt = CFLStep(0.01, 10.0, cfl=100.0, stiff=(term,))(sim)
-    reached = boundary.repulsion_stiffness(np.array([max(0.06 - 2.0 * dt, r0 / 2)]), count[:1], D, r0)
-    assert dt < stiff_limit(k) and dt * dt * reached < 4.0      # tighter than at rest: the pair closes
-    far = WallRepulsion(D, r0)
-    far.acceleration(SimpleNamespace(pairs=pairs, p=SimpleNamespace(kind=kind, velocity=np.zeros((2, 2)))))
-    assert far.max_dt(1.0, MPI.COMM_SELF) == pytest.approx(stiff_limit(k))

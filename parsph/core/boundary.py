@@ -37,35 +37,6 @@ def repulsion(pairs, kind, D, r0):
     return out
 
 
-def closing_walls(pairs, kind, velocity, reach):
-    """Per owned row, of its fluid-wall pairs within `reach` (m): the nearest distance (m; inf
-    without one), the fastest closing speed -(v_a - v_b).r_ab / r (m/s, 0 if none approaches)
-    and their number, each (n_owned,); velocity: (n_total, d) with ghost rows."""
-    k = _wall_pairs(pairs, kind, reach)
-    n = pairs.n_owned
-    nearest, closing, count = np.full(n, np.inf), np.zeros(n), np.zeros(n)
-    if len(k):
-        a, r = pairs.a[k], pairs.r[k]
-        u = -np.einsum("ij,ij->i", velocity[a] - velocity[pairs.b[k]], pairs.offsets(k)) / r
-        np.minimum.at(nearest, a, r)
-        np.maximum.at(closing, a, u)
-        np.add.at(count, a, 1.0)
-    return nearest, closing, count
-
-
-def repulsion_stiffness(r, count, D, r0):
-    """1/s^2, this rank: the largest over rows of count times the repulsion's radial stiffness
-    of one pair at distance r, -d a/dr = D (13 (r0/r)^12 - 5 (r0/r)^4) / r^2 for r < r0 (8 D / r0^2
-    at r0, growing as the pair closes; an upper bound of the row's sum when r is its nearest
-    pair's); 0 where no pair is within r0. The leapfrog keeps a particle's oscillation in it
-    while dt^2 times it stays below 4. r, count: (n,)."""
-    inside = r < r0
-    if not inside.any():
-        return 0.0
-    q4 = (r0 / r[inside]) ** 4
-    return float((count[inside] * D * (13.0 * q4 ** 3 - 5.0 * q4) / (r[inside] ** 2)).max())
-
-
 def repulsion_power(pairs, kind, mass, velocity, D, r0):
     """W, this rank: the power the repulsion's reactions on moving walls put into the scene,
     sum over pairs (owned fluid a, wall b) of m_a a_ab . v_b (the reaction on b is -m_a a_ab);

@@ -137,9 +137,7 @@ class C0Model(Model):
         out = {}
         for term in ([self.damping] if self.damping is not None else []) + self.terms:
             for key, value in term.step_bounds().items():
-                if key in out and key in ("max_dt", "stiff"):
-                    value = min(out[key], value) if key == "max_dt" else out[key] + value
-                out[key] = value
+                out[key] = min(out[key], value) if key == "max_dt" and key in out else value
         return out
 
     def _density(self, pairs, pk, p, halo):
