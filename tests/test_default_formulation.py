@@ -130,6 +130,10 @@ def test_a_bounded_scene_steps_at_the_fast_band_rule(tmp_path):
         body = text.replace("[time]", "[time]\ncfl = 0.4") if not extra else text + "\n" + extra
         f.write_text(body)
         assert load_case(f).time.cfl == pytest.approx(cfl)
+    for walls in ('[walls]\nslip = "free"\n', '[walls]\nmodel = "extrapolated"\n'):
+        f = tmp_path / "db.toml"
+        f.write_text(text + "\n" + walls)
+        assert load_case(f).time.cfl == 0.25         # measured with the default walls only
     drop = load_case(ROOT / "cases" / "elliptic_drop.toml")      # a free surface, no walls
     assert drop.time.cfl == pytest.approx(1.0)
     f = tmp_path / "tg.toml"

@@ -268,10 +268,15 @@ def load_case(path, tolerances=None):
 
 def _bounded_step(sect, given, bounded):
     """A scene with walls or a free surface and no regularisation gets the CFL number of the
-    closure's fast band (parsph.timestep.bounded_cfl) where the file sets none; like the
-    standard formulation's, it wins over a --tolerances preset's. Returns the names filled."""
+    closure's fast band (parsph.timestep.bounded_cfl) where the file sets none, with the
+    default walls (volume, no slip); like the standard formulation's, it wins over a
+    --tolerances preset's. Returns the names filled."""
     time = given.get("time")
     if not bounded or sect["model"]["regularisation"] != "none" or (isinstance(time, dict) and "cfl" in time):
+        return []
+    if sect["walls"]["model"] != "volume" or sect["walls"]["slip"] != "no_slip":
+        # measured with the volume walls and no slip only; with free slip nothing damps a particle
+        # driven into the wall repulsion's stiff core, and Buchner's impact blew up at the rule's step
         return []
     from parsph.timestep import bounded_cfl
     sect["time"]["cfl"] = bounded_cfl(sect["kernel"]["support"])
