@@ -409,7 +409,8 @@ class C0Model(Model):
     def restore_carried_state(self, data, dt, halo=None):
         """Take back what carried_state() gave (owned rows of this rank, after any migration);
         halo: the ghosts rebuilt exactly as the interrupted run had them (same layout), which
-        warm starts kept per halo may then reuse; None otherwise."""
+        state kept per halo (C1's multipliers) may then reuse; None otherwise. The warm start's
+        previous solution is matched by global id and needs neither."""
         for term in self.terms:
             term.restore_carried_state(data, dt)
         if "a_conservative" in data:
