@@ -213,7 +213,8 @@ def main(argv=None):
     rows = [r for scene in args.scenes for r in scene_rows(root, scene)]
     if args.png and rows:
         figure(rows, args.png)
-    render = " ".join(a for a in (argv if argv is not None else sys.argv[1:]) if a != "--run")
+    # the block's header renders from the CSVs as they are: no --run, and no --csv to write again
+    render = " ".join(f"{flag} {value}" for flag, value in (("--png", args.png), ("--markdown", args.markdown)) if value)
     publish(markdown(rows), [{k: r[k] for k in COLUMNS} for r in rows], args.csv, args.markdown, "TIME_TO_SOLUTION",
             "parsph.benchmarks.time_to_solution", argv, render=render)
 
