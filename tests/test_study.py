@@ -161,6 +161,8 @@ def test_output_interval_in_simulated_time_follows_the_step():
     every = {c: apply_knobs(doc, {"cfl": c, "output_dx_c": 12.5})[0]["output"]["every"] for c in (0.25, 0.5, 1.0)}
     assert every == {0.25: 50, 0.5: 25, 1.0: 12}
     assert apply_knobs(doc, {"output_dx_c": 12.5})[0]["output"]["every"] == 12       # support / 3 = 1.0
+    # free-slip walls keep CFL 0.25 (the loader's rule, not a copy of it)
+    assert apply_knobs(doc, {"slip": "free", "output_dx_c": 12.5})[0]["output"]["every"] == 50
 
 
 def test_the_knobs_applied_after_the_others_are_known_to_the_command():

@@ -85,9 +85,8 @@ def run_parsph(dx, ranks=1, walls=None, slip=None, knobs=None):
             block[k] = [thick.get(round(v, 6), v) for v in block[k]]
     # the noise and the walls' maxima are sampled at the output steps: a fixed interval of
     # simulated time (OUTPUT_DX_C dx / c), whatever the step, so that runs at other steps compare
-    from parsph.timestep import bounded_cfl
-    cfl = doc.get("time", {}).get("cfl") or bounded_cfl(doc.get("kernel", {}).get("support", 3.0))
-    doc["output"] = dict(doc.get("output", {}), every=max(1, round(OUTPUT_DX_C / cfl)), progress_every=100000)
+    from parsph.studies.knobs import output_every
+    doc["output"] = dict(doc.get("output", {}), every=output_every(doc, OUTPUT_DX_C), progress_every=100000)
     from parsph.io.probes import read_probes
     from parsph.studies.dambreak import pressure_history
     from parsph.studies.harness import launch

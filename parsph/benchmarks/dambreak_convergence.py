@@ -110,9 +110,8 @@ def run_parsph(n, ranks=1, case="dam_break_2d"):
                 block[k][2] = max(block[k][2], 7 * dx)
     # outputs at a fixed interval of simulated time whatever the step (every 50th step at a/20
     # and CFL 0.25, the step these tables were first measured at)
-    from parsph.timestep import bounded_cfl
-    cfl = doc.get("time", {}).get("cfl") or bounded_cfl(doc.get("kernel", {}).get("support", 3.0))
-    doc["output"] = dict(doc.get("output", {}), every=max(1, round(50 * 20 / n * 0.25 / cfl)), progress_every=10 ** 8)
+    from parsph.studies.knobs import output_every
+    doc["output"] = dict(doc.get("output", {}), every=output_every(doc, 12.5 * 20 / n), progress_every=10 ** 8)
     doc["time"]["t_end"] = T_END / np.sqrt(2 * G / A)
     from parsph.studies.harness import launch
     with launch(doc, name=case, ranks=ranks, prefix="parsph-dambreak-") as run:

@@ -87,13 +87,7 @@ def apply_knobs(doc, knobs):
     if knobs.get("output_dx_c"):
         # outputs every so many dx / c of simulated time, whatever the step: what is sampled at
         # the outputs (the dam break's noise and wall maxima) then compares across steps
-        cfl = doc.get("time", {}).get("cfl")
-        if cfl is None:
-            bounded = bool(doc.get("wall") or doc.get("wall_mesh")) or doc.get("free_surface", {}).get("detect", False)
-            from parsph.timestep import bounded_cfl
-            cfl = (bounded_cfl(doc.get("kernel", {}).get("support", _default(doc, "kernel", "support"))) if bounded
-                   else _default(doc, "time", "cfl"))
-        doc.setdefault("output", {})["every"] = max(1, round(float(knobs["output_dx_c"]) / float(cfl)))
+        doc.setdefault("output", {})["every"] = output_every(doc, float(knobs["output_dx_c"]))
     if not _shift_on(doc):
         # a grid over the shift with its energy fixed: the runs without a shift have none
         doc.get("shifting", {}).pop("energy", None)
@@ -118,6 +112,29 @@ def _standard(doc):
             for name in ("free_surface", "model", "time", "transport")}
     return choice == "standard" or (choice == "auto" and why_not_standard(
         sect, has_walls=bool(doc.get("wall") or doc.get("wall_mesh"))) is None)
+
+
+def output_every(doc, dx_c):
+    """[output] every for outputs every dx_c (dx / c) of simulated time at the CFL number the
+    case document runs at (the loader's, its defaults and rules resolved)."""
+    return max(1, round(dx_c / resolved_cfl(doc)))
+
+
+def resolved_cfl(doc):
+    """The acoustic CFL number the case document `doc` resolves to (parsph.case.load_case on
+    it: the file's, the standard regularisation's or the bounded scenes' rule); the schema's
+    where the document does not load (the run reports why)."""
+    import tempfile
+    from parsph.case import load_case
+    from parsph.errors import CaseError
+    with tempfile.TemporaryDirectory(prefix="parsph-knobs-") as tmp:
+        path = f"{tmp}/case.toml"
+        with open(path, "w") as f:
+            f.write(toml_dump(doc))
+        try:
+            return load_case(path).time.cfl
+        except CaseError:
+            return _default(doc, "time", "cfl")
 
 
 def _default(doc, section, key):
