@@ -38,7 +38,7 @@ RANK_DEPENDENT = {"a scene that cannot fit in memory"}
 VOLATILE = [(re.compile(r"it has [0-9.]+ GB available"), "it has N GB available"),
             (re.compile(r"and \S+ has [0-9.e+]+ MB free"), "and DIR has N MB free")]
 # the inviscid Taylor-Green case with its support written out (the refusals below edit it)
-BASE = (ROOT / "cases" / "taylor_green.toml").read_text().replace(
+BASE = re.sub(r"(?m)^c = .*$", "c = 10.0", (ROOT / "cases" / "taylor_green.toml").read_text()).replace(
     "[exact]", '[kernel]\nname = "wendland_c2"\nsupport = 3.0\n\n[exact]', 1)
 WEDGE = (ROOT / "cases" / "dam_break_wedge_2d.toml").read_text()
 TANK = (ROOT / "cases" / "hydrostatic.toml").read_text()

@@ -2,6 +2,7 @@
 to the change of the kinetic energy to round-off, the conservative terms' works are minus
 their energy changes to the time integration's second-order error, and what is left (the
 budget) is bounded in both directions and falls as dt^2."""
+import re
 import csv
 
 import numpy as np
@@ -63,7 +64,7 @@ def tg(spacing="0.0625", extra=""):
     """The inviscid Taylor-Green case as the plain Lagrangian model (a term a test adds is its only
     departure)."""
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", f"spacing = {spacing}")
-    return text.replace("c = 10.0", "c = 10.0" + extra) + '\n[model]\nregularisation = "none"\n'
+    return re.sub(r"(?m)^c = .*$", lambda m: "c = 10.0" + extra, text) + '\n[model]\nregularisation = "none"\n'
 
 
 def test_viscous_budget_closes_to_second_order(tmp_path):

@@ -9,7 +9,7 @@ from parsph.errors import CaseError
 from conftest import ROOT
 
 # the inviscid Taylor-Green case with its support written out (the refusals below edit it)
-BASE = (ROOT / "cases" / "taylor_green.toml").read_text().replace(
+BASE = re.sub(r"(?m)^c = .*$", "c = 10.0", (ROOT / "cases" / "taylor_green.toml").read_text()).replace(
     "[exact]", '[kernel]\nname = "wendland_c2"\nsupport = 3.0\n\n[exact]', 1)
 
 

@@ -1,10 +1,11 @@
 """The command line: options, PETSc pass-through, and bad input under MPI (exit 2, one message, nothing written)."""
+import re
 import pytest
 
 from parsph.cli import split_argv
 from conftest import parsph, ROOT
 
-BASE = (ROOT / "cases" / "taylor_green.toml").read_text()
+BASE = re.sub(r"(?m)^c = .*$", "c = 10.0", (ROOT / "cases" / "taylor_green.toml").read_text())   # c = 10 U: the edits below
 
 
 def test_split_argv_petsc_options():

@@ -1,4 +1,5 @@
 """Dynamics: momentum, energy (order 2, no drift), rank invariance with migration, rest, viscosity."""
+import re
 import csv
 
 import numpy as np
@@ -173,7 +174,7 @@ def test_a_body_force_along_a_periodic_axis_keeps_the_energy_across_wraps(tmp_pa
     text = (ROOT / "cases" / "taylor_green.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     text = text.replace('velocity = "taylor_green"', "velocity = [0.0, 0.0]").replace('pressure = "taylor_green"',
                                                                                       "pressure = 0.0")
-    text = text.replace("c = 10.0", "c = 30.0\ngravity = [10.0, 0.0]")
+    text = re.sub(r"(?m)^c = .*$", "c = 30.0\ngravity = [10.0, 0.0]", text)
     # the lattice start: a disordered one would release the closure's start-up energy to the damping
     text = text.replace("pressure = 0.0", "pressure = 0.0\ndisorder = 0.0")
     case = tmp_path / "fall.toml"

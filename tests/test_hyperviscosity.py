@@ -2,6 +2,7 @@
 disordered lattice (momentum kept, the energy it removes exactly -nu4 sum m |L v|^2), its
 symbol on the lattice (nu4 k^4 at long waves: third order in H on the flow's scale, the
 laminar stiffness squared at the shortest waves), its step bound, and the scenes it refuses."""
+import re
 import numpy as np
 import pytest
 
@@ -113,7 +114,7 @@ def test_walls_are_refused(tmp_path):
 def test_free_flight_is_refused(tmp_path):
     src = (__import__("pathlib").Path(__file__).parent.parent / "cases" / "taylor_green.toml").read_text()
     f = tmp_path / "ff.toml"
-    f.write_text(src.replace("c = 10.0", "c = 10.0\nhyperviscosity = 0.001", 1)
+    f.write_text(re.sub(r"(?m)^c = .*$", "c = 10.0\nhyperviscosity = 0.001", src, count=1)
                  + '\n[model]\nclosure = "none"\nregularisation = "none"\n')
     with pytest.raises(CaseError, match="free flight"):
         load_case(f)

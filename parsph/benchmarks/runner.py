@@ -19,10 +19,14 @@ FORMULATION = {"name": "plain"}
 
 
 def case_text(base, spacing, extra=""):
-    """A case file from cases/<base>.toml with the spacing replaced (and lines in its [kernel]
-    table, e.g. a skin), as the plain model unless FORMULATION says "standard"."""
+    """A case file from cases/<base>.toml with the spacing replaced, c = 10 (the periodic cases'
+    peak speed is 1 m/s) and lines in its [kernel] table (e.g. a skin), as the plain model unless
+    FORMULATION says "standard"."""
     text = (ROOT / "cases" / f"{base}.toml").read_text()
     text = re.sub(r"(?m)^spacing = .*$", f"spacing = {spacing!r}", text)
+    # the throughput and memory workload keeps the c it has been measured at since issue 7 (10 U),
+    # whatever c the shipped case's flow uses: a step's cost depends on c through dt
+    text = re.sub(r"(?m)^c = .*$", "c = 10.0", text)
     if extra:
         text = text.replace("[kernel]\n", "[kernel]\n" + extra + "\n") if "[kernel]\n" in text \
             else text + "\n[kernel]\n" + extra + "\n"
