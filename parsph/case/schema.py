@@ -219,9 +219,8 @@ SCHEMA = {
         "gravity": Key("vec", None, "Body acceleration g on the fluid, e.g. [0, -9.81]; default none "
                        "(not computed).", unit="m/s^2"),
     }),
-    "free_surface": Section(doc="Free-surface particles: detected every evaluation and held at p = 0 "
-                            "(Dirichlet rows of the closure, blended continuously across a band; the "
-                            "closure then has no null space); off unless the case sets detect = true.", keys={
+    "free_surface": Section(doc="Free-surface particles: detected every evaluation and held at p = 0 (Dirichlet rows of the closure, "
+                            "blended continuously across a band; the closure then has no null space); off unless the case sets detect = true.", keys={
         "detect": Key("bool", False, "Detect free-surface fluid particles by the divergence of position "
                       "div r = -sum_j (m_j/rho_j) r_ij . grad_i W_ij (= d in the bulk) falling below threshold."),
         "threshold": Key("float", None, "div r below which a fluid particle is on the surface; default "
@@ -231,6 +230,8 @@ SCHEMA = {
         "wall_tension": Key("bool", False, "Let walls pull on the fluid (negative wall pressures). Off: a wall's "
                             "row is V = V0 while its pressure is positive and p = 0 where it would pull, so "
                             "water separates from a wall instead of sticking to it (docs/theory.md, \"Dry walls\")."),
+        "wall_lag": Key("float", 0.1, "e: a dry-wall switch whose violation is under e rho0 |v|max^2 (a pull) or e (|v|max/c)^2 V0 (a compression) waits for "
+                        "the next step's closure instead of a re-solve; 0 re-solves every switch at once (docs/theory.md, \"Dry walls\").", ge=0.0, le=10.0),
     }),
     "kernel": Section(doc="The smoothing kernel.", keys={
         "name": Key("choice", "wendland_c2", "Kernel function.", choices=KERNELS),
@@ -334,9 +335,8 @@ SCHEMA = {
                     "the repulsion only (a wall without friction, for flows whose boundary layer is thinner "
                     "than a particle: dam breaks, sloshing).", choices=("no_slip", "free")),
     }),
-    "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, "
-                              "as a pair potential; docs/theory.md, \"No penetration\"). Used only in cases "
-                              "with [[wall]] blocks.", keys={
+    "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, as a pair potential; "
+                              "docs/theory.md, \"No penetration\"). Used only in cases with [[wall]] blocks.", keys={
         "strength": Key("float", 0.02, "D / c^2: the potential's depth per unit mass as a fraction of c^2; "
                         "0 switches it off.", ge=0.0, le=10.0),
         "radius": Key("float", 0.75, "r0: the distance below which a wall particle repels, as a multiple "

@@ -11,6 +11,7 @@ detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, work
 laminar_velocity, viscous_mass, hold_walls, fluid_only.
 """
 import numpy as np
+from mpi4py import MPI
 
 from parsph.core import boundary, c0
 from parsph.core.kinds import KIND_FLUID, KIND_MOVING_WALL
@@ -38,6 +39,7 @@ class Boundaries:
         self.has_walls = len(case.walls.blocks) > 0
         self.dry_walls = case.free_surface.detect and self.has_walls and not case.free_surface.wall_tension
         self.max_active_set_passes = 8
+        self.wall_lag = case.free_surface.wall_lag
         # the terms this boundary model adds to the model's (parsph.terms): the fluid-wall
         # repulsion, D = coefficient c^2 within r0; nothing computed without walls
         self.terms = []
@@ -172,13 +174,25 @@ class Boundaries:
             tol = 1e-8
             pull = wall & (surface < 1.0) & (pw < -tol * self.rho0 * self.c ** 2)
             wet = wall & ~far & (surface >= 1.0) & (V < V0 * (1.0 - tol))
-            if not self.comm.allreduce(int(pull.any() or wet.any())) or k == self.max_active_set_passes:
+            eps = self.wall_lag * (self._speed(p) / self.c) ** 2
+            big = (pull & (pw < -eps * self.rho0 * self.c ** 2)) | (wet & (V < V0 * (1.0 - eps)))
+            if not self.comm.allreduce(int(big.any())) or k == self.max_active_set_passes:
+                # what is left switches at the next step's closure (a lag of one step)
+                surface[pull] = 1.0
+                surface[wet] = 0.0
                 return sol, k, effort
             surface[pull] = 1.0
             surface[wet] = 0.0
             # the next pass starts from this one's pressures
             p.pressure[:n] = np.where(surface >= 1.0, 0.0, pw)
         return sol, k, effort
+
+    def _speed(self, p):
+        """max |v| over the fluid, all ranks (m/s)."""
+        fluid = p.kind[:p.n_owned] == KIND_FLUID
+        v = p.velocity[:p.n_owned][fluid]
+        local = float(np.sqrt((v ** 2).sum(axis=1)).max()) if len(v) else 0.0
+        return self.comm.allreduce(local, op=MPI.MAX)
 
     # -- after the closure -----------------------------------------------------------------
     def work_events(self):

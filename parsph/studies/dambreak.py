@@ -136,7 +136,7 @@ def main(argv=None):
         import sys
         from parsph.reporting import table, write_generated
         rows = list(csv.DictReader(open(args.study_csv)))
-        knobs = [k for k in ("filter", "walls", "slip", "c", "cfl") if k in rows[0] and any(r[k] != "" for r in rows)]
+        knobs = [k for k in ("filter", "walls", "slip", "c", "cfl", "wall_lag") if k in rows[0] and any(r[k] != "" for r in rows)]
         extra = [(k, head) for k, head in (("wall_p_max_before", "max wall p / (ρ₀gH) before the far wall"),
                                            ("noise_max", "max noise p / (ρ₀gH)"),
                                            ("budget_max", "max \\|budget\\| / energy moved"),
@@ -151,7 +151,8 @@ def main(argv=None):
                       [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}", f"{float(r['loop_s']):.1f}"] for r in rows])
         print(text)
         if args.markdown:
-            marker = ("DAMBREAK_WALLS" if {"walls", "slip"} & set(knobs) else "DAMBREAK_STEP" if {"c", "cfl"} & set(knobs)
+            marker = ("DAMBREAK_LAG" if "wall_lag" in knobs else "DAMBREAK_WALLS" if {"walls", "slip"} & set(knobs)
+                      else "DAMBREAK_STEP" if {"c", "cfl"} & set(knobs)
                       else "DAMBREAK_FILTER" if knobs else "DAMBREAK_SPACING")
             write_generated(args.markdown, marker, text,
                             "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
