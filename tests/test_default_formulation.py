@@ -40,19 +40,6 @@ def test_the_periodic_cases_set_physics_only_and_share_one_formulation():
         assert got[PERIODIC[0]][f"fluid.{key}"] == {value}
 
 
-def test_the_periodic_cases_share_one_sound_speed_in_the_flows_scale():
-    """c over the initial peak speed is the same number, 3.5, in every shipped periodic case: c is
-    the closure's numerics, not the fluid's physics (docs/theory.md, "The sound speed of the closure")."""
-    from mpi4py import MPI
-    from parsph.scene import generate_particles
-    ratio = {}
-    for name in PERIODIC:
-        case = load_case(ROOT / "cases" / f"{name}.toml")
-        v = generate_particles(case, MPI.COMM_SELF).velocity
-        ratio[name] = case.physics.c / float(np.sqrt((v ** 2).sum(axis=1)).max())
-    assert all(abs(r / 3.5 - 1) < 0.02 for r in ratio.values()), ratio      # the lattice samples the peak
-
-
 def test_no_default_depends_on_the_cases_name(tmp_path):
     """The same file under other names and with another [case] name resolves to the same case
     (but for its name, file and output directory)."""

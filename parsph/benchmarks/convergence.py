@@ -71,10 +71,10 @@ CANDIDATES = {
     "standard_nohyper": ("standard without the hyperviscosity", {"tolerances": "loose", "hyperviscosity": 0.0}),
     "standard_disorder10": ("standard with the start disordered by 0.1 dx", {"tolerances": "loose", "disorder": 0.1}),
     "standard_hyper4": ("standard with the hyperviscosity B = 0.004", {"tolerances": "loose", "hyperviscosity": 0.004}),
-    "standard_c25": ("standard with c = 2.5 U (U the flow's peak speed; the periodic cases ship 3.5 U)",
-                     {"tolerances": "loose", "c": 2.5}),
+    "standard_c25": ("standard with c = 2.5 U (U the flow's peak speed)", {"tolerances": "loose", "c": 2.5}),
+    "standard_c35": ("standard with c = 3.5 U (the viscous Taylor-Green case's)", {"tolerances": "loose", "c": 3.5}),
     "standard_c5": ("standard with c = 5 U", {"tolerances": "loose", "c": 5.0}),
-    "standard_c10": ("standard with c = 10 U (the inviscid cases' until 2026-12-24)", {"tolerances": "loose", "c": 10.0}),
+    "standard_c10": ("standard with c = 10 U (the inviscid cases')", {"tolerances": "loose", "c": 10.0}),
     "standard_c20": ("standard with c = 20 U", {"tolerances": "loose", "c": 20.0}),
     "standard_before": ("the standard until 2026-12-24: no hyperviscosity, the lattice start (cases/taylor_green.toml's; "
                         "Gresho and Taylor-Green at Re = 100 shipped disorder 0.01 then)",
@@ -118,7 +118,7 @@ PINNED = {"damping": 0.0, "filter": 0, "shift_length": 0.0, "shift_energy": "fre
 # candidates that are the case as shipped: their numerics come from the defaults, not PINNED
 SHIPPED = ("standard", "standard_defaults", "standard_filter", "standard_support3", "standard_neutral",
            "standard_lattice", "standard_nohyper", "standard_disorder10", "standard_hyper4", "standard_before",
-           "standard_c25", "standard_c5", "standard_c10", "standard_c20")
+           "standard_c25", "standard_c35", "standard_c5", "standard_c10", "standard_c20")
 
 
 def knobs_of(cand, n):
