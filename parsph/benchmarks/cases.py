@@ -48,7 +48,7 @@ CASE_INFO = {
                       "front RMS against Martin & Moyce (Z = z/a)")),
     "dam_break_3d_1m": ("the million-particle memory and scaling workload", "—", None),
     "dam_break_buchner": ("wall pressure at a probe", "Buchner 2002, P1",
-                          ("docs/validation/buchner_now.csv", {"code": "parsph", "dx": "0.04"}, "impact_rel",
+                          ("docs/validation/buchner_now.csv", {"code": "parsph", "scheme": "C0", "dx": "0.04"}, "impact_rel",
                            "impact time at P1, relative to the experiment's")),
     "dam_break_wedge_2d": ("walls read from a polygon mesh", "— (runs only)", None),
     "dam_break_obstacle_2d": ("a splash leaving through an open top (the outflow)", "— (runs to its end)",

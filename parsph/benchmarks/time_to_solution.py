@@ -36,6 +36,7 @@ SCENES = {
     "dam_break_buchner": {
         "csv": ["docs/validation/buchner_now.csv"], "resolution": "dx", "error": "rms_2_7", "label": "P1 RMS, T = 2-7",
         "n": lambda r: f"H/{round(1.0 / float(r['dx']))}", "fine_first": True,
+        "exclude_schemes": ("C0, wall_lag = 0.1",),      # the lagged switch beside the default, one invocation
         "command": "python -m parsph.benchmarks.buchner --dx 0.04 0.02 --pysph {pysph} "
                    "--csv docs/validation/buchner_now.csv --series docs/validation/buchner_now_series.csv"},
     "sloshing_2d": {
@@ -113,7 +114,8 @@ def scene_rows(root, scene):
         if not (root / path).exists():
             continue
         for r in read_csv(root / path):
-            if any(str(r.get(k)) != v for k, v in spec.get("where", {}).items()):
+            if any(str(r.get(k)) != v for k, v in spec.get("where", {}).items()) or \
+                    r.get("scheme") in spec.get("exclude_schemes", ()):
                 continue
             err, wall = r.get(spec["error"]), r.get("wall_s")
             if r.get("error") or err in (None, "") or wall in (None, ""):

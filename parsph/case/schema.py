@@ -230,8 +230,8 @@ SCHEMA = {
         "wall_tension": Key("bool", False, "Let walls pull on the fluid (negative wall pressures). Off: a wall's "
                             "row is V = V0 while its pressure is positive and p = 0 where it would pull, so "
                             "water separates from a wall instead of sticking to it (docs/theory.md, \"Dry walls\")."),
-        "wall_lag": Key("float", 0.1, "e: a dry-wall switch whose violation is under e rho0 |v|max^2 (a pull) or e (|v|max/c)^2 V0 (a compression) waits for "
-                        "the next step's closure instead of a re-solve; 0 re-solves every switch at once (docs/theory.md, \"Dry walls\").", ge=0.0, le=10.0),
+        "wall_lag": Key("float", 0.0, "e: a dry-wall switch whose violation is under e rho0 |v|max^2 (a pull) or e (|v|max/c)^2 V0 (a compression) waits for "
+                        "the next step's closure instead of a re-solve; 0 (the default) re-solves every switch at once (docs/theory.md, \"Dry walls\").", ge=0.0, le=10.0),
     }),
     "kernel": Section(doc="The smoothing kernel.", keys={
         "name": Key("choice", "wendland_c2", "Kernel function.", choices=KERNELS),
