@@ -11,6 +11,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -60,9 +61,13 @@ def test_the_guide_commands_run_as_written(guide, tmp_path):
             continue
         r = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env, capture_output=True,
                            text=True, timeout=600, stdin=subprocess.DEVNULL)
-        if r.returncode != 0 and "xvfb-run" in script:
-            # an offscreen X server started beside another test's can abort ParaView at start-up
-            # (SIGABRT before it reads a file): a render gets one more try, a real failure fails twice
+        for _ in range(3 if "xvfb-run" in script else 0):
+            if r.returncode == 0:
+                break
+            # an offscreen X server started on a loaded machine can abort ParaView at start-up
+            # (SIGABRT in CreateAWindow, before it reads a file): a render gets more tries, a real
+            # failure fails every time
+            time.sleep(2.0)
             r = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env, capture_output=True,
                                text=True, timeout=600, stdin=subprocess.DEVNULL)
         assert r.returncode == 0, f"{guide}: this block failed ({r.returncode}):\n{script}\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}"
