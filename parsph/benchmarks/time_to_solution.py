@@ -36,7 +36,7 @@ SCENES = {
     "dam_break_buchner": {
         "csv": ["docs/validation/buchner_now.csv"], "resolution": "dx", "error": "rms_2_7", "label": "P1 RMS, T = 2-7",
         "n": lambda r: f"H/{round(1.0 / float(r['dx']))}", "fine_first": True,
-        "exclude_schemes": ("C0, wall_lag = 0.1",),      # the lagged switch beside the default, one invocation
+        "exclude_schemes": ("C0, wall_lag = 0.1", "C0, cfl = 0.5"),      # options beside the default
         "command": "python -m parsph.benchmarks.buchner --dx 0.04 0.02 --pysph {pysph} "
                    "--csv docs/validation/buchner_now.csv --series docs/validation/buchner_now_series.csv"},
     "sloshing_2d": {
