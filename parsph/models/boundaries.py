@@ -174,7 +174,7 @@ class Boundaries:
             tol = 1e-8
             pull = wall & (surface < 1.0) & (pw < -tol * self.rho0 * self.c ** 2)
             wet = wall & ~far & (surface >= 1.0) & (V < V0 * (1.0 - tol))
-            eps = self.wall_lag * (self._speed(p) / self.c) ** 2
+            eps = self.wall_lag * (self._speed(p) / self.c) ** 2 if self.wall_lag > 0 else 0.0
             big = (pull & (pw < -eps * self.rho0 * self.c ** 2)) | (wet & (V < V0 * (1.0 - eps)))
             if not self.comm.allreduce(int(big.any())) or k == self.max_active_set_passes:
                 # what is left switches at the next step's closure (a lag of one step)
