@@ -11,7 +11,6 @@ detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, work
 laminar_velocity, viscous_mass, hold_walls, fluid_only.
 """
 import numpy as np
-from mpi4py import MPI
 
 from parsph.core import boundary, c0
 from parsph.core.kinds import KIND_FLUID, KIND_MOVING_WALL
@@ -176,8 +175,10 @@ class Boundaries:
             wet = wall & ~far & (surface >= 1.0) & (V < V0 * (1.0 - tol))
             eps = self.wall_lag * (self._speed(p) / self.c) ** 2 if self.wall_lag > 0 else 0.0
             big = (pull & (pw < -eps * self.rho0 * self.c ** 2)) | (wet & (V < V0 * (1.0 - eps)))
-            if not self.comm.allreduce(int(big.any())) or k == self.max_active_set_passes:
-                # what is left switches at the next step's closure (a lag of one step)
+            if k == self.max_active_set_passes:
+                return sol, k, effort
+            if not self.comm.allreduce(int(big.any())):
+                # what is left (nothing with wall_lag = 0) switches at the next step's closure
                 surface[pull] = 1.0
                 surface[wet] = 0.0
                 return sol, k, effort
@@ -189,10 +190,9 @@ class Boundaries:
 
     def _speed(self, p):
         """max |v| over the fluid, all ranks (m/s)."""
-        fluid = p.kind[:p.n_owned] == KIND_FLUID
-        v = p.velocity[:p.n_owned][fluid]
-        local = float(np.sqrt((v ** 2).sum(axis=1)).max()) if len(v) else 0.0
-        return self.comm.allreduce(local, op=MPI.MAX)
+        from parsph.parallel import allmax
+        v = p.velocity[:p.n_owned][p.kind[:p.n_owned] == KIND_FLUID]
+        return max(allmax(self.comm, np.sqrt((v ** 2).sum(axis=1))), 0.0)
 
     # -- after the closure -----------------------------------------------------------------
     def work_events(self):
