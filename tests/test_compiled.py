@@ -189,6 +189,38 @@ def test_loops_that_form_kernel_values_per_pair_equal_the_stored_form_bitwise(di
     assert np.array_equal(fused, stored)
 
 
+@pytest.mark.parametrize("dim,name", [(2, "wendland_c2"), (3, "wendland_c2"), (3, "wendland_c4"), (2, "wendland_c6")])
+def test_regularisation_loops_form_kernel_values_per_pair_bitwise(dim, name):
+    """The hyperviscosity's laminar pair sum and the shift's two gradients form r, W and g per
+    pair when none is stored (the standard regularisation's 3D memory): bitwise what the stored
+    arrays and the stored offsets and gradients (P, d) give."""
+    from parsph.core import shifting, viscosity
+    x, h = cloud(dim=dim, n=500)
+    n = 420
+    rng = np.random.default_rng(4)
+    m, rho = 1.0 + 0.1 * rng.random(len(x)), 1.0 + 0.1 * rng.random(len(x))
+    vel, scale = rng.standard_normal((len(x), dim)), 1.0 + 0.1 * rng.random(len(x))
+
+    def sums(pk, pairs):
+        return (viscosity.morris_acceleration(pairs, pk, m, rho, vel, 0.01, h),
+                viscosity.morris_acceleration(pairs, pk, m, rho, vel, 0.01, h, scale=scale, eta=0.1),
+                *shifting.gradients(pairs, pk, m, rho, vel, 3.0, 0.2, 4))
+    pairs = find_pairs(x, n, h)
+    pk = c0.kernel_on_pairs(pairs, get_kernel(name), h, dim)
+    fused = sums(pk, pairs)
+    assert pk._g is None and pk._W is None and pairs._rab is None
+    pairs = find_pairs(x, n, h)
+    pk = c0.kernel_on_pairs(pairs, get_kernel(name), h, dim)
+    jit = backend.compiled()
+    assert pk.gradW is not None and pairs.rab is not None         # the (P, d) arrays, stored
+    stored = (jit.morris(pairs.start, pairs.b, pk.g, pairs.x, pairs.r, m, rho, vel, 0.01, (0.01 * h) ** 2, np.ones(0)),
+              jit.morris(pairs.start, pairs.b, pk.g, pairs.x, pairs.r, m, rho, vel, 0.01, (0.1 * h) ** 2, scale),
+              shifting.concentration_gradient(pairs, pk, m, rho, 3.0, 0.2, 4),
+              shifting.velocity_gradient(pairs, pk, m, rho, vel))
+    for u, v in zip(fused, stored):
+        assert np.array_equal(u, v)
+
+
 def test_laplacian_written_in_csr_order_equals_the_permuted_pair_order_bitwise():
     """The pairs preconditioner's values are written in PETSc's CSR order by the compiled
     loop (laplacian_rows, no pair-order array beside them): bitwise laplacian_pairs[order]."""

@@ -2,7 +2,8 @@
 evaluation: pairs, kernel values, the closure's rows, PETSc's matrices and hypre's
 hierarchy all exist together) by structure, and the resident memory after every phase.
 
-    python -m parsph.benchmarks.memory CASE [--n-side N] [--steps 3] [--csv FILE] [-petsc_option ...]
+    python -m parsph.benchmarks.memory CASE [--n-side N] [--steps 3] [--csv FILE]
+                                       [--formulation plain|standard] [-petsc_option ...]
 
 One rank, in this process (the accounting reads the objects of the run). The numpy arrays
 are found by walking the simulation's objects; PETSc's matrices report their own size
@@ -170,13 +171,16 @@ MEMORY_CASES = (("taylor_green_3d", 46), ("taylor_green", 316), ("taylor_green",
 
 def sections(steps, quick):
     """The per-structure accounting of parsph.benchmarks.memory for each MEMORY_CASES run
-    (each in its own process, so that each peak is its own)."""
+    (each in its own process, so that each peak is its own), in the workloads' formulation
+    (parsph.benchmarks.runner.FORMULATION)."""
+    from parsph.benchmarks.runner import FORMULATION
     rows = []
     for base, n in MEMORY_CASES[:2] if quick else MEMORY_CASES:
         with tempfile.TemporaryDirectory(prefix="parsph-mem-") as tmp:
             csv_path = pathlib.Path(tmp) / "memory.csv"
             proc = subprocess.run([sys.executable, "-m", "parsph.benchmarks.memory", base, "--n-side", str(n),
-                                   "--steps", str(min(steps, 3)), "--csv", str(csv_path)],
+                                   "--steps", str(min(steps, 3)), "--csv", str(csv_path),
+                                   "--formulation", FORMULATION["name"]],
                                   capture_output=True, text=True, timeout=7200)
             if proc.returncode != 0:
                 rows.append({"case": base, "n_side": n, "error": (proc.stdout + proc.stderr).strip()[-300:]})
@@ -211,7 +215,11 @@ def main(argv=None):
     ap.add_argument("--n-side", type=int, default=46, help="particles per unit length (spacing 1/N)")
     ap.add_argument("--steps", type=int, default=3)
     ap.add_argument("--csv", default=None)
+    ap.add_argument("--formulation", choices=("plain", "standard"), default="plain",
+                    help="the workload's formulation (parsph.benchmarks.runner.case_text)")
     args, petsc_args = ap.parse_known_args(argv)
+    from parsph.benchmarks.runner import FORMULATION
+    FORMULATION["name"] = args.formulation
     rows, phases, peak, N = measure(args.case, args.n_side, args.steps, petsc_args)
     print(f"{args.case} at 1/{args.n_side}: {N} particles, peak resident {peak:.0f} MB = "
           f"{peak * 1048576.0 / N:.0f} bytes per particle")

@@ -354,9 +354,11 @@ def monaghan(start, b, g, x, r, vel, mass, rho, alpha_c, hs):
 
 
 @_jit
-def morris(start, b, rab, r, grad, mass, rho, vel, nu, eta2, scale):
+def morris(start, b, g, x, r, mass, rho, vel, nu, eta2, scale):
     """The laminar viscous acceleration of parsph.core.viscosity.morris_acceleration
-    (scale: (n_total,) pair factors (s_a + s_b)/2, or empty for none)."""
+    (scale: (n_total,) pair factors (s_a + s_b)/2, or empty for none); the offsets and kernel
+    gradients g_ab (x_a - x_b) formed per pair (g: (P,) W'(r)/r, x: (n_total, d)), the same
+    products as PairKernel.gradW, without its (P, d) array."""
     n, d = len(start) - 1, vel.shape[1]
     out = np.zeros((n, d))
     scaled = len(scale) > 0
@@ -367,7 +369,8 @@ def morris(start, b, rab, r, grad, mass, rho, vel, nu, eta2, scale):
                 continue
             rdotg = 0.0
             for k in range(d):
-                rdotg += rab[q, k] * grad[q, k]
+                rab = x[a, k] - x[j, k]
+                rdotg += rab * (g[q] * rab)
             coef = mass[j] * nu * (rho[a] + rho[j]) / (rho[a] * rho[j]) * rdotg / (r[q] * r[q] + eta2)
             if scaled:
                 coef *= 0.5 * (scale[a] + scale[j])
@@ -377,9 +380,10 @@ def morris(start, b, rab, r, grad, mass, rho, vel, nu, eta2, scale):
 
 
 @_jit
-def concentration_gradient(start, b, W, grad, mass, rho, W_dx, tensile, exponent):
-    """parsph.core.shifting.concentration_gradient."""
-    n, d = len(start) - 1, grad.shape[1]
+def concentration_gradient(start, b, W, g, x, mass, rho, W_dx, tensile, exponent):
+    """parsph.core.shifting.concentration_gradient, the kernel gradients g_ab (x_a - x_b)
+    formed per pair (g: (P,), x: (n_total, d))."""
+    n, d = len(start) - 1, x.shape[1]
     out = np.zeros((n, d))
     for a in range(n):
         for q in range(start[a], start[a + 1]):
@@ -388,27 +392,32 @@ def concentration_gradient(start, b, W, grad, mass, rho, W_dx, tensile, exponent
             if tensile > 0:
                 vol *= 1.0 + tensile * (W[q] / W_dx) ** exponent
             for k in range(d):
-                out[a, k] += vol * grad[q, k]
+                out[a, k] += vol * (g[q] * (x[a, k] - x[j, k]))
     return out
 
 
 @_jit
-def velocity_gradient(start, b, grad, mass, rho, vel):
-    """parsph.core.shifting.velocity_gradient: (n_owned, d, d)."""
+def velocity_gradient(start, b, g, x, mass, rho, vel):
+    """parsph.core.shifting.velocity_gradient: (n_owned, d, d), the kernel gradients formed
+    per pair as in concentration_gradient."""
     n, d = len(start) - 1, vel.shape[1]
     out = np.zeros((n, d, d))
+    grad = np.empty(d)
     for a in range(n):
         for q in range(start[a], start[a + 1]):
             j = b[q]
             vol = mass[j] / rho[j]
+            for m in range(d):
+                grad[m] = g[q] * (x[a, m] - x[j, m])
             for k in range(d):
                 dv = vol * (vel[j, k] - vel[a, k])
                 for m in range(d):
-                    out[a, k, m] += dv * grad[q, m]
+                    out[a, k, m] += dv * grad[m]
     return out
 
 
 # the closure's loops live in their own module (re-exported: backend.compiled() is this one)
 from parsph.core.compiled_closure import laplacian_pairs, laplacian_rows, pair_pass_transpose, row_sort, strong_pairs  # noqa: E402,F401
-from parsph.core.compiled_rows import (forces_wendland, row_index, row_scale, row_sum, row_sum_k,  # noqa: E402,F401
-                                       self_pairs, self_shape, wendland_row_sum)
+from parsph.core.compiled_rows import (forces_wendland, morris_wendland, row_index, row_scale, row_sum,  # noqa: E402,F401
+                                       row_sum_k, self_pairs, self_shape, shift_gradients_wendland,
+                                       wendland_row_sum)

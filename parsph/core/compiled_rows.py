@@ -143,3 +143,82 @@ def self_shape(self_index, logW, p, rho, logZ, c2):
         inv = 1.0 / (rho[a] * c2)
         out[a] = np.exp(logW[self_index[a]] + p[a] * inv - logZ[a])
     return out
+
+
+@_jit
+def wendland_pair(x, a, j, h, s0, s1, order):
+    """(r, W, g = W'(r)/r) of the pair (a, j) from the positions x (n_total, d), with the
+    arithmetic of parsph.core.compiled.distances and wendland (s0 = sigma / h^d,
+    s1 = sigma / h^(d+1)): bitwise what they store."""
+    s = 0.0
+    for k in range(x.shape[1]):
+        t = x[a, k] - x[j, k]
+        s += t * t
+    r = np.sqrt(s)
+    u = r / h
+    if u >= 1.0:
+        return r, 0.0, 0.0
+    v = 1.0 - u
+    if order == 2:
+        f = v ** 4 * (1 + 4 * u)
+        df = -20 * u * v ** 3
+    elif order == 4:
+        f = v ** 6 * (1 + 6 * u + 35.0 / 3.0 * u * u)
+        df = -56.0 / 3.0 * u * (1 + 5 * u) * v ** 5
+    else:
+        f = v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3)
+        df = -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
+    return r, s0 * f, (s1 * df / r if r > 0 else 0.0)
+
+
+@_jit
+def morris_wendland(start, b, x, h, sigma, order, mass, rho, vel, nu, eta2, scale):
+    """parsph.core.compiled.morris with r and g formed per pair (wendland_pair): no (P,)
+    distance or g array is read."""
+    n, d = len(start) - 1, vel.shape[1]
+    s0, s1 = sigma / h ** d, sigma / h ** (d + 1)
+    out = np.zeros((n, d))
+    scaled = len(scale) > 0
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            if j == a:
+                continue
+            r, _, g = wendland_pair(x, a, j, h, s0, s1, order)
+            rdotg = 0.0
+            for k in range(d):
+                rab = x[a, k] - x[j, k]
+                rdotg += rab * (g * rab)
+            coef = mass[j] * nu * (rho[a] + rho[j]) / (rho[a] * rho[j]) * rdotg / (r * r + eta2)
+            if scaled:
+                coef *= 0.5 * (scale[a] + scale[j])
+            for k in range(d):
+                out[a, k] += coef * (vel[a, k] - vel[j, k])
+    return out
+
+
+@_jit
+def shift_gradients_wendland(start, b, x, h, sigma, order, mass, rho, vel, W_dx, tensile, exponent):
+    """parsph.core.compiled.concentration_gradient (n, d) and velocity_gradient (n, d, d) in
+    one pass, W and g formed per pair (wendland_pair)."""
+    n, d = len(start) - 1, x.shape[1]
+    s0, s1 = sigma / h ** d, sigma / h ** (d + 1)
+    grad_c = np.zeros((n, d))
+    grad_v = np.zeros((n, d, d))
+    grad = np.empty(d)
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            _, W, g = wendland_pair(x, a, j, h, s0, s1, order)
+            vol = mass[j] / rho[j]
+            volc = vol
+            if tensile > 0:
+                volc *= 1.0 + tensile * (W / W_dx) ** exponent
+            for m in range(d):
+                grad[m] = g * (x[a, m] - x[j, m])
+                grad_c[a, m] += volc * grad[m]
+            for k in range(d):
+                dv = vol * (vel[j, k] - vel[a, k])
+                for m in range(d):
+                    grad_v[a, k, m] += dv * grad[m]
+    return grad_c, grad_v

@@ -17,11 +17,24 @@ from parsph.core import backend
 from parsph.core.c0 import group_sum
 
 
+def gradients(pairs, pk, mass, rho, velocity, W_dx, tensile=0.0, exponent=4):
+    """(concentration_gradient, velocity_gradient): one compiled pass forming W and g per pair
+    where neither is stored (a Wendland kernel), else the two functions."""
+    jit = backend.compiled()
+    if jit is not None and pairs.x is not None and pk._g is None and pk._W is None and pk.wendland is not None:
+        return jit.shift_gradients_wendland(pairs.start, pairs.b, pairs.x, *pk.wendland[:3], mass, rho,
+                                            np.ascontiguousarray(velocity), float(W_dx), float(tensile),
+                                            int(exponent))
+    return (concentration_gradient(pairs, pk, mass, rho, W_dx, tensile, exponent),
+            velocity_gradient(pairs, pk, mass, rho, velocity))
+
+
 def concentration_gradient(pairs, pk, mass, rho, W_dx, tensile=0.0, exponent=4):
     """sum_j (m_j/rho_j) [1 + R (W_ij/W_dx)^n] grad_i W_ij for owned i: (n_owned, d), 1/m."""
     jit = backend.compiled()
-    if jit is not None:
-        return jit.concentration_gradient(pairs.start, pairs.b, pk.W, pk.gradW, mass, rho, float(W_dx),
+    if jit is not None and pairs.x is not None:
+        # per pair, without the (P, d) offsets and gradients
+        return jit.concentration_gradient(pairs.start, pairs.b, pk.W, pk.g, pairs.x, mass, rho, float(W_dx),
                                           float(tensile), int(exponent))
     vol = mass[pairs.b] / rho[pairs.b]
     if tensile > 0:
@@ -32,8 +45,8 @@ def concentration_gradient(pairs, pk, mass, rho, W_dx, tensile=0.0, exponent=4):
 def velocity_gradient(pairs, pk, mass, rho, velocity):
     """(grad v)_i[k, l] = d v_k / d x_l at owned i: (n_owned, d, d), 1/s."""
     jit = backend.compiled()
-    if jit is not None:
-        return jit.velocity_gradient(pairs.start, pairs.b, pk.gradW, mass, rho, np.ascontiguousarray(velocity))
+    if jit is not None and pairs.x is not None:
+        return jit.velocity_gradient(pairs.start, pairs.b, pk.g, pairs.x, mass, rho, np.ascontiguousarray(velocity))
     vol = mass[pairs.b] / rho[pairs.b]
     dv = velocity[pairs.b] - velocity[pairs.a]
     d = dv.shape[1]

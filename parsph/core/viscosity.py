@@ -48,8 +48,14 @@ def morris_acceleration(pairs, pk, mass, rho, velocity, nu, h, scale=None, eta=E
     must hold valid ghost rows; eta: eta / h."""
     eta2 = (eta * h) ** 2
     jit = backend.compiled()
-    if jit is not None:
-        return jit.morris(pairs.start, pairs.b, pairs.rab, pairs.r, pk.gradW, mass, rho,
+    if jit is not None and pairs.x is not None and pk._g is None and pk.wendland is not None:
+        # r and g formed per pair: no (P,) array stored (issue 20's 3D memory)
+        return jit.morris_wendland(pairs.start, pairs.b, pairs.x, *pk.wendland[:3], mass, rho,
+                                   np.ascontiguousarray(velocity), float(nu), eta2,
+                                   np.ones(0) if scale is None else np.ascontiguousarray(scale))
+    if jit is not None and pairs.x is not None:
+        # per pair, without the (P, d) offsets and gradients
+        return jit.morris(pairs.start, pairs.b, pk.g, pairs.x, pairs.r, mass, rho,
                           np.ascontiguousarray(velocity), float(nu), eta2,
                           np.ones(0) if scale is None else np.ascontiguousarray(scale))
     a, b = pairs.a, pairs.b

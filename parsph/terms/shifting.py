@@ -39,8 +39,8 @@ class Shifting(Term):
         """Concentration and velocity gradients at the owned particles (ghost rows of
         density and velocity valid); walls are not shifted."""
         p = ev.p
-        self.grad_c = shifting.concentration_gradient(ev.pairs, ev.pk, p.mass, p.density, self.W_dx, self.R, self.n)
-        self.grad_v = shifting.velocity_gradient(ev.pairs, ev.pk, p.mass, p.density, p.velocity)
+        self.grad_c, self.grad_v = shifting.gradients(ev.pairs, ev.pk, p.mass, p.density, p.velocity, self.W_dx,
+                                                      self.R, self.n)
         self.grad_c[~ev.fluid] = 0.0
 
     def step_bound(self):
