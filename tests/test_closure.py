@@ -269,3 +269,22 @@ def test_a_closure_whose_retry_fails_too_stops_with_its_diagnosis(tmp_path):
     r = parsph(0, ["taylor_green", "--steps", "2", "--out", str(tmp_path / "o"), "-pressure_pc_type", "gamg"])
     assert r.returncode not in (0, 1), r.stdout + r.stderr
     assert "pressure closure failed at step 0" in r.stderr and "Traceback" not in r.stdout + r.stderr, r.stderr
+
+
+def test_cg_stops_on_the_true_residual_and_the_option_wins(tmp_path):
+    """CG's tolerances are on the unpreconditioned residual (the volume error Newton reads, in
+    which its absolute tolerance is set): the preconditioned norm carries the AMG's scaling,
+    where at 10⁶ particles that tolerance lay below round-off and CG stopped with an
+    indefinite PC. The true residual at the KSP's stop is within its tolerances, and
+    -pressure_ksp_norm_type (here the case's options) still chooses."""
+    case = lattice_case(tmp_path, n=16, disorder=0.25)
+    s = Setup(case, COMM)
+    V0 = target_volumes(COMM, s.p.mass[:s.n], s.p.density[:s.n], case.physics.rho0)
+    for given, want in (({}, PETSc.KSP.NormType.UNPRECONDITIONED),
+                        ({"ksp_norm_type": "preconditioned"}, PETSc.KSP.NormType.PRECONDITIONED)):
+        cl = PressureClosure(COMM, case.physics.c, case.physics.rho0, options=given, dim=case.dimension)
+        cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))
+        ksp = cl.snes.getKSP()
+        assert ksp.getType() == "cg" and ksp.getNormType() == want
+        assert ksp.getConvergedReason() > 0
+        cl.close()
