@@ -52,6 +52,44 @@ def hash_uniform(seed, ids, stream):
     return (z >> np.uint64(11)).astype(np.float64) / float(2 ** 53)
 
 
+def solenoidal_displacement(seed, idx, shape, wrap):
+    """(n, d) displacements, in units of the spacing, that are the discrete curl of random
+    potentials on the lattice's cell corners (a stream function in 2D, a vector potential in
+    3D, each uniform in [-1, 1] from (seed, corner id)): divergence-free at every wave length
+    the lattice resolves, so that the start off the lattice makes no long-wave volume error
+    for the closure to answer with pressure (docs/theory.md, "The start off the lattice").
+    idx: (n, d) lattice indices; shape: the block's points per axis; wrap: per axis, whether
+    the corners wrap around (a block spanning a periodic axis), so the field is periodic too."""
+    import itertools
+    idx = np.asarray(idx, np.int64)
+    n, d = idx.shape
+    cshape = tuple(s if w else s + 1 for s, w in zip(shape, wrap))
+    comps = 1 if d == 2 else 3
+    grad = np.zeros((n, comps, d))          # d(potential component)/d(axis), per particle
+    for corner in itertools.product((0, 1), repeat=d):
+        c = idx + np.asarray(corner)
+        for a in range(d):
+            if wrap[a]:
+                c[:, a] %= shape[a]
+        cid = np.ravel_multi_index(tuple(c.T), cshape)
+        for k in range(comps):
+            psi = 2.0 * hash_uniform(seed, cid, 101 + k) - 1.0
+            for a in range(d):
+                grad[:, k, a] += (1.0 if corner[a] else -1.0) * psi
+    grad /= 2 ** (d - 1)
+    if d == 2:
+        return np.stack([grad[:, 0, 1], -grad[:, 0, 0]], axis=1)
+    return np.stack([grad[:, 2, 1] - grad[:, 1, 2], grad[:, 0, 2] - grad[:, 2, 0], grad[:, 1, 0] - grad[:, 0, 1]], axis=1)
+
+
+def _wraps(case, block):
+    """Per axis: the block spans a periodic axis of the domain."""
+    dx = case.particles.spacing
+    return tuple(bool(per) and abs(bl - dl) < 0.5 * dx and abs(bu - du) < 0.5 * dx
+                 for per, bl, bu, dl, du in zip(case.domain.periodic, block.lower, block.upper,
+                                                 case.domain.lower, case.domain.upper))
+
+
 def _hydrostatic_surface(case):
     """The surface point of the hydrostatic initial pressure: the upper corner, along -g,
     of the highest fluid block that asks for it (None if none does)."""
@@ -90,7 +128,9 @@ def generate_particles(case, comm):
                 hydro = _hydrostatic_surface(case) is not None
                 pr = _hydrostatic(case, x) if hydro else np.zeros(len(x))
             else:
-                if b.disorder > 0:
+                if b.disorder > 0 and b.disorder_kind == "solenoidal":
+                    x += solenoidal_displacement(b.seed, idx, shape, _wraps(case, b)) * b.disorder * dx
+                elif b.disorder > 0:
                     for a in range(d):
                         x[:, a] += (2 * hash_uniform(b.seed, gid, a) - 1) * b.disorder * dx
                 values = expression_values(case, x)

@@ -80,3 +80,21 @@ def test_the_old_viscous_regularisation_is_a_floor():
     # resolution: at 32^2 the flow then keeps too much energy (1.07 at t = 1)
     old = shipped(32, viscosity_eta=0.1)
     assert old["ke_ratio"] > 1.04
+
+
+@pytest.mark.parametrize("beta", [0.1, 0.2, 0.5])
+def test_damping_bound_is_the_scalar_models_edge(beta):
+    """The damper's step rule (timestep.damping_limit) is the scalar model's stability edge
+    at the band omega = 4 c/h: at the full bound the model is stable up to exactly 4 c/h,
+    and the rule's 0.9 of it leaves a margin of under a tenth in omega (docs/theory.md,
+    "The bound's margin"); the rule and the model's c dt / h agree."""
+    import numpy as np
+    from parsph.benchmarks.damping_edge import edge
+    from parsph.timestep import damping_limit
+    s, w, _ = edge(beta, 1.0)
+    assert w == pytest.approx(4.0, abs=2e-3)
+    assert s == pytest.approx(damping_limit(1.0, 1.0, beta, safety=1.0))
+    s9, w9, lam = edge(beta, 0.9)
+    assert 4.0 < w9 < 4.45 and lam < 1.0
+    assert s9 == pytest.approx(damping_limit(1.0, 1.0, beta))
+    assert np.isfinite(w9)

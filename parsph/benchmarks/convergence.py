@@ -70,6 +70,8 @@ CANDIDATES = {
     "standard_lattice": ("standard from the lattice itself (disorder 0)", {"tolerances": "loose", "disorder": 0.0}),
     "standard_nohyper": ("standard without the hyperviscosity", {"tolerances": "loose", "hyperviscosity": 0.0}),
     "standard_disorder10": ("standard with the start disordered by 0.1 dx", {"tolerances": "loose", "disorder": 0.1}),
+    "standard_solenoidal": ("standard with the start's disorder solenoidal (disorder_kind: no long-wave volume error)",
+                            {"tolerances": "loose", "disorder_kind": "solenoidal"}),
     "standard_hyper4": ("standard with the hyperviscosity B = 0.004", {"tolerances": "loose", "hyperviscosity": 0.004}),
     "standard_c25": ("standard with c = 2.5 U (U the flow's peak speed)", {"tolerances": "loose", "c": 2.5}),
     "standard_c35": ("standard with c = 3.5 U (the viscous Taylor-Green case's)", {"tolerances": "loose", "c": 3.5}),
@@ -117,7 +119,8 @@ PINNED = {"damping": 0.0, "filter": 0, "shift_length": 0.0, "shift_energy": "fre
 
 # candidates that are the case as shipped: their numerics come from the defaults, not PINNED
 SHIPPED = ("standard", "standard_defaults", "standard_filter", "standard_support3", "standard_neutral",
-           "standard_lattice", "standard_nohyper", "standard_disorder10", "standard_hyper4", "standard_before",
+           "standard_lattice", "standard_nohyper", "standard_disorder10", "standard_solenoidal", "standard_hyper4",
+           "standard_before",
            "standard_c25", "standard_c35", "standard_c5", "standard_c10", "standard_c20")
 
 

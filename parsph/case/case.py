@@ -25,6 +25,7 @@ class FluidBlock:
     disorder: float
     seed: int
     shape: str = "box"        # box, or the ellipsoid inscribed in it
+    disorder_kind: str = "uniform"    # or solenoidal (parsph.scene.solenoidal_displacement)
 
 
 @dataclass(frozen=True)

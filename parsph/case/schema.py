@@ -25,14 +25,10 @@ REMOVED = {
 
 @dataclass(frozen=True)
 class Key:
-    """One key of a section.
-
-    kind: "float", "int", "bool", "str", "choice", "choices" (a list of distinct choices), "vec"
-    (floats, one per axis), "options"
-    (a table of PETSc option names to scalar values),
-    "bvec" (booleans, one per axis), "vfield" (velocity field: name or vector),
-    "sfield" (scalar field: name or number).
-    """
+    """One key of a section. kind: "float", "int", "bool", "str", "choice", "choices" (a list of
+    distinct choices), "vec" (floats, one per axis), "options" (a table of PETSc option names to
+    scalar values), "bvec" (booleans, one per axis), "vfield" (velocity field: name or vector),
+    "sfield" (scalar field: name or number)."""
 
     kind: str
     default: Any = REQUIRED
@@ -152,6 +148,9 @@ SCHEMA = {
                         "number, or an expression of x, y, z and [constants].", unit="Pa", choices=PRESSURE_FIELDS),
         "disorder": Key("float", 0.0, "Uniform random displacement of each particle, as a fraction of dx per axis.",
                         unit="dx", ge=0.0, le=0.5),
+        "disorder_kind": Key("choice", "uniform", "uniform: each axis independently; solenoidal: the discrete curl "
+                             "of random potentials on the lattice's corners, which makes no long-wave volume error "
+                             "(docs/theory.md, \"The start off the lattice\").", choices=("uniform", "solenoidal")),
         "seed": Key("int", 0, "Seed of the disorder (results do not depend on the number of ranks).", ge=0),
     }),
     "wall": Section(doc="A block of fixed (or moving) wall particles on the same lattice; repeat [[wall]] "

@@ -1,7 +1,7 @@
 """Compiled (numba) row passes that keep (P,) arrays from being stored: sums over a pair
 list's rows without its row index a, the self pairs, and the Wendland kernel's W and
 W'(r)/r formed per pair inside the loops that read them (the density's sum, the C0
-forces) instead of as (P,) arrays. Each repeats the arithmetic of the stored form
+forces, the laminar viscous sum, the shift's gradients) instead of as (P,) arrays. Each repeats the arithmetic of the stored form
 (parsph.core.compiled.wendland, distances), so the results are bitwise the same
 (tests/test_compiled.py). Re-exported by parsph.core.compiled; pure functions of their arrays.
 """

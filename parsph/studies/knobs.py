@@ -60,9 +60,9 @@ def apply_knobs(doc, knobs):
             doc["particles"]["spacing"] = L / int(v)
         elif k == "spacing":
             doc["particles"]["spacing"] = float(v)
-        elif k == "disorder":
+        elif k in ("disorder", "disorder_kind"):
             for block in doc["fluid"]:
-                block["disorder"] = v
+                block[k] = v
         elif k == "background_pressure":
             doc.setdefault("closure", {})["background_pressure"] = v
         elif k in CASE_KNOBS:
@@ -75,7 +75,7 @@ def apply_knobs(doc, knobs):
         elif k in ("backend", "tolerances"):
             args += [f"--{k}", str(v)]
         else:
-            raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, background_pressure, "
+            raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, disorder_kind, background_pressure, "
                              f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, tolerances, shift_length, output_dx_c")
     if knobs.get("shift_length"):
         # the removed [shifting] length l (m), as the coefficient it amounts to at this spacing:

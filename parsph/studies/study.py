@@ -259,8 +259,8 @@ def main(argv=None):
 
 
 def _known(k):
-    return k in ("resolution", "spacing", "disorder", "background_pressure", "backend", "tolerances", "output_dx_c",
-                 "shift_length") \
+    return k in ("resolution", "spacing", "disorder", "disorder_kind", "background_pressure", "backend", "tolerances",
+                 "output_dx_c", "shift_length") \
         or k in CASE_KNOBS or k in PETSC_KNOBS or (k.startswith("petsc.") and len(k) > 6)
 
 
