@@ -171,3 +171,39 @@ def test_refined_hydrostatic_tank_with_thick_walls_holds(tmp_path):
     assert left.keys() == right.keys() and all(left[k] == right[k] for k in left)
     assert sorted({k[0] for k in left if left[k] == 1.0}) == [0.1125, 0.1375]     # layers 5, 6: beyond reach
     assert max(bulk_error(f)[1] for f in files) < 0.03
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_solenoidal_disorder_makes_no_long_wave_volume_error(dim, tmp_path):
+    """disorder_kind = "solenoidal" (docs/theory.md, "The start off the lattice"): the
+    displacement's long waves are divergence-free (k.u_k against |k||u_k| on the periodic
+    lattice), its RMS per axis is the uniform disorder's, and the scene is the same whatever
+    slice of the ids a rank generates (the field is a function of seed and lattice index)."""
+    from types import SimpleNamespace
+    from parsph.scene import generate_particles, solenoidal_displacement
+    n = 32 if dim == 2 else 12
+    shape = (n,) * dim
+    idx = np.stack(np.unravel_index(np.arange(n ** dim), shape), axis=1)
+    u = solenoidal_displacement(3, idx, shape, (True,) * dim)
+    assert np.allclose(np.sqrt((u ** 2).mean(axis=0)), 1 / np.sqrt(3), rtol=0.15)
+    U = [np.fft.fftn(u[:, a].reshape(shape)) for a in range(dim)]
+    k = np.meshgrid(*[np.fft.fftfreq(n) * 2 * np.pi] * dim, indexing="ij")
+    k2 = sum(q * q for q in k)
+    small = (k2 > 0) & (k2 < 0.6 ** 2)
+    div = sum(k[a] * U[a] for a in range(dim))
+    size = k2 * sum(np.abs(U[a]) ** 2 for a in range(dim))
+    assert (np.abs(div[small]) ** 2).sum() < 1e-3 * size[small].sum()
+    ref = SimpleNamespace(rank=0, size=1)
+    text = (ROOT / "cases" / ("taylor_green.toml" if dim == 2 else "taylor_green_3d.toml")).read_text()
+    text = text.replace("[[fluid]]\n", '[[fluid]]\ndisorder = 0.1\ndisorder_kind = "solenoidal"\n', 1)
+    import re
+    text = re.sub(r"(?m)^spacing = .*$", f"spacing = {1.0 / n!r}", text)
+    (tmp_path / "c.toml").write_text(text)
+    case = load_case(tmp_path / "c.toml")
+    whole = generate_particles(case, ref)
+    parts = [generate_particles(case, SimpleNamespace(rank=r, size=3)) for r in range(3)]
+    assert np.array_equal(np.concatenate([p.position for p in parts]), whole.position)
+    lattice = re.sub(r"disorder = 0.1\n", "disorder = 0.0\n", text)
+    (tmp_path / "l.toml").write_text(lattice)
+    moved = whole.position - generate_particles(load_case(tmp_path / "l.toml"), ref).position
+    assert 0 < np.abs(moved).max() <= 0.1 * 2 / n + 1e-12

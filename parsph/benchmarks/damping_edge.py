@@ -14,7 +14,7 @@ regularisation) at spacing 1/N with [time] dt fixed at `safety` times the rule's
 the rule's own), one rank, for --steps steps: the largest rise of the total energy over its
 start, in units of E_k(0) (positive: energy put in, which nothing in the scene supplies); then
 at the finest resolution and the largest safety, the same run without the damping and from the
-lattice (no disorder).
+lattice (no disorder) and from the solenoidal disorder.
 """
 import argparse
 import csv
@@ -41,12 +41,13 @@ def edge(beta, safety, band=4.0):
     return s, (unstable[0] / s if unstable else float("inf")), growth(band * s)
 
 
-VARIANTS = ("no damping", "no disorder")
+VARIANTS = ("no damping", "no disorder", "solenoidal")
 
 
 def run(n, safety, steps, variant=""):
     """One run of the sheet at 1/n with dt fixed at `safety` times the rule's step: a CSV row.
-    variant: one of VARIANTS (the same step without the damping, or from the lattice) or ""."""
+    variant: one of VARIANTS (the same step without the damping, from the lattice, or from the
+    solenoidal disorder: docs/theory.md, "The start off the lattice") or ""."""
     import re
     from parsph.studies.harness import launch
     text = (ROOT / "cases" / "taylor_green.toml").read_text()
@@ -55,8 +56,9 @@ def run(n, safety, steps, variant=""):
     dt = safety * (SUPPORT * dx / c) * (np.sqrt(BETA * BETA + 0.25) - BETA)
     text = re.sub(r"(?m)^spacing = .*$", f"spacing = {dx!r}", text)
     text = re.sub(r"(?m)^\[time\]\n", f"[time]\ndt = {dt!r}\n", text)
-    if variant == "no disorder":
-        text = re.sub(r"(?m)^(\[\[fluid\]\]\n)", r"\1disorder = 0.0\n", text, count=1)
+    if variant in ("no disorder", "solenoidal"):
+        key = "disorder = 0.0" if variant == "no disorder" else 'disorder_kind = "solenoidal"'
+        text = re.sub(r"(?m)^(\[\[fluid\]\]\n)", rf"\1{key}\n", text, count=1)
     elif variant == "no damping":
         text += "\n[closure]\ndamping = 0.0\n"
     row = {"resolution": n, "safety": safety, "variant": variant or "standard", "dt": dt, "steps": steps}
