@@ -44,6 +44,9 @@ def case_fingerprint(case):
     for k, earlier in (("wall_model", "volume"),):
         if d.get(k) == earlier:
             d.pop(k)
+    for block in d.get("fluid", ()):
+        if isinstance(block, dict) and block.get("disorder_kind") == "uniform":
+            block.pop("disorder_kind")
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
