@@ -167,6 +167,19 @@ def within(x, start, b, h):
 
 
 @_jit
+def wendland_shape(u, order):
+    """(f, df/du) of the Wendland polynomial of the given order (2, 4, 6) at u = r / h < 1:
+    W = sigma f / h^d, W'(r) / r = sigma df / (h^(d+1) r). The one home of the formulas in the
+    compiled loops (parsph.core.kernels has the numpy ones)."""
+    v = 1.0 - u
+    if order == 2:
+        return v ** 4 * (1 + 4 * u), -20 * u * v ** 3
+    if order == 4:
+        return v ** 6 * (1 + 6 * u + 35.0 / 3.0 * u * u), -56.0 / 3.0 * u * (1 + 5 * u) * v ** 5
+    return v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3), -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
+
+
+@_jit
 def wendland(r, h, sigma, order, d, want_W=True, want_log=True, want_g=True):
     """W, log W and g = W'(r) / r (0 at r = 0) of the Wendland kernel of the given order
     (2, 4, 6) in d dimensions on pairs: the same formulas as parsph.core.kernels, fused
@@ -186,16 +199,7 @@ def wendland(r, h, sigma, order, d, want_W=True, want_log=True, want_g=True):
             if want_log:
                 logW[q] = -np.inf
             continue
-        v = 1.0 - u
-        if order == 2:
-            f = v ** 4 * (1 + 4 * u)
-            df = -20 * u * v ** 3
-        elif order == 4:
-            f = v ** 6 * (1 + 6 * u + 35.0 / 3.0 * u * u)
-            df = -56.0 / 3.0 * u * (1 + 5 * u) * v ** 5
-        else:
-            f = v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3)
-            df = -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
+        f, df = wendland_shape(u, order)
         if want_W:
             W[q] = s0 * f
         if want_log:

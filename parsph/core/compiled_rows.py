@@ -7,7 +7,7 @@ forces, the laminar viscous sum, the shift's gradients) instead of as (P,) array
 """
 import numpy as np
 
-from parsph.core.compiled import _jit, force_factors
+from parsph.core.compiled import _jit, force_factors, wendland_shape
 
 
 @_jit
@@ -82,14 +82,7 @@ def wendland_row_sum(start, r, h, sigma, order, d):
             if u >= 1.0:
                 s += 0.0
                 continue
-            v = 1.0 - u
-            if order == 2:
-                f = v ** 4 * (1 + 4 * u)
-            elif order == 4:
-                f = v ** 6 * (1 + 6 * u + 35.0 / 3.0 * u * u)
-            else:
-                f = v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3)
-            s += s0 * f
+            s += s0 * wendland_shape(u, order)[0]
         out[a] = s
     return out
 
@@ -102,29 +95,14 @@ def forces_wendland(start, b, x, h, sigma, order, mass, rho, p, logZ, pbar, c2, 
     n = len(start) - 1
     d = x.shape[1]
     delta, inv, m2r, m2p = force_factors(mass, rho, logZ, pbar, c2, hd)
-    s1 = sigma / h ** (d + 1)
+    s0, s1 = sigma / h ** d, sigma / h ** (d + 1)
     out = np.zeros((n, d))
     for a in range(n):
         for q in range(start[a], start[a + 1]):
             j = b[q]
             if j == a:
                 continue
-            s = 0.0
-            for k in range(d):
-                t = x[a, k] - x[j, k]
-                s += t * t
-            r = np.sqrt(s)
-            u = r / h
-            g = 0.0
-            if u < 1.0 and r > 0:
-                v = 1.0 - u
-                if order == 2:
-                    df = -20 * u * v ** 3
-                elif order == 4:
-                    df = -56.0 / 3.0 * u * (1 + 5 * u) * v ** 5
-                else:
-                    df = -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
-                g = s1 * df / r
+            _, _, g = wendland_pair(x, a, j, h, s0, s1, order)
             e_ab = np.expm1(p[a] * inv[j] + delta[j])
             e_ba = np.expm1(p[j] * inv[a] + delta[a])
             coef = m2r[j] * e_ab + m2r[a] * e_ba - (m2p[j] + m2p[a])
@@ -158,16 +136,7 @@ def wendland_pair(x, a, j, h, s0, s1, order):
     u = r / h
     if u >= 1.0:
         return r, 0.0, 0.0
-    v = 1.0 - u
-    if order == 2:
-        f = v ** 4 * (1 + 4 * u)
-        df = -20 * u * v ** 3
-    elif order == 4:
-        f = v ** 6 * (1 + 6 * u + 35.0 / 3.0 * u * u)
-        df = -56.0 / 3.0 * u * (1 + 5 * u) * v ** 5
-    else:
-        f = v ** 8 * (1 + 8 * u + 25 * u * u + 32 * u ** 3)
-        df = -22 * u * (1 + 7 * u + 16 * u * u) * v ** 7
+    f, df = wendland_shape(u, order)
     return r, s0 * f, (s1 * df / r if r > 0 else 0.0)
 
 
