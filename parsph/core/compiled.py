@@ -371,16 +371,22 @@ def morris(start, b, g, x, r, mass, rho, vel, nu, eta2, scale):
             j = b[q]
             if j == a:
                 continue
-            rdotg = 0.0
-            for k in range(d):
-                rab = x[a, k] - x[j, k]
-                rdotg += rab * (g[q] * rab)
-            coef = mass[j] * nu * (rho[a] + rho[j]) / (rho[a] * rho[j]) * rdotg / (r[q] * r[q] + eta2)
-            if scaled:
-                coef *= 0.5 * (scale[a] + scale[j])
-            for k in range(d):
-                out[a, k] += coef * (vel[a, k] - vel[j, k])
+            laminar_pair(out, a, j, r[q], g[q], x, mass, rho, vel, nu, eta2, scale, scaled)
     return out
+
+
+@_jit
+def laminar_pair(out, a, j, r, g, x, mass, rho, vel, nu, eta2, scale, scaled):
+    """out[a] += the laminar term's share of the pair (a, j) at distance r with g = W'(r)/r."""
+    rdotg = 0.0
+    for k in range(x.shape[1]):
+        rab = x[a, k] - x[j, k]
+        rdotg += rab * (g * rab)
+    coef = mass[j] * nu * (rho[a] + rho[j]) / (rho[a] * rho[j]) * rdotg / (r * r + eta2)
+    if scaled:
+        coef *= 0.5 * (scale[a] + scale[j])
+    for k in range(x.shape[1]):
+        out[a, k] += coef * (vel[a, k] - vel[j, k])
 
 
 @_jit

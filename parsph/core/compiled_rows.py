@@ -7,7 +7,7 @@ forces, the laminar viscous sum, the shift's gradients) instead of as (P,) array
 """
 import numpy as np
 
-from parsph.core.compiled import _jit, force_factors, wendland_shape
+from parsph.core.compiled import _jit, force_factors, laminar_pair, wendland_shape
 
 
 @_jit
@@ -154,15 +154,7 @@ def morris_wendland(start, b, x, h, sigma, order, mass, rho, vel, nu, eta2, scal
             if j == a:
                 continue
             r, _, g = wendland_pair(x, a, j, h, s0, s1, order)
-            rdotg = 0.0
-            for k in range(d):
-                rab = x[a, k] - x[j, k]
-                rdotg += rab * (g * rab)
-            coef = mass[j] * nu * (rho[a] + rho[j]) / (rho[a] * rho[j]) * rdotg / (r * r + eta2)
-            if scaled:
-                coef *= 0.5 * (scale[a] + scale[j])
-            for k in range(d):
-                out[a, k] += coef * (vel[a, k] - vel[j, k])
+            laminar_pair(out, a, j, r, g, x, mass, rho, vel, nu, eta2, scale, scaled)
     return out
 
 
