@@ -33,6 +33,7 @@ class EnergyGuard:
         self.scale = None
         self.E0 = None
         self.why = ""
+        self.residue_min = 0.0      # J: the lowest the pressure's budget residue has been (the damping's)
 
     def _warn(self, sim, dE):
         """Once, on rank 0, in a scene whose walls stand still: the energy grew, or the fluid's
@@ -46,6 +47,15 @@ class EnergyGuard:
             return                      # a moving wall is a source whose work is the physics
         r0, r1 = rows[0], rows[-1]
         rise = float(r1["kinetic"]) - float(r0["kinetic"]) - float(r1.get("work_gravity", 0.0))
+        # the closure damping only removes energy while the step is within its bound: a rise of its
+        # residue in the pressure's budget (work + change of energy) says the step is not, for
+        # this arrangement
+        put_in = 0.0
+        if getattr(sim.model, "damping", None) is not None:
+            residue = (float(r1.get("energy_pressure", 0.0)) - float(r0.get("energy_pressure", 0.0))
+                       + float(r1.get("work_pressure", 0.0)))
+            self.residue_min = min(self.residue_min, residue)
+            put_in = residue - self.residue_min
         if max(dE, rise) <= self.warn * self.scale:
             return
         self.warned = True
@@ -53,11 +63,15 @@ class EnergyGuard:
             return
         what = (f"the energy has risen by {dE:.4g} J" if dE >= rise else
                 f"the kinetic energy has risen by {rise:.4g} J more than gravity supplied")
+        why = ("the closure damping put in {:.4g} J of it: the step is above the damped fast band's bound for "
+               "this arrangement (docs/theory.md, \"The bound's margin\"): a smaller [time] cfl or dt, or a "
+               "start without a long-wave volume error ([[fluid]] disorder_kind = \"solenoidal\")".format(put_in)
+               if put_in > 0.5 * max(dE, rise) else
+               "the start is far from the closure's equilibrium (targets the initial state does not meet: [closure] "
+               "targets = \"initial\", the default with a free surface) or the step is unstable (reduce cfl)")
         print(f"warning: at step {sim.step} (t = {sim.t:.6g}) {what}, {max(dE, rise) / self.scale:.3g} of the run's "
-              f"energy scale {self.scale:.4g} J ({self.why}), with nothing in the scene that supplies it: the start "
-              "is far from the closure's equilibrium (targets the initial state does not meet: [closure] targets = "
-              "\"initial\", the default with a free surface) or the step is unstable (reduce cfl); [checks] "
-              "energy_warning sets this threshold (docs/stability.md)", file=sys.stderr, flush=True)
+              f"energy scale {self.scale:.4g} J ({self.why}), with nothing in the scene that supplies it: {why}; "
+              "[checks] energy_warning sets this threshold (docs/stability.md)", file=sys.stderr, flush=True)
 
     def start(self, sim):
         """Energy scale and E0 (collective; after the Diagnostics' start or resume)."""

@@ -98,3 +98,19 @@ def test_damping_bound_is_the_scalar_models_edge(beta):
     assert 4.0 < w9 < 4.45 and lam < 1.0
     assert s9 == pytest.approx(damping_limit(1.0, 1.0, beta))
     assert np.isfinite(w9)
+
+
+def test_energy_the_damping_puts_in_is_named_in_the_warning(tmp_path):
+    """A fixed step above the damping's bound: the damper's residue in the pressure's budget
+    rises, and the energy warning names the damping as the source (not the start's targets)
+    before the guard stops the run."""
+    import re
+    from conftest import ROOT, parsph
+    text = (ROOT / "cases" / "taylor_green.toml").read_text()
+    text = re.sub(r"(?m)^spacing = .*$", "spacing = 0.03125", text).replace("[time]\n", "[time]\ndt = 0.0046\n", 1)
+    case = tmp_path / "tg_dt.toml"
+    case.write_text(text)
+    r = parsph(1, [str(case), "--out", str(tmp_path / "o"), "--steps", "60", "--output-every", "1000"], timeout=180)
+    assert "warning: at step" in r.stderr and "the closure damping put in" in r.stderr, r.stderr
+    assert "targets the initial state does not meet" not in r.stderr
+    assert r.returncode == 4 and "blow-up" in r.stderr
