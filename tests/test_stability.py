@@ -120,9 +120,14 @@ def test_support_1_2_on_a_disordered_lattice_stops_naming_the_neighbour_count(tm
 
 
 def test_support_1_2_on_a_lattice_stops_on_energy_growth(tmp_path):
+    """Three neighbours per particle: the energy jumps within a step, and the run stops at the
+    next one, by the energy guard or by the closure that can no longer hold the volumes
+    (which of the two comes first depends on where its Krylov solves stop); either stop names
+    its cause and what to change."""
     case, a = _case(tmp_path, "taylor_green", {"resolution": 16, "support": 1.2})
     r, out = _run(tmp_path, case, a, run=("--t-end", "0.3"))
-    _stops(r, out, "energy grew")
+    _stops(r, out)
+    assert "energy grew" in r.stderr or ("neighbours on average" in r.stderr and "larger [kernel] support" in r.stderr)
 
 
 # --- pressures far above rho c^2 ---------------------------------------------------------
