@@ -25,8 +25,11 @@ class EnergyGuard:
     drop). Dissipation only lowers E, so only growth is checked.
     """
 
-    def __init__(self, diagnostics, growth, c, gravity=None, lower=None, upper=None, warn=0.0):
+    def __init__(self, diagnostics, growth, c, gravity=None, lower=None, upper=None, warn=0.0, damped=False):
+        """damped: the model runs the closure damping (its residue in the pressure's budget is
+        then the damper's work, which the warning reads)."""
         self.diagnostics, self.growth, self.c = diagnostics, float(growth), float(c)
+        self.damped = bool(damped)
         self.warn, self.warned, self.moving_walls = float(warn), False, False
         self.gravity = None if gravity is None else np.asarray(gravity, float)
         self.lower, self.upper = lower, upper
@@ -51,7 +54,7 @@ class EnergyGuard:
         # residue in the pressure's budget (work + change of energy) says the step is not, for
         # this arrangement
         put_in = 0.0
-        if getattr(sim.model, "damping", None) is not None:
+        if self.damped:
             residue = (float(r1.get("energy_pressure", 0.0)) - float(r0.get("energy_pressure", 0.0))
                        + float(r1.get("work_pressure", 0.0)))
             self.residue_min = min(self.residue_min, residue)

@@ -138,7 +138,7 @@ def assemble(case, comm, n_steps=None, verbose=False, petsc_args=(), restart=Non
              case.output.directory)
     diag, probes, monitors = _monitors(case, comm, state, restart, figure=output)
     guard = EnergyGuard(diag, case.checks.max_energy_growth, case.physics.c, case.physics.gravity, case.domain.lower,
-                        case.domain.upper, warn=case.checks.energy_warning)
+                        case.domain.upper, warn=case.checks.energy_warning, damped=case.closure.damping > 0)
     monitors += [Callback(guard.start, stage="start"), Callback(guard, stage="check")]
     writer = signals = on_blowup = progress = None
     if output:

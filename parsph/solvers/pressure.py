@@ -235,11 +235,11 @@ class PressureClosure:
         prob.fields(x.getArray(readonly=True))
         ksp = snes.getKSP()
         ksp.setType("gmres" if prob.s is not None else "cg")   # blended rows: not symmetric
-        if prob.s is None:
-            # CG's tolerances on the true residual, the volume error the Newton iteration reads:
-            # the default preconditioned norm carries the AMG's scaling, so an absolute tolerance
-            # in volume units could lie below round-off there (-pressure_ksp_norm_type wins)
-            ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+        # CG's tolerances on the true residual, the volume error the Newton iteration reads:
+        # the default preconditioned norm carries the AMG's scaling, so an absolute tolerance
+        # in volume units could lie below round-off there; GMRES (left-preconditioned) keeps
+        # its own (-pressure_ksp_norm_type wins over both)
+        ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED if prob.s is None else PETSc.KSP.NormType.PRECONDITIONED)
         self._pc_ready = False
         if self._drops_p(first=True):
             # a fresh AMG set-up on the pairs matrix: P is built, set up from and dropped
