@@ -215,8 +215,17 @@ def _refused_before_mpi(ours, petsc_args):
     except InputError as exc:
         if rank == 0:
             print(f"parsph: error: {exc}", file=sys.stderr, flush=True)
+        else:
+            # without MPI there is no barrier: a rank that left first would have the launcher
+            # abort the job, rank 0 with it, before rank 0 has said why; rank 0's own exit
+            # ends the others (their status is the same)
+            import time
+            time.sleep(_REFUSAL_WAIT)
         return exc.status
     return None
+
+
+_REFUSAL_WAIT = 10.0    # s: how long another rank waits for rank 0 to exit on a refused input
 
 
 def _main(comm, ours, petsc_args):
