@@ -27,17 +27,20 @@ class CFLStep:
     dx per step. long_wave_h: the support radius h (m) of the C1 closure, whose long waves
     are stiffer than C0's by L/h (L: the particles' largest extent, m; its closure Jacobian
     goes as k^4, not k^2: docs/theory.md, "Stiffness of the C1 closure"); None for C0.
-    max_dt: an upper bound (s) whatever the CFL number (the closure damping's, damping_limit;
-    the laminar viscosity's, core/viscosity.step_limit).
+    max_dt: an upper bound (s) whatever the CFL number (the laminar viscosity's,
+    core/viscosity.step_limit); live_max_dt: a callable giving one that may fall during the
+    run (the closure damping's, damping_limit at the band it has seen), the same on every rank.
     shift: (A l, H, stiffness) of particle shifting (m, m, -), whose diffusion dr = -A l |v|max dt
     grad C is explicit: shift_limit (docs/theory.md, "The shift's length, and its step bound"); None: off.
     hyper: (B H^3 (m^3), sigma_max (1/m^2)) of the hyperviscosity, explicit too: hyper_limit; None: off.
     """
 
-    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None, shift=None, hyper=None):
+    def __init__(self, dx, c, cfl=0.25, cfl_force=0.25, long_wave_h=None, max_dt=None, shift=None, hyper=None,
+                 live_max_dt=None):
         self.dx, self.c, self.cfl, self.cfl_force = float(dx), float(c), float(cfl), float(cfl_force)
         self.long_wave_h = long_wave_h
         self.max_dt = max_dt
+        self.live_max_dt = live_max_dt
         self.shift = shift
         self.hyper = hyper
 
@@ -52,6 +55,8 @@ class CFLStep:
             dt = min(dt, self.cfl_force * np.sqrt(self.dx / amax))
         if self.max_dt:
             dt = min(dt, self.max_dt)
+        if self.live_max_dt is not None:
+            dt = min(dt, self.live_max_dt())
         if self.shift and vmax > 0:
             A_l, H, stiffness = self.shift
             dt = min(dt, shift_limit(A_l, H, vmax, stiffness))
@@ -76,12 +81,13 @@ def bounded_cfl(support):
     return FAST_BAND_OMEGA_DT / FAST_BAND * float(support)
 
 
-def damping_limit(h, c, beta, safety=0.9):
+def damping_limit(h, c, beta, safety=0.9, band=FAST_BAND):
     """The largest stable leapfrog step (s) with the closure damping tau = beta h / c: the
-    closure's fast band (omega ~ 4 c / h, measured) stays stable while (1 + 2 tau/dt)(omega dt)^2
-    < 4, i.e. dt < (h / c)(sqrt(beta^2 + 1/4) - beta); `safety` below that (docs/theory.md,
+    closure's fast band (omega = band c / h; FAST_BAND, measured, unless the run has seen
+    more: parsph.terms.damping) stays stable while (1 + 2 tau/dt)(omega dt)^2 < 4, i.e.
+    dt < (h / c)(sqrt(beta^2 + 4 / band^2) - beta); `safety` below that (docs/theory.md,
     "Closure damping"). h: support radius (m), c (m/s)."""
-    return safety * (h / c) * (np.sqrt(beta * beta + 0.25) - beta)
+    return safety * (h / c) * (np.sqrt(beta * beta + 4.0 / (band * band)) - beta)
 
 
 SHIFT_SAFETY = 0.9

@@ -114,3 +114,47 @@ def test_energy_the_damping_puts_in_is_named_in_the_warning(tmp_path):
     assert "warning: at step" in r.stderr and "the closure damping put in" in r.stderr, r.stderr
     assert "targets the initial state does not meet" not in r.stderr
     assert r.returncode == 4 and "blow-up" in r.stderr
+
+
+def test_band_of_ratio_inverts_the_scalar_models_root():
+    """The damper's estimate of the band from the ratio r of successive increments is the
+    scalar model's: the real root below -1 of an unstable (omega dt, gamma) gives omega dt back."""
+    import numpy as np
+    from parsph.terms.damping import band_of_ratio
+    for w, g in ((2.1, 0.0), (1.5, 0.8), (1.0, 2.0)):
+        a = w * w
+        roots = np.roots([1.0, -(2.0 - a * (1.0 + g)), 1.0 - a * g])
+        r = min(x.real for x in roots if abs(x.imag) < 1e-12)
+        assert r < -1.0
+        assert band_of_ratio(r, g) == pytest.approx(w, rel=1e-10)
+
+
+def test_a_band_faster_than_the_bound_assumes_is_measured_and_the_step_lowered(tmp_path, monkeypatch, capsys):
+    """The damping's bound assumes the fast band at FAST_BAND c/h; made to assume too slow a band
+    (2.5 c/h, so that the CFL rule's step at cfl 2 is unstable for the lattice's ~4 c/h), the damper sees
+    the growing alternating mode in its pressure increments, raises the band to what the scalar
+    model gives for it and the step falls below the bound for it: the run then loses energy, as
+    a damped run does, instead of gaining it (docs/theory.md, "The band the run measures")."""
+    import re
+    import numpy as np
+    from mpi4py import MPI
+    import parsph.terms.damping as damping
+    from conftest import ROOT
+    from parsph.case.loader import load_case
+    from parsph.diagnostics import energies
+    from parsph.run import assemble
+    monkeypatch.setattr(damping, "FAST_BAND", 2.5)
+    text = (ROOT / "cases" / "taylor_green.toml").read_text()
+    text = re.sub(r"(?m)^spacing = .*$", "spacing = 0.0625", text).replace("[time]\n", "[time]\ncfl = 2.0\n", 1)
+    (tmp_path / "sheet.toml").write_text(text)
+    case = load_case(tmp_path / "sheet.toml").replace(**{"output.directory": str(tmp_path / "out")})
+    E = []
+    run = assemble(case, MPI.COMM_SELF, n_steps=80, output=False,
+                   callbacks=[lambda sim: E.append(sum(energies(MPI.COMM_SELF, sim)))])
+    run.execute()
+    damper = run.sim.model.damping
+    assert damper.band > 2.9
+    assert "the closure's fast band reaches" in capsys.readouterr().err
+    E = np.array(E)
+    # without the watch the energy rises by a few per cent of E_k(0) in the first steps
+    assert run.sim.step == 80 and E.max() - E[0] < 0.005 * E[0] and np.all(np.diff(E[-20:]) < 0)

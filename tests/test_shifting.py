@@ -124,7 +124,7 @@ def test_shift_stiffness_is_the_lattice_operators_largest_eigenvalue(tmp_path, c
 
 def test_model_step_bounds_of_the_shipped_case():
     """The CFL rule gets its bounds from the model (Model.step_bounds): the shipped viscous
-    Taylor-Green case's closure damping (tighter there than the laminar term's), shift and
+    Taylor-Green case's closure damping (a bound that may fall during the run), the laminar term's, shift and
     hyperviscosity, and C1's long waves on top of C0's."""
     import pathlib
     from mpi4py import MPI
@@ -134,16 +134,18 @@ def test_model_step_bounds_of_the_shipped_case():
     case = load_case(pathlib.Path(__file__).resolve().parents[1] / "cases" / "taylor_green_re100.toml")
     model = make_model(case, MPI.COMM_SELF)
     b = model.step_bounds()
-    assert set(b) == {"max_dt", "shift", "hyper"}
+    assert set(b) == {"max_dt", "live_max_dt", "shift", "hyper"}
     assert b["hyper"][0] == case.physics.hyperviscosity * case.support_radius ** 3   # B H^3 of nu4 = B H^3 |v|max
-    assert b["max_dt"] == damping_limit(case.support_radius, case.physics.c, case.closure.damping)
+    # the damping's bound, at the band it assumes until the run sees a faster one
+    assert b["live_max_dt"]() == damping_limit(case.support_radius, case.physics.c, case.closure.damping)
+    from parsph.core.kernels import get_kernel
+    from parsph.core.viscosity import step_limit
+    viscous = step_limit(case.physics.viscosity, case.particles.spacing, get_kernel(case.kernel.name), case.kernel.support, 2, case.physics.viscosity_eta)
+    assert b["max_dt"] == viscous
     length = case.support_radius        # the shift's length is the support radius
     assert b["shift"][:2] == (case.shifting.coefficient * length, case.support_radius)
     model.close()
     c1 = make_model(case.replace(**{"model.closure": "C1", "model.c1_density": "kernel", "closure.damping": 0.0, "closure.filter": 0}), MPI.COMM_SELF)
-    from parsph.core.kernels import get_kernel
-    from parsph.core.viscosity import step_limit
-    viscous = step_limit(case.physics.viscosity, case.particles.spacing, get_kernel(case.kernel.name), case.kernel.support, 2, case.physics.viscosity_eta)
     bounds = c1.step_bounds()
     assert set(bounds) == {"shift", "long_wave_h", "max_dt", "hyper"} and bounds["long_wave_h"] == case.support_radius
     assert bounds["max_dt"] == viscous          # without the damping, the laminar term's bound

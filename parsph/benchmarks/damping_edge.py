@@ -14,7 +14,11 @@ regularisation) at spacing 1/N with [time] dt fixed at `safety` times the rule's
 the rule's own), one rank, for --steps steps: the largest rise of the total energy over its
 start, in units of E_k(0) (positive: energy put in, which nothing in the scene supplies); then
 at the finest resolution and the largest safety, the same run without the damping and from the
-lattice (no disorder) and from the solenoidal disorder.
+lattice (no disorder) and from the solenoidal disorder; and last under the CFL rule itself
+(`watched`: no fixed dt, the damper raising its band when the run shows a faster one,
+parsph.terms.damping). --merge keeps the CSV's other rows and replaces those run again;
+--variants chooses which of the variant rows run (--safeties and --resolutions then apply to
+the standard rows, none with --resolutions given as 0).
 """
 import argparse
 import csv
@@ -41,7 +45,7 @@ def edge(beta, safety, band=4.0):
     return s, (unstable[0] / s if unstable else float("inf")), growth(band * s)
 
 
-VARIANTS = ("no damping", "no disorder", "solenoidal")
+VARIANTS = ("no damping", "no disorder", "solenoidal", "watched")
 
 
 def run(n, safety, steps, variant=""):
@@ -55,7 +59,8 @@ def run(n, safety, steps, variant=""):
     c = float(re.search(r"(?m)^c = (\S+)", text).group(1))
     dt = safety * (SUPPORT * dx / c) * (np.sqrt(BETA * BETA + 0.25) - BETA)
     text = re.sub(r"(?m)^spacing = .*$", f"spacing = {dx!r}", text)
-    text = re.sub(r"(?m)^\[time\]\n", f"[time]\ndt = {dt!r}\n", text)
+    if variant != "watched":
+        text = re.sub(r"(?m)^\[time\]\n", f"[time]\ndt = {dt!r}\n", text)
     if variant in ("no disorder", "solenoidal"):
         key = "disorder = 0.0" if variant == "no disorder" else 'disorder_kind = "solenoidal"'
         text = re.sub(r"(?m)^(\[\[fluid\]\]\n)", rf"\1{key}\n", text, count=1)
@@ -71,7 +76,14 @@ def run(n, safety, steps, variant=""):
             K0 = float(rows[0]["kinetic"])
             row.update(steps_run=len(rows) - 1, rise=float((E - E[0]).max() / K0),
                        final=float((E[-1] - E[0]) / K0))
+            if variant == "watched":
+                dts = np.array([float(x["dt"]) for x in rows[1:]])
+                fell = np.nonzero(dts < dts[0] * (1.0 - 1e-9))[0]
+                row.update(dt=float(dts[0]), dt_after=float(dts[-1]), lowered_at=int(fell[0]) + 1 if len(fell) else "")
         lines = (r.proc.stdout + r.proc.stderr).strip().splitlines()
+        bands = re.findall(r"fast band reaches (\S+) c/h", r.proc.stderr)
+        if bands:
+            row["band"] = float(bands[-1])
         stop = [x for x in lines if x.startswith("parsph: error:")] or lines[-1:]
         row["outcome"] = "ran" if r.ok else stop[0][len("parsph: error: "):][:160]
     return row
@@ -83,6 +95,9 @@ def main(argv=None):
     ap.add_argument("--safeties", type=float, nargs="+", default=[0.9, 0.8, 0.7])
     ap.add_argument("--steps", type=int, default=16)
     ap.add_argument("--csv", default=str(ROOT / "docs" / "accuracy" / "damping_edge.csv"))
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--finest", type=int, default=None, help="the variants' resolution (default: the largest of --resolutions)")
+    ap.add_argument("--merge", action="store_true")
     args = ap.parse_args(argv)
     rows = []
     for safety in args.safeties:
@@ -90,15 +105,20 @@ def main(argv=None):
         rows.append({"resolution": "scalar model", "safety": safety, "c_dt_over_h": s, "edge_omega": w,
                      "growth_at_4": lam})
         print(f"safety {safety}: c dt/h = {s:.3f}, stable up to omega = {w:.2f} c/h, |lambda| at 4 c/h {lam:.3f}")
-    for n in args.resolutions:
+    for n in [n for n in args.resolutions if n > 0]:
         for safety in args.safeties:
             row = run(n, safety, args.steps)
             print(row, flush=True)
             rows.append(row)
-    for variant in VARIANTS:
-        row = run(max(args.resolutions), max(args.safeties), args.steps, variant)
+    for variant in [v for v in args.variants.split(",") if v]:
+        row = run(args.finest or max(args.resolutions), max(args.safeties), args.steps, variant)
         print(row, flush=True)
         rows.append(row)
+    if args.merge and pathlib.Path(args.csv).exists():
+        def key(x):
+            return (str(x["resolution"]), float(x["safety"]), str(x.get("variant") or ""))
+        new = {key(x) for x in rows}
+        rows = [x for x in csv.DictReader(open(args.csv)) if key(x) not in new] + rows
     from parsph.reporting import write_csv
     pathlib.Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
     write_csv(args.csv, rows)

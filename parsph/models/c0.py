@@ -285,7 +285,7 @@ class C0Model(Model):
         then held. Returns (U (J), the budget's dots: parsph.budget.term_dots)."""
         n = p.n_owned
         p.pressure[:] = sol.pressure_full      # gauge-fixed, ghost rows filled
-        used = (self.damping.damped(p, self._dt, held_rows(p, self.bounds.holds_rows))
+        used = (self.damping.damped(p, self._dt, held_rows(p, self.bounds.holds_rows), self.comm)
                 if self.damping is not None else None)
         fl = self._fields_at_solution(pairs, pk, p, halo, sol) if used is None else \
             self._damped_fields(pairs, pk, p, halo, sol, used)
@@ -399,7 +399,7 @@ class C0Model(Model):
         velocity's a_b), the conservative acceleration the drift terms' energy reads, the warm
         start's."""
         out = {}
-        for term in self.terms:
+        for term in self.terms + ([self.damping] if self.damping is not None else []):
             out.update(term.carried_state())
         if self._a_conservative is not None:
             out["a_conservative"] = self._a_conservative.copy()
@@ -411,7 +411,7 @@ class C0Model(Model):
         halo: the ghosts rebuilt exactly as the interrupted run had them (same layout), which
         state kept per halo (C1's multipliers) may then reuse; None otherwise. The warm start's
         previous solution is matched by global id and needs neither."""
-        for term in self.terms:
+        for term in self.terms + ([self.damping] if self.damping is not None else []):
             term.restore_carried_state(data, dt)
         if "a_conservative" in data:
             self._a_conservative = data["a_conservative"]

@@ -35,4 +35,4 @@ def build(case, kernel):
 def build_damping(case):
     """The closure damping the case asks for, or None."""
     from parsph.terms.damping import ClosureDamping
-    return ClosureDamping(case.closure, case.scales) if case.closure.damping > 0 else None
+    return ClosureDamping(case.closure, case.scales, fixed_dt=bool(case.time.dt)) if case.closure.damping > 0 else None
