@@ -117,8 +117,9 @@ def main(argv=None):
     if args.merge and pathlib.Path(args.csv).exists():
         def key(x):
             return (str(x["resolution"]), float(x["safety"]), str(x.get("variant") or ""))
-        new = {key(x) for x in rows}
-        rows = [x for x in csv.DictReader(open(args.csv)) if key(x) not in new] + rows
+        new = {key(x): x for x in rows}
+        kept = [new.pop(key(x), x) for x in csv.DictReader(open(args.csv))]     # replaced in place
+        rows = kept + list(new.values())
     from parsph.reporting import write_csv
     pathlib.Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
     write_csv(args.csv, rows)

@@ -136,7 +136,7 @@ def main(argv=None):
         import sys
         from parsph.reporting import table, write_generated
         rows = list(csv.DictReader(open(args.study_csv)))
-        knobs = [k for k in ("filter", "walls", "slip", "c", "cfl", "wall_lag") if k in rows[0] and any(r[k] != "" for r in rows)]
+        knobs = [k for k in ("filter", "walls", "slip", "c", "cfl", "wall_lag", "artificial_viscosity", "damping") if k in rows[0] and any(r[k] != "" for r in rows)]
         extra = [(k, head) for k, head in (("wall_p_max_before", "max wall p / (ρ₀gH) before the far wall"),
                                            ("noise_max", "max noise p / (ρ₀gH)"),
                                            ("budget_max", "max \\|budget\\| / energy moved"),

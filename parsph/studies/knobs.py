@@ -15,7 +15,8 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "filter": ("closure", "filter"), "damping": ("closure", "damping"),
               "viscosity_form": ("physics", "viscosity_form"),
               "viscosity_eta": ("physics", "viscosity_eta"), "hyperviscosity": ("physics", "hyperviscosity"),
-              "walls": ("walls", "model"), "slip": ("walls", "slip"), "wall_lag": ("free_surface", "wall_lag")}
+              "walls": ("walls", "model"), "slip": ("walls", "slip"), "wall_lag": ("free_surface", "wall_lag"),
+              "artificial_viscosity": ("physics", "artificial_viscosity")}
 PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")
 
 
