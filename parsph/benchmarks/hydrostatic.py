@@ -1,5 +1,6 @@
 """The hydrostatic tank at rest over a long time: bulk pressure error against rho0 g (H - y)
-with each target rule, to t = 10 s by default.
+with each target rule, to t = 10 s by default, and what it is made of: its level (the mean
+offset) and its particle-scale part (p minus the Shepard mean of its neighbours).
 
     python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference] [--spacing DX] [--walls MODEL ...]
            [--damping 0 0.2] [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
@@ -21,15 +22,40 @@ from parsph.core.kinds import KIND_FLUID
 
 def bulk_error(path, rho0=1000.0, g=9.81, H=1.0):
     """(t, relative RMS pressure error below 0.7 H, max |v|, top fluid y) of one output file."""
+    t, err, vmax, top, _, _ = bulk_parts(path, rho0, g, H)
+    return t, err, vmax, top
+
+
+def bulk_parts(path, rho0=1000.0, g=9.81, H=1.0, h=None, kernel="wendland_c2"):
+    """bulk_error's four values, then what the error is made of, both over the same bulk and
+    mean exact pressure: its level (the mean of p - rho0 g (H - y), signed) and its
+    particle-scale part (the RMS of p minus the Shepard mean of the fluid neighbours'
+    pressures within h, as parsph.studies.dambreak.pressure_history; NaN without h)."""
     import h5py
     with h5py.File(path, "r") as d:
         fl = d["kind"][:] == KIND_FLUID
-        y, p = d["position"][:][fl, 1], d["pressure"][:][fl]
+        x, p = d["position"][:][fl], d["pressure"][:][fl]
+        V = d["volume"][:][fl]
         v = np.sqrt((d["velocity"][:][fl] ** 2).sum(axis=1))
         t = float(d.attrs["time"])
+    y = x[:, 1]
     exact = rho0 * g * (H - y)
     bulk = y < 0.7 * H
-    return t, float(np.sqrt(((p - exact)[bulk] ** 2).mean()) / exact[bulk].mean()), float(v.max()), float(y.max())
+    scale = exact[bulk].mean()
+    err = float(np.sqrt(((p - exact)[bulk] ** 2).mean()) / scale)
+    level = float((p - exact)[bulk].mean() / scale)
+    speckle = np.nan
+    if h:
+        from parsph.core.kernels import get_kernel
+        from parsph.core.neighbours import find_pairs
+        dim = x.shape[1]
+        pairs = find_pairs(np.ascontiguousarray(x), len(x), h)
+        other = pairs.a != pairs.b
+        a, b = pairs.a[other], pairs.b[other]
+        w = V[b] * get_kernel(kernel).value(pairs.r[other], h, dim)
+        mean = np.bincount(a, weights=w * p[b], minlength=len(x)) / np.bincount(a, weights=w, minlength=len(x))
+        speckle = float(np.sqrt(((p - mean)[bulk] ** 2).mean()) / scale)
+    return t, err, float(v.max()), float(y.max()), level, speckle
 
 
 def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0, walls=None):
@@ -59,29 +85,41 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
         files = sorted(f for f in glob.glob(str(run.out / "data" / "*.h5")) if "topology" not in f)
         rows = []
         y0 = None
+        h = doc["particles"]["spacing"] * doc.get("kernel", {}).get("support", 3.0)
         for f in files:
-            t, err, vmax, top = bulk_error(f)
+            t, err, vmax, top, level, speckle = bulk_parts(f, h=h, kernel=doc.get("kernel", {}).get("name", "wendland_c2"))
             y0 = top if y0 is None else y0
             rows.append({"targets": targets, "damping": damping, "walls": walls or "", "spacing": doc["particles"]["spacing"],
                          "wall_layers": wall_layers or round(0.15 / doc["particles"]["spacing"]), "t": t, "bulk_error": err,
-                         "v_max": vmax, "surface_change": top - y0})
+                         "v_max": vmax, "surface_change": top - y0, "bulk_level": level, "bulk_particle_scale": speckle})
         return rows
+
+
+PARTS = ("bulk_level", "bulk_particle_scale")
+
+
+def _percent(v, signed):
+    return "" if not isinstance(v, float) or v != v else (f"{100 * v:+.2f} %" if signed else f"{100 * v:.2f} %")
 
 
 def markdown(rows):
     from parsph.reporting import table
     out = []
     walls = any(r.get("walls") for r in rows)
+    split = any(r.get(k) not in (None, "") for r in rows for k in PARTS)     # CSVs written before the split: none
     for r in rows:
         if "error" in r:
-            out.append([r["targets"], r.get("damping", 0), r.get("spacing", ""), r.get("wall_layers", ""), "", r["error"][:80], "", ""])
+            out.append([r["targets"], r.get("damping", 0), r.get("spacing", ""), r.get("wall_layers", ""), "", r["error"][:80]]
+                       + [""] * (len(PARTS) if split else 0) + ["", ""])
         else:
+            parts = [_percent(r.get(k), k == "bulk_level") for k in PARTS] if split else []
             out.append([r["targets"], f"{r.get('damping', 0):g}", f"{r.get('spacing', 0.05):g}", r.get("wall_layers", round(0.15 / r.get("spacing", 0.05))),
-                        f"{r['t']:.2f}", f"{100 * r['bulk_error']:.2f} %", f"{r['v_max']:.2e}",
+                        f"{r['t']:.2f}", f"{100 * r['bulk_error']:.2f} %"] + parts + [f"{r['v_max']:.2e}",
                         f"{r['surface_change']:+.1e}"])
     if walls:
         out = [[r.get("walls") or "volume"] + o for r, o in zip(rows, out)]
-    return table((["walls"] if walls else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error", "max \\|v\\| [m/s]", "surface height change [m]"], out)
+    return table((["walls"] if walls else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error"]
+                 + (["of it: level", "of it: particle scale"] if split else []) + ["max \\|v\\| [m/s]", "surface height change [m]"], out)
 
 
 def main(argv=None):
