@@ -56,6 +56,11 @@ def compare(directory, a, g=9.81):
     return rows, (T, Z)
 
 
+def _num(row, key, fmt=".3f"):
+    """A study row's number formatted, or "" where the run stopped before it was measured."""
+    return format(float(row[key]), fmt) if row.get(key) not in (None, "") else ""
+
+
 def pressure_history(directory, height, g=9.81, far_wall=None):
     """Per output step of a run: (t (s), particle-scale pressure noise, max wall pressure,
     front x (m)), the pressures / (rho0 g height).
@@ -145,14 +150,16 @@ def main(argv=None):
         text = table(["dx [m]"] + knobs + ["fluid + wall particles", "steps", "front RMS vs Martin & Moyce",
                                            "vs Koshizuka & Oka"] + [h for _, h in extra] +
                      ["Newton / KSP per step", "time loop [s]"],
-                     [[r["dx"]] + [r[k] for k in knobs] + [r["N"], r["steps"], f"{float(r['front_rms_MM']):.3f}",
-                       f"{float(r['front_rms_KO']):.3f}"] + [f"{float(r[k]):.1e}" if k in ("budget_max", "surface_work_max") else f"{float(r[k]):.3f}"
-                                                         for k, _ in extra] +
-                      [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}", f"{float(r['loop_s']):.1f}"] for r in rows])
+                     [[r["dx"]] + [r[k] for k in knobs] + [r.get("N", ""), r["steps"] or r.get("outcome", ""), _num(r, "front_rms_MM"),
+                       _num(r, "front_rms_KO")] + [_num(r, k, ".1e" if k in ("budget_max", "surface_work_max") else ".3f")
+                                                   for k, _ in extra] +
+                      [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}" if r.get("newton") else "", _num(r, "loop_s", ".1f")]
+                      for r in rows])
         print(text)
         if args.markdown:
             marker = ("DAMBREAK_LAG" if "wall_lag" in knobs else "DAMBREAK_WALLS" if {"walls", "slip"} & set(knobs)
                       else "DAMBREAK_STEP" if {"c", "cfl"} & set(knobs)
+                      else "DAMBREAK_DAMPING" if {"damping", "artificial_viscosity"} & set(knobs)
                       else "DAMBREAK_FILTER" if knobs else "DAMBREAK_SPACING")
             write_generated(args.markdown, marker, text,
                             "python -m parsph.studies.dambreak " + " ".join(argv or sys.argv[1:]))
