@@ -158,3 +158,33 @@ def test_a_band_faster_than_the_bound_assumes_is_measured_and_the_step_lowered(t
     E = np.array(E)
     # without the watch the energy rises by a few per cent of E_k(0) in the first steps
     assert run.sim.step == 80 and E.max() - E[0] < 0.005 * E[0] and np.all(np.diff(E[-20:]) < 0)
+
+
+def test_a_raised_band_survives_a_restart_bitwise(tmp_path, monkeypatch):
+    """The band the damper raised and its last increments are carried by a checkpoint: the
+    run restarted after the raise ends where the uninterrupted one does, byte for byte."""
+    import re
+    import glob
+    from mpi4py import MPI
+    import parsph.terms.damping as damping
+    from conftest import ROOT
+    from parsph.case.loader import load_case
+    from parsph.run import assemble
+    monkeypatch.setattr(damping, "FAST_BAND", 2.5)
+    text = (ROOT / "cases" / "taylor_green.toml").read_text()
+    text = re.sub(r"(?m)^spacing = .*$", "spacing = 0.0625", text).replace("[time]\n", "[time]\ncfl = 2.0\n", 1)
+    text += "\n[checkpoint]\nevery = 7\nkeep = 10\n"
+    (tmp_path / "sheet.toml").write_text(text)
+    case = load_case(tmp_path / "sheet.toml").replace(**{"output.directory": str(tmp_path / "out")})
+    full = assemble(case, MPI.COMM_SELF, n_steps=30)
+    full.execute()
+    band, end = full.sim.model.damping.band, full.sim.particles.position.copy()
+    assert band > 2.5
+    first = sorted(glob.glob(str(tmp_path / "out" / "checkpoints" / "*.h5")))[0]
+    import h5py
+    with h5py.File(first) as f:
+        assert f["damping_band"][0] > 2.5                                # raised before the checkpoint
+    again = assemble(case, MPI.COMM_SELF, n_steps=30, restart=first)
+    again.execute()
+    assert again.sim.model.damping.band == band
+    assert again.sim.particles.position.tobytes() == end.tobytes()
