@@ -66,6 +66,8 @@ def apply_knobs(doc, knobs):
                 block[k] = v
         elif k == "background_pressure":
             doc.setdefault("closure", {})["background_pressure"] = v
+        elif k == "output_field":
+            doc.setdefault("output", {}).setdefault("fields", []).append(str(v))
         elif k in CASE_KNOBS:
             sec, key = CASE_KNOBS[k]
             doc.setdefault(sec, {})[key] = v
@@ -76,7 +78,7 @@ def apply_knobs(doc, knobs):
         elif k in ("backend", "tolerances"):
             args += [f"--{k}", str(v)]
         else:
-            raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, disorder_kind, background_pressure, "
+            raise SystemExit(f"parsph.studies.study: unknown knob {k!r}: allowed: resolution, spacing, disorder, disorder_kind, background_pressure, output_field, "
                              f"{', '.join(CASE_KNOBS)}, {', '.join(PETSC_KNOBS)}, petsc.NAME, backend, tolerances, shift_length, output_dx_c")
     if knobs.get("shift_length"):
         # the removed [shifting] length l (m), as the coefficient it amounts to at this spacing:

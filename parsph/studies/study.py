@@ -21,6 +21,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
                                 [shifting] length)
   output_dx_c                   the output interval in dx / c of simulated time ([output] every = it / cfl):
                                 what the outputs sample compares across steps
+  output_field                  one more [output] field (pbar: the study then reports pbar_L2 beside pressure_L2)
   kernel                        [kernel] name
   transport, transport_stress   [transport] background, stress
   filter                        [closure] filter
@@ -72,6 +73,7 @@ def errors_of(case_file, out):
     with h5py.File(files[-1]) as f:
         t = float(f.attrs["time"])
         x, v, p, m, kind = (f[k][...] for k in ("position", "velocity", "pressure", "mass", "kind"))
+        pbar = f["pbar"][...] if "pbar" in f else None
     x, v = x[:, :case.dimension], v[:, :case.dimension]    # written with 3 components for ParaView
     res["t"] = t
     if case.exact.solution == "poiseuille":
@@ -91,6 +93,10 @@ def errors_of(case_file, out):
         res["velocity_L2_rough"] = float(np.sqrt((vol * (rough ** 2).sum(1)).sum() / (vol * (ve ** 2).sum(1)).sum()))
         dp, dpe = p - (vol * p).sum() / vol.sum(), pe - (vol * pe).sum() / vol.sum()
         res["pressure_L2"] = float(np.sqrt((vol * (dp - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
+        if pbar is not None:
+            # the model's smoothed pressure, sum_i phi_ij p_i, the one its forces read (docs/theory.md)
+            dq = pbar - (vol * pbar).sum() / vol.sum()
+            res["pbar_L2"] = float(np.sqrt((vol * (dq - dpe) ** 2).sum() / (vol * dpe ** 2).sum()))
         if case.exact.solution == "taylor_green":
             res["speed_L1"] = speed_l1(x, v, t, case.physics.viscosity)
             # PySPH's pressure error: mean |p - p_e| / max |p_e|, p with its mean removed
@@ -261,7 +267,7 @@ def main(argv=None):
 
 def _known(k):
     return k in ("resolution", "spacing", "disorder", "disorder_kind", "background_pressure", "backend", "tolerances",
-                 "output_dx_c", "shift_length") \
+                 "output_dx_c", "shift_length", "output_field") \
         or k in CASE_KNOBS or k in PETSC_KNOBS or (k.startswith("petsc.") and len(k) > 6)
 
 
