@@ -30,7 +30,7 @@ def bulk_parts(path, rho0=1000.0, g=9.81, H=1.0, h=None, kernel="wendland_c2"):
     """bulk_error's four values, then what the error is made of, both over the same bulk and
     mean exact pressure: its level (the mean of p - rho0 g (H - y), signed) and its
     particle-scale part (the RMS of p minus the Shepard mean of the fluid neighbours'
-    pressures within h, as parsph.studies.dambreak.pressure_history; NaN without h)."""
+    pressures within h, parsph.studies.dambreak.neighbour_mean; NaN without h)."""
     import h5py
     with h5py.File(path, "r") as d:
         fl = d["kind"][:] == KIND_FLUID
@@ -47,13 +47,8 @@ def bulk_parts(path, rho0=1000.0, g=9.81, H=1.0, h=None, kernel="wendland_c2"):
     speckle = np.nan
     if h:
         from parsph.core.kernels import get_kernel
-        from parsph.core.neighbours import find_pairs
-        dim = x.shape[1]
-        pairs = find_pairs(np.ascontiguousarray(x), len(x), h)
-        other = pairs.a != pairs.b
-        a, b = pairs.a[other], pairs.b[other]
-        w = V[b] * get_kernel(kernel).value(pairs.r[other], h, dim)
-        mean = np.bincount(a, weights=w * p[b], minlength=len(x)) / np.bincount(a, weights=w, minlength=len(x))
+        from parsph.studies.dambreak import neighbour_mean
+        mean = neighbour_mean(x, p, V, h, get_kernel(kernel))
         speckle = float(np.sqrt(((p - mean)[bulk] ** 2).mean()) / scale)
     return t, err, float(v.max()), float(y.max()), level, speckle
 

@@ -61,6 +61,20 @@ def _num(row, key, fmt=".3f"):
     return format(float(row[key]), fmt) if row.get(key) not in (None, "") else ""
 
 
+def neighbour_mean(x, q, V, h, kernel):
+    """(n,) the Shepard mean of q over each particle's neighbours within h but itself,
+    sum_j V_j q_j W_ij / sum_j V_j W_ij (NaN without neighbours): what p minus it leaves is
+    the particle-scale part. x (n, d) m, q (n,), V (n,) m^d, kernel: a parsph kernel."""
+    from parsph.core.neighbours import find_pairs
+    pairs = find_pairs(np.ascontiguousarray(x), len(x), h)
+    other = pairs.a != pairs.b
+    a, b = pairs.a[other], pairs.b[other]
+    w = V[b] * kernel.value(pairs.r[other], h, x.shape[1])
+    den = np.bincount(a, weights=w, minlength=len(x))
+    num = np.bincount(a, weights=w * q[b], minlength=len(x))
+    return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
+
+
 def pressure_history(directory, height, g=9.81, far_wall=None):
     """Per output step of a run: (t (s), particle-scale pressure noise, max wall pressure,
     front x (m)), the pressures / (rho0 g height).
@@ -70,9 +84,7 @@ def pressure_history(directory, height, g=9.81, far_wall=None):
     user colouring particles by pressure sees as speckle, not as a field. The wall maximum is
     over wall particles (their closure pressures)."""
     import h5py
-    from parsph.core import c0
     from parsph.core.kernels import get_kernel
-    from parsph.core.neighbours import find_pairs
     run = json.load(open(os.path.join(directory, "run.json")))
     case = run["case"]
     h, rho0, dim = case["support_radius"], case["rho0"], case["dimension"]
@@ -84,15 +96,10 @@ def pressure_history(directory, height, g=9.81, far_wall=None):
             kind, x, p, V = d["kind"][:], d["position"][:, :dim], d["pressure"][:], d["volume"][:]
             t = float(d.attrs["time"])
         fl = np.flatnonzero(kind == KIND_FLUID)
-        xf, pf, Vf = x[fl], p[fl], V[fl]
-        pairs = find_pairs(np.ascontiguousarray(xf), len(xf), h)
-        other = pairs.a != pairs.b
-        a, b = pairs.a[other], pairs.b[other]
-        w = Vf[b] * kernel.value(pairs.r[other], h, dim)
-        den = np.bincount(a, weights=w, minlength=len(xf))
-        num = np.bincount(a, weights=w * pf[b], minlength=len(xf))
-        ok = den > 0
-        noise = float(np.sqrt(np.mean((pf[ok] - num[ok] / den[ok]) ** 2))) / scale if ok.any() else 0.0
+        xf, pf = x[fl], p[fl]
+        mean = neighbour_mean(xf, pf, V[fl], h, kernel)
+        ok = np.isfinite(mean)
+        noise = float(np.sqrt(np.mean((pf[ok] - mean[ok]) ** 2))) / scale if ok.any() else 0.0
         wall = kind != KIND_FLUID
         out.append((t, noise, float(p[wall].max()) / scale if wall.any() else 0.0, float(xf[:, 0].max())))
     return np.array(out)
