@@ -1,7 +1,7 @@
 """Hyperviscosity (docs/theory.md, "Hyperviscosity"): the pair operator's identities on a
 disordered lattice (momentum kept, the energy it removes exactly -nu4 sum m |L v|^2), its
 symbol on the lattice (nu4 k^4 at long waves: third order in H on the flow's scale, the
-laminar stiffness squared at the shortest waves), its step bound, and the scenes it refuses."""
+laminar stiffness squared at the shortest waves), its step bound, fluid pairs only in a walled scene, and the scene it refuses."""
 import re
 import numpy as np
 import pytest
@@ -102,13 +102,34 @@ def test_cfl_rule_keeps_the_bound():
     assert step(Sim) == pytest.approx(hyper_limit(0.5 * 0.035 ** 3, 2.19 / 1e-4, 3.0))
 
 
-def test_walls_are_refused(tmp_path):
+def test_with_walls_only_fluid_pairs_weigh(tmp_path, comm):
+    """In a walled scene (the tank, its fluid in random motion) the term weighs fluid pairs
+    only: the fluid's momentum is kept, the energy it removes is -nu4 sum m |L_f v|^2 with L_f
+    the Laplacian over fluid pairs, and the walls' velocities do not enter (free slip)."""
+    from parsph.core.kinds import KIND_FLUID
     src = (__import__("pathlib").Path(__file__).parent.parent / "cases" / "hydrostatic.toml").read_text()
-    src = src.replace("[physics]", "[physics]\nhyperviscosity = 0.001", 1)
     f = tmp_path / "tank.toml"
-    f.write_text(src)
-    with pytest.raises(CaseError, match="physics.hyperviscosity"):
-        load_case(f)
+    f.write_text(src.replace("[physics]", "[physics]\nhyperviscosity = 0.001", 1))
+    s = Setup(load_case(f), comm)
+    fluid = s.p.kind[:s.n] == KIND_FLUID
+    assert 0 < fluid.sum() < s.n
+    rng = np.random.default_rng(5)
+    v = rng.standard_normal((s.n, 2))
+    term, ev = term_and_evaluation(s, 0.001, v)
+    a = term.acceleration(ev)
+    m = np.where(fluid, s.p.mass[:s.n], 0.0)
+    assert np.abs(m @ a).max() < 1e-12 * (m[:, None] * np.abs(a)).sum()
+    mf = np.where(s.p.kind == KIND_FLUID, s.p.mass, 0.0)
+    lap = morris_acceleration(s.pairs, s.pk, mf, s.p.density, s.p.velocity, 1.0, s.case.support_radius,
+                              None, s.case.physics.viscosity_eta)
+    nu4 = term.nu4(np.sqrt((v[fluid] ** 2).sum(axis=1)).max())
+    dK = float((m[:, None] * v * a).sum())
+    assert dK < 0
+    assert dK == pytest.approx(-nu4 * float((m[:, None] * lap ** 2).sum()), rel=1e-10)
+    # the walls' velocities are not seen by the fluid rows
+    s.p.velocity[:s.n][~fluid] = 1e3
+    a2 = term.acceleration(ev)
+    assert np.array_equal(a2[fluid], a[fluid])
 
 
 def test_free_flight_is_refused(tmp_path):

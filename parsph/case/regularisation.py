@@ -49,7 +49,7 @@ def resolve(sect, raw, has_walls, blocks=()):
         return choice, filled
     for (section, key), value in STANDARD.items():
         if (section, key) == ("physics", "hyperviscosity") and has_walls:
-            continue        # not derived with walls (an explicit standard in a walled scene runs without it)
+            continue        # not measured to help with walls (an explicit standard in a walled scene runs without it)
         if not (isinstance(raw.get(section), dict) and key in raw[section]):
             sect[section][key] = value
             filled.append(f"{section}.{key}")

@@ -214,7 +214,7 @@ SCHEMA = {
                               "nu4 = B H^3 |v|max (L the laminar term's pair Laplacian, H the support radius): "
                               "it takes the particle-scale velocity noise out at a rate ~B |v|max/H and the flow's "
                               "own scale k at nu4 k^4, third order in H (docs/theory.md, \"Hyperviscosity\"); "
-                              "0: off (not computed). Not with walls.", ge=0.0, le=1.0),
+                              "0: off (not computed). With walls: fluid pairs only (free slip).", ge=0.0, le=1.0),
         "gravity": Key("vec", None, "Body acceleration g on the fluid, e.g. [0, -9.81]; default none "
                        "(not computed).", unit="m/s^2"),
     }),

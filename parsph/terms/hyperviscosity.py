@@ -3,9 +3,11 @@ pair Laplacian (Morris et al. with unit viscosity), nu4 = B H^3 |v|max (m^4/s). 
 particle-scale velocity noise that an inviscid flow has no other sink for, and acts on the
 flow's own scale k at the rate nu4 k^4 (third order in H). Non-conservative: it only takes
 energy out (m L is symmetric negative semi-definite, so dK/dt = -nu4 |M^-1/2 G v|^2) and keeps
-the momentum (its pair sums are antisymmetric)."""
+the momentum (its pair sums are antisymmetric). Its pairs are the fluid's only: with walls it
+is free-slip, and both properties hold on that subset (docs/theory.md, "Hyperviscosity")."""
 import numpy as np
 
+from parsph.core.kinds import KIND_FLUID
 from parsph.core.viscosity import morris_acceleration, stiffness
 from parsph.parallel import allmax
 from parsph.terms.base import Term
@@ -22,12 +24,8 @@ class Hyperviscosity(Term):
 
     @staticmethod
     def check_case(file, sect, has_walls):
-        """CaseError for the scenes the term is not derived for (walls: L's no-slip rows are
-        not symmetric with the fluid's) and for free flight (no pairs)."""
+        """CaseError for free flight (no pairs)."""
         from parsph.errors import CaseError
-        if sect["physics"]["hyperviscosity"] > 0 and has_walls:
-            raise CaseError(file, "physics.hyperviscosity", "is derived for scenes without walls (a periodic or "
-                            "free-surface fluid); remove it or the walls")
         if sect["physics"]["hyperviscosity"] > 0 and sect["model"]["closure"] == "none":
             raise CaseError(file, "physics.hyperviscosity", "needs model.closure = \"C0\" or \"C1\" (free flight "
                             "has no kernel sums)")
@@ -39,14 +37,17 @@ class Hyperviscosity(Term):
     def acceleration(self, ev):
         p = ev.p
         n = p.n_owned
-        speed = allmax(ev.comm, np.sqrt((p.velocity[:n] ** 2).sum(axis=1)))
+        fluid = p.kind == KIND_FLUID
+        speed = allmax(ev.comm, np.sqrt((p.velocity[:n][fluid[:n]] ** 2).sum(axis=1)))
         if not speed > 0:
             return None
+        # the walls' masses zero: only fluid pairs weigh, so m L stays symmetric on the fluid
+        mass = np.where(fluid, p.mass, 0.0)
         # L v on the owned rows (morris_acceleration with unit viscosity), its ghost rows
         # filled: the second pass needs them
-        lap = morris_acceleration(ev.pairs, ev.pk, p.mass, p.density, p.velocity, 1.0, self.H, None, self.eta)
+        lap = morris_acceleration(ev.pairs, ev.pk, mass, p.density, p.velocity, 1.0, self.H, None, self.eta)
         lap = ev.halo.extend(np.ascontiguousarray(lap))
-        return -morris_acceleration(ev.pairs, ev.pk, p.mass, p.density, lap, self.nu4(speed), self.H, None, self.eta)
+        return -morris_acceleration(ev.pairs, ev.pk, mass, p.density, lap, self.nu4(speed), self.H, None, self.eta)
 
     def step_bound(self):
         """(B H^3 (m^3), sigma_max (1/m^2)): the explicit rate nu4 sigma_max^2 at |v|max bounds the
