@@ -28,6 +28,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   walls, slip                   [walls] model (volume, extrapolated), slip (no_slip, free)
   wall_lag                      [free_surface] wall_lag (the dry walls' switch, lagged)
   artificial_viscosity, damping [physics] artificial_viscosity, [closure] damping
+  repulsion, repulsion_radius   [wall_repulsion] strength, radius (dx)
   viscosity_form, viscosity_eta [physics] viscosity_form, viscosity_eta
   jacobian, pc_matrix           [closure]
   closure                       [model] closure: C0, C1
