@@ -3,6 +3,7 @@ with each target rule, to t = 10 s by default, and what it is made of: its level
 offset) and its particle-scale part (p minus the Shepard mean of its neighbours).
 
     python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference] [--spacing DX] [--walls MODEL ...]
+           [--disorder D ...]
            [--damping 0 0.2] [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
 
 Runs cases/hydrostatic.toml (20 x 20, a free surface, three wall layers) with `[closure]
@@ -53,7 +54,7 @@ def bulk_parts(path, rho0=1000.0, g=9.81, H=1.0, h=None, kernel="wendland_c2"):
     return t, err, float(v.max()), float(y.max()), level, speckle
 
 
-def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0, walls=None):
+def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0, walls=None, disorder=0.0):
     import tomllib
     from parsph.case import find_case
     from parsph.studies.harness import launch
@@ -63,6 +64,10 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
         doc["walls"] = {"model": walls}
     if damping:
         doc["closure"]["damping"] = damping
+    if disorder:
+        # the start off the lattice (fraction of dx, every fluid block), as the periodic standard's
+        for block in doc["fluid"]:
+            block["disorder"] = disorder
     doc["time"]["t_end"] = t_end
     if spacing:
         doc["particles"]["spacing"] = spacing
@@ -76,7 +81,8 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
     doc["output"] = dict(doc.get("output", {}), every=every, progress_every=100000)
     with launch(doc, name="hydrostatic", prefix="parsph-hydrostatic-") as run:
         if not run.ok:
-            return [{"targets": targets, "damping": damping, "walls": walls or "", "error": run.failure()}]
+            return [{"targets": targets, "damping": damping, "walls": walls or "", "disorder": disorder,
+                     "error": run.failure()}]
         files = sorted(f for f in glob.glob(str(run.out / "data" / "*.h5")) if "topology" not in f)
         rows = []
         y0 = None
@@ -84,7 +90,8 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
         for f in files:
             t, err, vmax, top, level, speckle = bulk_parts(f, h=h, kernel=doc.get("kernel", {}).get("name", "wendland_c2"))
             y0 = top if y0 is None else y0
-            rows.append({"targets": targets, "damping": damping, "walls": walls or "", "spacing": doc["particles"]["spacing"],
+            rows.append({"targets": targets, "damping": damping, "walls": walls or "", "disorder": disorder,
+                         "spacing": doc["particles"]["spacing"],
                          "wall_layers": wall_layers or round(0.15 / doc["particles"]["spacing"]), "t": t, "bulk_error": err,
                          "v_max": vmax, "surface_change": top - y0, "bulk_level": level, "bulk_particle_scale": speckle})
         return rows
@@ -113,7 +120,10 @@ def markdown(rows):
                         f"{r['surface_change']:+.1e}"])
     if walls:
         out = [[r.get("walls") or "volume"] + o for r, o in zip(rows, out)]
-    return table((["walls"] if walls else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error"]
+    disorder = any(r.get("disorder") not in (None, "", 0, 0.0) for r in rows)
+    if disorder:
+        out = [[f"{float(r.get('disorder') or 0):g}"] + o for r, o in zip(rows, out)]
+    return table((["disorder [dx]"] if disorder else []) + (["walls"] if walls else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error"]
                  + (["of it: level", "of it: particle scale"] if split else []) + ["max \\|v\\| [m/s]", "surface height change [m]"], out)
 
 
@@ -128,6 +138,8 @@ def main(argv=None):
                     help="[closure] damping values (each target rule runs with each)")
     ap.add_argument("--walls", nargs="+", default=[None], metavar="MODEL",
                     help="boundary models ([walls] model), one run each (default: the case's)")
+    ap.add_argument("--disorder", type=float, nargs="+", default=[0.0],
+                    help="[[fluid]] disorder of the column (fraction of dx), one run each")
     ap.add_argument("--marker", default="HYDROSTATIC", help="the markers of --markdown to write between")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
@@ -137,8 +149,8 @@ def main(argv=None):
     if args.replot:
         rows = [r for path in args.replot for r in read_csv(path)]
     else:
-        rows = [r for tg in args.targets for b in args.damping
-                for w in args.walls for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers, b, w)]
+        rows = [r for tg in args.targets for b in args.damping for w in args.walls for d in args.disorder
+                for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers, b, w, d)]
     publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.hydrostatic", argv)
     return rows
 
