@@ -83,16 +83,15 @@ def check_switched_off(file, sect, raw, has_walls=True):
                 raise CaseError(file, f"{section}.{key}", f"= {raw[section][key]!r} sets a key {why}")
 
 
-def check_regularisation(file, sect, has_walls=False):
+def check_regularisation(file, sect):
     """What each term needs of the integrator, the closure, the scene and the other terms
     (each term class refuses its own: parsph.terms, check_case); the time step against t_end."""
     from parsph.terms.damping import ClosureDamping
     from parsph.terms.hyperviscosity import Hyperviscosity
     from parsph.terms.shifting import Shifting
     from parsph.terms.transport import TransportVelocity
-    for term in (Shifting, ClosureDamping, TransportVelocity):
+    for term in (Shifting, ClosureDamping, TransportVelocity, Hyperviscosity):
         term.check_case(file, sect)
-    Hyperviscosity.check_case(file, sect, has_walls)
     tim = sect["time"]
     if tim["dt"] is not None and tim["t_end"] < tim["dt"]:
         raise CaseError(file, "time.t_end", f"= {tim['t_end']:g} is shorter than one time step dt = {tim['dt']:g}")

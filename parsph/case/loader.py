@@ -256,7 +256,7 @@ def load_case(path, tolerances=None):
     filled += _bounded_step(sect, given, bounded=bool(walls or meshes) or sect["free_surface"]["detect"])
     preset = [line for line in preset if line.split(" = ")[0] not in filled]
     checks.check_physics(file, dim, sect, blocks, walls, meshes)
-    checks.check_regularisation(file, sect, has_walls=bool(walls or meshes))
+    checks.check_regularisation(file, sect)
     checks.check_switched_off(file, sect, raw, has_walls=bool(walls or meshes))
     checks.check_walls_model(file, sect, has_walls=bool(walls or meshes))
     checks.check_exact(file, dim, sect)

@@ -23,7 +23,7 @@ class Hyperviscosity(Term):
         self.sigma_max = stiffness(kernel, scales.support, scales.dimension, self.eta) / scales.dx ** 2
 
     @staticmethod
-    def check_case(file, sect, has_walls):
+    def check_case(file, sect):
         """CaseError for free flight (no pairs)."""
         from parsph.errors import CaseError
         if sect["physics"]["hyperviscosity"] > 0 and sect["model"]["closure"] == "none":
@@ -38,11 +38,13 @@ class Hyperviscosity(Term):
         p = ev.p
         n = p.n_owned
         fluid = p.kind == KIND_FLUID
-        speed = allmax(ev.comm, np.sqrt((p.velocity[:n][fluid[:n]] ** 2).sum(axis=1)))
+        walls = not fluid.all()
+        v = p.velocity[:n][fluid[:n]] if walls else p.velocity[:n]
+        speed = allmax(ev.comm, np.sqrt((v ** 2).sum(axis=1)))
         if not speed > 0:
             return None
         # the walls' masses zero: only fluid pairs weigh, so m L stays symmetric on the fluid
-        mass = np.where(fluid, p.mass, 0.0)
+        mass = np.where(fluid, p.mass, 0.0) if walls else p.mass
         # L v on the owned rows (morris_acceleration with unit viscosity), its ghost rows
         # filled: the second pass needs them
         lap = morris_acceleration(ev.pairs, ev.pk, mass, p.density, p.velocity, 1.0, self.H, None, self.eta)
