@@ -65,9 +65,8 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
     if damping:
         doc["closure"]["damping"] = damping
     if disorder:
-        # the start off the lattice (fraction of dx, every fluid block), as the periodic standard's
-        for block in doc["fluid"]:
-            block["disorder"] = disorder
+        from parsph.studies.knobs import apply_knobs
+        doc, _ = apply_knobs(doc, {"disorder": disorder})     # every fluid block, fraction of dx
     doc["time"]["t_end"] = t_end
     if spacing:
         doc["particles"]["spacing"] = spacing
