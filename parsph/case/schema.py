@@ -327,12 +327,13 @@ SCHEMA = {
                      "scenes\"). Only in cases with [[wall]] or [[wall_mesh]] blocks.", keys={
         "model": Key("choice", "volume", "; ".join(f"{k}: {doc}" for k, (_, doc) in WALL_MODELS.items()) + ".",
                      choices=tuple(WALL_MODELS)),
-        "slip": Key("choice", "no_slip", "What the viscous terms (the laminar viscosity and the artificial "
-                    "viscosity) do between fluid and wall particles: no_slip keeps those pairs (the laminar term "
-                    "with the wall velocity that puts v_w at the face; the artificial viscosity brakes fluid "
-                    "approaching a wall); free drops them, so walls act on the fluid through the pressure and "
-                    "the repulsion only (a wall without friction, for flows whose boundary layer is thinner "
-                    "than a particle: dam breaks, sloshing).", choices=("no_slip", "free")),
+        "slip": Key("choice", "no_slip", "What the viscous terms (laminar, artificial) do between fluid and "
+                    "wall particles: no_slip keeps those pairs (the laminar term with the wall velocity that puts "
+                    "v_w at the face; the artificial viscosity brakes fluid approaching a wall); free drops them "
+                    "(walls act through the pressure and the repulsion only: no friction, for boundary layers "
+                    "thinner than a particle: dam breaks, sloshing); free_damped is free slip whose artificial "
+                    "viscosity keeps the wall-normal approach (docs/theory.md, \"Free slip with a normal damping\").",
+                    choices=("no_slip", "free", "free_damped", "free_fluid")),
     }),
     "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, as a pair potential; "
                               "docs/theory.md, \"No penetration\"). Used only in cases with [[wall]] blocks.", keys={

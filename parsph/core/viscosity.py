@@ -26,12 +26,14 @@ from parsph.core.kinds import KIND_FLUID
 ETA = 0.01      # eta / h by default ([physics] viscosity_eta): only keeps coincident pairs finite
 
 
-def no_slip_wall_velocity(pairs, pk, kind, velocity):
+def no_slip_wall_velocity(pairs, pk, kind, velocity, mirror=True):
     """(n_owned, d) velocities that wall rows carry in the laminar term (Adami, Hu & Adams
     2012): 2 v_w - sum_f v_f W_wf / sum_f W_wf over fluid neighbours f, so that the velocity
     interpolated across the wall face is v_w there (no slip); v_w, the prescribed wall
-    velocity, is kept where a wall has no fluid neighbour. Fluid rows: their own velocity.
-    kind, velocity: (n_total,), (n_total, d) with ghost rows."""
+    velocity, is kept where a wall has no fluid neighbour. mirror=False: the fluid's average
+    itself (free slip: the viscous terms then see only the fluid's motion about its local
+    mean). Fluid rows: their own velocity. kind, velocity: (n_total,), (n_total, d) with
+    ghost rows."""
     n = pairs.n_owned
     a, b = pairs.a, pairs.b
     w = np.where(kind[b] == KIND_FLUID, pk.W, 0.0)
@@ -39,7 +41,8 @@ def no_slip_wall_velocity(pairs, pk, kind, velocity):
     vbar = group_sum(pairs, w[:, None] * velocity[b])
     out = velocity[:n].copy()
     wall = (kind[:n] != KIND_FLUID) & (wsum > 0)
-    out[wall] = 2.0 * velocity[:n][wall] - vbar[wall] / wsum[wall, None]
+    mean = vbar[wall] / wsum[wall, None]
+    out[wall] = 2.0 * velocity[:n][wall] - mean if mirror else mean
     return out
 
 
@@ -128,3 +131,38 @@ def monaghan_acceleration(pairs, pk, mass, rho, velocity, alpha, c, h):
     mu = np.minimum(hs * vr / (pairs.r ** 2 + 0.01 * hs * hs), 0.0)
     pi = -alpha * c * mu / (0.5 * (rho[a] + rho[b]))
     return group_sum(pairs, (-mass[b] * pi)[:, None] * pk.gradW)
+
+
+def wall_normal_viscosity(pairs, pk, kind, mass, rho, velocity, alpha, c, h):
+    """(n_owned, d) the artificial viscosity of the fluid-wall pairs on the wall-normal
+    approach only ([walls] slip = "free_damped"; docs/theory.md, "Free slip with a normal
+    damping"): with n_i the unit vector along sum_w V_w grad_i W_iw over fluid i's wall
+    neighbours w, Monaghan's pair term with v_iw . r_iw replaced by (v_iw . n_i)(r_iw . n_i)
+    and grad_i W_iw by (n_i . grad_i W_iw) n_i. A tangential slide feels nothing; the power on
+    the fluid relative to the walls, sum v_iw . a_i m_i, is -(...)(v_iw . n_i)^2 <= 0.
+    Wall rows and fluid without wall neighbours get 0. kind, mass, rho, velocity: with
+    ghost rows."""
+    n = pairs.n_owned
+    out = np.zeros((n, velocity.shape[1]))
+    a_all, b_all = pairs.a, pairs.b
+    k = np.nonzero((kind[a_all] == KIND_FLUID) & (kind[b_all] != KIND_FLUID))[0]
+    if len(k) == 0:
+        return out
+    a, b = a_all[k], b_all[k]
+    rab = pairs.offsets(k)
+    g = pk.g[k]                                  # grad_a W = g r_ab
+    towards = group_rows(a, (mass[b] / rho[b] * g)[:, None] * rab, n)
+    size = np.sqrt((towards * towards).sum(axis=1))
+    unit = np.divide(towards, size[:, None], out=np.zeros_like(towards), where=size[:, None] > 0)
+    na = unit[a]
+    vn = ((velocity[a] - velocity[b]) * na).sum(axis=1)
+    rn = (rab * na).sum(axis=1)
+    hs = 0.5 * h
+    mu = np.minimum(hs * vn * rn / (pairs.r[k] ** 2 + 0.01 * hs * hs), 0.0)
+    pi = -alpha * c * mu / (0.5 * (rho[a] + rho[b]))
+    return group_rows(a, (-mass[b] * pi * g * rn)[:, None] * na, n)
+
+
+def group_rows(a, values, n):
+    """(n, k) sums of the (m, k) values over their rows a (m,): a subset of the pairs."""
+    return np.stack([np.bincount(a, weights=values[:, q], minlength=n) for q in range(values.shape[1])], axis=1)

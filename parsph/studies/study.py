@@ -25,7 +25,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   kernel                        [kernel] name
   transport, transport_stress   [transport] background, stress
   filter                        [closure] filter
-  walls, slip                   [walls] model (volume, extrapolated), slip (no_slip, free)
+  walls, slip                   [walls] model (volume, extrapolated), slip (no_slip, free, free_damped)
   wall_lag                      [free_surface] wall_lag (the dry walls' switch, lagged)
   artificial_viscosity, damping [physics] artificial_viscosity, [closure] damping
   repulsion, repulsion_radius   [wall_repulsion] strength, radius (dx)

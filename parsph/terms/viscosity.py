@@ -3,10 +3,11 @@
 - Laminar: the laminar term of Morris, Fox and Zhu with kinematic viscosity nu (its no-slip
   wall velocities from the boundary model, optionally normalised by the trace scale); its
   explicit step bound dt <= dx^2 / (nu s) (parsph.core.viscosity.step_limit);
-- Artificial: Monaghan's artificial viscosity alpha h c (pairs approaching only).
+- Artificial: Monaghan's artificial viscosity alpha h c (pairs approaching only); with
+  [walls] slip = "free_damped" its fluid-wall pairs act on the wall-normal approach only.
 """
 from parsph.core.viscosity import monaghan_acceleration, morris_acceleration, trace_scale
-from parsph.core.viscosity import step_limit
+from parsph.core.viscosity import step_limit, wall_normal_viscosity
 from parsph.terms.base import Term
 
 
@@ -41,5 +42,9 @@ class Artificial(Term):
 
     def acceleration(self, ev):
         p = ev.p
-        return monaghan_acceleration(ev.pairs, ev.pk, ev.walls.viscous_mass(p), p.density, p.velocity, self.alpha,
-                                     self.c, self.h)
+        v = ev.walls.artificial_velocity(ev.pairs, ev.pk, p, ev.halo)
+        acc = monaghan_acceleration(ev.pairs, ev.pk, ev.walls.viscous_mass(p), p.density, v, self.alpha, self.c, self.h)
+        if ev.walls.normal_damping:
+            acc = acc + wall_normal_viscosity(ev.pairs, ev.pk, p.kind, p.mass, p.density, p.velocity, self.alpha,
+                                              self.c, self.h)
+        return acc
