@@ -141,6 +141,8 @@ def test_filtered_targets_quiet_the_dam_break_pressure_without_moving_the_front(
         assert r.returncode == 0, r.stdout + r.stderr
         h = pressure_history(str(tmp_path / f"o{k}"), 1.0)
         noise[k] = h[:, 1].max()
+        # the noise's surface / by-wall / bulk parts split its mean square
+        assert np.allclose((h[:, 4:7] ** 2).sum(axis=1), h[:, 1] ** 2, rtol=1e-10, atol=1e-14)
         front[k] = compare(str(tmp_path / f"o{k}"), a=0.5)[1]
     print("noise", noise)
     assert noise[4] < 0.5 * noise[0]

@@ -13,7 +13,9 @@ stays below 0.17), its difference from the experiment's, and the RMS difference 
 experiment over T = 2-7 (the run's P1 series interpolated at the experiment's points); for
 parsph also the time its surge reaches the far wall (a fluid particle within dx of it), the
 largest wall-particle pressure before that, and the largest particle-scale pressure noise
-(parsph.studies.dambreak.pressure_history, at outputs every 25 dx/c of simulated time). T =
+(parsph.studies.dambreak.pressure_history, at outputs every 25 dx/c of simulated time), with
+its parts at that output on the free-surface rows, the fluid within a support of the walls and
+the bulk (their squares add up to its square). T =
 t sqrt(g / H): the axis PySPH's example plots the data on, Marrone et al. (2011) use, and the
 header of parsph/studies/data/buchner_2002_p1.csv names (an earlier header said sqrt(2 g / H),
 which would put the impact before Ritter's front, 2 sqrt(g H), could reach the wall).
@@ -101,7 +103,13 @@ def run_parsph(dx, ranks=1, walls=None, slip=None, knobs=None):
         row |= {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"]}
         hist = pressure_history(str(run.out), H)
         before = hist[:, 3] < 5.366 - dx          # the surge has not reached the far wall
-        row |= {"wall_p_max_before": float(hist[before, 2].max()), "noise_max": float(hist[:, 1].max()),
+        peak = int(np.argmax(hist[:, 1]))          # the noise's parts at its largest
+        row |= {"wall_p_max_before": float(hist[before, 2].max()), "noise_max": float(hist[peak, 1]),
+                "noise_surface": float(hist[peak, 4]), "noise_walls": float(hist[peak, 5]),
+                "noise_bulk": float(hist[peak, 6]), "noise_max_T": float(hist[peak, 0] * T_SCALE),
+                "noise_top10": float(hist[peak, 7]), "noise_worst_p": float(hist[peak, 8]),
+                "noise_worst_surface": float(hist[peak, 9]), "noise_worst_neighbours": int(hist[peak, 10]),
+                "noise_median_2_7": _median_between(hist[:, 0] * T_SCALE, hist[:, 1], 2.0, T_END),
                 "front_arrival_T": float(hist[~before, 0][0] * T_SCALE) if (~before).any() else float("nan")}
         row |= _budget(run.out)
         return row, d["t"] * T_SCALE, d["P1_p"] / (RHO0 * G * H)
@@ -129,16 +137,36 @@ def markdown(rows):
     def f(r, k, fmt):
         return fmt.format(r[k]) if k in r and r[k] == r[k] and r[k] != "" else ""
     budget = any(r.get("budget_max") not in (None, "") for r in rows)     # runs that measured it
+    split = any(r.get("noise_surface") not in (None, "") for r in rows)
     return table(["code", "scheme", "dx / H", "particles (parsph: fluid + wall; PySPH: fluid)", "steps", "wall [s]",
                   "impact T_i (T = t √(g/H))", "T_i vs experiment", "RMS p/(ρgH), T = 2-7", "surge at far wall, T",
                   "max wall p/(ρgH) before", "max noise p/(ρgH)"]
                  + (["max \\|budget\\| / energy moved", "max \\|free-surface + dry-wall + target work\\| / energy moved"]
-                    if budget else []),
+                    if budget else [])
+                 + (["median noise, T = 2-7", "at the max noise: T", "its surface / by-wall / bulk parts",
+                     "share of the 10 largest", "the largest's p/(ρgH), surface weight, fluid neighbours"]
+                    if split else []),
                  [[r["code"], r["scheme"], f"{r['dx']:g}", r.get("N", ""), r.get("steps", ""), f"{r['wall_s']:.0f}",
                    f(r, "impact_T", "{:.3f}") or r.get("error", "")[:60], f(r, "impact_rel", "{:+.1%}"),
                    f(r, "rms_2_7", "{:.3f}"), f(r, "front_arrival_T", "{:.2f}"), f(r, "wall_p_max_before", "{:.2f}"),
                    f(r, "noise_max", "{:.3f}")]
-                  + ([f(r, "budget_max", "{:.2e}"), f(r, "surface_work_max", "{:.3f}")] if budget else []) for r in rows])
+                  + ([f(r, "budget_max", "{:.2e}"), f(r, "surface_work_max", "{:.3f}")] if budget else [])
+                  + ([f(r, "noise_median_2_7", "{:.3f}"), f(r, "noise_max_T", "{:.2f}"),
+                      " / ".join(f(r, k, "{:.3f}") for k in NOISE_PARTS) if f(r, "noise_surface", "{}") else "",
+                      f(r, "noise_top10", "{:.2f}"),
+                      ", ".join([f(r, "noise_worst_p", "{:.1f}"), f(r, "noise_worst_surface", "{:.2f}"),
+                                 f(r, "noise_worst_neighbours", "{:.0f}")]) if f(r, "noise_worst_p", "{}") else ""]
+                     if split else []) for r in rows])
+
+
+def _median_between(T, q, lo, hi):
+    """The median of q over lo <= T <= hi (NaN if no sample there)."""
+    sel = (T >= lo) & (T <= hi)
+    return float(np.median(q[sel])) if sel.any() else float("nan")
+
+
+# the particle-scale noise split by where the particles are (parsph.studies.dambreak.pressure_history)
+NOISE_PARTS = ("noise_surface", "noise_walls", "noise_bulk")
 
 
 def figure(series, png):

@@ -333,7 +333,7 @@ SCHEMA = {
                     "(walls act through the pressure and the repulsion only: no friction, for boundary layers "
                     "thinner than a particle: dam breaks, sloshing); free_damped is free slip whose artificial "
                     "viscosity keeps the wall-normal approach (docs/theory.md, \"Free slip with a normal damping\").",
-                    choices=("no_slip", "free", "free_damped", "free_fluid")),
+                    choices=("no_slip", "free", "free_damped")),
     }),
     "wall_repulsion": Section(doc="Short-range repulsion of fluid particles by wall particles (Monaghan 1994, as a pair potential; "
                               "docs/theory.md, \"No penetration\"). Used only in cases with [[wall]] blocks.", keys={

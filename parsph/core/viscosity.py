@@ -26,14 +26,12 @@ from parsph.core.kinds import KIND_FLUID
 ETA = 0.01      # eta / h by default ([physics] viscosity_eta): only keeps coincident pairs finite
 
 
-def no_slip_wall_velocity(pairs, pk, kind, velocity, mirror=True):
+def no_slip_wall_velocity(pairs, pk, kind, velocity):
     """(n_owned, d) velocities that wall rows carry in the laminar term (Adami, Hu & Adams
     2012): 2 v_w - sum_f v_f W_wf / sum_f W_wf over fluid neighbours f, so that the velocity
     interpolated across the wall face is v_w there (no slip); v_w, the prescribed wall
-    velocity, is kept where a wall has no fluid neighbour. mirror=False: the fluid's average
-    itself (free slip: the viscous terms then see only the fluid's motion about its local
-    mean). Fluid rows: their own velocity. kind, velocity: (n_total,), (n_total, d) with
-    ghost rows."""
+    velocity, is kept where a wall has no fluid neighbour. Fluid rows: their own velocity.
+    kind, velocity: (n_total,), (n_total, d) with ghost rows."""
     n = pairs.n_owned
     a, b = pairs.a, pairs.b
     w = np.where(kind[b] == KIND_FLUID, pk.W, 0.0)
@@ -41,8 +39,7 @@ def no_slip_wall_velocity(pairs, pk, kind, velocity, mirror=True):
     vbar = group_sum(pairs, w[:, None] * velocity[b])
     out = velocity[:n].copy()
     wall = (kind[:n] != KIND_FLUID) & (wsum > 0)
-    mean = vbar[wall] / wsum[wall, None]
-    out[wall] = 2.0 * velocity[:n][wall] - mean if mirror else mean
+    out[wall] = 2.0 * velocity[:n][wall] - vbar[wall] / wsum[wall, None]
     return out
 
 

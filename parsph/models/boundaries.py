@@ -8,7 +8,7 @@ This is the "volume" boundary model ([walls] model; parsph.case.schema.WALL_MODE
 particles are rows of the closure holding their volumes. Its public attributes and methods are
 the protocol another boundary model implements: terms, has_walls, dry_walls, holds_rows,
 detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, work_events,
-laminar_velocity, artificial_velocity, viscous_mass, normal_damping, hold_walls, fluid_only.
+laminar_velocity, viscous_mass, normal_damping, hold_walls, fluid_only.
 """
 import numpy as np
 
@@ -46,8 +46,6 @@ class Boundaries:
             self.terms.append(WallRepulsion(case.wall_repulsion.strength * case.physics.c ** 2, case.wall_repulsion.radius * case.particles.spacing))
         self.near_fluid = None      # dry walls: (n_owned,) some fluid within two supports, this step
         self.free_slip = self.has_walls and case.walls.slip in ("free", "free_damped")
-        # free slip by the wall rows' velocity: the fluid's local mean instead of the mirror
-        self.fluid_slip = self.has_walls and case.walls.slip == "free_fluid"
         # free slip whose artificial viscosity keeps the fluid-wall pairs' wall-normal approach
         self.normal_damping = self.has_walls and case.walls.slip == "free_damped"
         # walls that move: the power of the conservative forces on them is a budget column; a
@@ -216,14 +214,9 @@ class Boundaries:
             return p.velocity
         n = p.n_owned
         v = p.velocity.copy()
-        v[:n] = no_slip_wall_velocity(pairs, pk, p.kind, p.velocity, mirror=not self.fluid_slip)
+        v[:n] = no_slip_wall_velocity(pairs, pk, p.kind, p.velocity)
         halo.update(v)
         return v
-
-    def artificial_velocity(self, pairs, pk, p, halo):
-        """The velocities the artificial viscosity sees (n_total, d): p.velocity, or with
-        [walls] slip = "free_fluid" the wall rows at their fluid neighbours' mean."""
-        return self.laminar_velocity(pairs, pk, p, halo) if self.fluid_slip else p.velocity
 
     def viscous_mass(self, p):
         """(n_total,) the masses the viscous terms weight their pairs by: the walls' zero

@@ -77,13 +77,20 @@ def neighbour_mean(x, q, V, h, kernel):
 
 def pressure_history(directory, height, g=9.81, far_wall=None):
     """Per output step of a run: (t (s), particle-scale pressure noise, max wall pressure,
-    front x (m)), the pressures / (rho0 g height).
+    front x (m), the noise's parts on the free-surface rows, the fluid by the walls and the
+    rest, the share of its mean square carried by the 10 particles of largest deviation, and
+    that largest one's pressure, surface weight and number of fluid neighbours), the
+    pressures / (rho0 g height); (n_outputs, 11).
 
     The noise is the RMS over fluid particles of p_i minus the Shepard average of p over
     fluid neighbours within the support, sum_j V_j p_j W_ij / sum_j V_j W_ij (j != i): what a
-    user colouring particles by pressure sees as speckle, not as a field. The wall maximum is
-    over wall particles (their closure pressures)."""
+    user colouring particles by pressure sees as speckle, not as a field. Its parts split
+    the same mean square by where a particle is: a surface row (weight > 0), else within one
+    support of a wall particle, else the bulk; each part is sqrt(sum over the part / N), so
+    the three squared add up to the noise squared. The wall maximum is over wall particles
+    (their closure pressures)."""
     import h5py
+    from scipy.spatial import cKDTree
     from parsph.core.kernels import get_kernel
     run = json.load(open(os.path.join(directory, "run.json")))
     case = run["case"]
@@ -94,15 +101,34 @@ def pressure_history(directory, height, g=9.81, far_wall=None):
     for f in sorted(q for q in glob.glob(os.path.join(directory, "data", "*.h5")) if "topology" not in q):
         with h5py.File(f, "r") as d:
             kind, x, p, V = d["kind"][:], d["position"][:, :dim], d["pressure"][:], d["volume"][:]
+            surface = d["surface"][:] if "surface" in d else np.zeros(len(kind))
             t = float(d.attrs["time"])
         fl = np.flatnonzero(kind == KIND_FLUID)
         xf, pf = x[fl], p[fl]
         mean = neighbour_mean(xf, pf, V[fl], h, kernel)
         ok = np.isfinite(mean)
-        noise = float(np.sqrt(np.mean((pf[ok] - mean[ok]) ** 2))) / scale if ok.any() else 0.0
+        dev2 = np.where(ok, pf - np.where(ok, mean, 0.0), 0.0) ** 2
+        count = max(int(ok.sum()), 1)
+        noise = float(np.sqrt(dev2.sum() / count)) / scale
         wall = kind != KIND_FLUID
-        out.append((t, noise, float(p[wall].max()) / scale if wall.any() else 0.0, float(xf[:, 0].max())))
+        on_surface = surface[fl] > 0
+        by_wall = ~on_surface & _near(xf, x[wall], h)
+        parts = [float(np.sqrt(dev2[m].sum() / count)) / scale for m in (on_surface, by_wall, ~on_surface & ~by_wall)]
+        order = np.argsort(-dev2)
+        top = float(dev2[order[:10]].sum() / dev2.sum()) if dev2.sum() > 0 else 0.0
+        worst = order[0]
+        crowd = len(cKDTree(xf).query_ball_point(xf[worst], h)) - 1
+        out.append((t, noise, float(p[wall].max()) / scale if wall.any() else 0.0, float(xf[:, 0].max()), *parts,
+                    top, float(pf[worst]) / scale, float(surface[fl][worst]), crowd))
     return np.array(out)
+
+
+def _near(x, y, h):
+    """(len(x),) bool: a point of y within h of each point of x (m)."""
+    if len(y) == 0:
+        return np.zeros(len(x), bool)
+    from scipy.spatial import cKDTree
+    return np.isfinite(cKDTree(y).query(x, k=1, distance_upper_bound=h)[0])
 
 
 def snapshots(directory, png):
@@ -155,12 +181,16 @@ def main(argv=None):
                                            ("budget_max", "max \\|budget\\| / energy moved"),
                                            ("surface_work_max", "max \\|free-surface + dry-wall + target work\\| / energy moved"))
                  if k in rows[0] and any(r[k] != "" for r in rows)]
+        split = "noise_surface" in rows[0] and any(r["noise_surface"] != "" for r in rows)
         text = table(["dx [m]"] + knobs + ["fluid + wall particles", "steps", "front RMS vs Martin & Moyce",
                                            "vs Koshizuka & Oka"] + [h for _, h in extra] +
+                     (["max noise's surface / by-wall / bulk parts"] if split else []) +
                      ["Newton / KSP per step", "time loop [s]"],
                      [[r["dx"]] + [r[k] for k in knobs] + [r.get("N", ""), r["steps"] or r.get("outcome", ""), _num(r, "front_rms_MM"),
                        _num(r, "front_rms_KO")] + [_num(r, k, ".1e" if k in ("budget_max", "surface_work_max") else ".3f")
                                                    for k, _ in extra] +
+                      ([" / ".join(_num(r, k) for k in ("noise_surface", "noise_walls", "noise_bulk"))
+                        if r.get("noise_surface") else ""] if split else []) +
                       [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}" if r.get("newton") else "", _num(r, "loop_s", ".1f")]
                       for r in rows])
         print(text)

@@ -119,7 +119,9 @@ def errors_of(case_file, out):
         far = max(w.lower[0] for w in case.walls.blocks) if case.walls.blocks else np.inf
         before = hist[:, 3] < far - case.particles.spacing
         res["wall_p_max_before"] = float(hist[before, 2].max()) if before.any() else float("nan")
-        res["noise_max"] = float(hist[:, 1].max())
+        peak = int(np.argmax(hist[:, 1]))       # the noise's parts where it is largest
+        res["noise_max"] = float(hist[peak, 1])
+        res["noise_surface"], res["noise_walls"], res["noise_bulk"] = (float(v) for v in hist[peak, 4:7])
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
     E0, K = float(rows[0]["total"]), [float(r["kinetic"]) for r in rows]
     if case.exact.solution in ("taylor_green", "gresho") and K[0] > 0:

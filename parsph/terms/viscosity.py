@@ -42,8 +42,7 @@ class Artificial(Term):
 
     def acceleration(self, ev):
         p = ev.p
-        v = ev.walls.artificial_velocity(ev.pairs, ev.pk, p, ev.halo)
-        acc = monaghan_acceleration(ev.pairs, ev.pk, ev.walls.viscous_mass(p), p.density, v, self.alpha, self.c, self.h)
+        acc = monaghan_acceleration(ev.pairs, ev.pk, ev.walls.viscous_mass(p), p.density, p.velocity, self.alpha, self.c, self.h)
         if ev.walls.normal_damping:
             acc = acc + wall_normal_viscosity(ev.pairs, ev.pk, p.kind, p.mass, p.density, p.velocity, self.alpha,
                                               self.c, self.h)
