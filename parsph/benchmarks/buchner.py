@@ -144,7 +144,8 @@ def markdown(rows):
                  + (["max \\|budget\\| / energy moved", "max \\|free-surface + dry-wall + target work\\| / energy moved"]
                     if budget else [])
                  + (["median noise, T = 2-7", "at the max noise: T", "its surface / by-wall / bulk parts",
-                     "share of the 10 largest", "the largest's p/(ρgH), surface weight, fluid neighbours"]
+                     "share of the 10 largest", "the largest's p/(ρgH), surface weight, fluid neighbours",
+                    "max \\|work\\| / energy moved: free-surface rows, filtered targets"]
                     if split else []),
                  [[r["code"], r["scheme"], f"{r['dx']:g}", r.get("N", ""), r.get("steps", ""), f"{r['wall_s']:.0f}",
                    f(r, "impact_T", "{:.3f}") or r.get("error", "")[:60], f(r, "impact_rel", "{:+.1%}"),
@@ -155,7 +156,9 @@ def markdown(rows):
                       " / ".join(f(r, k, "{:.3f}") for k in NOISE_PARTS) if f(r, "noise_surface", "{}") else "",
                       f(r, "noise_top10", "{:.2f}"),
                       ", ".join([f(r, "noise_worst_p", "{:.1f}"), f(r, "noise_worst_surface", "{:.2f}"),
-                                 f(r, "noise_worst_neighbours", "{:.0f}")]) if f(r, "noise_worst_p", "{}") else ""]
+                                 f(r, "noise_worst_neighbours", "{:.0f}")]) if f(r, "noise_worst_p", "{}") else "",
+                      ", ".join([f(r, "free_surface_work_max", "{:.3f}"), f(r, "filtered_targets_work_max", "{:.3f}")])
+                      if f(r, "filtered_targets_work_max", "{}") else ""]
                      if split else []) for r in rows])
 
 
@@ -194,20 +197,27 @@ def _budget(out):
     """The run's energy budget (parsph.budget): max |budget| and max |free-surface + dry-wall +
     target work| over the energy that moves in the run (parsph.studies.study)."""
     import csv
-    from parsph.studies.study import budget_over_run, held_work
+    from parsph.studies.study import budget_over_run, energy_moved, held_work
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
-    return {"budget_max": budget_over_run(rows), "surface_work_max": held_work(rows)}
+    moved = max(energy_moved(rows), 1e-300)
+    # the three held-row columns apart: which one puts the energy in
+    parts = {f"{k}_work_max": max(abs(float(r.get(f"work_{k}") or 0.0)) for r in rows) / moved
+             for k in ("free_surface", "dry_walls", "filtered_targets")}
+    return {"budget_max": budget_over_run(rows), "surface_work_max": held_work(rows)} | parts
 
 
 def _knobs(text):
-    """{"cfl": 1.0, ...} of "cfl=1.0,..." (numbers as floats, the rest as text)."""
+    """{"cfl": 1.0, "filter": 0, ...} of "cfl=1.0,filter=0,..." (integers as ints, other
+    numbers as floats, the rest as text)."""
     out = {}
     for item in filter(None, text.split(",")):
         k, v = item.split("=", 1)
-        try:
-            out[k.strip()] = float(v)
-        except ValueError:
-            out[k.strip()] = v.strip()
+        for kind in (int, float, str.strip):
+            try:
+                out[k.strip()] = kind(v)
+                break
+            except ValueError:
+                continue
     return out
 
 
