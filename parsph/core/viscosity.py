@@ -148,7 +148,7 @@ def wall_normal_viscosity(pairs, pk, kind, mass, rho, velocity, alpha, c, h):
     a, b = a_all[k], b_all[k]
     rab = pairs.offsets(k)
     g = pk.g[k]                                  # grad_a W = g r_ab
-    towards = group_rows(a, (mass[b] / rho[b] * g)[:, None] * rab, n)
+    towards = _group_rows(a, (mass[b] / rho[b] * g)[:, None] * rab, n)
     size = np.sqrt((towards * towards).sum(axis=1))
     unit = np.divide(towards, size[:, None], out=np.zeros_like(towards), where=size[:, None] > 0)
     na = unit[a]
@@ -157,9 +157,9 @@ def wall_normal_viscosity(pairs, pk, kind, mass, rho, velocity, alpha, c, h):
     hs = 0.5 * h
     mu = np.minimum(hs * vn * rn / (pairs.r[k] ** 2 + 0.01 * hs * hs), 0.0)
     pi = -alpha * c * mu / (0.5 * (rho[a] + rho[b]))
-    return group_rows(a, (-mass[b] * pi * g * rn)[:, None] * na, n)
+    return _group_rows(a, (-mass[b] * pi * g * rn)[:, None] * na, n)
 
 
-def group_rows(a, values, n):
+def _group_rows(a, values, n):
     """(n, k) sums of the (m, k) values over their rows a (m,): a subset of the pairs."""
     return np.stack([np.bincount(a, weights=values[:, q], minlength=n) for q in range(values.shape[1])], axis=1)

@@ -90,7 +90,6 @@ def pressure_history(directory, height, g=9.81, far_wall=None):
     the three squared add up to the noise squared. The wall maximum is over wall particles
     (their closure pressures)."""
     import h5py
-    from scipy.spatial import cKDTree
     from parsph.core.kernels import get_kernel
     run = json.load(open(os.path.join(directory, "run.json")))
     case = run["case"]
@@ -117,7 +116,7 @@ def pressure_history(directory, height, g=9.81, far_wall=None):
         order = np.argsort(-dev2)
         top = float(dev2[order[:10]].sum() / dev2.sum()) if dev2.sum() > 0 else 0.0
         worst = order[0]
-        crowd = len(cKDTree(xf).query_ball_point(xf[worst], h)) - 1
+        crowd = int(np.count_nonzero(((xf - xf[worst]) ** 2).sum(axis=1) < h * h)) - 1
         out.append((t, noise, float(p[wall].max()) / scale if wall.any() else 0.0, float(xf[:, 0].max()), *parts,
                     top, float(pf[worst]) / scale, float(surface[fl][worst]), crowd))
     return np.array(out)

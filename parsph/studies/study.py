@@ -111,17 +111,15 @@ def errors_of(case_file, out):
         for src, key in (("Martin & Moyce 1952", "front_rms_MM"), ("Koshizuka & Oka 1996", "front_rms_KO")):
             d = np.array([zp - zd for n, t, zd, zp in cmp if n == src])
             res[key] = float(np.sqrt((d ** 2).mean())) if len(d) else float("nan")
-        # the walls' largest pressure before the surge reaches the far wall, and the largest
-        # particle-scale pressure noise, / (rho0 g H), H the column's height
+        # the walls' largest pressure before the surge reaches the far wall and the noise, / (rho0 g H)
         from parsph.studies.dambreak import pressure_history
         H = case.fluid[0].upper[1] - case.fluid[0].lower[1]
         hist = pressure_history(str(out), H)
         far = max(w.lower[0] for w in case.walls.blocks) if case.walls.blocks else np.inf
         before = hist[:, 3] < far - case.particles.spacing
         res["wall_p_max_before"] = float(hist[before, 2].max()) if before.any() else float("nan")
-        peak = int(np.argmax(hist[:, 1]))       # the noise's parts where it is largest
-        res["noise_max"] = float(hist[peak, 1])
-        res["noise_surface"], res["noise_walls"], res["noise_bulk"] = (float(v) for v in hist[peak, 4:7])
+        peak = hist[int(np.argmax(hist[:, 1]))]       # the noise and its parts where it is largest
+        res.update(zip(("noise_max", "noise_surface", "noise_walls", "noise_bulk"), map(float, peak[[1, 4, 5, 6]])))
     rows = list(csv.DictReader(open(out / "diagnostics.csv")))
     E0, K = float(rows[0]["total"]), [float(r["kinetic"]) for r in rows]
     if case.exact.solution in ("taylor_green", "gresho") and K[0] > 0:
