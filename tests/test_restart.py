@@ -31,7 +31,7 @@ def _xdmf_files(out, name):
 # 1 and 2 ranks for the plain and the walled case; the transport velocity and C1 add carried
 # state, not layouts: 2 ranks
 @pytest.mark.parametrize("case,ranks", [("taylor_green", 1), ("taylor_green", 2), ("dam_break_2d", 1),
-                                        ("dam_break_2d", 2), ("transport", 2), ("c1", 2)])
+                                        ("dam_break_2d", 2), ("no_tension", 2), ("transport", 2), ("c1", 2)])
 def test_checkpoints_and_restart_leave_the_trajectory_bitwise_unchanged(tmp_path, ranks, case):
     """Run A: 30 steps, no checkpoint. Run B: the same with checkpoints falling due every 7
     steps: its final state is A's byte for byte (writing a checkpoint changes nothing).
@@ -39,9 +39,11 @@ def test_checkpoints_and_restart_leave_the_trajectory_bitwise_unchanged(tmp_path
     index names steps 0, 10, 20, 30 once each. Each checkpoint was written at the first
     resumable step (the closure's next solve sets AMG up afresh) at or after the one due."""
     extra = ["--output-every", "10"]
-    if case == "dam_break_2d":     # walls, free surface, dry walls, repulsion: every carried state;
-        text = (ROOT / "cases" / "dam_break_2d.toml").read_text()      # and a probe (every output kind)
+    if case in ("dam_break_2d", "no_tension"):     # walls, free surface, dry walls, repulsion: every carried
+        text = (ROOT / "cases" / "dam_break_2d.toml").read_text()      # state; and a probe (every output kind)
         text = text.replace("spacing = 0.025", "spacing = 0.05").replace("-0.075", "-0.15").replace("2.575", "2.65")
+        if case == "no_tension":   # the fluid's active set, its warm start read from the carried pressures
+            text = text.replace("[free_surface]\n", "[free_surface]\nfluid_tension = false\n", 1)
         text += '\n[[probe]]\nname = "foot"\nposition = [0.25, 0.1]\n'
         (tmp_path / "db.toml").write_text(text)
         case = str(tmp_path / "db.toml")

@@ -207,17 +207,13 @@ def _budget(out):
 
 
 def _knobs(text):
-    """{"cfl": 1.0, "filter": 0, ...} of "cfl=1.0,filter=0,..." (integers as ints, other
-    numbers as floats, the rest as text)."""
+    """{"cfl": 1.0, "filter": 0, "fluid_tension": False, ...} of "cfl=1.0,filter=0,..."
+    (parsph.reporting.parse_value: integers, other numbers, true/false, the rest as text)."""
+    from parsph.reporting import parse_value
     out = {}
     for item in filter(None, text.split(",")):
         k, v = item.split("=", 1)
-        for kind in (int, float, str.strip):
-            try:
-                out[k.strip()] = kind(v)
-                break
-            except ValueError:
-                continue
+        out[k.strip()] = parse_value(v.strip())
     return out
 
 

@@ -4,7 +4,7 @@ offset) and its particle-scale part (p minus the Shepard mean of its neighbours)
 
     python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference] [--spacing DX] [--walls MODEL ...]
            [--disorder D ...]
-           [--damping 0 0.2] [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
+           [--damping 0 0.2] [--fluid-tension true false] [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
 
 Runs cases/hydrostatic.toml (20 x 20, a free surface, three wall layers) with `[closure]
 targets` set to each value and reports, at every output step (every 2000 steps), the
@@ -54,7 +54,8 @@ def bulk_parts(path, rho0=1000.0, g=9.81, H=1.0, h=None, kernel="wendland_c2"):
     return t, err, float(v.max()), float(y.max()), level, speckle
 
 
-def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0, walls=None, disorder=0.0):
+def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0, walls=None, disorder=0.0,
+        fluid_tension=None):
     import tomllib
     from parsph.case import find_case
     from parsph.studies.harness import launch
@@ -64,6 +65,9 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
         doc["walls"] = {"model": walls}
     if damping:
         doc["closure"]["damping"] = damping
+    if fluid_tension is not None:
+        doc["free_surface"] = dict(doc["free_surface"], fluid_tension=fluid_tension)
+    tag = {"fluid_tension": "" if fluid_tension is None else str(fluid_tension).lower()}
     if disorder:
         from parsph.studies.knobs import apply_knobs
         doc, _ = apply_knobs(doc, {"disorder": disorder})     # every fluid block, fraction of dx
@@ -81,7 +85,7 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
     with launch(doc, name="hydrostatic", prefix="parsph-hydrostatic-") as run:
         if not run.ok:
             return [{"targets": targets, "damping": damping, "walls": walls or "", "disorder": disorder,
-                     "error": run.failure()}]
+                     "error": run.failure()} | tag]
         files = sorted(f for f in glob.glob(str(run.out / "data" / "*.h5")) if "topology" not in f)
         rows = []
         y0 = None
@@ -92,7 +96,7 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
             rows.append({"targets": targets, "damping": damping, "walls": walls or "", "disorder": disorder,
                          "spacing": doc["particles"]["spacing"],
                          "wall_layers": wall_layers or round(0.15 / doc["particles"]["spacing"]), "t": t, "bulk_error": err,
-                         "v_max": vmax, "surface_change": top - y0, "bulk_level": level, "bulk_particle_scale": speckle})
+                         "v_max": vmax, "surface_change": top - y0, "bulk_level": level, "bulk_particle_scale": speckle} | tag)
         return rows
 
 
@@ -119,10 +123,13 @@ def markdown(rows):
                         f"{r['surface_change']:+.1e}"])
     if walls:
         out = [[r.get("walls") or "volume"] + o for r, o in zip(rows, out)]
+    tension = any(r.get("fluid_tension") not in (None, "") for r in rows)
+    if tension:
+        out = [[str(r.get("fluid_tension", "")).lower()] + o for r, o in zip(rows, out)]
     disorder = any(r.get("disorder") not in (None, "", 0, 0.0) for r in rows)
     if disorder:
         out = [[f"{float(r.get('disorder') or 0):g}"] + o for r, o in zip(rows, out)]
-    return table((["disorder [dx]"] if disorder else []) + (["walls"] if walls else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error"]
+    return table((["disorder [dx]"] if disorder else []) + (["walls"] if walls else []) + (["fluid_tension"] if tension else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error"]
                  + (["of it: level", "of it: particle scale"] if split else []) + ["max \\|v\\| [m/s]", "surface height change [m]"], out)
 
 
@@ -139,6 +146,8 @@ def main(argv=None):
                     help="boundary models ([walls] model), one run each (default: the case's)")
     ap.add_argument("--disorder", type=float, nargs="+", default=[0.0],
                     help="[[fluid]] disorder of the column (fraction of dx), one run each")
+    ap.add_argument("--fluid-tension", nargs="+", default=[None], choices=["true", "false"],
+                    help="[free_surface] fluid_tension, one run each (default: the case's)")
     ap.add_argument("--marker", default="HYDROSTATIC", help="the markers of --markdown to write between")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
@@ -149,7 +158,9 @@ def main(argv=None):
         rows = [r for path in args.replot for r in read_csv(path)]
     else:
         rows = [r for tg in args.targets for b in args.damping for w in args.walls for d in args.disorder
-                for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers, b, w, d)]
+                for ft in args.fluid_tension
+                for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers, b, w, d,
+                             None if ft is None else ft == "true")]
     publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.hydrostatic", argv)
     return rows
 

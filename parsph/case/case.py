@@ -87,6 +87,7 @@ class FreeSurfaceSettings:
     threshold: float              # resolved: dimension - 1/2 when the file has none
     width: float
     wall_tension: bool            # walls may hold negative pressure
+    fluid_tension: bool           # fluid rows may hold negative pressure
     wall_lag: float               # a dry-wall switch under wall_lag rho0 |v|max^2 waits a step
 
 

@@ -226,9 +226,9 @@ SCHEMA = {
                          "d - 0.5 (1.5 in 2D, 2.5 in 3D; Lee et al. 2008).", gt=0.0),
         "width": Key("float", 0.4, "Width in div r of the band across which the weight of p = 0 goes "
                      "from 1 to 0 (continuous, so that no particle switches abruptly).", gt=0.0, le=2.0),
-        "wall_tension": Key("bool", False, "Let walls pull on the fluid (negative wall pressures). Off: a wall's "
-                            "row is V = V0 while its pressure is positive and p = 0 where it would pull, so "
+        "wall_tension": Key("bool", False, "Let walls pull on the fluid (negative wall pressures). Off: a wall's row is V = V0 while its pressure is positive and p = 0 where it would pull, so "
                             "water separates from a wall instead of sticking to it (docs/theory.md, \"Dry walls\")."),
+        "fluid_tension": Key("bool", True, "Let fluid rows hold negative pressures. Off: a fluid row is V = V0 while its pressure is positive and p = 0 where it would pull (p >= 0, V >= V0, p (V - V0) = 0: the dry walls' active set on the fluid's rows), so water separates instead of holding tension (docs/theory.md, \"Fluid that does not pull\")."),
         "wall_lag": Key("float", 0.0, "e: a dry-wall switch whose violation is under e rho0 |v|max^2 (a pull) or e (|v|max/c)^2 V0 (a compression) waits for "
                         "the next step's closure instead of a re-solve; 0 (the default) re-solves every switch at once (docs/theory.md, \"Dry walls\").", ge=0.0, le=10.0),
     }),

@@ -19,6 +19,10 @@ from parsph.terms.repulsion import WallRepulsion
 from parsph.wall_motion import WallMotion
 
 
+# a row pulls (or is compressed) beyond round-off: p < -_TOL rho0 c^2, V < (1 - _TOL) V0
+_TOL = 1e-8
+
+
 def surface_weight(divr, threshold, width):
     """s = clip((threshold + width/2 - div r) / width, 0, 1): 1 well below the threshold
     (on the surface), 0 in the bulk, linear across a band of `width` around it."""
@@ -37,7 +41,10 @@ class Boundaries:
         # (in a closed box the level is a gauge and a negative wall pressure means nothing)
         self.has_walls = len(case.walls.blocks) > 0
         self.dry_walls = case.free_surface.detect and self.has_walls and not case.free_surface.wall_tension
+        # fluid rows that may not pull either: only at a free surface, for the same reason
+        self.dry_fluid = case.free_surface.detect and not case.free_surface.fluid_tension
         self.max_active_set_passes = 8
+        self._released = None      # dry fluid: (n_owned,) rows held at p = 0 by the last solve
         self.wall_lag = case.free_surface.wall_lag
         # the terms this boundary model adds to the model's (parsph.terms): the fluid-wall
         # repulsion, D = coefficient c^2 within r0; nothing computed without walls
@@ -77,10 +84,17 @@ class Boundaries:
         """Per step, before the targets: which dry walls the fluid can reach (collective); the
         last evaluation's pressures and volumes (the particles carry them), before the warm
         start overwrites the pressures, for the held rows' power (held_rows_work)."""
+        n = p.n_owned
         if self.free_surface or self.filtered_targets:
-            self._held_before = (p.pressure[:p.n_owned].copy(), p.volume[:p.n_owned].copy())
+            self._held_before = (p.pressure[:n].copy(), p.volume[:n].copy())
         if self.dry_walls:
             self.near_fluid = self._within_two_supports_of_fluid(pairs, p, halo)
+        if self.dry_fluid:
+            # the warm start of the fluid's active set: rows the last solve held at p = 0 off
+            # the detected surface (the pressures are carried with the particles, so a
+            # migration or a restart keeps them)
+            fluid = p.kind[:n] == KIND_FLUID
+            self._released = fluid & (p.surface[:n] < 1.0) & (p.pressure[:n] < _TOL * self.rho0 * self.c ** 2)
 
     def prepare_fixed_targets(self, p, halo, fluid):
         """Dry walls out of the fluid's reach start as p = 0 rows before their targets are taken."""
@@ -120,7 +134,7 @@ class Boundaries:
     # -- the closure -----------------------------------------------------------------------
     def solve(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
         """The closure (_active_set), then the held rows' power over the interval."""
-        sol, passes, effort = self._active_set(closure, pairs, pk, p, halo, V0, step, surface, wall)
+        sol, passes, effort = self._active_set(closure, pairs, pk, p, halo, V0, step, self._surface(surface, p), wall)
         self._held_work = self.held_rows_work(sol, V0, step, wall, walls=True)
         return sol, passes, effort
 
@@ -148,13 +162,19 @@ class Boundaries:
                 | ({"dry_walls": float(out[1])} if walls and self.dry_walls else {})
                 | ({"filtered_targets": float(out[2])} if self.filtered_targets else {}))
 
-    def _active_set(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
-        """The closure; with dry walls, an active set on the wall rows (walls resist
-        compression, never pull): a wall whose solved pressure is negative gets the row
-        p = 0, a dry wall that would be compressed at p = 0 gets V = V0 back, until no wall
-        changes (collective decision). The map is continuous: at the switch p = 0 and V = V0
-        hold together. Returns (the last pass's ClosureSolution, solves, [Newton, KSP]
-        iterations summed over them)."""
+    def _surface(self, surface, p):
+        """The closure's surface weights: a fluid scene without rows to hold passes None."""
+        if surface is None and self.dry_fluid:
+            return p.surface[:p.n_owned]
+        return surface
+
+    def _active_set(self, closure, pairs, pk, p, halo, V0, step, surface, wall, coupling=None):
+        """The closure; with dry walls or dry fluid, an active set on those rows (they resist
+        compression, never pull): a row whose solved pressure is negative gets the row p = 0,
+        a held row that would be compressed at p = 0 gets V = V0 back (a fluid row: its
+        detected surface weight), until no row changes (collective decision). The map is
+        continuous: at the switch p = 0 and V = V0 hold together. Returns (the last pass's
+        ClosureSolution, solves, [Newton, KSP] iterations summed over them)."""
         n = p.n_owned
         effort = [0, 0]
         far = np.zeros(n, bool)
@@ -165,27 +185,36 @@ class Boundaries:
             far = wall & ~self.near_fluid
             surface[far] = 1.0
             p.pressure[:n][far] = 0.0
+        unilateral = (wall if self.dry_walls else np.zeros(n, bool)) | (~wall if self.dry_fluid else False)
+        detected = surface.copy() if self.dry_fluid else None
+        if self.dry_fluid:
+            surface[self._released] = 1.0
+            p.pressure[:n][self._released] = 0.0
         for k in range(1, self.max_active_set_passes + 1):
-            sol = closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface)
+            sol = closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface,
+                                coupling=coupling)
             pw, V = sol.pressure, sol.volume
             effort[0] += sol.stats["newton_its"]
             effort[1] += sol.stats["ksp_its"]
-            if not self.dry_walls:
+            if not (self.dry_walls or self.dry_fluid):
                 return sol, k, effort
-            tol = 1e-8
-            pull = wall & (surface < 1.0) & (pw < -tol * self.rho0 * self.c ** 2)
-            wet = wall & ~far & (surface >= 1.0) & (V < V0 * (1.0 - tol))
+            pull = unilateral & (surface < 1.0) & (pw < -_TOL * self.rho0 * self.c ** 2)
+            held = (wall & ~far) if self.dry_walls else np.zeros(n, bool)
+            if self.dry_fluid:
+                held |= ~wall & (detected < 1.0)
+            wet = held & (surface >= 1.0) & (V < V0 * (1.0 - _TOL))
             eps = self.wall_lag * (self._speed(p) / self.c) ** 2 if self.wall_lag > 0 else 0.0
             big = (pull & (pw < -eps * self.rho0 * self.c ** 2)) | (wet & (V < V0 * (1.0 - eps)))
             if k == self.max_active_set_passes:
                 return sol, k, effort
+            back = np.where(wall, 0.0, detected) if self.dry_fluid else 0.0
             if not self.comm.allreduce(int(big.any())):
                 # what is left (nothing with wall_lag = 0) switches at the next step's closure
                 surface[pull] = 1.0
-                surface[wet] = 0.0
+                surface[wet] = (back[wet] if self.dry_fluid else 0.0)
                 return sol, k, effort
             surface[pull] = 1.0
-            surface[wet] = 0.0
+            surface[wet] = (back[wet] if self.dry_fluid else 0.0)
             # the next pass starts from this one's pressures
             p.pressure[:n] = np.where(surface >= 1.0, 0.0, pw)
         return sol, k, effort

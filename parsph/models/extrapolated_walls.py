@@ -79,8 +79,9 @@ class ExtrapolatedWalls(Boundaries):
     def solve(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
         """One closure solve with the wall rows coupled to the fluid's."""
         surface[wall] = 1.0
-        sol = closure.solve(pairs, pk, p.mass, p.density, halo, V0, p.pressure, step, surface=surface,
-                            coupling=self.coupling)
+        # the fluid's rows: the active set when they may not pull (dry_fluid), else one solve
+        sol, passes, effort = self._active_set(closure, pairs, pk, p, halo, V0, step, surface, wall,
+                                               coupling=self.coupling)
         self._pairs = None
         # the walls' power sum (V0_w - V_w) dp_w/dt over the interval since the last
         # evaluation, by the trapezoid rule (docs/theory.md: the model's only departure from the
@@ -90,7 +91,7 @@ class ExtrapolatedWalls(Boundaries):
         local = 0.5 * float(((defect_before + defect) * (sol.pressure[wall] - p_before)).sum()) if step > 0 else 0.0
         self._work = self.comm.allreduce(local)
         self._held_work = self.held_rows_work(sol, V0, step, wall, walls=False)
-        return sol, 1, [sol.stats["newton_its"], sol.stats["ksp_its"]]
+        return sol, passes, effort
 
     def work_events(self):
         """{"walls": J}: the walls' power over the last interval, and the free surface's

@@ -173,8 +173,8 @@ def main(argv=None):
         import sys
         from parsph.reporting import table, write_generated
         rows = list(csv.DictReader(open(args.study_csv)))
-        knobs = [k for k in ("filter", "walls", "slip", "c", "cfl", "wall_lag", "artificial_viscosity", "damping",
-                                    "hyperviscosity") if k in rows[0] and any(r[k] != "" for r in rows)]
+        knobs = [k for k in ("filter", "walls", "slip", "c", "cfl", "wall_lag", "fluid_tension", "artificial_viscosity",
+                                    "damping", "hyperviscosity") if k in rows[0] and any(r[k] != "" for r in rows)]
         extra = [(k, head) for k, head in (("wall_p_max_before", "max wall p / (ρ₀gH) before the far wall"),
                                            ("noise_max", "max noise p / (ρ₀gH)"),
                                            ("budget_max", "max \\|budget\\| / energy moved"),
@@ -194,7 +194,8 @@ def main(argv=None):
                       for r in rows])
         print(text)
         if args.markdown:
-            marker = ("DAMBREAK_LAG" if "wall_lag" in knobs else "DAMBREAK_WALLS" if {"walls", "slip"} & set(knobs)
+            marker = ("DAMBREAK_LAG" if "wall_lag" in knobs else "DAMBREAK_TENSION" if "fluid_tension" in knobs
+                      else "DAMBREAK_WALLS" if {"walls", "slip"} & set(knobs)
                       else "DAMBREAK_STEP" if {"c", "cfl"} & set(knobs)
                       else "DAMBREAK_HYPER" if "hyperviscosity" in knobs
                       else "DAMBREAK_DAMPING" if {"damping", "artificial_viscosity"} & set(knobs)

@@ -27,6 +27,7 @@ Knobs (each --sweep KNOB=v1,v2,...; the runs are the Cartesian product):
   filter                        [closure] filter
   walls, slip                   [walls] model (volume, extrapolated), slip (no_slip, free, free_damped)
   wall_lag                      [free_surface] wall_lag (the dry walls' switch, lagged)
+  fluid_tension                 [free_surface] fluid_tension (false: fluid rows resist compression only)
   artificial_viscosity, damping [physics] artificial_viscosity, [closure] damping
   repulsion, repulsion_radius   [wall_repulsion] strength, radius (dx)
   viscosity_form, viscosity_eta [physics] viscosity_form, viscosity_eta
