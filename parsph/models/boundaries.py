@@ -207,14 +207,13 @@ class Boundaries:
             big = (pull & (pw < -eps * self.rho0 * self.c ** 2)) | (wet & (V < V0 * (1.0 - eps)))
             if k == self.max_active_set_passes:
                 return sol, k, effort
-            back = np.where(wall, 0.0, detected) if self.dry_fluid else 0.0
+            # a row that gets V = V0 back: a wall's weight 0, a fluid row's its detected one
+            back = np.where(wall, 0.0, detected) if self.dry_fluid else np.zeros(n)
+            surface[pull] = 1.0
+            surface[wet] = back[wet]
             if not self.comm.allreduce(int(big.any())):
                 # what is left (nothing with wall_lag = 0) switches at the next step's closure
-                surface[pull] = 1.0
-                surface[wet] = (back[wet] if self.dry_fluid else 0.0)
                 return sol, k, effort
-            surface[pull] = 1.0
-            surface[wet] = (back[wet] if self.dry_fluid else 0.0)
             # the next pass starts from this one's pressures
             p.pressure[:n] = np.where(surface >= 1.0, 0.0, pw)
         return sol, k, effort
