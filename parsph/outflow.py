@@ -3,8 +3,10 @@ and counted (DualSPHysics and PySPH do the same), so that a splash over an open 
 blow-up. A particle is removed once it is more than two support radii beyond the side: then
 none of its neighbours is inside the domain, so its removal does not change the volume of a
 particle the domain holds (closer, it would). A particle that leaves through a part of a side that walls cover went through the
-wall: that stays a blow-up (parsph.simulation's state checks), as does every exit when the case
-sets `[domain] outflow = "stop"`.
+wall: that stays a blow-up (parsph.simulation's state checks, every step: such a particle is
+found within a support radius of the side), as does every exit when the case
+sets `[domain] outflow = "stop"`; one found further beyond a covered part came around the wall's
+end and leaves.
 
 Which parts of a side are covered is found once, from the initial scene: the side's face is
 cut into cells of the spacing dx (over the other axes) and a cell is covered when a wall
@@ -75,12 +77,16 @@ class Outflow:
         return [(a, s, float(1.0 - m.mean())) for (a, s), m in sorted(self.covered.items())]
 
     def _through_cover(self, x, rows):
-        """(len(rows),) bool: the rows of x outside the box across a covered cell of some side."""
+        """(len(rows),) bool: the rows of x outside the box across a covered cell of some side,
+        within `reach` of it. The state checks run every step, and a step moves a particle
+        less than a spacing (the CFL rule), so a particle through a wall is found there; one
+        found further beyond a covered cell came around the wall's end (a droplet over a tank's
+        wall that falls outside it), and leaves as through an open side."""
         xc = np.clip(x[rows], self.lower, self.upper)
         hit = np.zeros(len(rows), bool)
         for (a, side), mask in self.covered.items():
-            crossed = (x[rows, a] < self.lower[a]) if side == 0 else (x[rows, a] > self.upper[a])
-            hit |= crossed & mask[self._cells(xc, a)]
+            beyond = (self.lower[a] - x[rows, a]) if side == 0 else (x[rows, a] - self.upper[a])
+            hit |= (beyond > 0.0) & (beyond <= self.reach) & mask[self._cells(xc, a)]
         return hit
 
     def leaving(self, x, kind):

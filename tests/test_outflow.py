@@ -23,7 +23,9 @@ BLOCK, MASS = 16, 1000.0 * 0.04 ** 2          # the thrown block's particles, ea
 
 def test_open_and_covered_parts_of_the_sides():
     """A floor and a left wall as high as the box, a right wall half as high: the top (over
-    the left wall's end too) and the right side above that wall are open."""
+    the left wall's end too) and the right side above that wall are open; a particle beyond a
+    covered side is through the wall only within a support radius of it (the checks run
+    every step), further out it came over a wall's end."""
     dx, h = 0.1, 0.35
     fx = np.arange(0.05, 2.0, dx)
     floor = np.stack([fx, np.full_like(fx, 0.05)], axis=1)
@@ -36,18 +38,22 @@ def test_open_and_covered_parts_of_the_sides():
     x = np.array([[1.0, 2.0 + 2.5 * h],      # far above the open top: removed
                   [1.0, 2.0 + 0.5 * h],      # above it, within 2 H: kept, excused
                   [2.0 + 2.5 * h, 1.5],      # out of the right side above its wall: removed
-                  [2.0 + 2.5 * h, 0.5],      # out through the right wall: a blow-up
-                  [1.0, -2.5 * h],           # through the floor: a blow-up
-                  [-2.5 * h, 2.0 + 2.5 * h],  # out across the top left corner, over the left wall: a blow-up
+                  [2.0 + 0.5 * h, 0.5],      # out through the right wall (found within H of it): a blow-up
+                  [1.0, -0.5 * h],           # through the floor: a blow-up
+                  [-0.5 * h, 2.0 - 0.5 * h],  # through the left wall by the top: a blow-up
                   [1.0, 1.0],                # inside
                   [0.1, 2.0 + 2.5 * h],      # up along the left wall's face, past its end: removed
                   [0.04, 2.0 + 2.5 * h],     # up over the left wall's end (it does not close the top): removed
-                  [1.0, 2.0 - 0.5 * h]])     # inside, by the top
+                  [1.0, 2.0 - 0.5 * h],      # inside, by the top
+                  [-2.5 * h, 2.0 - 0.5 * h],  # over the left wall's end and down outside it: removed
+                  [2.0 + 1.5 * h, 0.5]])     # ... and beside the right wall, not yet 2 H out: excused
     fluid = np.full(len(x), KIND_FLUID)
-    assert of.leaving(x, fluid).tolist() == [True, False, True, False, False, False, False, True, True, False]
-    assert of.escaped(x, fluid).tolist() == [False, False, False, True, True, True, False, False, False, False]
+    assert of.leaving(x, fluid).tolist() == [True, False, True, False, False, False, False, True, True, False, True,
+                                             False]
+    assert of.escaped(x, fluid).tolist() == [False, False, False, True, True, True, False, False, False, False, False,
+                                             False]
     walls = np.full(len(x), KIND_WALL)
-    assert not of.leaving(x, walls).any() and of.escaped(x, walls)[[0, 1, 2, 3, 4, 5, 7, 8]].all()
+    assert not of.leaving(x, walls).any() and of.escaped(x, walls)[[0, 1, 2, 3, 4, 5, 7, 8, 10, 11]].all()
     open_parts = {(a, s): round(f, 2) for a, s, f in of.open_sides()}
     assert open_parts == {(0, 0): 0.0, (0, 1): 0.7, (1, 0): 0.0, (1, 1): 1.0}, open_parts
 
