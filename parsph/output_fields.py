@@ -89,7 +89,8 @@ FIELDS = {f.name: f for f in (
     Field("pressure", "scalar", "f8", "Pa", "the closure's pressure", array="pressure", default=True),
     Field("density", "scalar", "f8", "kg/m^d", "kernel density", array="density", default=True),
     Field("volume", "scalar", "f8", "m^d", "the closure's volume V", array="volume", default=True),
-    Field("surface", "scalar", "f8", "", "free-surface weight (1 on the surface, 0 in the bulk)", array="surface",
+    Field("surface", "scalar", "f8", "", "weight of the row p = 0 (1 on the free surface and on rows the active set holds: "
+          "dry walls, fluid that would pull with fluid_tension = false; 0 in the bulk)", array="surface",
           default=True, available=lambda case: case.free_surface.detect),
     Field("target", "scalar", "f8", "m^d", "the closure's target volume where it is a particle's (walls), NaN "
           "elsewhere", array="target"),
