@@ -6,7 +6,7 @@ a periodic scene's Boundaries computes nothing.
 
 This is the "volume" boundary model ([walls] model; parsph.case.schema.WALL_MODELS): wall
 particles are rows of the closure holding their volumes. Its public attributes and methods are
-the protocol another boundary model implements: terms, has_walls, dry_walls, holds_rows,
+the protocol another boundary model implements: terms, has_walls, dry_walls, dry_fluid, holds_rows,
 detect_surface, begin_closure, prepare_fixed_targets, fixed_targets, solve, work_events,
 laminar_velocity, viscous_mass, normal_damping, hold_walls, fluid_only.
 """
@@ -134,7 +134,7 @@ class Boundaries:
     # -- the closure -----------------------------------------------------------------------
     def solve(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
         """The closure (_active_set), then the held rows' power over the interval."""
-        sol, passes, effort = self._active_set(closure, pairs, pk, p, halo, V0, step, self._surface(surface, p), wall)
+        sol, passes, effort = self._active_set(closure, pairs, pk, p, halo, V0, step, surface, wall)
         self._held_work = self.held_rows_work(sol, V0, step, wall, walls=True)
         return sol, passes, effort
 
@@ -161,12 +161,6 @@ class Boundaries:
         return (({"free_surface": float(out[0])} if self.free_surface else {})
                 | ({"dry_walls": float(out[1])} if walls and self.dry_walls else {})
                 | ({"filtered_targets": float(out[2])} if self.filtered_targets else {}))
-
-    def _surface(self, surface, p):
-        """The closure's surface weights: a fluid scene without rows to hold passes None."""
-        if surface is None and self.dry_fluid:
-            return p.surface[:p.n_owned]
-        return surface
 
     def _active_set(self, closure, pairs, pk, p, halo, V0, step, surface, wall, coupling=None):
         """The closure; with dry walls or dry fluid, an active set on those rows (they resist

@@ -265,7 +265,7 @@ class C0Model(Model):
         with phase("closure"):
             try:
                 sol, passes, self._effort = self.bounds.solve(self.closure, pairs, pk, p, halo, V0, step,
-                                                         surface if (n_dirichlet or self.bounds.dry_walls) else None,
+                                                         surface if (n_dirichlet or self.bounds.dry_walls or self.bounds.dry_fluid) else None,
                                                          ~fluid)
             except ClosureError:
                 self.warm_start.undo(p.pressure[:n])
