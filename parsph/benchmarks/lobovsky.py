@@ -4,6 +4,7 @@ PySPH's `dam_break.dam_break_3d_lobovsky` (WCSPH) at the same spacing, in one in
 after another.
 
     python -m parsph.benchmarks.lobovsky [--dx 0.025] [--ranks 2] [--pysph PATH/bin/pysph] [--T-end 7]
+           [--variants "" walls=extrapolated ...]
            [--csv FILE] [--series FILE] [--png FILE] [--markdown FILE]
            [--replot CSV SERIES]
 
@@ -30,7 +31,8 @@ T_SCALE = np.sqrt(G / H)
 T_END = 7.0
 SENSORS = ("p1", "p3", "p4")
 LEVEL = 0.25
-FLOATS = ("dx", "T_end", "impact_T", "impact_T_exp", "peak_T", "peak_T_exp", "peak_T_rel", "peak", "peak_exp", "peak_rel",
+FLOATS = ("kinetic_end", "budget_max", "work_gravity", "work_artificial_viscosity", "work_free_surface", "work_walls",
+          "work_pressure", "dx", "T_end", "impact_T", "impact_T_exp", "peak_T", "peak_T_exp", "peak_T_rel", "peak", "peak_exp", "peak_rel",
           "rms_2_7", "wall_s")
 
 
@@ -61,24 +63,41 @@ def scores(sensor, T, p, T_end=T_END):
     return out
 
 
-def run_parsph(dx, ranks, T_end=T_END):
-    """The case at spacing dx (walls, margins, probes unchanged) to T_end: (row, T, {sensor: p/(rho g H)})."""
+def run_parsph(dx, ranks, T_end=T_END, knobs=None):
+    """The case at spacing dx (walls, margins, probes unchanged) with the study knobs `knobs`
+    ({"walls": "extrapolated"}, ...) to T_end: (row, T, {sensor: p/(rho g H)})."""
     import tomllib
     from parsph.case import find_case
     from parsph.io.probes import read_probes
     from parsph.studies.harness import launch
     from parsph.studies.knobs import apply_knobs
-    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx})
+    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx} | (knobs or {}))
     doc["output"] = dict(doc.get("output", {}), every=100000, progress_every=100000)
     doc["time"]["t_end"] = T_end / T_SCALE
     with launch(doc, name=CASE, ranks=ranks, prefix="parsph-lobovsky-") as run:
-        row = {"code": "parsph", "scheme": f"C0, {ranks} ranks", "dx": dx}
+        extra = "".join(f", {k} = {str(v).lower() if isinstance(v, bool) else v}" for k, v in (knobs or {}).items())
+        row = {"code": "parsph", "scheme": f"C0, {ranks} ranks{extra}", "dx": dx}
         if not run.ok:
             return row | {"error": run.failure(), "wall_s": run.wall}, None, None
         d = read_probes(run.out / "probes.csv")
         s = run.summary()
-        return (row | {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"]}, d["t"] * T_SCALE,
+        return (row | {"N": s["particles"], "steps": s["steps"], "wall_s": s["loop_s"]} | energy(run.out), d["t"] * T_SCALE,
                 {k: d[f"{k}_p"] / (RHO0 * G * H) for k in SENSORS})
+
+
+WORKS = ("gravity", "artificial_viscosity", "free_surface", "walls", "pressure")
+
+
+def energy(out):
+    """Where the energy went by the run's end: each term's work (budget columns work_*) over
+    the energy that moves (parsph.studies.study.energy_moved), E_k at the end over it, and the
+    largest |budget| over it."""
+    import csv
+    from parsph.studies.study import budget_over_run, energy_moved
+    rows = list(csv.DictReader(open(out / "diagnostics.csv")))
+    moved, last = max(energy_moved(rows), 1e-300), rows[-1]
+    return ({f"work_{k}": float(last.get(f"work_{k}") or 0.0) / moved for k in WORKS}
+            | {"kinetic_end": float(last["kinetic"]) / moved, "budget_max": budget_over_run(rows)})
 
 
 # PySPH's own post-processing (its example's post_process) without the mayavi import it begins
@@ -135,7 +154,22 @@ def markdown(rows):
                    r.get("sensor", ""), r.get("error") or f"{f(r, 'impact_T', '.3f')} ({f(r, 'impact_T_exp', '.3f')})",
                    f"{f(r, 'peak_T', '.3f')} ({f(r, 'peak_T_exp', '.3f')})" if "peak_T" in r else "",
                    f(r, "peak_T_rel", "+.3f"), f"{f(r, 'peak', '.2f')} ({f(r, 'peak_exp', '.2f')})" if "peak" in r else "",
-                   f(r, "peak_rel", "+.2f"), f(r, "rms_2_7", ".3f")] for r in rows])
+                   f(r, "peak_rel", "+.2f"), f(r, "rms_2_7", ".3f")] for r in rows]) + energy_table(rows, f)
+
+
+def energy_table(rows, f):
+    """Where parsph's energy went (one row per run: the rows that carry the work columns)."""
+    runs = [r for r in rows if r.get("sensor", "p1") == "p1" and "work_gravity" in r]
+    if not runs:
+        return ""
+    from parsph.reporting import table
+    return "\n\nWhere the energy went, each term's work by the run's end over the energy that moves (E_k(0) plus the " \
+           "most potential energy released):\n\n" + table(
+        ["code", "scheme", "gravity", "pressure", "artificial viscosity", "held surface rows", "extrapolated walls",
+         "E_k at the end", "max \\|budget\\|"],
+        [[r["code"], r["scheme"], *(f(r, f"work_{k}", "+.3f") for k in ("gravity", "pressure", "artificial_viscosity",
+                                                                         "free_surface", "walls")),
+          f(r, "kinetic_end", ".3f"), f(r, "budget_max", ".1e")] for r in runs])
 
 
 def figure(series, png):
@@ -184,6 +218,8 @@ def main(argv=None):
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--pysph", default=None, help="PySPH's `pysph` command (none: parsph only)")
     ap.add_argument("--T-end", type=float, default=T_END, dest="T_end", help="run to this T = t sqrt(g/H)")
+    ap.add_argument("--variants", nargs="+", default=[""], metavar="KNOBS",
+                    help="parsph runs with these study knobs each (\"walls=extrapolated\"; \"\": the case as it is)")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None, help="the sensors' time series (CSV)")
     ap.add_argument("--png", default=None)
@@ -195,7 +231,8 @@ def main(argv=None):
         rows, series, csv_path = read_csv(args.replot[0], floats=FLOATS), _read_series(args.replot[1]), None
     else:
         rows, series, csv_path = [], {}, args.csv
-        runs = [("parsph", lambda: run_parsph(args.dx, args.ranks, args.T_end))]
+        from parsph.benchmarks.buchner import _knobs
+        runs = [("parsph", lambda k=k: run_parsph(args.dx, args.ranks, args.T_end, _knobs(k))) for k in args.variants]
         if args.pysph:
             runs.append(("PySPH", lambda: run_pysph(args.pysph, args.dx, T_end=args.T_end)))
         for label, go in runs:
