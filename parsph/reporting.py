@@ -94,6 +94,11 @@ def parse_value(text):
     return {"true": True, "false": False}.get(text, text)
 
 
+def knob_label(knobs):
+    """"k = v, ..." of study knobs for a table's label (true/false as a case file writes them)."""
+    return ", ".join(f"{k} = {str(v).lower() if isinstance(v, bool) else v}" for k, v in (knobs or {}).items())
+
+
 def read_csv(path, floats=()):
     """The rows of a CSV that write_csv wrote (for --replot): values parsed back
     (parse_value), empty cells left out, the `floats` columns as floats."""

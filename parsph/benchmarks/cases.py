@@ -55,7 +55,7 @@ CASE_INFO = {
                               ("docs/stability/outflow.csv", {"scene": "dam break over an obstacle"}, "mass_fraction",
                                "fluid mass removed through the open top (fraction)")),
     "dam_break_lobovsky_3d": ("wall pressure at three sensors in 3D", "Lobovsky et al. 2014, p1 p3 p4; PySPH beside it",
-                              ("docs/validation/lobovsky.csv", {"code": "parsph", "sensor": "p1"}, "peak_rel",
+                              ("docs/validation/lobovsky.csv", {"code": "parsph", "scheme": "C0, 2 ranks", "sensor": "p1"}, "peak_rel",
                                "p1 first peak, relative to the experiment's")),
     "sloshing_2d": ("walls that move in time: a tank shaken sideways", "Faltinsen et al. 2000, elevation; PySPH beside it",
                     ("docs/validation/sloshing.csv", {"code": "parsph", "dx": "0.020116279069767443"}, "rms",

@@ -75,8 +75,8 @@ def run_parsph(dx, ranks, T_end=T_END, knobs=None):
     doc["output"] = dict(doc.get("output", {}), every=100000, progress_every=100000)
     doc["time"]["t_end"] = T_end / T_SCALE
     with launch(doc, name=CASE, ranks=ranks, prefix="parsph-lobovsky-") as run:
-        extra = "".join(f", {k} = {str(v).lower() if isinstance(v, bool) else v}" for k, v in (knobs or {}).items())
-        row = {"code": "parsph", "scheme": f"C0, {ranks} ranks{extra}", "dx": dx}
+        from parsph.reporting import knob_label
+        row = {"code": "parsph", "scheme": ", ".join(filter(None, [f"C0, {ranks} ranks", knob_label(knobs)])), "dx": dx}
         if not run.ok:
             return row | {"error": run.failure(), "wall_s": run.wall}, None, None
         d = read_probes(run.out / "probes.csv")

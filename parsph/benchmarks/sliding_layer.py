@@ -71,8 +71,8 @@ def run(n, walls=None, slip="free", knobs=None, t_end=1.0, ranks=1):
     """One run: its row (the knobs, the measures, or the failure)."""
     from parsph.studies.harness import launch
     knobs = knobs or {}
-    label = ", ".join(f"{k} = {str(v).lower() if isinstance(v, bool) else v}" for k, v in knobs.items())
-    row = {"walls": walls or "volume", "slip": slip, "variant": label, "n": n, "dx": D / n}
+    from parsph.reporting import knob_label
+    row = {"walls": walls or "volume", "slip": slip, "variant": knob_label(knobs), "n": n, "dx": D / n}
     with launch(case(n, walls, slip, knobs, t_end), name="sliding_layer", ranks=ranks, prefix="parsph-slide-") as r:
         if not r.ok:
             return row | {"error": r.failure(), "wall_s": r.wall}
