@@ -12,7 +12,9 @@ Per code and sensor: the impact time (the first T at which p/(rho g H) reaches 0
 peak (the largest p over T <= 4: the impact's) and its time, their differences from the
 experiment's median curve (parsph/studies/data/lobovsky_2014_pressure.csv), and the RMS
 difference from it over T = 2 to the end (T = 7, or --T-end: 4 holds every sensor's first
-peak); the run's particles, steps and wall time. T = t sqrt(g / H).
+peak); the run's particles, steps and wall time. T = t sqrt(g / H). For each parsph run
+also where the energy went (the budget's work columns by the run's end over the energy that
+moves, a second table): which term took or put in what.
 parsph's sensors are the case's probes (the Shepard mean of the fluid's pressure within one
 support radius: at H/12 p1, 3 mm above the floor, averages over 7.5 cm); PySPH's are its
 example's own post-processing (Shepard interpolation over fluid and boundary particles of every
