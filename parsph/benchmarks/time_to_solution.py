@@ -48,7 +48,8 @@ SCENES = {
         "csv": ["docs/validation/lobovsky.csv"], "resolution": "dx", "error": "rms_2_7", "label": "p1 RMS, T = 2-7",
         "where": {"sensor": "p1"}, "exclude_schemes": ("C0, 2 ranks, walls = extrapolated",),
         "n": lambda r: f"H/{round(0.3 / float(r['dx']))}", "fine_first": True,
-        "command": "python -m parsph.benchmarks.lobovsky --dx 0.025 --ranks 2 --T-end 4 --pysph {pysph} "
+        "command": "python -m parsph.benchmarks.lobovsky --dx 0.025 --ranks 2 --T-end 4 "
+                   "--variants '' walls=extrapolated --pysph {pysph} "
                    "--csv docs/validation/lobovsky.csv --series docs/validation/lobovsky_series.csv"},
 }
 COLUMNS = ("scene", "code", "scheme", "resolution", "N", "steps", "wall_s", "error", "error_name")
