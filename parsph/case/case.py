@@ -86,6 +86,7 @@ class FreeSurfaceSettings:
     detect: bool
     threshold: float              # resolved: dimension - 1/2 when the file has none
     width: float
+    band: str                     # "blend" or "conservative" (the band's energy in the Lagrangian)
     wall_tension: bool            # walls may hold negative pressure
     fluid_tension: bool           # fluid rows may hold negative pressure
     wall_lag: float               # a dry-wall switch under wall_lag rho0 |v|max^2 waits a step

@@ -226,6 +226,11 @@ SCHEMA = {
                          "d - 0.5 (1.5 in 2D, 2.5 in 3D; Lee et al. 2008).", gt=0.0),
         "width": Key("float", 0.4, "Width in div r of the band across which the weight of p = 0 goes "
                      "from 1 to 0 (continuous, so that no particle switches abruptly).", gt=0.0, le=2.0),
+        "band": Key("choice", "blend", "The rows between the surface and the bulk (0 < weight < 1), each p = k (V0 - V) with k = "
+                    "(1 - s)/s rho0 c^2/Vbar: blend (a weight linear in div r; the work the band does as the weights change "
+                    "is outside the Lagrangian, the budget's work_free_surface) or conservative (a smooth weight, and the "
+                    "band's stored energy p (V0 - V)/2 part of the Lagrangian: the weight's change with the positions is a "
+                    "force, the surface_band term; docs/theory.md, \"The band's energy\").", choices=("blend", "conservative")),
         "wall_tension": Key("bool", False, "Let walls pull on the fluid (negative wall pressures). Off: a wall's row is V = V0 while its pressure is positive and p = 0 where it would pull, so "
                             "water separates from a wall instead of sticking to it (docs/theory.md, \"Dry walls\")."),
         "fluid_tension": Key("bool", True, "Let fluid rows hold negative pressures. Off: a fluid row is V = V0 while its pressure is positive and p = 0 where it would pull (p >= 0, V >= V0, p (V - V0) = 0: the dry walls' active set on the fluid's rows), so water separates instead of holding tension (docs/theory.md, \"Fluid that does not pull\")."),
@@ -394,57 +399,13 @@ SCHEMA = {
 }
 
 
-def _default_text(k: Key):
-    if k.default is REQUIRED:
-        return "**required**"
-    if k.default is None:
-        return "(see description)"
-    if isinstance(k.default, bool):
-        return "true" if k.default else "false"
-    if isinstance(k.default, str):
-        return f'"{k.default}"'
-    return f"{k.default:g}" if isinstance(k.default, float) else str(k.default)
-
-
 def markdown():
-    """docs/cases.md, generated from SCHEMA."""
-    out = ["# Case files", "",
-           "A case is a TOML file of data (never executed): `python -m parsph CASE` takes a name from",
-           "`cases/` or a path. It is parsed once and validated before any work: an unknown section or",
-           "key, a wrong type, an out-of-range value or a missing required key stops the run with one",
-           "message naming the file, the key and what is allowed, exit status 2, and nothing written.",
-           "",
-           "This page is generated from `parsph/case/schema.py` (`python -m parsph.case.schema`).",
-           "Units: `m`, `s`, `kg`; `dx` means a multiple of `[particles] spacing`; `d` is the dimension.",
-           ""]
-    for sname, sec in SCHEMA.items():
-        head = f"[[{sname}]]" if sec.many else f"[{sname}]"
-        req = " (required)" if sec.required else " (optional)"
-        out += [f"## `{head}`{req}", "", sec.doc, ""]
-        if sec.names:
-            out += ["Keys: any name = a number.", ""]
-            continue
-        out += ["| key | type / allowed | unit | default | meaning |", "|---|---|---|---|---|"]
-        for kname, k in sec.keys.items():
-            allowed = k.allowed() if k.kind != "int" or not k.choices else "one of " + ", ".join(k.choices)
-            out.append(f"| `{kname}` | {allowed} | {k.unit or '-'} | {_default_text(k)} | {k.doc} |")
-        out.append("")
-    out += ["## Cross-checks", "",
-            "- every vector has `dimension` components; `upper > lower` component by component;",
-            "- every fluid block lies inside the domain and holds at least one particle; blocks do not overlap;",
-            "- on a periodic axis the domain length is a multiple of the spacing (the lattice tiles it) and",
-            "  at least twice the support radius (a particle never meets two images of one neighbour);",
-            "- named fields exist in the case's dimension (`taylor_green` and `gresho` are 2D, "
-            "`taylor_green_3d` is 3D);",
-            "- `t_end >= dt` when `dt` is given.",
-            "",
-            "## Time step",
-            "",
-            "With `dt` the step is fixed. Without it every step takes",
-            "dt = min(cfl dx / (c + |v|max), cfl_force sqrt(dx / |a|max)) over all particles; the last",
-            "step is shortened to end at `t_end`. `--steps N` runs N steps instead.", ""]
-    return "\n".join(out)
+    """docs/cases.md, generated from SCHEMA (parsph.case.schema_docs)."""
+    from parsph.case.schema_docs import markdown as md
+    return md(SCHEMA)
 
 
 if __name__ == "__main__":
-    print(markdown(), end="")
+    # the package's module, not this __main__ copy (its REQUIRED marker is the one keys carry)
+    from parsph.case import schema
+    print(schema.markdown(), end="")

@@ -21,6 +21,7 @@ class Kernel:
     dshape: Callable
     norm: Dict[int, float]   # sigma_d with W = sigma_d / h^d * f(q)
     order: int = 0           # Wendland order: selects the fused compiled loop (0: none)
+    qdshape: Callable = None  # d/dq (q f'(q)): the slope of r W'(r) (the surface band's force)
 
     def value(self, r, h, dim):
         q = np.asarray(r, dtype=float) / h
@@ -41,6 +42,7 @@ WENDLAND_C2 = Kernel(
     lambda q: -20 * q * (1 - q) ** 3,
     {2: 7 / np.pi, 3: 21 / (2 * np.pi)},
     2,
+    lambda q: -20 * q * (1 - q) ** 2 * (2 - 5 * q),
 )
 
 WENDLAND_C4 = Kernel(
@@ -49,6 +51,7 @@ WENDLAND_C4 = Kernel(
     lambda q: -56 / 3 * q * (1 + 5 * q) * (1 - q) ** 5,
     {2: 9 / np.pi, 3: 495 / (32 * np.pi)},
     4,
+    lambda q: -56 / 3 * q * (1 - q) ** 4 * (2 + 8 * q - 40 * q * q),
 )
 
 WENDLAND_C6 = Kernel(
@@ -57,6 +60,7 @@ WENDLAND_C6 = Kernel(
     lambda q: -22 * q * (1 + 7 * q + 16 * q * q) * (1 - q) ** 7,
     {2: 78 / (7 * np.pi), 3: 1365 / (64 * np.pi)},
     6,
+    lambda q: -22 * q * (1 - q) ** 6 * (2 + 12 * q - 6 * q * q - 176 * q ** 3),
 )
 
 KERNELS = {k.name: k for k in (WENDLAND_C2, WENDLAND_C4, WENDLAND_C6)}

@@ -13,9 +13,12 @@ laminar_velocity, viscous_mass, normal_damping, hold_walls, fluid_only.
 import numpy as np
 
 from parsph.core import boundary, c0
+from parsph.core.kernels import get_kernel
 from parsph.core.kinds import KIND_FLUID, KIND_MOVING_WALL
+from parsph.core.surface_band import band_weight
 from parsph.core.viscosity import no_slip_wall_velocity
 from parsph.terms.repulsion import WallRepulsion
+from parsph.terms.surface_band import SurfaceBand
 from parsph.wall_motion import WallMotion
 
 
@@ -23,10 +26,11 @@ from parsph.wall_motion import WallMotion
 _TOL = 1e-8
 
 
-def surface_weight(divr, threshold, width):
+def surface_weight(divr, threshold, width, smooth=False):
     """s = clip((threshold + width/2 - div r) / width, 0, 1): 1 well below the threshold
-    (on the surface), 0 in the bulk, linear across a band of `width` around it."""
-    return np.clip((threshold + 0.5 * width - divr) / width, 0.0, 1.0)
+    (on the surface), 0 in the bulk, linear across a band of `width` around it (smooth: its
+    smoothstep, parsph.core.surface_band.band_weight)."""
+    return band_weight(divr, threshold, width, smooth)[0]
 
 
 class Boundaries:
@@ -37,6 +41,9 @@ class Boundaries:
         self.rho0, self.c = case.physics.rho0, case.physics.c
         self.free_surface, self.surface_threshold = case.free_surface.detect, case.free_surface.threshold
         self.surface_width = case.free_surface.width
+        # the band's energy in the Lagrangian (docs/theory.md, "The band's energy"): a smooth
+        # weight, and the force its change with the positions makes (a term)
+        self.band = self.free_surface and case.free_surface.band == "conservative"
         # walls that may not pull: only where p = 0 at a free surface fixes the pressure level
         # (in a closed box the level is a gauge and a negative wall pressure means nothing)
         self.has_walls = len(case.walls.blocks) > 0
@@ -51,6 +58,9 @@ class Boundaries:
         self.terms = []
         if self.has_walls and case.wall_repulsion.strength > 0:
             self.terms.append(WallRepulsion(case.wall_repulsion.strength * case.physics.c ** 2, case.wall_repulsion.radius * case.particles.spacing))
+        self.band_term = SurfaceBand(get_kernel(case.kernel.name), h, case.dimension, self.rho0, self.c) if self.band else None
+        if self.band_term is not None:
+            self.terms.append(self.band_term)
         self.near_fluid = None      # dry walls: (n_owned,) some fluid within two supports, this step
         self.free_slip = self.has_walls and case.walls.slip in ("free", "free_damped")
         # free slip whose artificial viscosity keeps the fluid-wall pairs' wall-normal approach
@@ -63,6 +73,7 @@ class Boundaries:
         # filtered targets move with the particles: their power is a budget column too
         self.filtered_targets = case.closure.filter > 0
         self._held_before, self._held_work = None, {}    # last evaluation's (p, V); J of this one
+        self._surface_before = None                       # last evaluation's weights (band, filtered targets)
 
     @property
     def holds_rows(self):
@@ -75,10 +86,15 @@ class Boundaries:
         n = p.n_owned
         if self.free_surface:
             divr = c0.divergence_of_position(pairs, pk, p.mass, p.density)
+            if self.band and self.filtered_targets:
+                # the last evaluation's weights: its band rows' targets (held_rows_work)
+                self._surface_before = p.surface[:n].copy()
+            s, slope = band_weight(divr, self.surface_threshold, self.surface_width, self.band)
+            if self.band_term is not None:
+                self.band_term.slope = np.where(fluid, slope, 0.0)
             # walls keep their dry flag (1: p = 0 row) from the previous step: the warm start
             # of the active set
-            p.surface[:n] = np.where(fluid, surface_weight(divr, self.surface_threshold, self.surface_width),
-                                     p.surface[:n] if self.dry_walls else 0.0)
+            p.surface[:n] = np.where(fluid, s, p.surface[:n] if self.dry_walls else 0.0)
 
     def begin_closure(self, pairs, pk, p, halo):
         """Per step, before the targets: which dry walls the fluid can reach (collective); the
@@ -155,12 +171,35 @@ class Boundaries:
             w = 0.5 * ((V0 - V_before) + (V0 - sol.volume)) * (sol.pressure - p0)
             local[:2] = w[~wall].sum(), w[wall].sum()
             if self.filtered_targets:
-                local[2] = (p0 * (sol.volume - V_before))[~wall].sum()
+                local[2] = self._targets_power(p0, V_before, sol, V0, wall)
         out = np.empty(3)
         self.comm.Allreduce(local, out)
-        return (({"free_surface": float(out[0])} if self.free_surface else {})
+        # with the band's energy in the Lagrangian the band rows' power is an exchange between
+        # the closure's energy and the band's (the surface_band term's energy): not a work
+        return (({"free_surface": float(out[0])} if self.free_surface and not self.band else {})
                 | ({"dry_walls": float(out[1])} if walls and self.dry_walls else {})
                 | ({"filtered_targets": float(out[2])} if self.filtered_targets else {}))
+
+    def _targets_power(self, p0, V_before, sol, V0, wall):
+        """J, this rank: the filtered targets' sum p dV0 over the fluid rows since the last
+        evaluation. A row holding V = V0 moves its target as its volume, so dV0 is taken as dV at
+        the interval's first pressure (the held rows' trapezoid pairs with it). With the band's
+        energy in the Lagrangian (no held rows' trapezoid) the band rows' targets are recovered,
+        V0 = V + p s / (K (1 - s)) at the last evaluation (K = rho0 c^2 / Vbar), and the sum is a
+        trapezoid in p: docs/theory.md, "The band's energy"."""
+        fluid = ~wall
+        if not (self.band and self._surface_before is not None):
+            return float((p0 * (sol.volume - V_before))[fluid].sum())
+        total, rows = self.comm.allreduce(np.array([V0.sum(), float(len(V0))]))
+        K = self.rho0 * self.c ** 2 * rows / total
+        sb = self._surface_before
+        band = fluid & (sb > 0.0) & (sb < 1.0)
+        before = V_before.copy()
+        before[band] += p0[band] * sb[band] / (K * (1.0 - sb[band]))
+        # a row held at p = 0 (s = 1) had no target of its own: nothing to count
+        held = fluid & (sb >= 1.0)
+        before[held] = V0[held]
+        return float((0.5 * (p0 + sol.pressure) * (V0 - before))[fluid].sum())
 
     def _active_set(self, closure, pairs, pk, p, halo, V0, step, surface, wall, coupling=None):
         """The closure; with dry walls or dry fluid, an active set on those rows (they resist

@@ -294,7 +294,7 @@ class C0Model(Model):
         acc = p.acceleration[:n]
         a_pressure = fl["force"] / p.mass[:n, None]
         acc[:] = a_pressure
-        ev = Evaluation(self.comm, pairs, pk, p, halo, fluid, self.bounds)
+        ev = Evaluation(self.comm, pairs, pk, p, halo, fluid, self.bounds, closure=(V0, fl["V"][:n]))
         parts = {"pressure": a_pressure}
         a_cons = a_pressure.copy() if self._keep_conservative else None
         for term in self.terms:

@@ -16,7 +16,7 @@ CASE_KNOBS = {"support": ("kernel", "support"), "skin": ("kernel", "skin"), "c":
               "viscosity_form": ("physics", "viscosity_form"),
               "viscosity_eta": ("physics", "viscosity_eta"), "hyperviscosity": ("physics", "hyperviscosity"),
               "walls": ("walls", "model"), "slip": ("walls", "slip"), "wall_lag": ("free_surface", "wall_lag"),
-              "fluid_tension": ("free_surface", "fluid_tension"),
+              "fluid_tension": ("free_surface", "fluid_tension"), "band": ("free_surface", "band"),
               "artificial_viscosity": ("physics", "artificial_viscosity"),
               "repulsion": ("wall_repulsion", "strength"), "repulsion_radius": ("wall_repulsion", "radius")}
 PETSC_KNOBS = ("snes_atol", "snes_rtol", "ksp_rtol", "ksp_type", "pc_type", "pc_setup_every")

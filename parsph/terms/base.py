@@ -10,11 +10,13 @@ energy budget (parsph.budget) integrates each term's work (docs/theory.md, "Ener
 class Evaluation:
     """What a term reads during one evaluation: the pairs and the kernel on them, the
     particles (ghost rows of density, pressure and velocity valid), the halo, the fluid mask
-    of the owned rows (n_owned,) and the model's boundary model."""
-    __slots__ = ("comm", "pairs", "pk", "p", "halo", "fluid", "walls")
+    of the owned rows (n_owned,), the model's boundary model, and closure: (V0, V) of the owned
+    rows at the closure's solution (m^d, (n_owned,) each) or None."""
+    __slots__ = ("comm", "pairs", "pk", "p", "halo", "fluid", "walls", "closure")
 
-    def __init__(self, comm, pairs, pk, p, halo, fluid, walls):
+    def __init__(self, comm, pairs, pk, p, halo, fluid, walls, closure=None):
         self.comm, self.pairs, self.pk, self.p, self.halo, self.fluid, self.walls = comm, pairs, pk, p, halo, fluid, walls
+        self.closure = closure
 
 
 class Term:
