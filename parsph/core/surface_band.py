@@ -15,7 +15,6 @@ Arrays indexed by particle have owned rows first, ghosts after (c, D, rho valid 
 import numpy as np
 
 
-
 def band_weight(divr, threshold, width, smooth):
     """(s, ds/d(div r)), both (n,): s = t = clip((threshold + width/2 - div r) / width, 0, 1),
     or with `smooth` s = t^2 (3 - 2 t), whose slope vanishes at both edges of the band."""

@@ -58,7 +58,7 @@ class Boundaries:
         self.terms = []
         if self.has_walls and case.wall_repulsion.strength > 0:
             self.terms.append(WallRepulsion(case.wall_repulsion.strength * case.physics.c ** 2, case.wall_repulsion.radius * case.particles.spacing))
-        self.band_term = SurfaceBand(get_kernel(case.kernel.name), h, case.dimension, self.rho0, self.c) if self.band else None
+        self.band_term = SurfaceBand(get_kernel(case.kernel.name), h, case.dimension) if self.band else None
         if self.band_term is not None:
             self.terms.append(self.band_term)
         self.near_fluid = None      # dry walls: (n_owned,) some fluid within two supports, this step
@@ -162,7 +162,13 @@ class Boundaries:
         set put into the energy beyond the Lagrangian's (docs/theory.md, "Energy budget");
         with filtered targets also {"filtered_targets": J}, sum p dV0/dt of the fluid rows, V0
         following the particles (dV0 taken as the change of V, the rows holding V = V0);
-        {} without either, zeros at the first evaluation."""
+        {} without either, zeros at the first evaluation. With the band's energy in the
+        Lagrangian no "free_surface" (the band rows' power is an exchange inside E) and the band
+        term gets this closure's K."""
+        if self.band:
+            # the band rows' stiffness scale, rho0 c^2 / Vbar (Vbar the closure's mean target)
+            total, rows = self.comm.allreduce(np.array([V0.sum(), float(len(V0))]))
+            self.band_term.K = self.rho0 * self.c ** 2 * rows / total
         if not (self.free_surface or self.filtered_targets):
             return {}
         local = np.zeros(3)
@@ -190,8 +196,7 @@ class Boundaries:
         fluid = ~wall
         if not (self.band and self._surface_before is not None):
             return float((p0 * (sol.volume - V_before))[fluid].sum())
-        total, rows = self.comm.allreduce(np.array([V0.sum(), float(len(V0))]))
-        K = self.rho0 * self.c ** 2 * rows / total
+        K = self.band_term.K
         sb = self._surface_before
         band = fluid & (sb > 0.0) & (sb < 1.0)
         before = V_before.copy()

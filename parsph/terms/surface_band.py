@@ -2,7 +2,8 @@
 (0 < s < 1) holds p = k(s) (V0 - V), and its stored energy -p (V0 - V)/2 is this term's
 energy; the weight s follows div r, so moving the particles changes k, and the force that
 change makes is this term's acceleration (parsph.core.surface_band; docs/theory.md, "The
-band's energy"). The boundary model adds it and gives it the weights' slopes.
+band's energy"). The boundary model adds it and gives it, per evaluation, the weights' slopes
+and the closure's stiffness scale K.
 """
 import numpy as np
 
@@ -14,10 +15,10 @@ class SurfaceBand(Term):
     name = "surface_band"
     conservative = True
 
-    def __init__(self, kernel, h, dim, rho0, c):
+    def __init__(self, kernel, h, dim):
         self.kernel, self.h, self.dim = kernel, h, dim
-        self.rho0c2 = rho0 * c * c
         self.slope = None          # (n_owned,) ds/d(div r) of the last detection (the boundary model's)
+        self.K = None              # rho0 c^2 / Vbar of this evaluation's closure (Pa/m^d; the boundary model's)
 
     def _rows(self, ev):
         """(s, p, V0 - V) of the owned fluid rows, 0 weight on walls (n_owned,) each."""
@@ -27,14 +28,11 @@ class SurfaceBand(Term):
         return s, ev.p.pressure[:n], V0 - V
 
     def acceleration(self, ev):
-        if self.slope is None or ev.closure is None:
+        if self.slope is None or self.K is None or ev.closure is None:
             return None
         p, n = ev.p, ev.p.n_owned
         s, pw, defect = self._rows(ev)
-        V0 = ev.closure[0]
-        total, rows = ev.comm.allreduce(np.array([V0.sum(), float(len(V0))]))
-        K = self.rho0c2 * rows / total           # rho0 c^2 / Vbar, the closure's scale of V0 - V
-        c = ev.halo.extend(band_coefficients(s, self.slope, pw, defect, K))
+        c = ev.halo.extend(band_coefficients(s, self.slope, pw, defect, self.K))
         D = ev.halo.extend(back_sum(ev.pairs, self.kernel, self.h, self.dim, c))
         return band_force(ev.pairs, self.kernel, self.h, self.dim, p.mass, p.density, c, D) / p.mass[:n, None]
 
