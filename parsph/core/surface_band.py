@@ -14,6 +14,8 @@ Arrays indexed by particle have owned rows first, ghosts after (c, D, rho valid 
 """
 import numpy as np
 
+from parsph.core.c0 import group_sum
+
 
 def band_weight(divr, threshold, width, smooth):
     """(s, ds/d(div r)), both (n,): s = t = clip((threshold + width/2 - div r) / width, 0, 1),
@@ -52,12 +54,10 @@ def _q_and_slope(r, kernel, h, dim):
 
 
 def _rows_sum(pairs, k, values):
-    """sum over the pairs k of each owned a: (K,) -> (n_owned,), (K, d) -> (n_owned, d)."""
-    a = pairs.a[k]
-    if values.ndim == 1:
-        return np.bincount(a, weights=values, minlength=pairs.n_owned)
-    return np.stack([np.bincount(a, weights=values[:, j], minlength=pairs.n_owned)
-                     for j in range(values.shape[1])], axis=1)
+    """group_sum of per-pair values given on the pairs k only (0 on the others)."""
+    full = np.zeros((len(pairs),) + values.shape[1:])
+    full[k] = values
+    return group_sum(pairs, full)
 
 
 def back_sum(pairs, kernel, h, dim, c_full):

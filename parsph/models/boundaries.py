@@ -26,11 +26,11 @@ from parsph.wall_motion import WallMotion
 _TOL = 1e-8
 
 
-def surface_weight(divr, threshold, width, smooth=False):
+def surface_weight(divr, threshold, width):
     """s = clip((threshold + width/2 - div r) / width, 0, 1): 1 well below the threshold
-    (on the surface), 0 in the bulk, linear across a band of `width` around it (smooth: its
-    smoothstep, parsph.core.surface_band.band_weight)."""
-    return band_weight(divr, threshold, width, smooth)[0]
+    (on the surface), 0 in the bulk, linear across a band of `width` around it (the blended
+    band's weight; parsph.core.surface_band.band_weight has the smooth one too)."""
+    return band_weight(divr, threshold, width, False)[0]
 
 
 class Boundaries:
