@@ -82,6 +82,7 @@ class Diagnostics:
             row[name] = L[a]
         row.update(max_volume_error=md.get("max_volume_error", float("nan")),
                    rms_volume_error=md.get("rms_volume_error", float("nan")),
+                   step_volume_change=md.get("step_volume_change", float("nan")),
                    newton=md.get("newton_its", 0), ksp=md.get("ksp_its", 0),
                    solves=md.get("closure_solves", 0),
                    surface=md.get("surface_particles", 0))

@@ -292,6 +292,7 @@ def round3(work, case, checkpoint):
         ("non-numeric preconditioner shift", steps + ["-pressure_pc_shift", "abc"], ["-pressure_pc_shift abc"]),
         ("negative closure tolerance", steps + ["-pressure_volume_tol", "-1"], ["-pressure_volume_tol -1"]),
         ("NaN closure tolerance", steps + ["-pressure_volume_tol", "nan"], ["-pressure_volume_tol nan"]),
+        ("relative closure tolerance of 1", steps + ["-pressure_volume_rtol", "1"], ["-pressure_volume_rtol 1"]),
         ("parsph's closure option without its value", steps + ["-pressure_warm_start"], ["without its value"]),
         ("negative PETSc tolerance", steps + ["-pressure_ksp_rtol", "-1"], ["-pressure_ksp_rtol -1", ">= 0"]),
         ("a PC type the closure cannot take", steps + ["-pressure_pc_type", "fieldsplit"], ["fieldsplit"]),

@@ -120,8 +120,14 @@ def test_sparser_preconditioner_drops_weak_pairs_and_stays_a_laplacian(tmp_path)
     assert P.sum(axis=1).min() >= -1e-13 * np.abs(P).max()
 
 
+# comparisons across ranks and solver modes hold to the solve's tolerance: they solve to the
+# absolute floor (no relative stop, docs/theory.md "The closure's tolerance")
+TIGHT = ["-pressure_volume_rtol", "0"]
+
+
 def test_newton_converges_quadratically(tmp_path):
-    r = mpirun(1, [SCRIPT, str(tmp_path / "c.npz"), "--n", "32", "--disorder", "0.3"])
+    # Newton's own convergence, to the absolute floor: no relative stop
+    r = mpirun(1, [SCRIPT, str(tmp_path / "c.npz"), "--n", "32", "--disorder", "0.3"] + TIGHT)
     assert r.returncode == 0, r.stdout + r.stderr
     print(r.stdout)
     h = np.load(tmp_path / "c.npz")["history"]
@@ -134,7 +140,7 @@ def test_newton_converges_quadratically(tmp_path):
 
 def _run(tmp_path, n, name, extra=()):
     out = tmp_path / f"{name}.npz"
-    r = mpirun(n, [SCRIPT, str(out)] + list(extra), timeout=300)
+    r = mpirun(n, [SCRIPT, str(out)] + list(extra) + TIGHT, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     print(r.stdout.strip())
     return np.load(out)
@@ -227,7 +233,7 @@ def test_a_solve_returns_its_fields_and_keeps_no_pair_arrays(tmp_path):
 
     def problems():         # alive anywhere in this process (other tests' closures hold theirs)
         return sum(isinstance(o, VolumeProblem) for o in gc.get_objects())
-    cl = PressureClosure(COMM, case.physics.c, case.physics.rho0, dim=case.dimension)
+    cl = PressureClosure(COMM, case.physics.c, case.physics.rho0, options={"volume_rtol": 0}, dim=case.dimension)
     gc.collect()
     before = problems()
     sol = cl.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, np.zeros(s.p.n))

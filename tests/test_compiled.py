@@ -90,10 +90,11 @@ def test_pair_sums(both, kernel):
         pbar = np.zeros(len(x))
         pbar[:n] = c0.smooth(pairs, c0.shape_at(pairs, pk, p, rho, logZ, c), p)
         return (pk.W, pk.gradW, logZ, c0.shape_at(pairs, pk, p, rho, logZ, c), c0.shape_of(pairs, pk, p, rho, logZ, c),
-                c0.volumes_at(pairs, pk, p, rho, logZ, mass, c), c0.forces(pairs, pk, mass, rho, p, logZ, pbar, c))
+                c0.volumes_at(pairs, pk, p, rho, logZ, mass, c), c0.forces(pairs, pk, mass, rho, p, logZ, pbar, c),
+                c0.divergence_of_position(pairs, pk, mass, rho))
 
     jit, ref = both(sums)
-    for name, u, v in zip(("W", "gradW", "logZ", "phi_at", "phi_of", "V", "force"), jit, ref):
+    for name, u, v in zip(("W", "gradW", "logZ", "phi_at", "phi_of", "V", "force", "div r"), jit, ref):
         scale = max(np.abs(v).max(), 1e-300)
         assert np.abs(u - v).max() <= 1e-12 * scale, name
     # the fused smoothing (phi formed in the loop) against the reference on phi's array

@@ -65,7 +65,9 @@ def test_no_energy_drift_over_2000_steps(tmp_path):
 
 @pytest.mark.mpi
 def test_equal_on_1_2_3_ranks_with_migration(tmp_path):
-    runs = {n: run(tmp_path, n, f"r{n}", "--n", 24, "--steps", 50, "--dt", 1e-3) for n in (1, 2, 3)}
+    # equal to the closure's tolerance: solved to its absolute floor (no relative stop)
+    runs = {n: run(tmp_path, n, f"r{n}", "--n", 24, "--steps", 50, "--dt", 1e-3, "-pressure_volume_rtol", 0)
+            for n in (1, 2, 3)}
     assert int(runs[3]["ranks_with_changed_ownership"]) > 0     # particles did migrate
     assert_same_state(runs)
 
@@ -76,7 +78,7 @@ def test_shifting_and_closure_damping_equal_on_1_and_3_ranks(tmp_path):
     step's pressures of owned and ghost rows, carried by the particles) give the same state on
     1 and 3 ranks (2 ranks: test_equal_on_1_2_3_ranks_with_migration's layout)."""
     runs = {n: run(tmp_path, n, f"d{n}", "--n", 24, "--steps", 50, "--dt", 1e-3, "--shifting", 2, "--damping", 0.2,
-                   "--disorder", 0.05) for n in (1, 3)}
+                   "--disorder", 0.05, "-pressure_volume_rtol", 0) for n in (1, 3)}
     assert_same_state(runs)
 
 

@@ -16,9 +16,10 @@ PRESETS = {
              ("closure", "petsc"): {"volume_tol": 1e-8, "ksp_rtol": 1e-4, "pc_setup_every": 30}},
     # CFL 0.5 and the default closure (volume_tol 1e-10, ksp_rtol 1e-8, AMG set-up every 10)
     "medium": {("time", "cfl"): 0.5},
-    # the schema's CFL 0.25, the closure to 1e-12 with tight linear solves, AMG every solve
+    # the schema's CFL 0.25, the closure to 1e-12 (the absolute test alone: no relative stop)
+    # with tight linear solves, AMG every solve
     "tight": {("time", "cfl"): 0.25,
-                 ("closure", "petsc"): {"volume_tol": 1e-12, "ksp_rtol": 1e-10, "pc_setup_every": 1}},
+              ("closure", "petsc"): {"volume_tol": 1e-12, "volume_rtol": 0.0, "ksp_rtol": 1e-10, "pc_setup_every": 1}},
 }
 
 

@@ -127,8 +127,11 @@ def divergence_of_position(pairs, pk, mass, rho):
     """div r_i = -sum_j (m_j/rho_j) r_ij . grad_i W_ij (owned, (n_owned,)): d in the bulk,
     about half that on a flat free surface (Lee et al. 2008)."""
     # r_ab . grad_a W_ab = g_ab r_ab^2: no (P, d) array
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.position_divergence(pairs.start, pairs.b, pk.g, pairs.r, mass / rho)
     vol = mass[pairs.b] / rho[pairs.b]
-    return -group_sum(pairs, vol * pk.g * pairs.r * pairs.r)
+    return -group_sum(pairs, vol * (pk.g * pairs.r * pairs.r))
 
 
 def log_partition(pairs, pk, p, rho, c):

@@ -25,6 +25,19 @@ def row_sum(start, values):
 
 
 @_jit
+def position_divergence(start, b, g, r, vol):
+    """-sum over each row's pairs of vol_b g r^2 (div r from the stored g = W'(r)/r and r): (n,)."""
+    n = len(start) - 1
+    out = np.empty(n)
+    for a in range(n):
+        s = 0.0
+        for q in range(start[a], start[a + 1]):
+            s += vol[b[q]] * (g[q] * r[q] * r[q])
+        out[a] = -s
+    return out
+
+
+@_jit
 def row_sum_k(start, values):
     """row_sum of values (P, k): (n, k)."""
     n, k = len(start) - 1, values.shape[1]

@@ -309,6 +309,7 @@ class Boundaries:
         if self.has_walls:
             p.acceleration[:p.n_owned][~fluid] = 0.0
 
-    def fluid_only(self, w, kind_b):
-        """Pair weights w with wall neighbours dropped (walls keep out of the fluid's smoothing)."""
-        return w * (kind_b == KIND_FLUID) if self.has_walls else w
+    def fluid_only(self, w, kind):
+        """Weights w (per pair with kind = the neighbours' kinds, or per particle) with the
+        walls' dropped (walls keep out of the fluid's smoothing)."""
+        return w * (kind == KIND_FLUID) if self.has_walls else w

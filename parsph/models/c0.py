@@ -2,7 +2,7 @@
 closure for the pressures, and the forces f1 + f2 + f3 (docs/theory.md)."""
 import numpy as np
 
-from parsph.core import backend, c0
+from parsph.core import backend, c0, closure_sums
 from parsph.core.kernels import get_kernel
 from parsph.core.neighbours import find_candidates, find_pairs, within
 from parsph.parallel import allmax, allmin, allsum
@@ -338,17 +338,18 @@ class C0Model(Model):
         smooth part of V(0) - V0 drives the pressure (docs/theory.md, "Filtered targets")."""
         n = p.n_owned
         m, rho = p.mass, p.density
-        V_nat = c0.group_sum(pairs, m[pairs.b] ** 2 * pk.W / rho[pairs.b] ** 2)      # V(p = 0)
+        vol = m / rho                                               # (n_total,): per particle, not per pair
+        V_nat = closure_sums.pair_pass(pairs, pk.W, vol * vol)     # V(p = 0)
         err = halo.extend(V_nat - V0)
         # walls keep their own targets and do not enter the fluid's smoothing: their volume
         # errors are exposure, not particle-scale disorder
-        w = self.bounds.fluid_only(m[pairs.b] / rho[pairs.b] * pk.W, p.kind[pairs.b])
-        norm = c0.group_sum(pairs, w)          # the Shepard denominator, the same for every pass
+        u = self.bounds.fluid_only(vol, p.kind)
+        norm = closure_sums.pair_pass(pairs, pk.W, u)   # the Shepard denominator, the same for every pass
         norm = np.where(norm > 0, norm, 1.0)   # walls with no fluid around (their T is V0)
-        smooth = c0.group_sum(pairs, w * err[pairs.b]) / norm
+        smooth = closure_sums.pair_pass(pairs, pk.W, u * err) / norm
         for _ in range(self.filter_targets - 1):
             err = halo.extend(smooth)
-            smooth = c0.group_sum(pairs, w * err[pairs.b]) / norm
+            smooth = closure_sums.pair_pass(pairs, pk.W, u * err) / norm
         T = V_nat - smooth
         if self.bounds.has_walls:
             T = np.where(p.kind[:n] == KIND_FLUID, T, V0)

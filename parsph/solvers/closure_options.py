@@ -39,8 +39,14 @@ DEFAULTS = {
 COARSENING = {2: "Falgout", 3: "HMIS"}
 
 # parsph's own settings under the prefix (read by the closure, never given to PETSc)
-OWN = ("jacobian", "pc_matrix", "pc_setup_every", "volume_tol", "pc_shift", "pc_drop", "pc_newton_rebuild",
-       "warm_start", "c1_jacobian")
+OWN = ("jacobian", "pc_matrix", "pc_setup_every", "volume_tol", "volume_rtol", "volume_max", "pc_shift", "pc_drop",
+       "pc_newton_rebuild", "warm_start", "c1_jacobian")
+
+# Newton's relative stop (solvers/stopping.py, docs/theory.md "The closure's tolerance"): the
+# fraction of the step's own volume change the closure may leave, and the largest |V - V0|/Vbar
+# a solve may stop at (a tenth of [checks] max_volume_error's default)
+VOLUME_RTOL = 1e-2
+VOLUME_MAX = 1e-7
 
 
 def closure_options(given=None, dim=2):
@@ -86,6 +92,10 @@ def closure_choices(jacobian="matrix_free", pc_matrix="auto", options=None):
     for name, default, allowed, ok in (
             ("volume_tol", "1e-10", "a finite number > 0 (the RMS relative volume error the closure solves to)",
              lambda x: 0.0 < x < np.inf),
+            ("volume_rtol", str(VOLUME_RTOL), "a number in [0, 1) (the fraction of the warm start's volume error "
+             "Newton may leave; 0: the absolute tolerance alone)", lambda x: 0.0 <= x < 1.0),
+            ("volume_max", str(VOLUME_MAX), "a finite number > 0 (the largest |V - V0|/Vbar a relative stop "
+             "may leave)", lambda x: 0.0 < x < np.inf),
             ("pc_shift", "1e-8", "a number in [0, 1) (the preconditioner's relative diagonal shift; negative makes "
              "it indefinite)", lambda x: 0.0 <= x < 1.0)):
         value = options.get(name, default)

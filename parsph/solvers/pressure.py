@@ -44,7 +44,8 @@ from parsph.parallel import allsum
 from parsph.profiling import phase
 from parsph.solvers import petsc_c
 from parsph.solvers.amg_schedule import AMGSchedule
-from parsph.solvers.closure_options import (COARSENING, DEFAULTS, OWN, PREFIX,  # noqa: F401 (re-exported)
+from parsph.solvers.stopping import RelativeStop
+from parsph.solvers.closure_options import (COARSENING, DEFAULTS, OWN, PREFIX, VOLUME_MAX, VOLUME_RTOL,  # noqa: F401 (re-exported)
                                             closure_choices, closure_options)
 from parsph.solvers.shapes import C0Shapes
 from parsph.solvers.volume_problem import (ProblemSettings, VolumeProblem, _MatrixFreeJacobian,  # noqa: F401
@@ -78,7 +79,7 @@ class ClosureSolution:
     volume: np.ndarray          # (n_owned,) m^d (m^2 per unit depth in 2D), V_i at the solution
     pressure_full: np.ndarray   # (n_total,) Pa, owned rows then ghost rows
     logZ_full: np.ndarray       # (n_total,) log of the partition functions, owned then ghost rows
-    stats: dict                 # newton_its, ksp_its, reason, fnorm, history, max/rms_volume_error
+    stats: dict                 # newton_its, ksp_its, reason, fnorm, history, max/rms_volume_error, step_volume_change
 
 
 class ClosureError(BlowUp):
@@ -104,7 +105,10 @@ class PressureClosure:
         self.options = closure_options(options, dim)
         self.jacobian, self.pc_matrix, self.pc_setup_every = closure_choices(jacobian, pc_matrix, self.options)
         self.schedule = AMGSchedule(self.pc_setup_every)
+        self._stop = RelativeStop(self.options.get("volume_rtol", VOLUME_RTOL, float),
+                                  self.options.get("volume_max", VOLUME_MAX, float))
         self.last = {}
+        self._step_change = float("nan")             # RMS of the residual at the step's first start
         self.snes = None
         self.problem = None                          # the VolumeProblem of the solve under way
         self.P = None                                # the preconditioning matrix, kept while its set-up is reused
@@ -264,10 +268,17 @@ class PressureClosure:
             # into round-off, where it reports an indefinite operator)
             atol = opt.get("snes_atol", opt.get("volume_tol", 1e-10, float) * np.sqrt(prob.N), float)
             snes.setTolerances(atol=atol)
+            # and the step's own error: all but volume_rtol of the warm start's residual removed
+            # (solvers/stopping.py; 0: the absolute test alone)
+            # and the step's own error (solvers/stopping.py; volume_rtol 0: the absolute test alone)
+            first = self._stop.begin(step)
+            snes.setConvergenceTest(self._stop if self._stop.volume_rtol > 0 else None)
             if "ksp_atol" not in opt:
                 snes.getKSP().setTolerances(atol=1e-2 * atol)
             snes.setConvergenceHistory(reset=True)
             snes.solve(None, x)
+        if first:      # the step's own volume change, RMS (the residual at the step's first start)
+            self._step_change = float(snes.getConvergenceHistory()[0][0]) / np.sqrt(prob.N)
         reason = snes.getConvergedReason()
         if reason <= 0:       # the reason is the same on every rank
             raise ClosureError(f"pressure closure failed at step {step}: SNES {_REASONS.get(reason, reason)} "
@@ -416,5 +427,6 @@ class PressureClosure:
                      # NaN compares false with the limit)
                      "max_volume_error": float(comm.allreduce(
                          np.inf if np.isnan(err).any() else (err.max() if len(err) else 0.0), op=_max())),
-                     "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / prob.N))}
+                     "rms_volume_error": float(np.sqrt(allsum(comm, err ** 2) / prob.N)),
+                     "step_volume_change": self._step_change}
         return phat * prob.scale_p, V
