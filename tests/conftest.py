@@ -30,6 +30,12 @@ def run(cmd, timeout=120, cwd=None, env=None):
                           env=env or mpi_env(), stdin=subprocess.DEVNULL)
 
 
+# the closure solved to its absolute floor, no relative stop (docs/theory.md, "The closure's
+# tolerance"): for comparisons across rank counts, restarts on other rank counts and solver
+# modes to near round-off (at the defaults they agree to the stop's tolerance)
+TIGHT_CLOSURE = ["-pressure_volume_rtol", "0"]
+
+
 def mpirun(n, args, timeout=120, cwd=None):
     """mpirun -n n python ARGS (oversubscribed)."""
     return run(["mpirun", "-n", str(n), "--oversubscribe", PY] + list(args), timeout=timeout, cwd=cwd)

@@ -337,14 +337,14 @@ def test_lambda_threshold_flags_the_outer_ring_of_a_block(tmp_path):
 @pytest.mark.mpi
 def test_c1_3d_equal_on_1_and_3_ranks(tmp_path):
     """Taylor-Green 3D, 10^3 particles, C1 (partition density), 3 steps: 3 ranks agree with 1."""
-    from conftest import ROOT, last_state, parsph
+    from conftest import ROOT, TIGHT_CLOSURE, last_state, parsph
     text = (ROOT / "cases" / "taylor_green_3d.toml").read_text()
     case = tmp_path / "tg3d_c1.toml"
     case.write_text(text.replace("spacing = 0.021739130434782608", "spacing = 0.1") + '\n[model]\nclosure = "C1"\n')
     state = []
     for ranks in (1, 3):
         out = tmp_path / f"r{ranks}"
-        r = parsph(ranks, [str(case), "--out", str(out), "--steps", "3", "--output-every", "3"], timeout=300)
+        r = parsph(ranks, [str(case), "--out", str(out), "--steps", "3", "--output-every", "3", *TIGHT_CLOSURE], timeout=300)
         assert r.returncode == 0, r.stdout + r.stderr
         state.append(last_state(out))
     assert np.abs(state[0]["position"] - state[1]["position"]).max() < 1e-12

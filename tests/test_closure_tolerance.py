@@ -69,3 +69,25 @@ def test_the_steps_volume_change_is_second_order_in_dt(tmp_path):
     order = np.log2(med[1.0] / med[0.5])
     print(f"median step volume change: CFL 1 {med[1.0]:.3e}, CFL 0.5 {med[0.5]:.3e}: order {order:.2f}")
     assert 1.5 <= order <= 2.5, (med, order)
+
+
+@pytest.mark.mpi
+def test_one_and_two_ranks_agree_to_the_stops_tolerance(tmp_path):
+    """At the defaults 1 and 2 ranks stop Newton at different iterates inside the bound: the
+    coarse dam break through its collapse agrees to well below the particle spacing, and the
+    pressures to a small part of rho0 g H (the comparisons to round-off solve with
+    volume_rtol = 0: TIGHT_CLOSURE)."""
+    text = _coarse_dam_break()
+    got = []
+    for n in (1, 2):
+        case = tmp_path / f"r{n}.toml"
+        case.write_text(text)
+        out = tmp_path / f"r{n}"
+        r = parsph(n, [str(case), "--out", str(out), "--t-end", "0.1", "--output-every", "100000"], timeout=600)
+        assert r.returncode == 0, r.stdout + r.stderr
+        last = sorted(f for f in (out / "data").glob("*.h5") if "topology" not in f.name)[-1]
+        with h5py.File(last) as h:
+            order = np.argsort(h["id"][:])
+            got.append({k: h[k][:][order] for k in ("position", "pressure")})
+    assert np.abs(got[0]["position"] - got[1]["position"]).max() < 1e-5 * 0.05
+    assert np.abs(got[0]["pressure"] - got[1]["pressure"]).max() < 1e-4 * 1000 * 9.81 * 0.6

@@ -3,7 +3,7 @@ extrapolated wall model"): the extrapolation, the closure's coupled rows, and th
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph
+from conftest import ROOT, TIGHT_CLOSURE, parsph
 from parsph.core import c0
 from parsph.core.extrapolation import extrapolate, extrapolation_weights
 from parsph.core.kernels import get_kernel
@@ -176,7 +176,7 @@ def test_extrapolated_walls_run_equal_on_1_and_2_ranks_and_never_pull(tmp_path):
     runs = []
     for n in (1, 2):
         out = tmp_path / f"r{n}"
-        r = parsph(n, [str(path), "--steps", "40", "--out", str(out), "--output-every", "40"], timeout=300)
+        r = parsph(n, [str(path), "--steps", "40", "--out", str(out), "--output-every", "40", *TIGHT_CLOSURE], timeout=300)
         assert r.returncode == 0, r.stdout + r.stderr
         runs.append(last_state(out, ("position", "pressure", "kind")))
         diag = np.genfromtxt(out / "diagnostics.csv", delimiter=",", names=True)

@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph
+from conftest import ROOT, TIGHT_CLOSURE, parsph
 from parsph.case.schema import OUTPUT_FIELDS
 from parsph.output_fields import FIELDS, OPTIONAL
 from parsph.io.hdf5 import DATASETS
@@ -43,7 +43,7 @@ def test_requested_fields_are_written_indexed_and_plotted(tmp_path):
     case = tmp_path / "tgf.toml"
     case.write_text(text)
     for n in (1, 2):
-        r = parsph(n, [str(case), "--steps", "10", "--out", str(tmp_path / f"o{n}")], timeout=300)
+        r = parsph(n, [str(case), "--steps", "10", "--out", str(tmp_path / f"o{n}"), *TIGHT_CLOSURE], timeout=300)
         assert r.returncode == 0, r.stdout + r.stderr
     from parsph.core.kernels import get_kernel
     from parsph.plot import vorticity

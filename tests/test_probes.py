@@ -8,7 +8,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph
+from conftest import ROOT, TIGHT_CLOSURE, parsph
 
 BUCHNER = ROOT / "cases" / "dam_break_buchner.toml"
 
@@ -75,7 +75,7 @@ def _rows(path):
 def test_probes_equal_on_1_and_2_ranks_and_continue_bitwise_after_restart(tmp_path):
     case = _buchner_case(tmp_path)
     a, b = tmp_path / "a", tmp_path / "b"
-    r = parsph(0, [str(case), "--out", str(a), "--steps", "30", "--checkpoint-every", "15"], timeout=300)
+    r = parsph(0, [str(case), "--out", str(a), "--steps", "30", "--checkpoint-every", "15", *TIGHT_CLOSURE], timeout=300)
     assert r.returncode == 0, r.stderr
     rows = _rows(a / "probes.csv")
     assert rows[0] == ["step", "t", "P1_p", "P1_wet", "P1_u", "P1_v", "floor_p", "floor_wet", "floor_u", "floor_v"]
@@ -85,7 +85,7 @@ def test_probes_equal_on_1_and_2_ranks_and_continue_bitwise_after_restart(tmp_pa
     # already unloads it (0.88 rho0 g H at the left wall, 0.48 at x = 1.6 m)
     assert 0.6 * 9810 < floor[0] < 0.9 * 9810
     assert all(float(x[2]) == 0.0 and float(x[3]) == 0.0 for x in rows[1:])     # P1 is dry
-    r = parsph(2, [str(case), "--out", str(b), "--steps", "30"], timeout=300)
+    r = parsph(2, [str(case), "--out", str(b), "--steps", "30", *TIGHT_CLOSURE], timeout=300)
     assert r.returncode == 0, r.stderr
     two = np.array([[float(v) for v in x] for x in _rows(b / "probes.csv")[1:]])
     one = np.array([[float(v) for v in x] for x in rows[1:]])
@@ -98,7 +98,7 @@ def test_probes_equal_on_1_and_2_ranks_and_continue_bitwise_after_restart(tmp_pa
     ahead = (st["kind"] == 1) & (st["position"][:, 0] > 2.0 + 2 * 0.12 + 0.04) & (st["position"][:, 1] < 0)
     assert ahead.sum() > 150 and np.all(st["pressure"][ahead] == 0.0)
     ck = sorted((a / "checkpoints").glob("*.h5"))[0]
-    r = parsph(0, [str(case), "--out", str(a), "--steps", "30", "--restart", str(ck)], timeout=300)
+    r = parsph(0, [str(case), "--out", str(a), "--steps", "30", "--restart", str(ck), *TIGHT_CLOSURE], timeout=300)
     assert r.returncode == 0, r.stderr
     assert _rows(a / "probes.csv") == rows
 

@@ -108,7 +108,7 @@ def test_regularised_runs_equal_on_1_and_3_ranks(tmp_path, variant):
     velocity instead (the plain model and the transport term) and filtered targets added (one
     run holds both carried states): 30 steps at 16^2 give the same state on 1 and 3 ranks (to
     the solver's tolerance)."""
-    from conftest import ROOT, last_state, parsph
+    from conftest import ROOT, TIGHT_CLOSURE, last_state, parsph
     text = (ROOT / "cases" / "taylor_green_re100.toml").read_text().replace("spacing = 0.03125", "spacing = 0.0625")
     if variant == "transport_filtered":
         text += "\n[transport]\nbackground = 1.0\n[closure]\nfilter = 2\n"
@@ -118,7 +118,7 @@ def test_regularised_runs_equal_on_1_and_3_ranks(tmp_path, variant):
     ranks = (1, 3)          # 2 ranks: tests/test_dynamics.py's layouts
     for n in ranks:
         out = tmp_path / f"r{n}"
-        r = parsph(n, [str(case), "--steps", "30", "--out", str(out), "--output-every", "30"], timeout=300)
+        r = parsph(n, [str(case), "--steps", "30", "--out", str(out), "--output-every", "30", *TIGHT_CLOSURE], timeout=300)
         assert r.returncode == 0, r.stdout + r.stderr
         states[n] = last_state(out)
     for n in ranks[1:]:

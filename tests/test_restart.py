@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph
+from conftest import ROOT, TIGHT_CLOSURE, parsph
 
 DATASETS = ("id", "kind", "mass", "position", "velocity", "acceleration", "pressure", "density", "volume")
 
@@ -107,11 +107,11 @@ def test_a_restart_from_the_end_of_a_shorter_run_says_it_is_not_bitwise(tmp_path
 @pytest.mark.mpi
 def test_restart_on_other_rank_count_agrees(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    r = parsph(1, ["taylor_green", "--steps", "30", "--out", str(a), "--output-every", "30"], timeout=600)
+    r = parsph(1, ["taylor_green", "--steps", "30", "--out", str(a), "--output-every", "30", *TIGHT_CLOSURE], timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
-    r = parsph(1, ["taylor_green", "--steps", "15", "--checkpoint-every", "15", "--out", str(b)], timeout=600)
+    r = parsph(1, ["taylor_green", "--steps", "15", "--checkpoint-every", "15", "--out", str(b), *TIGHT_CLOSURE], timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
-    r = parsph(2, ["taylor_green", "--steps", "30", "--restart", "--out", str(b), "--output-every", "30"], timeout=600)
+    r = parsph(2, ["taylor_green", "--steps", "30", "--restart", "--out", str(b), "--output-every", "30", *TIGHT_CLOSURE], timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     da, _ = _last(a)
     db, _ = _last(b)

@@ -8,7 +8,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph
+from conftest import ROOT, TIGHT_CLOSURE, parsph
 
 
 def _run(tmp_path, tag, ranks, extra_case="", args=()):
@@ -52,8 +52,8 @@ def test_skin_changes_rebuilds_not_results(tmp_path, ranks):
 def test_amg_reuse_changes_iterations_not_solution(tmp_path):
     """AMG set up every solve or every 10: the closure converges to the same tolerance,
     so the trajectories agree to that tolerance (RMS volume error 1e-10)."""
-    a, _, _ = _run(tmp_path, "every1", 2, args=["-pressure_pc_setup_every", "1"])
-    b, _, _ = _run(tmp_path, "every10", 2, args=["-pressure_pc_setup_every", "10"])
+    a, _, _ = _run(tmp_path, "every1", 2, args=["-pressure_pc_setup_every", "1", *TIGHT_CLOSURE])
+    b, _, _ = _run(tmp_path, "every10", 2, args=["-pressure_pc_setup_every", "10", *TIGHT_CLOSURE])
     _close(a, b, 1e-10, 1e-8, 1e-5)
 
 
@@ -62,9 +62,9 @@ def test_extrapolated_warm_start_changes_iterations_not_solution(tmp_path):
     """The closure started from the last solution or from its extrapolation in time
     (-pressure_warm_start): the same trajectory to the closure's tolerance, fewer Newton
     iterations extrapolated; and the sparser AMG operator (-pressure_pc_drop) the same."""
-    a, _, out_a = _run(tmp_path, "last", 2, args=["-pressure_warm_start", "last"])
-    b, _, out_b = _run(tmp_path, "extrapolate", 2, args=["-pressure_warm_start", "extrapolate"])
-    c, _, _ = _run(tmp_path, "drop", 2, args=["-pressure_pc_drop", "0.003"])
+    a, _, out_a = _run(tmp_path, "last", 2, args=["-pressure_warm_start", "last", *TIGHT_CLOSURE])
+    b, _, out_b = _run(tmp_path, "extrapolate", 2, args=["-pressure_warm_start", "extrapolate", *TIGHT_CLOSURE])
+    c, _, _ = _run(tmp_path, "drop", 2, args=["-pressure_pc_drop", "0.003", *TIGHT_CLOSURE])
     _close(a, b, 1e-10, 1e-8, 1e-5)
     _close(b, c, 1e-10, 1e-8, 1e-5)
     newton = [float(re.search(r"closure: ([0-9.]+) Newton", o).group(1)) for o in (out_a, out_b)]

@@ -7,7 +7,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph
+from conftest import ROOT, TIGHT_CLOSURE, parsph
 from parsph.case import load_case
 from parsph.geometry.mesh import MeshError, inside, read_surface
 
@@ -71,7 +71,8 @@ def test_scene_bookkeeping_and_ranks(tmp_path, name):
     runs = []
     for n in (1, 2):
         out = tmp_path / f"r{n}"
-        r = parsph(n, [str(path), "--steps", str(n_steps), "--out", str(out), "--output-every", str(n_steps // 2)],
+        r = parsph(n, [str(path), "--steps", str(n_steps), "--out", str(out), "--output-every", str(n_steps // 2),
+                       *TIGHT_CLOSURE],
                    timeout=600)
         assert r.returncode == 0, r.stdout + r.stderr
         runs.append(steps(out))

@@ -5,7 +5,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph
+from conftest import ROOT, TIGHT_CLOSURE, parsph
 from parsph.case import find_case, load_case
 from parsph.core import c0
 from parsph.core.kernels import get_kernel
@@ -96,7 +96,7 @@ def test_hydrostatic_equal_on_1_and_2_ranks(tmp_path):
     runs = []
     for n in (1, 2):
         out = tmp_path / f"r{n}"
-        r = parsph(n, ["hydrostatic", "--steps", "60", "--out", str(out), "--output-every", "60"], timeout=600)
+        r = parsph(n, ["hydrostatic", "--steps", "60", "--out", str(out), "--output-every", "60", *TIGHT_CLOSURE], timeout=600)
         assert r.returncode == 0, r.stdout + r.stderr
         runs.append(last_step(out)[0])
     a, b = runs

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ROOT, parsph
+from conftest import ROOT, TIGHT_CLOSURE, parsph
 from parsph.case import load_case
 from parsph.errors import CaseError
 from parsph.expressions import compile_expression
@@ -115,7 +115,8 @@ def slosh_runs(tmp_path_factory):
     outs = {}
     for n in (1, 2):
         outs[n] = base / f"r{n}"
-        r = parsph(n, [str(case), "--t-end", "0.4", "--out", str(outs[n]), "--output-every", "100000"], timeout=300)
+        r = parsph(n, [str(case), "--t-end", "0.4", "--out", str(outs[n]), "--output-every", "100000", *TIGHT_CLOSURE],
+                   timeout=300)
         assert r.returncode == 0, r.stdout + r.stderr
     return case, outs
 

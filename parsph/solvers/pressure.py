@@ -106,7 +106,9 @@ class PressureClosure:
         self.jacobian, self.pc_matrix, self.pc_setup_every = closure_choices(jacobian, pc_matrix, self.options)
         self.schedule = AMGSchedule(self.pc_setup_every)
         self._stop = RelativeStop(self.options.get("volume_rtol", VOLUME_RTOL, float),
-                                  self.options.get("volume_max", VOLUME_MAX, float))
+                                  self.options.get("volume_max", VOLUME_MAX, float),
+                                  ksp_atol="ksp_atol" not in self.options)
+        self._step = None                            # the step of the last solve
         self.last = {}
         self._step_change = float("nan")             # RMS of the residual at the step's first start
         self.snes = None
@@ -271,7 +273,7 @@ class PressureClosure:
             # and the step's own error: all but volume_rtol of the warm start's residual removed
             # (solvers/stopping.py; 0: the absolute test alone)
             # and the step's own error (solvers/stopping.py; volume_rtol 0: the absolute test alone)
-            first = self._stop.begin(step)
+            first, self._step = step != self._step, step
             snes.setConvergenceTest(self._stop if self._stop.volume_rtol > 0 else None)
             if "ksp_atol" not in opt:
                 snes.getKSP().setTolerances(atol=1e-2 * atol)

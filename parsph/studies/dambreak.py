@@ -174,7 +174,7 @@ def main(argv=None):
         from parsph.reporting import table, write_generated
         rows = list(csv.DictReader(open(args.study_csv)))
         knobs = [k for k in ("filter", "walls", "slip", "c", "cfl", "wall_lag", "fluid_tension", "artificial_viscosity",
-                                    "damping", "hyperviscosity", "ksp_rtol", "petsc.volume_tol")
+                                    "damping", "hyperviscosity", "ksp_rtol", "petsc.volume_tol", "petsc.volume_rtol")
                  if k in rows[0] and any(r[k] != "" for r in rows)]
         extra = [(k, head) for k, head in (("wall_p_max_before", "max wall p / (ρ₀gH) before the far wall"),
                                            ("noise_max", "max noise p / (ρ₀gH)"),
@@ -196,6 +196,7 @@ def main(argv=None):
         print(text)
         if args.markdown:
             marker = ("DAMBREAK_LAG" if "wall_lag" in knobs else "DAMBREAK_TENSION" if "fluid_tension" in knobs
+                      else "DAMBREAK_RTOL" if "petsc.volume_rtol" in knobs
                       else "DAMBREAK_TOLERANCE" if {"ksp_rtol", "petsc.volume_tol"} & set(knobs)
                       else "DAMBREAK_WALLS" if {"walls", "slip"} & set(knobs)
                       else "DAMBREAK_STEP" if {"c", "cfl"} & set(knobs)
