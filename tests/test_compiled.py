@@ -239,3 +239,22 @@ def test_laplacian_written_in_csr_order_equals_the_permuted_pair_order_bitwise()
     args = (pairs.start, pairs.b, pairs.self_index, pk.logW, p, rho, logZ, s_full, selfphi, 100.0, 1e-3)
     assert np.array_equal(jit.laplacian_rows(*args, order), jit.laplacian_pairs(*args)[order])
     assert order.dtype == np.int32 and np.array_equal(np.sort(order), np.arange(len(pairs)))
+
+
+def test_wall_loops_equal_the_numpy_reference(both):
+    """The wall repulsion (acceleration and energy) and the reach flags of the dry walls."""
+    from parsph.core import boundary
+    from parsph.core.kinds import KIND_FLUID
+    x, h = cloud(n=500)
+    n = 400
+    pairs = find_pairs(x, n, h)
+    kind = np.where(np.random.default_rng(7).random(len(x)) < 0.3, KIND_FLUID + 1, KIND_FLUID)
+    mass = np.full(len(x), 1.0 / len(x))
+
+    def loops():
+        return (boundary.repulsion(pairs, kind, 2.0, 0.5 * h), boundary.repulsion_energy(pairs, kind, mass, 2.0, 0.5 * h),
+                boundary.neighbour_flagged(pairs, kind != KIND_FLUID, 0.7 * h))
+    jit, ref = both(loops)
+    assert np.abs(jit[0] - ref[0]).max() <= 1e-12 * np.abs(ref[0]).max() and np.abs(ref[0]).max() > 0
+    assert jit[1] == pytest.approx(ref[1], rel=1e-12) and ref[1] > 0
+    assert np.array_equal(jit[2], ref[2]) and 0 < ref[2].sum() < n

@@ -14,6 +14,7 @@ move, its power is what they put into the scene (repulsion_power).
 """
 import numpy as np
 
+from parsph.core import backend
 from parsph.core.c0 import group_sum
 from parsph.core.kinds import KIND_FLUID
 
@@ -23,9 +24,20 @@ def _wall_pairs(pairs, kind, r0):
     return np.flatnonzero((kind[a] == KIND_FLUID) & (kind[b] != KIND_FLUID) & (pairs.r < r0) & (pairs.r > 0))
 
 
-def repulsion(pairs, kind, D, r0):
+def _compiled(pairs, kind, mass, D, r0):
+    jit = backend.compiled()
+    if jit is None or pairs.x is None:
+        return None
+    return jit.wall_repulsion(pairs.start, pairs.b, pairs.r, pairs.x, np.ascontiguousarray(kind == KIND_FLUID),
+                              float(D), float(r0), mass)
+
+
+def repulsion(pairs, kind, D, r0, mass=None):
     """(n_owned, d) acceleration (m/s^2) of owned fluid particles away from wall particles
     closer than r0 (m); D in m^2/s^2. kind: (n_total,) with ghost rows."""
+    got = _compiled(pairs, kind, np.ones(len(kind)) if mass is None else mass, D, r0)
+    if got is not None:
+        return got[0]
     k = _wall_pairs(pairs, kind, r0)
     out = np.zeros((pairs.n_owned, pairs.dim))
     if len(k) == 0:
@@ -52,6 +64,9 @@ def repulsion_power(pairs, kind, mass, velocity, D, r0):
 
 def repulsion_energy(pairs, kind, mass, D, r0):
     """sum over owned fluid particles of m_i sum_j Phi(r_ij) (J), this rank only."""
+    got = _compiled(pairs, kind, mass, D, r0)
+    if got is not None:
+        return float(got[1])
     k = _wall_pairs(pairs, kind, r0)
     if len(k) == 0:
         return 0.0
@@ -68,11 +83,14 @@ def closest_wall_distance(pairs, kind):
     return out
 
 
-def neighbour_flagged(pairs, flag, inside=None):
-    """(n_owned,) bool: some particle within the support of owned particle a has flag set.
-    flag: (n_total,) bool with ghost rows; inside: (P,) bool, the pairs that count (all if
-    None). Two calls, the first's answer extended to the ghosts in between, give "within two
-    supports" (the dry-wall reach of models/c0.py)."""
-    w = flag[pairs.b] if inside is None else flag[pairs.b] & inside
+def neighbour_flagged(pairs, flag, r_max=np.inf):
+    """(n_owned,) bool: some particle closer than r_max (m) to owned particle a, within its
+    support, has flag set. flag: (n_total,) bool with ghost rows. Two calls, the first's
+    answer extended to the ghosts in between, give "within two supports" (the dry-wall reach
+    of models/boundaries.py)."""
+    jit = backend.compiled()
+    if jit is not None:
+        return jit.rows_reaching(pairs.start, pairs.b, pairs.r, np.ascontiguousarray(flag), float(r_max))
+    w = flag[pairs.b] & (pairs.r < r_max)
     return np.bincount(pairs.a, weights=w.astype(float), minlength=pairs.n_owned) > 0
 

@@ -428,6 +428,6 @@ def velocity_gradient(start, b, g, x, mass, rho, vel):
 
 # the closure's loops live in their own module (re-exported: backend.compiled() is this one)
 from parsph.core.compiled_closure import laplacian_pairs, laplacian_rows, pair_pass_transpose, row_sort, strong_pairs  # noqa: E402,F401
-from parsph.core.compiled_rows import (forces_wendland, morris_wendland, position_divergence, row_index, row_scale, row_sum,  # noqa: E402,F401
+from parsph.core.compiled_rows import (forces_wendland, morris_wendland, position_divergence, row_index, rows_reaching, wall_repulsion, row_scale, row_sum,  # noqa: E402,F401
                                        row_sum_k, self_pairs, self_shape, shift_gradients_wendland,
                                        wendland_row_sum)

@@ -25,6 +25,42 @@ def row_sum(start, values):
 
 
 @_jit
+def wall_repulsion(start, b, r, x, fluid, D, r0, mass):
+    """Monaghan's repulsion (parsph.core.boundary) over the pairs of an owned fluid row a and
+    a wall b closer than r0: ((n, d) acceleration, sum of m_a Phi_ab)."""
+    n, d = len(start) - 1, x.shape[1]
+    acc = np.zeros((n, d))
+    energy = 0.0
+    for a in range(n):
+        if not fluid[a]:
+            continue
+        for q in range(start[a], start[a + 1]):
+            j = b[q]
+            rq = r[q]
+            if fluid[j] or not (0.0 < rq < r0):
+                continue
+            q4 = (r0 / rq) ** 4
+            coef = D * (q4 ** 3 - q4) / (rq * rq)
+            for k in range(d):
+                acc[a, k] += coef * (x[a, k] - x[j, k])
+            energy += mass[a] * D * ((q4 ** 3 - 1) / 12 - (q4 - 1) / 4)
+    return acc, energy
+
+
+@_jit
+def rows_reaching(start, b, r, flag, r_max):
+    """(n,) bool: some pair q of row a with flag[b_q] and r_q < r_max."""
+    n = len(start) - 1
+    out = np.zeros(n, np.bool_)
+    for a in range(n):
+        for q in range(start[a], start[a + 1]):
+            if flag[b[q]] and r[q] < r_max:
+                out[a] = True
+                break
+    return out
+
+
+@_jit
 def position_divergence(start, b, g, r, vol):
     """-sum over each row's pairs of vol_b g r^2 (div r from the stored g = W'(r)/r and r): (n,)."""
     n = len(start) - 1

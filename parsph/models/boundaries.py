@@ -129,11 +129,15 @@ class Boundaries:
             return np.where(~fluid & ~self.near_fluid, lattice_volume, V)
         return V
 
+    def reach(self):
+        """m: a pair counts as reaching when closer than this, inside the support by more than
+        round-off (a pair at r = h to round-off has W = 0 to 1e-60 and must reach nothing;
+        docs/theory.md, "Reach counted on pairs inside the support")."""
+        return (1.0 - 1e-6) * self.h
+
     def inside(self, pairs):
-        """(P,) bool: the pairs inside the support by more than round-off (a pair at r = h to
-        round-off has W = 0 to 1e-60 and must reach nothing; docs/theory.md, "Reach counted on
-        pairs inside the support")."""
-        return pairs.r < (1.0 - 1e-6) * self.h
+        """(P,) bool: the pairs closer than reach()."""
+        return pairs.r < self.reach()
 
     def _within_two_supports_of_fluid(self, pairs, p, halo):
         """(n_owned,) bool: some fluid particle lies within two supports (one halo exchange),
@@ -143,9 +147,9 @@ class Boundaries:
         differed, and a wall coupled to the fluid only through such pairs became a free
         row of the closure (the refined hydrostatic tank's bulk error reached 50-120 %)."""
         fluid_all = p.kind == KIND_FLUID
-        inside = self.inside(pairs)
-        near = boundary.neighbour_flagged(pairs, fluid_all, inside)
-        return boundary.neighbour_flagged(pairs, fluid_all | halo.extend(near), inside)
+        reach = self.reach()
+        near = boundary.neighbour_flagged(pairs, fluid_all, reach)
+        return boundary.neighbour_flagged(pairs, fluid_all | halo.extend(near), reach)
 
     # -- the closure -----------------------------------------------------------------------
     def solve(self, closure, pairs, pk, p, halo, V0, step, surface, wall):
