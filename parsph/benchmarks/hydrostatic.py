@@ -4,7 +4,7 @@ offset) and its particle-scale part (p minus the Shepard mean of its neighbours)
 
     python -m parsph.benchmarks.hydrostatic [--t-end 10] [--targets initial reference] [--spacing DX] [--walls MODEL ...]
            [--disorder D ...]
-           [--damping 0 0.2] [--fluid-tension true false] [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
+           [--damping 0 0.2] [--fluid-tension true false] [--volume-rtol 0 0.01] [--every N] [--wall-layers K] [--csv FILE] [--markdown FILE] [--marker NAME] [--replot CSV]
 
 Runs cases/hydrostatic.toml (20 x 20, a free surface, three wall layers) with `[closure]
 targets` set to each value and reports, at every output step (every 2000 steps), the
@@ -55,7 +55,7 @@ def bulk_parts(path, rho0=1000.0, g=9.81, H=1.0, h=None, kernel="wendland_c2"):
 
 
 def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0, walls=None, disorder=0.0,
-        fluid_tension=None):
+        fluid_tension=None, volume_rtol=None):
     import tomllib
     from parsph.case import find_case
     from parsph.studies.harness import launch
@@ -68,6 +68,9 @@ def run(targets, t_end, every=2000, spacing=None, wall_layers=None, damping=0.0,
     if fluid_tension is not None:
         doc["free_surface"] = dict(doc["free_surface"], fluid_tension=fluid_tension)
     tag = {"fluid_tension": "" if fluid_tension is None else str(fluid_tension).lower()}
+    if volume_rtol is not None:       # the closure's relative stop (docs/theory.md, "The closure's tolerance")
+        doc["closure"]["petsc"] = dict(doc["closure"].get("petsc", {}), volume_rtol=volume_rtol)
+        tag["volume_rtol"] = volume_rtol
     if disorder:
         from parsph.studies.knobs import apply_knobs
         doc, _ = apply_knobs(doc, {"disorder": disorder})     # every fluid block, fraction of dx
@@ -126,10 +129,15 @@ def markdown(rows):
     tension = any(r.get("fluid_tension") not in (None, "") for r in rows)
     if tension:
         out = [[str(r.get("fluid_tension", "")).lower()] + o for r, o in zip(rows, out)]
+    rtol = any(r.get("volume_rtol") not in (None, "") for r in rows)
+    if rtol:
+        out = [[f"{float(r['volume_rtol']):g}" if r.get("volume_rtol") not in (None, "") else ""] + o
+               for r, o in zip(rows, out)]
     disorder = any(r.get("disorder") not in (None, "", 0, 0.0) for r in rows)
     if disorder:
         out = [[f"{float(r.get('disorder') or 0):g}"] + o for r, o in zip(rows, out)]
-    return table((["disorder [dx]"] if disorder else []) + (["walls"] if walls else []) + (["fluid_tension"] if tension else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error"]
+    return table((["disorder [dx]"] if disorder else []) + (["volume_rtol"] if rtol else []) + (["walls"] if walls else [])
+                 + (["fluid_tension"] if tension else []) + ["targets", "damping", "dx [m]", "wall layers", "t [s]", "bulk pressure error"]
                  + (["of it: level", "of it: particle scale"] if split else []) + ["max \\|v\\| [m/s]", "surface height change [m]"], out)
 
 
@@ -148,6 +156,8 @@ def main(argv=None):
                     help="[[fluid]] disorder of the column (fraction of dx), one run each")
     ap.add_argument("--fluid-tension", nargs="+", default=[None], choices=["true", "false"],
                     help="[free_surface] fluid_tension, one run each (default: the case's)")
+    ap.add_argument("--volume-rtol", type=float, nargs="+", default=[None],
+                    help="-pressure_volume_rtol values, one run each (default: the closure's)")
     ap.add_argument("--marker", default="HYDROSTATIC", help="the markers of --markdown to write between")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--markdown", default=None, help="write the table between the HYDROSTATIC markers of this file")
@@ -158,9 +168,9 @@ def main(argv=None):
         rows = [r for path in args.replot for r in read_csv(path)]
     else:
         rows = [r for tg in args.targets for b in args.damping for w in args.walls for d in args.disorder
-                for ft in args.fluid_tension
+                for ft in args.fluid_tension for vr in args.volume_rtol
                 for r in run(tg, args.t_end, args.every, args.spacing, args.wall_layers, b, w, d,
-                             None if ft is None else ft == "true")]
+                             None if ft is None else ft == "true", vr)]
     publish(markdown(rows), rows, args.csv, args.markdown, args.marker, "parsph.benchmarks.hydrostatic", argv)
     return rows
 
