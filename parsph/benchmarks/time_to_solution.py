@@ -34,11 +34,10 @@ SCENES = {
         "command": "python -m parsph.benchmarks.dambreak_convergence --n 20 40 80 --pysph {pysph} "
                    "--csv docs/validation/dam_break_convergence.csv --series docs/validation/dam_break_convergence_series.csv"},
     "dam_break_buchner": {
-        "csv": ["docs/validation/buchner_now.csv"], "resolution": "dx", "error": "rms_2_7", "label": "P1 RMS, T = 2-7",
+        "csv": ["docs/validation/buchner_37.csv"], "resolution": "dx", "error": "rms_2_7", "label": "P1 RMS, T = 2-7",
         "n": lambda r: f"H/{round(1.0 / float(r['dx']))}", "fine_first": True,
-        "exclude_schemes": ("C0, wall_lag = 0.1", "C0, cfl = 0.5"),      # options beside the default
         "command": "python -m parsph.benchmarks.buchner --dx 0.04 0.02 --pysph {pysph} "
-                   "--csv docs/validation/buchner_now.csv --series docs/validation/buchner_now_series.csv"},
+                   "--csv docs/validation/buchner_37.csv --series docs/validation/buchner_37_series.csv"},
     "sloshing_2d": {
         "csv": ["docs/validation/sloshing.csv"], "resolution": "dx", "error": "rms", "label": "elevation RMS [m]",
         "n": lambda r: f"1.73/{round(1.73 / float(r['dx']))}", "fine_first": True,
