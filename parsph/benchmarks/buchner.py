@@ -76,7 +76,8 @@ def run_parsph(dx, ranks=1, walls=None, slip=None, knobs=None):
     import tomllib
     from parsph.case import find_case
     from parsph.studies.knobs import apply_knobs
-    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()),
+    # args: the knobs that are command-line options (petsc.NAME, backend, ...)
+    doc, args = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()),
                          {"spacing": dx} | ({"walls": walls} if walls else {}) | ({"slip": slip} if slip else {})
                          | dict(knobs or {}))
     # walls (and the domain's margin) a support radius thick at every spacing: 3 layers
@@ -92,7 +93,7 @@ def run_parsph(dx, ranks=1, walls=None, slip=None, knobs=None):
     from parsph.io.probes import read_probes
     from parsph.studies.dambreak import pressure_history
     from parsph.studies.harness import launch
-    with launch(doc, name=CASE, ranks=ranks, prefix="parsph-buchner-") as run:
+    with launch(doc, name=CASE, ranks=ranks, args=args, prefix="parsph-buchner-") as run:
         scheme = ", ".join(["C0"] + ([f"{walls} walls"] if walls else []) + ([f"{slip} slip"] if slip else [])
                            + [f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in (knobs or {}).items()])
         row = {"code": "parsph", "scheme": scheme, "dx": dx} | dict(knobs or {})

@@ -73,10 +73,11 @@ def run_parsph(dx, ranks, T_end=T_END, knobs=None):
     from parsph.io.probes import read_probes
     from parsph.studies.harness import launch
     from parsph.studies.knobs import apply_knobs
-    doc, _ = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx} | (knobs or {}))
+    # args: the knobs that are command-line options (petsc.NAME, backend, ...)
+    doc, args = apply_knobs(tomllib.loads(pathlib.Path(find_case(CASE)).read_text()), {"spacing": dx} | (knobs or {}))
     doc["output"] = dict(doc.get("output", {}), every=100000, progress_every=100000)
     doc["time"]["t_end"] = T_end / T_SCALE
-    with launch(doc, name=CASE, ranks=ranks, prefix="parsph-lobovsky-") as run:
+    with launch(doc, name=CASE, ranks=ranks, args=args, prefix="parsph-lobovsky-") as run:
         from parsph.reporting import knob_label
         row = {"code": "parsph", "scheme": ", ".join(filter(None, [f"C0, {ranks} ranks", knob_label(knobs)])), "dx": dx}
         if not run.ok:

@@ -48,7 +48,11 @@ def case(n, walls=None, slip="free", knobs=None, t_end=1.0):
         "time": {"t_end": t_end},
         "output": {"every": 10 ** 8, "progress_every": 10 ** 8},
     }
-    return apply_knobs(doc, knobs or {})[0]
+    doc, args = apply_knobs(doc, knobs or {})
+    if args:
+        raise SystemExit(f"parsph.benchmarks.sliding_layer: {' '.join(args)}: command-line knobs are not passed to "
+                         "its runs (case keys only)")
+    return doc
 
 
 def scores(rows):
