@@ -32,10 +32,10 @@ def _compiled(pairs, kind, mass, D, r0):
                               float(D), float(r0), mass)
 
 
-def repulsion(pairs, kind, D, r0, mass=None):
+def repulsion(pairs, kind, D, r0):
     """(n_owned, d) acceleration (m/s^2) of owned fluid particles away from wall particles
     closer than r0 (m); D in m^2/s^2. kind: (n_total,) with ghost rows."""
-    got = _compiled(pairs, kind, np.ones(len(kind)) if mass is None else mass, D, r0)
+    got = _compiled(pairs, kind, np.ones(len(kind)), D, r0)     # unit masses: its energy is not read
     if got is not None:
         return got[0]
     k = _wall_pairs(pairs, kind, r0)

@@ -270,9 +270,8 @@ class PressureClosure:
             # into round-off, where it reports an indefinite operator)
             atol = opt.get("snes_atol", opt.get("volume_tol", 1e-10, float) * np.sqrt(prob.N), float)
             snes.setTolerances(atol=atol)
-            # and the step's own error: all but volume_rtol of the warm start's residual removed
-            # (solvers/stopping.py; 0: the absolute test alone)
-            # and the step's own error (solvers/stopping.py; volume_rtol 0: the absolute test alone)
+            # and the step's own error: all but volume_rtol of the solve's start removed
+            # (solvers/stopping.py; volume_rtol 0: the absolute test alone)
             first, self._step = step != self._step, step
             snes.setConvergenceTest(self._stop if self._stop.volume_rtol > 0 else None)
             if "ksp_atol" not in opt:
