@@ -10,8 +10,9 @@ steps with each variant's extra command-line arguments ("" is the defaults) and,
 --baseline DIR, once more from the parsph checkout in DIR (e.g. `git worktree add DIR <commit>`:
 the code before the change). Per run: the time loop per step (ms, from its particle-steps per
 second), the parsph phases and PETSc events per step from -log_view (ms), Newton and KSP
-iterations per step. Each checkout runs 2 steps first, untimed (numba's cache). The runs of a scene follow one another; this machine's
-timings move by 10-20 % between runs, the iterations do not.
+iterations per step. Each checkout runs 2 steps first, untimed (numba's cache). The runs of a
+scene follow one another; this machine's timings move by 10-20 % between runs, the iterations
+do not.
 """
 import argparse
 import pathlib

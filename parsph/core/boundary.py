@@ -15,7 +15,6 @@ move, its power is what they put into the scene (repulsion_power).
 import numpy as np
 
 from parsph.core import backend
-from parsph.core.c0 import group_sum
 from parsph.core.kinds import KIND_FLUID
 
 
