@@ -70,13 +70,15 @@ class Progress:
         self.comm.Allreduce(local, peak, op=_mpi_max())
         self.totals = {"steps": sim.step, "t": sim.t, "particles": sim.n_global, "ranks": self.comm.size,
                        "loop_s": wall, "particle_steps_per_s": rate, "rebuilds": sim.rebuilds,
+                       "amg_setups": int(sim.model.solver_setups),
                        "ghost_owned": float(peak[1]), "peak_mb": float(peak[0]), "halo_updates": float(peak[3]),
                        "halo_kib": float(peak[2])}
         if self.comm.rank == 0:
             self._print(f"done: {sim.step} steps to t={sim.t:.6g}, {sim.n_global} particles on "
                         f"{self.comm.size} rank(s), {wall:.2f}s wall, {rate:.3g} particle-steps/s "
                         f"({rate / self.comm.size:.3g} per rank)")
-            self._print(f"layout: {sim.rebuilds} neighbour rebuilds in {done} steps, ghost/owned {peak[1]:.3f} "
+            setups = f", {sim.model.solver_setups} closure AMG set-ups" if sim.model.solver_setups else ""
+            self._print(f"layout: {sim.rebuilds} neighbour rebuilds in {done} steps{setups}, ghost/owned {peak[1]:.3f} "
                         f"(max over ranks), peak memory {peak[0]:.0f} MB per rank (max), halo "
                         f"{peak[3]:.1f} updates and {peak[2]:.1f} KiB sent per step per rank (max)")
 

@@ -133,11 +133,18 @@ class Simulation:
             self.halo.update(getattr(self.particles, k), shift=(k == "position"))
 
     def _redistribute_now(self, migrate):
-        p = self.particles
+        p, old = self.particles, self.halo
+        before = p.id[:p.n_owned].copy()
         owned = self._migrate(p.owned()) if migrate else {k: v.copy() for k, v in p.owned().items()}
         n_own = len(owned["id"])
         if self.model.ghost_width > 0:
             owned, self.halo = self.dist.with_ghosts(owned, self.model.ghost_width)
+            if old is not None:
+                # no migration changed any rank's owned rows: they keep their epoch (the
+                # closure's AMG set-up carries over the new ghost layout)
+                same = n_own == len(before) and bool(np.array_equal(owned["id"][:n_own], before))
+                if not self.comm.allreduce(int(not same)):
+                    self.halo.rows_epoch = old.rows_epoch
         self.particles = Particles.from_dict(p.dim, owned, n_owned=n_own)
 
     def _migrate(self, data):

@@ -7,6 +7,7 @@ import csv
 import h5py
 import numpy as np
 import pytest
+from petsc4py import PETSc
 
 from conftest import ROOT, parsph
 
@@ -91,3 +92,50 @@ def test_one_and_two_ranks_agree_to_the_stops_tolerance(tmp_path):
             got.append({k: h[k][:][order] for k in ("position", "pressure")})
     assert np.abs(got[0]["position"] - got[1]["position"]).max() < 1e-5 * 0.05
     assert np.abs(got[0]["pressure"] - got[1]["pressure"]).max() < 1e-4 * 1000 * 9.81 * 0.6
+
+
+def _blended_solve(tmp_path, options=None, steps=(0,)):
+    """A closure on a disordered lattice with a tenth of its rows held at p = 0 (blended rows:
+    GMRES), solved once per entry of `steps`, the first from zero pressures, each next one
+    from the last one's solution; returns the closure and each solve's Newton iterations."""
+    from mpi4py import MPI
+    from parsph.models.c0 import target_volumes
+    from parsph.solvers.pressure import PressureClosure
+    from parsph.testing import Setup, lattice_case
+    comm = MPI.COMM_SELF
+    case = lattice_case(tmp_path, n=12, disorder=0.25)
+    s = Setup(case, comm)
+    V0 = target_volumes(comm, s.p.mass[:s.n], s.p.density[:s.n], case.physics.rho0)
+    surface = np.zeros(s.n)
+    surface[::10] = 1.0
+    closure = PressureClosure(comm, case.physics.c, case.physics.rho0, options=options, dim=case.dimension)
+    its, p = [], np.zeros(s.p.n)
+    for step in steps:
+        sol = closure.solve(s.pairs, s.pk, s.p.mass, s.p.density, s.halo, V0, p, step=step, surface=surface.copy())
+        its.append(closure.last["newton_its"])
+        p = sol.pressure.copy()
+    return closure, its
+
+
+def test_blended_rows_solve_gmres_on_the_right_in_the_true_residual(tmp_path):
+    """With held rows the linear solves are GMRES preconditioned on the right, so that their
+    tolerance (the stop's, in the units of the volume error) is on the true residual; an
+    explicit -pressure_ksp_pc_side wins."""
+    closure, _ = _blended_solve(tmp_path)
+    ksp = closure.snes.getKSP()
+    assert ksp.getType() == "gmres" and ksp.getPCSide() == PETSc.PC.Side.RIGHT
+    assert ksp.getNormType() == PETSc.KSP.NormType.UNPRECONDITIONED
+    closure.close()
+    closure, _ = _blended_solve(tmp_path, options={"ksp_pc_side": "left", "ksp_norm_type": "preconditioned"})
+    assert closure.snes.getKSP().getPCSide() == PETSc.PC.Side.LEFT
+    closure.close()
+
+
+def test_the_solves_of_one_step_answer_to_its_first_solves_bound(tmp_path):
+    """A second solve in the same step (as an active set's re-solve) that starts at the
+    first's solution is within the step's bound already and takes no Newton iteration; the
+    same start in the next step is that step's first solve, whose bound is a fraction of its
+    own start: it iterates."""
+    closure, its = _blended_solve(tmp_path, steps=(1, 1, 2))
+    closure.close()
+    assert its[0] >= 1 and its[1] == 0 and its[2] >= 1, its

@@ -49,12 +49,31 @@ def test_skin_changes_rebuilds_not_results(tmp_path, ranks):
 
 
 @pytest.mark.mpi
-def test_amg_reuse_changes_iterations_not_solution(tmp_path):
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_amg_reuse_changes_iterations_not_solution(tmp_path, ranks):
     """AMG set up every solve or every 10: the closure converges to the same tolerance,
-    so the trajectories agree to that tolerance (RMS volume error 1e-10)."""
-    a, _, _ = _run(tmp_path, "every1", 2, args=["-pressure_pc_setup_every", "1", *TIGHT_CLOSURE])
-    b, _, _ = _run(tmp_path, "every10", 2, args=["-pressure_pc_setup_every", "10", *TIGHT_CLOSURE])
+    so the trajectories agree to that tolerance (RMS volume error 1e-10). On one rank the
+    set-up every 10 steps spans the ghost rebuilds in between (no particle migrates)."""
+    a, _, _ = _run(tmp_path, "every1", ranks, args=["-pressure_pc_setup_every", "1", *TIGHT_CLOSURE])
+    b, _, _ = _run(tmp_path, "every10", ranks, args=["-pressure_pc_setup_every", "10", *TIGHT_CLOSURE])
     _close(a, b, 1e-10, 1e-8, 1e-5)
+
+
+@pytest.mark.mpi
+def test_the_amg_set_up_outlives_a_ghost_rebuild(tmp_path):
+    """A rebuild that migrates no particle keeps every rank's owned rows (sorted by id), and
+    the AMG hierarchy, which sees only those, is kept through it: with a small skin (many
+    rebuilds) and a set-up scheduled only at step 1, one rank sets AMG up twice (the first
+    solve, step 1) however often the ghosts were rebuilt; on two ranks a rebuild that
+    migrates a particle adds one (this short run may have none)."""
+    counts = {}
+    for ranks in (1, 2):
+        _, rebuilds, out = _run(tmp_path, f"r{ranks}", ranks, "skin = 0.1", ["-pressure_pc_setup_every", "100"])
+        setups = int(re.search(r"(\d+) closure AMG set-ups", out).group(1))
+        counts[ranks] = (rebuilds, setups)
+    print(f"(rebuilds, AMG set-ups) in 40 steps by ranks: {counts}")
+    assert counts[1][0] >= 8 and counts[1][1] == 2, counts
+    assert 2 <= counts[2][1] <= 1 + counts[2][0], counts
 
 
 @pytest.mark.mpi

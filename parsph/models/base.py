@@ -11,7 +11,8 @@ class Model:
     over (0: rebuilt every step); terms: the terms besides its pressure (parsph.terms), in
     the order their accelerations are added; diagnostics: a dict refreshed by every evaluation
     ("potential" (J), "max_volume_error", "terms": each term's budget dots and energy,
-    parsph.budget.term_dots, ...); solver_retries: closure solves redone;
+    parsph.budget.term_dots, ...); solver_retries: closure solves redone; solver_setups: solves
+    that set the closure's preconditioner up afresh;
     body_force: (d,) m/s^2 the uniform acceleration of every fluid particle (gravity), or
     None. Its potential -sum m b.x is part of diagnostics["potential"]; along a periodic axis,
     where x is wrapped, the Simulation adds the work b.W done across the wraps (W: the
@@ -22,6 +23,7 @@ class Model:
     skin = 0.0
     terms = ()
     solver_retries = 0
+    solver_setups = 0
     body_force = None
 
     def __init__(self):

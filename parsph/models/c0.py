@@ -387,6 +387,11 @@ class C0Model(Model):
         """Closure solves redone with a fresh AMG set-up."""
         return self.closure.pc_retries
 
+    @property
+    def solver_setups(self):
+        """Closure solves that set the AMG preconditioner up afresh."""
+        return self.closure.pc_setups
+
     # -- what a checkpoint carries (parsph.simulation, parsph.io.checkpoint) -----------------
     def resumable(self, step):
         """True if the evaluation at `step` (the next one) depends only on the particles and

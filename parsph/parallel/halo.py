@@ -31,6 +31,10 @@ class Halo:
         # layout, a new epoch; every rank rebuilds at the same step, so epochs agree in
         # meaning across ranks)
         self.epoch = next(_EPOCHS)
+        # the owned rows' epoch: the layout's own unless the rebuild that made it kept every
+        # rank's owned particles in the same order (Simulation carries it over then); what
+        # the closure's AMG set-up is bound to (it sees the owned rows only)
+        self.rows_epoch = self.epoch
         self.n_owned = int(n_owned)
         self.send_idx = np.asarray(send_idx, dtype=np.int64)
         self.send_shift = np.asarray(send_shift, dtype=float)

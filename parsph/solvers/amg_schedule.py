@@ -1,16 +1,19 @@
 """When the closure sets its AMG preconditioner up afresh and when it reuses the last set-up:
-a schedule fixed by the step numbers and the neighbour rebuilds only, so that a restart
-repeats it and a checkpoint written before a fresh step carries everything."""
+a schedule fixed by the step numbers and the neighbour rebuilds' migrations only, so that a
+restart repeats it and a checkpoint written before a fresh step carries everything."""
 
 
 class AMGSchedule:
-    """A fresh set-up on the first solve after the rows change (a new halo epoch, or rows
-    blended or not), on the first solve of steps 1, 1 + k, 1 + 2k, ... (k = every), when the
-    last solve left no set-up to reuse (ready False), and when a retry asks for one."""
+    """A fresh set-up on the first solve after the rows change (a new owned-rows epoch,
+    halo.rows_epoch: a migration changed some rank's owned particles; or rows blended or
+    not), on the first solve of steps 1, 1 + k, 1 + 2k, ... (k = every), when the last solve
+    left no set-up to reuse (ready False), and when a retry asks for one. A rebuild of the
+    ghosts alone keeps the set-up: the AMG hierarchy sees only the owned rows, which are
+    the same particles in the same order (sorted by id)."""
 
     def __init__(self, every):
         self.every = int(every)
-        self.rows = None              # (rebuild epoch, no surface rows) of the last solve
+        self.rows = None              # (owned-rows epoch, no surface rows) of the last solve
         self.last_step = None         # the step of the last solve
 
     def due(self, step):

@@ -119,6 +119,7 @@ class PressureClosure:
         self._gidx = None                            # (rebuild epoch, global numbers of its rows)
         self._newton_rebuild = False                 # the last solve rebuilt P at every Newton iteration
         self.pc_retries = 0                          # solves redone with a fresh AMG set-up
+        self.pc_setups = 0                           # solves that set AMG up afresh
         self._force_rebuild = False                  # a retry rebuilds P at every Newton iteration
         self._pc_ready = False                       # the PC holds a set-up a solve may reuse
         self._p_dropped = False                      # P replaced by its diagonal after the set-up
@@ -222,8 +223,9 @@ class PressureClosure:
                 self._force_rebuild = False
 
     def _solve(self, pairs, pk, mass, rho, halo, V0, p_guess, step, surface, fresh_pc=False, coupling=None):
-        self._reuse_pc, same_rows = self.schedule.decide(halo.epoch, surface is not None, step, self._pc_ready,
+        self._reuse_pc, same_rows = self.schedule.decide(halo.rows_epoch, surface is not None, step, self._pc_ready,
                                                          fresh_pc)
+        self.pc_setups += not self._reuse_pc
         prob = self.problem_for(pairs, pk, mass, rho, halo, V0, surface, coupling)
         snes = self._snes(same_rows)
         x = PETSc.Vec().createMPI(prob.sizes[0], comm=self.comm)
@@ -241,11 +243,14 @@ class PressureClosure:
         prob.fields(x.getArray(readonly=True))
         ksp = snes.getKSP()
         ksp.setType("gmres" if prob.s is not None else "cg")   # blended rows: not symmetric
-        # CG's tolerances on the true residual, the volume error the Newton iteration reads:
-        # the default preconditioned norm carries the AMG's scaling, so an absolute tolerance
-        # in volume units could lie below round-off there; GMRES (left-preconditioned) keeps
-        # its own (-pressure_ksp_norm_type wins over both)
-        ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED if prob.s is None else PETSc.KSP.NormType.PRECONDITIONED)
+        # the tolerances on the true residual, the volume error the Newton iteration reads (the
+        # stop's KSP atol is in its units): the preconditioned norm carries the AMG's scaling,
+        # so an absolute tolerance in volume units would mean something else there. GMRES is
+        # preconditioned on the right, where it minimises the true residual itself at no extra
+        # cost (-pressure_ksp_pc_side and -pressure_ksp_norm_type win over both)
+        if prob.s is not None:
+            ksp.setPCSide(PETSc.PC.Side.RIGHT)
+        ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
         self._pc_ready = False
         if self._drops_p(first=True):
             # a fresh AMG set-up on the pairs matrix: P is built, set up from and dropped
@@ -273,6 +278,7 @@ class PressureClosure:
             # and the step's own error: all but volume_rtol of the solve's start removed
             # (solvers/stopping.py; volume_rtol 0: the absolute test alone)
             first, self._step = step != self._step, step
+            self._stop.begin(step)
             snes.setConvergenceTest(self._stop if self._stop.volume_rtol > 0 else None)
             if "ksp_atol" not in opt:
                 snes.getKSP().setTolerances(atol=1e-2 * atol)

@@ -7,12 +7,14 @@ the first iterate with
 
     ||F|| <= max(atol, rtol ||F0||, volume_rtol ||F0||)   and   max |F| <= volume_max
 
-(atol = volume_tol sqrt(N) and rtol are PETSc's -pressure_snes_atol / _rtol, F0 this solve's
-start; volume_rtol and volume_max parsph's own), or at PETSc's step-length test; each linear
-solve goes to a hundredth of that bound (or of the residual, when only the max-norm is not
-met), unless -pressure_ksp_atol is given. An active set's re-solve starts from the last
-pass's pressures with some rows switched, so it too removes all but volume_rtol of what the
-switch did. The max-norm bound keeps a solve from stopping with one particle's error near
+(atol = volume_tol sqrt(N) and rtol are PETSc's -pressure_snes_atol / _rtol, F0 the start of
+the step's first solve; volume_rtol and volume_max parsph's own), or at PETSc's step-length
+test; each linear solve goes to a hundredth of that bound (or of the residual, when only the
+max-norm is not met), unless -pressure_ksp_atol is given. The other solves of the step (an
+active set's re-solves, which start from the last pass's pressures with some rows switched;
+a retry) answer to the same bound: the step's error is what the last of them leaves, and
+the bound is the step's, not a fraction of each re-solve's own start; a re-solve that
+starts within it takes no Newton iteration. The max-norm bound keeps a solve from stopping with one particle's error near
 the run's [checks] max_volume_error. volume_rtol = 0 leaves PETSc's own test (the absolute one).
 """
 import numpy as np
@@ -30,7 +32,15 @@ class RelativeStop:
         self.volume_rtol = float(volume_rtol)
         self.volume_max = float(volume_max)
         self.ksp_atol = ksp_atol
-        self.f0 = None
+        self.f0 = None                # ||F|| at this solve's start
+        self.f_step = None            # ||F|| at the start of the step's first solve
+        self._step = None
+        self._resolve = False         # this solve is not the step's first
+
+    def begin(self, step):
+        """Before every solve: the solves of one step share its first solve's start."""
+        if step != self._step:
+            self._step, self.f_step = step, None
 
     def __call__(self, snes, its, norms):
         xnorm, ynorm, fnorm = norms
@@ -39,12 +49,15 @@ class RelativeStop:
             return R.DIVERGED_FNORM_NAN
         if its == 0:
             self.f0 = fnorm
-        bound = max(atol, self.volume_rtol * self.f0)
+            self._resolve = self.f_step is not None
+            if not self._resolve:
+                self.f_step = fnorm
+        bound = max(atol, self.volume_rtol * self.f_step)
         if self.ksp_atol:
             snes.getKSP().setTolerances(atol=1e-2 * min(bound, fnorm))
         if fnorm <= atol:
             return R.CONVERGED_FNORM_ABS
-        if its == 0:
+        if its == 0 and not self._resolve:
             return R.ITERATING
         if fnorm <= max(bound, rtol * self.f0):
             if snes.getFunction()[0].norm(PETSc.NormType.INFINITY) <= self.volume_max:
