@@ -51,7 +51,7 @@ def run(text, ranks=1, steps=20, args=(), env=None, oversubscribe=False, timeout
         res.update(N=s["particles"], rate=s["particle_steps_per_s"], rebuilds=s["rebuilds"],
                    ghost_owned=s["ghost_owned"], peak_mb=s["peak_mb"], halo_updates=s["halo_updates"],
                    halo_kib=s["halo_kib"], newton=s["newton_per_step"], ksp=s["ksp_per_step"],
-                   max_volume_error=s["max_volume_error"])
+                   max_volume_error=s["max_volume_error"], amg_setups=s.get("amg_setups", ""))
         res["phases"] = _events((r.out.parent / "log_view.txt").read_text(), steps + 1)
         return res
 

@@ -10,7 +10,8 @@ steps with each variant's extra command-line arguments ("" is the defaults) and,
 --baseline DIR, once more from the parsph checkout in DIR (e.g. `git worktree add DIR <commit>`:
 the code before the change). Per run: the time loop per step (ms, from its particle-steps per
 second), the parsph phases and PETSc events per step from -log_view (ms), Newton and KSP
-iterations per step. Each checkout runs 2 steps first, untimed (numba's cache). The runs of a
+iterations per step, the closure's fresh AMG set-ups (where the checkout reports them). Each
+checkout runs 2 steps first, untimed (numba's cache). The runs of a
 scene follow one another; this machine's timings move by 10-20 % between runs, the iterations
 do not.
 """
@@ -44,17 +45,18 @@ def measure(scenes, steps, variants, baseline=None):
 
 def render(rows):
     head = (["scene", "variant", "particles", "steps", "ms per step"] + [f"{h} [ms]" for _, h in PHASES] +
-            ["Newton / KSP per step"])
+            ["Newton / KSP per step", "AMG set-ups per 100 steps"])
     out = []
     for r in rows:
         if r.get("error"):
-            out.append([r["scene"], r["variant"], "", r["steps"], r["error"]] + [""] * (len(PHASES) + 1))
+            out.append([r["scene"], r["variant"], "", r["steps"], r["error"]] + [""] * (len(PHASES) + 2))
             continue
         N, rate = float(r["N"]), float(r["rate"])
         out.append([r["scene"], r["variant"], int(float(r["N"])), r["steps"], f"{1e3 * N / rate:.1f}"] +
                    [f"{1e3 * float(r[f'phase_{k}']):.2f}" if r.get(f"phase_{k}") not in (None, "") else ""
                     for k, _ in PHASES] +
-                   [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}"])
+                   [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}",
+                    f"{100 * float(r['amg_setups']) / float(r['steps']):.0f}" if r.get("amg_setups") not in (None, "") else ""])
     return table(head, out)
 
 
