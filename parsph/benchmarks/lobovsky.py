@@ -226,7 +226,8 @@ def main(argv=None):
     ap.add_argument("--csv", default=None)
     ap.add_argument("--series", default=None, help="the sensors' time series (CSV)")
     ap.add_argument("--png", default=None)
-    ap.add_argument("--markdown", default=None, help="write the table between the LOBOVSKY markers of this file")
+    ap.add_argument("--markdown", default=None, help="write the table between the markers of this file")
+    ap.add_argument("--marker", default="LOBOVSKY")
     ap.add_argument("--replot", nargs=2, default=None, metavar=("CSV", "SERIES"))
     args = ap.parse_args(argv)
     from parsph.reporting import publish, read_csv, replot_args
@@ -250,7 +251,9 @@ def main(argv=None):
     if args.png and series:
         figure(series, args.png)
     render = replot_args(args.replot, args.csv, args.series, args.png, args.markdown)
-    publish(markdown(rows), rows, csv_path, args.markdown, "LOBOVSKY", "parsph.benchmarks.lobovsky", argv, render=render)
+    if args.markdown and args.marker != "LOBOVSKY":
+        render += f" --marker {args.marker}"
+    publish(markdown(rows), rows, csv_path, args.markdown, args.marker, "parsph.benchmarks.lobovsky", argv, render=render)
     return rows
 
 

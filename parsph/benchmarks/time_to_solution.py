@@ -34,22 +34,21 @@ SCENES = {
         "command": "python -m parsph.benchmarks.dambreak_convergence --n 20 40 80 --pysph {pysph} "
                    "--csv docs/validation/dam_break_convergence.csv --series docs/validation/dam_break_convergence_series.csv"},
     "dam_break_buchner": {
-        "csv": ["docs/validation/buchner_37.csv"], "resolution": "dx", "error": "rms_2_7", "label": "P1 RMS, T = 2-7",
+        "csv": ["docs/validation/buchner_37_reuse.csv"], "resolution": "dx", "error": "rms_2_7", "label": "P1 RMS, T = 2-7",
         "n": lambda r: f"H/{round(1.0 / float(r['dx']))}", "fine_first": True,
         "command": "python -m parsph.benchmarks.buchner --dx 0.04 0.02 --pysph {pysph} "
-                   "--csv docs/validation/buchner_37.csv --series docs/validation/buchner_37_series.csv"},
+                   "--csv docs/validation/buchner_37_reuse.csv --series docs/validation/buchner_37_reuse_series.csv"},
     "sloshing_2d": {
         "csv": ["docs/validation/sloshing.csv"], "resolution": "dx", "error": "rms", "label": "elevation RMS [m]",
         "n": lambda r: f"1.73/{round(1.73 / float(r['dx']))}", "fine_first": True,
         "command": "python -m parsph.benchmarks.sloshing --n 43 86 --t-end 10 --every 10 --pysph {pysph} "
                    "--csv docs/validation/sloshing.csv --series docs/validation/sloshing_series.csv"},
     "dam_break_lobovsky_3d": {
-        "csv": ["docs/validation/lobovsky.csv"], "resolution": "dx", "error": "rms_2_7", "label": "p1 RMS, T = 2-7",
+        "csv": ["docs/validation/lobovsky_37_reuse.csv"], "resolution": "dx", "error": "rms_2_7", "label": "p1 RMS, T = 2-7",
         "where": {"sensor": "p1"}, "exclude_schemes": ("C0, 2 ranks, walls = extrapolated",),
         "n": lambda r: f"H/{round(0.3 / float(r['dx']))}", "fine_first": True,
-        "command": "python -m parsph.benchmarks.lobovsky --dx 0.025 --ranks 2 --T-end 4 "
-                   "--variants '' walls=extrapolated --pysph {pysph} "
-                   "--csv docs/validation/lobovsky.csv --series docs/validation/lobovsky_series.csv"},
+        "command": "python -m parsph.benchmarks.lobovsky --dx 0.025 --ranks 2 --T-end 4 --pysph {pysph} "
+                   "--csv docs/validation/lobovsky_37_reuse.csv --series docs/validation/lobovsky_37_reuse_series.csv"},
 }
 COLUMNS = ("scene", "code", "scheme", "resolution", "N", "steps", "wall_s", "error", "error_name")
 
