@@ -51,6 +51,7 @@ class Simulation:
             self.add_callback(cb)
         self.step, self.t, self.dt = 0, 0.0, 0.0
         self.halo = None
+        self._layout_ids = None           # the owned ids of the last layout (rows_epoch)
         self.inner_iterations = 0
         self.on_blowup = on_blowup          # f(sim, exc, last_good_snapshot) -> text appended to the message
         self.max_volume_error = max_volume_error
@@ -133,18 +134,18 @@ class Simulation:
             self.halo.update(getattr(self.particles, k), shift=(k == "position"))
 
     def _redistribute_now(self, migrate):
-        p, old = self.particles, self.halo
-        before = p.id[:p.n_owned].copy()
+        p, old, before = self.particles, self.halo, self._layout_ids
         owned = self._migrate(p.owned()) if migrate else {k: v.copy() for k, v in p.owned().items()}
         n_own = len(owned["id"])
         if self.model.ghost_width > 0:
             owned, self.halo = self.dist.with_ghosts(owned, self.model.ghost_width)
-            if old is not None:
-                # no migration changed any rank's owned rows: they keep their epoch (the
-                # closure's AMG set-up carries over the new ghost layout)
+            if old is not None and before is not None:
+                # every rank owns the rows of the last layout (no migration, no removal): they
+                # keep their epoch (the closure's AMG set-up carries over the new ghost layout)
                 same = n_own == len(before) and bool(np.array_equal(owned["id"][:n_own], before))
                 if not self.comm.allreduce(int(not same)):
                     self.halo.rows_epoch = old.rows_epoch
+        self._layout_ids = np.array(owned["id"][:n_own])
         self.particles = Particles.from_dict(p.dim, owned, n_owned=n_own)
 
     def _migrate(self, data):

@@ -43,8 +43,10 @@ def test_fluid_rows_resist_compression_only(tmp_path):
     # the default's fluid pulls somewhere through the surge (what the option removes)
     assert min(s["pressure"].min() for s in default_states[1:]) < -1e-6 * rho_c2
     for s in states:
-        # p >= 0 to the active set's tolerance, on every fluid row
-        assert s["pressure"].min() >= -1e-8 * rho_c2 * 1.01, s["pressure"].min()
+        # p >= 0 on every fluid row to the closure's stop: a row held at p = 0 has the residual
+        # p / (rho0 c^2), which the stop bounds by volume_max (1e-7) in every row, as it bounds a
+        # volume row's; the default's pulls are ten times beyond that
+        assert s["pressure"].min() >= -1e-7 * rho_c2, s["pressure"].min()
     # the rows held at p = 0: the surface band and the rows that would pull, not the fluid
     held = [np.mean(s["surface"] >= 1.0) for s in states]
     band = [np.mean(s["surface"] > 0.0) for s in default_states]

@@ -382,15 +382,8 @@ class C0Model(Model):
         """The closure's options (defaults, the case's, the command line's)."""
         return self.closure.options.full()
 
-    @property
-    def solver_retries(self):
-        """Closure solves redone with a fresh AMG set-up."""
-        return self.closure.pc_retries
-
-    @property
-    def solver_setups(self):
-        """Closure solves that set the AMG preconditioner up afresh."""
-        return self.closure.pc_setups
+    solver_retries = property(lambda self: self.closure.pc_retries, doc="Closure solves redone with a fresh AMG set-up.")
+    solver_setups = property(lambda self: self.closure.pc_setups, doc="Closure solves that set AMG up afresh.")
 
     # -- what a checkpoint carries (parsph.simulation, parsph.io.checkpoint) -----------------
     def resumable(self, step):
