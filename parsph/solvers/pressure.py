@@ -275,7 +275,7 @@ class PressureClosure:
             # into round-off, where it reports an indefinite operator)
             atol = opt.get("snes_atol", opt.get("volume_tol", 1e-10, float) * np.sqrt(prob.N), float)
             snes.setTolerances(atol=atol)
-            # and the step's own error: all but volume_rtol of the solve's start removed
+            # and the step's own error: all but volume_rtol of the step's first start removed
             # (solvers/stopping.py; volume_rtol 0: the absolute test alone)
             first, self._step = step != self._step, step
             self._stop.begin(step)

@@ -5,17 +5,19 @@ first solve at the step's own volume change: what the drift did to the volumes a
 start's pressures. Newton removes all but a fraction of what a solve starts from: it stops at
 the first iterate with
 
-    ||F|| <= max(atol, rtol ||F0||, volume_rtol ||F0||)   and   max |F| <= volume_max
+    ||F|| <= max(atol, rtol ||F0||, volume_rtol ||F_step||)   and   max |F| <= volume_max
 
-(atol = volume_tol sqrt(N) and rtol are PETSc's -pressure_snes_atol / _rtol, F0 the start of
-the step's first solve; volume_rtol and volume_max parsph's own), or at PETSc's step-length
-test; each linear solve goes to a hundredth of that bound (or of the residual, when only the
-max-norm is not met), unless -pressure_ksp_atol is given. The other solves of the step (an
-active set's re-solves, which start from the last pass's pressures with some rows switched;
-a retry) answer to the same bound: the step's error is what the last of them leaves, and
-the bound is the step's, not a fraction of each re-solve's own start; a re-solve that
-starts within it takes no Newton iteration. The max-norm bound keeps a solve from stopping with one particle's error near
-the run's [checks] max_volume_error. volume_rtol = 0 leaves PETSc's own test (the absolute one).
+(atol = volume_tol sqrt(N) and rtol are PETSc's -pressure_snes_atol / _rtol, F0 this solve's
+start, F_step the start of the step's first solve; volume_rtol and volume_max parsph's own),
+or at PETSc's step-length test; each linear solve goes to a hundredth of that bound (or of
+the residual, when only the max-norm is not met), unless -pressure_ksp_atol is given. The
+other solves of the step (an active set's re-solves, which start from the last pass's
+pressures with some rows switched; a retry) answer to the same bound: the step's error is
+what the last of them leaves, and the bound is the step's, not a fraction of each re-solve's
+own start; a re-solve that starts within it takes no Newton iteration. The max-norm bound
+keeps a solve from stopping with one particle's error near the run's [checks]
+max_volume_error (a row held at p = 0 has the residual p / (rho0 c^2): it holds p = 0 to
+volume_max rho0 c^2). volume_rtol = 0 leaves PETSc's own test (the absolute one).
 """
 import numpy as np
 from petsc4py import PETSc
