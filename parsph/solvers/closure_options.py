@@ -28,8 +28,9 @@ DEFAULTS = {
     # is weakly diagonally dominant with non-positive off-diagonals, so D^-1 P has its spectrum
     # in [0, 2) (Gershgorin; the shift keeps it off 2) and Jacobi with weight 1 converges; a
     # sweep is one product, the same on any decomposition (hybrid Gauss-Seidel sweeps inside a
-    # rank in order and is Jacobi across ranks), at about half the hybrid sweep's cost and as
-    # many Krylov iterations (docs/solvers.md, "Smoothing")
+    # rank in order and is Jacobi across ranks), at about half the hybrid sweep's cost, for as
+    # many Krylov iterations on the bounded scenes and somewhat more on the periodic ones
+    # (docs/solvers.md, "Smoothing")
     "pc_hypre_boomeramg_relax_type_all": "Jacobi",
     # ext+i interpolation and one level of aggressive coarsening: the cheapest set-up and
     # V-cycle measured, in 2D and 3D (docs/performance.md, "Knobs"); the coarsening is
