@@ -7,14 +7,13 @@ invocation (issue 37, item 2).
 
 Each scene is the shipped case as it is (cases/<scene>.toml, one rank), run for its number of
 steps with each variant's extra command-line arguments ("" is the defaults) and, with
---baseline DIR, once more from the parsph checkout in DIR (e.g. `git worktree add DIR <commit>`:
-the code before the change); with --repeats K the runs of a scene go round-robin K times and
-each variant keeps its fastest. Per run: the time loop per step (ms, from its particle-steps per
-second), the parsph phases and PETSc events per step from -log_view (ms), Newton and KSP
-iterations per step, the closure's fresh AMG set-ups (where the checkout reports them). Each
-checkout runs 2 steps first, untimed (numba's cache). The runs of a
-scene follow one another; this machine's timings move by 10-20 % between runs, the iterations
-do not.
+--baseline DIR, once more from the parsph checkout in DIR (e.g. `git worktree add DIR
+<commit>`: the code before the change); with --repeats K the runs of a scene go round-robin K
+times and each variant keeps its fastest. Per run: the time loop per step (ms, from its
+particle-steps per second), the parsph phases and PETSc events per step from -log_view (ms),
+Newton and KSP iterations per step, the closure's fresh AMG set-ups (where the checkout reports
+them). Each checkout runs 2 steps first, untimed (numba's cache). The runs of a scene follow
+one another; this machine's timings move by 10-20 % between runs, the iterations do not.
 """
 import argparse
 import pathlib
@@ -48,6 +47,11 @@ def measure(scenes, steps, variants, baseline=None, repeats=1):
     return rows
 
 
+def _per_100(count, steps):
+    """count per 100 steps as text; "" where the checkout did not report it."""
+    return "" if count in (None, "") else f"{100 * float(count) / float(steps):.0f}"
+
+
 def render(rows):
     head = (["scene", "variant", "particles", "steps", "ms per step"] + [f"{h} [ms]" for _, h in PHASES] +
             ["Newton / KSP per step", "AMG set-ups per 100 steps"])
@@ -60,8 +64,7 @@ def render(rows):
         out.append([r["scene"], r["variant"], int(float(r["N"])), r["steps"], f"{1e3 * N / rate:.1f}"] +
                    [f"{1e3 * float(r[f'phase_{k}']):.2f}" if r.get(f"phase_{k}") not in (None, "") else ""
                     for k, _ in PHASES] +
-                   [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}",
-                    f"{100 * float(r['amg_setups']) / float(r['steps']):.0f}" if r.get("amg_setups") not in (None, "") else ""])
+                   [f"{float(r['newton']):.2f} / {float(r['ksp']):.1f}", _per_100(r.get("amg_setups"), r["steps"])])
     return table(head, out)
 
 
